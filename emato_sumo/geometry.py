@@ -1,0 +1,171 @@
+"""Road geometry: horizontal reference lines, lane layouts and the Frenet <-> global maps.
+
+A :class:`ReferenceLine` is a plane curve parametrised by its TRUE horizontal arc length
+``h`` [m] (spec METHOD.md decision 5; the reference implementation used the chord-length
+spline parameter instead). A :class:`RoadGeometry` adds a slope profile and lanes: the
+Frenet coordinate ``s`` [m] is the distance along the road surface of the reference line
+(3-D arc length, equal to SUMO's lane position on the lane that lies on the reference
+line), ``d`` [m] the lateral offset, positive to the left. The point at ``(s, d)`` is
+
+    (x, y) = P(h(s)) + d * n(h(s)),   z = z(s),   h(s) = integral_0^s cos(theta) ds,
+
+with ``n`` the left unit normal of the reference line; the road is flat across its width.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.spatial import cKDTree
+
+from emato_sumo.road import SlopeProfile
+
+# The paper's curved highway (METHOD.md 6.1): waypoints of the 2-D cubic spline.
+HIGHWAY_WAYPOINTS_X = (0.0, 350.0, 700.0, 1300.0, 1700.0, 2500.0, 2900.0)
+HIGHWAY_WAYPOINTS_Y = (0.0, 500.0, 150.0, 65.0, 0.0, -500.0, 0.0)
+
+_TABLE_STEP_M = 0.5  # arc-length table used to invert h(t) and to seed projections
+_NEWTON_ITERATIONS = 4
+
+
+@dataclass(frozen=True)
+class ReferenceLine:
+    """A plane curve ``P(t)`` (two cubic splines of a parameter ``t``) re-parametrised by arc length.
+
+    Use :func:`straight_line` or :func:`spline_through` to build one.
+    """
+
+    name: str
+    spline_x: CubicSpline = field(repr=False)
+    spline_y: CubicSpline = field(repr=False)
+    t_end: float
+
+    @cached_property
+    def _arc_table(self) -> tuple[np.ndarray, np.ndarray, CubicSpline]:
+        # Arc length h(t) by 5-point Gauss-Legendre on a fine t grid, then t(h) as a spline.
+        n = max(2, int(np.ceil(self.t_end / _TABLE_STEP_M)) + 1)
+        t = np.linspace(0.0, self.t_end, n)
+        nodes, weights = np.polynomial.legendre.leggauss(5)
+        mid, half = 0.5 * (t[1:] + t[:-1]), 0.5 * np.diff(t)
+        tq = mid[:, None] + half[:, None] * nodes[None, :]
+        speed = np.hypot(self.spline_x(tq, 1), self.spline_y(tq, 1))
+        h = np.concatenate(([0.0], np.cumsum((speed * weights).sum(axis=1) * half)))
+        return t, h, CubicSpline(h, t)
+
+    @property
+    def length_m(self) -> float:
+        """Horizontal arc length of the whole line [m]."""
+        return float(self._arc_table[1][-1])
+
+    def _t(self, h_m: np.ndarray | float) -> np.ndarray:
+        h = np.asarray(h_m, dtype=float)
+        if h.size and (h.min() < -1e-6 or h.max() > self.length_m + 1e-6):
+            raise ValueError(f"reference line {self.name!r} spans h in [0, {self.length_m:.3f}] m; asked for [{h.min():.3f}, {h.max():.3f}]")
+        return self._arc_table[2](h)
+
+    def point(self, h_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Plane coordinates ``(x, y)`` [m] at arc length ``h_m`` [m]."""
+        t = self._t(h_m)
+        return self.spline_x(t), self.spline_y(t)
+
+    def heading_rad(self, h_m: np.ndarray | float) -> np.ndarray:
+        """Direction of travel [rad, counter-clockwise from +x] at arc length ``h_m``."""
+        t = self._t(h_m)
+        return np.arctan2(self.spline_y(t, 1), self.spline_x(t, 1))
+
+    def curvature_per_m(self, h_m: np.ndarray | float) -> np.ndarray:
+        """Signed curvature [1/m] (positive turning left) at arc length ``h_m``."""
+        t = self._t(h_m)
+        dx, dy = self.spline_x(t, 1), self.spline_y(t, 1)
+        ddx, ddy = self.spline_x(t, 2), self.spline_y(t, 2)
+        return (dx * ddy - dy * ddx) / np.hypot(dx, dy) ** 3
+
+    def to_global(self, h_m: np.ndarray | float, d_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, y)`` [m] of the point at arc length ``h_m`` and left offset ``d_m``."""
+        t = self._t(h_m)
+        dx, dy = self.spline_x(t, 1), self.spline_y(t, 1)
+        norm = np.hypot(dx, dy)
+        return self.spline_x(t) - d_m * dy / norm, self.spline_y(t) + d_m * dx / norm
+
+    @cached_property
+    def _seed_tree(self) -> tuple[cKDTree, np.ndarray]:
+        h = np.linspace(0.0, self.length_m, max(2, int(np.ceil(self.length_m / _TABLE_STEP_M)) + 1))
+        x, y = self.point(h)
+        return cKDTree(np.column_stack([x, y])), h
+
+    def to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Project plane points onto the line: ``(h, d)`` [m] of the closest point.
+
+        Seeds from the nearest table point, then Newton steps on ``(q - P(h)) . T(h) = 0``.
+        Valid for points closer to the line than its smallest radius of curvature.
+        """
+        x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
+        tree, table_h = self._seed_tree
+        _, index = tree.query(np.column_stack([x.ravel(), y.ravel()]))
+        h = table_h[index].reshape(x.shape)
+        for _ in range(_NEWTON_ITERATIONS):
+            px, py = self.point(h)
+            heading = self.heading_rad(h)
+            tx, ty = np.cos(heading), np.sin(heading)
+            along = (x - px) * tx + (y - py) * ty
+            across = -(x - px) * ty + (y - py) * tx
+            h = np.clip(h + along / (1.0 - self.curvature_per_m(h) * across), 0.0, self.length_m)
+        px, py = self.point(h)
+        heading = self.heading_rad(h)
+        return h, -(x - px) * np.sin(heading) + (y - py) * np.cos(heading)
+
+
+def straight_line(length_m: float, name: str = "straight") -> ReferenceLine:
+    """The x axis from 0 to ``length_m`` [m]."""
+    t = np.array([0.0, length_m])
+    return ReferenceLine(name, CubicSpline(t, t), CubicSpline(t, np.zeros(2)), float(length_m))
+
+
+def spline_through(x_m: tuple[float, ...], y_m: tuple[float, ...], name: str) -> ReferenceLine:
+    """Natural cubic splines ``x(t)``, ``y(t)`` through waypoints, ``t`` = cumulative chord length."""
+    x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
+    t = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))))
+    return ReferenceLine(name, CubicSpline(t, x, bc_type="natural"), CubicSpline(t, y, bc_type="natural"), float(t[-1]))
+
+
+def paper_highway_line() -> ReferenceLine:
+    """The curved reference line of the paper's Frenet study (METHOD.md 6.1)."""
+    return spline_through(HIGHWAY_WAYPOINTS_X, HIGHWAY_WAYPOINTS_Y, name="paper_highway")
+
+
+@dataclass(frozen=True)
+class RoadGeometry:
+    """A road: reference line, slope profile and lanes (lane ``i`` centred at ``lane_offsets_m[i]``).
+
+    Lanes are numbered from the right as in SUMO; the reference line is ``d = 0``.
+    """
+
+    name: str
+    line: ReferenceLine
+    profile: SlopeProfile
+    lane_offsets_m: tuple[float, ...]
+    lane_width_m: float
+
+    @cached_property
+    def length_m(self) -> float:
+        """Length of the road along the reference line's surface (3-D arc length) [m]."""
+        return float(self.profile.distance_at_horizontal_m(self.line.length_m))
+
+    def frenet_to_global(self, s_m: np.ndarray | float, d_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x, y, z)`` [m] of the road point at Frenet ``(s, d)`` [m]."""
+        h = np.minimum(self.profile.horizontal_m(s_m), self.line.length_m)
+        x, y = self.line.to_global(h, d_m)
+        return x, y, self.profile.elevation_m(s_m)
+
+    def global_to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Frenet ``(s, d)`` [m] of plane point ``(x, y)`` (its elevation is implied by ``s``)."""
+        h, d = self.line.to_frenet(x_m, y_m)
+        return self.profile.distance_at_horizontal_m(h), d
+
+    def lane_index(self, d_m: np.ndarray | float) -> np.ndarray:
+        """Index of the lane whose centre is closest to lateral offset ``d_m``."""
+        offsets = np.asarray(self.lane_offsets_m)
+        return np.abs(np.asarray(d_m, dtype=float)[..., None] - offsets).argmin(axis=-1)

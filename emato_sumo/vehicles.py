@@ -1,0 +1,221 @@
+"""Vehicle models: longitudinal resistance, the differentiable fuel-rate model, bounds.
+
+This module is the single definition of the vehicle physics used by the planners, the
+EMATO NLP, the simulator bookkeeping and the tests (spec METHOD.md 1.1-1.4, decision 2):
+
+* resistance acceleration ``a_r = k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2],
+  slope ``theta`` in radians;
+* force balance ``a = a_t - a_b - a_r`` (apparent, traction and brake acceleration);
+* fuel rate ``f_r = o0 + o1 v + o2 v^2 + o3 v^3 + o4 v^4 + (c0 + c1 v + c2 v^2) a_t`` [mL/s],
+  with the idle clamp ``max(idle, f_r)`` for the accounting of executed motion;
+* the discrete state transition ``s += v dt + a dt^2/2``, ``v += a dt``, ``a += j dt``.
+
+Every formula is written once and evaluates on Python floats, numpy arrays and CasADi
+``SX``/``MX``/``DM`` symbols alike.
+
+Models are loaded by name (``sedan``, ``truck``: the presets shipped in
+``emato_sumo/data/vehicles``) or from a YAML file of the same layout.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from types import ModuleType
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import ConfigDict, Field, model_validator
+
+from emato_sumo.config import StrictModel, parse, read_yaml
+from emato_sumo.errors import InputError
+
+PRESET_DIR = Path(__file__).parent / "data" / "vehicles"
+PRESETS = ("sedan", "truck")
+
+
+def math_module(*values: Any) -> ModuleType:
+    """The module whose ``cos``/``sin``/``fmax`` apply to ``values``: casadi or numpy."""
+    for value in values:
+        if type(value).__module__.startswith("casadi"):
+            import casadi
+
+            return casadi
+    return np
+
+
+def fmax(a: Any, b: Any) -> Any:
+    """Element-wise maximum on floats, numpy arrays and CasADi symbols."""
+    lib = math_module(a, b)
+    return lib.fmax(a, b) if lib is not np else np.maximum(a, b)
+
+
+def transition(s: Any, v: Any, a: Any, j: Any, dt: float) -> tuple[Any, Any, Any]:
+    """One step of the discrete longitudinal dynamics (METHOD.md 1.1).
+
+    ``s`` [m], ``v`` [m/s], ``a`` [m/s^2], ``j`` [m/s^3], ``dt`` [s]; returns the next
+    ``(s, v, a)``: ``s + v dt + a dt^2/2`` (no jerk term), ``v + a dt``, ``a + j dt``.
+    """
+    return s + v * dt + 0.5 * a * dt * dt, v + a * dt, a + j * dt
+
+
+Interval = tuple[float, float]
+
+
+class Resistance(StrictModel):
+    """Coefficients of ``a_r = k1 v^2 + k2 cos(theta) + k3 sin(theta)``."""
+
+    k1_per_m: float = Field(ge=0, description="aerodynamic term, 0.5 Cd rho A / M [1/m]")
+    k2_mps2: float = Field(ge=0, description="rolling term mu g [m/s^2]")
+    k3_mps2: float = Field(gt=0, description="grade term g [m/s^2]")
+
+
+class Physical(StrictModel):
+    """Physical vehicle data from which the resistance coefficients follow (paper Eq. k)."""
+
+    mass_kg: float = Field(gt=0)
+    frontal_area_m2: float = Field(gt=0)
+    drag_coefficient: float = Field(gt=0)
+    rolling_coefficient: float = Field(ge=0)
+    air_density_kgpm3: float = Field(default=1.184, gt=0)
+    gravity_mps2: float = Field(default=9.81, gt=0)
+
+    def road_load(self) -> Resistance:
+        """``k1 = Cd rho A / (2 M)``, ``k2 = mu g``, ``k3 = g``."""
+        return Resistance(
+            k1_per_m=0.5 * self.drag_coefficient * self.air_density_kgpm3 * self.frontal_area_m2 / self.mass_kg,
+            k2_mps2=self.rolling_coefficient * self.gravity_mps2,
+            k3_mps2=self.gravity_mps2,
+        )
+
+
+class FuelPolynomial(StrictModel):
+    """``f_r(v, a_t) = sum_i o_i v^i + (c0 + c1 v + c2 v^2) a_t`` [mL/s] and the idle rate."""
+
+    o: tuple[float, float, float, float, float]
+    c: tuple[float, float, float]
+    idle_mlps: float = Field(ge=0, description="idle fuel rate, lower clamp of the accounting [mL/s]")
+
+
+class Limits(StrictModel):
+    """Bounds every plan respects (METHOD.md 1.2, 3.1)."""
+
+    v_mps: Interval = (0.0, 27.0)
+    a_traction_mps2: Interval = (0.0, 3.0)
+    a_brake_mps2: Interval = (0.0, 5.0)
+    a_mps2: Interval = (-3.0, 2.0)
+    jerk_max_mps3: float = Field(gt=0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "Limits":
+        for name in ("v_mps", "a_traction_mps2", "a_brake_mps2", "a_mps2"):
+            low, high = getattr(self, name)
+            if not low < high:
+                raise ValueError(f"{name}: lower bound {low} must be below upper bound {high}")
+        if self.v_mps[0] < 0 or self.a_traction_mps2[0] < 0 or self.a_brake_mps2[0] < 0:
+            raise ValueError("speed, traction and brake bounds must be non-negative")
+        return self
+
+
+class SumoType(StrictModel):
+    """How SUMO represents and scores the vehicle."""
+
+    emission_class: str = Field(description="SUMO emission class, e.g. HBEFA4/PC_petrol_Euro-4")
+    fuel: Literal["petrol", "diesel"]
+    fuel_density_g_per_l: float = Field(gt=0, description="converts SUMO's mg/s to mL/s")
+    length_m: float = Field(gt=0)
+    width_m: float = Field(gt=0)
+
+
+class VehicleModel(StrictModel):
+    """A vehicle: resistance, fuel model, bounds and its SUMO representation.
+
+    Give ``resistance`` directly, or ``physical`` data from which it is computed. The
+    coefficients are the attribute ``road_load``; ``resistance(v, theta)`` evaluates them.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    name: str
+    description: str = ""
+    physical: Physical | None = None
+    road_load: Resistance = Field(alias="resistance")
+    fuel: FuelPolynomial
+    limits: Limits
+    sumo: SumoType
+
+    @model_validator(mode="before")
+    @classmethod
+    def _resistance_from_physical(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "resistance" not in data:
+            if not isinstance(data.get("physical"), dict):
+                raise ValueError("give 'resistance' (k1_per_m, k2_mps2, k3_mps2) or 'physical' vehicle data")
+            data = {**data, "resistance": Physical.model_validate(data["physical"]).road_load().model_dump()}
+        return data
+
+    # -- physics -------------------------------------------------------------------------
+
+    def resistance(self, v_mps: Any, slope_rad: Any) -> Any:
+        """Resistance acceleration ``k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2]."""
+        lib = math_module(v_mps, slope_rad)
+        r = self.road_load
+        return r.k1_per_m * v_mps * v_mps + r.k2_mps2 * lib.cos(slope_rad) + r.k3_mps2 * lib.sin(slope_rad)
+
+    def fuel_rate(self, v_mps: Any, a_traction_mps2: Any) -> Any:
+        """The raw fuel polynomial ``f_r(v, a_t)`` [mL/s] (no idle clamp; may be negative)."""
+        o0, o1, o2, o3, o4 = self.fuel.o
+        c0, c1, c2 = self.fuel.c
+        v = v_mps
+        return o0 + v * (o1 + v * (o2 + v * (o3 + v * o4))) + (c0 + v * (c1 + v * c2)) * a_traction_mps2
+
+    def fuel_rate_clamped(self, v_mps: Any, a_traction_mps2: Any) -> Any:
+        """Fuel rate with the idle clamp ``max(idle, f_r(v, a_t))`` [mL/s]."""
+        return fmax(self.fuel.idle_mlps, self.fuel_rate(v_mps, a_traction_mps2))
+
+    def traction_brake(self, v_mps: Any, a_mps2: Any, slope_rad: Any) -> tuple[Any, Any, Any]:
+        """Split an apparent acceleration into ``(a_t, a_b, a_r)`` [m/s^2] (decision 2).
+
+        ``a_t = max(0, a + a_r)`` and ``a_b = max(0, -(a + a_r))``, so ``a = a_t - a_b - a_r``.
+        """
+        a_r = self.resistance(v_mps, slope_rad)
+        demand = a_mps2 + a_r
+        return fmax(0.0, demand), fmax(0.0, -demand), a_r
+
+    def executed_fuel_rate(self, v_mps: Any, a_mps2: Any, slope_rad: Any) -> Any:
+        """Fuel rate [mL/s] of executed motion: the clamped model at ``a_t = max(0, a + a_r)``."""
+        a_t, _, _ = self.traction_brake(v_mps, a_mps2, slope_rad)
+        return self.fuel_rate_clamped(v_mps, a_t)
+
+
+@lru_cache(maxsize=None)
+def _load_file(path: Path) -> VehicleModel:
+    return parse(VehicleModel, read_yaml(path), source=path)
+
+
+def load(name_or_path: str | Path) -> VehicleModel:
+    """Load a vehicle model by preset name (``sedan``, ``truck``) or from a YAML file."""
+    text = str(name_or_path)
+    if text in PRESETS:
+        return _load_file(PRESET_DIR / f"{text}.yaml")
+    path = Path(text)
+    if path.suffix.lower() in (".yaml", ".yml") or path.exists():
+        return _load_file(path.resolve())
+    raise InputError(
+        f"unknown vehicle {text!r}: use a preset ({', '.join(PRESETS)}) or the path of a vehicle YAML file",
+        key="vehicle",
+    )
+
+
+__all__ = [
+    "PRESETS",
+    "FuelPolynomial",
+    "Limits",
+    "Physical",
+    "Resistance",
+    "SumoType",
+    "VehicleModel",
+    "fmax",
+    "load",
+    "math_module",
+    "transition",
+]
