@@ -41,6 +41,14 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
+class KeyedValueError(ValueError):
+    """A validation failure of a whole model that belongs to one key (``key`` dotted path)."""
+
+    def __init__(self, key: str, message: str):
+        super().__init__(message)
+        self.key = key
+
+
 def key_path(loc: tuple[Any, ...]) -> str:
     """Dotted key path of a pydantic error location (list indices as ``[i]``)."""
     out = ""
@@ -70,6 +78,9 @@ def validation_error(exc: ValidationError, source: object, prefix: str = "") -> 
     first_key = None
     for error in exc.errors():
         loc = key_path(tuple(part for part in error["loc"] if not str(part).startswith("function-")))
+        cause = error.get("ctx", {}).get("error")
+        if isinstance(cause, KeyedValueError):
+            loc = ".".join(p for p in (loc, cause.key) if p)
         key = ".".join(p for p in (prefix, loc) if p) or "<top level>"
         first_key = first_key or key
         lines.append(f"{key}: {_describe(error)}")

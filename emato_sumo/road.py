@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -128,8 +129,9 @@ class TabulatedProfile(SlopeProfile):
         return np.interp(s, self.s_table_m, self.theta_table_rad)
 
 
+@lru_cache(maxsize=32)
 def named(name: str, length_m: float = DEFAULT_NAMED_LENGTH_M) -> SineProfile:
-    """One of the named profiles (``PROFILE_NAMES``) over ``[0, length_m]``."""
+    """One of the named profiles (``PROFILE_NAMES``) over ``[0, length_m]`` (cached, immutable)."""
     if name not in _SINE_TERMS:
         raise InputError(f"unknown slope profile {name!r}: allowed {', '.join(PROFILE_NAMES)} or a CSV path", key="slope")
     terms, offset = _SINE_TERMS[name]

@@ -25,7 +25,7 @@ from types import ModuleType
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from emato_sumo.config import StrictModel, parse, read_yaml
 from emato_sumo.errors import InputError
@@ -150,7 +150,18 @@ class VehicleModel(StrictModel):
         if isinstance(data, dict) and "resistance" not in data:
             if not isinstance(data.get("physical"), dict):
                 raise ValueError("give 'resistance' (k1_per_m, k2_mps2, k3_mps2) or 'physical' vehicle data")
-            data = {**data, "resistance": Physical.model_validate(data["physical"]).road_load().model_dump()}
+            try:
+                physical = Physical.model_validate(data["physical"])
+            except ValidationError as exc:
+                # Re-raise under the key 'physical' so messages name e.g. 'physical.mass_kg'.
+                raise ValidationError.from_exception_data(
+                    exc.title,
+                    [
+                        {"type": e["type"], "loc": ("physical", *e["loc"]), "input": e["input"], **({"ctx": e["ctx"]} if "ctx" in e else {})}
+                        for e in exc.errors()
+                    ],
+                ) from None
+            data = {**data, "resistance": physical.road_load().model_dump()}
         return data
 
     # -- physics -------------------------------------------------------------------------

@@ -1,0 +1,145 @@
+"""Command line: ``python -m emato_sumo SCENARIO.yaml`` and its subcommands.
+
+Exit codes: 0 success, 1 failure while running, 2 invalid input (scenario, vehicle,
+cycle or profile file, command-line option).
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import logging
+import sys
+import tempfile
+from pathlib import Path
+
+from emato_sumo import __version__
+from emato_sumo.errors import InputError
+
+EXIT_FAILURE = 1
+EXIT_INPUT = 2
+SUBCOMMANDS = ("run", "validate", "networks")
+
+
+def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", type=Path, help="scenario YAML file")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override a scenario value, parsed as YAML (repeatable), e.g. --set horizon_s=4 --set sweep.vehicle=[truck]",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m emato_sumo``."""
+    parser = argparse.ArgumentParser(
+        prog="python -m emato_sumo",
+        description=(
+            "EMATO trajectory optimisation co-simulated with SUMO. "
+            "Run a scenario with `python -m emato_sumo SCENARIO.yaml` (short for `run`)."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"emato_sumo {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    run = commands.add_parser("run", help="run a scenario (the default command)", description="Run a scenario and write its results.")
+    _add_scenario_arguments(run)
+    run.add_argument("--out", type=Path, help="results folder (default: the scenario's output.dir)")
+    run.add_argument("--gui", action="store_true", help="show the run in sumo-gui (needs a display)")
+
+    validate = commands.add_parser(
+        "validate",
+        help="check a scenario file and print it fully resolved",
+        description="Validate a scenario file and print every value, defaults included; exit 2 if it is invalid.",
+    )
+    _add_scenario_arguments(validate)
+
+    networks = commands.add_parser("networks", help="SUMO networks with elevation", description="Build the standard SUMO networks.")
+    network_commands = networks.add_subparsers(dest="network_command", metavar="ACTION", required=True)
+    build = network_commands.add_parser(
+        "build",
+        help="(re)build networks/<road>_<profile>.net.xml for every road and named profile",
+        description="Regenerate the standard networks with netconvert (byte-for-byte reproducible).",
+    )
+    build.add_argument("--out", type=Path, default=None, help="output folder (default: the project's networks/)")
+    build.add_argument("--check", action="store_true", help="build into a temporary folder and compare with --out instead of writing")
+    return parser
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from emato_sumo import scenario
+
+    loaded = scenario.load(args.scenario, args.overrides)
+    sys.stdout.write(scenario.dump_resolved(loaded))
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from emato_sumo import scenario
+
+    loaded = scenario.load(args.scenario, args.overrides)
+    print(
+        f"{args.scenario}: valid ({len(loaded.runs)} run(s)), but running scenarios is not available yet: "
+        "the SUMO co-simulation loop is still being built. Use `python -m emato_sumo validate` to check a file.",
+        file=sys.stderr,
+    )
+    return EXIT_FAILURE
+
+
+def _networks(args: argparse.Namespace) -> int:
+    from emato_sumo import network
+
+    target = args.out or network.NETWORK_DIR
+    if not args.check:
+        for path in network.build_standard_networks(target):
+            print(path)
+        return 0
+    with tempfile.TemporaryDirectory() as scratch:
+        built = network.build_standard_networks(Path(scratch))
+        different = [p.name for p in built if not (target / p.name).is_file() or not filecmp.cmp(p, target / p.name, shallow=False)]
+    for name in different:
+        print(f"differs or missing: {target / name}")
+    print(f"{len(built) - len(different)} of {len(built)} networks in {target} are up to date")
+    return EXIT_FAILURE if different else 0
+
+
+def _first_positional(argv: list[str]) -> int | None:
+    """Index of the first argument that is neither an option nor an option's value."""
+    takes_value = {"--set", "--out"}
+    skip = False
+    for index, arg in enumerate(argv):
+        if skip:
+            skip = False
+        elif arg in takes_value:
+            skip = True
+        elif not arg.startswith("-"):
+            return index
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the process exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    position = _first_positional(argv)
+    if position is not None and argv[position] not in SUBCOMMANDS:
+        argv.insert(position, "run")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    handlers = {"run": _run, "validate": _validate, "networks": _networks}
+    if args.command is None:
+        parser.print_help()
+        return EXIT_INPUT
+    try:
+        return handlers[args.command](args)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,11 @@
+# The paper's ACC case study: a truck follows a leader driving the HWFET cycle on the
+# rolling road, planned by EMATO-R (spec METHOD.md decisions 6-9).
+kind: acc
+vehicle: truck
+slope: rolling
+cycle: HWFET
+window: paper          # 12 s to 750 s: 7 380 steps of 0.1 s
+algorithm: EMATO-R
+weights: acc_2024      # (w_v, w_a, w_b, w_j, w_f) = (0, 14.51, 14.51, 1.16, 38.91)
+acc:
+  initial_gap_m: paper # 14.25 m for HWFET, the reference's effective start

@@ -1,0 +1,70 @@
+"""The command line: help, validate, the run placeholder message, networks build --check."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from emato_sumo.__main__ import EXIT_INPUT, main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_python_dash_m_help_lists_the_commands() -> None:
+    result = subprocess.run([sys.executable, "-m", "emato_sumo", "--help"], capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode == 0
+    for command in ("run", "validate", "networks"):
+        assert command in result.stdout
+    for sub in (["validate", "--help"], ["networks", "build", "--help"], ["run", "--help"]):
+        assert main_exit(sub) == 0
+
+
+def main_exit(argv: list[str]) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exc:  # argparse exits on --help and on usage errors
+        return int(exc.code or 0)
+
+
+def test_validate_prints_the_fully_resolved_scenario(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", str(ROOT / "scenarios" / "acc_hwfet.yaml"), "--set", "horizon_s=4"]) == 0
+    out = capsys.readouterr().out
+    resolved = yaml.safe_load(out)
+    assert resolved["horizon_s"] == 4.0 and resolved["acc"]["d_min_m"] == 30.0
+    assert resolved["weights"] == {"preset": "acc_2024", "w_v": 0.0, "w_a": 14.51, "w_b": 14.51, "w_j": 1.16, "w_f": 38.91}
+    assert "# 1 run(s):" in out
+
+
+def test_invalid_scenario_exits_2_naming_file_and_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("kind: acc\nalgorithm: EMATO-Z\n")
+    assert main(["validate", str(bad)]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert str(bad) in err and "algorithm" in err and "EMATO-R" in err
+    assert main([str(bad)]) == EXIT_INPUT  # the bare run form validates first
+    assert main(["validate", str(bad), "--set", "algorithm"]) == EXIT_INPUT
+    assert "--set" in capsys.readouterr().err
+
+
+def test_run_says_plainly_it_is_not_available_yet(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(ROOT / "scenarios" / "frenet_3lane.yaml")]) == 1
+    assert "not available yet" in capsys.readouterr().err
+
+
+def test_networks_build_check_matches_the_committed_networks(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["networks", "build", "--check"]) == 0
+    assert "8 of 8 networks" in capsys.readouterr().out
+
+
+def test_networks_build_check_reports_a_stale_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["networks", "build", "--out", str(tmp_path)]) == 0
+    (tmp_path / "three_lane_flat.net.xml").write_text("stale")
+    assert main(["networks", "build", "--check", "--out", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert "three_lane_flat.net.xml" in out and "7 of 8 networks" in out
+    assert os.path.getsize(tmp_path / "single_lane_flat.net.xml") > 100_000

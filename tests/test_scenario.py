@@ -1,0 +1,193 @@
+"""Scenario files: validation, defaults, presets, overrides and sweep expansion."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from emato_sumo import scenario
+from emato_sumo.errors import InputError
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = sorted((ROOT / "scenarios").glob("*.yaml"))
+
+
+def write(tmp_path: Path, text: str, name: str = "case.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def error_of(path: Path, overrides: tuple[str, ...] = ()) -> InputError:
+    with pytest.raises(InputError) as info:
+        scenario.load(path, overrides)
+    return info.value
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_shipped_scenarios_validate_and_round_trip(path: Path, tmp_path: Path) -> None:
+    loaded = scenario.load(path)
+    assert loaded.runs
+    # The resolved form is itself a valid scenario that resolves to the same values.
+    resolved = loaded.base.resolved()
+    again = scenario.load(write(tmp_path, yaml.safe_dump(resolved), name=f"{path.stem}.yaml"))
+    assert again.base.resolved() == resolved
+
+
+def test_sweep_sizes_of_the_paper_studies() -> None:
+    runs = {p.stem: len(scenario.load(p).runs) for p in SHIPPED}
+    assert runs["acc_combined"] == 2 * 3 * 4
+    assert runs["ablation_hwfet"] == 4 * 3
+    assert runs["paper_frenet"] == 2 * 3 * 6
+    assert runs["png_900m"] == 3
+    assert runs["frenet_3lane"] == 2
+    assert runs["acc_hwfet"] == 1
+
+
+def test_defaults_per_kind(tmp_path: Path) -> None:
+    acc = scenario.load(write(tmp_path, "kind: acc\n")).base
+    assert (acc.vehicle, acc.slope, acc.algorithm, acc.cycle, acc.window) == ("truck", "flat", "EMATO-R", "HWFET", "paper")
+    assert acc.acc.d_min_m == 30.0 and acc.acc.d_max_m == 200.0 and acc.acc.time_headway_s == 1.5
+    assert acc.horizon_steps == 50 and acc.stop.distance_m is None
+    assert acc.weights.values() == (0.0, 14.51, 14.51, 1.16, 38.91)
+    frenet = scenario.load(write(tmp_path, "kind: frenet\n")).base
+    assert (frenet.vehicle, frenet.slope, frenet.algorithm) == ("truck", "rolling", "EMATO-FM")
+    assert frenet.stop.distance_m == 2200.0
+    assert frenet.frenet.v_desired_mps == pytest.approx(70 / 3.6)
+    assert [lane.count for lane in frenet.traffic.lanes] == [26, 20, 26]
+    assert sum(lane.count for lane in frenet.traffic.lanes) == 72
+    assert [lane.speed_kmh for lane in frenet.traffic.lanes] == [50.0, 56.0, 60.0]
+    png = scenario.load(write(tmp_path, "kind: png\n")).base
+    assert png.stop.distance_m == 900.0 and png.png.segment_m == 150.0 and png.png.emato_jerk_max_mps3 == 2.0
+    assert png.weights.values() == (0.0, 1e-4, 1e-4, 1e-4, 35.0)
+
+
+def test_resolved_drops_sections_of_other_kinds(tmp_path: Path) -> None:
+    resolved = scenario.load(write(tmp_path, "kind: png\n")).base.resolved()
+    assert "png" in resolved and not {"acc", "frenet", "traffic", "cycle", "window"} & set(resolved)
+
+
+@pytest.mark.parametrize(
+    ("preset", "vehicle", "expected"),
+    [
+        ("holistic", "truck", (0.0, 9.51, 9.51, 1.16, 38.91)),
+        ("Jerk", "truck", (0.0, 0.0, 0.0, 1.16, 0.0)),
+        ("general", "truck", (0.0, 9.51, 9.51, 1.16, 0.0)),
+        ("efficiency", "truck", (0.0, 0.0, 0.0, 0.0, 1.0)),
+        ("frenet_2024", "truck", (0.0, 5.0, 5.0, 0.1, 10.0)),
+        ("frenet_2024", "sedan", (0.0, 5.0, 5.0, 0.1, 2.0)),
+    ],
+)
+def test_weight_presets(tmp_path: Path, preset: str, vehicle: str, expected: tuple[float, ...]) -> None:
+    base = scenario.load(write(tmp_path, f"kind: frenet\nvehicle: {vehicle}\nweights: {preset}\n")).base
+    assert base.weights.values() == expected
+    assert base.weights.preset == preset.lower()
+
+
+def test_weight_preset_with_override_and_explicit_weights(tmp_path: Path) -> None:
+    base = scenario.load(write(tmp_path, "kind: acc\nweights: {preset: holistic, w_f: 5}\n")).base
+    assert base.weights.values() == (0.0, 9.51, 9.51, 1.16, 5.0)
+    # Without a preset key a mapping refines the kind's default preset; preset: null starts from zeros.
+    base = scenario.load(write(tmp_path, "kind: acc\nweights: {w_j: 2}\n")).base
+    assert base.weights.values() == (0.0, 14.51, 14.51, 2.0, 38.91) and base.weights.preset == "acc_2024"
+    base = scenario.load(write(tmp_path, "kind: acc\nweights: {preset: null, w_j: 2}\n")).base
+    assert base.weights.values() == (0.0, 0.0, 0.0, 2.0, 0.0) and base.weights.preset is None
+
+
+def test_sweep_resolves_vehicle_dependent_preset_per_run(tmp_path: Path) -> None:
+    loaded = scenario.load(write(tmp_path, "kind: frenet\nweights: frenet_2024\nsweep: {vehicle: [sedan, truck]}\n"))
+    assert [run.scenario.weights.w_f for run in loaded.runs] == [2.0, 10.0]
+    assert [run.run_id for run in loaded.runs] == ["vehicle-sedan", "vehicle-truck"]
+
+
+def test_sweep_expansion_order_ids_and_dotted_keys(tmp_path: Path) -> None:
+    loaded = scenario.load(
+        write(tmp_path, "kind: acc\nsweep:\n  slope: [flat, steep]\n  acc.d_min_m: [20, 40]\n  weights: [jerk, holistic]\n")
+    )
+    assert len(loaded.runs) == 8
+    first = loaded.runs[0]
+    assert first.run_id == "slope-flat__d_min_m-20__weights-jerk"
+    assert first.sweep_values == {"slope": "flat", "acc.d_min_m": 20, "weights": "jerk"}
+    assert (first.scenario.acc.d_min_m, first.scenario.weights.preset) == (20.0, "jerk")
+    assert loaded.runs[-1].scenario.slope == "steep" and loaded.runs[-1].scenario.acc.d_min_m == 40.0
+    assert len({run.run_id for run in loaded.runs}) == 8
+
+
+def test_overrides_parse_yaml_values(tmp_path: Path) -> None:
+    path = write(tmp_path, "kind: acc\nsweep: {vehicle: [sedan, truck]}\n")
+    loaded = scenario.load(path, ("horizon_s=4", "sweep.vehicle=[truck]", "acc.d_min_m=25", "weights.w_f=1", "window=[20, 80]"))
+    assert len(loaded.runs) == 1 and loaded.runs[0].scenario.vehicle == "truck"
+    assert loaded.base.horizon_steps == 40 and loaded.base.acc.d_min_m == 25.0
+    assert loaded.base.weights.w_f == 1.0 and loaded.base.weights.preset == "acc_2024"
+    assert loaded.base.window == (20.0, 80.0)
+
+
+def test_relative_paths_resolve_against_the_scenario_file(tmp_path: Path) -> None:
+    vehicle = (ROOT / "emato_sumo" / "data" / "vehicles" / "truck.yaml").read_text().replace("name: truck", "name: my_truck")
+    (tmp_path / "cars").mkdir()
+    (tmp_path / "cars" / "mine.yaml").write_text(vehicle)
+    (tmp_path / "hill.csv").write_text("distance_m,slope_rad\n0,0\n1000,0.01\n")
+    base = scenario.load(write(tmp_path, "kind: acc\nvehicle: cars/mine.yaml\nslope: hill.csv\n")).base
+    assert base.vehicle == str(tmp_path / "cars" / "mine.yaml")
+    assert base.slope == str(tmp_path / "hill.csv")
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "fragment"),
+    [
+        ("kind: acc\nalgoritm: EMATO-R\n", "algoritm", "unknown key"),
+        ("kind: bus\n", "kind", "'acc', 'png' or 'frenet'"),
+        ("vehicle: truck\n", "kind", "required key is missing"),
+        ("kind: acc\nalgorithm: QF-M\n", "algorithm", "allowed Quintic, EMATO-B, EMATO-R, EMATO-V, SUMO-IDM, SUMO-ACC"),
+        ("kind: acc\nacc: {d_min_m: -3}\n", "acc.d_min_m", "greater than 0"),
+        ("kind: acc\nacc: {gap: 3}\n", "acc.gap", "unknown key"),
+        ("kind: acc\nvehicle: bus\n", "vehicle", "use a preset (sedan, truck)"),
+        ("kind: acc\nweights: heavy\n", "weights.preset", "allowed holistic, acc_2024"),
+        ("kind: acc\nweights: {w_f: -1}\n", "weights.w_f", "greater than or equal to 0"),
+        ("kind: acc\nhorizon_s: 0.35\n", "horizon_s", "multiple"),
+        ("kind: acc\ncycle: FOO\n", "cycle", "unknown drive cycle 'FOO'"),
+        ("kind: acc\ncycle: missing.mat\nacc: {initial_gap_m: 20}\n", "cycle", "not found"),
+        ("kind: acc\nslope: hilly\n", "slope", "allowed flat, rolling, steep, rolling_fig"),
+        ("kind: acc\nwindow: [50, 10]\n", "window", "before end"),
+        ("kind: png\ncycle: HWFET\n", "cycle", "applies to kind acc only"),
+        ("kind: png\nacc: {}\n", "acc", "applies to kind acc only"),
+        ("kind: acc\ntraffic: {}\n", "traffic", "applies to kind frenet only"),
+        ("kind: acc\ncycle: my.csv\n", "acc.initial_gap_m", "set a number"),
+        ("kind: frenet\nfrenet: {start_lane: 3}\n", "traffic.lanes", "0, 1 and 2"),
+        ("kind: acc\nsweep: {vehcle: [sedan]}\n", "sweep.vehcle", "unknown scenario key"),
+        ("kind: acc\nsweep: {vehicle: []}\n", "sweep.vehicle", "at least one value"),
+        ("kind: acc\nsweep: {vehicle: [sedan, bus]}\n", "vehicle", "sweep run vehicle=bus"),
+        ("kind: frenet\nweights: frenet_2024\nvehicle: sedan\nsweep: {weights: [holistic, bogus]}\n", "weights.preset", "weights=bogus"),
+        ("- just\n- a list\n", None, "mapping"),
+        ("kind: [unclosed\n", None, "not valid YAML"),
+    ],
+)
+def test_errors_name_file_key_and_allowed(tmp_path: Path, text: str, key: str | None, fragment: str) -> None:
+    path = write(tmp_path, text)
+    error = error_of(path)
+    assert str(path) in str(error)
+    if key is not None:
+        assert error.key == key or f"{key}:" in str(error)
+    assert fragment in str(error)
+
+
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ("horizon_s", "expected key.path=value"),
+        ("acc..d=1", "expected key.path=value"),
+        ("horizon_s=[1,", "not valid YAML"),
+        ("traffic.lanes[3].lane=1", "no list entry [3]"),
+        ("dt_s.x=1", "not a mapping or list"),
+    ],
+)
+def test_override_errors_name_the_option(tmp_path: Path, override: str, fragment: str) -> None:
+    error = error_of(write(tmp_path, "kind: acc\ndt_s: 0.1\n"), (override,))
+    assert "--set" in str(error) and fragment in str(error)
+
+
+def test_missing_file_is_an_input_error(tmp_path: Path) -> None:
+    error = error_of(tmp_path / "nope.yaml")
+    assert "nope.yaml" in str(error) and "file not found" in str(error)
