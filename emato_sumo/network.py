@@ -4,7 +4,9 @@ Two roads (spec METHOD.md decision 5): ``single_lane``, a straight one-lane road
 ``SINGLE_LANE_LENGTH_M`` for car following, and ``three_lane``, the paper's curved highway
 (three 4 m lanes, the middle lane on the reference line). Each road is ONE edge whose 3-D
 shape samples the road every ``SHAPE_SPACING_M`` or closer, so SUMO's lane position on the
-reference lane equals the road distance ``s`` of the slope profile. Netconvert runs with
+reference lane equals the road distance ``s`` of the slope profile (to a few parts per
+million: SUMO measures the polyline, whose chords are slightly shorter than the curve;
+2.4 cm over the 3.8 km highway). Netconvert runs with
 ``--precision 4`` and grade smoothing off. The header netconvert writes is normalised (no
 timestamp, relative input names), so a rebuild reproduces the committed files byte for byte.
 
@@ -141,7 +143,7 @@ def build_standard_networks(directory: Path = NETWORK_DIR) -> list[Path]:
 
 
 @lru_cache(maxsize=16)
-def _lane_shape(net_path: Path, lane_id: str) -> np.ndarray:
+def _lane_shape(net_path: Path, lane_id: str, mtime_ns: int) -> np.ndarray:
     import sumolib
 
     net = sumolib.net.readNet(str(net_path), withInternal=False)
@@ -155,7 +157,10 @@ def lane_slope_profile(net_path: str | Path, lane_id: str) -> road.TabulatedProf
     linearly between midpoints (extrapolated linearly to both lane ends); elevations are
     the shape's own.
     """
-    shape = _lane_shape(Path(net_path).resolve(), lane_id)
+    path = Path(net_path).resolve()
+    if not path.is_file():
+        raise FileNotFoundError(f"SUMO network {path} not found")
+    shape = _lane_shape(path, lane_id, path.stat().st_mtime_ns)
     if shape.shape[1] < 3:
         raise ValueError(f"{net_path}: lane {lane_id} has no elevation (2-D shape)")
     seg = np.diff(shape, axis=0)

@@ -152,6 +152,17 @@ def _column(rows: list[dict[str, str]], column: str, path: Path) -> np.ndarray:
     return np.array(values)
 
 
+def _check_grade(s: np.ndarray, theta: np.ndarray, origin_m: float, path: Path, key: str) -> None:
+    grade = np.abs(np.tan(theta))
+    if np.any(grade > MAX_GRADE):
+        worst = int(np.argmax(grade))
+        raise InputError(
+            f"grade {100 * grade[worst]:.1f} % near distance {s[worst] + origin_m:g} m exceeds the allowed +-30 %",
+            source=path,
+            key=key,
+        )
+
+
 def read_csv(path: str | Path) -> TabulatedProfile:
     """Read a slope profile from a CSV file.
 
@@ -184,8 +195,8 @@ def read_csv(path: str | Path) -> TabulatedProfile:
     s = distance - distance[0]
     if "slope_rad" in header:
         theta = _column(rows, "slope_rad", path)
+        _check_grade(s, theta, distance[0], path, "slope_rad")
         s_table, start = s, START_ELEVATION_M
-        key = "slope_rad"
     else:
         elevation = _column(rows, "elevation_m", path)
         sine = np.diff(elevation) / steps
@@ -193,18 +204,10 @@ def read_csv(path: str | Path) -> TabulatedProfile:
             raise InputError("rises faster than the distance along the road (|dz/ds| >= 1)", source=path, key="elevation_m")
         theta_mid = np.arcsin(sine)
         s_mid = 0.5 * (s[1:] + s[:-1])
+        _check_grade(s_mid, theta_mid, distance[0], path, "elevation_m")
         s_table = np.concatenate(([0.0], s_mid, [s[-1]]))
         theta = np.concatenate(([theta_mid[0]], theta_mid, [theta_mid[-1]]))
         start = float(elevation[0])
-        key = "elevation_m"
-    grade = np.abs(np.tan(theta))
-    if np.any(grade > MAX_GRADE):
-        worst = int(np.argmax(grade))
-        raise InputError(
-            f"grade {100 * grade[worst]:.1f} % near distance {s_table[worst] + distance[0]:g} m exceeds the allowed +-30 %",
-            source=path,
-            key=key,
-        )
     return TabulatedProfile(
         name=path.stem, length_m=float(s[-1]), start_elevation_m=start, s_table_m=s_table, theta_table_rad=theta
     )

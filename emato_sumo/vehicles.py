@@ -164,6 +164,19 @@ class VehicleModel(StrictModel):
             data = {**data, "resistance": physical.road_load().model_dump()}
         return data
 
+    @model_validator(mode="after")
+    def _physical_matches_resistance(self) -> "VehicleModel":
+        if self.physical is not None:
+            implied = self.physical.road_load()
+            for name in ("k1_per_m", "k2_mps2", "k3_mps2"):
+                given, expected = getattr(self.road_load, name), getattr(implied, name)
+                if abs(given - expected) > 1e-9 * max(1.0, abs(expected)):
+                    raise ValueError(
+                        f"resistance.{name} = {given:g} contradicts the physical data, which give {expected:g}; "
+                        "give one of 'resistance' and 'physical', or make them agree"
+                    )
+        return self
+
     # -- physics -------------------------------------------------------------------------
 
     def resistance(self, v_mps: Any, slope_rad: Any) -> Any:
@@ -198,9 +211,16 @@ class VehicleModel(StrictModel):
         return self.fuel_rate_clamped(v_mps, a_t)
 
 
-@lru_cache(maxsize=None)
-def _load_file(path: Path) -> VehicleModel:
+@lru_cache(maxsize=64)
+def _parse_file(path: Path, mtime_ns: int) -> VehicleModel:
     return parse(VehicleModel, read_yaml(path), source=path)
+
+
+def _load_file(path: Path) -> VehicleModel:
+    """Parse a vehicle file once per modification (cached on path and mtime)."""
+    if not path.is_file():
+        raise InputError("vehicle file not found", source=path)
+    return _parse_file(path, path.stat().st_mtime_ns)
 
 
 def load(name_or_path: str | Path) -> VehicleModel:

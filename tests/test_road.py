@@ -214,8 +214,9 @@ def test_csv_grade_limit(tmp_path):
     err = _csv_error(tmp_path, "down.csv", "distance_m,slope_rad\n0,0\n10,-0.35\n")
     assert "slope_rad" in str(err) and "30" in str(err)
     # 3.5 m rise over 10 m of road: sin = 0.35, grade tan = 37.4 %.
-    err = _csv_error(tmp_path, "cliff.csv", "distance_m,elevation_m\n0,100\n10,103.5\n20,104\n")
+    err = _csv_error(tmp_path, "cliff.csv", "distance_m,elevation_m\n0,100\n10,100.5\n20,104\n30,104.5\n")
     assert "elevation_m" in str(err) and "37.4 %" in str(err)
+    assert "near distance 15 m" in str(err)  # the midpoint of the steep segment, not the first row
     err = _csv_error(tmp_path, "wall.csv", "distance_m,elevation_m\n0,100\n10,111\n")
     assert "elevation_m" in str(err)
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 from pathlib import Path
 
 import casadi as ca
@@ -375,6 +376,24 @@ def test_load_user_yaml_with_physical(tmp_path):
     assert model.resistance(20.0, 0.03) == pytest.approx(
         2.405e-4 * 400 + 0.07848 * math.cos(0.03) + 9.81 * math.sin(0.03), rel=1e-12
     )
+
+
+def test_physical_data_contradicting_resistance_is_an_error(tmp_path):
+    data = preset_dict("truck")
+    data["resistance"]["k1_per_m"] = 2e-4  # the physical data give 1.85e-4
+    with pytest.raises(InputError) as info:
+        vehicles.load(write_yaml(tmp_path / "odd.yaml", data))
+    assert "odd.yaml" in str(info.value) and "k1_per_m" in str(info.value) and "contradicts" in str(info.value)
+
+
+def test_an_edited_vehicle_file_is_read_again(tmp_path):
+    data = preset_dict("sedan")
+    path = write_yaml(tmp_path / "car.yaml", data)
+    assert vehicles.load(path).fuel.idle_mlps == 0.052
+    data["fuel"]["idle_mlps"] = 0.2
+    write_yaml(path, data)
+    os.utime(path, ns=(path.stat().st_atime_ns, path.stat().st_mtime_ns + 1_000_000))
+    assert vehicles.load(path).fuel.idle_mlps == 0.2
 
 
 def test_unknown_vehicle_name_lists_presets():
