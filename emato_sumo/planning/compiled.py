@@ -1,0 +1,67 @@
+"""Compiled NLP functions, cached on disk.
+
+CasADi can emit C code for the functions a solver evaluates (objective, constraints and
+their derivatives). Compiled once with the system C compiler and loaded from a shared
+library, they evaluate several times faster than CasADi's virtual machine. The library is
+cached under ``$EMATO_CACHE`` (default ``~/.cache/emato_sumo``), keyed by a hash of the C
+source, so each distinct problem is compiled once per machine (about 8 s). Set
+``EMATO_COMPILE=0`` to skip compilation (the solver then uses the uncompiled functions).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+log = logging.getLogger(__name__)
+
+COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def cache_dir() -> Path:
+    """Folder of the compiled libraries."""
+    return Path(os.environ.get("EMATO_CACHE", Path.home() / ".cache" / "emato_sumo")) / "nlp"
+
+
+def compilation_enabled() -> bool:
+    """False when ``EMATO_COMPILE=0`` or no C compiler is on the PATH."""
+    return os.environ.get("EMATO_COMPILE", "1") != "0" and shutil.which("gcc") is not None
+
+
+def compiled_library(solver: ca.Function) -> Path | None:
+    """Shared library with the NLP functions of ``solver``, compiled if not cached yet.
+
+    Returns ``None`` (after logging why) when compilation is disabled or fails.
+    """
+    if not compilation_enabled():
+        return None
+    with tempfile.TemporaryDirectory(prefix="emato_cg_") as work:
+        source = Path(work) / "nlp.c"
+        previous = os.getcwd()
+        os.chdir(work)  # CasADi writes generated code into the working directory
+        try:
+            solver.generate_dependencies(source.name, {"with_header": False})
+        finally:
+            os.chdir(previous)
+        code = source.read_text()
+        key = hashlib.sha256((code + " ".join(COMPILER_FLAGS) + ca.__version__).encode()).hexdigest()[:20]
+        target = cache_dir() / f"nlp_{key}.so"
+        if target.is_file():
+            return target
+        target.parent.mkdir(parents=True, exist_ok=True)
+        partial = target.with_suffix(f".{os.getpid()}.partial")
+        log.info("compiling NLP functions (%d kB of C) to %s", len(code) // 1024, target)
+        result = subprocess.run(["gcc", *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True)
+        if result.returncode != 0:
+            log.warning("compiling the NLP functions failed, using them uncompiled: %s", result.stderr.strip()[:500])
+            partial.unlink(missing_ok=True)
+            return None
+        os.replace(partial, target)
+        return target

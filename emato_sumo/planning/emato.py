@@ -1,0 +1,76 @@
+"""EMATO planning with a guaranteed plan: solve the NLP, fall back when it fails.
+
+Decision 10: every solver status is checked; when no solver returns a feasible optimum the
+planner uses the previous plan shifted by one step, or (with no previous plan) a
+bound-respecting roll-out of a reference trajectory, and counts a fallback.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from emato_sumo.planning.longitudinal import shifted
+from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
+from emato_sumo.planning.types import EgoState, Plan
+from emato_sumo.vehicles import VehicleModel
+
+log = logging.getLogger(__name__)
+
+SlopeLookup = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class SolveCounters:
+    """Per-planner statistics: solves, plans that came from a fallback, solve times [ms]."""
+
+    solves: int = 0
+    fallbacks: int = 0
+    solve_ms: list[float] = field(default_factory=list)
+
+
+def predicted_positions(previous: Plan | None, state: EgoState, n: int, dt_s: float) -> np.ndarray:
+    """Where the ego will be at the next ``n`` samples: the previous plan shifted by one
+    sample (its last position repeated), or the current speed held when there is none."""
+    if previous is not None and previous.n == n:
+        return np.append(previous.s_m[1:], previous.s_m[-1])
+    return state.s_m + max(state.v_mps, 0.0) * np.arange(n) * dt_s
+
+
+class EmatoPlanner:
+    """An :class:`EmatoNlp` with the fallback chain and statistics of one ego."""
+
+    def __init__(self, vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, solver: str = "sqp", **nlp_options: object):
+        self.vehicle = vehicle
+        self.nlp = EmatoNlp(vehicle, variant, n, dt_s, solver, **nlp_options)
+        self.previous: Plan | None = None
+        self.counters = SolveCounters()
+
+    @property
+    def n(self) -> int:
+        """Samples per plan."""
+        return self.nlp.n
+
+    def reset(self) -> None:
+        """Forget the previous plan and the solver's warm start."""
+        self.previous = None
+        self.nlp.reset()
+
+    def plan(self, inst: NlpInstance, reference: Callable[[], Plan]) -> Plan:
+        """Solve ``inst``; on failure return the shifted previous plan or ``reference()``."""
+        plan, outcome, elapsed_ms = self.nlp.timed_solve(inst)
+        self.counters.solves += 1
+        self.counters.solve_ms.append(elapsed_ms)
+        if plan is None:
+            self.counters.fallbacks += 1
+            reason = f"fallback after {outcome.status}"
+            if self.previous is not None:
+                plan = shifted(self.vehicle, self.previous, inst.slope_rad, status=f"{reason}: previous plan shifted", fallback=True, solve_ms=elapsed_ms)
+            else:
+                plan = reference().with_status(status=f"{reason}: reference", fallback=True, solve_ms=elapsed_ms)
+            log.info("%s: %s", self.nlp.variant.value, plan.status)
+        self.previous = plan
+        return plan

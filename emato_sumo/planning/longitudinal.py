@@ -1,0 +1,147 @@
+"""Longitudinal motion as plans: sampling polynomials, bookkeeping, bounds, fallbacks.
+
+Everything here uses the one physics definition of :mod:`emato_sumo.vehicles`: the
+resistance, the traction/brake split and the fuel model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from emato_sumo.planning.polynomials import Polynomial
+from emato_sumo.planning.types import EgoState, Plan
+from emato_sumo.vehicles import Limits, VehicleModel, transition
+
+BOUND_TOLERANCE = 1e-6
+
+
+def plan_from_motion(
+    vehicle: VehicleModel,
+    dt_s: float,
+    s_m: np.ndarray,
+    v_mps: np.ndarray,
+    a_mps2: np.ndarray,
+    jerk_mps3: np.ndarray,
+    slope_rad: np.ndarray,
+    **bookkeeping: object,
+) -> Plan:
+    """A :class:`Plan` from sampled motion; traction and brake follow from the force balance."""
+    a_t, a_b, _ = vehicle.traction_brake(v_mps, a_mps2, slope_rad)
+    return Plan(
+        dt_s=dt_s,
+        s_m=np.asarray(s_m, dtype=float),
+        v_mps=np.asarray(v_mps, dtype=float),
+        a_mps2=np.asarray(a_mps2, dtype=float),
+        jerk_mps3=np.asarray(jerk_mps3, dtype=float),
+        a_traction_mps2=np.asarray(a_t, dtype=float),
+        a_brake_mps2=np.asarray(a_b, dtype=float),
+        **bookkeeping,
+    )
+
+
+def sample_polynomial(poly: Polynomial, n: int, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Position, speed (clipped at 0 as the reference's ``Traj``), acceleration and jerk at ``k dt``."""
+    s, v, a, j = poly.states(np.arange(n) * dt_s)
+    return s, np.maximum(v, 0.0), a, j
+
+
+def fuel_ml(vehicle: VehicleModel, plan: Plan, slope_rad: np.ndarray, steps: int | None = None) -> float:
+    """Fuel [mL] of executing the first ``steps`` steps of ``plan`` (all but the last sample by default).
+
+    Decision 2: rate at the start of each step, ``a_t = max(0, a + a_r)``, idle clamp, Euler.
+    """
+    k = plan.n - 1 if steps is None else steps
+    rate = vehicle.executed_fuel_rate(plan.v_mps[:k], plan.a_mps2[:k], np.asarray(slope_rad)[:k])
+    return float(np.sum(rate) * plan.dt_s)
+
+
+def limit_violation(plan: Plan, limits: Limits, accel_bounds: tuple[float, float] | None = None, jerk_max: float | None = None) -> float:
+    """Largest violation of the vehicle bounds by ``plan`` (0 when every bound holds)."""
+    a_low, a_high = accel_bounds or limits.a_mps2
+    j_max = limits.jerk_max_mps3 if jerk_max is None else jerk_max
+    parts = [
+        limits.v_mps[0] - plan.v_mps, plan.v_mps - limits.v_mps[1],
+        a_low - plan.a_mps2, plan.a_mps2 - a_high,
+        limits.a_traction_mps2[0] - plan.a_traction_mps2, plan.a_traction_mps2 - limits.a_traction_mps2[1],
+        limits.a_brake_mps2[0] - plan.a_brake_mps2, plan.a_brake_mps2 - limits.a_brake_mps2[1],
+        np.abs(plan.jerk_mps3[:-1]) - j_max,
+    ]
+    return float(max(0.0, max(np.max(p) for p in parts)))
+
+
+def bounded_rollout(
+    vehicle: VehicleModel,
+    start: EgoState,
+    a_reference_mps2: np.ndarray,
+    slope_rad: np.ndarray,
+    dt_s: float,
+    accel_bounds: tuple[float, float] | None = None,
+    jerk_max: float | None = None,
+    **bookkeeping: object,
+) -> Plan:
+    """Follow a reference acceleration (one value per sample) as closely as the bounds allow.
+
+    Sample 0 keeps the start acceleration. Each further acceleration moves toward the
+    reference by at most ``jerk_max dt`` and stays inside the apparent-acceleration bounds,
+    the traction and brake bounds (through the resistance at the sample's speed and slope)
+    and a speed envelope: the acceleration is small enough to be ramped to zero at the jerk
+    limit before the speed leaves ``[v_min, v_max]`` (``|a| dt + a^2 / (2 j_max)`` within the
+    speed margin). Where the jerk limit and a physical bound still conflict (a start that
+    is already too fast or too slow), the physical bound wins. This is the fallback when no
+    solver result is usable.
+    """
+    limits = vehicle.limits
+    a_low, a_high = accel_bounds or limits.a_mps2
+    j_max = limits.jerk_max_mps3 if jerk_max is None else jerk_max
+    v_min, v_max = limits.v_mps
+    n = len(a_reference_mps2)
+    s, v, a = np.empty(n), np.empty(n), np.empty(n)
+    s[0], v[0], a[0] = start.s_m, start.v_mps, start.a_mps2
+    for k in range(n - 1):
+        s[k + 1], v_next, _ = transition(s[k], v[k], a[k], 0.0, dt_s)
+        v[k + 1] = min(max(v_next, v_min), v_max)
+        a_r = float(vehicle.resistance(v[k + 1], slope_rad[k + 1]))
+        low = max(a_low, -limits.a_brake_mps2[1] - a_r, -_envelope(v[k + 1] - v_min, j_max, dt_s))
+        high = min(a_high, limits.a_traction_mps2[1] - a_r, _envelope(v_max - v[k + 1], j_max, dt_s))
+        smooth = min(max(a_reference_mps2[k + 1], a[k] - j_max * dt_s), a[k] + j_max * dt_s)
+        a[k + 1] = min(max(smooth, low), high)
+    jerk = np.append(np.diff(a) / dt_s, 0.0)
+    return plan_from_motion(vehicle, dt_s, s, v, a, jerk, slope_rad, **bookkeeping)
+
+
+def _envelope(margin_mps: float, jerk_max: float, dt_s: float) -> float:
+    """Largest acceleration a >= 0 with ``a dt + a^2 / (2 j_max) <= margin``: enough room to
+    ramp it to zero at the jerk limit within a speed margin [m/s]."""
+    margin = max(margin_mps, 0.0)
+    return jerk_max * (-dt_s + float(np.sqrt(dt_s * dt_s + 2.0 * margin / jerk_max)))
+
+
+def shifted(vehicle: VehicleModel, plan: Plan, slope_rad: np.ndarray, **bookkeeping: object) -> Plan:
+    """``plan`` advanced by one step: its samples 1..N-1, then one more step holding the last
+    acceleration as far as the bounds allow (``slope_rad`` is the slope at the new samples)."""
+    last = EgoState(float(plan.s_m[-1]), float(plan.v_mps[-1]), float(plan.a_mps2[-1]))
+    tail = bounded_rollout(vehicle, last, np.full(2, last.a_mps2), slope_rad[-2:], plan.dt_s)
+    s = np.append(plan.s_m[1:], tail.s_m[1])
+    v = np.append(plan.v_mps[1:], tail.v_mps[1])
+    a = np.append(plan.a_mps2[1:], tail.a_mps2[1])
+    jerk = np.append(np.diff(a) / plan.dt_s, 0.0)
+    return plan_from_motion(vehicle, plan.dt_s, s, v, a, jerk, slope_rad, **bookkeeping)
+
+
+def execute_first_step(
+    state: EgoState, plan: Plan, a_applied_prev: float | None, jerk_max: float, dt_s: float
+) -> tuple[EgoState, float, float]:
+    """Apply a plan's first step to the vehicle (decision 3).
+
+    ``a_applied = clip(A0, a_prev +- jerk_max dt)`` (no clip on the first step), then
+    ``s' = s + v dt + a_applied dt^2 / 2``, ``v' = max(0, v + a_applied dt)`` and
+    ``a' = a_applied + J0 dt`` (the plan's own jerk integration). Returns the next state,
+    the applied acceleration [m/s^2] and the realised jerk ``(a_applied - a_prev) / dt``
+    [m/s^3] (0 on the first step).
+    """
+    a_applied = float(plan.a_mps2[0])
+    if a_applied_prev is not None:
+        a_applied = min(max(a_applied, a_applied_prev - jerk_max * dt_s), a_applied_prev + jerk_max * dt_s)
+    s_next, v_next, a_next = transition(state.s_m, state.v_mps, a_applied, float(plan.jerk_mps3[0]), dt_s)
+    jerk = 0.0 if a_applied_prev is None else (a_applied - a_applied_prev) / dt_s
+    return EgoState(s_next, max(0.0, v_next), a_next), a_applied, jerk

@@ -1,0 +1,91 @@
+"""Plain data passed between the co-simulation and the planners."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class EgoState:
+    """Longitudinal state: position ``s_m`` [m], speed ``v_mps`` [m/s], acceleration ``a_mps2`` [m/s^2]."""
+
+    s_m: float
+    v_mps: float
+    a_mps2: float
+
+
+@dataclass(frozen=True)
+class ObjectiveWeights:
+    """EMATO objective weights, named as in the paper: ``w = (w_v, w_a, w_b, w_j, w_f)``."""
+
+    w_v: float = 0.0
+    w_a: float = 0.0
+    w_b: float = 0.0
+    w_j: float = 0.0
+    w_f: float = 0.0
+
+    def as_tuple(self) -> tuple[float, float, float, float, float]:
+        """``(w_v, w_a, w_b, w_j, w_f)``."""
+        return (self.w_v, self.w_a, self.w_b, self.w_j, self.w_f)
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """A predicted vehicle over the horizon: positions [m], speeds [m/s], accelerations [m/s^2].
+
+    Sample ``k`` is at time ``k * dt`` after the current step.
+    """
+
+    s_m: np.ndarray
+    v_mps: np.ndarray
+    a_mps2: np.ndarray
+
+
+def constant_acceleration_prediction(s_m: float, v_mps: float, a_mps2: float, n: int, dt_s: float) -> Prediction:
+    """Constant-acceleration projection over ``n`` samples, speed kept >= 0 (decision 7).
+
+    Once the projected speed reaches zero the vehicle stays where it stopped.
+    """
+    tau = np.arange(n) * dt_s
+    if a_mps2 < 0 and v_mps + a_mps2 * tau[-1] < 0:
+        t_stop = v_mps / -a_mps2
+        moving = tau < t_stop
+        tau_eff = np.where(moving, tau, t_stop)
+        s = s_m + v_mps * tau_eff + 0.5 * a_mps2 * tau_eff**2
+        return Prediction(s, np.where(moving, v_mps + a_mps2 * tau, 0.0), np.where(moving, a_mps2, 0.0))
+    return Prediction(s_m + v_mps * tau + 0.5 * a_mps2 * tau**2, v_mps + a_mps2 * tau, np.full(n, float(a_mps2)))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned longitudinal trajectory on the grid ``t_k = k * dt_s`` (``k = 0 .. N-1``).
+
+    ``status`` is the solver's return status (or the name of the fallback used);
+    ``fallback`` is true when the plan did not come from a successful solve of the
+    planner's own problem; ``solve_ms`` is the wall time of the planning call.
+    """
+
+    dt_s: float
+    s_m: np.ndarray
+    v_mps: np.ndarray
+    a_mps2: np.ndarray
+    jerk_mps3: np.ndarray
+    a_traction_mps2: np.ndarray
+    a_brake_mps2: np.ndarray
+    status: str = "ok"
+    fallback: bool = False
+    solve_ms: float = 0.0
+    iterations: int = 0
+    objective: float = float("nan")
+    gap_slack_m: np.ndarray | None = field(default=None)
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return len(self.s_m)
+
+    def with_status(self, **changes: object) -> "Plan":
+        """A copy with some bookkeeping fields changed."""
+        return replace(self, **changes)

@@ -1,0 +1,200 @@
+"""The EMATO NLP: optimum vs IPOPT, bounds, dynamics, warm starts, fallbacks (no SUMO)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from emato_sumo import road, vehicles
+from emato_sumo.planning.acc import AccSpacing, EmatoAcc, QuinticAcc
+from emato_sumo.planning.emato import EmatoPlanner
+from emato_sumo.planning.longitudinal import bounded_rollout, execute_first_step, limit_violation, shifted
+from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
+from emato_sumo.planning.types import EgoState, ObjectiveWeights, constant_acceleration_prediction
+
+DT = 0.1
+N = 50
+WEIGHTS = ObjectiveWeights(0.0, 14.51, 14.51, 1.16, 38.91)
+SLOPE = road.named("rolling").slope_rad
+
+
+@pytest.fixture(scope="module")
+def truck() -> vehicles.VehicleModel:
+    return vehicles.load("truck")
+
+
+def leader_at(step: int) -> tuple[float, float, float]:
+    """A leader cruising at 15 m/s with a gentle speed wave (s, v, a)."""
+    t = step * DT
+    w = 2 * np.pi / 20
+    return 100.0 + 15.0 * t + 2.0 / w * (1 - np.cos(w * t)), 15.0 + 2.0 * np.sin(w * t), 2.0 * w * np.cos(w * t)
+
+
+def acc_instance(planner: EmatoAcc, ego: EgoState, step: int) -> NlpInstance:
+    leader = constant_acceleration_prediction(*leader_at(step), planner.n + 1, DT)
+    return planner.instance(ego, leader, SLOPE)
+
+
+def run_loop(planner, vehicle, steps: int):
+    """Closed loop behind the leader; yields (ego, leader prediction, plan) per step."""
+    ego, a_prev = EgoState(48.0, 15.0, 0.0), None
+    for step in range(steps):
+        leader = constant_acceleration_prediction(*leader_at(step), N + 1, DT)
+        plan = planner.plan(ego, leader, SLOPE)
+        yield ego, leader, plan
+        ego, a_prev, _ = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
+
+
+def assert_dynamics_exact(plan, tol: float = 1e-8) -> None:
+    s, v, a, j = plan.s_m, plan.v_mps, plan.a_mps2, plan.jerk_mps3
+    np.testing.assert_allclose(s[1:], s[:-1] + v[:-1] * DT + 0.5 * a[:-1] * DT**2, atol=tol)
+    np.testing.assert_allclose(v[1:], v[:-1] + a[:-1] * DT, atol=tol)
+    np.testing.assert_allclose(a[1:], a[:-1] + j[:-1] * DT, atol=tol)
+
+
+@pytest.mark.parametrize("algorithm", ["EMATO-B", "EMATO-R", "EMATO-V"])
+def test_acc_plans_match_ipopt_respect_bounds_and_integrate_exactly(truck, algorithm: str) -> None:
+    planner = EmatoAcc(truck, algorithm, AccSpacing(), WEIGHTS, N, DT)
+    nlp = planner.planner.nlp
+    gaps, compared = [], 0
+    ego, a_prev = EgoState(48.0, 15.0, 0.0), None
+    for step in range(40):
+        leader = constant_acceleration_prediction(*leader_at(step), N + 1, DT)
+        inst = planner.instance(ego, leader, SLOPE)
+        warm = nlp.warm_start
+        plan = planner.plan(ego, leader, SLOPE, inst)
+        assert limit_violation(plan, truck.limits) <= 1e-6
+        if not plan.fallback:
+            assert_dynamics_exact(plan)
+            if warm is not None and step % 10 == 5:
+                reference = nlp.solve_reference(inst, warm)
+                assert reference.success
+                gaps.append(abs(nlp.last_outcome.objective - reference.objective) / abs(reference.objective))
+                assert nlp.last_outcome.active_bounds(1e-5) == reference.active_bounds(1e-5)
+                compared += 1
+        ego, a_prev, _ = execute_first_step(ego, plan, a_prev, truck.limits.jerk_max_mps3, DT)
+    assert compared >= 3 and max(gaps) < 1e-6
+    assert planner.planner.counters.solves == 40
+
+
+def test_the_gap_band_holds_once_open(truck) -> None:
+    planner = EmatoAcc(truck, "EMATO-R", AccSpacing(), WEIGHTS, N, DT)
+    for ego, leader, plan in run_loop(planner, truck, 60):
+        gap = leader.s_m[: plan.n] - plan.s_m
+        assert gap.min() >= 30.0 - 1e-6 and gap.max() <= 230.0 + 1e-6
+        assert np.max(plan.gap_slack_m) <= 1e-6
+
+
+def test_a_gap_below_the_minimum_uses_the_slack_instead_of_failing(truck) -> None:
+    planner = EmatoAcc(truck, "EMATO-R", AccSpacing(), WEIGHTS, N, DT)
+    ego = EgoState(100.0 - 14.25, 15.0, 0.0)  # the HWFET start: 14.25 m behind the leader
+    leader = constant_acceleration_prediction(100.0, 15.0, 0.0, N + 1, DT)
+    plan = planner.plan(ego, leader, SLOPE)
+    assert not plan.fallback
+    assert plan.gap_slack_m[0] == pytest.approx(30.0 - 14.25, abs=1e-6)  # the gap now is what it is
+    gap = leader.s_m[:N] - plan.s_m
+    assert gap[-1] > gap[0]  # the plan opens the gap
+    assert np.all(gap + plan.gap_slack_m >= 30.0 - 1e-6)
+
+
+def test_warm_started_resolves_take_fewer_iterations_than_cold_ones(truck) -> None:
+    warm_nlp = EmatoNlp(truck, Variant.R, N, DT, "sqp", cold_solver="sqp")
+    planner = EmatoAcc(truck, "EMATO-R", AccSpacing(), WEIGHTS, N, DT)
+    ego = EgoState(48.0, 15.0, 0.0)
+    first = acc_instance(planner, ego, 0)
+    outcome, _ = warm_nlp.solve(first)
+    assert outcome.success
+    plan = warm_nlp.to_plan(outcome, first, 0.0, "sqp")
+    ego, _, _ = execute_first_step(ego, plan, None, truck.limits.jerk_max_mps3, DT)
+    second = acc_instance(planner, ego, 1)
+    warm, _ = warm_nlp.solve(second)
+    cold, _ = EmatoNlp(truck, Variant.R, N, DT, "sqp", cold_solver="sqp").solve(second)
+    assert warm.success and cold.success
+    assert warm.iterations < cold.iterations
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-8)
+
+
+def test_an_infeasible_instance_falls_back_within_bounds_and_is_counted(truck) -> None:
+    planner = EmatoPlanner(truck, Variant.FRENET, 51, DT)
+    ego = EgoState(0.0, 15.0, 0.0)
+    theta = np.zeros(51)
+    # 300 m in 5 s ending at 15 m/s is out of reach with a <= 2 m/s^2 and v <= 27 m/s.
+    inst = NlpInstance(start=ego, slope_rad=theta, weights=WEIGHTS, end_s_m=300.0, end_v_mps=15.0, end_a_mps2=0.0)
+    reference = lambda: bounded_rollout(truck, ego, np.full(51, 2.0), theta, DT)  # noqa: E731
+    plan = planner.plan(inst, reference)
+    assert plan.fallback and "fallback" in plan.status and planner.counters.fallbacks == 1
+    assert limit_violation(plan, truck.limits) <= 1e-9
+    # The next failure shifts the previous (fallback) plan.
+    later = planner.plan(NlpInstance(start=EgoState(float(plan.s_m[1]), float(plan.v_mps[1]), float(plan.a_mps2[1])), slope_rad=theta, weights=WEIGHTS, end_s_m=310.0, end_v_mps=15.0, end_a_mps2=0.0), reference)
+    assert later.fallback and "previous plan shifted" in later.status and planner.counters.fallbacks == 2
+    np.testing.assert_allclose(later.s_m[:-1], plan.s_m[1:])
+    assert limit_violation(later, truck.limits) <= 1e-9
+
+
+def test_bounded_rollout_respects_every_bound_even_for_a_wild_reference(truck) -> None:
+    rng = np.random.default_rng(3)
+    reference = rng.uniform(-8, 8, 300)
+    plan = bounded_rollout(truck, EgoState(0.0, 2.0, 0.0), reference, SLOPE(np.linspace(0, 2000, 300)), DT)
+    assert limit_violation(plan, truck.limits) <= 1e-9
+    assert_dynamics_exact(plan)
+
+
+def test_shifted_plan_keeps_the_bounds_and_the_samples(truck) -> None:
+    base = bounded_rollout(truck, EgoState(0.0, 25.0, 1.5), np.full(50, 2.0), np.zeros(50), DT)
+    assert limit_violation(base, truck.limits) <= 1e-9 and base.v_mps.max() == pytest.approx(27.0, abs=0.02)
+    moved = shifted(truck, base, np.zeros(50))
+    np.testing.assert_allclose(moved.s_m[:-1], base.s_m[1:])
+    assert limit_violation(moved, truck.limits) <= 1e-9
+    assert moved.v_mps[-1] <= 27.0
+
+
+def test_execute_first_step_clips_the_acceleration_jump_and_integrates(truck) -> None:
+    plan = bounded_rollout(truck, EgoState(0.0, 10.0, 1.5), np.full(5, 1.5), np.zeros(5), DT)
+    state, applied, jerk = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, a_applied_prev=0.0, jerk_max=5.0, dt_s=DT)
+    assert applied == pytest.approx(0.5) and jerk == pytest.approx(5.0)
+    assert state.s_m == pytest.approx(10.0 * DT + 0.5 * 0.5 * DT**2)
+    assert state.v_mps == pytest.approx(10.0 + 0.5 * DT)
+    first, applied, jerk = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, None, 5.0, DT)
+    assert applied == 1.5 and jerk == 0.0
+
+
+def test_quintic_baseline_reaches_the_acc_target(truck) -> None:
+    spacing = AccSpacing()
+    planner = QuinticAcc(truck, spacing, N, DT)
+    leader = constant_acceleration_prediction(150.0, 15.0, 0.2, N + 1, DT)
+    plan = planner.plan(EgoState(90.0, 14.0, 0.0), leader, SLOPE)
+    assert plan.n == N and plan.s_m[0] == 90.0
+    # Extrapolating the last sample by one step lands on the target T = N dt = 5 s ahead.
+    target_s, target_v, _ = spacing.target(leader, N)
+    assert target_s == pytest.approx(150.0 + 15.0 * 5 + 0.5 * 0.2 * 25 - (1.5 * (15.0 + 0.2 * 5) + 30.0))
+    assert plan.v_mps[-1] == pytest.approx(target_v, abs=0.2)
+
+
+@pytest.mark.parametrize("variant", list(Variant))
+def test_missing_instance_data_is_a_clear_error(truck, variant: Variant) -> None:
+    nlp = EmatoNlp(truck, variant, 10, DT, "ipopt")
+    inst = NlpInstance(start=EgoState(0.0, 10.0, 0.0), slope_rad=np.zeros(10), weights=WEIGHTS)
+    if variant is Variant.V:
+        with pytest.raises(ValueError, match="leader"):
+            nlp.solve(inst)
+    else:
+        with pytest.raises(ValueError, match="needs the"):
+            nlp.solve(inst)
+
+
+def test_unknown_solver_is_rejected(truck) -> None:
+    with pytest.raises(ValueError, match="allowed sqp, ipopt"):
+        EmatoNlp(truck, Variant.R, N, DT, "snopt")
+
+
+def test_compiled_functions_give_the_same_solution(truck, tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("EMATO_CACHE", str(tmp_path))
+    inst = NlpInstance(start=EgoState(0.0, 15.0, 0.0), slope_rad=SLOPE(np.linspace(0, 29, 20)), weights=WEIGHTS,
+                       end_s_m=29.0, end_v_mps=15.5, end_a_mps2=0.0)
+    monkeypatch.setenv("EMATO_COMPILE", "0")
+    plain = EmatoNlp(truck, Variant.FRENET, 20, DT, "sqp", cold_solver="sqp").solve(inst)[0]
+    monkeypatch.setenv("EMATO_COMPILE", "1")
+    compiled = EmatoNlp(truck, Variant.FRENET, 20, DT, "sqp", cold_solver="sqp").solve(inst)[0]
+    assert list((tmp_path / "nlp").glob("nlp_*.so")), "the compiled library is cached"
+    assert plain.success and compiled.success
+    np.testing.assert_allclose(compiled.x, plain.x, atol=1e-9)

@@ -1,0 +1,61 @@
+"""Cruise control and pulse-and-glide planners (decision 12), without SUMO."""
+
+import numpy as np
+import pytest
+
+from emato_sumo import vehicles
+from emato_sumo.planning.longitudinal import fuel_ml, limit_violation
+from emato_sumo.planning.png import EmatoPng, Segment, cruise_plan, energy_quintic, quintic_candidates
+from emato_sumo.planning.types import EgoState, ObjectiveWeights
+
+DT = 0.1
+SEGMENT = Segment(150.0, 20.0)
+FLAT = lambda s: np.zeros_like(np.asarray(s, dtype=float))  # noqa: E731
+START = EgoState(0.0, 20.0, 0.0)
+
+
+@pytest.fixture(scope="module")
+def truck():
+    return vehicles.load("truck")
+
+
+def test_cruise_plan_is_constant_speed(truck) -> None:
+    plan = cruise_plan(truck, START, SEGMENT, DT, FLAT)
+    assert plan.n == 76  # 7.5 s of 0.1 s steps, both ends
+    np.testing.assert_allclose(plan.v_mps, 20.0, atol=1e-9)
+    assert plan.s_m[-1] == pytest.approx(150.0)
+    # Flat cruise at 20 m/s: f_r(20, k1 20^2 + k2) * 7.5 s.
+    rate = truck.fuel_rate_clamped(20.0, truck.resistance(20.0, 0.0))
+    assert fuel_ml(truck, plan, np.zeros(plan.n)) == pytest.approx(rate * 7.5)
+
+
+def test_energy_quintic_is_the_least_fuel_jerk_feasible_candidate(truck) -> None:
+    durations = np.unique(np.round(np.append(np.arange(6.75, 11.25 - 1e-9, 0.1), 7.5), 9))
+    candidates = quintic_candidates(truck, START, SEGMENT, durations, DT, FLAT)
+    assert len(candidates) == 46  # 6.75 ... 11.15 s and 7.5 s (the CC duration)
+    # The end times far from 7.5 s need more jerk; with a 0.5 m/s^3 limit some are over-jerky.
+    limit = 0.5
+    feasible = [p for p in candidates if np.max(np.abs(p.jerk_mps3)) <= limit]
+    assert 0 < len(feasible) < len(candidates)
+    best = energy_quintic(truck, START, SEGMENT, DT, FLAT, jerk_max=limit)
+    fuels = [fuel_ml(truck, p, np.zeros(p.n)) for p in feasible]
+    assert fuel_ml(truck, best, np.zeros(best.n)) == pytest.approx(min(fuels))
+    assert np.max(np.abs(best.jerk_mps3)) <= limit
+
+
+def test_no_feasible_candidate_is_a_clear_error(truck) -> None:
+    with pytest.raises(ValueError, match="no jerk-feasible"):
+        energy_quintic(truck, EgoState(0.0, 5.0, 0.0), SEGMENT, DT, FLAT, jerk_max=0.01)
+
+
+def test_emato_png_beats_cruise_control_on_the_same_segment(truck) -> None:
+    weights = ObjectiveWeights(0.0, 1e-4, 1e-4, 1e-4, 35.0)
+    planner = EmatoPng(truck, SEGMENT, weights, DT)
+    plan = planner.plan(START, FLAT)
+    assert not plan.fallback
+    assert plan.s_m[-1] == pytest.approx(150.0, abs=1e-6) and plan.v_mps[-1] == pytest.approx(20.0, abs=1e-6)
+    assert limit_violation(plan, truck.limits, accel_bounds=(-5.0, 5.0), jerk_max=2.0) <= 1e-6
+    cruise = cruise_plan(truck, START, SEGMENT, DT, FLAT)
+    emato_fuel, cruise_fuel = (fuel_ml(truck, p, np.zeros(p.n)) for p in (plan, cruise))
+    assert emato_fuel < cruise_fuel  # same time, same distance, less fuel
+    assert np.ptp(plan.v_mps) > 0.05  # it does not simply cruise
