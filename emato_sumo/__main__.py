@@ -80,14 +80,13 @@ def _validate(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from emato_sumo import scenario
+    from emato_sumo.progress import progress_bars, print_summary
+    from emato_sumo.run import execute_file
 
     loaded = scenario.load(args.scenario, args.overrides)
-    print(
-        f"{args.scenario}: valid ({len(loaded.runs)} run(s)), but running scenarios is not available yet: "
-        "the SUMO co-simulation loop is still being built. Use `python -m emato_sumo validate` to check a file.",
-        file=sys.stderr,
-    )
-    return EXIT_FAILURE
+    summary = execute_file(loaded, args.out, args.gui, progress_bars)
+    print_summary(summary, loaded, args.out)
+    return 0
 
 
 def _networks(args: argparse.Namespace) -> int:

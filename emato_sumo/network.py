@@ -16,6 +16,7 @@ lane's 3-D shape), not from the profile formula, so any SUMO network with elevat
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import re
@@ -131,6 +132,16 @@ def build_network(geometry: RoadGeometry, out_path: Path, spacing_m: float = SHA
         os.replace(partial, out_path)
     log.info("wrote %s", out_path)
     return out_path
+
+
+def cached_network(kind: str, profile: road.SlopeProfile) -> Path:
+    """The network of road ``kind`` with a user profile, built once into the cache folder
+    (``$EMATO_CACHE``, default ``~/.cache/emato_sumo``), keyed by the profile's samples."""
+    grid = np.arange(0.0, profile.length_m, 1.0)
+    key = hashlib.sha256(np.round(profile.slope_rad(grid), 12).tobytes() + kind.encode()).hexdigest()[:16]
+    base = Path(os.environ.get("EMATO_CACHE", Path.home() / ".cache" / "emato_sumo"))
+    path = base / "networks" / f"{kind}_{profile.name}_{key}.net.xml"
+    return path if path.is_file() else build_network(road_geometry(kind, profile), path)
 
 
 def build_standard_networks(directory: Path = NETWORK_DIR) -> list[Path]:

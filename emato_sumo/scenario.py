@@ -100,6 +100,10 @@ class AccSettings(StrictModel):
     initial_gap_m: float | Literal["paper"] = Field(
         default="paper", description="gap at the start; 'paper' = the reference's effective gap per cycle"
     )
+    speed_tracking_weight: float | None = Field(
+        default=None, ge=0, description="EMATO-V's w_v; null = 0.01 w_j as the reference"
+    )
+    platoon_size: int = Field(default=1, ge=1, le=50, description="egos in a row behind the leader")
 
     @field_validator("initial_gap_m")
     @classmethod
@@ -190,6 +194,7 @@ class Scenario(StrictModel):
     window: Literal["paper", "full"] | tuple[float, float] | None = None
     horizon_s: float = Field(default=5.0, gt=0)
     dt_s: float = Field(default=0.1, gt=0)
+    solver: Literal["sqp", "ipopt"] = Field(default="sqp", description="NLP solver of the EMATO algorithms")
     weights: Weights
     network: str | None = Field(default=None, description="SUMO network; default: the standard one")
     acc: AccSettings | None = None

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 from emato_sumo.planning.emato import EmatoPlanner, SlopeLookup, predicted_positions
@@ -57,8 +58,10 @@ class QuinticAcc:
         self.vehicle, self.spacing, self.n, self.dt_s = vehicle, spacing, n, dt_s
 
     def plan(self, ego: EgoState, leader: Prediction, slope: SlopeLookup) -> Plan:
-        """The quintic plan for this step."""
-        return quintic_to_target(self.vehicle, ego, leader, self.spacing, self.n, self.dt_s, slope)
+        """The quintic plan for this step (``solve_ms`` = its computation time)."""
+        start = time.perf_counter()
+        plan = quintic_to_target(self.vehicle, ego, leader, self.spacing, self.n, self.dt_s, slope)
+        return plan.with_status(solve_ms=1e3 * (time.perf_counter() - start))
 
 
 class EmatoAcc:

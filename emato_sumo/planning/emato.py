@@ -2,7 +2,10 @@
 
 Decision 10: every solver status is checked; when no solver returns a feasible optimum the
 planner uses the previous plan shifted by one step, or (with no previous plan) a
-bound-respecting roll-out of a reference trajectory, and counts a fallback.
+bound-respecting roll-out of a reference trajectory, and counts a fallback. A previous plan
+is shifted for at most half a horizon of consecutive failures; after that the shifted plan
+would be mostly extrapolation, and the reference roll-out (which keeps steering toward the
+current target) takes over.
 """
 
 from __future__ import annotations
@@ -48,6 +51,7 @@ class EmatoPlanner:
         self.nlp = EmatoNlp(vehicle, variant, n, dt_s, solver, **nlp_options)
         self.previous: Plan | None = None
         self.counters = SolveCounters()
+        self._consecutive_fallbacks = 0
 
     @property
     def n(self) -> int:
@@ -57,6 +61,7 @@ class EmatoPlanner:
     def reset(self) -> None:
         """Forget the previous plan and the solver's warm start."""
         self.previous = None
+        self._consecutive_fallbacks = 0
         self.nlp.reset()
 
     def plan(self, inst: NlpInstance, reference: Callable[[], Plan]) -> Plan:
@@ -66,11 +71,14 @@ class EmatoPlanner:
         self.counters.solve_ms.append(elapsed_ms)
         if plan is None:
             self.counters.fallbacks += 1
+            self._consecutive_fallbacks += 1
             reason = f"fallback after {outcome.status}"
-            if self.previous is not None:
+            if self.previous is not None and self._consecutive_fallbacks <= self.n // 2:
                 plan = shifted(self.vehicle, self.previous, inst.slope_rad, status=f"{reason}: previous plan shifted", fallback=True, solve_ms=elapsed_ms)
             else:
                 plan = reference().with_status(status=f"{reason}: reference", fallback=True, solve_ms=elapsed_ms)
             log.info("%s: %s", self.nlp.variant.value, plan.status)
+        else:
+            self._consecutive_fallbacks = 0
         self.previous = plan
         return plan

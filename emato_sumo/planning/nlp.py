@@ -58,6 +58,7 @@ DISTANCE_SMOOTHING_M = 1.0
 DEFAULT_GAP_PENALTY = 1e4  # per metre of gap violation and sample (exact L1 penalty)
 FEASIBILITY_TOLERANCE = 1e-6  # relative to 1 + |bound|
 IPOPT_TOLERANCE = 1e-8
+IPOPT_MAX_ITER = 500  # a rescue that needs more is of no use 0.1 s later (infeasible instances)
 SOLVERS = ("sqp", "ipopt")
 N_SCALARS = 8  # w_v, w_a, w_b, w_j, w_f, rho, gap_min, gap_max
 N_BOUNDS = 9  # s0, v0, a0, then low/high of s, v, a at the last sample
@@ -267,8 +268,11 @@ class EmatoNlp:
             row = self.fields.index(field)
             if field in fixed_start:
                 lbx[row, 0] = ubx[row, 0] = q[i]
-            lbx[row, n - 1] = ca.fmax(lbx[row, n - 1], q[3 + 2 * i])
-            ubx[row, n - 1] = ca.fmin(ubx[row, n - 1], q[4 + 2 * i])
+            # End bounds inside the variable's own bounds (a leader's acceleration of
+            # 2 + 1e-15 m/s^2 as an end target must not make lbx > ubx).
+            low, high = lbx[row, n - 1], ubx[row, n - 1]
+            lbx[row, n - 1] = ca.fmin(ca.fmax(q[3 + 2 * i], low), high)
+            ubx[row, n - 1] = ca.fmax(ca.fmin(q[4 + 2 * i], high), low)
         x0 = ca.fmin(ca.fmax(x0, lbx), ubx)
         flat = lambda m: ca.reshape(m, -1, 1)  # noqa: E731 - column-major: stage after stage
         prepare = ca.Function(
@@ -469,7 +473,8 @@ def _make_solver(name: str, nlp: dict) -> ca.Function:
         tol = IPOPT_TOLERANCE if name == "ipopt" else 1e-11
         # No bound relaxation: with the L1 gap penalty, IPOPT's default relaxation (1e-8 of a
         # bound) would let every slack go slightly negative and bias the objective.
-        options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": tol, "ipopt.bound_relax_factor": 0.0}
+        options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": tol,
+                   "ipopt.bound_relax_factor": 0.0, "ipopt.max_iter": IPOPT_MAX_ITER if name == "ipopt" else 3000}
         return ca.nlpsol(f"emato_{name}", "ipopt", nlp, options)
     solver = ca.nlpsol("emato_sqp", "sqpmethod", nlp, dict(_SQP_OPTIONS))
     library = compiled_library(solver)

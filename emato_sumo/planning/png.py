@@ -13,6 +13,8 @@ state reached at its start and executed without replanning.
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,3 +118,29 @@ class EmatoPng:
         )
         self.planner.reset()  # segments are independent problems: each starts from the CC guess
         return self.planner.plan(inst, lambda: bounded_rollout(self.vehicle, start, reference.a_mps2[:n], inst.slope_rad, self.dt_s))
+
+
+class SegmentedPlanner:
+    """Plans once per segment and executes that plan step by step until the segment ends.
+
+    ``plan_segment(start, slope)`` makes a segment's plan; :meth:`plan` returns the rest of
+    the current plan each step (so the loop executes it like any other plan) and plans the
+    next segment from the state reached once the current one is used up.
+    """
+
+    def __init__(self, plan_segment: Callable[[EgoState, SlopeLookup], Plan]):
+        self.plan_segment = plan_segment
+        self._plan: Plan | None = None
+        self._k = 0
+
+    def plan(self, ego: EgoState, leader: object, slope: SlopeLookup) -> Plan:
+        """This step's plan: a new segment plan at segment starts, else the continuation."""
+        if self._plan is None or self._k >= self._plan.n - 1:
+            start = time.perf_counter()
+            planned = self.plan_segment(ego, slope)
+            self._plan, self._k = planned.with_status(solve_ms=1e3 * (time.perf_counter() - start)), 0
+            current = self._plan
+        else:
+            current = self._plan.tail(self._k)
+        self._k += 1
+        return current

@@ -64,7 +64,8 @@ class Plan:
 
     ``status`` is the solver's return status (or the name of the fallback used);
     ``fallback`` is true when the plan did not come from a successful solve of the
-    planner's own problem; ``solve_ms`` is the wall time of the planning call.
+    planner's own problem; ``solve_ms`` is the wall time of the planning call (NaN for the
+    continuation of an earlier plan).
     """
 
     dt_s: float
@@ -89,3 +90,12 @@ class Plan:
     def with_status(self, **changes: object) -> "Plan":
         """A copy with some bookkeeping fields changed."""
         return replace(self, **changes)
+
+    def tail(self, k: int) -> "Plan":
+        """The plan from sample ``k`` on (a continuation: ``solve_ms`` is NaN, nothing was solved)."""
+        slack = None if self.gap_slack_m is None else self.gap_slack_m[k:]
+        return replace(
+            self, s_m=self.s_m[k:], v_mps=self.v_mps[k:], a_mps2=self.a_mps2[k:], jerk_mps3=self.jerk_mps3[k:],
+            a_traction_mps2=self.a_traction_mps2[k:], a_brake_mps2=self.a_brake_mps2[k:], gap_slack_m=slack,
+            solve_ms=float("nan"),
+        )

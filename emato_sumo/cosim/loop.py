@@ -1,0 +1,203 @@
+"""The co-simulation loop: observe -> predict -> plan -> actuate -> record, every step.
+
+Controllers decide each vehicle's motion for the next step from what SUMO shows now:
+drive-cycle leaders replay their cycle, planned egos run their planner and execute the
+plan's first step (decision 3), SUMO-driven egos leave the step to SUMO's car following.
+The loop observes every vehicle before the step, lets every controller act, steps SUMO and
+observes again; :func:`build_timeseries` turns the observations into the output contract's
+rows with the shared physics (decision 2).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from emato_sumo.cosim.session import SumoSession
+from emato_sumo.cycles import LeaderProfile
+from emato_sumo.planning.longitudinal import execute_first_step
+from emato_sumo.planning.types import EgoState, Plan, Prediction, constant_acceleration_prediction
+from emato_sumo.vehicles import VehicleModel
+
+SlopeLookup = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class StepInfo:
+    """What a planned ego's controller reports for one step."""
+
+    solve_ms: float = float("nan")
+    status: str = ""
+    fallback: bool = False
+    planned_s_m: float = float("nan")
+
+
+class World:
+    """SUMO's current state as the controllers see it: positions, speeds, accelerations."""
+
+    def __init__(self, session: SumoSession, dt_s: float, initial_accel: dict[str, float]):
+        self.session, self.dt_s = session, dt_s
+        self.accel = dict(initial_accel)  # realised over the last step [m/s^2]
+        self.speed = {vid: session.speed_mps(vid) for vid in initial_accel}
+        self.position = {vid: session.lane_position_m(vid) for vid in initial_accel}
+
+    def refresh(self) -> None:
+        """Read positions and speeds after a step; accelerations from the speed change."""
+        for vid in self.speed:
+            speed = self.session.speed_mps(vid)
+            self.accel[vid] = (speed - self.speed[vid]) / self.dt_s
+            self.speed[vid] = speed
+            self.position[vid] = self.session.lane_position_m(vid)
+
+    def predict(self, vehicle_id: str, n: int) -> Prediction:
+        """Constant-acceleration prediction of a vehicle over ``n`` samples (decision 7)."""
+        return constant_acceleration_prediction(self.position[vehicle_id], self.speed[vehicle_id], self.accel[vehicle_id], n, self.dt_s)
+
+
+class CycleLeader:
+    """Replays a drive cycle: commands the cycle's speed of the next sample every step."""
+
+    role = "leader"
+
+    def __init__(self, vehicle_id: str, profile: LeaderProfile):
+        self.vehicle_id, self.profile = vehicle_id, profile
+        self.algorithm = f"cycle:{profile.name}"
+        self.leader_id: str | None = None
+        self.initial_accel = float(profile.a_mps2[0])
+
+    def act(self, world: World, k: int) -> StepInfo | None:
+        world.session.command_speed(self.vehicle_id, float(self.profile.v_mps[k + 1]))
+        return None
+
+
+class PlannedEgo:
+    """An ego driven by a planner: ``planner.plan(ego, leader prediction, slope) -> Plan``."""
+
+    role = "ego"
+
+    def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, planner, horizon: int,
+                 slope: SlopeLookup, leader_id: str | None, initial_accel: float = 0.0):
+        self.vehicle_id, self.algorithm, self.vehicle, self.planner = vehicle_id, algorithm, vehicle, planner
+        self.horizon, self.slope, self.leader_id = horizon, slope, leader_id
+        self.initial_accel = initial_accel
+        self._accel = initial_accel  # the plan-integrated acceleration state (decision 3)
+        self._applied: float | None = None
+
+    def act(self, world: World, k: int) -> StepInfo:
+        ego = EgoState(world.position[self.vehicle_id], world.speed[self.vehicle_id], self._accel)
+        leader = world.predict(self.leader_id, self.horizon + 1) if self.leader_id else None
+        plan: Plan = self.planner.plan(ego, leader, self.slope)
+        state, self._applied, _ = execute_first_step(ego, plan, self._applied, self.vehicle.limits.jerk_max_mps3, world.dt_s)
+        self._accel = state.a_mps2
+        world.session.command_speed(self.vehicle_id, state.v_mps)
+        return StepInfo(plan.solve_ms, plan.status, plan.fallback, state.s_m)
+
+
+class SumoDrivenEgo:
+    """An ego driven by SUMO's own car-following model (recorded and scored the same way)."""
+
+    role = "ego"
+
+    def __init__(self, vehicle_id: str, algorithm: str, leader_id: str | None):
+        self.vehicle_id, self.algorithm, self.leader_id = vehicle_id, algorithm, leader_id
+        self.initial_accel = 0.0
+
+    def act(self, world: World, k: int) -> StepInfo | None:
+        return None
+
+
+@dataclass
+class Observations:
+    """Raw per-step observations of every vehicle, columns of equal length per vehicle."""
+
+    dt_s: float
+    columns: dict[str, dict[str, list]] = field(default_factory=dict)
+
+    def add(self, vehicle_id: str, **values: object) -> None:
+        store = self.columns.setdefault(vehicle_id, {})
+        for key, value in values.items():
+            store.setdefault(key, []).append(value)
+
+
+def simulate(
+    session: SumoSession,
+    controllers: Sequence,
+    steps: int,
+    dt_s: float,
+    stop: Callable[[World, int], bool] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> Observations:
+    """Run up to ``steps`` steps (or until ``stop(world, k)``) and return the observations."""
+    world = World(session, dt_s, {c.vehicle_id: c.initial_accel for c in controllers})
+    observed = Observations(dt_s)
+    for k in range(steps):
+        before = {}
+        for c in controllers:
+            vid = c.vehicle_id
+            x, y, z = session.position_3d(vid)
+            before[vid] = dict(time_s=k * dt_s, s_m=world.position[vid], v_mps=world.speed[vid], x_m=x, y_m=y, z_m=z,
+                               lane_index=session.lane_index(vid))
+        infos = {c.vehicle_id: c.act(world, k) for c in controllers}
+        session.step()
+        world.refresh()
+        for c in controllers:
+            vid = c.vehicle_id
+            info = infos[vid] or StepInfo()
+            leader_gap = world_gap(before, c.leader_id, vid)
+            observed.add(vid, **before[vid], v_next_mps=world.speed[vid], sumo_fuel_mgps=session.fuel_mgps(vid),
+                         gap_m=leader_gap, leader_id=c.leader_id or "", solve_ms=info.solve_ms,
+                         solver_status=info.status, fallback=info.fallback,
+                         plan_error_m=world.position[vid] - info.planned_s_m)
+        if progress is not None:
+            progress(k)
+        if stop is not None and stop(world, k):
+            break
+    return observed
+
+
+def world_gap(before: dict[str, dict], leader_id: str | None, vehicle_id: str) -> float:
+    """Leader position minus own position at the start of the step [m] (front to front)."""
+    if not leader_id:
+        return float("nan")
+    return before[leader_id]["s_m"] - before[vehicle_id]["s_m"]
+
+
+def build_timeseries(
+    observed: Observations,
+    controllers: Sequence,
+    vehicle: VehicleModel,
+    slope: SlopeLookup,
+    run_id: str,
+    cycle: str,
+) -> pd.DataFrame:
+    """The output contract's rows from the observations, with the shared physics.
+
+    Acceleration = SUMO's realised speed change over the step; jerk = its change (0 first);
+    fuel rate at the start of the step with ``a_t = max(0, a + a_r)`` and the idle clamp;
+    ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2).
+    """
+    frames = []
+    dt = observed.dt_s
+    for c in controllers:
+        data = {key: np.asarray(values) for key, values in observed.columns[c.vehicle_id].items()}
+        v = data["v_mps"]
+        a = (data["v_next_mps"] - v) / dt
+        jerk = np.concatenate(([0.0], np.diff(a) / dt))
+        theta = slope(data["s_m"])
+        a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
+        rate = vehicle.fuel_rate_clamped(v, a_t)
+        frame = pd.DataFrame({
+            "run_id": run_id, "cycle": cycle, "time_s": np.round(data["time_s"], 9), "vehicle_id": c.vehicle_id,
+            "role": c.role, "algorithm": c.algorithm, "lane_index": data["lane_index"], "s_m": data["s_m"],
+            "d_m": 0.0, "x_m": data["x_m"], "y_m": data["y_m"], "z_m": data["z_m"], "v_mps": v, "a_mps2": a,
+            "jerk_mps3": jerk, "a_traction_mps2": a_t, "a_brake_mps2": a_b, "a_resist_mps2": a_r, "slope_rad": theta,
+            "fuel_rate_mlps": rate, "fuel_ml": np.concatenate(([0.0], np.cumsum(rate[:-1] * dt))),
+            "sumo_fuel_mgps": data["sumo_fuel_mgps"], "gap_m": data["gap_m"], "leader_id": data["leader_id"],
+            "solve_ms": data["solve_ms"], "solver_status": data["solver_status"], "fallback": data["fallback"],
+            "plan_error_m": data["plan_error_m"],
+        })
+        frames.append(frame)
+    return pd.concat(frames, ignore_index=True)

@@ -1,0 +1,192 @@
+"""A SUMO simulation embedded through libsumo (or traci + sumo-gui on request).
+
+This is the only module that talks to SUMO. It writes the vehicle types and vehicles of a
+run into a route file, starts SUMO with the settings of spec SUMO_NOTES.md (0.1 s steps,
+ballistic update, collisions counted not acted on, no teleports) and offers the few calls
+the co-simulation needs. One SUMO simulation per process: libsumo is a singleton.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from xml.sax.saxutils import quoteattr
+
+from emato_sumo.errors import InputError
+
+log = logging.getLogger(__name__)
+
+SPEED_MODE_EXTERNAL = 0  # bypass every SUMO speed check: the planner owns the speed
+LANE_CHANGE_MODE_NONE = 0
+
+
+@dataclass(frozen=True)
+class VehicleType:
+    """A SUMO vType. ``car_following`` is SUMO's model name (Krauss for externally driven)."""
+
+    type_id: str
+    length_m: float
+    width_m: float
+    emission_class: str
+    max_speed_mps: float
+    accel_mps2: float = 3.0
+    decel_mps2: float = 5.0
+    car_following: str = "Krauss"
+    tau_s: float = 1.0
+    min_gap_m: float = 0.0
+
+    def xml(self) -> str:
+        """The ``<vType>`` element."""
+        return (
+            f'<vType id={quoteattr(self.type_id)} length="{self.length_m:g}" width="{self.width_m:g}" '
+            f'emissionClass={quoteattr(self.emission_class)} maxSpeed="{self.max_speed_mps:g}" '
+            f'accel="{self.accel_mps2:g}" decel="{self.decel_mps2:g}" emergencyDecel="{max(self.decel_mps2, 9.0):g}" '
+            f'carFollowModel={quoteattr(self.car_following)} tau="{self.tau_s:g}" minGap="{self.min_gap_m:g}" '
+            f'sigma="0" speedFactor="1" speedDev="0"/>'
+        )
+
+
+@dataclass(frozen=True)
+class Insertion:
+    """A vehicle placed at the start: lane position [m], speed [m/s], lane index."""
+
+    vehicle_id: str
+    type_id: str
+    position_m: float
+    speed_mps: float
+    lane: int = 0
+
+    def xml(self, route_id: str) -> str:
+        """The ``<vehicle>`` element (inserted at t = 0 without SUMO's safety checks)."""
+        return (
+            f'<vehicle id={quoteattr(self.vehicle_id)} type={quoteattr(self.type_id)} route={quoteattr(route_id)} '
+            f'depart="0" departPos="{self.position_m:.6f}" departSpeed="{self.speed_mps:.6f}" '
+            f'departLane="{self.lane}" insertionChecks="none"/>'
+        )
+
+
+def _sumo_module(gui: bool) -> ModuleType:
+    if not gui:
+        import libsumo
+
+        return libsumo
+    if not os.environ.get("DISPLAY"):
+        raise InputError("--gui needs a display (set DISPLAY, e.g. run under Xvfb); none is available here", source="--gui")
+    import traci
+
+    return traci
+
+
+class SumoSession:
+    """One running SUMO simulation with the run's vehicles inserted (a context manager)."""
+
+    def __init__(
+        self,
+        network: Path,
+        edges: tuple[str, ...],
+        types: list[VehicleType],
+        insertions: list[Insertion],
+        dt_s: float,
+        gui: bool = False,
+        seed: int = 42,
+    ):
+        import sumolib
+
+        self.dt_s = dt_s
+        self._sumo = _sumo_module(gui)
+        self._workdir = tempfile.TemporaryDirectory(prefix="emato_sumo_")
+        routes = Path(self._workdir.name) / "run.rou.xml"
+        route_id = "route"
+        body = [t.xml() for t in types] + [f'<route id="{route_id}" edges="{" ".join(edges)}"/>'] + [v.xml(route_id) for v in insertions]
+        routes.write_text("<routes>\n    " + "\n    ".join(body) + "\n</routes>\n")
+        command = [
+            sumolib.checkBinary("sumo-gui" if gui else "sumo"),
+            "--net-file", str(network),
+            "--route-files", str(routes),
+            "--step-length", f"{dt_s:g}",
+            "--step-method.ballistic", "true",
+            "--collision.mingap-factor", "0",
+            "--collision.action", "warn",
+            "--collision.check-junctions", "true",
+            "--time-to-teleport", "-1",
+            "--seed", str(seed),
+            "--no-step-log", "true",
+            "--no-warnings", "true",
+            "--duration-log.disable", "true",
+        ]
+        log.info("starting %s", " ".join(command))
+        self._sumo.start(command)
+        self._sumo.simulationStep()  # inserts the vehicles (they move from the next step on)
+        missing = {v.vehicle_id for v in insertions} - set(self._sumo.vehicle.getIDList())
+        if missing:
+            self.close()
+            raise RuntimeError(f"SUMO did not insert {sorted(missing)}")
+        self.start_time_s = self._sumo.simulation.getTime()
+        self.collisions: dict[str, int] = {}
+
+    # -- lifecycle ----------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Stop SUMO and remove the run's temporary files."""
+        try:
+            self._sumo.close()
+        finally:
+            self._workdir.cleanup()
+
+    def __enter__(self) -> "SumoSession":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since the vehicles were inserted [s]."""
+        return self._sumo.simulation.getTime() - self.start_time_s
+
+    def step(self) -> None:
+        """Advance one step and count the collisions SUMO reports for each vehicle."""
+        self._sumo.simulationStep()
+        for vehicle_id in self._sumo.simulation.getCollidingVehiclesIDList():
+            self.collisions[vehicle_id] = self.collisions.get(vehicle_id, 0) + 1
+
+    # -- control ------------------------------------------------------------------------------
+
+    def take_control(self, vehicle_id: str) -> None:
+        """The vehicle follows commanded speeds exactly and never changes lane by itself."""
+        self._sumo.vehicle.setSpeedMode(vehicle_id, SPEED_MODE_EXTERNAL)
+        self._sumo.vehicle.setLaneChangeMode(vehicle_id, LANE_CHANGE_MODE_NONE)
+
+    def command_speed(self, vehicle_id: str, speed_mps: float) -> None:
+        """Speed at the end of the next step [m/s]."""
+        self._sumo.vehicle.setSpeed(vehicle_id, speed_mps)
+
+    # -- observation --------------------------------------------------------------------------
+
+    def lane_position_m(self, vehicle_id: str) -> float:
+        """Position of the front bumper along its lane [m]."""
+        return self._sumo.vehicle.getLanePosition(vehicle_id)
+
+    def speed_mps(self, vehicle_id: str) -> float:
+        """Speed [m/s]."""
+        return self._sumo.vehicle.getSpeed(vehicle_id)
+
+    def position_3d(self, vehicle_id: str) -> tuple[float, float, float]:
+        """Front-bumper position ``(x, y, z)`` [m]."""
+        return self._sumo.vehicle.getPosition3D(vehicle_id)
+
+    def lane_index(self, vehicle_id: str) -> int:
+        """Index of the lane the vehicle is on (0 = rightmost)."""
+        return self._sumo.vehicle.getLaneIndex(vehicle_id)
+
+    def fuel_mgps(self, vehicle_id: str) -> float:
+        """SUMO's fuel consumption of the last step [mg/s] (HBEFA/PHEM model of the vType)."""
+        return self._sumo.vehicle.getFuelConsumption(vehicle_id)
+
+    def sumo_version(self) -> str:
+        """SUMO's version string."""
+        return self._sumo.getVersion()[1]

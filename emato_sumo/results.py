@@ -1,0 +1,101 @@
+"""Per-step records, the output contract's CSV files and the summary metrics.
+
+``timeseries.csv`` has one row per recorded vehicle per step; row ``k`` describes the step
+from ``t_k`` to ``t_k + dt``: the state at its start, the acceleration SUMO realised during
+it, the fuel rate at its start (decision 2) and ``fuel_ml``, the fuel used before ``t_k``
+(so ``fuel_ml[k+1] - fuel_ml[k] = fuel_rate_mlps[k] dt``). ``summary.csv`` has one row per
+ego, with the paper's metrics (METHOD.md 1.5): distance and fuel between the first and the
+last recorded sample, mpg from their ratio, average speed = distance / duration,
+``mean_sq_jerk`` = mean of jerk^2, ``rms_jerk`` its square root.
+
+Files are written to a temporary name and renamed, so a killed run never leaves a
+half-written CSV that looks complete.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+TIMESERIES_COLUMNS = (
+    "run_id", "cycle", "time_s", "vehicle_id", "role", "algorithm", "lane_index", "s_m", "d_m", "x_m", "y_m", "z_m",
+    "v_mps", "a_mps2", "jerk_mps3", "a_traction_mps2", "a_brake_mps2", "a_resist_mps2", "slope_rad",
+    "fuel_rate_mlps", "fuel_ml", "sumo_fuel_mgps", "gap_m", "leader_id", "solve_ms", "solver_status", "fallback",
+)
+SUMMARY_COLUMNS = (
+    "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m",
+    "fuel_ml", "mpg", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "min_gap_m",
+    "collisions", "n_solves", "n_fallbacks", "solve_ms_median", "solve_ms_p95", "sumo_fuel_g", "sumo_mpg",
+    "fuel_density_g_per_l", "wall_s",
+)
+ML_PER_GALLON = 3785.41178
+M_PER_MILE = 1609.344
+
+
+def mpg(distance_m: float, fuel_ml: float) -> float:
+    """Miles per US gallon: ``(distance / fuel) * 3785.41178 / 1609.344`` (NaN without fuel)."""
+    return distance_m / fuel_ml * ML_PER_GALLON / M_PER_MILE if fuel_ml > 0 else float("nan")
+
+
+def write_csv_atomic(frame: pd.DataFrame, path: Path) -> Path:
+    """Write ``frame`` to ``path`` via a temporary file in the same folder, then rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    frame.to_csv(partial, index=False)
+    os.replace(partial, path)
+    return path
+
+
+def write_text_atomic(text: str, path: Path) -> Path:
+    """Write ``text`` to ``path`` via a temporary file, then rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    partial.write_text(text)
+    os.replace(partial, path)
+    return path
+
+
+def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_g_per_l: float) -> dict[str, float]:
+    """Metrics of one ego's rows (one cycle, or several whose figures are pooled).
+
+    Per cycle segment: distance and fuel between its first and last recorded sample; the
+    duration likewise; sums over segments. Jerk statistics pool all samples.
+    """
+    distance = fuel = duration = sumo_g = 0.0
+    for _, segment in rows.groupby("cycle", sort=False):
+        distance += float(segment["s_m"].iloc[-1] - segment["s_m"].iloc[0])
+        fuel += float(segment["fuel_ml"].iloc[-1] - segment["fuel_ml"].iloc[0])
+        duration += float(segment["time_s"].iloc[-1] - segment["time_s"].iloc[0])
+        sumo_g += float(segment["sumo_fuel_mgps"].iloc[:-1].sum()) * dt_s / 1000.0
+    jerk = rows["jerk_mps3"].to_numpy()
+    solve = rows["solve_ms"].dropna().to_numpy()
+    sumo_ml = sumo_g / fuel_density_g_per_l * 1000.0
+    return {
+        "duration_s": duration,
+        "distance_m": distance,
+        "fuel_ml": fuel,
+        "mpg": mpg(distance, fuel),
+        "l_per_100km": 100.0 * fuel / distance if distance > 0 else float("nan"),
+        "avg_speed_mps": distance / duration if duration > 0 else float("nan"),
+        "mean_sq_jerk": float(np.mean(jerk**2)),
+        "rms_jerk": float(np.sqrt(np.mean(jerk**2))),
+        "mean_abs_jerk": float(np.mean(np.abs(jerk))),
+        "min_gap_m": float(rows["gap_m"].min()) if rows["gap_m"].notna().any() else float("nan"),
+        "n_solves": int(len(solve)),
+        "n_fallbacks": int(rows["fallback"].sum()),
+        "solve_ms_median": float(np.median(solve)) if len(solve) else float("nan"),
+        "solve_ms_p95": float(np.percentile(solve, 95)) if len(solve) else float("nan"),
+        "sumo_fuel_g": sumo_g,
+        "sumo_mpg": mpg(distance, sumo_ml),
+        "fuel_density_g_per_l": fuel_density_g_per_l,
+    }
+
+
+def concatenate_summaries(paths: Iterable[Path]) -> pd.DataFrame:
+    """All runs' summary rows in one table (the sweep's ``summary.csv``)."""
+    frames = [pd.read_csv(p) for p in paths if p.is_file()]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(SUMMARY_COLUMNS))

@@ -1,0 +1,143 @@
+"""Short real SUMO co-simulations on a synthetic drive cycle the test builds (no cycle files)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from emato_sumo import cycles, scenario, vehicles
+from emato_sumo.__main__ import main
+from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
+from emato_sumo.run import execute_file
+
+DT = 0.1
+
+
+@pytest.fixture(scope="module")
+def cycle_csv(tmp_path_factory) -> Path:
+    """An 80 s cycle at 1 Hz: 12 m/s, up to 18 m/s, down to 8 m/s, back to 14 m/s."""
+    t = np.arange(0, 81)
+    v = np.interp(t, [0, 10, 25, 40, 55, 65, 80], [12, 12, 18, 18, 8, 14, 14])
+    path = tmp_path_factory.mktemp("cycle") / "wave.csv"
+    pd.DataFrame({"time_s": t, "speed_mps": v}).to_csv(path, index=False)
+    return path
+
+
+def run_acc(tmp_path: Path, cycle_csv: Path, algorithm: str, **extra: str) -> tuple[pd.DataFrame, pd.DataFrame, Path]:
+    text = (
+        f"kind: acc\nvehicle: truck\nslope: rolling\ncycle: {cycle_csv}\nwindow: full\nalgorithm: {algorithm}\n"
+        "acc: {initial_gap_m: 40}\n" + "".join(f"{k}: {v}\n" for k, v in extra.items())
+    )
+    path = tmp_path / "short.yaml"
+    path.write_text(text)
+    out = tmp_path / "results"
+    execute_file(scenario.load(path), out)
+    run_dir = out / "short" / "single"
+    return pd.read_csv(run_dir / "timeseries.csv"), pd.read_csv(run_dir / "summary.csv"), run_dir
+
+
+@pytest.fixture(scope="module")
+def emato_r_run(tmp_path_factory, cycle_csv):
+    return run_acc(tmp_path_factory.mktemp("emato_r"), cycle_csv, "EMATO-R")
+
+
+def test_output_contract_columns_and_files(emato_r_run) -> None:
+    timeseries, summary, run_dir = emato_r_run
+    assert set(TIMESERIES_COLUMNS) <= set(timeseries.columns)
+    assert set(SUMMARY_COLUMNS) <= set(summary.columns)
+    assert (run_dir / "scenario.yaml").is_file()
+    assert not list(run_dir.glob("*.partial")) and not list(run_dir.glob(".*partial"))
+    assert len(summary) == 1 and summary["vehicle_id"].iloc[0] == "ego"
+    steps = 799  # 80 s cycle: samples 0 .. 79.9 s (the last second is dropped), 799 steps
+    assert (timeseries["vehicle_id"] == "leader").sum() == steps
+
+
+def test_the_leader_follows_the_cycle_exactly(emato_r_run, cycle_csv) -> None:
+    timeseries, _, _ = emato_r_run
+    leader = timeseries[timeseries["vehicle_id"] == "leader"]
+    profile = cycles.load(cycle_csv).resample(DT)
+    np.testing.assert_allclose(leader["v_mps"].to_numpy(), profile.v_mps[: len(leader)], atol=1e-9)
+
+
+def test_sumo_puts_the_ego_where_the_plan_said(emato_r_run) -> None:
+    timeseries, summary, _ = emato_r_run
+    ego = timeseries[timeseries["vehicle_id"] == "ego"]
+    assert np.nanmax(np.abs(ego["plan_error_m"])) < 1e-6
+    # The recorded motion is the METHOD.md transition of the recorded accelerations.
+    s, v, a = ego["s_m"].to_numpy(), ego["v_mps"].to_numpy(), ego["a_mps2"].to_numpy()
+    np.testing.assert_allclose(s[1:], s[:-1] + v[:-1] * DT + 0.5 * a[:-1] * DT**2, atol=1e-6)
+
+
+def test_bounds_fuel_bookkeeping_and_gap(emato_r_run) -> None:
+    timeseries, summary, _ = emato_r_run
+    truck = vehicles.load("truck")
+    ego = timeseries[timeseries["vehicle_id"] == "ego"]
+    assert ego["a_mps2"].between(-3 - 1e-9, 2 + 1e-9).all()
+    assert ego["jerk_mps3"].abs().max() <= truck.limits.jerk_max_mps3 + 1e-6
+    assert ego["v_mps"].between(0, 27 + 1e-9).all()
+    fuel = ego["fuel_ml"].to_numpy()
+    np.testing.assert_allclose(np.diff(fuel), ego["fuel_rate_mlps"].to_numpy()[:-1] * DT, rtol=1e-12)
+    rate = truck.fuel_rate_clamped(ego["v_mps"], np.maximum(0, ego["a_mps2"] + truck.resistance(ego["v_mps"], ego["slope_rad"])))
+    np.testing.assert_allclose(ego["fuel_rate_mlps"], rate, rtol=1e-12)
+    gap = ego["gap_m"].to_numpy()
+    opened = np.argmax(gap >= 30.0)
+    assert gap[opened:].min() >= 30.0 - 0.5
+    row = summary.iloc[0]
+    assert row["collisions"] == 0 and row["n_solves"] == len(ego)
+    assert row["distance_m"] == pytest.approx(ego["s_m"].iloc[-1] - ego["s_m"].iloc[0])
+    assert row["fuel_ml"] == pytest.approx(fuel[-1])
+    assert row["mpg"] == pytest.approx(row["distance_m"] / row["fuel_ml"] * 3785.41178 / 1609.344)
+    assert row["rms_jerk"] == pytest.approx(np.sqrt(np.mean(ego["jerk_mps3"] ** 2)))
+    assert ego["sumo_fuel_mgps"].gt(0).any() and row["sumo_fuel_g"] > 0
+
+
+@pytest.mark.parametrize("algorithm", ["Quintic", "SUMO-IDM"])
+def test_baselines_run_and_are_scored_the_same_way(tmp_path, cycle_csv, algorithm: str) -> None:
+    timeseries, summary, _ = run_acc(tmp_path, cycle_csv, algorithm, **{"stop": "{time_s: 30}"})
+    ego = timeseries[timeseries["vehicle_id"] == "ego"]
+    assert len(ego) == 300 and summary["collisions"].iloc[0] == 0
+    assert summary["fuel_ml"].iloc[0] > 0 and summary["distance_m"].iloc[0] > 300
+    if algorithm == "SUMO-IDM":
+        assert summary["n_solves"].iloc[0] == 0 and ego["plan_error_m"].isna().all()
+
+
+def test_a_platoon_has_one_summary_row_per_ego(tmp_path, cycle_csv) -> None:
+    timeseries, summary, _ = run_acc(tmp_path, cycle_csv, "EMATO-R", **{"stop": "{time_s: 20}", "acc": "{initial_gap_m: 40, platoon_size: 2}"})
+    assert list(summary["vehicle_id"]) == ["ego0", "ego1"]
+    second = timeseries[timeseries["vehicle_id"] == "ego1"]
+    assert (second["leader_id"] == "ego0").all() and summary["collisions"].sum() == 0
+
+
+def test_cruise_control_run(tmp_path) -> None:
+    path = tmp_path / "cc.yaml"
+    path.write_text("kind: png\nvehicle: truck\nslope: flat\nalgorithm: CC\nstop: {distance_m: 300}\n")
+    summary = execute_file(scenario.load(path), tmp_path / "out")
+    row = summary.iloc[0]
+    truck = vehicles.load("truck")
+    assert row["avg_speed_mps"] == pytest.approx(20.0)
+    assert row["fuel_ml"] == pytest.approx(truck.fuel_rate_clamped(20.0, truck.resistance(20.0, 0.0)) * row["duration_s"])
+
+
+def test_a_malformed_scenario_exits_2_and_writes_nothing(tmp_path, capsys) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("kind: acc\nalgorithm: EMATO-R\nacc: {d_min_m: 30, headway: 2}\noutput: {dir: " + str(tmp_path / "res") + "}\n")
+    assert main([str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "acc.headway" in err and "unknown key" in err
+    assert not (tmp_path / "res").exists()
+
+
+def test_regression_figures_of_the_short_run(emato_r_run) -> None:
+    """Pinned figures of the EMATO-R run above (truck, rolling, synthetic 80 s cycle)."""
+    _, summary, _ = emato_r_run
+    row = summary.iloc[0]
+    assert row["distance_m"] == pytest.approx(REGRESSION["distance_m"], rel=1e-4)
+    assert row["fuel_ml"] == pytest.approx(REGRESSION["fuel_ml"], rel=1e-3)
+    assert row["rms_jerk"] == pytest.approx(REGRESSION["rms_jerk"], rel=1e-2)
+    assert row["n_fallbacks"] == 0
+
+
+REGRESSION = {"distance_m": 1085.937, "fuel_ml": 223.01, "rms_jerk": 0.2701}  # measured 2026-12-12, SUMO 1.28, CasADi 3.8
