@@ -26,3 +26,7 @@ class InputError(ValueError):
         self.reason = message
         parts = [p for p in (self.source, key) if p]
         super().__init__(": ".join(parts + [message]))
+
+
+class NotAvailableError(RuntimeError):
+    """A feature the scenario asks for that this version does not have yet."""

@@ -20,7 +20,7 @@ import yaml
 from emato_sumo import cycles, network, road, vehicles
 from emato_sumo.cosim.loop import CycleLeader, PlannedEgo, SumoDrivenEgo, build_timeseries, simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
-from emato_sumo.errors import InputError
+from emato_sumo.errors import InputError, NotAvailableError
 from emato_sumo.planning.acc import ACC_VARIANTS, AccSpacing, EmatoAcc, QuinticAcc
 from emato_sumo.planning.png import EmatoPng, Segment, SegmentedPlanner, cruise_plan, energy_quintic
 from emato_sumo.planning.types import ObjectiveWeights
@@ -187,7 +187,7 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     started = time.perf_counter()
     model = vehicles.load(scenario.vehicle)
     if scenario.kind == "frenet":
-        raise InputError("the Frenet highway (kind frenet) is not available yet: it comes with the Frenet issue", key="kind")
+        raise NotAvailableError("running the Frenet highway (kind frenet) is not available yet; `validate` checks such files")
     ctx = road_context(scenario)
     collisions: dict[str, int] = {}
     if scenario.kind == "acc":

@@ -51,9 +51,10 @@ def test_invalid_scenario_exits_2_naming_file_and_key(tmp_path: Path, capsys: py
     assert "--set" in capsys.readouterr().err
 
 
-def test_run_says_plainly_it_is_not_available_yet(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main([str(ROOT / "scenarios" / "frenet_3lane.yaml")]) == 1
+def test_running_the_frenet_highway_says_plainly_it_is_not_available_yet(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(ROOT / "scenarios" / "frenet_3lane.yaml"), "--out", str(tmp_path)]) == 1
     assert "not available yet" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
 
 
 def test_networks_build_check_matches_the_committed_networks(capsys: pytest.CaptureFixture[str]) -> None:
