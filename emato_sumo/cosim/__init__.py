@@ -1,0 +1,1 @@
+"""Co-simulation with SUMO: the session (the only code that imports libsumo/traci) and the loop."""
