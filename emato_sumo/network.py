@@ -60,9 +60,9 @@ def network_path(kind: str, profile_name: str, directory: Path = NETWORK_DIR) ->
     return Path(directory) / f"{kind}_{profile_name}.net.xml"
 
 
-def reference_lane_id(geometry: RoadGeometry) -> str:
-    """SUMO id of the lane that lies on the reference line (``d = 0``)."""
-    return f"{EDGE_ID}_{geometry.lane_offsets_m.index(0.0)}"
+def reference_lane_id(kind: str) -> str:
+    """SUMO id of the lane of road ``kind`` that lies on the reference line (``d = 0``)."""
+    return f"{EDGE_ID}_{_LANE_OFFSETS_M[kind].index(0.0)}"
 
 
 def _shape_samples(geometry: RoadGeometry, spacing_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -56,8 +56,7 @@ def road_context(scenario: Scenario) -> RoadContext:
     else:
         profile = road.load(scenario.slope)
         net = network.cached_network(kind, profile)
-    geometry_lane = f"{network.EDGE_ID}_{1 if kind == 'three_lane' else 0}"
-    lane = network.lane_slope_profile(net, geometry_lane)
+    lane = network.lane_slope_profile(net, network.reference_lane_id(kind))
 
     def slope(s_m: np.ndarray) -> np.ndarray:
         return lane.slope_rad(np.clip(s_m, 0.0, lane.length_m))

@@ -51,8 +51,8 @@ def test_build_rejects_coarse_spacing(tmp_path):
 
 
 def test_reference_lane_ids():
-    assert network.reference_lane_id(network.road_geometry("single_lane", road.named("flat"))) == "road_0"
-    assert network.reference_lane_id(network.road_geometry("three_lane", road.named("flat"))) == "road_1"
+    assert network.reference_lane_id("single_lane") == "road_0"
+    assert network.reference_lane_id("three_lane") == "road_1"
 
 
 @pytest.mark.parametrize(("kind", "name"), NETWORKS)
@@ -60,7 +60,7 @@ def test_network_slope_matches_profile(kind, name):
     path = network.network_path(kind, name)
     profile = road.named(name)
     geometry = network.road_geometry(kind, profile)
-    lane_id = network.reference_lane_id(geometry)
+    lane_id = network.reference_lane_id(kind)
     assert lane_id == {"single_lane": "road_0", "three_lane": "road_1"}[kind]
 
     read = network.lane_slope_profile(path, lane_id)

@@ -18,12 +18,10 @@ import pandas as pd
 
 from emato_sumo.cosim.session import SumoSession
 from emato_sumo.cycles import LeaderProfile
+from emato_sumo.planning.emato import SlopeLookup
 from emato_sumo.planning.longitudinal import execute_first_step
 from emato_sumo.planning.types import EgoState, Plan, Prediction, constant_acceleration_prediction
 from emato_sumo.vehicles import VehicleModel
-
-SlopeLookup = Callable[[np.ndarray], np.ndarray]
-
 
 @dataclass
 class StepInfo:

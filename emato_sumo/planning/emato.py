@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,11 +28,10 @@ SlopeLookup = Callable[[np.ndarray], np.ndarray]
 
 @dataclass
 class SolveCounters:
-    """Per-planner statistics: solves, plans that came from a fallback, solve times [ms]."""
+    """Per-planner statistics: solves and plans that came from a fallback."""
 
     solves: int = 0
     fallbacks: int = 0
-    solve_ms: list[float] = field(default_factory=list)
 
 
 def predicted_positions(previous: Plan | None, state: EgoState, n: int, dt_s: float) -> np.ndarray:
@@ -68,7 +67,6 @@ class EmatoPlanner:
         """Solve ``inst``; on failure return the shifted previous plan or ``reference()``."""
         plan, outcome, elapsed_ms = self.nlp.timed_solve(inst)
         self.counters.solves += 1
-        self.counters.solve_ms.append(elapsed_ms)
         if plan is None:
             self.counters.fallbacks += 1
             self._consecutive_fallbacks += 1
