@@ -112,7 +112,7 @@ def frenet_loop(vehicle, solver: str, steps: int, compare: bool) -> dict:
         reference = plan_from_motion(vehicle, DT, s, v, a, j, slope(s))
         inst = NlpInstance(start=ego, slope_rad=slope(s), weights=HOLISTIC, end_s_m=end[0], end_v_mps=end[1], end_a_mps2=end[2])
         warm = planner.nlp.warm_start
-        plan = planner.plan(inst, lambda: bounded_rollout(vehicle, ego, reference.a_mps2, inst.slope_rad, DT))
+        plan = planner.plan(inst, lambda ego=ego, ref=reference, inst=inst: bounded_rollout(vehicle, ego, ref.a_mps2, inst.slope_rad, DT))
         record.ms.append(plan.solve_ms)
         record.iters.append(plan.iterations)
         record.fallbacks += plan.fallback

@@ -21,7 +21,7 @@ from emato_sumo import cycles, network, road, vehicles
 from emato_sumo.cosim.loop import CycleLeader, PlannedEgo, SumoDrivenEgo, build_timeseries, simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError, NotAvailableError
-from emato_sumo.planning.acc import ACC_VARIANTS, AccSpacing, EmatoAcc, QuinticAcc
+from emato_sumo.planning.acc import AccSpacing, EmatoAcc, QuinticAcc
 from emato_sumo.planning.png import EmatoPng, Segment, SegmentedPlanner, cruise_plan, energy_quintic
 from emato_sumo.planning.types import ObjectiveWeights
 from emato_sumo.results import SUMMARY_COLUMNS, concatenate_summaries, ego_summary, write_csv_atomic, write_text_atomic

@@ -79,7 +79,7 @@ def test_acc_plans_match_ipopt_respect_bounds_and_integrate_exactly(truck, algor
 
 def test_the_gap_band_holds_once_open(truck) -> None:
     planner = EmatoAcc(truck, "EMATO-R", AccSpacing(), WEIGHTS, N, DT)
-    for ego, leader, plan in run_loop(planner, truck, 60):
+    for _ego, leader, plan in run_loop(planner, truck, 60):
         gap = leader.s_m[: plan.n] - plan.s_m
         assert gap.min() >= 30.0 - 1e-6 and gap.max() <= 230.0 + 1e-6
         assert np.max(plan.gap_slack_m) <= 1e-6

@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 import pytest
 import yaml
+from pydantic import ValidationError
 from scipy.optimize import brentq, minimize_scalar
 
 from emato_sumo import vehicles
@@ -484,6 +485,6 @@ def test_missing_file(tmp_path):
 
 
 def test_presets_are_frozen(sedan):
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError, match="frozen"):
         sedan.name = "other"  # type: ignore[misc]
     assert copy.deepcopy(sedan) == sedan

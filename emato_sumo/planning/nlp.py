@@ -26,7 +26,11 @@ How it is written down, for speed (the problem is the same):
   plan keeps a finite objective (a relative change below 3e-5 once d > 100 m);
 * the minimum (and maximum) gap is soft: a non-negative slack with an exact L1 penalty
   (decision 9), so the problem stays feasible when the gap is already below ``d_min``;
-* ``J_(N-1)`` appears only in the objective (it goes to zero), as in the reference.
+* ``J_(N-1)`` appears only in the objective (it goes to zero), as in the reference;
+* a Tikhonov term ``1e-6 sum (U^2 + B^2 + J^2)`` keeps the optimum unique when a weight set
+  leaves variables without cost (the ablation's "Jerk" set prices neither U nor B, so any
+  split U = B + const is optimal; "Efficiency" leaves the last jerk free); against the
+  paper's weights it changes the objective by about 1e-7 relative.
 
 Variants (:class:`Variant`): ``B`` end S, V, A fixed; ``R`` end S within a tolerance; ``V`` no
 end constraint, start acceleration free; ``FRENET`` end S, V, A fixed, no gap; ``PNG`` end S,
@@ -63,6 +67,7 @@ SOLVERS = ("sqp", "ipopt")
 N_SCALARS = 8  # w_v, w_a, w_b, w_j, w_f, rho, gap_min, gap_max
 N_BOUNDS = 9  # s0, v0, a0, then low/high of s, v, a at the last sample
 MULTIPLIER_THRESHOLD = 1e-6
+REGULARIZATION = 1e-6  # keeps the optimum unique when a weight set leaves U, B or J without cost
 
 
 class Variant(str, enum.Enum):
@@ -186,7 +191,7 @@ class EmatoNlp:
         return self.n * (3 if self.variant.has_gap else 2) + N_SCALARS + N_BOUNDS
 
     def _build(self) -> tuple[dict, ca.DM, ca.DM, int]:
-        n, dt, veh, limits = self.n, self.dt_s, self.vehicle, self.vehicle.limits
+        n, dt, veh = self.n, self.dt_s, self.vehicle
         x = ca.SX.sym("x", self.nx * n)
         col = {f: x[self.index(f)] for f in self.fields}
         S, V, A, J, U, B, F = (col[f] for f in FIELDS)
@@ -219,6 +224,7 @@ class EmatoNlp:
         objective = (
             w_v * ca.sumsqr(V - v_ref) + w_a * ca.sumsqr(A) + w_b * ca.sumsqr(B) + w_j * ca.sumsqr(J)
             + w_f * F[n - 1] / distance
+            + REGULARIZATION * (ca.sumsqr(U) + ca.sumsqr(B) + ca.sumsqr(J))
         )
         if self.variant.has_gap:
             objective += rho * ca.sum1(col["slack"])
