@@ -141,3 +141,15 @@ def test_regression_figures_of_the_short_run(emato_r_run) -> None:
 
 
 REGRESSION = {"distance_m": 1085.937, "fuel_ml": 223.01, "rms_jerk": 0.2701}  # measured 2026-12-12, SUMO 1.28, CasADi 3.8
+
+
+def test_a_sweep_writes_every_run_and_the_combined_summary(tmp_path) -> None:
+    path = tmp_path / "cruise.yaml"
+    path.write_text("kind: png\nvehicle: truck\nslope: flat\nstop: {distance_m: 300}\nsweep: {algorithm: [CC, Quintic-E]}\n")
+    execute_file(scenario.load(path), tmp_path / "out")
+    root = tmp_path / "out" / "cruise"
+    combined = pd.read_csv(root / "summary.csv")
+    assert list(combined["run_id"]) == ["algorithm-CC", "algorithm-Quintic-E"]
+    assert list(combined["algorithm"]) == ["CC", "Quintic-E"]
+    for run_id in combined["run_id"]:
+        assert {p.name for p in (root / run_id).iterdir()} == {"scenario.yaml", "timeseries.csv", "summary.csv"}
