@@ -28,6 +28,7 @@ class StepInfo:
     """What a planned ego's controller reports for one step."""
 
     solve_ms: float = float("nan")
+    iterations: int = 0
     status: str = ""
     fallback: bool = False
     planned_s_m: float = float("nan")
@@ -91,7 +92,7 @@ class PlannedEgo:
         state, self._applied, _ = execute_first_step(ego, plan, self._applied, self.vehicle.limits.jerk_max_mps3, world.dt_s)
         self._accel = state.a_mps2
         world.session.command_speed(self.vehicle_id, state.v_mps)
-        return StepInfo(plan.solve_ms, plan.status, plan.fallback, state.s_m)
+        return StepInfo(plan.solve_ms, plan.iterations, plan.status, plan.fallback, state.s_m)
 
 
 class SumoDrivenEgo:
@@ -147,7 +148,7 @@ def simulate(
             leader_gap = world_gap(before, c.leader_id, vid)
             observed.add(vid, **before[vid], v_next_mps=world.speed[vid], sumo_fuel_mgps=session.fuel_mgps(vid),
                          gap_m=leader_gap, leader_id=c.leader_id or "", solve_ms=info.solve_ms,
-                         solver_status=info.status, fallback=info.fallback,
+                         solver_iterations=info.iterations, solver_status=info.status, fallback=info.fallback,
                          plan_error_m=world.position[vid] - info.planned_s_m)
         if progress is not None:
             progress(k)
@@ -194,7 +195,8 @@ def build_timeseries(
             "jerk_mps3": jerk, "a_traction_mps2": a_t, "a_brake_mps2": a_b, "a_resist_mps2": a_r, "slope_rad": theta,
             "fuel_rate_mlps": rate, "fuel_ml": np.concatenate(([0.0], np.cumsum(rate[:-1] * dt))),
             "sumo_fuel_mgps": data["sumo_fuel_mgps"], "gap_m": data["gap_m"], "leader_id": data["leader_id"],
-            "solve_ms": data["solve_ms"], "solver_status": data["solver_status"], "fallback": data["fallback"],
+            "solve_ms": data["solve_ms"], "solver_iterations": data["solver_iterations"],
+            "solver_status": data["solver_status"], "fallback": data["fallback"],
             "plan_error_m": data["plan_error_m"],
         })
         frames.append(frame)

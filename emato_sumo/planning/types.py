@@ -92,10 +92,10 @@ class Plan:
         return replace(self, **changes)
 
     def tail(self, k: int) -> "Plan":
-        """The plan from sample ``k`` on (a continuation: ``solve_ms`` is NaN, nothing was solved)."""
+        """The plan from sample ``k`` on (a continuation: nothing was solved, ``solve_ms`` is NaN)."""
         slack = None if self.gap_slack_m is None else self.gap_slack_m[k:]
         return replace(
             self, s_m=self.s_m[k:], v_mps=self.v_mps[k:], a_mps2=self.a_mps2[k:], jerk_mps3=self.jerk_mps3[k:],
             a_traction_mps2=self.a_traction_mps2[k:], a_brake_mps2=self.a_brake_mps2[k:], gap_slack_m=slack,
-            solve_ms=float("nan"),
+            solve_ms=float("nan"), iterations=0,
         )
