@@ -53,7 +53,7 @@ import numpy as np
 
 from emato_sumo.planning.compiled import compiled_library
 from emato_sumo.planning.types import EgoState, ObjectiveWeights, Plan
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.vehicles import VehicleModel, transition
 
 log = logging.getLogger(__name__)
 
@@ -210,9 +210,10 @@ class EmatoNlp:
 
         for k in range(n):
             if k > 0:
-                row(V[k] - V[k - 1] - A[k - 1] * dt, 0.0, 0.0)
-                row(S[k] - S[k - 1] - V[k - 1] * dt - 0.5 * A[k - 1] * dt * dt, 0.0, 0.0)
-                row(A[k] - A[k - 1] - J[k - 1] * dt, 0.0, 0.0)
+                s_next, v_next, a_next = transition(S[k - 1], V[k - 1], A[k - 1], J[k - 1], dt)
+                row(V[k] - v_next, 0.0, 0.0)
+                row(S[k] - s_next, 0.0, 0.0)
+                row(A[k] - a_next, 0.0, 0.0)
             row(A[k] - U[k] + B[k] + veh.resistance(V[k], theta[k]), 0.0, 0.0)
             row(F[k] - (F[k - 1] if k > 0 else 0.0) - veh.fuel_rate(V[k], U[k]), 0.0, 0.0)
             if self.variant.has_gap:  # gap_min - sigma <= leader - S <= gap_max + sigma
@@ -236,7 +237,7 @@ class EmatoNlp:
 
         ``prepare(x, lam_x, lam_g, shift, p) -> (x0, lam_x0, lam_g0, lbx, ubx)``: with
         ``shift = 1`` the previous solution and multipliers move one stage earlier (the last
-        stage extrapolated at constant acceleration, the fuel sum re-based); the last
+        stage extrapolated by one transition with its own jerk, the fuel sum re-based); the last
         ``N_BOUNDS`` parameters, start (s, v, a) and end bounds (s, v, a low/high), define the
         variable bounds; ``x0`` is clipped into them.
         ``violation(x, g, lbx, ubx)``: the largest bound or constraint violation relative to
@@ -252,9 +253,7 @@ class EmatoNlp:
         q = p[self.n_parameters - N_BOUNDS :]
         s, v, a, j, f = (self.fields.index(k) for k in ("s", "v", "a", "j", "f"))
         last = ca.SX(x[:, n - 1])
-        last[s] = x[s, n - 1] + x[v, n - 1] * dt + 0.5 * x[a, n - 1] * dt * dt
-        last[v] = x[v, n - 1] + x[a, n - 1] * dt
-        last[a] = x[a, n - 1] + x[j, n - 1] * dt
+        last[s], last[v], last[a] = transition(x[s, n - 1], x[v, n - 1], x[a, n - 1], x[j, n - 1], dt)
         last[f] = x[f, n - 1] + (x[f, n - 1] - x[f, n - 2])
         moved = ca.horzcat(x[:, 1:], last)
         moved[f, :] = moved[f, :] - x[f, 0]
