@@ -10,6 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, TypeVar
 
+import os
+
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
@@ -94,3 +96,8 @@ def parse(model: type[ModelT], data: Any, source: object, prefix: str = "") -> M
         return model.model_validate(data)
     except ValidationError as exc:
         raise validation_error(exc, source, prefix) from None
+
+
+def cache_root() -> Path:
+    """Folder for generated files reused across runs: ``$EMATO_CACHE``, else ``~/.cache/emato_sumo``."""
+    return Path(os.environ.get("EMATO_CACHE", Path.home() / ".cache" / "emato_sumo"))

@@ -29,6 +29,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from emato_sumo import road
+from emato_sumo.config import cache_root
 from emato_sumo.geometry import RoadGeometry, paper_highway_line, straight_line
 
 log = logging.getLogger(__name__)
@@ -139,8 +140,7 @@ def cached_network(kind: str, profile: road.SlopeProfile) -> Path:
     (``$EMATO_CACHE``, default ``~/.cache/emato_sumo``), keyed by the profile's samples."""
     grid = np.arange(0.0, profile.length_m, 1.0)
     key = hashlib.sha256(np.round(profile.slope_rad(grid), 12).tobytes() + kind.encode()).hexdigest()[:16]
-    base = Path(os.environ.get("EMATO_CACHE", Path.home() / ".cache" / "emato_sumo"))
-    path = base / "networks" / f"{kind}_{profile.name}_{key}.net.xml"
+    path = cache_root() / "networks" / f"{kind}_{profile.name}_{key}.net.xml"
     return path if path.is_file() else build_network(road_geometry(kind, profile), path)
 
 

@@ -134,13 +134,21 @@ def run_acc_cycle(scenario: Scenario, model: VehicleModel, ctx: RoadContext, lea
             controllers.append(PlannedEgo(ego_id, scenario.algorithm, model, _acc_planner(scenario, model, spacing),
                                           scenario.horizon_steps, ctx.slope, ahead, initial_accel=float(leader.a_mps2[0])))
         ahead = ego_id
+    return _co_simulate(scenario, model, ctx, types, insertions, controllers, steps, leader.name, gui, progress)
+
+
+def _co_simulate(scenario: Scenario, model: VehicleModel, ctx: RoadContext, types: list[VehicleType],
+                 insertions: list[Insertion], controllers: list, steps: int, cycle: str, gui: bool,
+                 progress: Progress | None, stop=None) -> tuple[pd.DataFrame, dict[str, int], str]:
+    """Start SUMO with the run's vehicles, hand the non-SUMO-driven ones to their controllers,
+    run the loop; returns the timeseries, the collisions per vehicle and SUMO's version."""
     with SumoSession(ctx.network, (network.EDGE_ID,), types, insertions, scenario.dt_s, gui) as session:
         for c in controllers:
             if not isinstance(c, SumoDrivenEgo):
                 session.take_control(c.vehicle_id)
-        observed = simulate(session, controllers, steps, scenario.dt_s, progress=progress)
+        observed = simulate(session, controllers, steps, scenario.dt_s, stop=stop, progress=progress)
         collisions, version = dict(session.collisions), session.sumo_version()
-    return build_timeseries(observed, controllers, model, ctx.slope, "", leader.name), collisions, version
+    return build_timeseries(observed, controllers, model, ctx.slope, "", cycle), collisions, version
 
 
 def _png_segment_planner(scenario: Scenario, model: VehicleModel) -> Callable:
@@ -162,13 +170,9 @@ def run_png(scenario: Scenario, model: VehicleModel, ctx: RoadContext, gui: bool
     steps = int(np.ceil(distance / settings.segment_m)) * segment_steps
     planner = SegmentedPlanner(_png_segment_planner(scenario, model))
     ego = PlannedEgo("ego", scenario.algorithm, model, planner, scenario.horizon_steps, ctx.slope, None)
-    types = [vehicle_type(model, "ego")]
-    with SumoSession(ctx.network, (network.EDGE_ID,), types, [Insertion("ego", "ego", PNG_START_M, settings.v_desired_mps)], scenario.dt_s, gui) as session:
-        session.take_control("ego")
-        observed = simulate(session, [ego], steps, scenario.dt_s,
-                            stop=lambda world, k: world.position["ego"] - PNG_START_M >= distance - 1e-6, progress=progress)
-        collisions, version = dict(session.collisions), session.sumo_version()
-    return build_timeseries(observed, [ego], model, ctx.slope, "", "none"), collisions, version
+    insertions = [Insertion("ego", "ego", PNG_START_M, settings.v_desired_mps)]
+    return _co_simulate(scenario, model, ctx, [vehicle_type(model, "ego")], insertions, [ego], steps, "none", gui, progress,
+                        stop=lambda world, k: world.position["ego"] - PNG_START_M >= distance - 1e-6)
 
 
 def expected_steps(scenario: Scenario) -> int | None:

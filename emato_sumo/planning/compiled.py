@@ -20,6 +20,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from emato_sumo.config import cache_root
+
 log = logging.getLogger(__name__)
 
 COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
@@ -27,7 +29,7 @@ COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
 
 def cache_dir() -> Path:
     """Folder of the compiled libraries."""
-    return Path(os.environ.get("EMATO_CACHE", Path.home() / ".cache" / "emato_sumo")) / "nlp"
+    return cache_root() / "nlp"
 
 
 def compilation_enabled() -> bool:
