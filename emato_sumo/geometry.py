@@ -76,19 +76,23 @@ class ReferenceLine:
         t = self._t(h_m)
         return np.arctan2(self.spline_y(t, 1), self.spline_x(t, 1))
 
-    def curvature_per_m(self, h_m: np.ndarray | float) -> np.ndarray:
-        """Signed curvature [1/m] (positive turning left) at arc length ``h_m``."""
+    def frame(self, h_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Point ``(x, y)`` [m], unit tangent ``(tx, ty)`` and signed curvature [1/m, positive
+        turning left] at arc length ``h_m`` [m], from one evaluation of the parameter."""
         t = self._t(h_m)
         dx, dy = self.spline_x(t, 1), self.spline_y(t, 1)
         ddx, ddy = self.spline_x(t, 2), self.spline_y(t, 2)
-        return (dx * ddy - dy * ddx) / np.hypot(dx, dy) ** 3
+        norm = np.hypot(dx, dy)
+        return self.spline_x(t), self.spline_y(t), dx / norm, dy / norm, (dx * ddy - dy * ddx) / norm**3
+
+    def curvature_per_m(self, h_m: np.ndarray | float) -> np.ndarray:
+        """Signed curvature [1/m] (positive turning left) at arc length ``h_m``."""
+        return self.frame(h_m)[4]
 
     def to_global(self, h_m: np.ndarray | float, d_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """``(x, y)`` [m] of the point at arc length ``h_m`` and left offset ``d_m``."""
-        t = self._t(h_m)
-        dx, dy = self.spline_x(t, 1), self.spline_y(t, 1)
-        norm = np.hypot(dx, dy)
-        return self.spline_x(t) - d_m * dy / norm, self.spline_y(t) + d_m * dx / norm
+        px, py, tx, ty, _ = self.frame(h_m)
+        return px - d_m * ty, py + d_m * tx
 
     @cached_property
     def _seed_tree(self) -> tuple[cKDTree, np.ndarray]:
@@ -107,15 +111,12 @@ class ReferenceLine:
         _, index = tree.query(np.column_stack([x.ravel(), y.ravel()]))
         h = table_h[index].reshape(x.shape)
         for _ in range(_NEWTON_ITERATIONS):
-            px, py = self.point(h)
-            heading = self.heading_rad(h)
-            tx, ty = np.cos(heading), np.sin(heading)
+            px, py, tx, ty, kappa = self.frame(h)
             along = (x - px) * tx + (y - py) * ty
             across = -(x - px) * ty + (y - py) * tx
-            h = np.clip(h + along / (1.0 - self.curvature_per_m(h) * across), 0.0, self.length_m)
-        px, py = self.point(h)
-        heading = self.heading_rad(h)
-        return h, -(x - px) * np.sin(heading) + (y - py) * np.cos(heading)
+            h = np.clip(h + along / (1.0 - kappa * across), 0.0, self.length_m)
+        px, py, tx, ty, _ = self.frame(h)
+        return h, -(x - px) * ty + (y - py) * tx
 
 
 def straight_line(length_m: float, name: str = "straight") -> ReferenceLine:
@@ -160,6 +161,13 @@ class RoadGeometry:
         x, y = self.line.to_global(h, d_m)
         return x, y, self.profile.elevation_m(s_m)
 
+    def plane_frame(self, s_m: np.ndarray, d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Plane point ``(x, y)`` [m] at Frenet ``(s, d)`` and the reference line's curvature
+        there [1/m], in one pass (the candidate planner's hot path)."""
+        h = np.minimum(self.profile.horizontal_m(s_m), self.line.length_m)
+        px, py, tx, ty, kappa = self.line.frame(h)
+        return px - d_m * ty, py + d_m * tx, kappa
+
     def global_to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """Frenet ``(s, d)`` [m] of plane point ``(x, y)`` (its elevation is implied by ``s``)."""
         h, d = self.line.to_frenet(x_m, y_m)
@@ -169,3 +177,31 @@ class RoadGeometry:
         """Index of the lane whose centre is closest to lateral offset ``d_m``."""
         offsets = np.asarray(self.lane_offsets_m)
         return np.abs(np.asarray(d_m, dtype=float)[..., None] - offsets).argmin(axis=-1)
+
+
+def boxes_overlap(front_a: tuple[float, float], heading_a: float, length_a: float, width_a: float,
+                  front_b: np.ndarray, heading_b: np.ndarray, length_b: np.ndarray, width_b: np.ndarray) -> np.ndarray:
+    """Whether vehicle body A overlaps each body B (separating-axis test on oriented rectangles).
+
+    A body is the rectangle behind its front-bumper point ``(x, y)`` [m] along its heading
+    [rad, counter-clockwise from +x], ``length`` long and ``width`` wide; ``front_b`` has
+    shape (k, 2), the other B arguments shape (k,).
+    """
+    def corners(front: np.ndarray, heading: np.ndarray, length: np.ndarray, width: np.ndarray) -> np.ndarray:
+        along = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * (0.5 * length)[..., None]
+        across = np.stack([-np.sin(heading), np.cos(heading)], axis=-1) * (0.5 * width)[..., None]
+        centre = front - along
+        return np.stack([centre + along + across, centre + along - across, centre - along - across, centre - along + across], axis=-2)
+
+    front_b = np.atleast_2d(np.asarray(front_b, dtype=float))
+    k = len(front_b)
+    a = np.broadcast_to(corners(np.asarray(front_a, dtype=float), np.asarray(heading_a, dtype=float),
+                                np.asarray(length_a, dtype=float), np.asarray(width_a, dtype=float)), (k, 4, 2))
+    b = corners(front_b, np.asarray(heading_b, dtype=float), np.asarray(length_b, dtype=float), np.asarray(width_b, dtype=float))
+    overlap = np.ones(k, dtype=bool)
+    for box in (a, b):
+        for edge in (box[:, 1] - box[:, 0], box[:, 3] - box[:, 0]):
+            axis = edge / np.linalg.norm(edge, axis=-1, keepdims=True)
+            pa, pb = np.einsum("kcd,kd->kc", a, axis), np.einsum("kcd,kd->kc", b, axis)
+            overlap &= (pa.max(axis=1) > pb.min(axis=1)) & (pb.max(axis=1) > pa.min(axis=1))
+    return overlap

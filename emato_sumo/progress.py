@@ -14,8 +14,9 @@ from emato_sumo.scenario import Run, ScenarioFile
 TABLE_COLUMNS = {
     "algorithm": "algorithm", "vehicle_id": "ego", "distance_m": "distance m", "duration_s": "time s", "fuel_ml": "fuel mL",
     "mpg": "mpg", "avg_speed_mps": "speed m/s", "rms_jerk": "RMS jerk", "mean_abs_jerk": "|jerk|", "min_gap_m": "min gap m",
+    "lane_changes": "lane changes", "closest_approach_m": "closest m", "overlap_steps": "overlaps",
     "collisions": "collisions", "n_solves": "solves", "n_fallbacks": "fallbacks", "solve_ms_median": "solve ms med",
-    "solve_ms_p95": "solve ms p95", "sumo_mpg": "SUMO mpg", "wall_s": "wall s",
+    "solve_ms_p95": "solve ms p95", "plan_ms_median": "cand ms med", "sumo_mpg": "SUMO mpg", "wall_s": "wall s",
 }
 
 

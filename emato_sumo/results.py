@@ -24,13 +24,13 @@ import pandas as pd
 TIMESERIES_COLUMNS = (
     "run_id", "cycle", "time_s", "vehicle_id", "role", "algorithm", "lane_index", "s_m", "d_m", "x_m", "y_m", "z_m",
     "v_mps", "a_mps2", "jerk_mps3", "a_traction_mps2", "a_brake_mps2", "a_resist_mps2", "slope_rad",
-    "fuel_rate_mlps", "fuel_ml", "sumo_fuel_mgps", "gap_m", "leader_id", "solve_ms", "solver_iterations",
+    "fuel_rate_mlps", "fuel_ml", "sumo_fuel_mgps", "gap_m", "leader_id", "closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations",
     "solver_status", "fallback", "plan_error_m",
 )
 SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m",
     "fuel_ml", "mpg", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "min_gap_m",
-    "collisions", "n_solves", "n_fallbacks", "solve_ms_median", "solve_ms_p95", "sumo_fuel_g", "sumo_mpg",
+    "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "n_solves", "n_fallbacks", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_mpg",
     "fuel_density_g_per_l", "wall_s",
 )
 ML_PER_GALLON = 3785.41178
@@ -86,6 +86,10 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_g_per_l: float) ->
         "rms_jerk": float(np.sqrt(np.mean(jerk**2))),
         "mean_abs_jerk": float(np.mean(np.abs(jerk))),
         "min_gap_m": float(rows["gap_m"].min()) if rows["gap_m"].notna().any() else float("nan"),
+        "closest_approach_m": float(rows["closest_m"].min()) if rows["closest_m"].notna().any() else float("nan"),
+        "overlap_steps": int(rows["overlap"].sum()),
+        "plan_ms_median": float(rows["plan_ms"].median()) if rows["plan_ms"].notna().any() else float("nan"),
+        "lane_changes": int(sum((segment["lane_index"].diff().fillna(0) != 0).sum() for _, segment in rows.groupby("cycle", sort=False))),
         "n_solves": int(len(solve)),
         "n_fallbacks": int(rows["fallback"].sum()),
         "solve_ms_median": float(np.median(solve)) if len(solve) else float("nan"),

@@ -18,20 +18,46 @@ import pandas as pd
 import yaml
 
 from emato_sumo import cycles, network, road, vehicles
-from emato_sumo.cosim.loop import CycleLeader, PlannedEgo, SumoDrivenEgo, build_timeseries, simulate
+from emato_sumo.cosim.highway import FrenetEgo
+from emato_sumo.cosim.loop import (
+    CycleLeader,
+    PlannedEgo,
+    SumoDrivenEgo,
+    build_timeseries,
+    simulate,
+)
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
-from emato_sumo.errors import InputError, NotAvailableError
+from emato_sumo.errors import InputError
+from emato_sumo.geometry import RoadGeometry
 from emato_sumo.planning.acc import AccSpacing, EmatoAcc, QuinticAcc
-from emato_sumo.planning.png import EmatoPng, Segment, SegmentedPlanner, cruise_plan, energy_quintic
+from emato_sumo.planning.frenet import FrenetConfig, FrenetState, QuinticFrenetPlanner
+from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
+from emato_sumo.planning.png import (
+    EmatoPng,
+    Segment,
+    SegmentedPlanner,
+    cruise_plan,
+    energy_quintic,
+)
 from emato_sumo.planning.types import ObjectiveWeights
-from emato_sumo.results import SUMMARY_COLUMNS, concatenate_summaries, ego_summary, write_csv_atomic, write_text_atomic
+from emato_sumo.results import (
+    SUMMARY_COLUMNS,
+    concatenate_summaries,
+    ego_summary,
+    write_csv_atomic,
+    write_text_atomic,
+)
 from emato_sumo.scenario import Run, Scenario, ScenarioFile
 from emato_sumo.vehicles import VehicleModel
 
 log = logging.getLogger(__name__)
 
 PNG_START_M = 100.0
+DEFAULT_SEED = 42
+FRENET_MAX_STEPS_FACTOR = 4  # a highway run stops after this many times its nominal duration
 SUMO_DRIVEN = {"SUMO-IDM": "IDM", "SUMO-ACC": "ACC"}
+TRAFFIC_EMISSION_CLASS = "HBEFA4/PC_petrol_Euro-4"
+TRAFFIC_SIGMA = 0.5  # SUMO's default driver imperfection, for traffic driven by SUMO's models
 Progress = Callable[[int], None]
 
 
@@ -139,16 +165,25 @@ def run_acc_cycle(scenario: Scenario, model: VehicleModel, ctx: RoadContext, lea
 
 def _co_simulate(scenario: Scenario, model: VehicleModel, ctx: RoadContext, types: list[VehicleType],
                  insertions: list[Insertion], controllers: list, steps: int, cycle: str, gui: bool,
-                 progress: Progress | None, stop=None) -> tuple[pd.DataFrame, dict[str, int], str]:
+                 progress: Progress | None, stop=None, prepare: Callable[[SumoSession], None] | None = None,
+                 road_geometry: RoadGeometry | None = None) -> tuple[pd.DataFrame, dict[str, int], str]:
     """Start SUMO with the run's vehicles, hand the non-SUMO-driven ones to their controllers,
-    run the loop; returns the timeseries, the collisions per vehicle and SUMO's version."""
-    with SumoSession(ctx.network, (network.EDGE_ID,), types, insertions, scenario.dt_s, gui) as session:
+    ``prepare`` the rest, run the loop; returns the timeseries, the collisions per vehicle
+    and SUMO's version."""
+    with SumoSession(ctx.network, (network.EDGE_ID,), types, insertions, scenario.dt_s, gui, seed=_seed(scenario)) as session:
         for c in controllers:
             if not isinstance(c, SumoDrivenEgo):
                 session.take_control(c.vehicle_id)
-        observed = simulate(session, controllers, steps, scenario.dt_s, stop=stop, progress=progress)
+        if prepare is not None:
+            prepare(session)
+        observed = simulate(session, controllers, steps, scenario.dt_s, stop=stop, progress=progress, road=road_geometry)
         collisions, version = dict(session.collisions), session.sumo_version()
     return build_timeseries(observed, controllers, model, ctx.slope, "", cycle), collisions, version
+
+
+def _seed(scenario: Scenario) -> int:
+    """SUMO's random seed: the traffic's on the highway, 42 elsewhere."""
+    return scenario.traffic.seed if scenario.traffic is not None else DEFAULT_SEED
 
 
 def _png_segment_planner(scenario: Scenario, model: VehicleModel) -> Callable:
@@ -175,12 +210,92 @@ def run_png(scenario: Scenario, model: VehicleModel, ctx: RoadContext, gui: bool
                         stop=lambda world, k: world.position["ego"] - PNG_START_M >= distance - 1e-6)
 
 
+def frenet_config(scenario: Scenario) -> FrenetConfig:
+    """The candidate planner's settings from a ``kind: frenet`` scenario."""
+    f = scenario.frenet
+    return FrenetConfig(
+        v_desired_mps=f.v_desired_mps, horizon_s=scenario.horizon_s, dt_s=scenario.dt_s,
+        lateral_offsets_m=tuple(f.lateral_offsets_m), acc_d_min_m=f.acc_d_min_m, acc_time_headway_s=f.acc_time_headway_s,
+        acc_min_gap_m=f.acc_min_gap_m, safety_radius_m=f.safety_radius_m, min_gap_m=f.min_gap_m,
+        max_curvature_per_m=f.max_curvature_per_m, jerk_sum_limit=f.jerk_sum_limit, look_ahead_m=f.look_ahead_m,
+        look_behind_m=f.look_behind_m,
+    )
+
+
+def _highway_policy(scenario: Scenario, model: VehicleModel, geometry: RoadGeometry, ctx: RoadContext) -> HighwayPolicy:
+    cost = "QF-" + scenario.algorithm[-1]
+    planner = QuinticFrenetPlanner(model, geometry, ctx.slope, cost, frenet_config(scenario))
+    emato = EmatoFrenet(planner, weights_of(scenario), scenario.solver) if scenario.algorithm.startswith("EMATO") else None
+    return HighwayPolicy(planner, emato)
+
+
+def traffic_insertions(scenario: Scenario) -> tuple[list[VehicleType], list[Insertion]]:
+    """The highway traffic: one vType per lane (its speed), vehicles evenly spaced.
+
+    A vehicle's ``first_s_m + i spacing_m`` is its front bumper's lane position (at least
+    its length, so it starts on the road).
+    """
+    traffic = scenario.traffic
+    driven_by_sumo = traffic.model == "sumo"
+    types, insertions = [], []
+    for lane in traffic.lanes:
+        speed = lane.speed_kmh / 3.6
+        type_id = f"traffic{lane.lane}"
+        types.append(VehicleType(type_id, traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
+                                 speed if driven_by_sumo else network.SPEED_LIMIT_MPS, sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0))
+        for i in range(lane.count):
+            position = max(lane.first_s_m + i * lane.spacing_m, traffic.vehicle_length_m)
+            insertions.append(Insertion(f"lane{lane.lane}.{i}", type_id, position, speed, lane.lane))
+    return types, insertions
+
+
+def run_frenet(scenario: Scenario, model: VehicleModel, ctx: RoadContext, gui: bool,
+               progress: Progress | None) -> tuple[pd.DataFrame, dict[str, int], str]:
+    """The highway: traffic in its lanes, ``frenet.egos`` egos from ``start_s_m``, until every
+    ego has travelled ``stop.distance_m`` along the road (or ``stop.time_s`` has passed)."""
+    settings, traffic = scenario.frenet, scenario.traffic
+    geometry = network.road_geometry("three_lane", road.load(scenario.slope))
+    types, insertions = traffic_insertions(scenario)
+    types.append(vehicle_type(model, "ego"))
+    lane_offset = geometry.lane_offsets_m[settings.start_lane]
+    controllers = []
+    for i in range(settings.egos):
+        ego_id = "ego" if settings.egos == 1 else f"ego{i}"
+        s0 = settings.start_s_m + i * settings.ego_spacing_m
+        insertions.append(Insertion(ego_id, "ego", s0, settings.v_desired_mps, settings.start_lane))
+        start = FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset)
+        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, _highway_policy(scenario, model, geometry, ctx), geometry, start))
+    starts = {c.vehicle_id: c.state.s_m for c in controllers}
+    nominal = expected_steps(scenario)
+    steps = int(round(scenario.stop.time_s / scenario.dt_s)) if scenario.stop.time_s is not None else FRENET_MAX_STEPS_FACTOR * nominal
+    distance = scenario.stop.distance_m
+
+    def stop(world, k: int) -> bool:
+        return distance is not None and all(world.position[v] - s0 >= distance for v, s0 in starts.items())
+
+    def prepare(session: SumoSession) -> None:
+        if traffic.model == "constant":
+            for vehicle in insertions:
+                if vehicle.vehicle_id not in starts:
+                    session.take_control(vehicle.vehicle_id)
+                    session.command_speed(vehicle.vehicle_id, vehicle.speed_mps)
+        for ego_id in starts:
+            session.watch_neighbours(ego_id, settings.look_ahead_m, settings.look_behind_m)
+
+    return _co_simulate(scenario, model, ctx, types, insertions, controllers, steps, "none", gui, progress, stop=stop,
+                        prepare=prepare, road_geometry=geometry)
+
+
 def expected_steps(scenario: Scenario) -> int | None:
-    """Steps a run will take (for progress bars), when known in advance."""
+    """Steps a run will take (for progress bars), when known in advance (nominal for the highway)."""
     if scenario.kind == "acc" and scenario.stop.time_s is None and all(n.upper() in cycles.PAPER_WINDOWS_S for n in scenario.cycle_names) and scenario.window == "paper":
         return sum(int(round((te - ts) / scenario.dt_s)) for ts, te in (cycles.PAPER_WINDOWS_S[n.upper()] for n in scenario.cycle_names))
     if scenario.kind == "png":
         return int(round(scenario.stop.distance_m / scenario.png.v_desired_mps / scenario.dt_s))
+    if scenario.kind == "frenet":
+        if scenario.stop.time_s is not None:
+            return int(round(scenario.stop.time_s / scenario.dt_s))
+        return int(np.ceil(scenario.stop.distance_m / scenario.frenet.v_desired_mps / scenario.dt_s))
     return None
 
 
@@ -189,8 +304,6 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     scenario = run.scenario
     started = time.perf_counter()
     model = vehicles.load(scenario.vehicle)
-    if scenario.kind == "frenet":
-        raise NotAvailableError("running the Frenet highway (kind frenet) is not available yet; `validate` checks such files")
     ctx = road_context(scenario)
     collisions: dict[str, int] = {}
     if scenario.kind == "acc":
@@ -202,8 +315,10 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
             for vid, count in hits.items():
                 collisions[vid] = collisions.get(vid, 0) + count
         timeseries = pd.concat(parts, ignore_index=True)
-    else:
+    elif scenario.kind == "png":
         timeseries, collisions, version = run_png(scenario, model, ctx, gui, progress)
+    else:
+        timeseries, collisions, version = run_frenet(scenario, model, ctx, gui, progress)
     timeseries["run_id"] = run.run_id
     wall = time.perf_counter() - started
     rows = []
@@ -221,7 +336,7 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
         summary[key] = value if not isinstance(value, (dict, list)) else yaml.safe_dump(value, default_flow_style=True).strip()
     run_dir = out_root / scenario_name / run.run_id
     resolved = scenario.resolved() | {"run": {"run_id": run.run_id, "sweep_values": run.sweep_values, "sumo_version": version,
-                                              "emission_class": model.sumo.emission_class, "network": str(ctx.network), "seed": 42}}
+                                              "emission_class": model.sumo.emission_class, "network": str(ctx.network), "seed": _seed(scenario)}}
     write_text_atomic(yaml.safe_dump(resolved, sort_keys=False), run_dir / "scenario.yaml")
     if scenario.output.timeseries:
         write_csv_atomic(timeseries, run_dir / "timeseries.csv")

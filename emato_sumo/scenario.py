@@ -164,8 +164,13 @@ class FrenetSettings(StrictModel):
     max_curvature_per_m: float = Field(default=0.1, gt=0)
     acc_d_min_m: float = Field(default=50.0, gt=0)
     acc_time_headway_s: float = Field(default=1.5, ge=0)
+    acc_min_gap_m: float | None = Field(default=5.0, gt=0, description="ACC candidates down to this bumper gap; null: the reference's set only")
+    min_gap_m: float = Field(default=1.0, ge=0, description="footprint test: bumper gap kept where bodies overlap laterally")
+    jerk_sum_limit: float | None = Field(default=1000.0, gt=0, description="the reference's hidden rule on the summed squared jerks; null: off")
     look_ahead_m: float = Field(default=100.0, gt=0)
     look_behind_m: float = Field(default=50.0, gt=0)
+    egos: int = Field(default=1, ge=1, description="egos on the road, each traffic to the others")
+    ego_spacing_m: float = Field(default=60.0, gt=0, description="further egos start this much further ahead each")
 
 
 class Stop(StrictModel):
@@ -254,6 +259,9 @@ class Scenario(StrictModel):
                 raise KeyedValueError("cycle", f"unknown drive cycle {name!r}: allowed {', '.join(cycles.CYCLE_NAMES)} or a .mat/.csv path")
             if self.acc.initial_gap_m == "paper" and name.upper() not in cycles.PAPER_INITIAL_GAPS_M:
                 raise KeyedValueError("acc.initial_gap_m", f"'paper' is known only for the paper's cycles; set a number for cycle {name!r}")
+        if self.kind == "frenet" and self.network is not None:
+            raise KeyedValueError("network", "kind frenet runs on the standard three-lane highway (its planner needs the road's "
+                                  "geometry); remove `network` and choose the slope with `slope` (a profile name or CSV)")
         if self.frenet is not None and self.traffic is not None:
             lanes = {lane.lane for lane in self.traffic.lanes} | {self.frenet.start_lane}
             if max(lanes) > 2:

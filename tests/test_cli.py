@@ -51,10 +51,13 @@ def test_invalid_scenario_exits_2_naming_file_and_key(tmp_path: Path, capsys: py
     assert "--set" in capsys.readouterr().err
 
 
-def test_running_the_frenet_highway_says_plainly_it_is_not_available_yet(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main([str(ROOT / "scenarios" / "frenet_3lane.yaml"), "--out", str(tmp_path)]) == 1
-    assert "not available yet" in capsys.readouterr().err
-    assert not any(tmp_path.iterdir())
+def test_a_frenet_scenario_with_its_own_network_is_refused_before_anything_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "custom.yaml"
+    bad.write_text("kind: frenet\nnetwork: my.net.xml\n")
+    assert main([str(bad), "--out", str(tmp_path / "out")]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert str(bad) in err and "network" in err and "three-lane" in err
+    assert not (tmp_path / "out").exists()
 
 
 def test_networks_build_check_matches_the_committed_networks(capsys: pytest.CaptureFixture[str]) -> None:

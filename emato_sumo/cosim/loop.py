@@ -18,10 +18,17 @@ import pandas as pd
 
 from emato_sumo.cosim.session import SumoSession
 from emato_sumo.cycles import LeaderProfile
+from emato_sumo.geometry import RoadGeometry
 from emato_sumo.planning.emato import SlopeLookup
 from emato_sumo.planning.longitudinal import execute_first_step
-from emato_sumo.planning.types import EgoState, Plan, Prediction, constant_acceleration_prediction
+from emato_sumo.planning.types import (
+    EgoState,
+    Plan,
+    Prediction,
+    constant_acceleration_prediction,
+)
 from emato_sumo.vehicles import VehicleModel
+
 
 @dataclass
 class StepInfo:
@@ -31,25 +38,49 @@ class StepInfo:
     iterations: int = 0
     status: str = ""
     fallback: bool = False
-    planned_s_m: float = float("nan")
+    planned_s_m: float = float("nan")  # where the plan puts the vehicle after the step
+    planned_d_m: float = 0.0
+    closest_m: float = float("nan")  # centre distance to the nearest other vehicle now
+    gap_m: float | None = None  # bumper gap to the vehicle ahead, when the controller knows it
+    leader_id: str | None = None
+    overlap: bool = False  # the body overlaps another vehicle's now (true geometry)
+    plan_ms: float = float("nan")  # time spent generating and checking candidates
 
 
 class World:
-    """SUMO's current state as the controllers see it: positions, speeds, accelerations."""
+    """SUMO's current state as the controllers see it: positions, speeds, accelerations.
 
-    def __init__(self, session: SumoSession, dt_s: float, initial_accel: dict[str, float]):
-        self.session, self.dt_s = session, dt_s
+    On a single-lane road a vehicle's position ``s`` is its lane position; with a ``road``
+    geometry (the multi-lane highway) ``s`` and the lateral offset ``d`` come from projecting
+    SUMO's front-bumper position onto the road's reference line.
+    """
+
+    def __init__(self, session: SumoSession, dt_s: float, initial_accel: dict[str, float], road: RoadGeometry | None = None):
+        self.session, self.dt_s, self.road = session, dt_s, road
         self.accel = dict(initial_accel)  # realised over the last step [m/s^2]
-        self.speed = {vid: session.speed_mps(vid) for vid in initial_accel}
-        self.position = {vid: session.lane_position_m(vid) for vid in initial_accel}
+        self.speed: dict[str, float] = {}
+        self.position: dict[str, float] = {}
+        self.lateral: dict[str, float] = {}
+        self._observe(list(initial_accel))
+
+    def _observe(self, vehicle_ids: list[str]) -> None:
+        for vid in vehicle_ids:
+            self.speed[vid] = self.session.speed_mps(vid)
+        if self.road is None:
+            for vid in vehicle_ids:
+                self.position[vid], self.lateral[vid] = self.session.lane_position_m(vid), 0.0
+            return
+        xy = np.array([self.session.position_3d(vid)[:2] for vid in vehicle_ids])
+        s, d = self.road.global_to_frenet(xy[:, 0], xy[:, 1])
+        for vid, s_i, d_i in zip(vehicle_ids, s, d):
+            self.position[vid], self.lateral[vid] = float(s_i), float(d_i)
 
     def refresh(self) -> None:
         """Read positions and speeds after a step; accelerations from the speed change."""
-        for vid in self.speed:
-            speed = self.session.speed_mps(vid)
-            self.accel[vid] = (speed - self.speed[vid]) / self.dt_s
-            self.speed[vid] = speed
-            self.position[vid] = self.session.lane_position_m(vid)
+        previous = dict(self.speed)
+        self._observe(list(self.speed))
+        for vid, speed in self.speed.items():
+            self.accel[vid] = (speed - previous[vid]) / self.dt_s
 
     def predict(self, vehicle_id: str, n: int) -> Prediction:
         """Constant-acceleration prediction of a vehicle over ``n`` samples (decision 7)."""
@@ -128,28 +159,35 @@ def simulate(
     dt_s: float,
     stop: Callable[[World, int], bool] | None = None,
     progress: Callable[[int], None] | None = None,
+    road: RoadGeometry | None = None,
 ) -> Observations:
-    """Run up to ``steps`` steps (or until ``stop(world, k)``) and return the observations."""
-    world = World(session, dt_s, {c.vehicle_id: c.initial_accel for c in controllers})
+    """Run up to ``steps`` steps (or until ``stop(world, k)``) and return the observations.
+
+    ``road``: the multi-lane road geometry, when positions are Frenet coordinates (see :class:`World`).
+    """
+    world = World(session, dt_s, {c.vehicle_id: c.initial_accel for c in controllers}, road)
     observed = Observations(dt_s)
     for k in range(steps):
         before = {}
         for c in controllers:
             vid = c.vehicle_id
             x, y, z = session.position_3d(vid)
-            before[vid] = dict(time_s=k * dt_s, s_m=world.position[vid], v_mps=world.speed[vid], x_m=x, y_m=y, z_m=z,
-                               lane_index=session.lane_index(vid))
+            before[vid] = dict(time_s=k * dt_s, s_m=world.position[vid], d_m=world.lateral[vid], v_mps=world.speed[vid],
+                               x_m=x, y_m=y, z_m=z, lane_index=session.lane_index(vid))
         infos = {c.vehicle_id: c.act(world, k) for c in controllers}
         session.step()
         world.refresh()
         for c in controllers:
             vid = c.vehicle_id
             info = infos[vid] or StepInfo()
-            leader_gap = world_gap(before, c.leader_id, vid)
+            gap = world_gap(before, c.leader_id, vid) if info.gap_m is None else info.gap_m
+            leader_id = c.leader_id if info.leader_id is None else info.leader_id
+            plan_error = np.hypot(world.position[vid] - info.planned_s_m, world.lateral[vid] - info.planned_d_m)
             observed.add(vid, **before[vid], v_next_mps=world.speed[vid], sumo_fuel_mgps=session.fuel_mgps(vid),
-                         gap_m=leader_gap, leader_id=c.leader_id or "", solve_ms=info.solve_ms,
+                         gap_m=gap, leader_id=leader_id or "", closest_m=info.closest_m, overlap=info.overlap,
+                         plan_ms=info.plan_ms, solve_ms=info.solve_ms,
                          solver_iterations=info.iterations, solver_status=info.status, fallback=info.fallback,
-                         plan_error_m=world.position[vid] - info.planned_s_m)
+                         plan_error_m=plan_error)
         if progress is not None:
             progress(k)
         if stop is not None and stop(world, k):
@@ -191,10 +229,11 @@ def build_timeseries(
         frame = pd.DataFrame({
             "run_id": run_id, "cycle": cycle, "time_s": np.round(data["time_s"], 9), "vehicle_id": c.vehicle_id,
             "role": c.role, "algorithm": c.algorithm, "lane_index": data["lane_index"], "s_m": data["s_m"],
-            "d_m": 0.0, "x_m": data["x_m"], "y_m": data["y_m"], "z_m": data["z_m"], "v_mps": v, "a_mps2": a,
+            "d_m": data["d_m"], "x_m": data["x_m"], "y_m": data["y_m"], "z_m": data["z_m"], "v_mps": v, "a_mps2": a,
             "jerk_mps3": jerk, "a_traction_mps2": a_t, "a_brake_mps2": a_b, "a_resist_mps2": a_r, "slope_rad": theta,
             "fuel_rate_mlps": rate, "fuel_ml": np.concatenate(([0.0], np.cumsum(rate[:-1] * dt))),
             "sumo_fuel_mgps": data["sumo_fuel_mgps"], "gap_m": data["gap_m"], "leader_id": data["leader_id"],
+            "closest_m": data["closest_m"], "overlap": data["overlap"], "plan_ms": data["plan_ms"],
             "solve_ms": data["solve_ms"], "solver_iterations": data["solver_iterations"],
             "solver_status": data["solver_status"], "fallback": data["fallback"],
             "plan_error_m": data["plan_error_m"],

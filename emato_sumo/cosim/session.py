@@ -9,6 +9,7 @@ the co-simulation needs. One SUMO simulation per process: libsumo is a singleton
 from __future__ import annotations
 
 import logging
+import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -38,6 +39,7 @@ class VehicleType:
     car_following: str = "Krauss"
     tau_s: float = 1.0
     min_gap_m: float = 0.0
+    sigma: float = 0.0  # SUMO's driver imperfection (0: deterministic)
 
     def xml(self) -> str:
         """The ``<vType>`` element."""
@@ -46,7 +48,7 @@ class VehicleType:
             f'emissionClass={quoteattr(self.emission_class)} maxSpeed="{self.max_speed_mps:g}" '
             f'accel="{self.accel_mps2:g}" decel="{self.decel_mps2:g}" emergencyDecel="{max(self.decel_mps2, 9.0):g}" '
             f'carFollowModel={quoteattr(self.car_following)} tau="{self.tau_s:g}" minGap="{self.min_gap_m:g}" '
-            f'sigma="0" speedFactor="1" speedDev="0"/>'
+            f'sigma="{self.sigma:g}" speedFactor="1" speedDev="0"/>'
         )
 
 
@@ -67,6 +69,21 @@ class Insertion:
             f'depart="0" departPos="{self.position_m:.6f}" departSpeed="{self.speed_mps:.6f}" '
             f'departLane="{self.lane}" insertionChecks="none"/>'
         )
+
+
+@dataclass(frozen=True)
+class Neighbour:
+    """A vehicle near an ego: front-bumper position ``(x, y)`` [m], heading [rad, counter-clockwise
+    from +x], speed [m/s], lane index, length and width [m]."""
+
+    vehicle_id: str
+    x_m: float
+    y_m: float
+    heading_rad: float
+    speed_mps: float
+    lane: int
+    length_m: float
+    width_m: float
 
 
 def _sumo_module(gui: bool) -> ModuleType:
@@ -165,6 +182,37 @@ class SumoSession:
         """Speed at the end of the next step [m/s]."""
         self._sumo.vehicle.setSpeed(vehicle_id, speed_mps)
 
+    def move_to(self, vehicle_id: str, x_m: float, y_m: float, heading_rad: float, lane: int) -> None:
+        """Place the front bumper at ``(x, y)`` [m] with direction of travel ``heading_rad``
+        [rad, counter-clockwise from +x] on lane ``lane`` at the next step (exact position,
+        SUMO does not snap it to the lane centre)."""
+        angle_deg = 90.0 - math.degrees(heading_rad)  # SUMO: clockwise from north
+        self._sumo.vehicle.moveToXY(vehicle_id, self._edge_of(vehicle_id), lane, x_m, y_m, angle_deg, keepRoute=2)
+
+    def _edge_of(self, vehicle_id: str) -> str:
+        return self._sumo.vehicle.getRoadID(vehicle_id)
+
+    def watch_neighbours(self, vehicle_id: str, ahead_m: float, behind_m: float) -> None:
+        """From now on, :meth:`neighbours` reports the vehicles on the vehicle's own and the two
+        lanes either side, from ``behind_m`` behind to ``ahead_m`` ahead of it (along the lanes)."""
+        constants = self._sumo.constants
+        variables = [constants.VAR_POSITION, constants.VAR_SPEED, constants.VAR_ANGLE, constants.VAR_LANE_INDEX,
+                     constants.VAR_LENGTH, constants.VAR_WIDTH]
+        self._sumo.vehicle.subscribeContext(vehicle_id, constants.CMD_GET_VEHICLE_VARIABLE, max(ahead_m, behind_m) + 50.0, variables)
+        self._sumo.vehicle.addSubscriptionFilterLanes([-2, -1, 0, 1, 2], noOpposite=True, downstreamDist=ahead_m, upstreamDist=behind_m)
+
+    def neighbours(self, vehicle_id: str) -> list[Neighbour]:
+        """The vehicles :meth:`watch_neighbours` covers, as of the last step (the vehicle itself excluded)."""
+        constants = self._sumo.constants
+        found = []
+        for other, values in self._sumo.vehicle.getContextSubscriptionResults(vehicle_id).items():
+            if other == vehicle_id:
+                continue
+            x, y = values[constants.VAR_POSITION]
+            found.append(Neighbour(other, x, y, math.radians(90.0 - values[constants.VAR_ANGLE]), values[constants.VAR_SPEED],
+                                   values[constants.VAR_LANE_INDEX], values[constants.VAR_LENGTH], values[constants.VAR_WIDTH]))
+        return found
+
     # -- observation --------------------------------------------------------------------------
 
     def lane_position_m(self, vehicle_id: str) -> float:
@@ -178,6 +226,10 @@ class SumoSession:
     def position_3d(self, vehicle_id: str) -> tuple[float, float, float]:
         """Front-bumper position ``(x, y, z)`` [m]."""
         return self._sumo.vehicle.getPosition3D(vehicle_id)
+
+    def heading_rad(self, vehicle_id: str) -> float:
+        """Direction of travel [rad, counter-clockwise from +x]."""
+        return math.radians(90.0 - self._sumo.vehicle.getAngle(vehicle_id))
 
     def lane_index(self, vehicle_id: str) -> int:
         """Index of the lane the vehicle is on (0 = rightmost)."""

@@ -1,0 +1,94 @@
+"""Highway figures: candidate generation time, EMATO-F solve time, wall time of frenet_3lane.yaml.
+
+    python benchmarks/frenet.py [--steps 400] [--skip-scenario]
+
+Part 1 (no SUMO): the QF-M planner in a closed loop on the curved rolling highway among the
+paper's 72 constant-speed vehicles (the ego executes its own plans); per planning call the
+time to generate, check and rank the candidates, and how many there were.
+Part 2: ``python -m emato_sumo scenarios/frenet_3lane.yaml`` as a user runs it (SUMO, both
+algorithms), wall time per run and in total, with the per-step figures from its CSVs.
+Prints one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from emato_sumo import network, road, vehicles
+from emato_sumo.planning.frenet import FrenetConfig, FrenetState, QuinticFrenetPlanner, lane_keeping_forecast
+from emato_sumo.scenario import PAPER_TRAFFIC
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def candidate_timing(steps: int) -> dict:
+    geometry = network.road_geometry("three_lane", road.named("rolling"))
+    lane = network.lane_slope_profile(network.network_path("three_lane", "rolling"), network.reference_lane_id("three_lane"))
+    config = FrenetConfig()
+    planner = QuinticFrenetPlanner(vehicles.load("truck"), geometry, lane.slope_rad, "QF-M", config)
+    s0 = np.concatenate([lane_.first_s_m + lane_.spacing_m * np.arange(lane_.count) for lane_ in PAPER_TRAFFIC])
+    d = np.concatenate([np.full(lane_.count, geometry.lane_offsets_m[lane_.lane]) for lane_ in PAPER_TRAFFIC])
+    v = np.concatenate([np.full(lane_.count, lane_.speed_kmh / 3.6) for lane_ in PAPER_TRAFFIC])
+    ids = tuple(f"car{i}" for i in range(len(s0)))
+    state = FrenetState(100.0, config.v_desired_mps, 0.0, 0.0)
+    times, counts = [], []
+    for k in range(steps):
+        traffic = lane_keeping_forecast(ids, s0 + v * k * config.dt_s, d, v, np.full(len(ids), 4.5), np.full(len(ids), 2.0),
+                                        geometry, lane.slope_rad, config.n, config.dt_s)
+        started = time.perf_counter()
+        choice = planner.choose(state, traffic)
+        times.append(1e3 * (time.perf_counter() - started))
+        counts.append(choice.candidates.size)
+        if choice.index is not None:
+            i = choice.index
+            c = choice.candidates
+            state = FrenetState(*(float(arr[i, 1]) for arr in (c.s[0], c.s[1], c.s[2], c.d[0], c.d[1], c.d[2])))
+        else:
+            state = FrenetState(state.s_m + state.s_dot_mps * config.dt_s, state.s_dot_mps, 0.0, state.d_m)
+    return {"steps": steps, "candidates_median": int(np.median(counts)), "candidates_max": int(np.max(counts)),
+            "generate_check_ms_median": float(np.median(times)), "generate_check_ms_p95": float(np.percentile(times, 95))}
+
+
+def scenario_timing() -> dict:
+    with tempfile.TemporaryDirectory() as out:
+        started = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "emato_sumo", str(ROOT / "scenarios" / "frenet_3lane.yaml"), "--out", out],
+                       check=True, stdout=subprocess.DEVNULL, env=os.environ | {"PYTHONWARNINGS": "ignore"})
+        wall = time.perf_counter() - started
+        summary = pd.read_csv(Path(out) / "frenet_3lane" / "summary.csv")
+        runs = {}
+        for _, row in summary.iterrows():
+            ts = pd.read_csv(Path(out) / "frenet_3lane" / row["run_id"] / "timeseries.csv")
+            runs[row["algorithm"]] = {
+                "wall_s": float(row["wall_s"]), "steps": len(ts),
+                "plan_ms_median": float(ts["plan_ms"].median()), "plan_ms_p95": float(ts["plan_ms"].quantile(0.95)),
+                "solve_ms_median": float(row["solve_ms_median"]), "solve_ms_p95": float(row["solve_ms_p95"]),
+                "fallbacks": int(row["n_fallbacks"]), "fuel_ml": float(row["fuel_ml"]), "mpg": float(row["mpg"]),
+            }
+    return {"command_wall_s": wall, "runs": runs}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=400, help="planning calls in part 1")
+    parser.add_argument("--skip-scenario", action="store_true", help="only part 1")
+    args = parser.parse_args()
+    result = {"load_average_before": os.getloadavg()[0], "candidates": candidate_timing(args.steps)}
+    if not args.skip_scenario:
+        result["frenet_3lane"] = scenario_timing()
+    result["load_average_after"] = os.getloadavg()[0]
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

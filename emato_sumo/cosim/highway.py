@@ -1,0 +1,101 @@
+"""Highway egos: observe the neighbours in SUMO, plan in Frenet coordinates, place the ego.
+
+Each step a :class:`FrenetEgo` reads the vehicles SUMO reports around it (own lane and the
+lanes beside it, ``look_behind_m`` behind to ``look_ahead_m`` ahead), projects them onto
+the road's reference line, predicts them at constant speed over the horizon (the paper's
+prediction), lets its :class:`~emato_sumo.planning.frenet_emato.HighwayPolicy` plan and
+moves the ego to the plan's next state: ``moveToXY`` puts the front bumper exactly on the
+planned point (lane index from the lateral offset) and the commanded speed is the planned
+path speed, so SUMO's position and speed are the plan's. Other egos are neighbours like any
+other vehicle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from emato_sumo.cosim.loop import StepInfo, World
+from emato_sumo.cosim.session import Neighbour
+from emato_sumo.geometry import RoadGeometry, boxes_overlap
+from emato_sumo.planning.frenet import (
+    FrenetState,
+    SlopeLookup,
+    TrafficForecast,
+    lane_keeping_forecast,
+)
+from emato_sumo.planning.frenet_emato import HighwayPolicy
+from emato_sumo.vehicles import VehicleModel
+
+
+def forecast_neighbours(neighbours: list[Neighbour], road: RoadGeometry, slope: SlopeLookup, n: int, dt_s: float) -> TrafficForecast:
+    """Forecast of ``neighbours`` by their centres: each keeps its lateral offset and speed."""
+    if not neighbours:
+        empty = np.zeros((0, n))
+        return TrafficForecast((), empty, empty, np.zeros(0), np.zeros(0), np.zeros(0))
+    length = np.array([v.length_m for v in neighbours])
+    heading = np.array([v.heading_rad for v in neighbours])
+    x = np.array([v.x_m for v in neighbours]) - 0.5 * length * np.cos(heading)
+    y = np.array([v.y_m for v in neighbours]) - 0.5 * length * np.sin(heading)
+    s, d = road.global_to_frenet(x, y)
+    return lane_keeping_forecast(tuple(v.vehicle_id for v in neighbours), s, d, np.array([v.speed_mps for v in neighbours]),
+                                 length, np.array([v.width_m for v in neighbours]), road, slope, n, dt_s)
+
+
+class FrenetEgo:
+    """An ego on the highway driven by a :class:`HighwayPolicy`."""
+
+    role = "ego"
+
+    def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, policy: HighwayPolicy, road: RoadGeometry,
+                 start: FrenetState):
+        self.vehicle_id, self.algorithm, self.vehicle, self.policy, self.road = vehicle_id, algorithm, vehicle, policy, road
+        self.state = start
+        self.leader_id: str | None = None
+        self.initial_accel = start.s_ddot_mps2
+
+    def act(self, world: World, k: int) -> StepInfo:
+        session, config = world.session, self.policy.planner.config
+        neighbours = session.neighbours(self.vehicle_id)
+        traffic = forecast_neighbours(neighbours, self.road, self.policy.planner.slope, config.n, config.dt_s)
+        step = self.policy.plan(self.state, traffic)
+        nxt = step.trajectory
+        self.state = nxt.state(1)
+        lane = int(self.road.lane_index(self.state.d_m))
+        session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)
+        session.command_speed(self.vehicle_id, float(nxt.v_mps[1]))
+        closest, gap, leader = self._surroundings(world, neighbours, traffic)
+        return StepInfo(step.solve_ms, step.iterations, step.status, step.fallback, self.state.s_m, self.state.d_m,
+                        closest_m=closest, gap_m=gap, leader_id=leader, overlap=self._overlaps(world, neighbours),
+                        plan_ms=step.generate_ms)
+
+    def _overlaps(self, world: World, neighbours: list[Neighbour]) -> bool:
+        """Whether the ego's body overlaps any neighbour's now (true geometry, not SUMO's lanes)."""
+        if not neighbours:
+            return False
+        session = world.session
+        me = session.position_3d(self.vehicle_id)[:2]
+        hits = boxes_overlap(me, session.heading_rad(self.vehicle_id), self.vehicle.sumo.length_m, self.vehicle.sumo.width_m,
+                             np.array([(v.x_m, v.y_m) for v in neighbours]), np.array([v.heading_rad for v in neighbours]),
+                             np.array([v.length_m for v in neighbours]), np.array([v.width_m for v in neighbours]))
+        return bool(hits.any())
+
+    def _surroundings(self, world: World, neighbours: list[Neighbour], traffic: TrafficForecast) -> tuple[float, float, str]:
+        """Centre distance to the nearest neighbour, bumper gap to the vehicle ahead in the ego's
+        lane and its id, now (NaN and "" when there is none)."""
+        if not neighbours:
+            return float("nan"), float("nan"), ""
+        me = world.session.position_3d(self.vehicle_id)
+        heading = world.session.heading_rad(self.vehicle_id)
+        half = 0.5 * self.vehicle.sumo.length_m
+        cx, cy = me[0] - half * np.cos(heading), me[1] - half * np.sin(heading)
+        others_x = np.array([v.x_m - 0.5 * v.length_m * np.cos(v.heading_rad) for v in neighbours])
+        others_y = np.array([v.y_m - 0.5 * v.length_m * np.sin(v.heading_rad) for v in neighbours])
+        closest = float(np.hypot(others_x - cx, others_y - cy).min())
+        my_lane = world.session.lane_index(self.vehicle_id)
+        s_me = world.position[self.vehicle_id]
+        rear = traffic.s_m[:, 0] - 0.5 * traffic.length_m
+        ahead = [i for i, v in enumerate(neighbours) if v.lane == my_lane and rear[i] > s_me]
+        if not ahead:
+            return closest, float("nan"), ""
+        i = min(ahead, key=lambda j: rear[j])
+        return closest, float(rear[i] - s_me), neighbours[i].vehicle_id

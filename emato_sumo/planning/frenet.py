@@ -1,0 +1,415 @@
+"""The Frenet quintic planner of the highway study: candidates, feasibility, costs (QF-V/M/E).
+
+Spec METHOD.md 4.5 and decision 14, in the true arc length ``s`` of the road (3-D distance
+along the reference line) and the lateral offset ``d`` [m, positive left]. Every candidate is
+a pair of quintics over the horizon ``T`` (5 s, 51 samples of 0.1 s): ``s(t)`` from the ego's
+``(s, s', s'')`` to ``(s_end, v_end, 0)`` and ``d(t)`` from ``(d, d', d'')`` to ``(d_end, 0, 0)``.
+
+* **Speed-keeping set**, always: ``d_end`` in ``lateral_offsets_m`` x ``s_end = s +
+  longitudinal offsets`` (20, 25, ... < ``v_d T + 50`` m), ``v_end = v_d``.
+* **ACC set**, when a leader exists (same lane band, ahead): ``s_end`` from
+  ``s_L(T) - d_min - T_h v_L - 5`` in 1 m steps up to ``s_L(T) - d_min``, ``v_end = v_L``,
+  ``d_end = d_L``; with ``acc_min_gap_m`` set (project addition, default 5 m) also in 5 m
+  steps on to a bumper gap of ``acc_min_gap_m``: the reference's set alone offers no way
+  to slow down behind a leader that is already closer than ``d_min`` (after a lane change
+  into a slower lane), and the run then has no feasible candidate for seconds.
+
+Each candidate's physical path follows from the road: the point ``P(s, d)`` (front bumper),
+the path speed ``v = |dP/dt| = sqrt((c s')^2 + d'^2)`` with ``c^2 = cos^2(theta)(1 - kappa
+d)^2 + sin^2(theta)`` (reference-line curvature ``kappa``, slope ``theta``), the path
+acceleration (its time derivative, second-order differences), the path length ``l`` (its
+trapezoidal integral) and the path curvature from the plane polyline. Fuel is the shared
+vehicle model on that speed and acceleration.
+
+Feasibility (a candidate is kept when all hold):
+
+* **collision**: at every sample the distance between the ego's centre and every predicted
+  vehicle's centre (same times) is at least ``safety_radius_m`` (the paper's circle test;
+  a vehicle already inside the radius must not come closer than it is now);
+* **footprint** (project addition): at no sample do the two bodies come closer than
+  ``min_gap_m`` bumper to bumper while their lateral offsets overlap (half widths summed) -
+  the circle test alone lets a long truck overlap a car in the same lane, which SUMO counts
+  as a collision;
+* **curvature**: ``|kappa_path| <= max_curvature_per_m``;
+* **jerk**: ``max_t (s'''^2 + d'''^2) <= 2 jerk_max^2``; optionally (the reference's hidden
+  rule) ``sum_t (s'''^2 + d'''^2) < jerk_sum_limit``;
+* **vehicle bounds** (project addition, so every plan is drivable and EMATO can re-time it):
+  ``s' >= 0``, path speed within the vehicle's speed bounds, path acceleration within its
+  acceleration bounds.
+
+Costs: ``r_v = sum_t (s' - v_d)^2``, ``r_jerk = sum_t (s'''^2 + d'''^2)``, ``r_fe`` = fuel
+over the horizon per metre of ``s`` [mL/m]. QF-V: ``r_v``; QF-M: ``0.001 r_jerk + r_v +
+100 r_fe``; QF-E: ``r_fe``. The winner is the feasible argmin (first on ties).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from emato_sumo.geometry import RoadGeometry
+from emato_sumo.planning.polynomials import Polynomial, quintic
+from emato_sumo.vehicles import VehicleModel
+
+SlopeLookup = Callable[[np.ndarray], np.ndarray]
+COSTS = ("QF-V", "QF-M", "QF-E")
+ACC_CANDIDATE_SPAN_M = 5.0  # the ACC set starts this far before its nominal target
+ACC_CANDIDATE_STEP_M = 1.0
+ACC_CLOSE_STEP_M = 5.0
+LEADER_LATERAL_WINDOW_M = 2.0  # a leader is within this lateral distance of the ego
+LEADER_MIN_AHEAD_M = 5.0
+# How much closer than now a vehicle inside the safety radius may come: steering away turns the
+# body, and its centre (behind the front bumper the plan controls) first swings a few mm the other way.
+CLOSER_TOLERANCE_M = 0.05
+
+
+@dataclass(frozen=True)
+class FrenetState:
+    """The ego's Frenet state (front bumper): ``s`` [m], ``s'`` [m/s], ``s''`` [m/s^2], ``d`` [m], ``d'``, ``d''``."""
+
+    s_m: float
+    s_dot_mps: float
+    s_ddot_mps2: float
+    d_m: float
+    d_dot_mps: float = 0.0
+    d_ddot_mps2: float = 0.0
+
+
+@dataclass(frozen=True)
+class TrafficForecast:
+    """Predicted surrounding vehicles: centres ``s_m``, ``d_m`` of shape (vehicles, samples),
+    their ``length_m``, ``width_m`` and speed ``v_mps`` along ``s`` (vehicles,)."""
+
+    ids: tuple[str, ...]
+    s_m: np.ndarray
+    d_m: np.ndarray
+    length_m: np.ndarray
+    width_m: np.ndarray
+    v_mps: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """Number of vehicles."""
+        return len(self.ids)
+
+    def subset(self, keep: np.ndarray) -> TrafficForecast:
+        """The vehicles where ``keep`` is true."""
+        return TrafficForecast(tuple(np.asarray(self.ids, dtype=object)[keep]), self.s_m[keep], self.d_m[keep],
+                               self.length_m[keep], self.width_m[keep], self.v_mps[keep])
+
+
+def constant_speed_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray, v_mps: np.ndarray,
+                            length_m: np.ndarray, width_m: np.ndarray, n: int, dt_s: float) -> TrafficForecast:
+    """Vehicles at centres ``(s_m, d_m)`` moving along ``s`` at constant ``v_mps``, ``n`` samples of ``dt_s``."""
+    s, d, v = (np.asarray(a, dtype=float).reshape(-1) for a in (s_m, d_m, v_mps))
+    tau = np.arange(n) * dt_s
+    return TrafficForecast(tuple(ids), s[:, None] + v[:, None] * tau[None, :], np.repeat(d[:, None], n, axis=1),
+                           np.asarray(length_m, dtype=float).reshape(-1), np.asarray(width_m, dtype=float).reshape(-1), v)
+
+
+def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray, speed_mps: np.ndarray,
+                          length_m: np.ndarray, width_m: np.ndarray, road: RoadGeometry, slope: SlopeLookup, n: int,
+                          dt_s: float) -> TrafficForecast:
+    """Vehicles at centres ``(s_m, d_m)`` keeping their lateral offset at constant PATH speed
+    ``speed_mps`` (what SUMO reports), ``n`` samples of ``dt_s``.
+
+    Off the reference line a constant path speed is not a constant ``s'``: ``s' = v / c(s, d)``
+    with the factor ``c`` of :func:`path_speed` (up to 5 % on the highway's tightest curve at
+    4 m offset). ``s(t)`` integrates ``v / c`` by the trapezoidal rule, ``c`` sampled once a
+    second along the constant-``s'`` first guess.
+    """
+    s0, d, v = (np.asarray(a, dtype=float).reshape(-1) for a in (s_m, d_m, speed_mps))
+    horizon = (n - 1) * dt_s
+    coarse = np.linspace(0.0, horizon, max(2, int(np.ceil(horizon)) + 1))
+    guess = np.clip(s0[:, None] + v[:, None] * coarse[None, :], 0.0, road.length_m)
+    _, _, kappa = road.plane_frame(guess, d[:, None])
+    factor = path_speed(slope(guess), kappa, 1.0, d[:, None], 0.0)
+    tau = np.arange(n) * dt_s
+    rate = v[:, None] / np.array([np.interp(tau, coarse, row) for row in factor])
+    s = s0[:, None] + np.concatenate([np.zeros((len(s0), 1)), np.cumsum(0.5 * (rate[:, 1:] + rate[:, :-1]) * dt_s, axis=1)], axis=1)
+    return TrafficForecast(tuple(ids), s, np.repeat(d[:, None], n, axis=1), np.asarray(length_m, dtype=float).reshape(-1),
+                           np.asarray(width_m, dtype=float).reshape(-1), rate[:, 0])
+
+
+@dataclass(frozen=True)
+class FrenetConfig:
+    """Settings of the candidate planner (defaults: METHOD.md 4.5 and 6.3, decision 14)."""
+
+    v_desired_mps: float = 70.0 / 3.6
+    horizon_s: float = 5.0
+    dt_s: float = 0.1
+    lateral_offsets_m: tuple[float, ...] = tuple(float(d) for d in range(-5, 6))
+    longitudinal_step_m: float = 5.0
+    longitudinal_first_m: float = 20.0
+    longitudinal_extra_m: float = 50.0
+    acc_d_min_m: float = 50.0
+    acc_time_headway_s: float = 1.5
+    acc_min_gap_m: float | None = 5.0
+    safety_radius_m: float = 5.0
+    min_gap_m: float = 1.0
+    max_curvature_per_m: float = 0.1
+    jerk_sum_limit: float | None = 1000.0
+    look_ahead_m: float = 100.0
+    look_behind_m: float = 50.0
+
+    @property
+    def n(self) -> int:
+        """Samples per candidate (both ends included)."""
+        return int(round(self.horizon_s / self.dt_s)) + 1
+
+    @property
+    def longitudinal_offsets_m(self) -> np.ndarray:
+        """End-position offsets of the speed-keeping set: ``first, first + step, ... < v_d T + extra``."""
+        return np.arange(self.longitudinal_first_m, self.v_desired_mps * self.horizon_s + self.longitudinal_extra_m, self.longitudinal_step_m)
+
+
+@dataclass
+class Candidates:
+    """A batch of candidates, arrays of shape (candidates, samples) unless stated otherwise."""
+
+    t_s: np.ndarray  # (samples,)
+    s_poly: Polynomial
+    d_poly: Polynomial
+    is_acc: np.ndarray  # (candidates,) bool: from the ACC set
+    s: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # s, s', s'', s'''
+    d: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # d, d', d'', d'''
+    x_m: np.ndarray
+    y_m: np.ndarray
+    heading_rad: np.ndarray
+    curvature_per_m: np.ndarray
+    slope_rad: np.ndarray
+    v_mps: np.ndarray  # path speed
+    a_mps2: np.ndarray  # path acceleration
+    l_m: np.ndarray  # path length from the start
+    fuel_rate_mlps: np.ndarray
+    costs: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,)
+    checks: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,) bool, True = passes
+    clearance_m: np.ndarray | None = None  # (candidates,) collision margin to traffic [m], see clearance_to_traffic
+
+    @property
+    def size(self) -> int:
+        """Number of candidates."""
+        return len(self.is_acc)
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """(candidates,) bool: passes every check."""
+        ok = np.ones(self.size, dtype=bool)
+        for passed in self.checks.values():
+            ok &= passed
+        return ok
+
+
+def path_speed(slope_rad: np.ndarray, reference_curvature_per_m: np.ndarray, s_dot: np.ndarray, d: np.ndarray,
+               d_dot: np.ndarray) -> np.ndarray:
+    """Path speed [m/s] of Frenet motion ``(s', d, d')`` where the road has slope ``theta`` and
+    its reference line curvature ``kappa``: ``sqrt((c s')^2 + d'^2)``,
+    ``c^2 = cos^2(theta) (1 - kappa d)^2 + sin^2(theta)``."""
+    c2 = (np.cos(slope_rad) * (1.0 - reference_curvature_per_m * d)) ** 2 + np.sin(slope_rad) ** 2
+    return np.sqrt(c2 * s_dot**2 + d_dot**2)
+
+
+def _plane_heading_curvature(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Heading [rad] and curvature [1/m] of plane polylines (rows), by forward differences."""
+    dx, dy = np.diff(x, axis=-1), np.diff(y, axis=-1)
+    heading = np.arctan2(dy, dx)
+    turn = (np.diff(heading, axis=-1) + np.pi) % (2.0 * np.pi) - np.pi
+    curvature = turn / np.maximum(np.hypot(dx, dy)[..., :-1], 1e-9)
+    heading = np.concatenate([heading, heading[..., -1:]], axis=-1)
+    curvature = np.concatenate([curvature, curvature[..., -1:], curvature[..., -1:]], axis=-1)
+    return heading, curvature
+
+
+def end_states(state: FrenetState, config: FrenetConfig, leader: TrafficForecast | None) -> tuple[np.ndarray, ...]:
+    """End ``(s, v, d)`` of every candidate and whether it belongs to the ACC set."""
+    gd, gs = np.meshgrid(np.asarray(config.lateral_offsets_m, dtype=float), state.s_m + config.longitudinal_offsets_m)
+    s_end, d_end = gs.ravel(), gd.ravel()
+    v_end = np.full(s_end.shape, config.v_desired_mps)
+    is_acc = np.zeros(s_end.shape, dtype=bool)
+    if leader is not None and leader.size:
+        s_l, d_l, v_l = float(leader.s_m[0, -1]), float(leader.d_m[0, -1]), float(leader.v_mps[0])
+        nominal = s_l - config.acc_d_min_m - config.acc_time_headway_s * v_l
+        acc_s = np.arange(nominal - ACC_CANDIDATE_SPAN_M, s_l - config.acc_d_min_m, ACC_CANDIDATE_STEP_M)
+        if config.acc_min_gap_m is not None:  # closer following, for when the gap is already short
+            closest = s_l - 0.5 * float(leader.length_m[0]) - config.acc_min_gap_m
+            acc_s = np.concatenate([acc_s, np.arange(s_l - config.acc_d_min_m, closest, ACC_CLOSE_STEP_M)])
+        s_end = np.concatenate([s_end, acc_s])
+        v_end = np.concatenate([v_end, np.full(acc_s.shape, v_l)])
+        d_end = np.concatenate([d_end, np.full(acc_s.shape, d_l)])
+        is_acc = np.concatenate([is_acc, np.ones(acc_s.shape, dtype=bool)])
+    return s_end, v_end, d_end, is_acc
+
+
+def generate(state: FrenetState, config: FrenetConfig, road: RoadGeometry, slope: SlopeLookup, vehicle: VehicleModel,
+             leader: TrafficForecast | None = None) -> Candidates:
+    """Every candidate from ``state`` with its path, kinematics and fuel (no checks yet)."""
+    s_end, v_end, d_end, is_acc = end_states(state, config, leader)
+    t = np.arange(config.n) * config.dt_s
+    s_poly = quintic(state.s_m, state.s_dot_mps, state.s_ddot_mps2, s_end, v_end, 0.0, config.horizon_s)
+    d_poly = quintic(state.d_m, state.d_dot_mps, state.d_ddot_mps2, d_end, 0.0, 0.0, config.horizon_s)
+    s_states, d_states = s_poly.states(t), d_poly.states(t)
+    s_road = np.clip(s_states[0], 0.0, road.length_m)
+    x, y, kappa = road.plane_frame(s_road, d_states[0])
+    heading, curvature = _plane_heading_curvature(x, y)
+    theta = slope(s_road)
+    v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1])
+    a = np.gradient(v, config.dt_s, axis=1, edge_order=2)
+    l_m = np.concatenate([np.zeros((len(v), 1)), np.cumsum(0.5 * (v[:, 1:] + v[:, :-1]) * config.dt_s, axis=1)], axis=1)
+    a_t, _, _ = vehicle.traction_brake(v, a, theta)
+    rate = vehicle.fuel_rate_clamped(v, a_t)
+    return Candidates(t, s_poly, d_poly, is_acc, s_states, d_states, x, y, heading, curvature, theta, v, a, l_m, rate)
+
+
+def cared_traffic(state: FrenetState, traffic: TrafficForecast, config: FrenetConfig) -> TrafficForecast:
+    """The vehicles within ``look_behind_m`` behind and ``look_ahead_m`` ahead of the ego now."""
+    ahead = traffic.s_m[:, 0] - state.s_m
+    return traffic.subset((ahead > -config.look_behind_m) & (ahead < config.look_ahead_m))
+
+
+def leading_vehicle(state: FrenetState, traffic: TrafficForecast, ego_length_m: float) -> TrafficForecast | None:
+    """The closest vehicle ahead whose lateral offset is within 2 m of the ego's (the ACC leader)."""
+    ahead = traffic.s_m[:, 0] - (state.s_m - 0.5 * ego_length_m)
+    lateral = np.abs(traffic.d_m[:, 0] - state.d_m)
+    candidates = np.flatnonzero((lateral < LEADER_LATERAL_WINDOW_M) & (ahead > LEADER_MIN_AHEAD_M))
+    if not len(candidates):
+        return None
+    closest = candidates[np.argmin(ahead[candidates])]
+    keep = np.zeros(traffic.size, dtype=bool)
+    keep[closest] = True
+    return traffic.subset(keep)
+
+
+def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: np.ndarray, d: np.ndarray,
+                         traffic: TrafficForecast, road: RoadGeometry, ego_length_m: float, ego_width_m: float,
+                         config: FrenetConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Collision and footprint tests of trajectories (rows) against ``traffic`` at the same times.
+
+    ``x, y, heading`` are the ego's front-bumper path, ``s, d`` its Frenet front position,
+    all of shape (trajectories, samples); sample 0 is the present, shared by every row.
+    Returns per trajectory the collision margin [m] (``inf`` without traffic) and whether
+    the footprint test passes. The margin is the smallest centre distance to a vehicle minus
+    the distance required from it: the safety radius, or, for a vehicle already closer than
+    that now, its present distance (the ego may not get any closer; without this rule one
+    vehicle inside the radius would make every candidate infeasible).
+    """
+    rows = x.shape[0]
+    if traffic.size == 0:
+        return np.full(rows, np.inf), np.ones(rows, dtype=bool)
+    cx = x - 0.5 * ego_length_m * np.cos(heading)
+    cy = y - 0.5 * ego_length_m * np.sin(heading)
+    tx, ty, _ = road.plane_frame(np.clip(traffic.s_m, 0.0, road.length_m), traffic.d_m)
+    distance = np.sqrt((cx[:, None, :] - tx[None, :, :]) ** 2 + (cy[:, None, :] - ty[None, :, :]) ** 2)
+    required = np.minimum(config.safety_radius_m, distance[0, :, 0] - CLOSER_TOLERANCE_M)
+    margin = (distance - required[None, :, None]).min(axis=(1, 2))
+    ds = np.abs((s - 0.5 * ego_length_m)[:, None, :] - traffic.s_m[None, :, :])
+    dd = np.abs(d[:, None, :] - traffic.d_m[None, :, :])
+    lateral_overlap = dd < 0.5 * (ego_width_m + traffic.width_m)[None, :, None]
+    too_close = ds < 0.5 * (ego_length_m + traffic.length_m)[None, :, None] + config.min_gap_m
+    return margin, ~np.any(lateral_overlap & too_close, axis=(1, 2))
+
+
+def check(cands: Candidates, traffic: TrafficForecast, config: FrenetConfig, road: RoadGeometry, vehicle: VehicleModel) -> None:
+    """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc)."""
+    limits = vehicle.limits
+    s_jerk, d_jerk = cands.s[3], cands.d[3]
+    jerk2 = s_jerk**2 + d_jerk**2
+    jerk_max = limits.jerk_max_mps3
+    cands.checks["jerk"] = jerk2.max(axis=1) <= 2.0 * jerk_max**2
+    if config.jerk_sum_limit is not None:
+        cands.checks["jerk_sum"] = jerk2.sum(axis=1) < config.jerk_sum_limit
+    cands.checks["curvature"] = np.abs(cands.curvature_per_m).max(axis=1) <= config.max_curvature_per_m
+    cands.checks["bounds"] = (
+        (cands.s[1].min(axis=1) >= 0.0)
+        & (cands.v_mps.min(axis=1) >= limits.v_mps[0]) & (cands.v_mps.max(axis=1) <= limits.v_mps[1])
+        & (cands.a_mps2.min(axis=1) >= limits.a_mps2[0]) & (cands.a_mps2.max(axis=1) <= limits.a_mps2[1])
+    )
+    margin, footprint = clearance_to_traffic(cands.x_m, cands.y_m, cands.heading_rad, cands.s[0], cands.d[0], traffic,
+                                             road, vehicle.sumo.length_m, vehicle.sumo.width_m, config)
+    cands.checks["collision"] = margin >= -1e-9
+    cands.checks["footprint"] = footprint
+    cands.clearance_m = margin
+
+
+def score(cands: Candidates, config: FrenetConfig) -> None:
+    """Fill ``cands.costs`` with the QF-V, QF-M and QF-E costs."""
+    r_v = ((cands.s[1] - config.v_desired_mps) ** 2).sum(axis=1)
+    r_jerk = (cands.s[3] ** 2 + cands.d[3] ** 2).sum(axis=1)
+    fuel = (cands.fuel_rate_mlps[:, :-1] * config.dt_s).sum(axis=1)
+    r_fe = fuel / np.maximum(cands.s[0][:, -1] - cands.s[0][:, 0], 1e-9)
+    cands.costs = {"QF-V": r_v, "QF-M": 1e-3 * r_jerk + r_v + 100.0 * r_fe, "QF-E": r_fe, "fuel_ml": fuel}
+
+
+@dataclass(frozen=True)
+class FrenetChoice:
+    """The outcome of one planning call: the candidates and the chosen one (``None``: none feasible)."""
+
+    candidates: Candidates
+    index: int | None
+    traffic: TrafficForecast  # the cared vehicles the candidates were checked against
+    generate_ms: float = float("nan")
+
+
+class QuinticFrenetPlanner:
+    """QF-V / QF-M / QF-E: generate, check and rank the candidates of one step."""
+
+    def __init__(self, vehicle: VehicleModel, road: RoadGeometry, slope: SlopeLookup, cost: str, config: FrenetConfig):
+        if cost not in COSTS:
+            raise ValueError(f"unknown Frenet cost {cost!r}: allowed {', '.join(COSTS)}")
+        self.vehicle, self.road, self.slope, self.cost, self.config = vehicle, road, slope, cost, config
+
+    def choose(self, state: FrenetState, traffic: TrafficForecast) -> FrenetChoice:
+        """Candidates from ``state`` against ``traffic`` (predicted on the candidates' time grid)."""
+        started = time.perf_counter()
+        cared = cared_traffic(state, traffic, self.config)
+        leader = leading_vehicle(state, cared, self.vehicle.sumo.length_m)
+        cands = generate(state, self.config, self.road, self.slope, self.vehicle, leader)
+        check(cands, cared, self.config, self.road, self.vehicle)
+        score(cands, self.config)
+        feasible = np.flatnonzero(cands.feasible)
+        index = int(feasible[np.argmin(cands.costs[self.cost][feasible])]) if len(feasible) else None
+        return FrenetChoice(cands, index, cared, 1e3 * (time.perf_counter() - started))
+
+
+@dataclass(frozen=True)
+class FrenetTrajectory:
+    """A motion to execute, sampled on ``t_s``: Frenet front-bumper states, the plane path
+    (``x_m``, ``y_m``, ``heading_rad``) and the path speed and acceleration."""
+
+    t_s: np.ndarray
+    s: np.ndarray
+    s_dot: np.ndarray
+    s_ddot: np.ndarray
+    d: np.ndarray
+    d_dot: np.ndarray
+    d_ddot: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    heading_rad: np.ndarray
+    v_mps: np.ndarray
+    a_mps2: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return len(self.t_s)
+
+    def state(self, k: int) -> FrenetState:
+        """The Frenet state at sample ``k``."""
+        return FrenetState(float(self.s[k]), float(self.s_dot[k]), float(self.s_ddot[k]), float(self.d[k]),
+                           float(self.d_dot[k]), float(self.d_ddot[k]))
+
+    def tail(self, k: int) -> FrenetTrajectory:
+        """The trajectory from sample ``k`` on (times restart at 0)."""
+        values = {name: getattr(self, name)[k:] for name in self.__dataclass_fields__}
+        values["t_s"] = values["t_s"] - values["t_s"][0]
+        return FrenetTrajectory(**values)
+
+
+def candidate_trajectory(cands: Candidates, i: int) -> FrenetTrajectory:
+    """Candidate ``i`` as a trajectory."""
+    s, d = (tuple(arr[i] for arr in group) for group in (cands.s, cands.d))
+    return FrenetTrajectory(cands.t_s, s[0], s[1], s[2], d[0], d[1], d[2], cands.x_m[i], cands.y_m[i],
+                            cands.heading_rad[i], cands.v_mps[i], cands.a_mps2[i])

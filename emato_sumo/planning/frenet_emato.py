@@ -1,0 +1,168 @@
+"""EMATO on the highway (EMATO-FV/FM/FE, decision 15) and the per-step highway policy.
+
+EMATO keeps the geometric path of the chosen quintic candidate and re-times it: the Frenet
+BVP of :mod:`emato_sumo.planning.nlp` plans the path length ``L(t)`` with the start and end
+``(l, v, a)`` of the candidate fixed, over the candidate's slope. The re-timed motion is the
+candidate evaluated at warped times ``tau(t)``, where ``l_c(tau) = L(t)``: positions stay on
+the candidate's path (homotopic), and with ``r = dtau/dt = V / v_c(tau)`` and
+``r' = (A - r^2 a_c(tau)) / v_c(tau)`` the Frenet rates are ``s' = s'_c r``,
+``s'' = s''_c r^2 + s'_c r'`` (likewise ``d``), so the re-timed path speed equals ``V``.
+
+The paper's safety remark, which the reference skipped: the re-timed waypoints are checked
+against the traffic predictions again, and when the largest waypoint shift ``xi`` (distance
+between re-timed and original positions at the same time) exceeds the candidate's clearance
+to the nearest predicted vehicle, or a check fails, or the solver fails, the original quintic
+is executed instead and a fallback is counted.
+
+:class:`HighwayPolicy` is one ego's planner for the whole run: QF choice, optional EMATO
+re-timing, and, when no candidate is feasible, the previous trajectory continued (the
+reference replayed it too), or, once that has run out, the least infeasible candidate.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from emato_sumo.planning.frenet import (
+    FrenetChoice,
+    FrenetState,
+    FrenetTrajectory,
+    QuinticFrenetPlanner,
+    TrafficForecast,
+    candidate_trajectory,
+    clearance_to_traffic,
+    path_speed,
+)
+from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
+from emato_sumo.planning.types import EgoState, ObjectiveWeights
+
+log = logging.getLogger(__name__)
+
+_STOPPED_MPS = 1e-6
+
+
+@dataclass(frozen=True)
+class HighwayStep:
+    """What one planning call decided: the trajectory to execute and its bookkeeping."""
+
+    trajectory: FrenetTrajectory
+    status: str
+    fallback: bool
+    solve_ms: float = float("nan")
+    iterations: int = 0
+    generate_ms: float = float("nan")
+    n_candidates: int = 0
+    n_feasible: int = 0
+    xi_m: float = float("nan")
+
+
+def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np.ndarray, accel_mps2: np.ndarray,
+           planner: QuinticFrenetPlanner) -> FrenetTrajectory:
+    """Candidate ``index`` re-timed to the path length, speed and acceleration profile
+    ``L(t), V(t), A(t)`` (on the candidate's time grid)."""
+    cands = choice.candidates
+    t, l_c = cands.t_s, cands.l_m[index]
+    tau = np.interp(length_m, l_c, t)
+    s_poly = type(cands.s_poly)(cands.s_poly.coefficients[index])
+    d_poly = type(cands.d_poly)(cands.d_poly.coefficients[index])
+    s, s1, s2, _ = s_poly.states(tau)
+    d, d1, d2, _ = d_poly.states(tau)
+    road = planner.road
+    x, y, kappa = road.plane_frame(np.clip(s, 0.0, road.length_m), d)
+    v_c = path_speed(planner.slope(np.clip(s, 0.0, road.length_m)), kappa, s1, d, d1)
+    a_c = np.interp(tau, t, cands.a_mps2[index])
+    moving = v_c > _STOPPED_MPS
+    safe_v = np.where(moving, v_c, 1.0)
+    r = np.where(moving, speed_mps / safe_v, 1.0)
+    r_dot = np.where(moving, (accel_mps2 - r**2 * a_c) / safe_v, 0.0)
+    heading = np.interp(tau, t, np.unwrap(cands.heading_rad[index]))
+    return FrenetTrajectory(t, s, s1 * r, s2 * r**2 + s1 * r_dot, d, d1 * r, d2 * r**2 + d1 * r_dot, x, y, heading,
+                            np.asarray(speed_mps, dtype=float), np.asarray(accel_mps2, dtype=float))
+
+
+class EmatoFrenet:
+    """The Frenet BVP of one ego: re-times chosen candidates (decision 15)."""
+
+    def __init__(self, planner: QuinticFrenetPlanner, weights: ObjectiveWeights, solver: str = "sqp"):
+        self.planner = planner
+        self.weights = weights
+        config = planner.config
+        self.nlp = EmatoNlp(planner.vehicle, Variant.FRENET, config.n, config.dt_s, solver)
+
+    def plan(self, choice: FrenetChoice) -> HighwayStep:
+        """Re-time the chosen candidate; the candidate itself (a fallback) when that is unsafe or fails."""
+        cands, i = choice.candidates, choice.index
+        quintic = candidate_trajectory(cands, i)
+        inst = NlpInstance(
+            start=EgoState(0.0, float(cands.v_mps[i, 0]), float(cands.a_mps2[i, 0])),
+            slope_rad=cands.slope_rad[i], weights=self.weights,
+            end_s_m=float(cands.l_m[i, -1]), end_v_mps=float(cands.v_mps[i, -1]), end_a_mps2=float(cands.a_mps2[i, -1]),
+        )
+        plan, outcome, solve_ms = self.nlp.timed_solve(inst)
+        common = dict(solve_ms=solve_ms, iterations=outcome.iterations, generate_ms=choice.generate_ms,
+                      n_candidates=cands.size, n_feasible=int(cands.feasible.sum()))
+        if plan is None:
+            return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
+        retimed = retime(choice, i, plan.s_m, plan.v_mps, plan.a_mps2, self.planner)
+        xi = float(np.hypot(retimed.x_m - quintic.x_m, retimed.y_m - quintic.y_m).max())
+        vehicle, config = self.planner.vehicle, self.planner.config
+        margin, footprint = clearance_to_traffic(retimed.x_m[None], retimed.y_m[None], retimed.heading_rad[None],
+                                                 retimed.s[None], retimed.d[None], choice.traffic, self.planner.road,
+                                                 vehicle.sumo.length_m, vehicle.sumo.width_m, config)
+        clearance = float(cands.clearance_m[i])
+        reasons = []
+        if xi > clearance:
+            reasons.append(f"shift xi {xi:.2f} m > clearance {clearance:.2f} m")
+        if margin[0] < -1e-9:
+            reasons.append(f"re-timed waypoints {-margin[0]:.2f} m inside the safety distance")
+        if not footprint[0]:
+            reasons.append("re-timed footprint overlap")
+        if reasons:
+            log.info("EMATO-F: executing the quintic: %s", "; ".join(reasons))
+            return HighwayStep(quintic, "quintic: " + "; ".join(reasons), True, xi_m=xi, **common)
+        return HighwayStep(retimed, f"emato: {plan.status}", False, xi_m=xi, **common)
+
+
+class HighwayPolicy:
+    """One ego's highway planner: QF-V/M/E, optionally followed by EMATO re-timing."""
+
+    def __init__(self, planner: QuinticFrenetPlanner, emato: EmatoFrenet | None = None):
+        self.planner, self.emato = planner, emato
+        self.previous: FrenetTrajectory | None = None
+        self.infeasible_steps = 0
+
+    def plan(self, state: FrenetState, traffic: TrafficForecast) -> HighwayStep:
+        """The trajectory to execute from ``state``; its sample 1 is the next state."""
+        choice = self.planner.choose(state, traffic)
+        cands = choice.candidates
+        counts = dict(generate_ms=choice.generate_ms, n_candidates=cands.size, n_feasible=int(cands.feasible.sum()))
+        if choice.index is None:
+            self.infeasible_steps += 1
+            if self.previous is not None and self.previous.n > 2:
+                self.previous = self.previous.tail(1)
+                return HighwayStep(self.previous, f"no feasible candidate ({self.infeasible_steps} steps): previous trajectory", True, **counts)
+            i = least_infeasible(choice)
+            self.previous = candidate_trajectory(cands, i)
+            return HighwayStep(self.previous, f"no feasible candidate ({self.infeasible_steps} steps): least infeasible", True, **counts)
+        self.infeasible_steps = 0
+        if self.emato is None:
+            step = HighwayStep(candidate_trajectory(cands, choice.index), f"{self.planner.cost}: ok", False, **counts)
+        else:
+            step = self.emato.plan(choice)
+        self.previous = step.trajectory
+        return step
+
+
+def least_infeasible(choice: FrenetChoice) -> int:
+    """The candidate to drive when none is feasible: drivable ones (jerk, curvature and bounds
+    pass) first, among them those whose bodies keep clear of every vehicle (footprint), then
+    the largest collision margin."""
+    cands = choice.candidates
+    drivable = np.ones(cands.size, dtype=bool)
+    for name in ("jerk", "curvature", "bounds"):
+        drivable &= cands.checks[name]
+    order = np.lexsort((-cands.clearance_m, ~cands.checks["footprint"], ~drivable))
+    return int(order[0])

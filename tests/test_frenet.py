@@ -1,0 +1,190 @@
+"""The Frenet candidate planner and EMATO re-timing, on hand-made traffic (no SUMO)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from emato_sumo import geometry, network, road, vehicles
+from emato_sumo.planning.frenet import (
+    FrenetConfig,
+    FrenetState,
+    QuinticFrenetPlanner,
+    TrafficForecast,
+    candidate_trajectory,
+    constant_speed_forecast,
+    lane_keeping_forecast,
+    path_speed,
+)
+from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
+from emato_sumo.planning.types import ObjectiveWeights
+
+V_D = 70.0 / 3.6
+HOLISTIC = ObjectiveWeights(0.0, 9.51, 9.51, 1.16, 38.91)
+CAR_LENGTH, CAR_WIDTH = 4.5, 2.0
+
+
+@pytest.fixture(scope="module")
+def truck():
+    return vehicles.load("truck")
+
+
+@pytest.fixture(scope="module")
+def straight():
+    """A flat straight three-lane road, 2 km (lanes at d = -4, 0, +4)."""
+    line = geometry.straight_line(2000.0)
+    return geometry.RoadGeometry("straight", line, road.named("flat", 2000.0), (-4.0, 0.0, 4.0), 4.0)
+
+
+@pytest.fixture(scope="module")
+def highway():
+    return network.road_geometry("three_lane", road.named("rolling"))
+
+
+def flat(s):
+    return np.zeros_like(np.asarray(s, dtype=float))
+
+
+def cars(config: FrenetConfig, *placed: tuple[float, float, float]) -> TrafficForecast:
+    """Cars at centres (s, d) driving at speed v: ``placed`` = (s, d, v) tuples."""
+    s, d, v = (np.array([p[i] for p in placed], dtype=float) for i in range(3))
+    n = len(placed)
+    return constant_speed_forecast(tuple(f"car{i}" for i in range(n)), s, d, v, np.full(n, CAR_LENGTH), np.full(n, CAR_WIDTH),
+                                   config.n, config.dt_s)
+
+
+def test_the_speed_keeping_set_has_the_reference_grid(truck, straight):
+    config = FrenetConfig()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
+    cands = choice.candidates
+    assert config.n == 51 and cands.size == 26 * 11  # ends s + 20 ... s + 145 m x d in -5 ... +5 m
+    ends = np.round(cands.s[0][:, -1] - 100.0, 9)
+    assert ends.min() == 20.0 and ends.max() == 145.0
+    np.testing.assert_allclose(cands.s[1][:, -1], V_D)
+    # Alone on the road QF-V keeps the speed: it ends nearest to where v_d leads (s + 97.2 m). Its cost
+    # ignores d (as the reference's: r_d is computed but unused), so the tie goes to the first offset, -5 m.
+    i = choice.index
+    assert cands.s[0][i, -1] == pytest.approx(100.0 + 95.0) and cands.d[0][i, -1] == pytest.approx(-5.0)
+    same_end = np.isclose(cands.s[0][:, -1], 195.0)
+    np.testing.assert_allclose(cands.costs["QF-V"][same_end], cands.costs["QF-V"][i])
+
+
+def test_path_speed_matches_the_motion_of_the_global_points(truck, highway):
+    """The analytic path speed equals the numerical speed of the 3-D points, off the reference line too."""
+    lane = network.lane_slope_profile(network.network_path("three_lane", "rolling"), "road_1")
+    config = FrenetConfig()
+    planner = QuinticFrenetPlanner(truck, highway, lambda s: lane.slope_rad(s), "QF-V", config)
+    cands = planner.choose(FrenetState(560.0, 15.0, 0.5, 3.5, -0.4, 0.0), cars(config)).candidates
+    i = int(np.flatnonzero(np.isclose(cands.d[0][:, -1], -4.0))[3])
+    t_fine = np.linspace(0.0, 5.0, 5001)
+    s_fine, d_fine = cands.s_poly.evaluate(t_fine)[i], cands.d_poly.evaluate(t_fine)[i]
+    x, y, z = highway.frenet_to_global(s_fine, d_fine)
+    numeric = np.gradient(np.sqrt(np.diff(x, prepend=x[0]) ** 2 + np.diff(y, prepend=y[0]) ** 2 + np.diff(z, prepend=z[0]) ** 2).cumsum(), t_fine)
+    np.testing.assert_allclose(np.interp(cands.t_s, t_fine, numeric)[1:-1], cands.v_mps[i][1:-1], rtol=2e-4)
+    assert path_speed(0.0, 0.0, 10.0, 0.0, 0.0) == pytest.approx(10.0)
+
+
+def test_a_slow_car_ahead_makes_qf_v_change_lane_into_the_free_lane(truck, straight):
+    config = FrenetConfig()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    # A 15.56 m/s car 18 m ahead of the truck's centre in its lane; the left lane is free, the right
+    # lane has a car alongside.
+    traffic = cars(config, (114.25, 0.0, 15.56), (96.0, -4.0, V_D))
+    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), traffic)
+    cands, i = choice.candidates, choice.index
+    # Staying in lane at about v_d would run into the car: every such candidate is infeasible.
+    in_lane = np.isclose(cands.d[0][:, -1], 0.0) & ~cands.is_acc & (cands.s[0][:, -1] - 100.0 >= 90.0)
+    assert in_lane.sum() == 12 and not cands.feasible[in_lane].any()
+    # QF-V keeps v_d by moving left, far enough to pass the car outside the 5 m radius.
+    assert i is not None and not cands.is_acc[i] and cands.d[0][i, -1] >= 4.0
+    # The ACC set exists (behind the leader, at its speed) and no feasible candidate comes within 5 m.
+    assert cands.is_acc.any() and np.allclose(cands.s[1][cands.is_acc, -1], 15.56)
+    assert (cands.clearance_m[cands.feasible] >= 0.0).all()
+
+
+def test_the_footprint_test_catches_a_truck_that_the_circle_test_lets_overlap_a_car(truck, straight):
+    config = FrenetConfig(safety_radius_m=5.0)
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    # Truck front at 100 m (centre 96.25); car centre 5.5 m ahead of the truck's centre, same lane, same speed:
+    # the centres are 5.5 m apart (circle test passes) but the bodies (7.5 + 4.5 m long) overlap by 0.5 m.
+    choice = planner.choose(FrenetState(100.0, 15.0, 0.0, 0.0), cars(config, (101.75, 0.0, 15.0)))
+    cands = choice.candidates
+    same_speed = (cands.d[0][:, -1] == 0.0) & np.isclose(cands.s[1][:, -1], 15.0)
+    assert same_speed.any()
+    assert cands.checks["collision"][same_speed].any()
+    assert not cands.checks["footprint"][same_speed].any()
+
+
+def test_a_vehicle_already_inside_the_radius_only_forbids_getting_closer(truck, straight):
+    config = FrenetConfig()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    # A car alongside in the next lane, 4 m to the left of the truck's centre: inside the 5 m radius now.
+    traffic = cars(config, (96.25, 4.0, V_D))
+    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), traffic)
+    cands = choice.candidates
+    assert choice.index is not None and cands.feasible.sum() > 10
+    centre_x = cands.x_m - 0.5 * truck.sumo.length_m * np.cos(cands.heading_rad)
+    centre_y = cands.y_m - 0.5 * truck.sumo.length_m * np.sin(cands.heading_rad)
+    distance = np.hypot(centre_x - traffic.s_m[0][None, :], centre_y - traffic.d_m[0][None, :])
+    assert distance[0, 0] == pytest.approx(4.0, abs=1e-2)
+    assert distance[cands.feasible].min() >= 4.0 - 0.05 - 1e-9
+    assert (distance[~cands.checks["collision"]].min(axis=1) < 4.0 - 0.05).all()
+
+
+def test_lane_keeping_forecast_moves_at_constant_path_speed(highway):
+    # Around the tightest curve, 4 m off the reference line: constant path speed, not constant s'.
+    forecast = lane_keeping_forecast(("a", "b"), np.array([540.0, 540.0]), np.array([4.0, -4.0]), np.array([15.0, 15.0]),
+                                     np.full(2, CAR_LENGTH), np.full(2, CAR_WIDTH), highway, flat, 51, 0.1)
+    for row in range(2):
+        x, y, _ = highway.frenet_to_global(forecast.s_m[row], forecast.d_m[row])
+        travelled = np.hypot(np.diff(x), np.diff(y)).sum()
+        assert travelled == pytest.approx(15.0 * 5.0, rel=2e-3)
+    assert abs(forecast.s_m[0, -1] - forecast.s_m[1, -1]) > 2.0  # inner and outer lanes differ in s
+
+
+def test_emato_retimes_along_the_same_path_and_ends_at_the_candidate_end(truck, straight):
+    config = FrenetConfig()
+    planner = QuinticFrenetPlanner(truck, straight, lambda s: 0.03 * np.sin(np.asarray(s) / 80.0), "QF-M", config)
+    emato = EmatoFrenet(planner, HOLISTIC, "sqp")
+    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
+    step = emato.plan(choice)
+    assert not step.fallback and step.status.startswith("emato")
+    trajectory, quintic = step.trajectory, candidate_trajectory(choice.candidates, choice.index)
+    # Homotopic: every re-timed point lies on the candidate's path: at the time the candidate
+    # passes the re-timed s (s is monotonic), the candidate's d is the re-timed d.
+    t_fine = np.linspace(0.0, 5.0, 50001)
+    i = choice.index
+    s_fine, d_fine = choice.candidates.s_poly.evaluate(t_fine)[i], choice.candidates.d_poly.evaluate(t_fine)[i]
+    assert np.all(np.diff(s_fine) > 0)
+    np.testing.assert_allclose(np.interp(trajectory.s, s_fine, d_fine), trajectory.d, atol=1e-6)
+    # Same start and end state; the re-timed path speed is the NLP's.
+    for name in ("s", "d", "s_dot", "d_dot"):
+        assert getattr(trajectory, name)[0] == pytest.approx(getattr(quintic, name)[0], abs=1e-6)
+        assert getattr(trajectory, name)[-1] == pytest.approx(getattr(quintic, name)[-1], abs=5e-3)
+    recomputed = path_speed(0.0, 0.0, trajectory.s_dot, trajectory.d, trajectory.d_dot)
+    np.testing.assert_allclose(recomputed, trajectory.v_mps, atol=2e-3)
+    assert step.xi_m > 0.0 and step.solve_ms > 0.0
+
+
+def test_emato_executes_the_quintic_when_the_shift_exceeds_the_clearance(truck, straight):
+    config = FrenetConfig()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-M", config)
+    emato = EmatoFrenet(planner, HOLISTIC, "sqp")
+    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config, (180.0, 4.0, 16.0)))
+    choice.candidates.clearance_m[choice.index] = 0.0  # pretend the chosen candidate just grazes the safety radius
+    step = emato.plan(choice)
+    assert step.fallback and "shift xi" in step.status and step.xi_m > 0.0
+    np.testing.assert_array_equal(step.trajectory.s, choice.candidates.s[0][choice.index])
+
+
+def test_with_no_feasible_candidate_the_policy_continues_the_previous_trajectory(truck, straight):
+    config = FrenetConfig()
+    policy = HighwayPolicy(QuinticFrenetPlanner(truck, straight, flat, "QF-V", config))
+    first = policy.plan(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
+    assert not first.fallback
+    # Boxed in: cars 6 m ahead of the truck's centre in every reachable lateral position.
+    boxed = cars(config, *[(102.0 + 6.0, d, 5.0) for d in (-4.0, -2.0, 0.0, 2.0, 4.0)])
+    second = policy.plan(first.trajectory.state(1), boxed)
+    assert second.fallback and "previous trajectory" in second.status and second.n_feasible == 0
+    np.testing.assert_allclose(second.trajectory.s, first.trajectory.s[1:])
