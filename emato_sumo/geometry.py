@@ -29,6 +29,7 @@ HIGHWAY_WAYPOINTS_Y = (0.0, 500.0, 150.0, 65.0, 0.0, -500.0, 0.0)
 
 _TABLE_STEP_M = 0.5  # arc-length table used to invert h(t) and to seed projections
 _NEWTON_ITERATIONS = 4
+_FRAME_TABLE_STEP_M = 0.25
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,24 @@ class ReferenceLine:
         """``(x, y)`` [m] of the point at arc length ``h_m`` and left offset ``d_m``."""
         px, py, tx, ty, _ = self.frame(h_m)
         return px - d_m * ty, py + d_m * tx
+
+    @cached_property
+    def _frame_table(self) -> tuple[float, np.ndarray]:
+        n = max(2, int(np.ceil(self.length_m / _FRAME_TABLE_STEP_M)) + 1)
+        h = np.linspace(0.0, self.length_m, n)
+        return h[1] - h[0], np.stack(self.frame(h))  # (5, n): x, y, tx, ty, curvature
+
+    def frame_interpolated(self, h_m: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`frame` linearly interpolated from a table every ``_FRAME_TABLE_STEP_M``:
+        about ten times faster on many points; positions within ``step^2 kappa / 8`` (0.1 mm
+        on the paper's highway), the unit tangent renormalised."""
+        step, table = self._frame_table
+        position = np.clip(np.asarray(h_m, dtype=float) / step, 0.0, table.shape[1] - 1.000001)
+        i = position.astype(np.intp)
+        w = position - i
+        x, y, tx, ty, kappa = (row[i] + w * (row[i + 1] - row[i]) for row in table)
+        norm = np.hypot(tx, ty)
+        return x, y, tx / norm, ty / norm, kappa
 
     @cached_property
     def _seed_tree(self) -> tuple[cKDTree, np.ndarray]:
@@ -163,9 +182,10 @@ class RoadGeometry:
 
     def plane_frame(self, s_m: np.ndarray, d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Plane point ``(x, y)`` [m] at Frenet ``(s, d)`` and the reference line's curvature
-        there [1/m], in one pass (the candidate planner's hot path)."""
+        there [1/m], from the interpolated frame (the candidate planner's hot path; within
+        0.1 mm of :meth:`frenet_to_global` on the paper's highway)."""
         h = np.minimum(self.profile.horizontal_m(s_m), self.line.length_m)
-        px, py, tx, ty, kappa = self.line.frame(h)
+        px, py, tx, ty, kappa = self.line.frame_interpolated(h)
         return px - d_m * ty, py + d_m * tx, kappa
 
     def global_to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:

@@ -135,3 +135,24 @@ def test_single_lane_geometry():
     np.testing.assert_allclose(z, profile.elevation_m(s), atol=0)
     flat = network.road_geometry("three_lane", road.named("flat"))
     assert flat.length_m == pytest.approx(flat.line.length_m, abs=1e-6)
+
+
+def test_the_interpolated_plane_frame_is_within_a_tenth_of_a_millimetre(rolling_highway):
+    g = rolling_highway
+    rng = np.random.default_rng(7)
+    s, d = rng.uniform(0.0, g.length_m, 20000), rng.uniform(-6.0, 6.0, 20000)
+    x, y, _ = g.frenet_to_global(s, d)
+    xi, yi, kappa = g.plane_frame(s, d)
+    assert np.hypot(x - xi, y - yi).max() < 1e-4
+    np.testing.assert_allclose(kappa, g.line.curvature_per_m(g.profile.horizontal_m(s)), atol=1e-5)
+
+
+def test_boxes_overlap_on_hand_made_bodies():
+    # A 7.5 m x 2.4 m truck, front bumper at the origin, heading +x; 4.5 m x 2.0 m cars.
+    fronts = np.array([[3.0, 0.0], [-7.4, 0.0], [-8.0, 0.0], [4.4, 2.15], [4.4, 2.25], [-2.0, 2.3]])
+    hits = geometry.boxes_overlap((0.0, 0.0), 0.0, 7.5, 2.4, fronts, np.zeros(6), np.full(6, 4.5), np.full(6, 2.0))
+    assert hits.tolist() == [True, True, False, True, False, False]
+    # A car turned by 90 degrees just touching the truck's left side from above does not overlap; lowered 0.1 m it does.
+    up = geometry.boxes_overlap((0.0, 0.0), 0.0, 7.5, 2.4, np.array([[-3.0, 1.25], [-3.0, 1.15]]), np.full(2, -np.pi / 2),
+                                np.full(2, 4.5), np.full(2, 2.0))
+    assert up.tolist() == [False, True]

@@ -64,6 +64,7 @@ LEADER_MIN_AHEAD_M = 5.0
 # How much closer than now a vehicle inside the safety radius may come: steering away turns the
 # body, and its centre (behind the front bumper the plan controls) first swings a few mm the other way.
 CLOSER_TOLERANCE_M = 0.05
+FOOTPRINT_REACH_FACTOR = 1.2  # the footprint test looks at pairs closer than this times their reach
 
 
 @dataclass(frozen=True)
@@ -301,14 +302,25 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     cx = x - 0.5 * ego_length_m * np.cos(heading)
     cy = y - 0.5 * ego_length_m * np.sin(heading)
     tx, ty, _ = road.plane_frame(np.clip(traffic.s_m, 0.0, road.length_m), traffic.d_m)
-    distance = np.sqrt((cx[:, None, :] - tx[None, :, :]) ** 2 + (cy[:, None, :] - ty[None, :, :]) ** 2)
-    required = np.minimum(config.safety_radius_m, distance[0, :, 0] - CLOSER_TOLERANCE_M)
-    margin = (distance - required[None, :, None]).min(axis=(1, 2))
-    ds = np.abs((s - 0.5 * ego_length_m)[:, None, :] - traffic.s_m[None, :, :])
-    dd = np.abs(d[:, None, :] - traffic.d_m[None, :, :])
-    lateral_overlap = dd < 0.5 * (ego_width_m + traffic.width_m)[None, :, None]
-    too_close = ds < 0.5 * (ego_length_m + traffic.length_m)[None, :, None] + config.min_gap_m
-    return margin, ~np.any(lateral_overlap & too_close, axis=(1, 2))
+    dx = cx[:, None, :] - tx[None, :, :]
+    dy = cy[:, None, :] - ty[None, :, :]
+    present = np.hypot(dx[0, :, 0], dy[0, :, 0])  # sample 0 is the same for every row
+    dx *= dx
+    dy *= dy
+    dx += dy
+    closest = np.sqrt(dx.min(axis=2))  # (trajectories, vehicles)
+    required = np.minimum(config.safety_radius_m, present - CLOSER_TOLERANCE_M)
+    margin = (closest - required[None, :]).min(axis=1)
+    # Footprint, only for the pairs whose centres come near enough for the bodies to touch
+    # (plane distance >= the Frenet separation shrunk by at most (1 - kappa |d|) on this road).
+    length_sum = 0.5 * (ego_length_m + traffic.length_m) + config.min_gap_m
+    width_sum = 0.5 * (ego_width_m + traffic.width_m)
+    row, vehicle = np.nonzero(closest < FOOTPRINT_REACH_FACTOR * np.hypot(length_sum, width_sum)[None, :])
+    lateral_overlap = np.abs(d[row] - traffic.d_m[vehicle]) < width_sum[vehicle, None]
+    too_close = np.abs(s[row] - 0.5 * ego_length_m - traffic.s_m[vehicle]) < length_sum[vehicle, None]
+    footprint = np.ones(rows, dtype=bool)
+    footprint[row[(lateral_overlap & too_close).any(axis=1)]] = False
+    return margin, footprint
 
 
 def check(cands: Candidates, traffic: TrafficForecast, config: FrenetConfig, road: RoadGeometry, vehicle: VehicleModel) -> None:

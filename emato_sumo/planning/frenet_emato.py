@@ -37,6 +37,7 @@ from emato_sumo.planning.frenet import (
     path_speed,
 )
 from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
+from emato_sumo.planning.polynomials import Polynomial
 from emato_sumo.planning.types import EgoState, ObjectiveWeights
 
 log = logging.getLogger(__name__)
@@ -66,10 +67,8 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
     cands = choice.candidates
     t, l_c = cands.t_s, cands.l_m[index]
     tau = np.interp(length_m, l_c, t)
-    s_poly = type(cands.s_poly)(cands.s_poly.coefficients[index])
-    d_poly = type(cands.d_poly)(cands.d_poly.coefficients[index])
-    s, s1, s2, _ = s_poly.states(tau)
-    d, d1, d2, _ = d_poly.states(tau)
+    s, s1, s2, _ = Polynomial(cands.s_poly.coefficients[index]).states(tau)
+    d, d1, d2, _ = Polynomial(cands.d_poly.coefficients[index]).states(tau)
     road = planner.road
     x, y, kappa = road.plane_frame(np.clip(s, 0.0, road.length_m), d)
     v_c = path_speed(planner.slope(np.clip(s, 0.0, road.length_m)), kappa, s1, d, d1)
