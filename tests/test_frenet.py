@@ -12,7 +12,6 @@ from emato_sumo.planning.frenet import (
     QuinticFrenetPlanner,
     TrafficForecast,
     candidate_trajectory,
-    constant_speed_forecast,
     lane_keeping_forecast,
     path_speed,
 )
@@ -32,8 +31,7 @@ def truck():
 @pytest.fixture(scope="module")
 def straight():
     """A flat straight three-lane road, 2 km (lanes at d = -4, 0, +4)."""
-    line = geometry.straight_line(2000.0)
-    return geometry.RoadGeometry("straight", line, road.named("flat", 2000.0), (-4.0, 0.0, 4.0), 4.0)
+    return STRAIGHT
 
 
 @pytest.fixture(scope="module")
@@ -45,12 +43,15 @@ def flat(s):
     return np.zeros_like(np.asarray(s, dtype=float))
 
 
+STRAIGHT = geometry.RoadGeometry("straight", geometry.straight_line(2000.0), road.named("flat", 2000.0), (-4.0, 0.0, 4.0), 4.0)
+
+
 def cars(config: FrenetConfig, *placed: tuple[float, float, float]) -> TrafficForecast:
-    """Cars at centres (s, d) driving at speed v: ``placed`` = (s, d, v) tuples."""
+    """Cars at centres (s, d) on the straight road, keeping lane at speed v: ``placed`` = (s, d, v) tuples."""
     s, d, v = (np.array([p[i] for p in placed], dtype=float) for i in range(3))
     n = len(placed)
-    return constant_speed_forecast(tuple(f"car{i}" for i in range(n)), s, d, v, np.full(n, CAR_LENGTH), np.full(n, CAR_WIDTH),
-                                   config.n, config.dt_s)
+    return lane_keeping_forecast(tuple(f"car{i}" for i in range(n)), s, d, v, np.full(n, CAR_LENGTH), np.full(n, CAR_WIDTH),
+                                 STRAIGHT, flat, config.n, config.dt_s)
 
 
 def test_the_speed_keeping_set_has_the_reference_grid(truck, straight):

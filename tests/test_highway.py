@@ -64,3 +64,36 @@ def test_sumo_driven_traffic_and_two_egos(tmp_path: Path) -> None:
     first = ts[ts["time_s"] == 0.0].set_index("vehicle_id")
     assert first.loc["ego1", "s_m"] - first.loc["ego0", "s_m"] == pytest.approx(60.0, abs=1e-3)
     assert ts["closest_m"].notna().all()
+
+
+def test_sumo_reports_a_collision_for_a_lane_change_where_its_lane_positions_are_misaligned(geometry) -> None:
+    """Why the summary reports geometric overlaps next to SUMO's collisions (see the README).
+
+    The ego (truck) changes from lane 1 to lane 2 while a car drives 3 m ahead of it in
+    lane 1 at the same speed, so the bodies never touch. Around s = 1 230 m, where lane 2's
+    positions run about 6 m ahead of lane 1's, SUMO reports a collision; at s = 300 m, where
+    they agree, it does not.
+    """
+    from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
+
+    net = network.network_path("three_lane", "rolling")
+    types = [VehicleType("ego", 7.5, 2.4, "HBEFA4/RT_le7.5t_Euro-VI_A-C", 60.0), VehicleType("car", 4.5, 2.0, "HBEFA4/PC_petrol_Euro-4", 60.0)]
+    reported = {}
+    for s0 in (1230.0, 300.0):
+        speed = 15.0
+        with SumoSession(net, (network.EDGE_ID,), types, [Insertion("car", "car", s0 + 7.5, speed, 1), Insertion("ego", "ego", s0, speed, 1)], 0.1) as session:
+            for vid in ("car", "ego"):
+                session.take_control(vid)
+                session.command_speed(vid, speed)
+            for k in range(1, 41):
+                s, d = s0 + speed * 0.1 * k, min(3.0, 0.1 * k)
+                x, y, _ = geometry.frenet_to_global(s, d)
+                ahead_x, ahead_y, _ = geometry.frenet_to_global(s + 0.5, d)
+                session.move_to("ego", float(x), float(y), float(np.arctan2(ahead_y - y, ahead_x - x)), int(geometry.lane_index(d)))
+                session.step()
+                fronts = np.array([session.position_3d(vid)[:2] for vid in ("car", "ego")])
+                car_s, ego_s = geometry.global_to_frenet(fronts[:, 0], fronts[:, 1])[0]
+                assert car_s - 4.5 - ego_s == pytest.approx(3.0, abs=0.05)  # the true bumper gap
+            reported[s0] = session.collisions.get("ego", 0)
+    assert reported == {1230.0: 1, 300.0: 0}
+

@@ -29,13 +29,10 @@ from emato_sumo.vehicles import VehicleModel
 
 def forecast_neighbours(neighbours: list[Neighbour], road: RoadGeometry, slope: SlopeLookup, n: int, dt_s: float) -> TrafficForecast:
     """Forecast of ``neighbours`` by their centres: each keeps its lateral offset and speed."""
-    if not neighbours:
-        empty = np.zeros((0, n))
-        return TrafficForecast((), empty, empty, np.zeros(0), np.zeros(0), np.zeros(0))
-    length = np.array([v.length_m for v in neighbours])
-    heading = np.array([v.heading_rad for v in neighbours])
-    x = np.array([v.x_m for v in neighbours]) - 0.5 * length * np.cos(heading)
-    y = np.array([v.y_m for v in neighbours]) - 0.5 * length * np.sin(heading)
+    length = np.array([v.length_m for v in neighbours], dtype=float)
+    heading = np.array([v.heading_rad for v in neighbours], dtype=float)
+    x = np.array([v.x_m for v in neighbours], dtype=float) - 0.5 * length * np.cos(heading)
+    y = np.array([v.y_m for v in neighbours], dtype=float) - 0.5 * length * np.sin(heading)
     s, d = road.global_to_frenet(x, y)
     return lane_keeping_forecast(tuple(v.vehicle_id for v in neighbours), s, d, np.array([v.speed_mps for v in neighbours]),
                                  length, np.array([v.width_m for v in neighbours]), road, slope, n, dt_s)

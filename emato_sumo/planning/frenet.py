@@ -102,13 +102,10 @@ class TrafficForecast:
                                self.length_m[keep], self.width_m[keep], self.v_mps[keep])
 
 
-def constant_speed_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray, v_mps: np.ndarray,
-                            length_m: np.ndarray, width_m: np.ndarray, n: int, dt_s: float) -> TrafficForecast:
-    """Vehicles at centres ``(s_m, d_m)`` moving along ``s`` at constant ``v_mps``, ``n`` samples of ``dt_s``."""
-    s, d, v = (np.asarray(a, dtype=float).reshape(-1) for a in (s_m, d_m, v_mps))
-    tau = np.arange(n) * dt_s
-    return TrafficForecast(tuple(ids), s[:, None] + v[:, None] * tau[None, :], np.repeat(d[:, None], n, axis=1),
-                           np.asarray(length_m, dtype=float).reshape(-1), np.asarray(width_m, dtype=float).reshape(-1), v)
+def cumulative_trapezoid(rate: np.ndarray, dt_s: float) -> np.ndarray:
+    """Integral from 0 of ``rate`` sampled every ``dt_s`` along the last axis (trapezoidal rule)."""
+    steps = 0.5 * (rate[..., 1:] + rate[..., :-1]) * dt_s
+    return np.concatenate([np.zeros(rate.shape[:-1] + (1,)), np.cumsum(steps, axis=-1)], axis=-1)
 
 
 def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray, speed_mps: np.ndarray,
@@ -129,8 +126,9 @@ def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray
     _, _, kappa = road.plane_frame(guess, d[:, None])
     factor = path_speed(slope(guess), kappa, 1.0, d[:, None], 0.0)
     tau = np.arange(n) * dt_s
-    rate = v[:, None] / np.array([np.interp(tau, coarse, row) for row in factor])
-    s = s0[:, None] + np.concatenate([np.zeros((len(s0), 1)), np.cumsum(0.5 * (rate[:, 1:] + rate[:, :-1]) * dt_s, axis=1)], axis=1)
+    to_fine = np.stack([np.interp(tau, coarse, unit) for unit in np.eye(len(coarse))], axis=1)  # (n, coarse)
+    rate = v[:, None] / (factor @ to_fine.T)
+    s = s0[:, None] + cumulative_trapezoid(rate, dt_s)
     return TrafficForecast(tuple(ids), s, np.repeat(d[:, None], n, axis=1), np.asarray(length_m, dtype=float).reshape(-1),
                            np.asarray(width_m, dtype=float).reshape(-1), rate[:, 0])
 
@@ -258,7 +256,7 @@ def generate(state: FrenetState, config: FrenetConfig, road: RoadGeometry, slope
     theta = slope(s_road)
     v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1])
     a = np.gradient(v, config.dt_s, axis=1, edge_order=2)
-    l_m = np.concatenate([np.zeros((len(v), 1)), np.cumsum(0.5 * (v[:, 1:] + v[:, :-1]) * config.dt_s, axis=1)], axis=1)
+    l_m = cumulative_trapezoid(v, config.dt_s)
     a_t, _, _ = vehicle.traction_brake(v, a, theta)
     rate = vehicle.fuel_rate_clamped(v, a_t)
     return Candidates(t, s_poly, d_poly, is_acc, s_states, d_states, x, y, heading, curvature, theta, v, a, l_m, rate)
