@@ -2,10 +2,12 @@
 
 Controllers decide each vehicle's motion for the next step from what SUMO shows now:
 drive-cycle leaders replay their cycle, planned egos run their planner and execute the
-plan's first step (decision 3), SUMO-driven egos leave the step to SUMO's car following.
-The loop observes every vehicle before the step, lets every controller act, steps SUMO and
-observes again; :func:`build_timeseries` turns the observations into the output contract's
-rows with the shared physics (decision 2).
+plan's first step (decision 3), SUMO-driven egos leave the step to SUMO's car following,
+and highway egos (:mod:`emato_sumo.cosim.highway`) plan among the neighbours SUMO reports
+and are placed on the plan's next point. The loop observes every vehicle before the step,
+lets every controller act, steps SUMO and observes again; :func:`build_timeseries` turns
+the observations into the output contract's rows with the shared physics (decision 2).
+One loop serves every kind: on the highway positions are Frenet coordinates (``road``).
 """
 
 from __future__ import annotations
