@@ -41,7 +41,7 @@ def test_a_short_highway_run_is_safe_exact_and_changes_lane(tmp_path: Path, geom
     if algorithm[-1] in "VM":
         assert row["lane_changes"] >= 1 and (ts["lane_index"] != 1).any()
     assert row["collisions"] == 0 and row["overlap_steps"] == 0
-    assert row["closest_approach_m"] >= 5.0 - 0.05
+    assert row["closest_approach_m"] >= 5.0
     # SUMO's ego position is the plan's; its lane follows the lateral offset.
     assert ts["plan_error_m"].max() < 0.01
     np.testing.assert_array_equal(ts["lane_index"], geometry.lane_index(ts["d_m"]))
