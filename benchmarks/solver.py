@@ -6,7 +6,9 @@ the rolling road: the ACC variants follow a synthetic leader (two superposed spe
 BVP plans six 150 m segments. Every step the same instance is also solved by IPOPT at a
 tight tolerance from the same warm start; ``obj_rel_gap_max`` is the largest relative
 objective difference and ``active_set_mismatches`` the number of steps whose active bound
-sets differ. Times are wall times of the planning call (Python included) in ms.
+sets differ; those come from a second pass of the same (deterministic) loop, so the reference
+solves do not disturb the timed ones. Times are wall times of the planning call (Python
+included) in ms.
 
     python benchmarks/solver.py            # table
     python benchmarks/solver.py --json     # one JSON object
@@ -149,11 +151,21 @@ def main() -> int:
     compare = not args.no_compare
     load_before = os.getloadavg()
     started = time.perf_counter()
+    def measure(loop, *loop_args) -> dict:
+        # Timed without the reference solves (they would evict the solver's data from the caches
+        # between two timed solves), then repeated with them for the optimality figures: the
+        # loop is deterministic, so the second pass meets the same instances.
+        result = loop(*loop_args, False)
+        if compare:
+            checked = loop(*loop_args, True)
+            result.update(obj_rel_gap_max=checked["obj_rel_gap_max"], active_set_mismatches=checked["active_set_mismatches"])
+        return result
+
     results: dict[str, dict[str, dict]] = {}
     for variant in ("EMATO-R", "EMATO-B", "EMATO-V"):
-        results[variant] = {solver: acc_loop(vehicle, variant, solver, args.steps, compare) for solver in SOLVERS}
-    results["FRENET"] = {solver: frenet_loop(vehicle, solver, args.steps, compare) for solver in SOLVERS}
-    results["PNG"] = {solver: png_loop(vehicle, solver, 6, compare) for solver in SOLVERS}
+        results[variant] = {solver: measure(acc_loop, vehicle, variant, solver, args.steps) for solver in SOLVERS}
+    results["FRENET"] = {solver: measure(frenet_loop, vehicle, solver, args.steps) for solver in SOLVERS}
+    results["PNG"] = {solver: measure(png_loop, vehicle, solver, 6) for solver in SOLVERS}
     report = {
         "vehicle": args.vehicle,
         "horizon_samples": {"acc": 50, "frenet": 51, "png": 76},

@@ -17,9 +17,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.spatial import cKDTree
+
+if TYPE_CHECKING:  # scipy is imported where it is used: 0.2 s that car-following runs never need
+    from scipy.interpolate import CubicSpline
+    from scipy.spatial import cKDTree
 
 from emato_sumo.road import SlopeProfile
 
@@ -54,6 +58,8 @@ class ReferenceLine:
         tq = mid[:, None] + half[:, None] * nodes[None, :]
         speed = np.hypot(self.spline_x(tq, 1), self.spline_y(tq, 1))
         h = np.concatenate(([0.0], np.cumsum((speed * weights).sum(axis=1) * half)))
+        from scipy.interpolate import CubicSpline
+
         return t, h, CubicSpline(h, t)
 
     @property
@@ -117,6 +123,8 @@ class ReferenceLine:
     def _seed_tree(self) -> tuple[cKDTree, np.ndarray]:
         h = np.linspace(0.0, self.length_m, max(2, int(np.ceil(self.length_m / _TABLE_STEP_M)) + 1))
         x, y = self.point(h)
+        from scipy.spatial import cKDTree
+
         return cKDTree(np.column_stack([x, y])), h
 
     def to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
@@ -141,6 +149,8 @@ class ReferenceLine:
 def straight_line(length_m: float, name: str = "straight") -> ReferenceLine:
     """The x axis from 0 to ``length_m`` [m]."""
     t = np.array([0.0, length_m])
+    from scipy.interpolate import CubicSpline
+
     return ReferenceLine(name, CubicSpline(t, t), CubicSpline(t, np.zeros(2)), float(length_m))
 
 
@@ -148,6 +158,8 @@ def spline_through(x_m: tuple[float, ...], y_m: tuple[float, ...], name: str) ->
     """Natural cubic splines ``x(t)``, ``y(t)`` through waypoints, ``t`` = cumulative chord length."""
     x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
     t = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))))
+    from scipy.interpolate import CubicSpline
+
     return ReferenceLine(name, CubicSpline(t, x, bc_type="natural"), CubicSpline(t, y, bc_type="natural"), float(t[-1]))
 
 

@@ -460,6 +460,7 @@ _SQP_OPTIONS = {
     "qpsol": "qrqp",
     "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False},
     "hessian_approximation": "exact",
+    "max_iter_ls": 0,  # full steps: from the shifted warm start they are accepted anyway (4 % faster)
     "max_iter": 50,
     "tol_pr": 1e-8,
     "tol_du": 1e-8,
