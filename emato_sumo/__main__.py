@@ -18,7 +18,7 @@ from emato_sumo.errors import InputError, NotAvailableError
 
 EXIT_FAILURE = 1
 EXIT_INPUT = 2
-SUBCOMMANDS = ("run", "validate", "networks")
+SUBCOMMANDS = ("run", "validate", "networks", "fit")
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -67,6 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     build.add_argument("--out", type=Path, default=None, help="output folder (default: the project's networks/)")
     build.add_argument("--check", action="store_true", help="build into a temporary folder and compare with --out instead of writing")
+
+    from emato_sumo.energy import command as fit_command
+
+    fit_command.add_parser(commands)
     return parser
 
 
@@ -106,6 +110,12 @@ def _networks(args: argparse.Namespace) -> int:
     return EXIT_FAILURE if different else 0
 
 
+def _fit(args: argparse.Namespace) -> int:
+    from emato_sumo.energy import command as fit_command
+
+    return fit_command.run(args)
+
+
 def _first_positional(argv: list[str]) -> int | None:
     """Index of the first argument that is neither an option nor an option's value."""
     takes_value = {"--set", "--out"}
@@ -129,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    handlers = {"run": _run, "validate": _validate, "networks": _networks}
+    handlers = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit}
     if args.command is None:
         parser.print_help()
         return EXIT_INPUT

@@ -16,7 +16,7 @@ TABLE_COLUMNS = {
     "mpg": "mpg", "avg_speed_mps": "speed m/s", "rms_jerk": "RMS jerk", "mean_abs_jerk": "|jerk|", "min_gap_m": "min gap m",
     "lane_changes": "lane changes", "closest_approach_m": "closest m", "overlap_steps": "overlaps",
     "collisions": "collisions", "n_solves": "solves", "n_fallbacks": "fallbacks", "solve_ms_median": "solve ms med",
-    "solve_ms_p95": "solve ms p95", "plan_ms_median": "cand ms med", "sumo_mpg": "SUMO mpg", "wall_s": "wall s",
+    "solve_ms_p95": "solve ms p95", "plan_ms_median": "cand ms med", "sumo_fuel_ml": "SUMO mL", "sumo_mpg": "SUMO mpg", "wall_s": "wall s",
 }
 
 

@@ -30,7 +30,7 @@ TIMESERIES_COLUMNS = (
 SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m",
     "fuel_ml", "mpg", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "min_gap_m",
-    "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "n_solves", "n_fallbacks", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_mpg",
+    "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "n_solves", "n_fallbacks", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
     "fuel_density_g_per_l", "wall_s",
 )
 ML_PER_GALLON = 3785.41178
@@ -95,6 +95,7 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_g_per_l: float) ->
         "solve_ms_median": float(np.median(solve)) if len(solve) else float("nan"),
         "solve_ms_p95": float(np.percentile(solve, 95)) if len(solve) else float("nan"),
         "sumo_fuel_g": sumo_g,
+        "sumo_fuel_ml": sumo_ml,
         "sumo_mpg": mpg(distance, sumo_ml),
         "fuel_density_g_per_l": fuel_density_g_per_l,
     }

@@ -69,6 +69,11 @@ class Resistance(StrictModel):
     k2_mps2: float = Field(ge=0, description="rolling term mu g [m/s^2]")
     k3_mps2: float = Field(gt=0, description="grade term g [m/s^2]")
 
+    def acceleration(self, v_mps: Any, slope_rad: Any) -> Any:
+        """``a_r = k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2] (floats, arrays, CasADi)."""
+        lib = math_module(v_mps, slope_rad)
+        return self.k1_per_m * v_mps * v_mps + self.k2_mps2 * lib.cos(slope_rad) + self.k3_mps2 * lib.sin(slope_rad)
+
 
 class Physical(StrictModel):
     """Physical vehicle data from which the resistance coefficients follow (paper Eq. k)."""
@@ -127,6 +132,25 @@ class SumoType(StrictModel):
     width_m: float = Field(gt=0)
 
 
+class FitRegion(StrictModel):
+    """A (speed, traction) cell of a fit's residuals."""
+
+    v_mps: Interval
+    a_traction_mps2: Interval
+    mean_abs_error_pct: float
+    points: int
+
+
+class FitReport(StrictModel):
+    """Where a fitted fuel polynomial comes from and how well it fits (see emato_sumo.energy)."""
+
+    source: str = Field(description="what was fitted, e.g. 'SUMO emissionsMap HBEFA4/PC_petrol_Euro-4'")
+    accuracy_pct: float = Field(description="100 % minus the mean absolute percentage error over the fitted points")
+    points: int = Field(ge=0)
+    metric: str = "100 % - MAPE over points with v > 0, a_t > 0 and a rate above idle"
+    worst_regions: tuple[FitRegion, ...] = ()
+
+
 class VehicleModel(StrictModel):
     """A vehicle: resistance, fuel model, bounds and its SUMO representation.
 
@@ -143,6 +167,7 @@ class VehicleModel(StrictModel):
     fuel: FuelPolynomial
     limits: Limits
     sumo: SumoType
+    fit: FitReport | None = None
 
     @model_validator(mode="before")
     @classmethod
@@ -181,9 +206,7 @@ class VehicleModel(StrictModel):
 
     def resistance(self, v_mps: Any, slope_rad: Any) -> Any:
         """Resistance acceleration ``k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2]."""
-        lib = math_module(v_mps, slope_rad)
-        r = self.road_load
-        return r.k1_per_m * v_mps * v_mps + r.k2_mps2 * lib.cos(slope_rad) + r.k3_mps2 * lib.sin(slope_rad)
+        return self.road_load.acceleration(v_mps, slope_rad)
 
     def fuel_rate(self, v_mps: Any, a_traction_mps2: Any) -> Any:
         """The raw fuel polynomial ``f_r(v, a_t)`` [mL/s] (no idle clamp; may be negative)."""

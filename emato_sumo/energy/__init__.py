@@ -1,0 +1,1 @@
+"""Fitting the differentiable fuel model (paper Section II) from SUMO emission classes and engine maps."""

@@ -1,0 +1,128 @@
+"""``python -m emato_sumo fit``: fit the fuel polynomial of a vehicle and write its vehicle file.
+
+From a SUMO emission class (``--emission-class``, sampled with ``emissionsMap``) or from
+an engine map (``--engine-map`` with the driveline, through the ECO gear policy); the
+road-load data (mass, frontal area, drag and rolling coefficients) turn accelerations into
+traction accelerations and become the file's ``physical`` section.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from emato_sumo.energy import engine_map, polynomial, sumo_map
+from emato_sumo.energy.figure import plot_fit
+from emato_sumo.energy.vehicle_file import (
+    FUEL_DENSITY_G_PER_L,
+    fitted_vehicle,
+    fuel_of,
+    write_vehicle,
+)
+from emato_sumo.errors import InputError
+from emato_sumo.vehicles import Limits, Physical, SumoType
+
+DEFAULT_ENGINE_MAP_V_MPS = (1.0, 36.0, 0.5)
+DEFAULT_ENGINE_MAP_A_MPS2 = (0.05, 3.0, 0.05)
+
+
+def _triple(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not MIN,MAX,STEP") from None
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r} is not MIN,MAX,STEP")
+    return values  # type: ignore[return-value]
+
+
+def _ratios(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+
+
+def add_parser(commands) -> None:
+    """Register the ``fit`` subcommand."""
+    fit = commands.add_parser("fit", help="fit a vehicle's fuel polynomial (SUMO emission class or engine map)",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    source = fit.add_mutually_exclusive_group(required=True)
+    source.add_argument("--emission-class", help="SUMO emission class, e.g. HBEFA4/PC_petrol_Euro-4")
+    source.add_argument("--engine-map", type=Path, help="engine map CSV: speed_rpm, torque_nm and one fuel column")
+    fit.add_argument("--mass-kg", type=float, required=True)
+    fit.add_argument("--frontal-area-m2", type=float, required=True)
+    fit.add_argument("--cd", type=float, required=True, help="aerodynamic drag coefficient")
+    fit.add_argument("--rolling-coeff", type=float, required=True, help="rolling resistance coefficient")
+    fit.add_argument("-o", "--output", type=Path, required=True, help="vehicle YAML to write")
+    fit.add_argument("--name", help="vehicle name (default: the output file's stem)")
+    fit.add_argument("--fuel", choices=sorted(FUEL_DENSITY_G_PER_L), help="fuel (default: from the emission class; diesel for engine maps)")
+    fit.add_argument("--fuel-density-g-per-l", type=float, help="converts mass to volume (default: petrol 745, diesel 835)")
+    fit.add_argument("--sumo-emission-class", help="the class SUMO scores the vehicle with (default: --emission-class)")
+    fit.add_argument("--length-m", type=float, default=4.5)
+    fit.add_argument("--width-m", type=float, default=1.8)
+    fit.add_argument("--jerk-max-mps3", type=float, default=5.0)
+    fit.add_argument("--v-grid", type=_triple, help="speeds MIN,MAX,STEP [m/s] (emissionsMap: 0,36,1; engine map: 1,36,0.5)")
+    fit.add_argument("--a-grid", type=_triple, help="accelerations MIN,MAX,STEP [m/s^2] (emissionsMap: -3,3,0.25; engine map: traction 0.05,3,0.05)")
+    fit.add_argument("--slope-grid", type=_triple, help="slopes MIN,MAX,STEP [deg] (emissionsMap only)")
+    fit.add_argument("--gear-ratios", type=_ratios, help="engine map: gear ratios, e.g. 6.1,3.5,2.2,1.5,1.0,0.8")
+    fit.add_argument("--final-drive", type=float, help="engine map: final drive ratio")
+    fit.add_argument("--wheel-radius-m", type=float, help="engine map: wheel radius [m]")
+    fit.add_argument("--efficiency", type=float, default=0.9, help="engine map: transmission efficiency (default 0.9)")
+    fit.add_argument("--plot", type=Path, help="write the fit figure (PNG) here")
+
+
+def _axis(low: float, high: float, step: float) -> np.ndarray:
+    return np.arange(low, high + 0.5 * step, step)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fit, write the vehicle file (and the figure), print the figures of merit."""
+    physical = Physical(mass_kg=args.mass_kg, frontal_area_m2=args.frontal_area_m2, drag_coefficient=args.cd,
+                        rolling_coefficient=args.rolling_coeff)
+    fuel = args.fuel or (fuel_of(args.emission_class) if args.emission_class else "diesel")
+    density = args.fuel_density_g_per_l or FUEL_DENSITY_G_PER_L[fuel]
+    resistance = physical.road_load()
+    gear = engine = None
+    if args.emission_class:
+        default = sumo_map.Grid()
+        grid = sumo_map.Grid(args.v_grid or default.v_mps, args.a_grid or default.a_mps2, args.slope_grid or default.slope_deg)
+        samples = sumo_map.emissions_map(args.emission_class, density, grid)
+        v = samples.v_mps
+        a_t = samples.a_mps2 + resistance.acceleration(v, samples.slope_rad)
+        rate, idle = samples.rate_mlps, samples.idle_mlps
+        source = f"SUMO emissionsMap {args.emission_class}"
+    else:
+        missing = [flag for flag, value in (("--gear-ratios", args.gear_ratios), ("--final-drive", args.final_drive),
+                                            ("--wheel-radius-m", args.wheel_radius_m)) if value is None]
+        if missing:
+            raise InputError(f"an engine-map fit needs {', '.join(missing)}", key=missing[0])
+        engine = engine_map.read_engine_map(args.engine_map, density)
+        driveline = engine_map.Driveline(tuple(args.gear_ratios), args.final_drive, args.wheel_radius_m, args.efficiency, args.mass_kg)
+        v_axis, a_axis = _axis(*(args.v_grid or DEFAULT_ENGINE_MAP_V_MPS)), _axis(*(args.a_grid or DEFAULT_ENGINE_MAP_A_MPS2))
+        v, a_t = (grid.ravel() for grid in np.meshgrid(v_axis, a_axis))
+        gear, rate = engine_map.eco_gear(engine, driveline, v, a_t)
+        served = gear >= 0
+        v, a_t, rate, gear = v[served], a_t[served], rate[served], gear[served]
+        idle = engine.idle_mlps
+        source = f"engine map {args.engine_map.name} (ECO gear policy, {len(args.gear_ratios)} gears)"
+    result = polynomial.fit(v, a_t, rate, idle)
+    sumo_class = args.sumo_emission_class or args.emission_class
+    if sumo_class is None:
+        raise InputError("name the SUMO emission class that scores this vehicle", key="--sumo-emission-class")
+    model = fitted_vehicle(args.name or args.output.stem, physical, result,
+                           SumoType(emission_class=sumo_class, fuel=fuel, fuel_density_g_per_l=density, length_m=args.length_m, width_m=args.width_m),
+                           Limits(jerk_max_mps3=args.jerk_max_mps3), source)
+    write_vehicle(model, args.output)
+    print(f"{source}: accuracy {result.accuracy_pct:.3f} % over {result.points} points (100 % - MAPE, idle and fuel-cut points excluded)")
+    print(f"o = {list(result.o)}\nc = {list(result.c)}\nidle = {result.idle_mlps:.6g} mL/s")
+    for region in result.worst_regions:
+        print(f"  worst: v {region['v_mps']} m/s, a_t {region['a_traction_mps2']} m/s^2: {region['mean_abs_error_pct']:.3f} % ({region['points']} points)")
+    if args.plot:
+        fitted = polynomial.fitted_points(v, a_t, rate, idle)
+        plot_fit(args.plot, v[fitted], a_t[fitted], rate[fitted], result, engine, None if gear is None else gear[fitted])
+        print(f"figure: {args.plot}")
+    print(f"vehicle file: {args.output}")
+    return 0
