@@ -45,16 +45,15 @@ over the horizon per metre of ``s`` [mL/m]. QF-V: ``r_v``; QF-M: ``0.001 r_jerk 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from emato_sumo.geometry import RoadGeometry
+from emato_sumo.planning.emato import SlopeLookup
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.vehicles import VehicleModel
 
-SlopeLookup = Callable[[np.ndarray], np.ndarray]
 COSTS = ("QF-V", "QF-M", "QF-E")
 ACC_CANDIDATE_SPAN_M = 5.0  # the ACC set starts this far before its nominal target
 ACC_CANDIDATE_STEP_M = 1.0
@@ -184,7 +183,7 @@ class Candidates:
     a_mps2: np.ndarray  # path acceleration
     l_m: np.ndarray  # path length from the start
     fuel_rate_mlps: np.ndarray
-    costs: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,)
+    costs: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,): QF-V, QF-M, QF-E and fuel_ml over the horizon
     checks: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,) bool, True = passes
     clearance_m: np.ndarray | None = None  # (candidates,) collision margin to traffic [m], see clearance_to_traffic
 
@@ -257,8 +256,7 @@ def generate(state: FrenetState, config: FrenetConfig, road: RoadGeometry, slope
     v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1])
     a = np.gradient(v, config.dt_s, axis=1, edge_order=2)
     l_m = cumulative_trapezoid(v, config.dt_s)
-    a_t, _, _ = vehicle.traction_brake(v, a, theta)
-    rate = vehicle.fuel_rate_clamped(v, a_t)
+    rate = vehicle.executed_fuel_rate(v, a, theta)
     return Candidates(t, s_poly, d_poly, is_acc, s_states, d_states, x, y, heading, curvature, theta, v, a, l_m, rate)
 
 

@@ -95,17 +95,20 @@ class EmatoFrenet:
         """Re-time the chosen candidate; the candidate itself (a fallback) when that is unsafe or fails."""
         cands, i = choice.candidates, choice.index
         quintic = candidate_trajectory(cands, i)
+        # Path length counted from the ego's s, so last step's solution, shifted, starts where
+        # this problem starts (to within the path's stretch against s) and warm-starts it well.
+        origin = float(cands.s[0][i, 0])
         inst = NlpInstance(
-            start=EgoState(0.0, float(cands.v_mps[i, 0]), float(cands.a_mps2[i, 0])),
+            start=EgoState(origin, float(cands.v_mps[i, 0]), float(cands.a_mps2[i, 0])),
             slope_rad=cands.slope_rad[i], weights=self.weights,
-            end_s_m=float(cands.l_m[i, -1]), end_v_mps=float(cands.v_mps[i, -1]), end_a_mps2=float(cands.a_mps2[i, -1]),
+            end_s_m=origin + float(cands.l_m[i, -1]), end_v_mps=float(cands.v_mps[i, -1]), end_a_mps2=float(cands.a_mps2[i, -1]),
         )
         plan, outcome, solve_ms = self.nlp.timed_solve(inst)
         common = dict(solve_ms=solve_ms, iterations=outcome.iterations, generate_ms=choice.generate_ms,
                       n_candidates=cands.size, n_feasible=int(cands.feasible.sum()))
         if plan is None:
             return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
-        retimed = retime(choice, i, plan.s_m, plan.v_mps, plan.a_mps2, self.planner)
+        retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.planner)
         xi = float(np.hypot(retimed.x_m - quintic.x_m, retimed.y_m - quintic.y_m).max())
         vehicle, config = self.planner.vehicle, self.planner.config
         margin, footprint = clearance_to_traffic(retimed.x_m[None], retimed.y_m[None], retimed.heading_rad[None],
