@@ -84,7 +84,7 @@ def _validate(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from emato_sumo import scenario
-    from emato_sumo.progress import progress_bars, print_summary
+    from emato_sumo.progress import print_summary, progress_bars
     from emato_sumo.run import execute_file
 
     loaded = scenario.load(args.scenario, args.overrides)

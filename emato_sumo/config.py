@@ -7,10 +7,9 @@ the file, the key path and what is allowed.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any, TypeVar
-
-import os
 
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -209,6 +208,13 @@ class RoadGeometry:
         """Index of the lane whose centre is closest to lateral offset ``d_m``."""
         offsets = np.asarray(self.lane_offsets_m)
         return np.abs(np.asarray(d_m, dtype=float)[..., None] - offsets).argmin(axis=-1)
+
+
+def body_centre(x_m: np.ndarray | float, y_m: np.ndarray | float, heading_rad: np.ndarray | float,
+                length_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Centre of vehicle bodies from their front-bumper points ``(x, y)`` [m], heading [rad] and length [m]."""
+    half = 0.5 * np.asarray(length_m, dtype=float)
+    return np.asarray(x_m) - half * np.cos(heading_rad), np.asarray(y_m) - half * np.sin(heading_rad)
 
 
 def boxes_overlap(front_a: tuple[float, float], heading_a: float, length_a: float, width_a: float,

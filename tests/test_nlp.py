@@ -8,9 +8,18 @@ import pytest
 from emato_sumo import road, vehicles
 from emato_sumo.planning.acc import AccSpacing, EmatoAcc, QuinticAcc
 from emato_sumo.planning.emato import EmatoPlanner
-from emato_sumo.planning.longitudinal import bounded_rollout, execute_first_step, limit_violation, shifted
+from emato_sumo.planning.longitudinal import (
+    bounded_rollout,
+    execute_first_step,
+    limit_violation,
+    shifted,
+)
 from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
-from emato_sumo.planning.types import EgoState, ObjectiveWeights, constant_acceleration_prediction
+from emato_sumo.planning.types import (
+    EgoState,
+    ObjectiveWeights,
+    constant_acceleration_prediction,
+)
 
 DT = 0.1
 N = 50

@@ -5,7 +5,13 @@ import pytest
 
 from emato_sumo import vehicles
 from emato_sumo.planning.longitudinal import fuel_ml, limit_violation
-from emato_sumo.planning.png import EmatoPng, Segment, cruise_plan, energy_quintic, quintic_candidates
+from emato_sumo.planning.png import (
+    EmatoPng,
+    Segment,
+    cruise_plan,
+    energy_quintic,
+    quintic_candidates,
+)
 from emato_sumo.planning.types import EgoState, ObjectiveWeights
 
 DT = 0.1

@@ -16,7 +16,7 @@ import numpy as np
 
 from emato_sumo.cosim.loop import StepInfo, World
 from emato_sumo.cosim.session import Neighbour
-from emato_sumo.geometry import RoadGeometry, boxes_overlap
+from emato_sumo.geometry import RoadGeometry, body_centre, boxes_overlap
 from emato_sumo.planning.frenet import (
     FrenetState,
     SlopeLookup,
@@ -27,15 +27,19 @@ from emato_sumo.planning.frenet_emato import HighwayPolicy
 from emato_sumo.vehicles import VehicleModel
 
 
-def forecast_neighbours(neighbours: list[Neighbour], road: RoadGeometry, slope: SlopeLookup, n: int, dt_s: float) -> TrafficForecast:
-    """Forecast of ``neighbours`` by their centres: each keeps its lateral offset and speed."""
-    length = np.array([v.length_m for v in neighbours], dtype=float)
-    heading = np.array([v.heading_rad for v in neighbours], dtype=float)
-    x = np.array([v.x_m for v in neighbours], dtype=float) - 0.5 * length * np.cos(heading)
-    y = np.array([v.y_m for v in neighbours], dtype=float) - 0.5 * length * np.sin(heading)
-    s, d = road.global_to_frenet(x, y)
-    return lane_keeping_forecast(tuple(v.vehicle_id for v in neighbours), s, d, np.array([v.speed_mps for v in neighbours]),
-                                 length, np.array([v.width_m for v in neighbours]), road, slope, n, dt_s)
+def neighbour_centres(neighbours: list[Neighbour]) -> tuple[np.ndarray, np.ndarray]:
+    """Plane centres ``(x, y)`` [m] of the neighbours' bodies."""
+    return body_centre(np.array([v.x_m for v in neighbours], dtype=float), np.array([v.y_m for v in neighbours], dtype=float),
+                       np.array([v.heading_rad for v in neighbours], dtype=float), np.array([v.length_m for v in neighbours], dtype=float))
+
+
+def forecast_neighbours(neighbours: list[Neighbour], centres: tuple[np.ndarray, np.ndarray], road: RoadGeometry,
+                        slope: SlopeLookup, n: int, dt_s: float) -> TrafficForecast:
+    """Forecast of ``neighbours`` (bodies centred at ``centres``): each keeps its lateral offset and speed."""
+    s, d = road.global_to_frenet(*centres)
+    return lane_keeping_forecast(tuple(v.vehicle_id for v in neighbours), s, d, np.array([v.speed_mps for v in neighbours], dtype=float),
+                                 np.array([v.length_m for v in neighbours], dtype=float), np.array([v.width_m for v in neighbours], dtype=float),
+                                 road, slope, n, dt_s)
 
 
 class FrenetEgo:
@@ -53,14 +57,15 @@ class FrenetEgo:
     def act(self, world: World, k: int) -> StepInfo:
         session, config = world.session, self.policy.planner.config
         neighbours = session.neighbours(self.vehicle_id)
-        traffic = forecast_neighbours(neighbours, self.road, self.policy.planner.slope, config.n, config.dt_s)
+        centres = neighbour_centres(neighbours)
+        traffic = forecast_neighbours(neighbours, centres, self.road, self.policy.planner.slope, config.n, config.dt_s)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory
         self.state = nxt.state(1)
         lane = int(self.road.lane_index(self.state.d_m))
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)
         session.command_speed(self.vehicle_id, float(nxt.v_mps[1]))
-        closest, gap, leader = self._surroundings(world, neighbours, traffic)
+        closest, gap, leader = self._surroundings(world, neighbours, centres, traffic)
         return StepInfo(step.solve_ms, step.iterations, step.status, step.fallback, self.state.s_m, self.state.d_m,
                         closest_m=closest, gap_m=gap, leader_id=leader, overlap=self._overlaps(world, neighbours),
                         plan_ms=step.generate_ms)
@@ -76,19 +81,17 @@ class FrenetEgo:
                              np.array([v.length_m for v in neighbours]), np.array([v.width_m for v in neighbours]))
         return bool(hits.any())
 
-    def _surroundings(self, world: World, neighbours: list[Neighbour], traffic: TrafficForecast) -> tuple[float, float, str]:
+    def _surroundings(self, world: World, neighbours: list[Neighbour], centres: tuple[np.ndarray, np.ndarray],
+                      traffic: TrafficForecast) -> tuple[float, float, str]:
         """Centre distance to the nearest neighbour, bumper gap to the vehicle ahead in the ego's
         lane and its id, now (NaN and "" when there is none)."""
         if not neighbours:
             return float("nan"), float("nan"), ""
-        me = world.session.position_3d(self.vehicle_id)
-        heading = world.session.heading_rad(self.vehicle_id)
-        half = 0.5 * self.vehicle.sumo.length_m
-        cx, cy = me[0] - half * np.cos(heading), me[1] - half * np.sin(heading)
-        others_x = np.array([v.x_m - 0.5 * v.length_m * np.cos(v.heading_rad) for v in neighbours])
-        others_y = np.array([v.y_m - 0.5 * v.length_m * np.sin(v.heading_rad) for v in neighbours])
-        closest = float(np.hypot(others_x - cx, others_y - cy).min())
-        my_lane = world.session.lane_index(self.vehicle_id)
+        session = world.session
+        x, y, _ = session.position_3d(self.vehicle_id)
+        cx, cy = body_centre(x, y, session.heading_rad(self.vehicle_id), self.vehicle.sumo.length_m)
+        closest = float(np.hypot(centres[0] - cx, centres[1] - cy).min())
+        my_lane = session.lane_index(self.vehicle_id)
         s_me = world.position[self.vehicle_id]
         rear = traffic.s_m[:, 0] - 0.5 * traffic.length_m
         ahead = [i for i, v in enumerate(neighbours) if v.lane == my_lane and rear[i] > s_me]

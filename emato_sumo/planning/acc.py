@@ -10,7 +10,11 @@ import time
 from dataclasses import dataclass
 
 from emato_sumo.planning.emato import EmatoPlanner, SlopeLookup, predicted_positions
-from emato_sumo.planning.longitudinal import bounded_rollout, plan_from_motion, sample_polynomial
+from emato_sumo.planning.longitudinal import (
+    bounded_rollout,
+    plan_from_motion,
+    sample_polynomial,
+)
 from emato_sumo.planning.nlp import NlpInstance, Variant
 from emato_sumo.planning.polynomials import quintic
 from emato_sumo.planning.types import EgoState, ObjectiveWeights, Plan, Prediction

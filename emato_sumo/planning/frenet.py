@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from emato_sumo.geometry import RoadGeometry
+from emato_sumo.geometry import RoadGeometry, body_centre
 from emato_sumo.planning.emato import SlopeLookup
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.vehicles import VehicleModel
@@ -295,8 +295,7 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     rows = x.shape[0]
     if traffic.size == 0:
         return np.full(rows, np.inf), np.ones(rows, dtype=bool)
-    cx = x - 0.5 * ego_length_m * np.cos(heading)
-    cy = y - 0.5 * ego_length_m * np.sin(heading)
+    cx, cy = body_centre(x, y, heading, ego_length_m)
     tx, ty, _ = road.plane_frame(np.clip(traffic.s_m, 0.0, road.length_m), traffic.d_m)
     dx = cx[:, None, :] - tx[None, :, :]
     dy = cy[:, None, :] - ty[None, :, :]

@@ -20,7 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from emato_sumo.planning.emato import EmatoPlanner, SlopeLookup
-from emato_sumo.planning.longitudinal import bounded_rollout, fuel_ml, plan_from_motion, sample_polynomial
+from emato_sumo.planning.longitudinal import (
+    bounded_rollout,
+    fuel_ml,
+    plan_from_motion,
+    sample_polynomial,
+)
 from emato_sumo.planning.nlp import NlpInstance, Variant
 from emato_sumo.planning.polynomials import quintic
 from emato_sumo.planning.types import EgoState, ObjectiveWeights, Plan
