@@ -144,3 +144,13 @@ def test_malformed_engine_maps_are_refused_naming_the_file(tmp_path: Path, conte
 def test_an_engine_map_fit_needs_the_driveline(tmp_path: Path, willans_csv: Path, capsys):
     assert main(["fit", "--engine-map", str(willans_csv), *TRUCK_ROAD_LOAD, "-o", str(tmp_path / "x.yaml")]) == EXIT_INPUT
     assert "--gear-ratios" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("change", "key"), [({"--mass-kg": "-5"}, "--mass-kg"), ({"--cd": "0"}, "--cd"), ({"-o": "car.txt"}, "-o")])
+def test_bad_fit_options_exit_2_naming_the_option(tmp_path: Path, change: dict, key: str, capsys):
+    options = {"--emission-class": "HBEFA4/PC_petrol_Euro-4", "--mass-kg": "1500", "--frontal-area-m2": "2.2", "--cd": "0.3",
+               "--rolling-coeff": "0.01", "-o": "car.yaml"} | change
+    options["-o"] = str(tmp_path / options["-o"])
+    assert main(["fit", *[item for pair in options.items() for item in pair]]) == EXIT_INPUT
+    assert f"error: {key}:" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())

@@ -12,6 +12,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from pydantic import ValidationError
 
 from emato_sumo.energy import engine_map, polynomial, sumo_map
 from emato_sumo.energy.figure import plot_fit
@@ -78,10 +79,26 @@ def _axis(low: float, high: float, step: float) -> np.ndarray:
     return np.arange(low, high + 0.5 * step, step)
 
 
+_OPTION_OF_FIELD = {"mass_kg": "--mass-kg", "frontal_area_m2": "--frontal-area-m2", "drag_coefficient": "--cd",
+                    "rolling_coefficient": "--rolling-coeff", "jerk_max_mps3": "--jerk-max-mps3", "length_m": "--length-m",
+                    "width_m": "--width-m", "fuel_density_g_per_l": "--fuel-density-g-per-l"}
+
+
+def _validated(model_type, **values):
+    """``model_type(**values)``, with a validation error reported against the command-line option."""
+    try:
+        return model_type(**values)
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        field = str(error["loc"][0]) if error["loc"] else ""
+        raise InputError(f"{error['msg']} (got {error.get('input')!r})", key=_OPTION_OF_FIELD.get(field, field)) from None
+
+
 def run(args: argparse.Namespace) -> int:
     """Fit, write the vehicle file (and the figure), print the figures of merit."""
-    physical = Physical(mass_kg=args.mass_kg, frontal_area_m2=args.frontal_area_m2, drag_coefficient=args.cd,
-                        rolling_coefficient=args.rolling_coeff)
+    checked_vehicle_path(args.output)
+    physical = _validated(Physical, mass_kg=args.mass_kg, frontal_area_m2=args.frontal_area_m2, drag_coefficient=args.cd,
+                          rolling_coefficient=args.rolling_coeff)
     fuel = args.fuel or (fuel_of(args.emission_class) if args.emission_class else "diesel")
     density = args.fuel_density_g_per_l or FUEL_DENSITY_G_PER_L[fuel]
     resistance = physical.road_load()
@@ -112,9 +129,8 @@ def run(args: argparse.Namespace) -> int:
     sumo_class = args.sumo_emission_class or args.emission_class
     if sumo_class is None:
         raise InputError("name the SUMO emission class that scores this vehicle", key="--sumo-emission-class")
-    model = fitted_vehicle(args.name or args.output.stem, physical, result,
-                           SumoType(emission_class=sumo_class, fuel=fuel, fuel_density_g_per_l=density, length_m=args.length_m, width_m=args.width_m),
-                           Limits(jerk_max_mps3=args.jerk_max_mps3), source)
+    sumo = _validated(SumoType, emission_class=sumo_class, fuel=fuel, fuel_density_g_per_l=density, length_m=args.length_m, width_m=args.width_m)
+    model = fitted_vehicle(args.name or args.output.stem, physical, result, sumo, _validated(Limits, jerk_max_mps3=args.jerk_max_mps3), source)
     write_vehicle(model, args.output)
     print(f"{source}: accuracy {result.accuracy_pct:.3f} % over {result.points} points (100 % - MAPE, idle and fuel-cut points excluded)")
     print(f"o = {list(result.o)}\nc = {list(result.c)}\nidle = {result.idle_mlps:.6g} mL/s")

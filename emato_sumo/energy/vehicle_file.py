@@ -38,12 +38,18 @@ def fitted_vehicle(name: str, physical: Physical, fuel_fit: FuelFit, sumo: SumoT
 
 def write_vehicle(model: VehicleModel, path: Path) -> Path:
     """Write ``model`` as a vehicle YAML that every scenario accepts (``vehicle: <path>``)."""
-    path = Path(path)
-    if path.suffix.lower() not in (".yaml", ".yml"):
-        raise InputError(f"the vehicle file must end in .yaml or .yml, got {path.name!r}", key="-o")
+    path = checked_vehicle_path(path)
     data = model.model_dump(mode="json", by_alias=True, exclude_none=True)
     header = f"# {model.description}\n# fit accuracy {model.fit.accuracy_pct:.2f} % over {model.fit.points} points\n" if model.fit else ""
     return write_text_atomic(header + yaml.safe_dump(data, sort_keys=False), path)
+
+
+def checked_vehicle_path(path: Path) -> Path:
+    """``path`` if it names a YAML file, else an input error."""
+    path = Path(path)
+    if path.suffix.lower() not in (".yaml", ".yml"):
+        raise InputError(f"the vehicle file must end in .yaml or .yml, got {path.name!r}", key="-o")
+    return path
 
 
 def fuel_of(emission_class: str) -> str:
