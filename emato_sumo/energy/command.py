@@ -18,6 +18,7 @@ from emato_sumo.energy import engine_map, polynomial, sumo_map
 from emato_sumo.energy.figure import plot_fit
 from emato_sumo.energy.vehicle_file import (
     FUEL_DENSITY_G_PER_L,
+    checked_vehicle_path,
     fitted_vehicle,
     fuel_of,
     write_vehicle,
