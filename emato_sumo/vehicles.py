@@ -100,6 +100,12 @@ class FuelPolynomial(StrictModel):
     o: tuple[float, float, float, float, float]
     c: tuple[float, float, float]
     idle_mlps: float = Field(ge=0, description="idle fuel rate, lower clamp of the accounting [mL/s]")
+    braking: Literal["idle_clamp", "fuel_cut"] = Field(
+        default="idle_clamp",
+        description="accounting of executed motion: idle_clamp = max(idle, f(v, max(0, a + a_r))) (decision 2, the paper); "
+        "fuel_cut = max(0, f(v, a + a_r)), the polynomial continued to negative traction down to a fuel cut "
+        "(what SUMO's HBEFA classes do; set by `fit` for them)",
+    )
 
 
 class Limits(StrictModel):
@@ -229,7 +235,11 @@ class VehicleModel(StrictModel):
         return fmax(0.0, demand), fmax(0.0, -demand), a_r
 
     def executed_fuel_rate(self, v_mps: Any, a_mps2: Any, slope_rad: Any) -> Any:
-        """Fuel rate [mL/s] of executed motion: the clamped model at ``a_t = max(0, a + a_r)``."""
+        """Fuel rate [mL/s] of executed motion (decision 2): the clamped model at
+        ``a_t = max(0, a + a_r)``; with ``fuel.braking = fuel_cut`` the polynomial at the
+        signed traction demand ``a + a_r``, floored at zero."""
+        if self.fuel.braking == "fuel_cut":
+            return fmax(0.0, self.fuel_rate(v_mps, a_mps2 + self.resistance(v_mps, slope_rad)))
         a_t, _, _ = self.traction_brake(v_mps, a_mps2, slope_rad)
         return self.fuel_rate_clamped(v_mps, a_t)
 

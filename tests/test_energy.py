@@ -154,3 +154,34 @@ def test_bad_fit_options_exit_2_naming_the_option(tmp_path: Path, change: dict, 
     assert main(["fit", *[item for pair in options.items() for item in pair]]) == EXIT_INPUT
     assert f"error: {key}:" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_fuel_cut_accounting_continues_the_polynomial_to_a_floor_of_zero():
+    truck = vehicles.load("truck")
+    cut = truck.model_copy(update={"fuel": truck.fuel.model_copy(update={"braking": "fuel_cut"})})
+    v, slope = np.array([15.0, 15.0, 15.0, 0.0]), np.zeros(4)
+    a = np.array([0.5, -0.2, -2.0, 0.0])
+    demand = a + truck.resistance(v, slope)
+    np.testing.assert_allclose(cut.executed_fuel_rate(v, a, slope), np.maximum(0.0, truck.fuel_rate(v, demand)))
+    assert cut.executed_fuel_rate(15.0, -2.0, 0.0) == 0.0  # hard braking: fuel cut
+    assert truck.executed_fuel_rate(15.0, -2.0, 0.0) == pytest.approx(truck.fuel_rate(15.0, 0.0))  # decision 2: f(v, 0)
+    np.testing.assert_allclose(cut.executed_fuel_rate(v[:1], a[:1], slope[:1]), truck.executed_fuel_rate(v[:1], a[:1], slope[:1]))
+
+
+def test_planning_with_a_fitted_class_and_scoring_with_sumo_agree(tmp_path: Path):
+    """Issue item: the planner model's fuel and SUMO's fuel of the same trajectory agree."""
+    from emato_sumo import scenario
+    from emato_sumo.run import execute_file
+
+    vehicle = tmp_path / "rigid_truck.yaml"
+    assert main(["fit", "--emission-class", "HBEFA4/RT_le7.5t_Euro-VI_A-C", *TRUCK_ROAD_LOAD, "--length-m", "7.5", "--width-m", "2.4",
+                 "-o", str(vehicle)]) == 0
+    assert vehicles.load(vehicle).fuel.braking == "fuel_cut"
+    t = np.arange(0, 81)
+    cycle = tmp_path / "wave.csv"
+    pd.DataFrame({"time_s": t, "speed_mps": np.interp(t, [0, 10, 25, 40, 55, 65, 80], [12, 12, 18, 18, 8, 14, 14])}).to_csv(cycle, index=False)
+    path = tmp_path / "fitted_acc.yaml"
+    path.write_text(f"kind: acc\nvehicle: {vehicle}\nslope: rolling\ncycle: {cycle}\nwindow: full\nalgorithm: EMATO-R\nacc: {{initial_gap_m: 40}}\n")
+    summary = execute_file(scenario.load(path), tmp_path / "results")
+    row = summary.iloc[0]
+    assert row["fuel_ml"] == pytest.approx(row["sumo_fuel_ml"], rel=5e-3)

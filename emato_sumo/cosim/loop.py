@@ -215,7 +215,8 @@ def build_timeseries(
     """The output contract's rows from the observations, with the shared physics.
 
     Acceleration = SUMO's realised speed change over the step; jerk = its change (0 first);
-    fuel rate at the start of the step with ``a_t = max(0, a + a_r)`` and the idle clamp;
+    fuel rate at the start of the step by the vehicle's executed-motion accounting
+    (``a_t = max(0, a + a_r)`` and the idle clamp, or the fuel cut of fitted SUMO classes);
     ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2).
     """
     frames = []
@@ -227,7 +228,7 @@ def build_timeseries(
         jerk = np.concatenate(([0.0], np.diff(a) / dt))
         theta = slope(data["s_m"])
         a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
-        rate = vehicle.fuel_rate_clamped(v, a_t)
+        rate = vehicle.executed_fuel_rate(v, a, theta)
         frame = pd.DataFrame({
             "run_id": run_id, "cycle": cycle, "time_s": np.round(data["time_s"], 9), "vehicle_id": c.vehicle_id,
             "role": c.role, "algorithm": c.algorithm, "lane_index": data["lane_index"], "s_m": data["s_m"],

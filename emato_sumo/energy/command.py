@@ -73,6 +73,8 @@ def add_parser(commands) -> None:
     fit.add_argument("--final-drive", type=float, help="engine map: final drive ratio")
     fit.add_argument("--wheel-radius-m", type=float, help="engine map: wheel radius [m]")
     fit.add_argument("--efficiency", type=float, default=0.9, help="engine map: transmission efficiency (default 0.9)")
+    fit.add_argument("--braking", choices=("idle_clamp", "fuel_cut"),
+                     help="accounting while braking (default: fuel_cut when the emission class cuts the fuel, else idle_clamp)")
     fit.add_argument("--plot", type=Path, help="write the fit figure (PNG) here")
 
 
@@ -111,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         v = samples.v_mps
         a_t = samples.a_mps2 + resistance.acceleration(v, samples.slope_rad)
         rate, idle = samples.rate_mlps, samples.idle_mlps
+        cuts_fuel = bool(np.any((rate == 0) & (v > 0) & (a_t < 0)))
         source = f"SUMO emissionsMap {args.emission_class}"
     else:
         missing = [flag for flag, value in (("--gear-ratios", args.gear_ratios), ("--final-drive", args.final_drive),
@@ -125,16 +128,24 @@ def run(args: argparse.Namespace) -> int:
         served = gear >= 0
         v, a_t, rate, gear = v[served], a_t[served], rate[served], gear[served]
         idle = engine.idle_mlps
+        cuts_fuel = False  # an engine map says nothing about motoring
         source = f"engine map {args.engine_map.name} (ECO gear policy, {len(args.gear_ratios)} gears)"
     result = polynomial.fit(v, a_t, rate, idle)
     sumo_class = args.sumo_emission_class or args.emission_class
     if sumo_class is None:
         raise InputError("name the SUMO emission class that scores this vehicle", key="--sumo-emission-class")
     sumo = _validated(SumoType, emission_class=sumo_class, fuel=fuel, fuel_density_g_per_l=density, length_m=args.length_m, width_m=args.width_m)
-    model = fitted_vehicle(args.name or args.output.stem, physical, result, sumo, _validated(Limits, jerk_max_mps3=args.jerk_max_mps3), source)
+    braking = args.braking or ("fuel_cut" if cuts_fuel else "idle_clamp")
+    model = fitted_vehicle(args.name or args.output.stem, physical, result, sumo, _validated(Limits, jerk_max_mps3=args.jerk_max_mps3),
+                           source, braking)
     write_vehicle(model, args.output)
     print(f"{source}: accuracy {result.accuracy_pct:.3f} % over {result.points} points (100 % - MAPE, idle and fuel-cut points excluded)")
-    print(f"o = {list(result.o)}\nc = {list(result.c)}\nidle = {result.idle_mlps:.6g} mL/s")
+    print(f"o = {list(result.o)}\nc = {list(result.c)}\nidle = {result.idle_mlps:.6g} mL/s, braking accounting: {braking}")
+    if args.emission_class:  # how the accounting's braking branch matches the class where the fit does not reach
+        braking_points = (v > 0) & (a_t < 0)
+        accounted = model.executed_fuel_rate(v, samples.a_mps2, samples.slope_rad)[braking_points]
+        print(f"braking points ({int(braking_points.sum())}, a_t < 0): mean |error| of the {braking} accounting "
+              f"{np.mean(np.abs(accounted - rate[braking_points])):.4f} mL/s (mean rate {np.mean(rate[braking_points]):.4f} mL/s)")
     for region in result.worst_regions:
         print(f"  worst: v {region['v_mps']} m/s, a_t {region['a_traction_mps2']} m/s^2: {region['mean_abs_error_pct']:.3f} % ({region['points']} points)")
     if args.plot:

@@ -22,13 +22,14 @@ FUEL_DENSITY_G_PER_L = {"petrol": 745.0, "diesel": 835.0}
 
 
 def fitted_vehicle(name: str, physical: Physical, fuel_fit: FuelFit, sumo: SumoType, limits: Limits, source: str,
-                   description: str = "") -> VehicleModel:
-    """The vehicle model of a fit (resistance from ``physical``, the fit's report attached)."""
+                   braking: str = "idle_clamp", description: str = "") -> VehicleModel:
+    """The vehicle model of a fit (resistance from ``physical``, the fit's report attached);
+    ``braking`` is the accounting of braking phases (see ``FuelPolynomial.braking``)."""
     return VehicleModel.model_validate({
         "name": name,
         "description": description or f"fuel polynomial fitted to {source}",
         "physical": physical.model_dump(),
-        "fuel": FuelPolynomial(o=fuel_fit.o, c=fuel_fit.c, idle_mlps=fuel_fit.idle_mlps).model_dump(),
+        "fuel": FuelPolynomial(o=fuel_fit.o, c=fuel_fit.c, idle_mlps=fuel_fit.idle_mlps, braking=braking).model_dump(),
         "limits": limits.model_dump(),
         "sumo": sumo.model_dump(),
         "fit": FitReport(source=source, accuracy_pct=fuel_fit.accuracy_pct, points=fuel_fit.points,
