@@ -7,6 +7,7 @@ import pytest
 
 from emato_sumo import geometry, network, road, vehicles
 from emato_sumo.planning.frenet import (
+    FrenetChoice,
     FrenetConfig,
     FrenetState,
     QuinticFrenetPlanner,
@@ -179,13 +180,38 @@ def test_emato_executes_the_quintic_when_the_shift_exceeds_the_clearance(truck, 
     np.testing.assert_array_equal(step.trajectory.s, choice.candidates.s[0][choice.index])
 
 
-def test_with_no_feasible_candidate_the_policy_continues_the_previous_trajectory(truck, straight):
+def test_with_no_feasible_candidate_the_policy_continues_the_previous_trajectory_while_it_is_safe(truck, straight):
+    config = FrenetConfig()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    policy = HighwayPolicy(planner)
+    first = policy.plan(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
+    assert not first.fallback
+    # Every new candidate infeasible (checks failed), the road still empty: the previous plan goes on.
+    choose = planner.choose
+
+    def nothing_feasible(state, traffic):
+        choice = choose(state, traffic)
+        for name in choice.candidates.checks:
+            choice.candidates.checks[name][:] = False
+        return FrenetChoice(choice.candidates, None, choice.traffic, choice.generate_ms)
+
+    planner.choose = nothing_feasible
+    second = policy.plan(first.trajectory.state(1), cars(config))
+    assert second.fallback and "previous trajectory" in second.status and second.n_feasible == 0
+    np.testing.assert_allclose(second.trajectory.s, first.trajectory.s[1:])
+
+
+def test_a_previous_trajectory_that_now_runs_into_traffic_gives_way_to_the_least_infeasible_candidate(truck, straight):
     config = FrenetConfig()
     policy = HighwayPolicy(QuinticFrenetPlanner(truck, straight, flat, "QF-V", config))
     first = policy.plan(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
-    assert not first.fallback
-    # Boxed in: cars 6 m ahead of the truck's centre in every reachable lateral position.
+    # Boxed in: slow cars 6 m ahead of the truck's centre in every reachable lateral position.
     boxed = cars(config, *[(102.0 + 6.0, d, 5.0) for d in (-4.0, -2.0, 0.0, 2.0, 4.0)])
     second = policy.plan(first.trajectory.state(1), boxed)
-    assert second.fallback and "previous trajectory" in second.status and second.n_feasible == 0
-    np.testing.assert_allclose(second.trajectory.s, first.trajectory.s[1:])
+    assert second.fallback and "least infeasible" in second.status and second.n_feasible == 0
+    choice = policy.planner.choose(first.trajectory.state(1), boxed)
+    cands = choice.candidates
+    drivable = cands.checks["jerk"] & cands.checks["curvature"] & cands.checks["bounds"]
+    best = np.flatnonzero(drivable & cands.checks["footprint"]) if (drivable & cands.checks["footprint"]).any() else np.flatnonzero(drivable)
+    chosen = int(np.flatnonzero(np.all(cands.s[0] == second.trajectory.s, axis=1))[0])
+    assert chosen in best and cands.clearance_m[chosen] == cands.clearance_m[best].max()

@@ -95,6 +95,10 @@ class TrafficForecast:
         """Number of vehicles."""
         return len(self.ids)
 
+    def head(self, samples: int) -> TrafficForecast:
+        """The forecast's first ``samples`` samples."""
+        return TrafficForecast(self.ids, self.s_m[:, :samples], self.d_m[:, :samples], self.length_m, self.width_m, self.v_mps)
+
     def subset(self, keep: np.ndarray) -> TrafficForecast:
         """The vehicles where ``keep`` is true."""
         return TrafficForecast(tuple(np.asarray(self.ids, dtype=object)[keep]), self.s_m[keep], self.d_m[keep],

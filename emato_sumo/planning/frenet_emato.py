@@ -16,7 +16,8 @@ is executed instead and a fallback is counted.
 
 :class:`HighwayPolicy` is one ego's planner for the whole run: QF choice, optional EMATO
 re-timing, and, when no candidate is feasible, the previous trajectory continued (the
-reference replayed it too), or, once that has run out, the least infeasible candidate.
+reference replayed it too) while it keeps clear of the traffic as predicted now at least as
+well as the least infeasible candidate, else that candidate.
 """
 
 from __future__ import annotations
@@ -143,12 +144,9 @@ class HighwayPolicy:
         counts = dict(generate_ms=choice.generate_ms, n_candidates=cands.size, n_feasible=int(cands.feasible.sum()))
         if choice.index is None:
             self.infeasible_steps += 1
-            if self.previous is not None and self.previous.n > 2:
-                self.previous = self.previous.tail(1)
-                return HighwayStep(self.previous, f"no feasible candidate ({self.infeasible_steps} steps): previous trajectory", True, **counts)
-            i = least_infeasible(choice)
-            self.previous = candidate_trajectory(cands, i)
-            return HighwayStep(self.previous, f"no feasible candidate ({self.infeasible_steps} steps): least infeasible", True, **counts)
+            trajectory, which = self._fallback(choice)
+            self.previous = trajectory
+            return HighwayStep(trajectory, f"no feasible candidate ({self.infeasible_steps} steps): {which}", True, **counts)
         self.infeasible_steps = 0
         if self.emato is None:
             step = HighwayStep(candidate_trajectory(cands, choice.index), f"{self.planner.cost}: ok", False, **counts)
@@ -156,6 +154,25 @@ class HighwayPolicy:
             step = self.emato.plan(choice)
         self.previous = step.trajectory
         return step
+
+
+    def _fallback(self, choice: FrenetChoice) -> tuple[FrenetTrajectory, str]:
+        """The previous trajectory continued, when it still keeps clear of the traffic as now
+        predicted at least as well as the least infeasible candidate; else that candidate."""
+        cands = choice.candidates
+        i = least_infeasible(choice)
+        candidate = candidate_trajectory(cands, i)
+        if self.previous is None or self.previous.n <= 2:
+            return candidate, "least infeasible"
+        tail = self.previous.tail(1)
+        vehicle = self.planner.vehicle
+        margin, footprint = clearance_to_traffic(tail.x_m[None], tail.y_m[None], tail.heading_rad[None], tail.s[None], tail.d[None],
+                                                 choice.traffic.head(tail.n), self.planner.road, vehicle.sumo.length_m,
+                                                 vehicle.sumo.width_m, self.planner.config)
+        candidate_footprint = bool(cands.checks["footprint"][i])
+        if footprint[0] and (not candidate_footprint or margin[0] >= cands.clearance_m[i]):
+            return tail, "previous trajectory"
+        return candidate, "least infeasible"
 
 
 def least_infeasible(choice: FrenetChoice) -> int:
