@@ -6,7 +6,7 @@ Part 1 (no SUMO): the QF-M planner in a closed loop on the curved rolling highwa
 paper's 72 constant-speed vehicles (the ego executes its own plans); per planning call the
 time to generate, check and rank the candidates, and how many there were.
 Part 2: ``python -m emato_sumo scenarios/frenet_3lane.yaml`` as a user runs it (SUMO, both
-algorithms), wall time per run and in total, with the per-step figures from its CSVs.
+algorithms), timed by ``benchmarks/scenario.py``.
 Prints one JSON object.
 """
 
@@ -15,14 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from emato_sumo import network, road, vehicles
 from emato_sumo.planning.frenet import FrenetConfig, FrenetState, QuinticFrenetPlanner, lane_keeping_forecast
@@ -59,25 +56,6 @@ def candidate_timing(steps: int) -> dict:
             "generate_check_ms_median": float(np.median(times)), "generate_check_ms_p95": float(np.percentile(times, 95))}
 
 
-def scenario_timing() -> dict:
-    with tempfile.TemporaryDirectory() as out:
-        started = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "emato_sumo", str(ROOT / "scenarios" / "frenet_3lane.yaml"), "--out", out],
-                       check=True, stdout=subprocess.DEVNULL, env=os.environ | {"PYTHONWARNINGS": "ignore"})
-        wall = time.perf_counter() - started
-        summary = pd.read_csv(Path(out) / "frenet_3lane" / "summary.csv")
-        runs = {}
-        for _, row in summary.iterrows():
-            ts = pd.read_csv(Path(out) / "frenet_3lane" / row["run_id"] / "timeseries.csv")
-            runs[row["algorithm"]] = {
-                "wall_s": float(row["wall_s"]), "steps": len(ts),
-                "plan_ms_median": float(ts["plan_ms"].median()), "plan_ms_p95": float(ts["plan_ms"].quantile(0.95)),
-                "solve_ms_median": float(row["solve_ms_median"]), "solve_ms_p95": float(row["solve_ms_p95"]),
-                "fallbacks": int(row["n_fallbacks"]), "fuel_ml": float(row["fuel_ml"]), "mpg": float(row["mpg"]),
-            }
-    return {"command_wall_s": wall, "runs": runs}
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=400, help="planning calls in part 1")
@@ -85,7 +63,10 @@ def main() -> None:
     args = parser.parse_args()
     result = {"load_average_before": os.getloadavg()[0], "candidates": candidate_timing(args.steps)}
     if not args.skip_scenario:
-        result["frenet_3lane"] = scenario_timing()
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from scenario import scenario_timing  # the sibling benchmark script
+
+        result["frenet_3lane"] = scenario_timing(ROOT / "scenarios" / "frenet_3lane.yaml")
     result["load_average_after"] = os.getloadavg()[0]
     print(json.dumps(result, indent=2))
 
