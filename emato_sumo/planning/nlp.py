@@ -456,12 +456,21 @@ class EmatoNlp:
         return (None if plan is None else plan.with_status(solve_ms=elapsed_ms)), outcome, elapsed_ms
 
 
+# Iteration caps: warm-started solves take 2-4 SQP iterations of a few QP iterations each. On
+# the rare instances where the exact Hessian is far from convex (crawling at a few m/s, where
+# the fuel-per-distance term bends sharply) qrqp can wander for hundreds of iterations; with
+# the caps such a solve fails within milliseconds and IPOPT, which handles non-convexity,
+# takes over (NYCC with the sedan and EMATO-V: 19.9 s -> 5.9 s of wall time, same result).
+SQP_MAX_ITER = 10
+QP_MAX_ITER = 100
+
 _SQP_OPTIONS = {
     "qpsol": "qrqp",
-    "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False},
+    "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
+                      "max_iter": QP_MAX_ITER},
     "hessian_approximation": "exact",
     "max_iter_ls": 0,  # full steps: from the shifted warm start they are accepted anyway (4 % faster)
-    "max_iter": 50,
+    "max_iter": SQP_MAX_ITER,
     "tol_pr": 1e-8,
     "tol_du": 1e-8,
     "print_header": False,
