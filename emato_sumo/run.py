@@ -55,6 +55,7 @@ log = logging.getLogger(__name__)
 PNG_START_M = 100.0
 DEFAULT_SEED = 42
 FRENET_MAX_STEPS_FACTOR = 4  # a highway run stops after this many times its nominal duration
+FRENET_REACH_MARGIN_M = 150.0  # candidates end up to v_d T + 50 m ahead of the ego
 SUMO_DRIVEN = {"SUMO-IDM": "IDM", "SUMO-ACC": "ACC"}
 TRAFFIC_EMISSION_CLASS = "HBEFA4/PC_petrol_Euro-4"
 TRAFFIC_SIGMA = 0.5  # SUMO's default driver imperfection, for traffic driven by SUMO's models
@@ -255,6 +256,11 @@ def run_frenet(scenario: Scenario, model: VehicleModel, ctx: RoadContext, gui: b
     ego has travelled ``stop.distance_m`` along the road (or ``stop.time_s`` has passed)."""
     settings, traffic = scenario.frenet, scenario.traffic
     geometry = network.road_geometry("three_lane", road.load(scenario.slope))
+    last_start = settings.start_s_m + (settings.egos - 1) * settings.ego_spacing_m
+    reach = last_start + (scenario.stop.distance_m or 0.0) + FRENET_REACH_MARGIN_M
+    if reach > geometry.length_m:
+        raise InputError(f"the egos would drive to {reach:.0f} m (start, distance and the 150 m the planner looks ahead), "
+                         f"beyond the {geometry.length_m:.0f} m highway", key="stop.distance_m")
     types, insertions = traffic_insertions(scenario)
     types.append(vehicle_type(model, "ego"))
     lane_offset = geometry.lane_offsets_m[settings.start_lane]

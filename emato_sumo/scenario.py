@@ -159,7 +159,7 @@ class FrenetSettings(StrictModel):
     start_s_m: float = Field(default=100.0, ge=0)
     start_lane: int = Field(default=1, ge=0)
     v_desired_mps: float = Field(default=70.0 / 3.6, gt=0)
-    lateral_offsets_m: tuple[float, ...] = (-5.0, -4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
+    lateral_offsets_m: tuple[float, ...] = Field(default=(-5.0, -4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0), min_length=1)
     safety_radius_m: float = Field(default=5.0, gt=0)
     max_curvature_per_m: float = Field(default=0.1, gt=0)
     acc_d_min_m: float = Field(default=50.0, gt=0)

@@ -60,6 +60,13 @@ def test_a_frenet_scenario_with_its_own_network_is_refused_before_anything_runs(
     assert not (tmp_path / "out").exists()
 
 
+def test_a_highway_run_past_the_road_end_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(ROOT / "scenarios" / "frenet_3lane.yaml"), "--set", "stop.distance_m=3600", "--out", str(tmp_path)]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert "stop.distance_m" in err and "m highway" in err
+    assert not any(tmp_path.iterdir())
+
+
 def test_networks_build_check_matches_the_committed_networks(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["networks", "build", "--check"]) == 0
     assert "8 of 8 networks" in capsys.readouterr().out
