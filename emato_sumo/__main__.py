@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 
 from emato_sumo import __version__
-from emato_sumo.errors import InputError, NotAvailableError
+from emato_sumo.errors import InputError
 
 EXIT_FAILURE = 1
 EXIT_INPUT = 2
@@ -148,9 +148,6 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
-    except NotAvailableError as exc:
-        print(f"not available: {exc}", file=sys.stderr)
-        return EXIT_FAILURE
 
 
 if __name__ == "__main__":

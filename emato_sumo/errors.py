@@ -26,7 +26,3 @@ class InputError(ValueError):
         self.reason = message
         parts = [p for p in (self.source, key) if p]
         super().__init__(": ".join(parts + [message]))
-
-
-class NotAvailableError(RuntimeError):
-    """A feature the scenario asks for that this version does not have yet."""
