@@ -143,15 +143,18 @@ class SumoDrivenEgo:
 
 @dataclass
 class Observations:
-    """Raw per-step observations of every vehicle, columns of equal length per vehicle."""
+    """Raw per-step observations: one record (field name -> value) per vehicle and step."""
 
     dt_s: float
-    columns: dict[str, dict[str, list]] = field(default_factory=dict)
+    records: dict[str, list[dict]] = field(default_factory=dict)
 
-    def add(self, vehicle_id: str, **values: object) -> None:
-        store = self.columns.setdefault(vehicle_id, {})
-        for key, value in values.items():
-            store.setdefault(key, []).append(value)
+    def add(self, vehicle_id: str, record: dict) -> None:
+        """Append one step's record of a vehicle."""
+        self.records.setdefault(vehicle_id, []).append(record)
+
+    def table(self, vehicle_id: str) -> pd.DataFrame:
+        """A vehicle's records as columns."""
+        return pd.DataFrame.from_records(self.records[vehicle_id])
 
 
 def simulate(
@@ -185,11 +188,12 @@ def simulate(
             gap = world_gap(before, c.leader_id, vid) if info.gap_m is None else info.gap_m
             leader_id = c.leader_id if info.leader_id is None else info.leader_id
             plan_error = np.hypot(world.position[vid] - info.planned_s_m, world.lateral[vid] - info.planned_d_m)
-            observed.add(vid, **before[vid], v_next_mps=world.speed[vid], sumo_fuel_mgps=session.fuel_mgps(vid),
-                         gap_m=gap, leader_id=leader_id or "", closest_m=info.closest_m, overlap=info.overlap,
-                         plan_ms=info.plan_ms, solve_ms=info.solve_ms,
-                         solver_iterations=info.iterations, solver_status=info.status, fallback=info.fallback,
-                         plan_error_m=plan_error)
+            record = before[vid]
+            record.update(v_next_mps=world.speed[vid], sumo_fuel_mgps=session.fuel_mgps(vid), gap_m=gap,
+                          leader_id=leader_id or "", closest_m=info.closest_m, overlap=info.overlap, plan_ms=info.plan_ms,
+                          solve_ms=info.solve_ms, solver_iterations=info.iterations, solver_status=info.status,
+                          fallback=info.fallback, plan_error_m=plan_error)
+            observed.add(vid, record)
         if progress is not None:
             progress(k)
         if stop is not None and stop(world, k):
@@ -222,7 +226,7 @@ def build_timeseries(
     frames = []
     dt = observed.dt_s
     for c in controllers:
-        data = {key: np.asarray(values) for key, values in observed.columns[c.vehicle_id].items()}
+        data = {key: column.to_numpy() for key, column in observed.table(c.vehicle_id).items()}
         v = data["v_mps"]
         a = (data["v_next_mps"] - v) / dt
         jerk = np.concatenate(([0.0], np.diff(a) / dt))
