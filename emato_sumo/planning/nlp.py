@@ -428,14 +428,13 @@ class EmatoNlp:
         return self._warm
 
     def to_plan(self, outcome: SolveOutcome, inst: NlpInstance, solve_ms: float, solver: str) -> Plan:
-        """The plan held by a solver outcome (traction and jerk recomputed from its A, B, V)."""
-        column = {f: outcome.x[self.index(f)].copy() for f in self.fields}
-        a = column["a"]
+        """The plan held by a solver outcome (its own arrays: ``outcome.x`` is not shared)."""
+        column = dict(zip(self.fields, outcome.x.reshape(self.n, self.nx).T))
         return Plan(
             dt_s=self.dt_s,
             s_m=column["s"],
             v_mps=column["v"],
-            a_mps2=a,
+            a_mps2=column["a"],
             jerk_mps3=column["j"],
             a_traction_mps2=column["u"],
             a_brake_mps2=column["b"],
@@ -451,9 +450,8 @@ class EmatoNlp:
         """Solve and time it [ms]; the plan is ``None`` when every solver failed."""
         start = time.perf_counter()
         outcome, solver = self.solve(inst)
-        plan = self.to_plan(outcome, inst, 0.0, solver) if outcome.success else None
         elapsed_ms = 1e3 * (time.perf_counter() - start)
-        return (None if plan is None else plan.with_status(solve_ms=elapsed_ms)), outcome, elapsed_ms
+        return (self.to_plan(outcome, inst, elapsed_ms, solver) if outcome.success else None), outcome, elapsed_ms
 
 
 # Iteration caps: warm-started solves take 2-4 SQP iterations of a few QP iterations each. On
