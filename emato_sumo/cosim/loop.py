@@ -74,7 +74,7 @@ class World:
             return
         xy = np.array([self.session.position_3d(vid)[:2] for vid in vehicle_ids])
         s, d = self.road.global_to_frenet(xy[:, 0], xy[:, 1])
-        for vid, s_i, d_i in zip(vehicle_ids, s, d):
+        for vid, s_i, d_i in zip(vehicle_ids, s, d, strict=True):
             self.position[vid], self.lateral[vid] = float(s_i), float(d_i)
 
     def refresh(self) -> None:

@@ -60,7 +60,7 @@ def worst_regions(v_mps: np.ndarray, a_traction_mps2: np.ndarray, relative_error
     iv = np.floor(np.asarray(v_mps) / REGION_V_STEP_MPS).astype(int)
     ia = np.floor(np.asarray(a_traction_mps2) / REGION_A_STEP_MPS2).astype(int)
     cells = {}
-    for key in set(zip(iv.tolist(), ia.tolist())):
+    for key in set(zip(iv.tolist(), ia.tolist(), strict=True)):
         members = (iv == key[0]) & (ia == key[1])
         cells[key] = (float(np.mean(relative_error[members])), int(members.sum()))
     ranked = sorted(cells.items(), key=lambda item: -item[1][0])[:count]

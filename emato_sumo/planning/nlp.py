@@ -429,7 +429,7 @@ class EmatoNlp:
 
     def to_plan(self, outcome: SolveOutcome, inst: NlpInstance, solve_ms: float, solver: str) -> Plan:
         """The plan held by a solver outcome (its own arrays: ``outcome.x`` is not shared)."""
-        column = dict(zip(self.fields, outcome.x.reshape(self.n, self.nx).T))
+        column = dict(zip(self.fields, outcome.x.reshape(self.n, self.nx).T, strict=True))
         return Plan(
             dt_s=self.dt_s,
             s_m=column["s"],
