@@ -22,7 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from emato_sumo import network, road, vehicles
-from emato_sumo.planning.frenet import FrenetConfig, FrenetState, QuinticFrenetPlanner, lane_keeping_forecast
+from emato_sumo.planning.frenet import (
+    FrenetConfig,
+    FrenetState,
+    QuinticFrenetPlanner,
+    candidate_trajectory,
+    lane_keeping_forecast,
+)
 from emato_sumo.scenario import PAPER_TRAFFIC
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,9 +53,7 @@ def candidate_timing(steps: int) -> dict:
         times.append(1e3 * (time.perf_counter() - started))
         counts.append(choice.candidates.size)
         if choice.index is not None:
-            i = choice.index
-            c = choice.candidates
-            state = FrenetState(*(float(arr[i, 1]) for arr in (c.s[0], c.s[1], c.s[2], c.d[0], c.d[1], c.d[2])))
+            state = candidate_trajectory(choice.candidates, choice.index).state(1)
         else:
             state = FrenetState(state.s_m + state.s_dot_mps * config.dt_s, state.s_dot_mps, 0.0, state.d_m)
     return {"steps": steps, "candidates_median": int(np.median(counts)), "candidates_max": int(np.max(counts)),

@@ -65,33 +65,32 @@ class FrenetEgo:
         lane = int(self.road.lane_index(self.state.d_m))
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)
         session.command_speed(self.vehicle_id, float(nxt.v_mps[1]))
-        closest, gap, leader = self._surroundings(world, neighbours, centres, traffic)
+        x, y, _ = world.xyz[self.vehicle_id]
+        front = (x, y, session.heading_rad(self.vehicle_id))  # the ego now, before the move takes effect
+        closest, gap, leader = self._surroundings(world, front, neighbours, centres, traffic)
         return StepInfo(step.solve_ms, step.iterations, step.status, step.fallback, self.state.s_m, self.state.d_m,
-                        closest_m=closest, gap_m=gap, leader_id=leader, overlap=self._overlaps(world, neighbours),
+                        closest_m=closest, gap_m=gap, leader_id=leader, overlap=self._overlaps(front, neighbours),
                         plan_ms=step.generate_ms)
 
-    def _overlaps(self, world: World, neighbours: list[Neighbour]) -> bool:
-        """Whether the ego's body overlaps any neighbour's now (true geometry, not SUMO's lanes)."""
+    def _overlaps(self, front: tuple[float, float, float], neighbours: list[Neighbour]) -> bool:
+        """Whether the ego's body (front bumper ``(x, y, heading)``) overlaps any neighbour's
+        now (true geometry, not SUMO's lanes)."""
         if not neighbours:
             return False
-        session = world.session
-        me = session.position_3d(self.vehicle_id)[:2]
-        hits = boxes_overlap(me, session.heading_rad(self.vehicle_id), self.vehicle.sumo.length_m, self.vehicle.sumo.width_m,
+        hits = boxes_overlap(front[:2], front[2], self.vehicle.sumo.length_m, self.vehicle.sumo.width_m,
                              np.array([(v.x_m, v.y_m) for v in neighbours]), np.array([v.heading_rad for v in neighbours]),
                              np.array([v.length_m for v in neighbours]), np.array([v.width_m for v in neighbours]))
         return bool(hits.any())
 
-    def _surroundings(self, world: World, neighbours: list[Neighbour], centres: tuple[np.ndarray, np.ndarray],
-                      traffic: TrafficForecast) -> tuple[float, float, str]:
+    def _surroundings(self, world: World, front: tuple[float, float, float], neighbours: list[Neighbour],
+                      centres: tuple[np.ndarray, np.ndarray], traffic: TrafficForecast) -> tuple[float, float, str]:
         """Centre distance to the nearest neighbour, bumper gap to the vehicle ahead in the ego's
         lane and its id, now (NaN and "" when there is none)."""
         if not neighbours:
             return float("nan"), float("nan"), ""
-        session = world.session
-        x, y, _ = session.position_3d(self.vehicle_id)
-        cx, cy = body_centre(x, y, session.heading_rad(self.vehicle_id), self.vehicle.sumo.length_m)
+        cx, cy = body_centre(*front, self.vehicle.sumo.length_m)
         closest = float(np.hypot(centres[0] - cx, centres[1] - cy).min())
-        my_lane = session.lane_index(self.vehicle_id)
+        my_lane = world.session.lane_index(self.vehicle_id)
         s_me = world.position[self.vehicle_id]
         rear = traffic.s_m[:, 0] - 0.5 * traffic.length_m
         ahead = [i for i, v in enumerate(neighbours) if v.lane == my_lane and rear[i] > s_me]

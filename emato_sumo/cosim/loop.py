@@ -63,16 +63,18 @@ class World:
         self.speed: dict[str, float] = {}
         self.position: dict[str, float] = {}
         self.lateral: dict[str, float] = {}
+        self.xyz: dict[str, tuple[float, float, float]] = {}  # front-bumper position [m]
         self._observe(list(initial_accel))
 
     def _observe(self, vehicle_ids: list[str]) -> None:
         for vid in vehicle_ids:
             self.speed[vid] = self.session.speed_mps(vid)
+            self.xyz[vid] = self.session.position_3d(vid)
         if self.road is None:
             for vid in vehicle_ids:
                 self.position[vid], self.lateral[vid] = self.session.lane_position_m(vid), 0.0
             return
-        xy = np.array([self.session.position_3d(vid)[:2] for vid in vehicle_ids])
+        xy = np.array([self.xyz[vid][:2] for vid in vehicle_ids])
         s, d = self.road.global_to_frenet(xy[:, 0], xy[:, 1])
         for vid, s_i, d_i in zip(vehicle_ids, s, d, strict=True):
             self.position[vid], self.lateral[vid] = float(s_i), float(d_i)
@@ -176,7 +178,7 @@ def simulate(
         before = {}
         for c in controllers:
             vid = c.vehicle_id
-            x, y, z = session.position_3d(vid)
+            x, y, z = world.xyz[vid]
             before[vid] = dict(time_s=k * dt_s, s_m=world.position[vid], d_m=world.lateral[vid], v_mps=world.speed[vid],
                                x_m=x, y_m=y, z_m=z, lane_index=session.lane_index(vid))
         infos = {c.vehicle_id: c.act(world, k) for c in controllers}

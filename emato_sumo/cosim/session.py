@@ -86,6 +86,11 @@ class Neighbour:
     width_m: float
 
 
+def _heading_rad(sumo_angle_deg: float) -> float:
+    """SUMO's angle (degrees clockwise from north) as a heading [rad, counter-clockwise from +x]."""
+    return math.radians(90.0 - sumo_angle_deg)
+
+
 def _sumo_module(gui: bool) -> ModuleType:
     if not gui:
         import libsumo
@@ -186,7 +191,7 @@ class SumoSession:
         """Place the front bumper at ``(x, y)`` [m] with direction of travel ``heading_rad``
         [rad, counter-clockwise from +x] on lane ``lane`` at the next step (exact position,
         SUMO does not snap it to the lane centre)."""
-        angle_deg = 90.0 - math.degrees(heading_rad)  # SUMO: clockwise from north
+        angle_deg = 90.0 - math.degrees(heading_rad)  # the inverse of _heading_rad
         self._sumo.vehicle.moveToXY(vehicle_id, self._edge_of(vehicle_id), lane, x_m, y_m, angle_deg, keepRoute=2)
 
     def _edge_of(self, vehicle_id: str) -> str:
@@ -209,7 +214,7 @@ class SumoSession:
             if other == vehicle_id:
                 continue
             x, y = values[constants.VAR_POSITION]
-            found.append(Neighbour(other, x, y, math.radians(90.0 - values[constants.VAR_ANGLE]), values[constants.VAR_SPEED],
+            found.append(Neighbour(other, x, y, _heading_rad(values[constants.VAR_ANGLE]), values[constants.VAR_SPEED],
                                    values[constants.VAR_LANE_INDEX], values[constants.VAR_LENGTH], values[constants.VAR_WIDTH]))
         return found
 
@@ -229,7 +234,7 @@ class SumoSession:
 
     def heading_rad(self, vehicle_id: str) -> float:
         """Direction of travel [rad, counter-clockwise from +x]."""
-        return math.radians(90.0 - self._sumo.vehicle.getAngle(vehicle_id))
+        return _heading_rad(self._sumo.vehicle.getAngle(vehicle_id))
 
     def lane_index(self, vehicle_id: str) -> int:
         """Index of the lane the vehicle is on (0 = rightmost)."""

@@ -70,9 +70,9 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
     tau = np.interp(length_m, l_c, t)
     s, s1, s2, _ = Polynomial(cands.s_poly.coefficients[index]).states(tau)
     d, d1, d2, _ = Polynomial(cands.d_poly.coefficients[index]).states(tau)
-    road = planner.road
-    x, y, kappa = road.plane_frame(np.clip(s, 0.0, road.length_m), d)
-    v_c = path_speed(planner.slope(np.clip(s, 0.0, road.length_m)), kappa, s1, d, d1)
+    on_road = np.clip(s, 0.0, planner.road.length_m)
+    x, y, kappa = planner.road.plane_frame(on_road, d)
+    v_c = path_speed(planner.slope(on_road), kappa, s1, d, d1)
     a_c = np.interp(tau, t, cands.a_mps2[index])
     moving = v_c > _STOPPED_MPS
     safe_v = np.where(moving, v_c, 1.0)
