@@ -9,6 +9,7 @@ from emato_sumo import road, vehicles
 from emato_sumo.planning.acc import AccSpacing, EmatoAcc, QuinticAcc
 from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import (
+    SafeFollowing,
     bounded_rollout,
     execute_first_step,
     limit_violation,
@@ -165,6 +166,36 @@ def test_execute_first_step_clips_the_acceleration_jump_and_integrates(truck) ->
     assert state.v_mps == pytest.approx(10.0 + 0.5 * DT)
     first, applied, jerk = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, None, 5.0, DT)
     assert applied == 1.5 and jerk == 0.0
+
+
+def test_safe_speed_stops_the_ego_the_standstill_gap_behind_the_leader(truck) -> None:
+    leader = constant_acceleration_prediction(100.0, 10.0, -1.0, 20, DT)
+    following = SafeFollowing.for_vehicle(truck, leader, standstill_m=30.0, dt_s=DT)
+    assert following.decel_mps2 == 3.0 and following.reaction_s == pytest.approx(DT + 3.0 / 5.0)
+    s = np.linspace(0.0, 60.0, 20)
+    v = following.speed_mps(np.arange(20), s)
+    b, tau = following.decel_mps2, following.reaction_s
+    # Reaction distance plus braking distance = the room left behind the leader's stop.
+    np.testing.assert_allclose(v * tau + v**2 / (2 * b), leader.s_m - s - 30.0 + leader.v_mps**2 / (2 * b), rtol=1e-12)
+    assert following.speed_mps(0, 100.0) == 0.0  # no room: stand still
+
+
+def test_acc_fallback_brakes_for_a_stopping_leader_and_keeps_the_standstill_gap() -> None:
+    """EMATO-B's exact end target is out of reach here, so every plan is a fallback; at 27 m/s,
+    110 m behind a leader braking from 12 m/s to a stop, they must stop the ego d_min behind."""
+    sedan = vehicles.load("sedan")
+    planner = EmatoAcc(sedan, "EMATO-B", AccSpacing(), WEIGHTS, N, DT)
+    ego, a_prev, leader_s, leader_v, gaps = EgoState(0.0, 27.0, 0.0), None, 110.0, 12.0, []
+    for _ in range(100):
+        leader_a = -1.39 if leader_v > 0 else 0.0
+        plan = planner.plan(ego, constant_acceleration_prediction(leader_s, leader_v, leader_a, N + 1, DT), lambda s: np.zeros_like(s))
+        assert limit_violation(plan, sedan.limits) <= 1e-9
+        ego, a_prev, _ = execute_first_step(ego, plan, a_prev, sedan.limits.jerk_max_mps3, DT)
+        next_v = max(leader_v + leader_a * DT, 0.0)
+        leader_s, leader_v = leader_s + 0.5 * (leader_v + next_v) * DT, next_v
+        gaps.append(leader_s - ego.s_m)
+    assert planner.planner.counters.fallbacks > 40
+    assert min(gaps) >= 30.0 - 0.5 and ego.v_mps < 1.0
 
 
 def test_quintic_baseline_reaches_the_acc_target(truck) -> None:

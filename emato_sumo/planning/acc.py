@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 from emato_sumo.planning.emato import EmatoPlanner, SlopeLookup, predicted_positions
 from emato_sumo.planning.longitudinal import (
+    SafeFollowing,
     bounded_rollout,
     plan_from_motion,
     sample_polynomial,
@@ -126,12 +127,15 @@ class EmatoAcc:
     def plan(self, ego: EgoState, leader: Prediction, slope: SlopeLookup, inst: NlpInstance | None = None) -> Plan:
         """The EMATO plan for this step (``leader`` with ``n + 1`` samples); ``inst`` defaults
         to :meth:`instance`. With no usable solution: the shifted previous plan, else the
-        ACC quintic rolled out within the vehicle bounds."""
+        ACC quintic rolled out within the vehicle bounds. Both fallbacks keep to the safe
+        speed behind the predicted leader (:class:`SafeFollowing`, standstill ``d_min``): a
+        shifted plan that exceeds it is replaced by the roll-out, which brakes for it."""
         inst = self.instance(ego, leader, slope) if inst is None else inst
+        following = SafeFollowing.for_vehicle(self.vehicle, leader, self.spacing.d_min_m, self.dt_s)
 
         def reference() -> Plan:
             guide = quintic_to_target(self.vehicle, ego, leader, self.spacing, self.n, self.dt_s, slope)
-            return bounded_rollout(self.vehicle, ego, guide.a_mps2, inst.slope_rad, self.dt_s)
+            return bounded_rollout(self.vehicle, ego, guide.a_mps2, inst.slope_rad, self.dt_s, following=following)
 
-        return self.planner.plan(inst, reference)
+        return self.planner.plan(inst, reference, following.admits)
 

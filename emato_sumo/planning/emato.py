@@ -63,17 +63,21 @@ class EmatoPlanner:
         self._consecutive_fallbacks = 0
         self.nlp.reset()
 
-    def plan(self, inst: NlpInstance, reference: Callable[[], Plan]) -> Plan:
-        """Solve ``inst``; on failure return the shifted previous plan or ``reference()``."""
+    def plan(self, inst: NlpInstance, reference: Callable[[], Plan], admits: Callable[[Plan], bool] | None = None) -> Plan:
+        """Solve ``inst``; on failure return the shifted previous plan (when ``admits``, if
+        given, accepts it) or ``reference()``."""
         plan, outcome, elapsed_ms = self.nlp.timed_solve(inst)
         self.counters.solves += 1
         if plan is None:
             self.counters.fallbacks += 1
             self._consecutive_fallbacks += 1
             reason = f"fallback after {outcome.status}"
+            plan = None
             if self.previous is not None and self._consecutive_fallbacks <= self.n // 2:
                 plan = shifted(self.vehicle, self.previous, inst.slope_rad, status=f"{reason}: previous plan shifted", fallback=True, solve_ms=elapsed_ms)
-            else:
+                if admits is not None and not admits(plan):
+                    plan = None
+            if plan is None:
                 plan = reference().with_status(status=f"{reason}: reference", fallback=True, solve_ms=elapsed_ms)
             log.info("%s: %s", self.nlp.variant.value, plan.status)
         else:

@@ -6,10 +6,12 @@ resistance, the traction/brake split and the fuel model.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from emato_sumo.planning.polynomials import Polynomial
-from emato_sumo.planning.types import EgoState, Plan
+from emato_sumo.planning.types import EgoState, Plan, Prediction
 from emato_sumo.vehicles import Limits, VehicleModel, transition
 
 BOUND_TOLERANCE = 1e-6
@@ -69,6 +71,41 @@ def limit_violation(plan: Plan, limits: Limits, accel_bounds: tuple[float, float
     return float(max(0.0, max(np.max(p) for p in parts)))
 
 
+@dataclass(frozen=True)
+class SafeFollowing:
+    """Gipps' safe speed behind a predicted leader: the speed cap of the fallback plans.
+
+    At sample ``k`` with the ego at ``s`` [m] and the leader predicted at ``s_l[k]``,
+    ``v_l[k]``, the safe speed is the largest ``v`` with
+    ``v tau + v^2 / (2 b) <= s_l[k] - s - standstill + v_l[k]^2 / (2 b)``: braking at ``b``
+    [m/s^2] after a reaction time ``tau`` [s] stops the ego ``standstill_m`` (front to
+    front) behind where the leader stops if it brakes at ``b`` too.
+    """
+
+    leader: Prediction
+    standstill_m: float
+    decel_mps2: float
+    reaction_s: float
+
+    @classmethod
+    def for_vehicle(cls, vehicle: VehicleModel, leader: Prediction, standstill_m: float, dt_s: float) -> SafeFollowing:
+        """Braking at the vehicle's strongest deceleration, reached at its jerk limit: the
+        reaction time is one step plus the ramp ``b / j_max``."""
+        b = -vehicle.limits.a_mps2[0]
+        return cls(leader, standstill_m, b, dt_s + b / vehicle.limits.jerk_max_mps3)
+
+    def speed_mps(self, k: np.ndarray | int, s_m: np.ndarray | float) -> np.ndarray | float:
+        """Safe speed [m/s] at leader sample(s) ``k`` for ego position(s) ``s_m``."""
+        b, tau = self.decel_mps2, self.reaction_s
+        room = self.leader.s_m[k] - s_m - self.standstill_m + self.leader.v_mps[k] ** 2 / (2.0 * b)
+        return b * (-tau + np.sqrt(tau * tau + 2.0 * np.maximum(room, 0.0) / b))
+
+    def admits(self, plan: Plan) -> bool:
+        """True when ``plan`` stays at or below the safe speed at every sample."""
+        cap = self.speed_mps(np.arange(plan.n), plan.s_m)
+        return bool(np.all(plan.v_mps <= cap + BOUND_TOLERANCE))
+
+
 def bounded_rollout(
     vehicle: VehicleModel,
     start: EgoState,
@@ -77,6 +114,7 @@ def bounded_rollout(
     dt_s: float,
     accel_bounds: tuple[float, float] | None = None,
     jerk_max: float | None = None,
+    following: SafeFollowing | None = None,
     **bookkeeping: object,
 ) -> Plan:
     """Follow a reference acceleration (one value per sample) as closely as the bounds allow.
@@ -87,8 +125,11 @@ def bounded_rollout(
     and a speed envelope: the acceleration is small enough to be ramped to zero at the jerk
     limit before the speed leaves ``[v_min, v_max]`` (``|a| dt + a^2 / (2 j_max)`` within the
     speed margin). Where the jerk limit and a physical bound still conflict (a start that
-    is already too fast or too slow), the physical bound wins. This is the fallback when no
-    solver result is usable.
+    is already too fast or too slow), the physical bound wins. With ``following`` the speed
+    one step later also stays at or below the safe speed behind the leader (braking as hard
+    as the lower bounds and the jerk limit allow when it cannot; the reaction time of
+    :meth:`SafeFollowing.for_vehicle` includes that ramp). This is the fallback when no solver result is
+    usable.
     """
     limits = vehicle.limits
     a_low, a_high = accel_bounds or limits.a_mps2
@@ -103,6 +144,9 @@ def bounded_rollout(
         a_r = float(vehicle.resistance(v[k + 1], slope_rad[k + 1]))
         low = max(a_low, -limits.a_brake_mps2[1] - a_r, -_envelope(v[k + 1] - v_min, j_max, dt_s))
         high = min(a_high, limits.a_traction_mps2[1] - a_r, _envelope(v_max - v[k + 1], j_max, dt_s))
+        if following is not None:
+            cap = (following.speed_mps(k + 1, s[k + 1]) - v[k + 1]) / dt_s
+            high = min(high, max(cap, low, a[k] - j_max * dt_s))
         smooth = min(max(a_reference_mps2[k + 1], a[k] - j_max * dt_s), a[k] + j_max * dt_s)
         a[k + 1] = min(max(smooth, low), high)
     jerk = np.append(np.diff(a) / dt_s, 0.0)
