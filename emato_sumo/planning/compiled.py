@@ -1,7 +1,7 @@
 """Compiled NLP functions, cached on disk.
 
 CasADi can emit C code for the functions a solver evaluates (objective, constraints and
-their derivatives). Compiled once with the system C compiler and loaded from a shared
+their derivatives) and for any other function (the warm-start and check helpers). Compiled once with the system C compiler and loaded from a shared
 library, they evaluate several times faster than CasADi's virtual machine. The library is
 cached under ``$EMATO_CACHE`` (default ``~/.cache/emato_sumo``), keyed by a hash of the C
 source, so each distinct problem is compiled once per machine (about 8 s). Set
@@ -16,6 +16,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -44,12 +45,34 @@ def compiled_library(solver: ca.Function) -> Path | None:
     """
     if not compilation_enabled():
         return None
+    return _compile(lambda name: solver.generate_dependencies(name, {"with_header": False}))
+
+
+def compiled_functions(functions: list[ca.Function]) -> list[ca.Function]:
+    """``functions`` compiled into one cached library and loaded from it, or unchanged
+    when compilation is disabled or fails."""
+    if not compilation_enabled():
+        return functions
+
+    def generate(name: str) -> None:
+        generator = ca.CodeGenerator(name, {"with_header": False})
+        for function in functions:
+            generator.add(function)
+        generator.generate()
+
+    library = _compile(generate)
+    return functions if library is None else [ca.external(f.name(), str(library)) for f in functions]
+
+
+def _compile(generate: Callable[[str], None]) -> Path | None:
+    """Compile the C file ``generate(name)`` writes into the working directory to a shared
+    library in the cache (keyed by a hash of the source); ``None`` when the compiler fails."""
     with tempfile.TemporaryDirectory(prefix="emato_cg_") as work:
         source = Path(work) / "nlp.c"
         previous = os.getcwd()
         os.chdir(work)  # CasADi writes generated code into the working directory
         try:
-            solver.generate_dependencies(source.name, {"with_header": False})
+            generate(source.name)
         finally:
             os.chdir(previous)
         code = source.read_text()

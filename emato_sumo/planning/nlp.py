@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from emato_sumo.planning.compiled import compiled_library
+from emato_sumo.planning.compiled import compiled_functions, compiled_library
 from emato_sumo.planning.types import EgoState, ObjectiveWeights, Plan
 from emato_sumo.vehicles import VehicleModel, transition
 
@@ -112,8 +112,8 @@ class NlpInstance:
 
 @dataclass(frozen=True)
 class SolveOutcome:
-    """Result of one solver call: the primal solution ``x`` (numpy), the CasADi values kept
-    for the next warm start (``warm``: x, lam_x, lam_g, lbx, ubx as ``DM``) and the verdict."""
+    """Result of one solver call: the primal solution ``x``, the values kept for the next
+    warm start (``warm``: x, lam_x, lam_g, lbx, ubx) and the verdict (all numpy)."""
 
     success: bool
     status: str
@@ -126,11 +126,58 @@ class SolveOutcome:
     def active_bounds(self, tolerance: float = 1e-6) -> frozenset[int]:
         """Indices of the variable bounds the solution sits on (fixed variables excluded);
         ``-i - 1`` marks a lower bound, ``i`` an upper bound of variable ``i``."""
-        lbx, ubx = (np.array(self.warm[k].nonzeros()) for k in ("lbx", "ubx"))
+        lbx, ubx = self.warm["lbx"], self.warm["ubx"]
         free = lbx < ubx
         lower = np.flatnonzero(free & (self.x - lbx <= tolerance))
         upper = np.flatnonzero(free & (ubx - self.x <= tolerance))
         return frozenset((-lower - 1).tolist() + upper.tolist())
+
+
+class SolverCall:
+    """A CasADi function bound to numpy buffers: evaluating it converts nothing.
+
+    Inputs ``(x, lam_x, lam_g, shift, use_duals, p)``; the parameter input reads
+    ``parameters`` (a buffer the caller fills in place). Converting arrays to and from
+    CasADi matrices at every call costs more than a tenth of a millisecond, about a quarter
+    of a warm-started solve; a buffer-bound evaluation costs a microsecond.
+    """
+
+    def __init__(self, function: ca.Function, solver: ca.Function, parameters: np.ndarray):
+        self.function, self.solver = function, solver
+        self._buffer, self._evaluate = function.buffer()
+        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in() - 1)] + [parameters]
+        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        for i, array in enumerate(self.inputs):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate(self.outputs):
+            self._buffer.set_res(i, memoryview(array))
+        self._memory = -1
+
+    def set_start(self, x: np.ndarray, lam_x: np.ndarray | float, lam_g: np.ndarray | float, shift: bool, use_duals: bool) -> None:
+        """The start point: primal and dual values, shifted one stage or not, duals used or not."""
+        for array, value in zip(self.inputs[:5], (x, lam_x, lam_g, float(shift), float(use_duals)), strict=True):
+            array[:] = value
+
+    def evaluate(self) -> list[np.ndarray]:
+        """Evaluate; the outputs are views of the buffers, overwritten by the next call."""
+        self._evaluate()
+        if self._buffer.ret() != 0:
+            raise RuntimeError(f"{self.function.name()} returned {self._buffer.ret()}")
+        return self.outputs
+
+    def solver_stats(self) -> dict:
+        """The solver's statistics of the last evaluation (its memory slot inside the
+        function is found on the first call)."""
+        if self._memory >= 0:
+            return self.solver.stats(self._memory)
+        for candidate in range(8):
+            try:
+                stats = self.solver.stats(candidate)
+            except RuntimeError:
+                continue
+            self._memory = candidate
+            return stats
+        return {}
 
 
 class EmatoNlp:
@@ -173,7 +220,7 @@ class EmatoNlp:
         self._stage_high = [high[f] for f in self.fields]
         self._nlp, self._lbg, self._ubg, rows_first = self._build()
         self._prepare, self._violation = self._helpers(rows_first)
-        self._calls: dict[str, tuple[ca.Function, ca.Function, int]] = {}
+        self._calls: dict[str, SolverCall] = {}
         self._warm: dict | None = None
         self._p_buffer = np.zeros(self.n_parameters)
         self.last_outcome: SolveOutcome | None = None
@@ -236,8 +283,9 @@ class EmatoNlp:
         """CasADi functions that keep the per-solve bookkeeping out of Python.
 
         ``prepare(x, lam_x, lam_g, shift, p) -> (x0, lam_x0, lam_g0, lbx, ubx)``: with
-        ``shift = 1`` the previous solution and multipliers move one stage earlier (the last
-        stage extrapolated by one transition with its own jerk, the fuel sum re-based); the last
+        ``shift = 1`` the previous solution moves one stage earlier (the last stage
+        extrapolated by one transition with its own jerk, the fuel sum re-based) and so do the
+        multipliers but those of the last two stages; the last
         ``N_BOUNDS`` parameters, start (s, v, a) and end bounds (s, v, a low/high), define the
         variable bounds; ``x0`` is clipped into them.
         ``violation(x, g, lbx, ubx)``: the largest bound or constraint violation relative to
@@ -258,9 +306,14 @@ class EmatoNlp:
         moved = ca.horzcat(x[:, 1:], last)
         moved[f, :] = moved[f, :] - x[f, 0]
         later = rows_first + 3
-        row_map = list(range(3 + rows_first, rows_first + later)) + list(range(rows_first + later, ng)) + list(range(ng - later, ng))
+        # Multipliers move one stage earlier too, except on the last two stages, which keep
+        # their own: what is active at the end of the horizon (the gap the fuel term presses
+        # to d_min, the end target) moves with the end, not with time (10-17 % fewer QP
+        # iterations in the EMATO-R and -V benchmark loops).
+        row_map = (list(range(3 + rows_first, rows_first + later)) + list(range(rows_first + later, ng - later))
+                   + list(range(ng - 2 * later, ng)))
+        lam_x0 = ca.if_else(shift, ca.horzcat(lam_x[:, 1 : n - 1], lam_x[:, n - 2 :]), lam_x)
         x0 = ca.if_else(shift, moved, x)
-        lam_x0 = ca.if_else(shift, ca.horzcat(lam_x[:, 1:], lam_x[:, n - 1]), lam_x)
         lam_g0 = ca.if_else(shift, lam_g[row_map], lam_g)
         # An active-set QP solver reads every non-zero multiplier as an active constraint;
         # interior-point results (IPOPT) carry tiny multipliers on inactive ones: drop them.
@@ -289,10 +342,12 @@ class EmatoNlp:
             (lo - xs) / (1 + ca.fabs(lo)), (xs - hi) / (1 + ca.fabs(hi)),
             (lbg - gs) / (1 + ca.fabs(lbg)), (gs - ubg) / (1 + ca.fabs(ubg)), 0,
         )
-        return prepare, ca.Function("emato_violation", [xs, gs, lo, hi], [ca.mmax(excess)])
+        violation = ca.Function("emato_violation", [xs, gs, lo, hi], [ca.mmax(excess)])
+        return tuple(compiled_functions([prepare, violation]))
 
-    def _call_function(self, name: str) -> tuple[ca.Function, ca.Function, int]:
-        """``(call, solver, memory)``: one CasADi function doing prepare, solve and check."""
+    def _call_function(self, name: str) -> SolverCall:
+        """One CasADi function doing prepare, solve and check for solver ``name``, bound to
+        numpy buffers (built on first use)."""
         if name not in self._calls:
             solver = _make_solver(name, self._nlp)
             xp, lxp = ca.MX.sym("x", self.nx * self.n), ca.MX.sym("lam_x", self.nx * self.n)
@@ -305,7 +360,7 @@ class EmatoNlp:
                 [xp, lxp, lgp, shift, use_duals, p],
                 [r["x"], r["lam_x"], r["lam_g"], lbx, ubx, r["f"], self._violation(r["x"], r["g"], lbx, ubx)],
             )
-            self._calls[name] = (call, solver, -1)
+            self._calls[name] = SolverCall(call, solver, self._p_buffer)
         return self._calls[name]
 
     # -- solving ------------------------------------------------------------------------------
@@ -314,7 +369,8 @@ class EmatoNlp:
         """Forget the warm start (the next solve is a cold one)."""
         self._warm = None
 
-    def _parameters(self, inst: NlpInstance) -> ca.DM:
+    def _parameters(self, inst: NlpInstance) -> None:
+        """Write the parameter vector of ``inst`` into the buffer every solver call reads."""
         n = self.n
         p = self._p_buffer
         p[0:n] = inst.slope_rad
@@ -326,7 +382,6 @@ class EmatoNlp:
         tail = self.n_parameters - N_SCALARS - N_BOUNDS
         p[tail : tail + N_SCALARS] = (*inst.weights.as_tuple(), self.gap_penalty, inst.gap_min_m, min(inst.gap_max_m, 1e9))
         p[tail + N_SCALARS :] = self._start_end_bounds(inst)
-        return ca.DM(p)
 
     def _start_end_bounds(self, inst: NlpInstance) -> list[float]:
         """``[s0, v0, a0, s_low, s_high, v_low, v_high, a_low, a_high]`` of the last sample."""
@@ -361,39 +416,22 @@ class EmatoNlp:
         return x
 
     def _call(self, name: str, inst: NlpInstance, warm: dict | None, use_duals: bool) -> SolveOutcome:
-        call, solver, memory = self._call_function(name)
-        p = self._parameters(inst)
+        call = self._call_function(name)
+        self._parameters(inst)
         if warm is None:
-            guess = ca.DM(self.initial_guess(inst))
-            args = (guess, ca.DM.zeros(guess.numel()), ca.DM.zeros(self._lbg.numel()), 0, 0)
+            call.set_start(self.initial_guess(inst), 0.0, 0.0, shift=False, use_duals=False)
         else:
-            args = (warm["x"], warm["lam_x"], warm["lam_g"], 1, 1 if use_duals else 0)
+            call.set_start(warm["x"], warm["lam_x"], warm["lam_g"], shift=True, use_duals=use_duals)
         try:
-            x, lam_x, lam_g, lbx, ubx, f, violation = call(*args, p)
+            x, lam_x, lam_g, lbx, ubx, f, violation = call.evaluate()
         except RuntimeError as exc:  # an evaluation error inside the solver
             log.warning("%s %s raised: %s", self.variant.value, name, exc)
             return SolveOutcome(False, f"error: {exc}", 0, np.full(self.nx * self.n, np.nan), np.nan, np.inf)
-        stats = self._stats(name, solver, memory)
-        x_np = np.array(x.nonzeros())
-        violation = float(violation)
-        success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(x_np))) and violation <= FEASIBILITY_TOLERANCE
-        warm_next = {"x": x, "lam_x": lam_x, "lam_g": lam_g, "lbx": lbx, "ubx": ubx}
-        return SolveOutcome(success, str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0)), x_np, float(f), violation, warm_next)
-
-    def _stats(self, name: str, solver: ca.Function, memory: int) -> dict:
-        """The solver's statistics of the last call (made through the wrapping function, whose
-        memory slot of the solver is found on the first call)."""
-        if memory >= 0:
-            return solver.stats(memory)
-        for candidate in range(8):
-            try:
-                stats = solver.stats(candidate)
-            except RuntimeError:
-                continue
-            call, _, _ = self._calls[name]
-            self._calls[name] = (call, solver, candidate)
-            return stats
-        return {}
+        stats = call.solver_stats()
+        violation = float(violation[0])
+        success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(x))) and violation <= FEASIBILITY_TOLERANCE
+        warm_next = {"x": x.copy(), "lam_x": lam_x.copy(), "lam_g": lam_g.copy(), "lbx": lbx.copy(), "ubx": ubx.copy()}
+        return SolveOutcome(success, str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0)), warm_next["x"], float(f[0]), violation, warm_next)
 
     def solve(self, inst: NlpInstance) -> tuple[SolveOutcome, str]:
         """Solve one instance; returns the outcome and the solver that produced it.
@@ -476,6 +514,7 @@ _SQP_OPTIONS = {
     "print_status": False,
     "print_time": False,
     "error_on_fail": False,
+    "calc_lam_p": False,  # the multipliers of the parameters are never used
 }
 
 
@@ -487,7 +526,8 @@ def _make_solver(name: str, nlp: dict) -> ca.Function:
         # No bound relaxation: with the L1 gap penalty, IPOPT's default relaxation (1e-8 of a
         # bound) would let every slack go slightly negative and bias the objective.
         options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": tol,
-                   "ipopt.bound_relax_factor": 0.0, "ipopt.max_iter": IPOPT_MAX_ITER if name == "ipopt" else 3000}
+                   "ipopt.bound_relax_factor": 0.0, "ipopt.max_iter": IPOPT_MAX_ITER if name == "ipopt" else 3000,
+                   "calc_lam_p": False}
         return ca.nlpsol(f"emato_{name}", "ipopt", nlp, options)
     solver = ca.nlpsol("emato_sqp", "sqpmethod", nlp, dict(_SQP_OPTIONS))
     library = compiled_library(solver)
