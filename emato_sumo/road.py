@@ -128,6 +128,11 @@ class TabulatedProfile(SlopeProfile):
         self._check_domain(s)
         return np.interp(s, self.s_table_m, self.theta_table_rad)
 
+    def slope_rad_held(self, s_m: np.ndarray | float) -> np.ndarray:
+        """Slope [rad] at ``s_m`` [m], held at the end values outside ``[0, length_m]`` (the
+        per-step look-up of the planners, whose horizon may run past the road's ends)."""
+        return np.interp(s_m, self.s_table_m, self.theta_table_rad)
+
 
 @lru_cache(maxsize=32)
 def named(name: str, length_m: float = DEFAULT_NAMED_LENGTH_M) -> SineProfile:

@@ -84,11 +84,7 @@ def road_context(scenario: Scenario) -> RoadContext:
         profile = road.load(scenario.slope)
         net = network.cached_network(kind, profile)
     lane = network.lane_slope_profile(net, network.reference_lane_id(kind))
-
-    def slope(s_m: np.ndarray) -> np.ndarray:
-        return lane.slope_rad(np.clip(s_m, 0.0, lane.length_m))
-
-    return RoadContext(net, slope, lane.length_m)
+    return RoadContext(net, lane.slope_rad_held, lane.length_m)
 
 
 def vehicle_type(model: VehicleModel, type_id: str, car_following: str = "Krauss", spacing: AccSpacing | None = None) -> VehicleType:

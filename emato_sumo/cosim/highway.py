@@ -90,7 +90,7 @@ class FrenetEgo:
             return float("nan"), float("nan"), ""
         cx, cy = body_centre(*front, self.vehicle.sumo.length_m)
         closest = float(np.hypot(centres[0] - cx, centres[1] - cy).min())
-        my_lane = world.session.lane_index(self.vehicle_id)
+        my_lane = world.lane_index[self.vehicle_id]
         s_me = world.position[self.vehicle_id]
         rear = traffic.s_m[:, 0] - 0.5 * traffic.length_m
         ahead = [i for i, v in enumerate(neighbours) if v.lane == my_lane and rear[i] > s_me]

@@ -64,15 +64,20 @@ class World:
         self.position: dict[str, float] = {}
         self.lateral: dict[str, float] = {}
         self.xyz: dict[str, tuple[float, float, float]] = {}  # front-bumper position [m]
+        self.lane_index: dict[str, int] = {}
+        self.sumo_fuel_mgps: dict[str, float] = {}  # SUMO's fuel consumption over the last step
+        for vid in initial_accel:
+            session.track(vid)
         self._observe(list(initial_accel))
 
     def _observe(self, vehicle_ids: list[str]) -> None:
         for vid in vehicle_ids:
-            self.speed[vid] = self.session.speed_mps(vid)
-            self.xyz[vid] = self.session.position_3d(vid)
+            reading = self.session.reading(vid)
+            self.speed[vid], self.xyz[vid], self.lane_index[vid] = reading.speed_mps, reading.xyz_m, reading.lane_index
+            self.sumo_fuel_mgps[vid] = reading.fuel_mgps
+            if self.road is None:
+                self.position[vid], self.lateral[vid] = reading.lane_position_m, 0.0
         if self.road is None:
-            for vid in vehicle_ids:
-                self.position[vid], self.lateral[vid] = self.session.lane_position_m(vid), 0.0
             return
         xy = np.array([self.xyz[vid][:2] for vid in vehicle_ids])
         s, d = self.road.global_to_frenet(xy[:, 0], xy[:, 1])
@@ -180,7 +185,7 @@ def simulate(
             vid = c.vehicle_id
             x, y, z = world.xyz[vid]
             before[vid] = dict(time_s=k * dt_s, s_m=world.position[vid], d_m=world.lateral[vid], v_mps=world.speed[vid],
-                               x_m=x, y_m=y, z_m=z, lane_index=session.lane_index(vid))
+                               x_m=x, y_m=y, z_m=z, lane_index=world.lane_index[vid])
         infos = {c.vehicle_id: c.act(world, k) for c in controllers}
         session.step()
         world.refresh()
@@ -191,7 +196,7 @@ def simulate(
             leader_id = c.leader_id if info.leader_id is None else info.leader_id
             plan_error = np.hypot(world.position[vid] - info.planned_s_m, world.lateral[vid] - info.planned_d_m)
             record = before[vid]
-            record.update(v_next_mps=world.speed[vid], sumo_fuel_mgps=session.fuel_mgps(vid), gap_m=gap,
+            record.update(v_next_mps=world.speed[vid], sumo_fuel_mgps=world.sumo_fuel_mgps[vid], gap_m=gap,
                           leader_id=leader_id or "", closest_m=info.closest_m, overlap=info.overlap, plan_ms=info.plan_ms,
                           solve_ms=info.solve_ms, solver_iterations=info.iterations, solver_status=info.status,
                           fallback=info.fallback, plan_error_m=plan_error)

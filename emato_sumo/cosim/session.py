@@ -15,6 +15,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+from typing import NamedTuple
 from xml.sax.saxutils import quoteattr
 
 from emato_sumo.errors import InputError
@@ -23,6 +24,16 @@ log = logging.getLogger(__name__)
 
 SPEED_MODE_EXTERNAL = 0  # bypass every SUMO speed check: the planner owns the speed
 LANE_CHANGE_MODE_NONE = 0
+
+
+class VehicleReading(NamedTuple):
+    """What SUMO reports of a vehicle after a step."""
+
+    speed_mps: float
+    xyz_m: tuple[float, float, float]  # front-bumper position
+    lane_position_m: float  # front bumper along its lane
+    lane_index: int  # 0 = rightmost
+    fuel_mgps: float  # SUMO's fuel consumption over the step (HBEFA/PHEM model of the vType)
 
 
 @dataclass(frozen=True)
@@ -220,13 +231,18 @@ class SumoSession:
 
     # -- observation --------------------------------------------------------------------------
 
-    def lane_position_m(self, vehicle_id: str) -> float:
-        """Position of the front bumper along its lane [m]."""
-        return self._sumo.vehicle.getLanePosition(vehicle_id)
+    def track(self, vehicle_id: str) -> None:
+        """From now on, :meth:`reading` reports the vehicle (one SUMO call instead of five)."""
+        constants = self._sumo.constants
+        self._sumo.vehicle.subscribe(vehicle_id, [constants.VAR_SPEED, constants.VAR_POSITION3D, constants.VAR_LANEPOSITION,
+                                                  constants.VAR_LANE_INDEX, constants.VAR_FUELCONSUMPTION])
 
-    def speed_mps(self, vehicle_id: str) -> float:
-        """Speed [m/s]."""
-        return self._sumo.vehicle.getSpeed(vehicle_id)
+    def reading(self, vehicle_id: str) -> VehicleReading:
+        """The tracked vehicle as of the last step (see :meth:`track`)."""
+        values = self._sumo.vehicle.getSubscriptionResults(vehicle_id)
+        constants = self._sumo.constants
+        return VehicleReading(values[constants.VAR_SPEED], values[constants.VAR_POSITION3D], values[constants.VAR_LANEPOSITION],
+                              values[constants.VAR_LANE_INDEX], values[constants.VAR_FUELCONSUMPTION])
 
     def position_3d(self, vehicle_id: str) -> tuple[float, float, float]:
         """Front-bumper position ``(x, y, z)`` [m]."""
@@ -235,14 +251,6 @@ class SumoSession:
     def heading_rad(self, vehicle_id: str) -> float:
         """Direction of travel [rad, counter-clockwise from +x]."""
         return _heading_rad(self._sumo.vehicle.getAngle(vehicle_id))
-
-    def lane_index(self, vehicle_id: str) -> int:
-        """Index of the lane the vehicle is on (0 = rightmost)."""
-        return self._sumo.vehicle.getLaneIndex(vehicle_id)
-
-    def fuel_mgps(self, vehicle_id: str) -> float:
-        """SUMO's fuel consumption of the last step [mg/s] (HBEFA/PHEM model of the vType)."""
-        return self._sumo.vehicle.getFuelConsumption(vehicle_id)
 
     def sumo_version(self) -> str:
         """SUMO's version string."""
