@@ -1,12 +1,14 @@
 """Wall time of a scenario as a user runs it, with the per-step figures from its CSVs.
 
-    python benchmarks/scenario.py scenarios/acc_hwfet.yaml [--set KEY=VALUE ...]
+    python benchmarks/scenario.py scenarios/acc_hwfet.yaml [--repeat 3] [--set KEY=VALUE ...]
 
 Runs ``python -m emato_sumo SCENARIO --out <temporary folder>`` in a fresh process (imports,
 SUMO start-up and CSV writing included, as a user sees it) and prints one JSON object: the
 command's wall time, the load average around it, and per run and ego the co-simulation's
 own wall time (``wall_s`` of the summary), steps, solve and candidate times [ms] (median and
-95th percentile) and fallbacks.
+95th percentile) and fallbacks. With ``--repeat N`` the command runs N times in a row; the
+object then lists every repetition and the median command wall time (this machine's speed
+drifts by 10-20 % over minutes, so single runs mislead).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -52,8 +55,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenario", type=Path)
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="passed on to the run")
+    parser.add_argument("--repeat", type=int, default=1, help="run the command this many times (default 1)")
     args = parser.parse_args()
-    print(json.dumps(scenario_timing(args.scenario, args.overrides), indent=2))
+    if args.repeat < 1:
+        parser.error("--repeat must be at least 1")
+    if args.repeat == 1:
+        print(json.dumps(scenario_timing(args.scenario, args.overrides), indent=2))
+        return
+    repetitions = [scenario_timing(args.scenario, args.overrides) for _ in range(args.repeat)]
+    walls = [r["command_wall_s"] for r in repetitions]
+    print(json.dumps({"scenario": str(args.scenario), "command_wall_s_median": round(statistics.median(walls), 3),
+                      "command_wall_s": walls, "repetitions": repetitions}, indent=2))
 
 
 if __name__ == "__main__":

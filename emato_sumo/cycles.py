@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import logging
 import math
 import os
@@ -49,8 +50,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 
+from emato_sumo.config import cache_root
 from emato_sumo.errors import InputError
 
 logger = logging.getLogger(__name__)
@@ -405,6 +406,35 @@ def read_mat(path: str | os.PathLike[str]) -> DriveCycle:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"drive cycle file not found (looked at {path})", source=path)
+    arr = _cached_mat_array(path)
+    time_s = arr[:, 0].astype(float)
+    speed_mps = arr[:, 1].astype(float) * MPH_TO_MPS
+    _validate(time_s, speed_mps, source=path, time_key=f"{_MAT_KEY} column 1 (time s)",
+              speed_key=f"{_MAT_KEY} column 2 (speed mph)", speed_factor=MPH_TO_MPS,
+              speed_unit="mph")
+    return DriveCycle(name=path.stem, time_s=time_s, speed_mps=speed_mps)
+
+
+def _cached_mat_array(path: Path) -> np.ndarray:
+    """The ``cyc_mph`` array of a ``.mat`` file, from the cache when this exact file was read
+    before (keyed by a hash of its bytes): reading it needs scipy.io, a quarter of a second
+    of imports that a run with a cached cycle does without."""
+    content = path.read_bytes()
+    cached = cache_root() / "cycles" / f"{path.stem}_{hashlib.sha256(content).hexdigest()[:20]}.npy"
+    if cached.is_file():
+        return np.load(cached)
+    arr = _read_mat_array(path)
+    cached.parent.mkdir(parents=True, exist_ok=True)
+    partial = cached.with_name(f"{cached.stem}.{os.getpid()}.partial.npy")
+    np.save(partial, arr)
+    os.replace(partial, cached)
+    return arr
+
+
+def _read_mat_array(path: Path) -> np.ndarray:
+    """The checked ``cyc_mph`` array of a ``.mat`` file (scipy.io)."""
+    import scipy.io
+
     try:
         data = scipy.io.loadmat(str(path))
     except Exception as exc:  # loadmat fails with many exception types on a corrupt file
@@ -429,12 +459,7 @@ def read_mat(path: str | os.PathLike[str]) -> DriveCycle:
             source=path,
             key=_MAT_KEY,
         )
-    time_s = arr[:, 0].astype(float)
-    speed_mps = arr[:, 1].astype(float) * MPH_TO_MPS
-    _validate(time_s, speed_mps, source=path, time_key=f"{_MAT_KEY} column 1 (time s)",
-              speed_key=f"{_MAT_KEY} column 2 (speed mph)", speed_factor=MPH_TO_MPS,
-              speed_unit="mph")
-    return DriveCycle(name=path.stem, time_s=time_s, speed_mps=speed_mps)
+    return arr.astype(float)
 
 
 def _tokens(header: str) -> list[str]:

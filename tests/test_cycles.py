@@ -198,6 +198,20 @@ def test_read_mat_converts_mph(tmp_path):
     np.testing.assert_allclose(cyc.speed_mps, [0, 10 * MPH, 20 * MPH])
 
 
+def test_read_mat_caches_the_array_by_content(tmp_path, monkeypatch):
+    monkeypatch.setenv("EMATO_CACHE", str(tmp_path / "cache"))
+    path = write_mat(tmp_path / "cyc.mat", [0, 1, 2], [0, 10, 20])
+    first = read_mat(path)
+    cached = list((tmp_path / "cache" / "cycles").glob("cyc_*.npy"))
+    assert len(cached) == 1
+    np.save(cached[0], np.array([[0.0, 0.0], [1.0, 5.0], [2.0, 5.0]]))  # the cache is what a hit reads
+    assert read_mat(path).speed_mps[1] == pytest.approx(5 * MPH)
+    write_mat(path, [0, 1, 2], [0, 10, 30])  # new content, new entry
+    np.testing.assert_allclose(read_mat(path).speed_mps, [0, 10 * MPH, 30 * MPH])
+    assert len(list((tmp_path / "cache" / "cycles").glob("cyc_*.npy"))) == 2
+    assert first.speed_mps[2] == pytest.approx(20 * MPH)
+
+
 @pytest.mark.parametrize(
     "time_header, speed_header, factor",
     [
