@@ -1,7 +1,7 @@
 """Compiled NLP functions, cached on disk.
 
 CasADi can emit C code for the functions a solver evaluates (objective, constraints and
-their derivatives) and for any other function (the warm-start and check helpers). Compiled once with the system C compiler and loaded from a shared
+their derivatives, the warm-start and check helpers). Compiled once with the system C compiler and loaded from a shared
 library, they evaluate several times faster than CasADi's virtual machine. The library is
 cached under ``$EMATO_CACHE`` (default ``~/.cache/emato_sumo``), keyed by a hash of the C
 source, so each distinct problem is compiled once per machine (about 8 s). Set
@@ -36,16 +36,6 @@ def cache_dir() -> Path:
 def compilation_enabled() -> bool:
     """False when ``EMATO_COMPILE=0`` or no C compiler is on the PATH."""
     return os.environ.get("EMATO_COMPILE", "1") != "0" and shutil.which("gcc") is not None
-
-
-def compiled_library(solver: ca.Function) -> Path | None:
-    """Shared library with the NLP functions of ``solver``, compiled if not cached yet.
-
-    Returns ``None`` (after logging why) when compilation is disabled or fails.
-    """
-    if not compilation_enabled():
-        return None
-    return _compile(lambda name: solver.generate_dependencies(name, {"with_header": False}))
 
 
 def compiled_functions(functions: list[ca.Function]) -> list[ca.Function]:

@@ -36,9 +36,10 @@ Variants (:class:`Variant`): ``B`` end S, V, A fixed; ``R`` end S within a toler
 end constraint, start acceleration free; ``FRENET`` end S, V, A fixed, no gap; ``PNG`` end S,
 V fixed, end A free, no gap.
 
-Solvers: ``sqp`` (CasADi ``sqpmethod`` with the ``qrqp`` active-set QP solver, exact Hessian,
-primal and dual warm starts, compiled functions; the default) and ``ipopt``. The first (cold)
-solve, and any solve the fast solver fails, is made by IPOPT.
+Solvers: ``sqp`` (full-step SQP with the exact Hessian and CasADi's ``qrqp`` active-set QP
+solver, primal and dual warm starts, compiled functions: :mod:`emato_sumo.planning.newton_sqp`;
+the default) and ``ipopt``. The first (cold) solve, and any solve the fast solver fails, is
+made by IPOPT.
 """
 
 from __future__ import annotations
@@ -51,7 +52,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from emato_sumo.planning.compiled import compiled_functions, compiled_library
+from emato_sumo.planning.buffered import BoundFunction
+from emato_sumo.planning.compiled import compiled_functions
+from emato_sumo.planning.newton_sqp import (
+    NewtonSqp,
+    NewtonSqpResult,
+    relative_violation,
+)
 from emato_sumo.planning.types import EgoState, ObjectiveWeights, Plan
 from emato_sumo.vehicles import VehicleModel, transition
 
@@ -134,36 +141,25 @@ class SolveOutcome:
 
 
 class SolverCall:
-    """A CasADi function bound to numpy buffers: evaluating it converts nothing.
+    """An NLP solver wrapped with the warm-start preparation and the check, on numpy buffers.
 
-    Inputs ``(x, lam_x, lam_g, shift, use_duals, p)``; the parameter input reads
-    ``parameters`` (a buffer the caller fills in place). Converting arrays to and from
-    CasADi matrices at every call costs more than a tenth of a millisecond, about a quarter
-    of a warm-started solve; a buffer-bound evaluation costs a microsecond.
+    Inputs ``(x, lam_x, lam_g, shift, use_duals, p)`` (``p`` is the caller's parameter
+    buffer, read in place); outputs ``(x, lam_x, lam_g, lbx, ubx, f, violation)``.
     """
 
     def __init__(self, function: ca.Function, solver: ca.Function, parameters: np.ndarray):
-        self.function, self.solver = function, solver
-        self._buffer, self._evaluate = function.buffer()
-        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in() - 1)] + [parameters]
-        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
-        for i, array in enumerate(self.inputs):
-            self._buffer.set_arg(i, memoryview(array))
-        for i, array in enumerate(self.outputs):
-            self._buffer.set_res(i, memoryview(array))
+        self.solver = solver
+        self._call = BoundFunction(function, {5: parameters})
         self._memory = -1
 
     def set_start(self, x: np.ndarray, lam_x: np.ndarray | float, lam_g: np.ndarray | float, shift: bool, use_duals: bool) -> None:
         """The start point: primal and dual values, shifted one stage or not, duals used or not."""
-        for array, value in zip(self.inputs[:5], (x, lam_x, lam_g, float(shift), float(use_duals)), strict=True):
+        for array, value in zip(self._call.inputs[:5], (x, lam_x, lam_g, float(shift), float(use_duals)), strict=True):
             array[:] = value
 
     def evaluate(self) -> list[np.ndarray]:
-        """Evaluate; the outputs are views of the buffers, overwritten by the next call."""
-        self._evaluate()
-        if self._buffer.ret() != 0:
-            raise RuntimeError(f"{self.function.name()} returned {self._buffer.ret()}")
-        return self.outputs
+        """Evaluate; the outputs are the buffers, overwritten by the next call."""
+        return self._call()
 
     def solver_stats(self) -> dict:
         """The solver's statistics of the last evaluation (its memory slot inside the
@@ -178,6 +174,38 @@ class SolverCall:
             self._memory = candidate
             return stats
         return {}
+
+
+class NewtonSqpCall:
+    """:class:`NewtonSqp` behind the same preparation and check as :class:`SolverCall`."""
+
+    def __init__(self, prepare: ca.Function, newton: NewtonSqp, parameters: np.ndarray):
+        self.newton = newton
+        self._prepare = BoundFunction(prepare, {4: parameters})
+        self._use_duals = 1.0
+        self._objective, self._violation = np.zeros(1), np.zeros(1)
+        self._result: NewtonSqpResult | None = None
+
+    def set_start(self, x: np.ndarray, lam_x: np.ndarray | float, lam_g: np.ndarray | float, shift: bool, use_duals: bool) -> None:
+        """The start point: primal and dual values, shifted one stage or not, duals used or not."""
+        for array, value in zip(self._prepare.inputs[:4], (x, lam_x, lam_g, float(shift)), strict=True):
+            array[:] = value
+        self._use_duals = float(use_duals)
+
+    def evaluate(self) -> list[np.ndarray]:
+        """Prepare, iterate, check; the outputs are buffers, overwritten by the next call."""
+        x0, lam_x0, lam_g0, lbx, ubx = self._prepare()
+        newton = self.newton
+        newton.x[:], newton.lbx[:], newton.ubx[:] = x0, lbx, ubx
+        newton.lam_x[:], newton.lam_g[:] = self._use_duals * lam_x0, self._use_duals * lam_g0
+        self._result = newton.solve()
+        self._objective[0], self._violation[0] = self._result.objective, self._result.violation
+        return [newton.x, newton.lam_x, newton.lam_g, newton.lbx, newton.ubx, self._objective, self._violation]
+
+    def solver_stats(self) -> dict:
+        """Verdict, status and iterations of the last evaluation."""
+        result = self._result
+        return {"success": result.converged, "return_status": result.status, "iter_count": result.iterations}
 
 
 class EmatoNlp:
@@ -220,7 +248,7 @@ class EmatoNlp:
         self._stage_high = [high[f] for f in self.fields]
         self._nlp, self._lbg, self._ubg, rows_first = self._build()
         self._prepare, self._violation = self._helpers(rows_first)
-        self._calls: dict[str, SolverCall] = {}
+        self._calls: dict[str, SolverCall | NewtonSqpCall] = {}
         self._warm: dict | None = None
         self._p_buffer = np.zeros(self.n_parameters)
         self.last_outcome: SolveOutcome | None = None
@@ -288,8 +316,7 @@ class EmatoNlp:
         multipliers but those of the last two stages; the last
         ``N_BOUNDS`` parameters, start (s, v, a) and end bounds (s, v, a low/high), define the
         variable bounds; ``x0`` is clipped into them.
-        ``violation(x, g, lbx, ubx)``: the largest bound or constraint violation relative to
-        ``1 + |bound|`` (solvers relax bounds proportionally).
+        ``violation(x, g, lbx, ubx)``: :func:`relative_violation`.
         """
         n, nx, dt = self.n, self.nx, self.dt_s
         ng = self._lbg.numel()
@@ -337,19 +364,18 @@ class EmatoNlp:
             "emato_prepare", [flat(x), flat(lam_x), lam_g, shift, p], [flat(x0), flat(lam_x0), lam_g0, flat(lbx), flat(ubx)]
         )
         xs, gs, lo, hi = (ca.SX.sym(name, size) for name, size in (("x", nx * n), ("g", ng), ("lbx", nx * n), ("ubx", nx * n)))
-        lbg, ubg = self._lbg, self._ubg
-        excess = ca.vertcat(  # -inf where unbounded
-            (lo - xs) / (1 + ca.fabs(lo)), (xs - hi) / (1 + ca.fabs(hi)),
-            (lbg - gs) / (1 + ca.fabs(lbg)), (gs - ubg) / (1 + ca.fabs(ubg)), 0,
-        )
-        violation = ca.Function("emato_violation", [xs, gs, lo, hi], [ca.mmax(excess)])
+        violation = ca.Function("emato_violation", [xs, gs, lo, hi], [relative_violation(xs, gs, lo, hi, self._lbg, self._ubg)])
         return tuple(compiled_functions([prepare, violation]))
 
-    def _call_function(self, name: str) -> SolverCall:
-        """One CasADi function doing prepare, solve and check for solver ``name``, bound to
-        numpy buffers (built on first use)."""
+    def _call_function(self, name: str) -> SolverCall | NewtonSqpCall:
+        """Preparation, solve and check for solver ``name`` on numpy buffers (built on first use)."""
         if name not in self._calls:
-            solver = _make_solver(name, self._nlp)
+            if name == "sqp":
+                newton = NewtonSqp(f"emato_{self.variant.name.lower()}", self._nlp, self._lbg, self._ubg, self._p_buffer,
+                                   SQP_MAX_ITER, SQP_TOLERANCE, SQP_TOLERANCE, QP_OPTIONS)
+                self._calls[name] = NewtonSqpCall(self._prepare, newton, self._p_buffer)
+                return self._calls[name]
+            solver = _make_ipopt(name, self._nlp)
             xp, lxp = ca.MX.sym("x", self.nx * self.n), ca.MX.sym("lam_x", self.nx * self.n)
             lgp, shift, p = ca.MX.sym("lam_g", self._lbg.numel()), ca.MX.sym("shift"), ca.MX.sym("p", self.n_parameters)
             x0, lam_x0, lam_g0, lbx, ubx = self._prepare(xp, lxp, lgp, shift, p)
@@ -498,37 +524,16 @@ class EmatoNlp:
 # the caps such a solve fails within milliseconds and IPOPT, which handles non-convexity,
 # takes over (NYCC with the sedan and EMATO-V: 19.9 s -> 5.9 s of wall time, same result).
 SQP_MAX_ITER = 10
-QP_MAX_ITER = 100
-
-_SQP_OPTIONS = {
-    "qpsol": "qrqp",
-    "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
-                      "max_iter": QP_MAX_ITER},
-    "hessian_approximation": "exact",
-    "max_iter_ls": 0,  # full steps: from the shifted warm start they are accepted anyway (4 % faster)
-    "max_iter": SQP_MAX_ITER,
-    "tol_pr": 1e-8,
-    "tol_du": 1e-8,
-    "print_header": False,
-    "print_iteration": False,
-    "print_status": False,
-    "print_time": False,
-    "error_on_fail": False,
-    "calc_lam_p": False,  # the multipliers of the parameters are never used
-}
+SQP_TOLERANCE = 1e-8  # relative infeasibility and absolute stationarity
+QP_OPTIONS = {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False, "max_iter": 100}
 
 
-def _make_solver(name: str, nlp: dict) -> ca.Function:
-    """The CasADi solver ``name``: ``sqp`` (functions compiled when possible), ``ipopt``, or
-    ``ipopt_tight`` (tolerance 1e-11, for checking the others)."""
-    if name in ("ipopt", "ipopt_tight"):
-        tol = IPOPT_TOLERANCE if name == "ipopt" else 1e-11
-        # No bound relaxation: with the L1 gap penalty, IPOPT's default relaxation (1e-8 of a
-        # bound) would let every slack go slightly negative and bias the objective.
-        options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": tol,
-                   "ipopt.bound_relax_factor": 0.0, "ipopt.max_iter": IPOPT_MAX_ITER if name == "ipopt" else 3000,
-                   "calc_lam_p": False}
-        return ca.nlpsol(f"emato_{name}", "ipopt", nlp, options)
-    solver = ca.nlpsol("emato_sqp", "sqpmethod", nlp, dict(_SQP_OPTIONS))
-    library = compiled_library(solver)
-    return solver if library is None else ca.nlpsol("emato_sqp", "sqpmethod", str(library), dict(_SQP_OPTIONS))
+def _make_ipopt(name: str, nlp: dict) -> ca.Function:
+    """IPOPT as ``ipopt`` or ``ipopt_tight`` (tolerance 1e-11, for checking the others)."""
+    tol = IPOPT_TOLERANCE if name == "ipopt" else 1e-11
+    # No bound relaxation: with the L1 gap penalty, IPOPT's default relaxation (1e-8 of a
+    # bound) would let every slack go slightly negative and bias the objective.
+    options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": tol,
+               "ipopt.bound_relax_factor": 0.0, "ipopt.max_iter": IPOPT_MAX_ITER if name == "ipopt" else 3000,
+               "calc_lam_p": False}  # the multipliers of the parameters are never used
+    return ca.nlpsol(f"emato_{name}", "ipopt", nlp, options)

@@ -1,0 +1,34 @@
+"""CasADi functions evaluated on numpy buffers.
+
+Calling a CasADi function from Python converts every argument and result between numpy and
+CasADi matrices, about ten microseconds per argument; a function bound to numpy buffers
+reads and writes the arrays in place and costs about a microsecond per call.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+
+class BoundFunction:
+    """A CasADi function evaluated on numpy buffers: ``inputs[i]`` and ``outputs[i]`` are the
+    arrays it reads and writes (an input may be shared with another function)."""
+
+    def __init__(self, function: ca.Function, shared_inputs: dict[int, np.ndarray] | None = None):
+        shared = shared_inputs or {}
+        self._buffer, self._evaluate = function.buffer()
+        self.name = function.name()
+        self.inputs = [shared.get(i, np.zeros(function.nnz_in(i))) for i in range(function.n_in())]
+        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        for i, array in enumerate(self.inputs):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate(self.outputs):
+            self._buffer.set_res(i, memoryview(array))
+
+    def __call__(self) -> list[np.ndarray]:
+        """Evaluate; the outputs are the buffers, overwritten by the next call."""
+        self._evaluate()
+        if self._buffer.ret() != 0:
+            raise RuntimeError(f"{self.name} returned {self._buffer.ret()}")
+        return self.outputs

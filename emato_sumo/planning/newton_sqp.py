@@ -1,0 +1,97 @@
+"""Full-step SQP with the exact Hessian, one CasADi ``qrqp`` QP per iteration.
+
+Iteration ``k`` linearises the constraints and takes the Hessian of the Lagrangian
+``f + lam_g' g`` at ``(x_k, lam_g_k)``, solves
+
+    min_d  d' H d / 2 + grad f' d   s.t.  lbg - g <= A d <= ubg - g,  lbx - x <= d <= ubx - x
+
+warm-started from the current multipliers, and moves to ``x_k + d`` with the QP's
+multipliers. It stops when the point is feasible to ``tol_pr`` (:func:`relative_violation`)
+and the gradient of the Lagrangian is below ``tol_du`` (infinity norm). These are the iterates of
+CasADi's ``sqpmethod`` with an exact Hessian and no line search; the loop runs here instead
+because an iteration is then two calls on numpy buffers, one compiled function for
+everything at the current point and the QP solver, with nothing converted or recorded in
+between.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from emato_sumo.planning.buffered import BoundFunction
+from emato_sumo.planning.compiled import compiled_functions
+
+
+def relative_violation(x: ca.SX, g: ca.SX, lbx: ca.SX, ubx: ca.SX, lbg: ca.DM, ubg: ca.DM) -> ca.SX:
+    """The largest bound or constraint violation, each relative to ``1 + |bound|`` (0 when
+    every bound holds; solvers relax bounds proportionally)."""
+    excess = ca.vertcat(  # -inf where unbounded
+        (lbx - x) / (1 + ca.fabs(lbx)), (x - ubx) / (1 + ca.fabs(ubx)),
+        (lbg - g) / (1 + ca.fabs(lbg)), (g - ubg) / (1 + ca.fabs(ubg)), 0,
+    )
+    return ca.mmax(excess)
+
+
+@dataclass(frozen=True)
+class NewtonSqpResult:
+    """How a solve ended: converged or not, after ``iterations`` QPs, at objective
+    ``objective`` with the :func:`relative_violation` ``violation``."""
+
+    converged: bool
+    iterations: int
+    objective: float
+    violation: float
+
+    @property
+    def status(self) -> str:
+        """A solver-style return status."""
+        return "Solve_Succeeded" if self.converged else "Maximum_Iterations_Exceeded"
+
+
+class NewtonSqp:
+    """The SQP loop for one NLP ``{x, p, f, g}`` with constraint bounds ``lbg``, ``ubg``.
+
+    :meth:`solve` starts from :attr:`x`, :attr:`lam_x`, :attr:`lam_g` (buffers the caller
+    fills) with the variable bounds :attr:`lbx`, :attr:`ubx` and the parameters in
+    ``parameters`` (the caller's buffer, read in place), and leaves the last iterate in the
+    same buffers; :attr:`g` holds the constraint values there.
+    """
+
+    def __init__(self, name: str, nlp: dict, lbg: ca.DM, ubg: ca.DM, parameters: np.ndarray, max_iter: int,
+                 tol_pr: float, tol_du: float, qp_options: dict):
+        self.max_iter, self.tol_pr, self.tol_du = max_iter, tol_pr, tol_du
+        x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+        lam_x, lam_g = ca.SX.sym("lam_x", x.numel()), ca.SX.sym("lam_g", g.numel())
+        lbx, ubx = ca.SX.sym("lbx", x.numel()), ca.SX.sym("ubx", x.numel())
+        jacobian = ca.jacobian(g, x)
+        gradient = ca.gradient(f, x)
+        hessian = ca.hessian(f + ca.dot(lam_g, g), x)[0]
+        infeasibility = relative_violation(x, g, lbx, ubx, lbg, ubg)
+        stationarity = ca.mmax(ca.fabs(gradient + ca.mtimes(jacobian.T, lam_g) + lam_x))
+        # Everything an iteration needs at the current point, in one call: the convergence
+        # measures, and the QP's matrices and step bounds (as the QP solver reads them).
+        point = ca.Function(f"{name}_point", [x, p, lam_x, lam_g, lbx, ubx],
+                            [infeasibility, stationarity, f, g, hessian, gradient, jacobian, lbg - g, ubg - g, lbx - x, ubx - x])
+        (point,) = compiled_functions([point])
+        qp = ca.conic(f"{name}_qp", "qrqp", {"h": hessian.sparsity(), "a": jacobian.sparsity()}, qp_options)
+        self._point = BoundFunction(point, {1: parameters})
+        self.x, _, self.lam_x, self.lam_g, self.lbx, self.ubx = self._point.inputs
+        *_, self.g, h, grad, a, lba, uba, lbd, ubd = self._point.outputs
+        # QP inputs h, g, a, lba, uba, lbx, ubx, x0 (the step starts at 0), lam_x0, lam_a0.
+        self._qp = BoundFunction(qp, dict(enumerate((h, grad, a, lba, uba, lbd, ubd, np.zeros(x.numel()), self.lam_x, self.lam_g))))
+
+    def solve(self) -> NewtonSqpResult:
+        """Iterate from the point in the buffers until it converges or ``max_iter`` QPs."""
+        iterations = 0
+        while True:
+            infeasibility, stationarity, objective, *_ = self._point()
+            converged = infeasibility[0] <= self.tol_pr and stationarity[0] <= self.tol_du
+            if converged or iterations == self.max_iter or not np.isfinite(infeasibility[0] + stationarity[0]):
+                return NewtonSqpResult(bool(converged), iterations, float(objective[0]), float(infeasibility[0]))
+            step, _, lam_g, lam_x = self._qp()
+            self.x += step
+            self.lam_x[:], self.lam_g[:] = lam_x, lam_g
+            iterations += 1
