@@ -1,0 +1,55 @@
+"""The full-step SQP loop on small NLPs with known solutions."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from emato_sumo.planning.nlp import QP_OPTIONS
+from emato_sumo.planning.newton_sqp import NewtonSqp
+
+
+def hyperbola_nlp() -> tuple[dict, ca.DM, ca.DM]:
+    """min (x0 - p0)^2 + (x1 - p0)^2  s.t.  x0 x1 >= 1 (optimum (1, 1) for p0 < 1)."""
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 1)
+    return {"x": x, "p": p, "f": ca.sumsqr(x - p[0]), "g": x[0] * x[1]}, ca.DM([1.0]), ca.DM([np.inf])
+
+
+def solver(max_iter: int = 20) -> tuple[NewtonSqp, np.ndarray]:
+    nlp, lbg, ubg = hyperbola_nlp()
+    parameters = np.zeros(1)
+    return NewtonSqp("test_hyperbola", nlp, lbg, ubg, parameters, max_iter, 1e-10, 1e-10, QP_OPTIONS), parameters
+
+
+def test_it_converges_to_the_constrained_optimum_with_its_multiplier() -> None:
+    sqp, parameters = solver()
+    parameters[0] = 0.5
+    sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
+    result = sqp.solve()
+    assert result.converged and result.status == "Solve_Succeeded" and 2 <= result.iterations <= 8
+    np.testing.assert_allclose(sqp.x, [1.0, 1.0], atol=1e-9)
+    assert result.objective == pytest.approx(0.5, abs=1e-9)
+    # Stationarity 2 (x - p) + lam_g grad(x0 x1) = 0 at (1, 1): lam_g = -1 (CasADi's sign).
+    assert sqp.lam_g[0] == pytest.approx(-1.0, abs=1e-8)
+    assert sqp.g[0] == pytest.approx(1.0, abs=1e-9) and result.violation <= 1e-10
+
+
+def test_an_active_variable_bound_and_the_parameter_buffer_are_honoured() -> None:
+    sqp, parameters = solver()
+    parameters[0] = 0.5
+    sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 2.0), (1.25, -10.0), 10.0
+    assert sqp.solve().converged
+    np.testing.assert_allclose(sqp.x, [1.25, 0.8], atol=1e-9)  # x0 at its bound, x1 = 1 / x0
+    parameters[0] = 3.0  # the unconstrained optimum (3, 3) is feasible: the constraint lets go
+    assert sqp.solve().converged
+    np.testing.assert_allclose(sqp.x, [3.0, 3.0], atol=1e-9)
+    assert sqp.lam_g[0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_an_iteration_cap_is_reported_as_not_converged() -> None:
+    sqp, parameters = solver(max_iter=1)
+    parameters[0] = 0.5
+    sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (3.0, 0.4), -10.0, 10.0
+    result = sqp.solve()
+    assert not result.converged and result.iterations == 1 and result.status == "Maximum_Iterations_Exceeded"
