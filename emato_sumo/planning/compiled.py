@@ -4,7 +4,7 @@ CasADi can emit C code for the functions a solver evaluates (objective, constrai
 their derivatives, the warm-start and check helpers). Compiled once with the system C compiler and loaded from a shared
 library, they evaluate several times faster than CasADi's virtual machine. The library is
 cached under ``$EMATO_CACHE`` (default ``~/.cache/emato_sumo``), keyed by a hash of the C
-source, so each distinct problem is compiled once per machine (about 8 s). Set
+source, so each distinct problem is compiled once per machine (about 12 s here). Set
 ``EMATO_COMPILE=0`` to skip compilation (the solver then uses the uncompiled functions).
 """
 
