@@ -432,7 +432,7 @@ def _cached_mat_array(path: Path) -> np.ndarray:
 
 
 def _read_mat_array(path: Path) -> np.ndarray:
-    """The checked ``cyc_mph`` array of a ``.mat`` file (scipy.io)."""
+    """The checked ``cyc_mph`` array of a ``.mat`` file (scipy.io); :func:`read_mat` converts it."""
     import scipy.io
 
     try:
@@ -459,7 +459,7 @@ def _read_mat_array(path: Path) -> np.ndarray:
             source=path,
             key=_MAT_KEY,
         )
-    return arr.astype(float)
+    return arr
 
 
 def _tokens(header: str) -> list[str]:

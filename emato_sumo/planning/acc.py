@@ -131,11 +131,13 @@ class EmatoAcc:
         speed behind the predicted leader (:class:`SafeFollowing`, standstill ``d_min``): a
         shifted plan that exceeds it is replaced by the roll-out, which brakes for it."""
         inst = self.instance(ego, leader, slope) if inst is None else inst
-        following = SafeFollowing.for_vehicle(self.vehicle, leader, self.spacing.d_min_m, self.dt_s)
+
+        def following() -> SafeFollowing:  # built only when a fallback needs it
+            return SafeFollowing.for_vehicle(self.vehicle, leader, self.spacing.d_min_m, self.dt_s)
 
         def reference() -> Plan:
             guide = quintic_to_target(self.vehicle, ego, leader, self.spacing, self.n, self.dt_s, slope)
-            return bounded_rollout(self.vehicle, ego, guide.a_mps2, inst.slope_rad, self.dt_s, following=following)
+            return bounded_rollout(self.vehicle, ego, guide.a_mps2, inst.slope_rad, self.dt_s, following=following())
 
-        return self.planner.plan(inst, reference, following.admits)
+        return self.planner.plan(inst, reference, lambda plan: following().admits(plan))
 
