@@ -524,7 +524,12 @@ class EmatoNlp:
 # the caps such a solve fails within milliseconds and IPOPT, which handles non-convexity,
 # takes over (NYCC with the sedan and EMATO-V: 19.9 s -> 5.9 s of wall time, same result).
 SQP_MAX_ITER = 10
-SQP_TOLERANCE = 1e-8  # relative infeasibility and absolute stationarity
+# Stopping test of the SQP: relative infeasibility and absolute stationarity. At 1e-6 the
+# objective is within 5.4e-8 (relative) of IPOPT's at tol 1e-11 on the ACC variants,
+# ten times closer than IPOPT at the reference's tol 1e-8 (5.4e-7), with the same active
+# set (benchmarks/solver.py); over HWFET it takes 1.37 QPs per solve where 1e-8 took 1.91,
+# and the run's fuel changes by 1e-9 relative.
+SQP_TOLERANCE = 1e-6
 QP_OPTIONS = {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False, "max_iter": 100}
 
 
