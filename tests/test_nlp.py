@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from emato_sumo import road, vehicles
 from emato_sumo.planning.acc import AccSpacing, EmatoAcc, QuinticAcc
+from emato_sumo.planning.compiled import library_key
 from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import (
     SafeFollowing,
@@ -238,3 +240,13 @@ def test_compiled_functions_give_the_same_solution(truck, tmp_path, monkeypatch)
     assert list((tmp_path / "nlp").glob("nlp_*.so")), "the compiled library is cached"
     assert plain.success and compiled.success
     np.testing.assert_allclose(compiled.x, plain.x, atol=1e-9)
+
+
+def test_library_key_follows_the_functions() -> None:
+    def function(scale: float) -> ca.Function:
+        x = ca.SX.sym("x", 3)
+        return ca.Function("f", [x], [scale * ca.sumsqr(x)])
+
+    assert library_key([function(2.0)]) == library_key([function(2.0)]), "rebuilt, the same functions hit the cache"
+    assert library_key([function(2.0)]) != library_key([function(3.0)])
+    assert library_key([function(2.0), function(3.0)]) != library_key([function(3.0), function(2.0)])

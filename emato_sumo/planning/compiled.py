@@ -1,11 +1,13 @@
 """Compiled NLP functions, cached on disk.
 
 CasADi can emit C code for the functions a solver evaluates (objective, constraints and
-their derivatives, the warm-start and check helpers). Compiled once with the system C compiler and loaded from a shared
-library, they evaluate several times faster than CasADi's virtual machine. The library is
-cached under ``$EMATO_CACHE`` (default ``~/.cache/emato_sumo``), keyed by a hash of the C
-source, so each distinct problem is compiled once per machine (about 12 s here). Set
-``EMATO_COMPILE=0`` to skip compilation (the solver then uses the uncompiled functions).
+their derivatives, the warm-start and check helpers). Compiled once with the system C
+compiler and loaded from a shared library, they evaluate several times faster than CasADi's
+virtual machine. The library is cached under ``$EMATO_CACHE`` (default
+``~/.cache/emato_sumo``), keyed by a hash of the functions' serialisation, so each distinct
+problem is compiled once per machine (about 12 s here) and a cached one costs no code
+generation. Set ``EMATO_COMPILE=0`` to skip compilation (the solver then uses the
+uncompiled functions).
 """
 
 from __future__ import annotations
@@ -16,7 +18,6 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -43,36 +44,40 @@ def compiled_functions(functions: list[ca.Function]) -> list[ca.Function]:
     when compilation is disabled or fails."""
     if not compilation_enabled():
         return functions
-
-    def generate(name: str) -> None:
-        generator = ca.CodeGenerator(name, {"with_header": False})
-        for function in functions:
-            generator.add(function)
-        generator.generate()
-
-    library = _compile(generate)
+    library = _library(functions)
     return functions if library is None else [ca.external(f.name(), str(library)) for f in functions]
 
 
-def _compile(generate: Callable[[str], None]) -> Path | None:
-    """Compile the C file ``generate(name)`` writes into the working directory to a shared
-    library in the cache (keyed by a hash of the source); ``None`` when the compiler fails."""
+def library_key(functions: list[ca.Function]) -> str:
+    """Cache key of the library of ``functions``: a hash of their serialisation (which
+    determines the generated C), the compiler flags and CasADi's version (its code generator)."""
+    digest = hashlib.sha256()
+    for function in functions:
+        digest.update(function.serialize().encode())
+    digest.update((" ".join(COMPILER_FLAGS) + ca.__version__).encode())
+    return digest.hexdigest()[:20]
+
+
+def _library(functions: list[ca.Function]) -> Path | None:
+    """The cached shared library of ``functions``, generated and compiled on a cache miss;
+    ``None`` when the compiler fails."""
+    target = cache_dir() / f"nlp_{library_key(functions)}.so"
+    if target.is_file():
+        return target
     with tempfile.TemporaryDirectory(prefix="emato_cg_") as work:
         source = Path(work) / "nlp.c"
+        generator = ca.CodeGenerator(source.name, {"with_header": False})
+        for function in functions:
+            generator.add(function)
         previous = os.getcwd()
         os.chdir(work)  # CasADi writes generated code into the working directory
         try:
-            generate(source.name)
+            generator.generate()
         finally:
             os.chdir(previous)
-        code = source.read_text()
-        key = hashlib.sha256((code + " ".join(COMPILER_FLAGS) + ca.__version__).encode()).hexdigest()[:20]
-        target = cache_dir() / f"nlp_{key}.so"
-        if target.is_file():
-            return target
         target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_suffix(f".{os.getpid()}.partial")
-        log.info("compiling NLP functions (%d kB of C) to %s", len(code) // 1024, target)
+        log.info("compiling NLP functions (%d kB of C) to %s", source.stat().st_size // 1024, target)
         result = subprocess.run(["gcc", *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True)
         if result.returncode != 0:
             log.warning("compiling the NLP functions failed, using them uncompiled: %s", result.stderr.strip()[:500])
