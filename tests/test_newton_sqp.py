@@ -53,3 +53,19 @@ def test_an_iteration_cap_is_reported_as_not_converged() -> None:
     sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (3.0, 0.4), -10.0, 10.0
     result = sqp.solve()
     assert not result.converged and result.iterations == 1 and result.status == "Maximum_Iterations_Exceeded"
+
+
+def test_a_warm_start_on_the_same_active_set_needs_no_active_set_qp() -> None:
+    sqp, parameters = solver()
+    parameters[0] = 0.5
+    sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
+    assert sqp.solve().converged
+    parameters[0] = 0.6  # the constraint stays active: every step is the predicted one
+    result = sqp.solve()
+    assert result.converged and result.iterations >= 1 and result.qp_solves == 0
+    np.testing.assert_allclose(sqp.x, [1.0, 1.0], atol=1e-9)
+    assert sqp.lam_g[0] == pytest.approx(-0.8, abs=1e-8)  # 2 (1 - 0.6) + lam_g = 0
+    parameters[0] = 3.0  # the constraint lets go: the predicted step is rejected, qrqp solves
+    result = sqp.solve()
+    assert result.converged and result.qp_solves >= 1
+    np.testing.assert_allclose(sqp.x, [3.0, 3.0], atol=1e-9)

@@ -13,14 +13,21 @@ import numpy as np
 
 class BoundFunction:
     """A CasADi function evaluated on numpy buffers: ``inputs[i]`` and ``outputs[i]`` are the
-    arrays it reads and writes (an input may be shared with another function)."""
+    arrays it reads and writes. An input may be shared with other functions; so may an output
+    (another function's input, which this one then fills), but never one of its own inputs."""
 
-    def __init__(self, function: ca.Function, shared_inputs: dict[int, np.ndarray] | None = None):
-        shared = shared_inputs or {}
+    def __init__(self, function: ca.Function, shared_inputs: dict[int, np.ndarray] | None = None,
+                 shared_outputs: dict[int, np.ndarray] | None = None):
+        inputs, outputs = shared_inputs or {}, shared_outputs or {}
         self._buffer, self._evaluate = function.buffer()
         self.name = function.name()
-        self.inputs = [shared.get(i, np.zeros(function.nnz_in(i))) for i in range(function.n_in())]
-        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        self.inputs = [inputs.get(i, np.zeros(function.nnz_in(i))) for i in range(function.n_in())]
+        self.outputs = [outputs.get(i, np.zeros(function.nnz_out(i))) for i in range(function.n_out())]
+        for array in (*self.inputs, *self.outputs):
+            if array.dtype != np.float64 or not array.flags.c_contiguous:
+                raise ValueError(f"{self.name}: buffers must be contiguous float64 arrays")
+        if any(out is inp for out in self.outputs for inp in self.inputs):
+            raise ValueError(f"{self.name}: an output buffer is also one of its inputs")
         for i, array in enumerate(self.inputs):
             self._buffer.set_arg(i, memoryview(array))
         for i, array in enumerate(self.outputs):

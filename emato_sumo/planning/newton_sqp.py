@@ -1,4 +1,4 @@
-"""Full-step SQP with the exact Hessian, one CasADi ``qrqp`` QP per iteration.
+"""Full-step SQP with the exact Hessian: one QP step per iteration.
 
 Iteration ``k`` linearises the constraints and takes the Hessian of the Lagrangian
 ``f + lam_g' g`` at ``(x_k, lam_g_k)``, solves
@@ -6,12 +6,15 @@ Iteration ``k`` linearises the constraints and takes the Hessian of the Lagrangi
     min_d  d' H d / 2 + grad f' d   s.t.  lbg - g <= A d <= ubg - g,  lbx - x <= d <= ubx - x
 
 warm-started from the current multipliers, and moves to ``x_k + d`` with the QP's
-multipliers. It stops when the point is feasible to ``tol_pr`` (:func:`relative_violation`)
-and the gradient of the Lagrangian is below ``tol_du`` (infinity norm). These are the iterates of
-CasADi's ``sqpmethod`` with an exact Hessian and no line search; the loop runs here instead
-because an iteration is then two calls on numpy buffers, one compiled function for
-everything at the current point and the QP solver, with nothing converted or recorded in
-between.
+multipliers. The QP is first solved on the active set the current multipliers mark
+(:mod:`emato_sumo.planning.active_set_step`, one sparse QR solve, accepted only when it is
+the QP's solution); when that active set is wrong, CasADi's active-set solver ``qrqp`` solves
+it. The loop stops when the point is feasible to ``tol_pr`` (:func:`relative_violation`) and
+the gradient of the Lagrangian is below ``tol_du`` (infinity norm). These are the iterates
+of CasADi's ``sqpmethod`` with an exact Hessian and no line search; the loop runs here
+instead because an iteration is then two or three calls on numpy buffers (one compiled
+function for everything at the current point, the compiled predicted step, the QP solver
+when needed) with nothing converted or recorded in between.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from emato_sumo.planning.active_set_step import active_set_step
 from emato_sumo.planning.buffered import BoundFunction
 from emato_sumo.planning.compiled import compiled_functions
 
@@ -37,13 +41,15 @@ def relative_violation(x: ca.SX, g: ca.SX, lbx: ca.SX, ubx: ca.SX, lbg: ca.DM, u
 
 @dataclass(frozen=True)
 class NewtonSqpResult:
-    """How a solve ended: converged or not, after ``iterations`` QPs, at objective
+    """How a solve ended: converged or not, after ``iterations`` QP steps (``qp_solves`` of
+    them by the active-set QP solver, the others on the predicted active set), at objective
     ``objective`` with the :func:`relative_violation` ``violation``."""
 
     converged: bool
     iterations: int
     objective: float
     violation: float
+    qp_solves: int = 0
 
     @property
     def status(self) -> str:
@@ -75,23 +81,41 @@ class NewtonSqp:
         # measures, and the QP's matrices and step bounds (as the QP solver reads them).
         point = ca.Function(f"{name}_point", [x, p, lam_x, lam_g, lbx, ubx],
                             [infeasibility, stationarity, f, g, hessian, gradient, jacobian, lbg - g, ubg - g, lbx - x, ubx - x])
-        (point,) = compiled_functions([point])
+        step = active_set_step(f"{name}_step", hessian.sparsity(), jacobian.sparsity())
+        point, step = compiled_functions([point, step])
         qp = ca.conic(f"{name}_qp", "qrqp", {"h": hessian.sparsity(), "a": jacobian.sparsity()}, qp_options)
         self._point = BoundFunction(point, {1: parameters})
         self.x, _, self.lam_x, self.lam_g, self.lbx, self.ubx = self._point.inputs
         *_, self.g, h, grad, a, lba, uba, lbd, ubd = self._point.outputs
+        self._step = BoundFunction(step, dict(enumerate((h, grad, a, lba, uba, lbd, ubd, self.lam_x, self.lam_g))))
         # QP inputs h, g, a, lba, uba, lbx, ubx, x0 (the step starts at 0), lam_x0, lam_a0.
         self._qp = BoundFunction(qp, dict(enumerate((h, grad, a, lba, uba, lbd, ubd, np.zeros(x.numel()), self.lam_x, self.lam_g))))
 
     def solve(self) -> NewtonSqpResult:
         """Iterate from the point in the buffers until it converges or ``max_iter`` QPs."""
-        iterations = 0
+        iterations = qp_solves = 0
         while True:
             infeasibility, stationarity, objective, *_ = self._point()
             converged = infeasibility[0] <= self.tol_pr and stationarity[0] <= self.tol_du
             if converged or iterations == self.max_iter or not np.isfinite(infeasibility[0] + stationarity[0]):
-                return NewtonSqpResult(bool(converged), iterations, float(objective[0]), float(infeasibility[0]))
-            step, _, lam_g, lam_x = self._qp()
+                return NewtonSqpResult(bool(converged), iterations, float(objective[0]), float(infeasibility[0]), qp_solves)
+            predicted = self._predicted_step()
+            if predicted is None:
+                step, _, lam_g, lam_x = self._qp()
+                qp_solves += 1
+            else:
+                step, lam_g, lam_x = predicted
             self.x += step
             self.lam_x[:], self.lam_g[:] = lam_x, lam_g
             iterations += 1
+
+    def _predicted_step(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Step and multipliers on the active set the current multipliers mark, or ``None``
+        when that is not the QP's solution (uncompiled, a singular system raises instead of
+        returning NaN: also ``None``)."""
+        try:
+            accepted, step, lam_g, lam_x = self._step()
+        except RuntimeError:
+            return None
+        return (step, lam_g, lam_x) if accepted[0] else None
+

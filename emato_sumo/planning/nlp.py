@@ -181,8 +181,10 @@ class NewtonSqpCall:
 
     def __init__(self, prepare: ca.Function, newton: NewtonSqp, parameters: np.ndarray):
         self.newton = newton
-        self._prepare = BoundFunction(prepare, {4: parameters})
-        self._use_duals = 1.0
+        # The preparation writes the start point and bounds straight into the SQP's buffers.
+        starts = (newton.x, newton.lam_x, newton.lam_g, newton.lbx, newton.ubx)
+        self._prepare = BoundFunction(prepare, {4: parameters}, dict(enumerate(starts)))
+        self._use_duals = True
         self._objective, self._violation = np.zeros(1), np.zeros(1)
         self._result: NewtonSqpResult | None = None
 
@@ -190,14 +192,14 @@ class NewtonSqpCall:
         """The start point: primal and dual values, shifted one stage or not, duals used or not."""
         for array, value in zip(self._prepare.inputs[:4], (x, lam_x, lam_g, float(shift)), strict=True):
             array[:] = value
-        self._use_duals = float(use_duals)
+        self._use_duals = use_duals
 
     def evaluate(self) -> list[np.ndarray]:
         """Prepare, iterate, check; the outputs are buffers, overwritten by the next call."""
-        x0, lam_x0, lam_g0, lbx, ubx = self._prepare()
+        self._prepare()
         newton = self.newton
-        newton.x[:], newton.lbx[:], newton.ubx[:] = x0, lbx, ubx
-        newton.lam_x[:], newton.lam_g[:] = self._use_duals * lam_x0, self._use_duals * lam_g0
+        if not self._use_duals:
+            newton.lam_x[:] = newton.lam_g[:] = 0.0
         self._result = newton.solve()
         self._objective[0], self._violation[0] = self._result.objective, self._result.violation
         return [newton.x, newton.lam_x, newton.lam_g, newton.lbx, newton.ubx, self._objective, self._violation]
@@ -455,7 +457,7 @@ class EmatoNlp:
             return SolveOutcome(False, f"error: {exc}", 0, np.full(self.nx * self.n, np.nan), np.nan, np.inf)
         stats = call.solver_stats()
         violation = float(violation[0])
-        success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(x))) and violation <= FEASIBILITY_TOLERANCE
+        success = bool(stats.get("success", False)) and bool(np.isfinite(x).all()) and violation <= FEASIBILITY_TOLERANCE
         warm_next = {"x": x.copy(), "lam_x": lam_x.copy(), "lam_g": lam_g.copy(), "lbx": lbx.copy(), "ubx": ubx.copy()}
         return SolveOutcome(success, str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0)), warm_next["x"], float(f[0]), violation, warm_next)
 

@@ -1,0 +1,81 @@
+"""The QP step on a predicted active set against qrqp on small QPs with known active sets."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from emato_sumo.planning.active_set_step import active_set_step
+from emato_sumo.planning.nlp import QP_OPTIONS
+
+INF = np.inf
+
+
+def random_qp(seed: int) -> dict:
+    """min d'Hd/2 + q'd over 6 variables, H positive definite, 4 constraint rows: one equality,
+    two one-sided rows and one two-sided row; box bounds [-1, 1] but variable 0 fixed at 0.2."""
+    rng = np.random.default_rng(seed)
+    m = rng.normal(size=(6, 6))
+    h = m @ m.T + 0.5 * np.eye(6)
+    a = rng.normal(size=(4, 6))
+    return {"h": h, "q": 3.0 * rng.normal(size=6), "a": a,
+            "lba": np.array([0.3, -INF, -0.5, -0.4]), "uba": np.array([0.3, 0.2, INF, 0.4]),
+            "lbx": np.array([0.2, -1, -1, -1, -1, -1.0]), "ubx": np.array([0.2, 1, 1, 1, 1, 1.0])}
+
+
+def qrqp_solution(qp: dict) -> dict:
+    solver = ca.conic("reference", "qrqp", {"h": ca.DM(qp["h"]).sparsity(), "a": ca.DM(qp["a"]).sparsity()}, QP_OPTIONS)
+    r = solver(h=qp["h"], g=qp["q"], a=qp["a"], lba=qp["lba"], uba=qp["uba"], lbx=qp["lbx"], ubx=qp["ubx"])
+    assert solver.stats()["success"]
+    return {k: np.asarray(r[k]).ravel() for k in ("x", "lam_a", "lam_x")}
+
+
+def step(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> dict:
+    f = active_set_step("test_step", ca.DM(qp["h"]).sparsity(), ca.DM(qp["a"]).sparsity())
+    r = f(h=qp["h"], q=qp["q"], a=qp["a"], lba=qp["lba"], uba=qp["uba"], lbd=qp["lbx"], ubd=qp["ubx"], lam_x=lam_x, lam_a=lam_a)
+    return {k: np.asarray(v).ravel() for k, v in r.items()}
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_solution_active_set_gives_qrqps_solution(seed: int) -> None:
+    qp = random_qp(seed)
+    reference = qrqp_solution(qp)
+    # Only the multipliers' signs matter: the step recomputes their values.
+    result = step(qp, np.sign(reference["lam_x"]), np.sign(reference["lam_a"]))
+    assert result["accepted"][0] == 1
+    np.testing.assert_allclose(result["d"], reference["x"], atol=1e-10)
+    np.testing.assert_allclose(result["lam_a_step"], reference["lam_a"], atol=1e-9)
+    np.testing.assert_allclose(result["lam_x_step"], reference["lam_x"], atol=1e-9)
+    assert result["d"][0] == pytest.approx(0.2, abs=1e-14), "the fixed variable is held"
+    inactive = reference["lam_a"] == 0
+    assert np.all(result["lam_a_step"][inactive] == 0), "multipliers off the active set are exact zeros"
+
+
+def test_a_missing_active_bound_is_rejected() -> None:
+    qp = random_qp(0)
+    qp["lbx"][3:], qp["ubx"][3:] = -0.1, 0.1  # tight boxes: variables 3..5 sit on a bound
+    reference = qrqp_solution(qp)
+    lam_x = np.sign(reference["lam_x"])
+    dropped = int(np.flatnonzero(lam_x[1:])[0]) + 1
+    lam_x[dropped] = 0.0  # predict that bound inactive: the step then violates it
+    assert step(qp, lam_x, np.sign(reference["lam_a"]))["accepted"][0] == 0
+
+
+def test_a_multiplier_of_the_wrong_sign_is_rejected() -> None:
+    qp = random_qp(1)
+    qp["lbx"][3:], qp["ubx"][3:] = -0.1, 0.1
+    reference = qrqp_solution(qp)
+    lam_x = np.sign(reference["lam_x"])
+    released = int(np.flatnonzero(lam_x[1:])[0]) + 1
+    lam_x[released] = -lam_x[released]  # hold the opposite bound of that variable
+    assert step(qp, lam_x, np.sign(reference["lam_a"]))["accepted"][0] == 0
+
+
+def test_holding_an_infinite_bound_is_rejected_not_returned_as_nan() -> None:
+    qp = random_qp(2)
+    reference = qrqp_solution(qp)
+    lam_a = np.sign(reference["lam_a"])
+    lam_a[1] = -1.0  # row 1 has no lower bound
+    result = step(qp, np.sign(reference["lam_x"]), lam_a)
+    assert result["accepted"][0] == 0
