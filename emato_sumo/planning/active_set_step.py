@@ -20,6 +20,8 @@ has the sign of its side (to ``DUAL_TOLERANCE``) and solves the system (residual
 the QP's optimality conditions, i.e. it is the QP's solution; otherwise it is rejected and an
 active-set QP solver runs. ``qrqp`` needs two factorisations of that system even when the
 active set is right (one to take the step, one to confirm convergence); this needs one.
+Like ``qrqp``, it takes the QP to be convex on the active set (the conditions checked are
+first-order ones).
 """
 
 from __future__ import annotations

@@ -92,7 +92,7 @@ class NewtonSqp:
         self._qp = BoundFunction(qp, dict(enumerate((h, grad, a, lba, uba, lbd, ubd, np.zeros(x.numel()), self.lam_x, self.lam_g))))
 
     def solve(self) -> NewtonSqpResult:
-        """Iterate from the point in the buffers until it converges or ``max_iter`` QPs."""
+        """Iterate from the point in the buffers until it converges or after ``max_iter`` QP steps."""
         iterations = qp_solves = 0
         while True:
             infeasibility, stationarity, objective, *_ = self._point()
@@ -118,4 +118,3 @@ class NewtonSqp:
         except RuntimeError:
             return None
         return (step, lam_g, lam_x) if accepted[0] else None
-
