@@ -33,6 +33,10 @@ class BoundFunction:
         for i, array in enumerate(self.outputs):
             self._buffer.set_res(i, memoryview(array))
 
+    def stats(self) -> dict:
+        """The function's statistics of the last evaluation (a solver's ``success``, ...)."""
+        return self._buffer.stats()
+
     def __call__(self) -> list[np.ndarray]:
         """Evaluate; the outputs are the buffers, overwritten by the next call."""
         self._evaluate()

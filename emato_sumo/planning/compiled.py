@@ -5,7 +5,7 @@ their derivatives, the warm-start and check helpers). Compiled once with the sys
 compiler and loaded from a shared library, they evaluate several times faster than CasADi's
 virtual machine. The library is cached under ``$EMATO_CACHE`` (default
 ``~/.cache/emato_sumo``), keyed by a hash of the functions' serialisation, so each distinct
-problem is compiled once per machine (about 12 s here) and a cached one costs no code
+problem is compiled once per machine (about 14 s here) and a cached one costs no code
 generation. Set ``EMATO_COMPILE=0`` to skip compilation (the solver then uses the
 uncompiled functions).
 """

@@ -43,18 +43,22 @@ def relative_violation(x: ca.SX, g: ca.SX, lbx: ca.SX, ubx: ca.SX, lbg: ca.DM, u
 class NewtonSqpResult:
     """How a solve ended: converged or not, after ``iterations`` QP steps (``qp_solves`` of
     them by the active-set QP solver, the others on the predicted active set), at objective
-    ``objective`` with the :func:`relative_violation` ``violation``."""
+    ``objective`` with the :func:`relative_violation` ``violation``; ``qp_failed`` when it
+    stopped because the QP solver failed."""
 
     converged: bool
     iterations: int
     objective: float
     violation: float
     qp_solves: int = 0
+    qp_failed: bool = False
 
     @property
     def status(self) -> str:
         """A solver-style return status."""
-        return "Solve_Succeeded" if self.converged else "Maximum_Iterations_Exceeded"
+        if self.converged:
+            return "Solve_Succeeded"
+        return "QP_Failed" if self.qp_failed else "Maximum_Iterations_Exceeded"
 
 
 class NewtonSqp:
@@ -92,7 +96,9 @@ class NewtonSqp:
         self._qp = BoundFunction(qp, dict(enumerate((h, grad, a, lba, uba, lbd, ubd, np.zeros(x.numel()), self.lam_x, self.lam_g))))
 
     def solve(self) -> NewtonSqpResult:
-        """Iterate from the point in the buffers until it converges or after ``max_iter`` QP steps."""
+        """Iterate from the point in the buffers until it converges, after ``max_iter`` QP
+        steps, or when the QP solver fails (its last iterate is no step to take: repeating
+        it from the same point fails the same way, at up to ``max_iter`` of its iterations)."""
         iterations = qp_solves = 0
         while True:
             infeasibility, stationarity, objective, *_ = self._point()
@@ -103,6 +109,8 @@ class NewtonSqp:
             if predicted is None:
                 step, _, lam_g, lam_x = self._qp()
                 qp_solves += 1
+                if not self._qp.stats()["success"]:
+                    return NewtonSqpResult(False, iterations, float(objective[0]), float(infeasibility[0]), qp_solves, qp_failed=True)
             else:
                 step, lam_g, lam_x = predicted
             self.x += step
