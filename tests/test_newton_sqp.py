@@ -71,13 +71,12 @@ def test_a_warm_start_on_the_same_active_set_needs_no_active_set_qp() -> None:
     np.testing.assert_allclose(sqp.x, [3.0, 3.0], atol=1e-9)
 
 
-def test_a_failed_qp_ends_the_solve_at_once() -> None:
+def test_two_failed_qps_in_a_row_end_the_solve() -> None:
     nlp, lbg, ubg = hyperbola_nlp()
     parameters = np.array([0.5])
-    # One qrqp iteration is too few for the first QP (the constraint must become active).
-    sqp = NewtonSqp("test_hyperbola_qp_cap", nlp, lbg, ubg, parameters, 20, 1e-10, 1e-10, QP_OPTIONS | {"max_iter": 1})
+    # No qrqp iteration at all: every QP fails, and its start (a zero step) is taken once.
+    sqp = NewtonSqp("test_hyperbola_qp_cap", nlp, lbg, ubg, parameters, 20, 1e-10, 1e-10, QP_OPTIONS | {"max_iter": 0})
     sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
     result = sqp.solve()
     assert not result.converged and result.qp_failed and result.status == "QP_Failed"
-    assert result.qp_solves == 1 and result.iterations == 0, "no step is taken from a failed QP"
-    np.testing.assert_allclose(sqp.x, [2.0, 0.8])
+    assert result.qp_solves == 2 and result.iterations == 1

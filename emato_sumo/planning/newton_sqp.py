@@ -44,7 +44,7 @@ class NewtonSqpResult:
     """How a solve ended: converged or not, after ``iterations`` QP steps (``qp_solves`` of
     them by the active-set QP solver, the others on the predicted active set), at objective
     ``objective`` with the :func:`relative_violation` ``violation``; ``qp_failed`` when it
-    stopped because the QP solver failed."""
+    stopped because the QP solver failed twice in a row."""
 
     converged: bool
     iterations: int
@@ -97,9 +97,11 @@ class NewtonSqp:
 
     def solve(self) -> NewtonSqpResult:
         """Iterate from the point in the buffers until it converges, after ``max_iter`` QP
-        steps, or when the QP solver fails (its last iterate is no step to take: repeating
-        it from the same point fails the same way, at up to ``max_iter`` of its iterations)."""
-        iterations = qp_solves = 0
+        steps, or when the QP solver fails twice in a row. (The last iterate of a failed QP
+        is taken as the step: from a cold start it is often a good one. A second failure in a
+        row means the iterates are stuck where the QP solver cannot solve the QP; each failure
+        costs its full iteration cap.)"""
+        iterations = qp_solves = failed_in_a_row = 0
         while True:
             infeasibility, stationarity, objective, *_ = self._point()
             converged = infeasibility[0] <= self.tol_pr and stationarity[0] <= self.tol_du
@@ -109,10 +111,12 @@ class NewtonSqp:
             if predicted is None:
                 step, _, lam_g, lam_x = self._qp()
                 qp_solves += 1
-                if not self._qp.stats()["success"]:
+                failed_in_a_row = 0 if self._qp.stats()["success"] else failed_in_a_row + 1
+                if failed_in_a_row == 2:
                     return NewtonSqpResult(False, iterations, float(objective[0]), float(infeasibility[0]), qp_solves, qp_failed=True)
             else:
                 step, lam_g, lam_x = predicted
+                failed_in_a_row = 0
             self.x += step
             self.lam_x[:], self.lam_g[:] = lam_x, lam_g
             iterations += 1

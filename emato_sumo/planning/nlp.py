@@ -523,10 +523,10 @@ class EmatoNlp:
 # Iteration caps: warm-started solves take 1-3 SQP iterations of a few QP iterations each. On
 # the rare instances where the exact Hessian is far from convex (crawling at a few m/s, where
 # the fuel-per-distance term bends sharply; the sedan above 30 m/s on EUDC) qrqp can wander
-# for hundreds of iterations; with the caps, and the SQP ending at the first failed QP, such a
-# solve fails within tens of milliseconds and IPOPT, which handles non-convexity, takes over
-# (NYCC with the sedan and EMATO-V: 19.9 s -> 5.9 s of wall time, same result; EUDC with the
-# sedan and EMATO-V: 241 s -> 29 s, 614 -> 674 IPOPT rescues, fuel within 1e-9).
+# for hundreds of iterations; with the caps, and the SQP ending at the second failed QP in a
+# row, such a solve fails within tens of milliseconds and IPOPT, which handles non-convexity,
+# takes over (NYCC with the sedan and EMATO-V: 19.9 s -> 5.9 s of wall time, same result;
+# EUDC with the sedan and EMATO-V: 241 s -> 50 s, 615 -> 631 IPOPT rescues, fuel within 1e-10).
 SQP_MAX_ITER = 10
 # Stopping test of the SQP: relative infeasibility and absolute stationarity. At 1e-6 the
 # objective is within 5.4e-8 (relative) of IPOPT's at tol 1e-11 on the ACC variants,
