@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from emato_sumo.planning.nlp import QP_OPTIONS
 from emato_sumo.planning.newton_sqp import NewtonSqp
+from emato_sumo.planning.nlp import QP_OPTIONS
 
 
 def hyperbola_nlp() -> tuple[dict, ca.DM, ca.DM]:
