@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from emato_sumo.planning.newton_sqp import NewtonSqp
+from emato_sumo.planning.newton_sqp import ACCEPTANCE_WEIGHT, PROBE_INTERVAL, NewtonSqp
 from emato_sumo.planning.nlp import QP_OPTIONS
 
 
@@ -80,3 +80,21 @@ def test_two_failed_qps_in_a_row_end_the_solve() -> None:
     result = sqp.solve()
     assert not result.converged and result.qp_failed and result.status == "QP_Failed"
     assert result.qp_solves == 2 and result.iterations == 1
+
+
+def test_predictions_that_keep_failing_are_only_probed() -> None:
+    sqp, parameters = solver()
+    parameters[0] = 0.5
+    sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
+    assert sqp.solve().converged
+    sqp.acceptance = 0.0  # as after a long run of rejected predictions
+    iterations = qp_solves = 0
+    for k in range(PROBE_INTERVAL):
+        parameters[0] = 0.6 + 0.01 * k  # same active set: a probe is accepted
+        result = sqp.solve()
+        assert result.converged
+        iterations, qp_solves = iterations + result.iterations, qp_solves + result.qp_solves
+        if iterations < PROBE_INTERVAL:
+            assert qp_solves == iterations and sqp.acceptance == 0.0, "no prediction before the probe"
+    assert iterations >= PROBE_INTERVAL and qp_solves < iterations
+    assert sqp.acceptance >= 1 - (1 - ACCEPTANCE_WEIGHT) ** PROBE_INTERVAL, "an accepted probe stands for its interval"

@@ -39,6 +39,11 @@ def relative_violation(x: ca.SX, g: ca.SX, lbx: ca.SX, ubx: ca.SX, lbg: ca.DM, u
     return ca.mmax(excess)
 
 
+MIN_ACCEPTANCE = 0.6  # share of accepted predictions below which they are only probed
+ACCEPTANCE_WEIGHT = 0.05  # of the latest attempt in the running average
+PROBE_INTERVAL = 10  # iterations per attempt while the predictions are only probed
+
+
 @dataclass(frozen=True)
 class NewtonSqpResult:
     """How a solve ended: converged or not, after ``iterations`` QP steps (``qp_solves`` of
@@ -73,6 +78,8 @@ class NewtonSqp:
     def __init__(self, name: str, nlp: dict, lbg: ca.DM, ubg: ca.DM, parameters: np.ndarray, max_iter: int,
                  tol_pr: float, tol_du: float, qp_options: dict):
         self.max_iter, self.tol_pr, self.tol_du = max_iter, tol_pr, tol_du
+        self.acceptance = 1.0  # running share of predicted steps accepted (see _predicted_step)
+        self._skipped = 0
         x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
         lam_x, lam_g = ca.SX.sym("lam_x", x.numel()), ca.SX.sym("lam_g", g.numel())
         lbx, ubx = ca.SX.sym("lbx", x.numel()), ca.SX.sym("ubx", x.numel())
@@ -124,9 +131,25 @@ class NewtonSqp:
     def _predicted_step(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Step and multipliers on the active set the current multipliers mark, or ``None``
         when that is not the QP's solution (uncompiled, a singular system raises instead of
-        returning NaN: also ``None``)."""
+        returning NaN: also ``None``) or not tried.
+
+        A rejected prediction costs a QR solve on top of the QP, which costs about two thirds
+        of a warm qrqp solve: predicting pays off above about 60-70 % acceptance. The prediction is therefore tried while :attr:`acceptance`, a running
+        average over about ``1 / ACCEPTANCE_WEIGHT`` attempts, is at least
+        ``MIN_ACCEPTANCE``, and otherwise once in ``PROBE_INTERVAL`` iterations, which keeps
+        the average current (car following at steady speeds accepts about 87 %, weights that
+        favour fuel far above comfort, whose active set changes every step, about 14 %)."""
+        probing = self.acceptance < MIN_ACCEPTANCE
+        if probing and self._skipped < PROBE_INTERVAL - 1:
+            self._skipped += 1
+            return None
+        self._skipped = 0
         try:
             accepted, step, lam_g, lam_x = self._step()
+            verdict = bool(accepted[0])
         except RuntimeError:
-            return None
-        return (step, lam_g, lam_x) if accepted[0] else None
+            verdict = False
+        # A probe stands for the PROBE_INTERVAL iterations it samples.
+        weight = 1 - (1 - ACCEPTANCE_WEIGHT) ** PROBE_INTERVAL if probing else ACCEPTANCE_WEIGHT
+        self.acceptance += weight * (verdict - self.acceptance)
+        return (step, lam_g, lam_x) if verdict else None
