@@ -134,11 +134,13 @@ class NewtonSqp:
         returning NaN: also ``None``) or not tried.
 
         A rejected prediction costs a QR solve on top of the QP, which costs about two thirds
-        of a warm qrqp solve: predicting pays off above about 60-70 % acceptance. The prediction is therefore tried while :attr:`acceptance`, a running
-        average over about ``1 / ACCEPTANCE_WEIGHT`` attempts, is at least
-        ``MIN_ACCEPTANCE``, and otherwise once in ``PROBE_INTERVAL`` iterations, which keeps
-        the average current (car following at steady speeds accepts about 87 %, weights that
-        favour fuel far above comfort, whose active set changes every step, about 14 %)."""
+        of a warm qrqp solve (100 against 145 us here): predicting pays off above about 70 %
+        acceptance. The prediction is therefore tried while :attr:`acceptance`, a running
+        average over about ``1 / ACCEPTANCE_WEIGHT`` attempts, is at least ``MIN_ACCEPTANCE``
+        (0.6 leaves fewer steps to qrqp on HWFET than 0.7: 1 839 against 2 083 of 10 126),
+        and otherwise once in ``PROBE_INTERVAL`` iterations, which keeps the average current
+        (car following on HWFET accepts about 87 %; the ablation's "efficiency" weights, whose
+        active set changes nearly every step, about 14 %)."""
         probing = self.acceptance < MIN_ACCEPTANCE
         if probing and self._skipped < PROBE_INTERVAL - 1:
             self._skipped += 1
@@ -146,9 +148,9 @@ class NewtonSqp:
         self._skipped = 0
         try:
             accepted, step, lam_g, lam_x = self._step()
-            verdict = bool(accepted[0])
         except RuntimeError:
-            verdict = False
+            accepted = (0.0,)
+        verdict = bool(accepted[0])
         # A probe stands for the PROBE_INTERVAL iterations it samples.
         weight = 1 - (1 - ACCEPTANCE_WEIGHT) ** PROBE_INTERVAL if probing else ACCEPTANCE_WEIGHT
         self.acceptance += weight * (verdict - self.acceptance)
