@@ -126,7 +126,7 @@ class TabulatedProfile(SlopeProfile):
     def slope_rad(self, s_m: np.ndarray | float) -> np.ndarray:
         s = np.asarray(s_m, dtype=float)
         self._check_domain(s)
-        return np.interp(s, self.s_table_m, self.theta_table_rad)
+        return self.slope_rad_held(s)
 
     def slope_rad_held(self, s_m: np.ndarray | float) -> np.ndarray:
         """Slope [rad] at ``s_m`` [m], held at the end values outside ``[0, length_m]`` (the

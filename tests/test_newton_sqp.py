@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from emato_sumo.planning.newton_sqp import ACCEPTANCE_WEIGHT, PROBE_INTERVAL, NewtonSqp
+from emato_sumo.planning.newton_sqp import PROBE_INTERVAL, PROBE_WEIGHT, NewtonSqp
 from emato_sumo.planning.nlp import QP_OPTIONS
 
 
@@ -97,4 +97,4 @@ def test_predictions_that_keep_failing_are_only_probed() -> None:
         if iterations < PROBE_INTERVAL:
             assert qp_solves == iterations and sqp.acceptance == 0.0, "no prediction before the probe"
     assert iterations >= PROBE_INTERVAL and qp_solves < iterations
-    assert sqp.acceptance >= 1 - (1 - ACCEPTANCE_WEIGHT) ** PROBE_INTERVAL, "an accepted probe stands for its interval"
+    assert sqp.acceptance >= PROBE_WEIGHT, "an accepted probe stands for its interval"

@@ -42,6 +42,7 @@ def relative_violation(x: ca.SX, g: ca.SX, lbx: ca.SX, ubx: ca.SX, lbg: ca.DM, u
 MIN_ACCEPTANCE = 0.6  # share of accepted predictions below which they are only probed
 ACCEPTANCE_WEIGHT = 0.05  # of the latest attempt in the running average
 PROBE_INTERVAL = 10  # iterations per attempt while the predictions are only probed
+PROBE_WEIGHT = 1 - (1 - ACCEPTANCE_WEIGHT) ** PROBE_INTERVAL  # a probe stands for the iterations it samples
 
 
 @dataclass(frozen=True)
@@ -151,7 +152,5 @@ class NewtonSqp:
         except RuntimeError:
             accepted = (0.0,)
         verdict = bool(accepted[0])
-        # A probe stands for the PROBE_INTERVAL iterations it samples.
-        weight = 1 - (1 - ACCEPTANCE_WEIGHT) ** PROBE_INTERVAL if probing else ACCEPTANCE_WEIGHT
-        self.acceptance += weight * (verdict - self.acceptance)
+        self.acceptance += (PROBE_WEIGHT if probing else ACCEPTANCE_WEIGHT) * (verdict - self.acceptance)
         return (step, lam_g, lam_x) if verdict else None
