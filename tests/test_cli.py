@@ -67,11 +67,15 @@ def test_a_highway_run_past_the_road_end_is_refused(tmp_path: Path, capsys: pyte
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.sumo
+@pytest.mark.slow
 def test_networks_build_check_matches_the_committed_networks(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["networks", "build", "--check"]) == 0
     assert "8 of 8 networks" in capsys.readouterr().out
 
 
+@pytest.mark.sumo
+@pytest.mark.slow
 def test_networks_build_check_reports_a_stale_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["networks", "build", "--out", str(tmp_path)]) == 0
     (tmp_path / "three_lane_flat.net.xml").write_text("stale")

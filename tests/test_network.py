@@ -33,6 +33,7 @@ def test_all_standard_networks_committed():
     assert len(NETWORKS) == 8
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize(("kind", "name"), [("single_lane", "rolling"), ("three_lane", "steep")])
 def test_rebuild_is_byte_identical(tmp_path, kind, name):
     out = network.build_network(network.road_geometry(kind, road.named(name)), tmp_path / f"{kind}_{name}.net.xml")
@@ -45,6 +46,7 @@ def test_rebuild_is_byte_identical(tmp_path, kind, name):
     assert not list(tmp_path.glob("*.partial"))
 
 
+@pytest.mark.sumo
 def test_build_rejects_coarse_spacing(tmp_path):
     with pytest.raises(ValueError, match="spacing"):
         network.build_network(network.road_geometry("single_lane", road.named("flat")), tmp_path / "x.net.xml", spacing_m=10.0)
@@ -199,6 +201,7 @@ def drive(tmp_path: Path, kind: str, name: str, lane_index: int, steps: int, len
     return errors
 
 
+@pytest.mark.sumo
 def test_sumo_single_lane_rolling(tmp_path):
     errors = drive(tmp_path, "single_lane", "rolling", 0, 1000)  # 2 km at 20 m/s
     assert errors["network_vs_profile_rad"] < 1e-3
@@ -207,6 +210,7 @@ def test_sumo_single_lane_rolling(tmp_path):
     assert errors["xy_vs_frenet_m"] < 0.05
 
 
+@pytest.mark.sumo
 def test_sumo_three_lane_rolling_middle_lane(tmp_path):
     errors = drive(tmp_path, "three_lane", "rolling", 1, 350)  # 700 m, past the tightest bend (s ~ 625 m)
     assert errors["network_vs_profile_rad"] < 1e-3

@@ -57,6 +57,7 @@ def test_accuracy_is_100_minus_the_mean_absolute_percentage_error():
     assert polynomial.accuracy_pct(np.array([1.0, 2.0, 4.0]), np.array([1.1, 1.8, 4.0])) == pytest.approx(100 - 100 * (0.1 + 0.1 + 0) / 3)
 
 
+@pytest.mark.sumo
 def test_emissions_map_samples_one_class_on_a_small_grid():
     grid = sumo_map.Grid(v_mps=(0.0, 20.0, 5.0), a_mps2=(-1.0, 1.0, 0.5), slope_deg=(0.0, 2.0, 2.0))
     samples = sumo_map.emissions_map("HBEFA4/PC_petrol_Euro-4", 745.0, grid)
@@ -70,6 +71,7 @@ def test_emissions_map_samples_one_class_on_a_small_grid():
         sumo_map.emissions_map("HBEFA4/NOPE", 745.0, grid)
 
 
+@pytest.mark.sumo
 def test_fit_command_writes_a_vehicle_file_every_scenario_accepts(tmp_path: Path, capsys):
     out = tmp_path / "rigid_truck.yaml"
     code = main(["fit", "--emission-class", "HBEFA4/RT_le7.5t_Euro-VI_A-C", *TRUCK_ROAD_LOAD, "--length-m", "7.5", "--width-m", "2.4",
@@ -110,6 +112,8 @@ def test_the_eco_gear_policy_picks_the_highest_gear_that_can_serve(willans_csv: 
     np.testing.assert_allclose(rate[served], exact, rtol=1e-9)  # bilinear map, bilinear interpolation: exact
 
 
+@pytest.mark.sumo
+@pytest.mark.slow
 def test_fit_command_from_an_engine_map_writes_the_figure(tmp_path: Path, willans_csv: Path, capsys):
     out, figure = tmp_path / "willans.yaml", tmp_path / "willans.png"
     code = main(["fit", "--engine-map", str(willans_csv), *TRUCK_ROAD_LOAD, "--gear-ratios", ",".join(map(str, GEARS)),
@@ -168,6 +172,8 @@ def test_fuel_cut_accounting_continues_the_polynomial_to_a_floor_of_zero():
     np.testing.assert_allclose(cut.executed_fuel_rate(v[:1], a[:1], slope[:1]), truck.executed_fuel_rate(v[:1], a[:1], slope[:1]))
 
 
+@pytest.mark.sumo
+@pytest.mark.slow
 def test_planning_with_a_fitted_class_and_scoring_with_sumo_agree(tmp_path: Path):
     """Issue item: the planner model's fuel and SUMO's fuel of the same trajectory agree."""
     from emato_sumo import scenario

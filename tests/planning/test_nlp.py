@@ -182,6 +182,7 @@ def test_safe_speed_stops_the_ego_the_standstill_gap_behind_the_leader(truck) ->
     assert following.speed_mps(0, 100.0) == 0.0  # no room: stand still
 
 
+@pytest.mark.slow
 def test_acc_fallback_brakes_for_a_stopping_leader_and_keeps_the_standstill_gap() -> None:
     """EMATO-B's exact end target is out of reach here, so every plan is a fallback; at 27 m/s,
     110 m behind a leader braking from 12 m/s to a stop, they must stop the ego d_min behind."""
@@ -229,6 +230,7 @@ def test_unknown_solver_is_rejected(truck) -> None:
         EmatoNlp(truck, Variant.R, N, DT, "snopt")
 
 
+@pytest.mark.slow
 def test_compiled_functions_give_the_same_solution(truck, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("EMATO_CACHE", str(tmp_path))
     inst = NlpInstance(start=EgoState(0.0, 15.0, 0.0), slope_rad=SLOPE(np.linspace(0, 29, 20)), weights=WEIGHTS,

@@ -12,6 +12,8 @@ from emato_sumo import network, road, scenario
 from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
 from emato_sumo.run import execute_file
 
+pytestmark = [pytest.mark.sumo, pytest.mark.slow]
+
 ALGORITHMS = ("QF-V", "QF-M", "QF-E", "EMATO-FV", "EMATO-FM", "EMATO-FE")
 
 

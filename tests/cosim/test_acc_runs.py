@@ -13,6 +13,8 @@ from emato_sumo.__main__ import main
 from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
 from emato_sumo.run import execute_file
 
+pytestmark = pytest.mark.sumo
+
 DT = 0.1
 
 
