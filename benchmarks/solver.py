@@ -31,12 +31,13 @@ from emato_sumo.planning.longitudinal import bounded_rollout, execute_first_step
 from emato_sumo.planning.nlp import NlpInstance, SOLVERS, Variant
 from emato_sumo.planning.png import EmatoPng, Segment
 from emato_sumo.planning.polynomials import quintic
-from emato_sumo.planning.types import EgoState, ObjectiveWeights, constant_acceleration_prediction
+from emato_sumo.planning.types import EgoState, constant_acceleration_prediction
+from emato_sumo.planning.weights import PRESETS
 
 DT = 0.1
-ACC_WEIGHTS = ObjectiveWeights(0.0, 14.51, 14.51, 1.16, 38.91)
-HOLISTIC = ObjectiveWeights(0.0, 9.51, 9.51, 1.16, 38.91)
-PNG_WEIGHTS = ObjectiveWeights(0.0, 1e-4, 1e-4, 1e-4, 35.0)
+ACC_WEIGHTS = PRESETS["acc_2024"]
+HOLISTIC = PRESETS["holistic"]
+PNG_WEIGHTS = PRESETS["png"]
 
 
 def leader_state(t: float) -> tuple[float, float, float]:

@@ -39,7 +39,7 @@ from emato_sumo.planning.png import (
     cruise_plan,
     energy_quintic,
 )
-from emato_sumo.planning.types import ObjectiveWeights
+from emato_sumo.planning.weights import ObjectiveWeights
 from emato_sumo.results import (
     SUMMARY_COLUMNS,
     concatenate_summaries,
@@ -102,7 +102,7 @@ def vehicle_type(model: VehicleModel, type_id: str, car_following: str = "Krauss
 
 def weights_of(scenario: Scenario) -> ObjectiveWeights:
     """The scenario's objective weights as the planners take them."""
-    return ObjectiveWeights(*scenario.weights.values())
+    return ObjectiveWeights(**scenario.weights.model_dump(exclude={"preset"}))
 
 
 def window_of(scenario: Scenario, profile: cycles.LeaderProfile) -> cycles.LeaderProfile:

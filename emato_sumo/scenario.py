@@ -17,7 +17,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import re
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -27,6 +27,9 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from emato_sumo import cycles, road, vehicles
 from emato_sumo.config import KeyedValueError, StrictModel, read_yaml, validation_error
 from emato_sumo.errors import InputError
+from emato_sumo.planning.weights import PRESETS as WEIGHT_PRESETS
+from emato_sumo.planning.weights import WEIGHT_NAMES
+from emato_sumo.planning.weights import preset as weight_preset
 
 KINDS = ("acc", "png", "frenet")
 ALGORITHMS: dict[str, tuple[str, ...]] = {
@@ -37,19 +40,8 @@ ALGORITHMS: dict[str, tuple[str, ...]] = {
 DEFAULT_ALGORITHM = {"acc": "EMATO-R", "png": "EMATO", "frenet": "EMATO-FM"}
 DEFAULT_STOP_DISTANCE_M = {"acc": None, "png": 900.0, "frenet": 2200.0}
 
-# Objective weights (w_v, w_a, w_b, w_j, w_f) of the paper and the reference (METHOD.md
-# decisions 9, 11, 12, 15). ``frenet_2024`` depends on the vehicle.
-WEIGHT_PRESETS: dict[str, tuple[float, float, float, float, float] | dict[str, tuple[float, ...]]] = {
-    "holistic": (0.0, 9.51, 9.51, 1.16, 38.91),
-    "acc_2024": (0.0, 14.51, 14.51, 1.16, 38.91),
-    "jerk": (0.0, 0.0, 0.0, 1.16, 0.0),
-    "general": (0.0, 9.51, 9.51, 1.16, 0.0),
-    "efficiency": (0.0, 0.0, 0.0, 0.0, 1.0),
-    "png": (0.0, 1e-4, 1e-4, 1e-4, 35.0),
-    "frenet_2024": {"truck": (0.0, 5.0, 5.0, 0.1, 10.0), "sedan": (0.0, 5.0, 5.0, 0.1, 2.0)},
-}
 DEFAULT_WEIGHTS = {"acc": "acc_2024", "png": "png", "frenet": "holistic"}
-WEIGHT_NAMES = ("w_v", "w_a", "w_b", "w_j", "w_f")
+
 
 class Weights(StrictModel):
     """Objective weights: speed tracking, acceleration, brake, jerk, fuel efficiency."""
@@ -80,14 +72,11 @@ def resolve_weights(value: Any, vehicle_name: str, default_preset: str) -> dict[
     if preset is None:
         return value
     name = str(preset).lower()
-    if name not in WEIGHT_PRESETS:
-        raise KeyedValueError("weights.preset", f"unknown weight preset {preset!r}: allowed {', '.join(WEIGHT_PRESETS)}")
-    table = WEIGHT_PRESETS[name]
-    if isinstance(table, dict):
-        if vehicle_name not in table:
-            raise KeyedValueError("weights.preset", f"{name!r} is defined for the vehicles {', '.join(table)} only, not {vehicle_name!r}")
-        table = table[vehicle_name]
-    return {**dict(zip(WEIGHT_NAMES, table)), **value, "preset": name}
+    try:
+        table = weight_preset(name, vehicle_name)
+    except KeyError as exc:
+        raise KeyedValueError("weights.preset", exc.args[0]) from None
+    return {**asdict(table), **value, "preset": name}
 
 
 class AccSettings(StrictModel):

@@ -39,7 +39,8 @@ from emato_sumo.planning.frenet import (
 )
 from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
 from emato_sumo.planning.polynomials import Polynomial
-from emato_sumo.planning.types import EgoState, ObjectiveWeights
+from emato_sumo.planning.types import EgoState
+from emato_sumo.planning.weights import ObjectiveWeights
 
 log = logging.getLogger(__name__)
 

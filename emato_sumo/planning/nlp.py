@@ -59,7 +59,8 @@ from emato_sumo.planning.newton_sqp import (
     NewtonSqpResult,
     relative_violation,
 )
-from emato_sumo.planning.types import EgoState, ObjectiveWeights, Plan
+from emato_sumo.planning.types import EgoState, Plan
+from emato_sumo.planning.weights import ObjectiveWeights
 from emato_sumo.vehicles import VehicleModel, transition
 
 log = logging.getLogger(__name__)

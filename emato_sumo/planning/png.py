@@ -28,7 +28,8 @@ from emato_sumo.planning.longitudinal import (
 )
 from emato_sumo.planning.nlp import NlpInstance, Variant
 from emato_sumo.planning.polynomials import quintic
-from emato_sumo.planning.types import EgoState, ObjectiveWeights, Plan
+from emato_sumo.planning.types import EgoState, Plan
+from emato_sumo.planning.weights import ObjectiveWeights
 from emato_sumo.vehicles import VehicleModel
 
 

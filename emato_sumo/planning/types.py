@@ -17,21 +17,6 @@ class EgoState:
 
 
 @dataclass(frozen=True)
-class ObjectiveWeights:
-    """EMATO objective weights, named as in the paper: ``w = (w_v, w_a, w_b, w_j, w_f)``."""
-
-    w_v: float = 0.0
-    w_a: float = 0.0
-    w_b: float = 0.0
-    w_j: float = 0.0
-    w_f: float = 0.0
-
-    def as_tuple(self) -> tuple[float, float, float, float, float]:
-        """``(w_v, w_a, w_b, w_j, w_f)``."""
-        return (self.w_v, self.w_a, self.w_b, self.w_j, self.w_f)
-
-
-@dataclass(frozen=True)
 class Prediction:
     """A predicted vehicle over the horizon: positions [m], speeds [m/s], accelerations [m/s^2].
 
