@@ -7,7 +7,6 @@ the file, the key path and what is allowed.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -95,8 +94,3 @@ def parse(model: type[ModelT], data: Any, source: object, prefix: str = "") -> M
         return model.model_validate(data)
     except ValidationError as exc:
         raise validation_error(exc, source, prefix) from None
-
-
-def cache_root() -> Path:
-    """Folder for generated files reused across runs: ``$EMATO_CACHE``, else ``~/.cache/emato_sumo``."""
-    return Path(os.environ.get("EMATO_CACHE", Path.home() / ".cache" / "emato_sumo"))

@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo.config import cache_root
+from emato_sumo.io import atomic_path, cache_dir
 from emato_sumo.errors import InputError
 
 logger = logging.getLogger(__name__)
@@ -420,14 +420,12 @@ def _cached_mat_array(path: Path) -> np.ndarray:
     before (keyed by a hash of its bytes): reading it needs scipy.io, a quarter of a second
     of imports that a run with a cached cycle does without."""
     content = path.read_bytes()
-    cached = cache_root() / "cycles" / f"{path.stem}_{hashlib.sha256(content).hexdigest()[:20]}.npy"
+    cached = cache_dir("cycles") / f"{path.stem}_{hashlib.sha256(content).hexdigest()[:20]}.npy"
     if cached.is_file():
         return np.load(cached)
     arr = _read_mat_array(path)
-    cached.parent.mkdir(parents=True, exist_ok=True)
-    partial = cached.with_name(f"{cached.stem}.{os.getpid()}.partial.npy")
-    np.save(partial, arr)
-    os.replace(partial, cached)
+    with atomic_path(cached) as partial, partial.open("wb") as file:
+        np.save(file, arr)
     return arr
 
 

@@ -7,14 +7,10 @@ it, the fuel rate at its start (decision 2) and ``fuel_ml``, the fuel used befor
 ego, with the paper's metrics (METHOD.md 1.5): distance and fuel between the first and the
 last recorded sample, mpg from their ratio, average speed = distance / duration,
 ``mean_sq_jerk`` = mean of jerk^2, ``rms_jerk`` its square root.
-
-Files are written to a temporary name and renamed, so a killed run never leaves a
-half-written CSV that looks complete.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -40,24 +36,6 @@ M_PER_MILE = 1609.344
 def mpg(distance_m: float, fuel_ml: float) -> float:
     """Miles per US gallon: ``(distance / fuel) * 3785.41178 / 1609.344`` (NaN without fuel)."""
     return distance_m / fuel_ml * ML_PER_GALLON / M_PER_MILE if fuel_ml > 0 else float("nan")
-
-
-def write_csv_atomic(frame: pd.DataFrame, path: Path) -> Path:
-    """Write ``frame`` to ``path`` via a temporary file in the same folder, then rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    frame.to_csv(partial, index=False)
-    os.replace(partial, path)
-    return path
-
-
-def write_text_atomic(text: str, path: Path) -> Path:
-    """Write ``text`` to ``path`` via a temporary file, then rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    partial.write_text(text)
-    os.replace(partial, path)
-    return path
 
 
 def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_g_per_l: float) -> dict[str, float]:

@@ -40,13 +40,8 @@ from emato_sumo.planning.png import (
     energy_quintic,
 )
 from emato_sumo.planning.weights import ObjectiveWeights
-from emato_sumo.results import (
-    SUMMARY_COLUMNS,
-    concatenate_summaries,
-    ego_summary,
-    write_csv_atomic,
-    write_text_atomic,
-)
+from emato_sumo.io import write_csv_atomic, write_text_atomic
+from emato_sumo.results import SUMMARY_COLUMNS, concatenate_summaries, ego_summary
 from emato_sumo.scenario import Run, Scenario, ScenarioFile
 from emato_sumo.vehicles import VehicleModel
 

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from emato_sumo.energy.engine_map import EngineMap
 from emato_sumo.energy.polynomial import FuelFit
+from emato_sumo.io import atomic_path
 
 
 def plot_fit(path: Path, v_mps: np.ndarray, a_traction_mps2: np.ndarray, rate_mlps: np.ndarray, fuel_fit: FuelFit,
@@ -46,10 +46,7 @@ def plot_fit(path: Path, v_mps: np.ndarray, a_traction_mps2: np.ndarray, rate_ml
         shown = ax.scatter(v_mps, a_traction_mps2, c=gear + 1, s=6, cmap="viridis")
         figure.colorbar(shown, ax=ax, label="gear")
         ax.set(xlabel="v [m/s]", ylabel="a_t [m/s²]", title="ECO gear")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    figure.savefig(partial, dpi=120, format="png")
+    with atomic_path(path) as partial:
+        figure.savefig(partial, dpi=120, format="png")
     plt.close(figure)
-    os.replace(partial, path)
-    return path
+    return Path(path)

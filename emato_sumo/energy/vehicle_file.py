@@ -8,7 +8,7 @@ import yaml
 
 from emato_sumo.energy.polynomial import FuelFit
 from emato_sumo.errors import InputError
-from emato_sumo.results import write_text_atomic
+from emato_sumo.io import write_text_atomic
 from emato_sumo.vehicles import (
     FitReport,
     FuelPolynomial,

@@ -22,16 +22,16 @@ from pathlib import Path
 
 import casadi as ca
 
-from emato_sumo.config import cache_root
+from emato_sumo.io import atomic_path, cache_dir
 
 log = logging.getLogger(__name__)
 
 COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
 
 
-def cache_dir() -> Path:
+def library_dir() -> Path:
     """Folder of the compiled libraries."""
-    return cache_root() / "nlp"
+    return cache_dir("nlp")
 
 
 def compilation_enabled() -> bool:
@@ -61,7 +61,7 @@ def library_key(functions: list[ca.Function]) -> str:
 def _library(functions: list[ca.Function]) -> Path | None:
     """The cached shared library of ``functions``, generated and compiled on a cache miss;
     ``None`` when the compiler fails."""
-    target = cache_dir() / f"nlp_{library_key(functions)}.so"
+    target = library_dir() / f"nlp_{library_key(functions)}.so"
     if target.is_file():
         return target
     with tempfile.TemporaryDirectory(prefix="emato_cg_") as work:
@@ -69,19 +69,12 @@ def _library(functions: list[ca.Function]) -> Path | None:
         generator = ca.CodeGenerator(source.name, {"with_header": False})
         for function in functions:
             generator.add(function)
-        previous = os.getcwd()
-        os.chdir(work)  # CasADi writes generated code into the working directory
-        try:
-            generator.generate()
-        finally:
-            os.chdir(previous)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        partial = target.with_suffix(f".{os.getpid()}.partial")
+        generator.generate(f"{work}{os.sep}")  # the prefix: the folder the C file goes to
         log.info("compiling NLP functions (%d kB of C) to %s", source.stat().st_size // 1024, target)
-        result = subprocess.run(["gcc", *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True)
-        if result.returncode != 0:
-            log.warning("compiling the NLP functions failed, using them uncompiled: %s", result.stderr.strip()[:500])
-            partial.unlink(missing_ok=True)
+        try:
+            with atomic_path(target) as partial:
+                subprocess.run(["gcc", *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True, check=True)
+        except subprocess.CalledProcessError as exc:
+            log.warning("compiling the NLP functions failed, using them uncompiled: %s", exc.stderr.strip()[:500])
             return None
-        os.replace(partial, target)
         return target
