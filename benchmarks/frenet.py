@@ -22,14 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from emato_sumo import network, road, vehicles
-from emato_sumo.planning.frenet import (
-    FrenetConfig,
-    FrenetState,
-    QuinticFrenetPlanner,
-    candidate_trajectory,
-    lane_keeping_forecast,
-)
-from emato_sumo.scenario import PAPER_TRAFFIC
+from emato_sumo.kinds.frenet import PAPER_TRAFFIC
+from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner, candidate_trajectory, lane_keeping_forecast
+from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.planning.types import Horizon
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,8 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def candidate_timing(steps: int) -> dict:
     geometry = network.road_geometry("three_lane", road.named("rolling"))
     lane = network.lane_slope_profile(network.network_path("three_lane", "rolling"), network.reference_lane_id("three_lane"))
-    config = FrenetConfig()
-    planner = QuinticFrenetPlanner(vehicles.load("truck"), geometry, lane.slope_rad, "QF-M", config)
+    config, horizon = FrenetSettings(), Horizon.spanning(5.0, 0.1)
+    planner = QuinticFrenetPlanner(vehicles.load("truck"), geometry, lane.slope_rad, "QF-M", config, horizon)
     s0 = np.concatenate([lane_.first_s_m + lane_.spacing_m * np.arange(lane_.count) for lane_ in PAPER_TRAFFIC])
     d = np.concatenate([np.full(lane_.count, geometry.lane_offsets_m[lane_.lane]) for lane_ in PAPER_TRAFFIC])
     v = np.concatenate([np.full(lane_.count, lane_.speed_kmh / 3.6) for lane_ in PAPER_TRAFFIC])
@@ -46,8 +42,8 @@ def candidate_timing(steps: int) -> dict:
     state = FrenetState(100.0, config.v_desired_mps, 0.0, 0.0)
     times, counts = [], []
     for k in range(steps):
-        traffic = lane_keeping_forecast(ids, s0 + v * k * config.dt_s, d, v, np.full(len(ids), 4.5), np.full(len(ids), 2.0),
-                                        geometry, lane.slope_rad, config.n, config.dt_s)
+        traffic = lane_keeping_forecast(ids, s0 + v * k * horizon.dt_s, d, v, np.full(len(ids), 4.5), np.full(len(ids), 2.0),
+                                        geometry, lane.slope_rad, horizon.n, horizon.dt_s)
         started = time.perf_counter()
         choice = planner.choose(state, traffic)
         times.append(1e3 * (time.perf_counter() - started))
@@ -55,7 +51,7 @@ def candidate_timing(steps: int) -> dict:
         if choice.index is not None:
             state = candidate_trajectory(choice.candidates, choice.index).state(1)
         else:
-            state = FrenetState(state.s_m + state.s_dot_mps * config.dt_s, state.s_dot_mps, 0.0, state.d_m)
+            state = FrenetState(state.s_m + state.s_dot_mps * horizon.dt_s, state.s_dot_mps, 0.0, state.d_m)
     return {"steps": steps, "candidates_median": int(np.median(counts)), "candidates_max": int(np.max(counts)),
             "generate_check_ms_median": float(np.median(times)), "generate_check_ms_p95": float(np.percentile(times, 95))}
 

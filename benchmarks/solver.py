@@ -25,13 +25,15 @@ import time
 import numpy as np
 
 from emato_sumo import road, vehicles
-from emato_sumo.planning.acc import AccSpacing, EmatoAcc
+from emato_sumo.planning.acc import EmatoAcc
 from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import bounded_rollout, execute_first_step, plan_from_motion, sample_polynomial
 from emato_sumo.planning.nlp import NlpInstance, SOLVERS, Variant
-from emato_sumo.planning.png import EmatoPng, Segment
+from emato_sumo.planning.png import EmatoPng
+from emato_sumo.planning.settings import AccSettings, PngSettings
+from emato_sumo.planning.solver_settings import SolverSettings
 from emato_sumo.planning.polynomials import quintic
-from emato_sumo.planning.types import EgoState, constant_acceleration_prediction
+from emato_sumo.planning.types import EgoState, Horizon, constant_acceleration_prediction
 from emato_sumo.planning.weights import PRESETS
 
 DT = 0.1
@@ -84,20 +86,20 @@ class Record:
 
 
 def acc_loop(vehicle, algorithm: str, solver: str, steps: int, compare: bool) -> dict:
-    planner = EmatoAcc(vehicle, algorithm, AccSpacing(), ACC_WEIGHTS, 50, DT, solver)
+    planner = EmatoAcc(vehicle, Variant(algorithm), AccSettings(), ACC_WEIGHTS, Horizon(50, DT), SolverSettings(method=solver))
     slope = road.named("rolling").slope_rad
     record = Record()
     ego, a_prev = EgoState(47.5, 15.0, 0.0), None
     for step in range(steps):
-        leader = constant_acceleration_prediction(*leader_state(step * DT), planner.n + 1, DT)
+        leader = constant_acceleration_prediction(*leader_state(step * DT), planner.horizon.n + 1, DT)
         inst = planner.instance(ego, leader, slope)
-        warm = planner.planner.nlp.warm_start
-        plan = planner.plan(ego, leader, slope, inst)
+        warm = planner.emato.nlp.warm_start
+        plan = planner.plan(ego, leader, slope)
         record.ms.append(plan.solve_ms)
         record.iters.append(plan.iterations)
         record.fallbacks += plan.fallback
         if compare:
-            record.compare(planner.planner.nlp, inst, warm, plan)
+            record.compare(planner.emato.nlp, inst, warm, plan)
         ego, a_prev, _ = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
     return record.summary()
 
@@ -127,13 +129,12 @@ def frenet_loop(vehicle, solver: str, steps: int, compare: bool) -> dict:
 
 def png_loop(vehicle, solver: str, segments: int, compare: bool) -> dict:
     """Six 150 m segments at 20 m/s on the flat road, each planned once (cold, from CC)."""
-    segment = Segment(150.0, 20.0)
-    planner = EmatoPng(vehicle, segment, PNG_WEIGHTS, DT, solver)
+    planner = EmatoPng(vehicle, PngSettings(v_desired_mps=20.0, segment_m=150.0), PNG_WEIGHTS, DT, SolverSettings(method=solver))
     flat = road.named("flat").slope_rad
     record = Record()
     start = EgoState(0.0, 20.0, 0.0)
     for _ in range(segments):
-        plan = planner.plan(start, flat)
+        plan = planner.plan_segment(start, flat)
         record.ms.append(plan.solve_ms)
         record.iters.append(plan.iterations)
         record.fallbacks += plan.fallback

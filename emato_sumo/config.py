@@ -62,7 +62,7 @@ def key_path(loc: tuple[Any, ...]) -> str:
 
 def _describe(error: dict[str, Any]) -> str:
     kind = error["type"]
-    if kind == "extra_forbidden":
+    if kind in ("extra_forbidden", "unexpected_keyword_argument"):
         return "unknown key"
     if kind == "missing":
         return "required key is missing"

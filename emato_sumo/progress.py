@@ -24,7 +24,7 @@ class _StepBar:
     """A tqdm bar over simulated time, advanced once per step."""
 
     def __init__(self, run: Run, index: int, total: int):
-        steps = expected_steps(run.scenario)
+        steps = expected_steps(run)
         self._bar = tqdm(total=steps, desc=f"[{index}/{total}] {run.run_id}", unit="step", file=sys.stderr, leave=False, disable=None, dynamic_ncols=True)
 
     def __call__(self, k: int) -> None:

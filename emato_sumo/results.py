@@ -11,11 +11,19 @@ last recorded sample, mpg from their ratio, average speed = distance / duration,
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+
+from emato_sumo.planning.types import SlopeLookup
+from emato_sumo.vehicles import VehicleModel
+
+if TYPE_CHECKING:
+    from emato_sumo.cosim.controllers import Controller
+    from emato_sumo.cosim.loop import Observations
 
 TIMESERIES_COLUMNS = (
     "run_id", "cycle", "time_s", "vehicle_id", "role", "algorithm", "lane_index", "s_m", "d_m", "x_m", "y_m", "z_m",
@@ -36,6 +44,35 @@ M_PER_MILE = 1609.344
 def mpg(distance_m: float, fuel_ml: float) -> float:
     """Miles per US gallon: ``(distance / fuel) * 3785.41178 / 1609.344`` (NaN without fuel)."""
     return distance_m / fuel_ml * ML_PER_GALLON / M_PER_MILE if fuel_ml > 0 else float("nan")
+
+
+def timeseries_frame(observed: Observations, controllers: Sequence[Controller], vehicle: VehicleModel, slope: SlopeLookup,
+                     cycle: str, run_id: str = "") -> pd.DataFrame:
+    """The output contract's rows (:data:`TIMESERIES_COLUMNS`) from the loop's observations,
+    with the shared physics.
+
+    Acceleration = SUMO's realised speed change over the step; jerk = its change (0 first);
+    fuel rate at the start of the step by the vehicle's executed-motion accounting
+    (``a_t = max(0, a + a_r)`` and the idle clamp, or the fuel cut of fitted SUMO classes);
+    ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2).
+    """
+    frames = []
+    dt = observed.dt_s
+    for c in controllers:
+        data = pd.DataFrame.from_records(observed.records[c.vehicle_id])
+        v = data["v_mps"].to_numpy()
+        a = (data["v_next_mps"].to_numpy() - v) / dt
+        theta = slope(data["s_m"].to_numpy())
+        a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
+        rate = vehicle.executed_fuel_rate(v, a, theta)
+        data = data.assign(
+            run_id=run_id, cycle=cycle, time_s=np.round(data["time_s"], 9), vehicle_id=c.vehicle_id, role=c.role,
+            algorithm=c.algorithm, a_mps2=a, jerk_mps3=np.concatenate(([0.0], np.diff(a) / dt)), a_traction_mps2=a_t,
+            a_brake_mps2=a_b, a_resist_mps2=a_r, slope_rad=theta, fuel_rate_mlps=rate,
+            fuel_ml=np.concatenate(([0.0], np.cumsum(rate[:-1] * dt))),
+        )
+        frames.append(data[list(TIMESERIES_COLUMNS)])
+    return pd.concat(frames, ignore_index=True)
 
 
 def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_g_per_l: float) -> dict[str, float]:

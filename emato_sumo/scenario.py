@@ -1,61 +1,57 @@
 """Scenario files: YAML -> validated, fully resolved :class:`Scenario` objects and sweeps.
 
-A scenario file describes one study: its kind (``acc`` car following behind a drive-cycle
-leader, ``png`` pulse-and-glide cruise, ``frenet`` three-lane highway with traffic), the
-vehicle, the slope profile, the algorithm and its settings. A ``sweep:`` block maps scenario
-keys (dotted paths such as ``acc.d_min_m``) to lists of values; the scenario then stands for
-the Cartesian product of those values, one run each. Values may be named presets (a vehicle,
-a slope profile, a weight set).
+A scenario file describes one study: its kind (a :data:`~emato_sumo.kinds.KINDS` entry:
+``acc`` car following behind a drive-cycle leader, ``png`` pulse-and-glide cruise,
+``frenet`` three-lane highway with traffic), the vehicle, the slope profile, the algorithm
+and its settings. The schema derives from the registry: each kind contributes its settings
+block (``acc:``, ``png:``, ``frenet:``: the planners' settings dataclasses, which own the
+defaults), its other blocks (``traffic:``), its top-level keys (``cycle``, ``window``) and its
+defaults. A ``sweep:`` block maps scenario keys (dotted paths such as ``acc.d_min_m``) to
+lists of values; the scenario then stands for the Cartesian product of those values, one run
+each. Values may be named presets (a vehicle, a slope profile, a weight set).
 
 Every key is checked: unknown keys are errors, and errors name the file, the key path and
 what is allowed. :func:`load` applies ``--set key.path=value`` overrides (the value parsed as
-YAML) before validation; :meth:`Scenario.resolved` writes every default out.
+YAML) before validation and runs every check that needs no simulation (the kind's own
+included), so ``validate`` and ``run`` reject the same inputs; :meth:`Scenario.resolved`
+writes every default out.
 """
 
 from __future__ import annotations
 
 import hashlib
 import itertools
+import math
 import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Optional
 
 import yaml
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, TypeAdapter, ValidationError, create_model, field_validator, model_validator
+from pydantic import with_config
 
 from emato_sumo import cycles, road, vehicles
 from emato_sumo.config import KeyedValueError, StrictModel, read_yaml, validation_error
 from emato_sumo.errors import InputError
+from emato_sumo.kinds import KINDS
+from emato_sumo.planning.settings import SETTINGS_CONFIG
+from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.planning.types import Horizon
 from emato_sumo.planning.weights import PRESETS as WEIGHT_PRESETS
-from emato_sumo.planning.weights import WEIGHT_NAMES
+from emato_sumo.planning.weights import WEIGHT_NAMES, ObjectiveWeights
 from emato_sumo.planning.weights import preset as weight_preset
+from emato_sumo.vehicles import VehicleModel
 
-KINDS = ("acc", "png", "frenet")
-ALGORITHMS: dict[str, tuple[str, ...]] = {
-    "acc": ("Quintic", "EMATO-B", "EMATO-R", "EMATO-V", "SUMO-IDM", "SUMO-ACC"),
-    "png": ("CC", "Quintic-E", "EMATO"),
-    "frenet": ("QF-V", "QF-M", "QF-E", "EMATO-FV", "EMATO-FM", "EMATO-FE"),
-}
-DEFAULT_ALGORITHM = {"acc": "EMATO-R", "png": "EMATO", "frenet": "EMATO-FM"}
-DEFAULT_STOP_DISTANCE_M = {"acc": None, "png": 900.0, "frenet": 2200.0}
-
-DEFAULT_WEIGHTS = {"acc": "acc_2024", "png": "png", "frenet": "holistic"}
+DEFAULT_VEHICLE = "truck"
 
 
-class Weights(StrictModel):
-    """Objective weights: speed tracking, acceleration, brake, jerk, fuel efficiency."""
+@with_config(SETTINGS_CONFIG)
+@dataclass(frozen=True)
+class Weights(ObjectiveWeights):
+    """The ``weights:`` block: the objective weights and the preset they came from."""
 
-    preset: str | None = Field(default=None, description="the named set the values came from")
-    w_v: float = Field(default=0.0, ge=0)
-    w_a: float = Field(default=0.0, ge=0)
-    w_b: float = Field(default=0.0, ge=0)
-    w_j: float = Field(default=0.0, ge=0)
-    w_f: float = Field(default=0.0, ge=0)
-
-    def values(self) -> tuple[float, float, float, float, float]:
-        """``(w_v, w_a, w_b, w_j, w_f)``."""
-        return (self.w_v, self.w_a, self.w_b, self.w_j, self.w_f)
+    preset: Optional[str] = None
 
 
 def resolve_weights(value: Any, vehicle_name: str, default_preset: str) -> dict[str, Any]:
@@ -79,192 +75,108 @@ def resolve_weights(value: Any, vehicle_name: str, default_preset: str) -> dict[
     return {**asdict(table), **value, "preset": name}
 
 
-class AccSettings(StrictModel):
-    """Car following behind a drive-cycle leader (METHOD.md decision 9)."""
-
-    d_min_m: float = Field(default=30.0, gt=0, description="minimum gap, also the ACC spacing offset")
-    d_max_m: float = Field(default=200.0, gt=0, description="the gap stays below d_min + d_max")
-    time_headway_s: float = Field(default=1.5, ge=0)
-    end_relax_m: float = Field(default=30.0, ge=0, description="EMATO-R end-position tolerance")
-    initial_gap_m: float | Literal["paper"] = Field(
-        default="paper", description="gap at the start; 'paper' = the reference's effective gap per cycle"
-    )
-    speed_tracking_weight: float | None = Field(
-        default=None, ge=0, description="EMATO-V's w_v; null = 0.01 w_j as the reference"
-    )
-    platoon_size: int = Field(default=1, ge=1, le=50, description="egos in a row behind the leader")
-
-    @field_validator("initial_gap_m")
-    @classmethod
-    def _positive_gap(cls, value: float | str) -> float | str:
-        if not isinstance(value, str) and value <= 0:
-            raise ValueError("must be positive or 'paper'")
-        return value
-
-
-class PngSettings(StrictModel):
-    """Pulse-and-glide cruise on a flat road (METHOD.md decision 12)."""
-
-    v_desired_mps: float = Field(default=20.0, gt=0)
-    segment_m: float = Field(default=150.0, gt=0, description="replanning interval")
-    duration_factors: tuple[float, float] = Field(
-        default=(0.9, 1.5), description="Quintic-E end times span these multiples of segment/v_desired"
-    )
-    duration_step_s: float = Field(default=0.1, gt=0)
-    emato_jerk_max_mps3: float = Field(default=2.0, gt=0)
-    emato_accel_bounds_mps2: tuple[float, float] = (-5.0, 5.0)
-
-
-class TrafficLane(StrictModel):
-    """A lane of evenly spaced traffic vehicles."""
-
-    lane: int = Field(ge=0)
-    speed_kmh: float = Field(gt=0)
-    first_s_m: float = Field(ge=0)
-    spacing_m: float = Field(gt=0)
-    count: int = Field(ge=0)
-
-
-PAPER_TRAFFIC = (
-    TrafficLane(lane=0, speed_kmh=50.0, first_s_m=0.0, spacing_m=70.0, count=26),
-    TrafficLane(lane=1, speed_kmh=56.0, first_s_m=30.0, spacing_m=90.0, count=20),
-    TrafficLane(lane=2, speed_kmh=60.0, first_s_m=40.0, spacing_m=70.0, count=26),
-)
-
-
-class Traffic(StrictModel):
-    """Traffic on the highway: constant speed in lane (the paper) or SUMO's own models."""
-
-    model: Literal["constant", "sumo"] = "constant"
-    seed: int = 42
-    vehicle_length_m: float = Field(default=4.5, gt=0)
-    vehicle_width_m: float = Field(default=2.0, gt=0)
-    lanes: tuple[TrafficLane, ...] = PAPER_TRAFFIC
-
-
-class FrenetSettings(StrictModel):
-    """The Frenet highway planner (METHOD.md 4.5, 6, decisions 13-15)."""
-
-    start_s_m: float = Field(default=100.0, ge=0)
-    start_lane: int = Field(default=1, ge=0)
-    v_desired_mps: float = Field(default=70.0 / 3.6, gt=0)
-    lateral_offsets_m: tuple[float, ...] = Field(default=(-5.0, -4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0), min_length=1)
-    safety_radius_m: float = Field(default=5.0, gt=0)
-    max_curvature_per_m: float = Field(default=0.1, gt=0)
-    acc_d_min_m: float = Field(default=50.0, gt=0)
-    acc_time_headway_s: float = Field(default=1.5, ge=0)
-    acc_min_gap_m: float | None = Field(default=5.0, gt=0, description="ACC candidates down to this bumper gap; null: the reference's set only")
-    min_gap_m: float = Field(default=1.0, ge=0, description="footprint test: bumper gap kept where bodies overlap laterally")
-    jerk_sum_limit: float | None = Field(default=1000.0, gt=0, description="the reference's hidden rule on the summed squared jerks; null: off")
-    look_ahead_m: float = Field(default=100.0, gt=0)
-    look_behind_m: float = Field(default=50.0, gt=0)
-    egos: int = Field(default=1, ge=1, description="egos on the road, each traffic to the others")
-    ego_spacing_m: float = Field(default=60.0, gt=0, description="further egos start this much further ahead each")
-
-
 class Stop(StrictModel):
     """When a run ends: after ``time_s`` simulated, or once the ego travelled ``distance_m``."""
 
-    time_s: float | None = Field(default=None, gt=0)
-    distance_m: float | None = Field(default=None, gt=0)
+    time_s: Optional[float] = Field(default=None, gt=0, le=1e6, description="simulated time [s]")
+    distance_m: Optional[float] = Field(default=None, gt=0, le=1e6, description="distance along the road [m]")
 
 
 class Output(StrictModel):
     """Where results go: ``<dir>/<scenario name>/<run id>/``."""
 
-    dir: str = "results"
-    timeseries: bool = True
+    dir: str = Field(default="results", description="results folder")
+    timeseries: bool = Field(default=True, description="write timeseries.csv")
 
 
-class Scenario(StrictModel):
-    """One fully validated scenario (one run, once any sweep is expanded)."""
+class ScenarioBase(StrictModel):
+    """The keys every kind shares; :data:`Scenario` adds each kind's blocks (see the module doc)."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
-    kind: Literal["acc", "png", "frenet"]
-    vehicle: str
-    slope: str = "flat"
-    algorithm: str
-    cycle: str | tuple[str, ...] | None = None
-    window: Literal["paper", "full"] | tuple[float, float] | None = None
-    horizon_s: float = Field(default=5.0, gt=0)
-    dt_s: float = Field(default=0.1, gt=0)
-    solver: Literal["sqp", "ipopt"] = Field(default="sqp", description="NLP solver of the EMATO algorithms")
-    weights: Weights
-    network: str | None = Field(default=None, description="SUMO network; default: the standard one")
-    acc: AccSettings | None = None
-    png: PngSettings | None = None
-    frenet: FrenetSettings | None = None
-    traffic: Traffic | None = None
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", description="the results folder's name (default: the file name)")
+    kind: Literal[tuple(KINDS)]  # type: ignore[valid-type]
+    vehicle: str = Field(description="sedan | truck | path of a vehicle YAML file")
+    slope: str = Field(description=f"{' | '.join(road.PROFILE_NAMES)} | path of a profile CSV")
+    algorithm: str = Field(description="one of the kind's algorithms")
+    cycle: Optional[str | tuple[str, ...]] = Field(default=None, description="acc: a drive cycle (name or .mat/.csv path) or a list of them")
+    window: Optional[Literal["paper", "full"] | tuple[float, float]] = Field(
+        default=None, description="acc: paper (the paper's window per cycle) | full | [start_s, end_s]")
+    horizon_s: float = Field(gt=0, le=60, description="planning horizon [s]: from the present to the plan's last sample")
+    dt_s: float = Field(default=0.1, ge=0.001, le=1.0, description="simulation and planning step [s]")
+    solver: SolverSettings = Field(default=SolverSettings(), description="the EMATO NLP solver: sqp | ipopt | a mapping of settings")
+    weights: Weights = Field(description="a preset name or a mapping {preset, w_v, w_a, w_b, w_j, w_f}")
+    network: Optional[str] = Field(default=None, description="a SUMO network with elevation; default: the standard one")
     stop: Stop = Stop()
     output: Output = Output()
-    sweep: dict[str, tuple[Any, ...]] = Field(default_factory=dict)
+    sweep: dict[str, tuple[Any, ...]] = Field(default_factory=dict, description="dotted scenario keys -> lists of values")
+
+    @field_validator("solver", mode="before")
+    @classmethod
+    def _solver_shorthand(cls, value: Any) -> Any:
+        return {"method": value} if isinstance(value, str) else value
 
     @model_validator(mode="before")
     @classmethod
     def _kind_defaults(cls, data: Any) -> Any:
         if not isinstance(data, dict) or data.get("kind") not in KINDS:
             return data
-        kind = data["kind"]
+        kind = KINDS[data["kind"]]
         data = dict(data)
-        data.setdefault("algorithm", DEFAULT_ALGORITHM[kind])
-        data.setdefault(kind, {})
-        if kind == "acc":
-            data.setdefault("cycle", "HWFET")
-            data.setdefault("window", "paper")
-        if kind == "frenet":
-            data.setdefault("traffic", {})
-            data.setdefault("slope", "rolling")
-        data.setdefault("vehicle", "truck")
+        for key, value in {**kind.defaults, **kind.top_level}.items():
+            if key not in ("weights", "stop"):
+                data.setdefault(key, value)
+        for section in (kind.name, *kind.extra_sections):
+            data.setdefault(section, {})
+        data.setdefault("vehicle", DEFAULT_VEHICLE)
         stop = data.setdefault("stop", {})
         if isinstance(stop, dict) and not stop:
-            data["stop"] = {"distance_m": DEFAULT_STOP_DISTANCE_M[kind]}
+            data["stop"] = dict(kind.defaults["stop"])
         try:
             vehicle_name = vehicles.load(data["vehicle"]).name
         except InputError as exc:
             raise KeyedValueError("vehicle", exc.reason if exc.source is None else str(exc)) from None
-        weights = data.get("weights", DEFAULT_WEIGHTS[kind])
-        data["weights"] = resolve_weights(weights, vehicle_name, DEFAULT_WEIGHTS[kind])
+        default_weights = kind.defaults["weights"]
+        data["weights"] = resolve_weights(data.get("weights", default_weights), vehicle_name, default_weights)
+        if kind.derived_horizon_s is not None:
+            data["horizon_s"] = _derived_horizon(kind, data)
         return data
 
     @model_validator(mode="after")
-    def _consistent(self) -> "Scenario":
-        if self.algorithm not in ALGORITHMS[self.kind]:
-            raise KeyedValueError("algorithm", f"{self.algorithm!r} is not an algorithm of kind {self.kind}: allowed {', '.join(ALGORITHMS[self.kind])}")
-        for other in (*KINDS, "traffic"):
-            applies_to = "frenet" if other == "traffic" else other
-            if applies_to != self.kind and getattr(self, other) is not None:
-                raise KeyedValueError(other, f"applies to kind {applies_to} only; this scenario is kind {self.kind}")
-        if self.kind != "acc":
-            for key in ("cycle", "window"):
-                if getattr(self, key) is not None:
-                    raise KeyedValueError(key, f"applies to kind acc only; this scenario is kind {self.kind}")
+    def _consistent(self) -> ScenarioBase:
+        kind = KINDS[self.kind]
+        if self.algorithm not in kind.algorithms:
+            raise KeyedValueError("algorithm", f"{self.algorithm!r} is not an algorithm of kind {self.kind}: allowed {', '.join(kind.algorithms)}")
+        for other in KINDS.values():
+            if other is kind:
+                continue
+            for key in (other.name, *other.extra_sections, *other.top_level):
+                if key not in (kind.name, *kind.extra_sections, *kind.top_level) and getattr(self, key) is not None:
+                    raise KeyedValueError(key, f"applies to kind {other.name} only; this scenario is kind {self.kind}")
         steps = self.horizon_s / self.dt_s
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 2:
             raise KeyedValueError("horizon_s", f"{self.horizon_s:g} s must be a multiple (at least 2) of dt_s = {self.dt_s:g} s")
-        if isinstance(self.window, tuple) and not self.window[0] < self.window[1]:
-            raise KeyedValueError("window", f"start {self.window[0]:g} s must be before end {self.window[1]:g} s")
+        if isinstance(self.window, tuple) and not 0 <= self.window[0] < self.window[1]:
+            raise KeyedValueError("window", f"need 0 <= start < end, got [{self.window[0]:g}, {self.window[1]:g}] s")
         for name in self.cycle_names:
             if name.upper() not in cycles.CYCLE_NAMES and Path(name).suffix.lower() not in (".mat", ".csv"):
                 raise KeyedValueError("cycle", f"unknown drive cycle {name!r}: allowed {', '.join(cycles.CYCLE_NAMES)} or a .mat/.csv path")
-            if self.acc.initial_gap_m == "paper" and name.upper() not in cycles.PAPER_INITIAL_GAPS_M:
-                raise KeyedValueError("acc.initial_gap_m", f"'paper' is known only for the paper's cycles; set a number for cycle {name!r}")
-        if self.kind == "frenet" and self.network is not None:
-            raise KeyedValueError("network", "kind frenet runs on the standard three-lane highway (its planner needs the road's "
-                                  "geometry); remove `network` and choose the slope with `slope` (a profile name or CSV)")
-        if self.frenet is not None and self.traffic is not None:
-            lanes = {lane.lane for lane in self.traffic.lanes} | {self.frenet.start_lane}
-            if max(lanes) > 2:
-                raise KeyedValueError("traffic.lanes", "lanes of the three-lane highway are 0, 1 and 2")
+        if self.network is not None and not kind.custom_network:
+            raise KeyedValueError("network", f"kind {self.kind} runs on the standard {kind.road.replace('_', '-')} road (its planner "
+                                  "needs the road's geometry); remove `network` and choose the slope with `slope` (a profile name or CSV)")
         return self
 
     @property
-    def horizon_steps(self) -> int:
-        """Number of planning samples ``N = horizon_s / dt_s``."""
-        return int(round(self.horizon_s / self.dt_s))
+    def horizon(self) -> Horizon:
+        """The planning horizon: ``horizon_s / dt_s + 1`` samples of ``dt_s``."""
+        return Horizon.spanning(self.horizon_s, self.dt_s)
+
+    @property
+    def vehicle_model(self) -> VehicleModel:
+        """The vehicle model the scenario names."""
+        return vehicles.load(self.vehicle)
 
     @property
     def cycle_names(self) -> tuple[str, ...]:
-        """The drive cycles (names or paths) as a tuple; empty for kinds other than acc."""
+        """The drive cycles (names or paths) as a tuple; empty for kinds without cycles."""
         if self.cycle is None:
             return ()
         return (self.cycle,) if isinstance(self.cycle, str) else self.cycle
@@ -272,13 +184,43 @@ class Scenario(StrictModel):
     def resolved(self) -> dict[str, Any]:
         """Every value of the scenario, defaults included, as plain YAML-able data.
 
-        Sections that do not apply to the scenario's kind (all ``None``) are left out.
+        Blocks and keys that do not apply to the scenario's kind (all ``None``) are left out.
         """
         data = self.model_dump(mode="json")
         return {key: value for key, value in data.items() if value is not None or key not in _KIND_SPECIFIC}
 
 
-_KIND_SPECIFIC = ("cycle", "window", "acc", "png", "frenet", "traffic")
+def _derived_horizon(kind: Any, data: dict[str, Any]) -> Any:
+    """The horizon the kind plans with; a different ``horizon_s`` in ``data`` is an error.
+    Left as given when the kind's block or ``dt_s`` is invalid (the model reports those)."""
+    try:
+        section = TypeAdapter(kind.section).validate_python(data[kind.name])
+        dt = float(data.get("dt_s", ScenarioBase.model_fields["dt_s"].default))
+    except (ValidationError, TypeError, ValueError):
+        return data.get("horizon_s")
+    derived = kind.derived_horizon_s(section, dt)
+    given = data.get("horizon_s")
+    if given is not None and not (isinstance(given, (int, float)) and math.isclose(given, derived, rel_tol=1e-9)):
+        raise KeyedValueError("horizon_s", f"kind {kind.name} plans each segment in one piece: its horizon is the segment's cruise "
+                              f"time, {derived:g} s; leave horizon_s out and set {kind.name}.segment_m or {kind.name}.v_desired_mps")
+    return derived
+
+
+def _kind_blocks() -> dict[str, Any]:
+    blocks: dict[str, Any] = {}
+    for kind in KINDS.values():
+        blocks[kind.name] = (Optional[kind.section], Field(default=None, description=f"kind {kind.name} only: {kind.summary}"))
+        for key, section in kind.extra_sections.items():
+            blocks[key] = (Optional[section], Field(default=None, description=f"kind {kind.name} only"))
+    return blocks
+
+
+Scenario = create_model("Scenario", __base__=ScenarioBase, __module__=__name__, __doc__=(
+    "One fully validated scenario (one run, once any sweep is expanded): the shared keys of "
+    ":class:`ScenarioBase` and each kind's blocks (``acc``, ``png``, ``frenet``, ``traffic``)."), **_kind_blocks())
+
+_KIND_SPECIFIC = tuple(Scenario.model_fields.keys() - ScenarioBase.model_fields.keys()) + tuple(
+    key for kind in KINDS.values() for key in kind.top_level)
 
 
 @dataclass(frozen=True)
@@ -416,21 +358,30 @@ def _check_references(scenario: Scenario, source: Path) -> None:
         raise InputError(f"network file {scenario.network} not found", source=source, key="network")
 
 
-def _validate(data: dict[str, Any], source: Path, context: str = "") -> Scenario:
+def _in_run(error: InputError, source: Path, context: str) -> InputError:
+    """``error`` attributed to ``source`` (unless it names its own file) and, in a sweep, to the run."""
+    reason = f"{error.reason} (in sweep run {context})" if context else error.reason
+    return InputError(reason, source=error.source or source, key=error.key)
+
+
+def _validate(data: dict[str, Any], source: Path, context: str = "", runnable: bool = True) -> Scenario:
+    """The validated scenario of ``data``; with ``runnable``, also the checks of its kind
+    that need no simulation (a sweep's base scenario is not run itself)."""
     try:
         scenario = Scenario.model_validate(data)
+        _check_references(scenario, source)
+        if runnable:
+            KINDS[scenario.kind].check(scenario)
     except ValidationError as exc:
-        error = validation_error(exc, source)
-        if context:
-            raise InputError(f"{error.reason} (in sweep run {context})", source=error.source, key=error.key) from None
-        raise error from None
-    _check_references(scenario, source)
+        raise _in_run(validation_error(exc, source), source, context) from None
+    except InputError as exc:
+        raise _in_run(exc, source, context) from None
     return scenario
 
 
 def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...]]:
     """Validate ``data`` (a scenario mapping) and expand its sweep into runs."""
-    base = _validate(data, source)
+    base = _validate(data, source, runnable=False)
     keys = list(base.sweep)
     for key in keys:
         if key.split(".")[0] not in Scenario.model_fields or key.split(".")[0] in ("sweep", "name"):

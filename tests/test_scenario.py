@@ -50,8 +50,8 @@ def test_defaults_per_kind(tmp_path: Path) -> None:
     acc = scenario.load(write(tmp_path, "kind: acc\n")).base
     assert (acc.vehicle, acc.slope, acc.algorithm, acc.cycle, acc.window) == ("truck", "flat", "EMATO-R", "HWFET", "paper")
     assert acc.acc.d_min_m == 30.0 and acc.acc.d_max_m == 200.0 and acc.acc.time_headway_s == 1.5
-    assert acc.horizon_steps == 50 and acc.stop.distance_m is None
-    assert acc.weights.values() == (0.0, 14.51, 14.51, 1.16, 38.91)
+    assert acc.horizon.n == 50 and acc.horizon_s == 4.9 and acc.stop.distance_m is None
+    assert acc.weights.as_tuple() == (0.0, 14.51, 14.51, 1.16, 38.91)
     frenet = scenario.load(write(tmp_path, "kind: frenet\n")).base
     assert (frenet.vehicle, frenet.slope, frenet.algorithm) == ("truck", "rolling", "EMATO-FM")
     assert frenet.stop.distance_m == 2200.0
@@ -61,7 +61,7 @@ def test_defaults_per_kind(tmp_path: Path) -> None:
     assert [lane.speed_kmh for lane in frenet.traffic.lanes] == [50.0, 56.0, 60.0]
     png = scenario.load(write(tmp_path, "kind: png\n")).base
     assert png.stop.distance_m == 900.0 and png.png.segment_m == 150.0 and png.png.emato_jerk_max_mps3 == 2.0
-    assert png.weights.values() == (0.0, 1e-4, 1e-4, 1e-4, 35.0)
+    assert png.weights.as_tuple() == (0.0, 1e-4, 1e-4, 1e-4, 35.0)
 
 
 def test_resolved_drops_sections_of_other_kinds(tmp_path: Path) -> None:
@@ -82,18 +82,18 @@ def test_resolved_drops_sections_of_other_kinds(tmp_path: Path) -> None:
 )
 def test_weight_presets(tmp_path: Path, preset: str, vehicle: str, expected: tuple[float, ...]) -> None:
     base = scenario.load(write(tmp_path, f"kind: frenet\nvehicle: {vehicle}\nweights: {preset}\n")).base
-    assert base.weights.values() == expected
+    assert base.weights.as_tuple() == expected
     assert base.weights.preset == preset.lower()
 
 
 def test_weight_preset_with_override_and_explicit_weights(tmp_path: Path) -> None:
     base = scenario.load(write(tmp_path, "kind: acc\nweights: {preset: holistic, w_f: 5}\n")).base
-    assert base.weights.values() == (0.0, 9.51, 9.51, 1.16, 5.0)
+    assert base.weights.as_tuple() == (0.0, 9.51, 9.51, 1.16, 5.0)
     # Without a preset key a mapping refines the kind's default preset; preset: null starts from zeros.
     base = scenario.load(write(tmp_path, "kind: acc\nweights: {w_j: 2}\n")).base
-    assert base.weights.values() == (0.0, 14.51, 14.51, 2.0, 38.91) and base.weights.preset == "acc_2024"
+    assert base.weights.as_tuple() == (0.0, 14.51, 14.51, 2.0, 38.91) and base.weights.preset == "acc_2024"
     base = scenario.load(write(tmp_path, "kind: acc\nweights: {preset: null, w_j: 2}\n")).base
-    assert base.weights.values() == (0.0, 0.0, 0.0, 2.0, 0.0) and base.weights.preset is None
+    assert base.weights.as_tuple() == (0.0, 0.0, 0.0, 2.0, 0.0) and base.weights.preset is None
 
 
 def test_sweep_resolves_vehicle_dependent_preset_per_run(tmp_path: Path) -> None:
@@ -119,7 +119,7 @@ def test_overrides_parse_yaml_values(tmp_path: Path) -> None:
     path = write(tmp_path, "kind: acc\nsweep: {vehicle: [sedan, truck]}\n")
     loaded = scenario.load(path, ("horizon_s=4", "sweep.vehicle=[truck]", "acc.d_min_m=25", "weights.w_f=1", "window=[20, 80]"))
     assert len(loaded.runs) == 1 and loaded.runs[0].scenario.vehicle == "truck"
-    assert loaded.base.horizon_steps == 40 and loaded.base.acc.d_min_m == 25.0
+    assert loaded.base.horizon.n == 41 and loaded.base.acc.d_min_m == 25.0
     assert loaded.base.weights.w_f == 1.0 and loaded.base.weights.preset == "acc_2024"
     assert loaded.base.window == (20.0, 80.0)
 
@@ -129,7 +129,7 @@ def test_relative_paths_resolve_against_the_scenario_file(tmp_path: Path) -> Non
     (tmp_path / "cars").mkdir()
     (tmp_path / "cars" / "mine.yaml").write_text(vehicle)
     (tmp_path / "hill.csv").write_text("distance_m,slope_rad\n0,0\n1000,0.01\n")
-    base = scenario.load(write(tmp_path, "kind: acc\nvehicle: cars/mine.yaml\nslope: hill.csv\n")).base
+    base = scenario.load(write(tmp_path, "kind: acc\nvehicle: cars/mine.yaml\nslope: hill.csv\nwindow: [12, 40]\n")).base
     assert base.vehicle == str(tmp_path / "cars" / "mine.yaml")
     assert base.slope == str(tmp_path / "hill.csv")
 
@@ -150,12 +150,14 @@ def test_relative_paths_resolve_against_the_scenario_file(tmp_path: Path) -> Non
         ("kind: acc\ncycle: FOO\n", "cycle", "unknown drive cycle 'FOO'"),
         ("kind: acc\ncycle: missing.mat\nacc: {initial_gap_m: 20}\n", "cycle", "not found"),
         ("kind: acc\nslope: hilly\n", "slope", "allowed flat, rolling, steep, rolling_fig"),
-        ("kind: acc\nwindow: [50, 10]\n", "window", "before end"),
+        ("kind: acc\nwindow: [50, 10]\n", "window", "need 0 <= start < end"),
         ("kind: png\ncycle: HWFET\n", "cycle", "applies to kind acc only"),
         ("kind: png\nacc: {}\n", "acc", "applies to kind acc only"),
         ("kind: acc\ntraffic: {}\n", "traffic", "applies to kind frenet only"),
-        ("kind: acc\ncycle: my.csv\n", "acc.initial_gap_m", "set a number"),
-        ("kind: frenet\nfrenet: {start_lane: 3}\n", "traffic.lanes", "0, 1 and 2"),
+        ("kind: acc\ncycle: my.csv\n", "cycle", "my.csv not found"),
+        ("kind: frenet\nfrenet: {start_lane: 3}\n", "frenet.start_lane", "less than or equal to 2"),
+        ("kind: frenet\ntraffic: {lanes: [{lane: 3, speed_kmh: 50, first_s_m: 0, spacing_m: 70, count: 2}]}\n", "traffic.lanes[0].lane", "less than or equal to 2"),
+        ("kind: png\nhorizon_s: 5\n", "horizon_s", "the segment's cruise time, 7.5 s"),
         ("kind: acc\nsweep: {vehcle: [sedan]}\n", "sweep.vehcle", "unknown scenario key"),
         ("kind: acc\nsweep: {vehicle: []}\n", "sweep.vehicle", "at least one value"),
         ("kind: acc\nsweep: {vehicle: [sedan, bus]}\n", "vehicle", "sweep run vehicle=bus"),
@@ -186,6 +188,12 @@ def test_errors_name_file_key_and_allowed(tmp_path: Path, text: str, key: str | 
 def test_override_errors_name_the_option(tmp_path: Path, override: str, fragment: str) -> None:
     error = error_of(write(tmp_path, "kind: acc\ndt_s: 0.1\n"), (override,))
     assert "--set" in str(error) and fragment in str(error)
+
+
+def test_the_paper_gap_of_a_custom_cycle_is_refused_naming_the_key(tmp_path: Path) -> None:
+    (tmp_path / "my.csv").write_text("time_s,speed_mps\n0,10\n60,12\n")
+    error = error_of(write(tmp_path, "kind: acc\ncycle: my.csv\nwindow: full\n"))
+    assert error.key == "acc.initial_gap_m" and "set a number" in str(error)
 
 
 def test_missing_file_is_an_input_error(tmp_path: Path) -> None:

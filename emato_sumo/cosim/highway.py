@@ -14,51 +14,34 @@ from __future__ import annotations
 
 import numpy as np
 
-from emato_sumo.cosim.loop import StepInfo, World
+from emato_sumo.cosim.controllers import StepInfo
+from emato_sumo.cosim.prediction import forecast_neighbours, neighbour_centres
 from emato_sumo.cosim.session import Neighbour
+from emato_sumo.cosim.world import World
 from emato_sumo.geometry import RoadGeometry, body_centre, boxes_overlap
-from emato_sumo.planning.frenet import (
-    FrenetState,
-    SlopeLookup,
-    TrafficForecast,
-    lane_keeping_forecast,
-)
+from emato_sumo.planning.frenet import FrenetState, TrafficForecast
 from emato_sumo.planning.frenet_emato import HighwayPolicy
 from emato_sumo.vehicles import VehicleModel
-
-
-def neighbour_centres(neighbours: list[Neighbour]) -> tuple[np.ndarray, np.ndarray]:
-    """Plane centres ``(x, y)`` [m] of the neighbours' bodies."""
-    return body_centre(np.array([v.x_m for v in neighbours], dtype=float), np.array([v.y_m for v in neighbours], dtype=float),
-                       np.array([v.heading_rad for v in neighbours], dtype=float), np.array([v.length_m for v in neighbours], dtype=float))
-
-
-def forecast_neighbours(neighbours: list[Neighbour], centres: tuple[np.ndarray, np.ndarray], road: RoadGeometry,
-                        slope: SlopeLookup, n: int, dt_s: float) -> TrafficForecast:
-    """Forecast of ``neighbours`` (bodies centred at ``centres``): each keeps its lateral offset and speed."""
-    s, d = road.global_to_frenet(*centres)
-    return lane_keeping_forecast(tuple(v.vehicle_id for v in neighbours), s, d, np.array([v.speed_mps for v in neighbours], dtype=float),
-                                 np.array([v.length_m for v in neighbours], dtype=float), np.array([v.width_m for v in neighbours], dtype=float),
-                                 road, slope, n, dt_s)
 
 
 class FrenetEgo:
     """An ego on the highway driven by a :class:`HighwayPolicy`."""
 
     role = "ego"
+    takes_control = True
+    leader_id = None  # reported each step: the vehicle ahead in the ego's lane
 
     def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, policy: HighwayPolicy, road: RoadGeometry,
                  start: FrenetState):
         self.vehicle_id, self.algorithm, self.vehicle, self.policy, self.road = vehicle_id, algorithm, vehicle, policy, road
         self.state = start
-        self.leader_id: str | None = None
         self.initial_accel = start.s_ddot_mps2
 
     def act(self, world: World, k: int) -> StepInfo:
-        session, config = world.session, self.policy.planner.config
+        session, candidates = world.session, self.policy.candidates
         neighbours = session.neighbours(self.vehicle_id)
         centres = neighbour_centres(neighbours)
-        traffic = forecast_neighbours(neighbours, centres, self.road, self.policy.planner.slope, config.n, config.dt_s)
+        traffic = forecast_neighbours(neighbours, centres, self.road, candidates.slope, candidates.horizon)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory
         self.state = nxt.state(1)
@@ -68,9 +51,9 @@ class FrenetEgo:
         x, y, _ = world.xyz[self.vehicle_id]
         front = (x, y, session.heading_rad(self.vehicle_id))  # the ego now, before the move takes effect
         closest, gap, leader = self._surroundings(world, front, neighbours, centres, traffic)
-        return StepInfo(step.solve_ms, step.iterations, step.status, step.fallback, self.state.s_m, self.state.d_m,
-                        closest_m=closest, gap_m=gap, leader_id=leader, overlap=self._overlaps(front, neighbours),
-                        plan_ms=step.generate_ms)
+        return StepInfo(solve_ms=step.solve_ms, iterations=step.iterations, status=step.status, fallback=step.fallback,
+                        planned_s_m=self.state.s_m, planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap, leader_id=leader,
+                        overlap=self._overlaps(front, neighbours), plan_ms=step.generate_ms)
 
     def _overlaps(self, front: tuple[float, float, float], neighbours: list[Neighbour]) -> bool:
         """Whether the ego's body (front bumper ``(x, y, heading)``) overlaps any neighbour's

@@ -1,15 +1,17 @@
-"""Adaptive cruise control behind a predicted leader (paper Table I, METHOD.md decision 9).
+"""Adaptive cruise control behind a predicted leader (paper Table I, docs/method.md decision 9).
 
 ``Quintic`` is the reference's single quintic BVP to the ACC target; ``EMATO-B``, ``-R`` and
-``-V`` are the NLP variants with the gap band ``[d_min, d_min + d_max]`` kept softly.
+``-V`` are the NLP variants with the gap band ``[d_min, d_min + d_max]`` kept softly. Both
+planners follow the longitudinal planner protocol: ``plan(ego, leader, slope) -> Plan`` with
+the leader predicted over ``horizon.n + 1`` samples.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import replace
 
-from emato_sumo.planning.emato import EmatoPlanner, SlopeLookup, predicted_positions
+from emato_sumo.planning.emato import EmatoPlanner, predicted_positions
 from emato_sumo.planning.longitudinal import (
     SafeFollowing,
     bounded_rollout,
@@ -18,55 +20,39 @@ from emato_sumo.planning.longitudinal import (
 )
 from emato_sumo.planning.nlp import NlpInstance, Variant
 from emato_sumo.planning.polynomials import quintic
-from emato_sumo.planning.types import EgoState, Plan, Prediction
+from emato_sumo.planning.settings import AccSettings
+from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.planning.types import EgoState, Horizon, Plan, Prediction, SlopeLookup
 from emato_sumo.planning.weights import ObjectiveWeights
 from emato_sumo.vehicles import VehicleModel
 
-ACC_VARIANTS = {"EMATO-B": Variant.B, "EMATO-R": Variant.R, "EMATO-V": Variant.V}
+ACC_VARIANTS = (Variant.B, Variant.R, Variant.V)
 
 
-@dataclass(frozen=True)
-class AccSpacing:
-    """ACC spacing policy: target gap ``time_headway_s v_l + d_min_m``; the gap stays in
-    ``[d_min_m, d_min_m + d_max_m]``; EMATO-R's end position may miss the target by
-    ``end_relax_m``."""
+def quintic_to_target(vehicle: VehicleModel, ego: EgoState, leader: Prediction, settings: AccSettings, horizon: Horizon,
+                      slope: SlopeLookup) -> Plan:
+    """The single quintic from the ego state to the ACC target at leader sample ``n``
+    (``T = n dt``, one step beyond the plan's last sample, as the reference's ``Quintic_1d``
+    with its 5 s to the NLP's 4.9 s), sampled on the horizon's ``n`` points.
 
-    d_min_m: float = 30.0
-    d_max_m: float = 200.0
-    time_headway_s: float = 1.5
-    end_relax_m: float = 30.0
-
-    def target(self, leader: Prediction, k: int) -> tuple[float, float, float]:
-        """ACC end state ``(s, v, a)`` at leader sample ``k``: ``s_l - (T_h v_l + d_min)``."""
-        return (
-            float(leader.s_m[k] - (self.time_headway_s * leader.v_mps[k] + self.d_min_m)),
-            float(leader.v_mps[k]),
-            float(leader.a_mps2[k]),
-        )
-
-
-def quintic_to_target(vehicle: VehicleModel, ego: EgoState, leader: Prediction, spacing: AccSpacing, n: int, dt_s: float, slope: SlopeLookup) -> Plan:
-    """The single quintic from the ego state to the ACC target ``n dt`` ahead, sampled on ``n`` points.
-
-    ``leader`` needs ``n + 1`` samples (the target is at sample ``n``, i.e. ``T = n dt``).
     The quintic's jerk is not bounded (as in the reference); speed is clipped at zero.
     """
-    end = spacing.target(leader, n)
-    poly = quintic(ego.s_m, ego.v_mps, ego.a_mps2, *end, n * dt_s)
-    s, v, a, j = sample_polynomial(poly, n, dt_s)
-    return plan_from_motion(vehicle, dt_s, s, v, a, j, slope(s), status="quintic")
+    n, dt = horizon.n, horizon.dt_s
+    poly = quintic(ego.s_m, ego.v_mps, ego.a_mps2, *settings.target(leader, n), n * dt)
+    s, v, a, j = sample_polynomial(poly, n, dt)
+    return plan_from_motion(vehicle, dt, s, v, a, j, slope(s), status="quintic")
 
 
 class QuinticAcc:
     """Paper "Quintic": replan the quintic to the ACC target every step."""
 
-    def __init__(self, vehicle: VehicleModel, spacing: AccSpacing, n: int = 50, dt_s: float = 0.1):
-        self.vehicle, self.spacing, self.n, self.dt_s = vehicle, spacing, n, dt_s
+    def __init__(self, vehicle: VehicleModel, settings: AccSettings, horizon: Horizon):
+        self.vehicle, self.settings, self.horizon = vehicle, settings, horizon
 
     def plan(self, ego: EgoState, leader: Prediction, slope: SlopeLookup) -> Plan:
         """The quintic plan for this step (``solve_ms`` = its computation time)."""
         start = time.perf_counter()
-        plan = quintic_to_target(self.vehicle, ego, leader, self.spacing, self.n, self.dt_s, slope)
+        plan = quintic_to_target(self.vehicle, ego, leader, self.settings, self.horizon, slope)
         return plan.with_status(solve_ms=1e3 * (time.perf_counter() - start))
 
 
@@ -80,65 +66,51 @@ class EmatoAcc:
     previous plan's positions and fixed during the solve (paper Remark 1).
     """
 
-    def __init__(
-        self,
-        vehicle: VehicleModel,
-        algorithm: str,
-        spacing: AccSpacing,
-        weights: ObjectiveWeights,
-        n: int = 50,
-        dt_s: float = 0.1,
-        solver: str = "sqp",
-        speed_tracking_weight: float | None = None,
-    ):
-        if algorithm not in ACC_VARIANTS:
-            raise ValueError(f"unknown EMATO ACC algorithm {algorithm!r}: allowed {', '.join(ACC_VARIANTS)}")
-        self.vehicle, self.spacing, self.dt_s = vehicle, spacing, dt_s
-        self.variant = ACC_VARIANTS[algorithm]
-        if self.variant is Variant.V:
-            w_v = 0.01 * weights.w_j if speed_tracking_weight is None else speed_tracking_weight
-            weights = ObjectiveWeights(w_v, weights.w_a, weights.w_b, weights.w_j, weights.w_f)
+    def __init__(self, vehicle: VehicleModel, variant: Variant, settings: AccSettings, weights: ObjectiveWeights,
+                 horizon: Horizon, solver: SolverSettings = SolverSettings()):
+        if variant not in ACC_VARIANTS:
+            raise ValueError(f"{variant} is not an ACC variant: allowed {', '.join(v.value for v in ACC_VARIANTS)}")
+        self.vehicle, self.variant, self.settings, self.horizon = vehicle, variant, settings, horizon
+        if variant is Variant.V:
+            w_v = 0.01 * weights.w_j if settings.speed_tracking_weight is None else settings.speed_tracking_weight
+            weights = replace(weights, w_v=w_v)
         self.weights = weights
-        self.planner = EmatoPlanner(vehicle, self.variant, n, dt_s, solver)
-
-    @property
-    def n(self) -> int:
-        """Samples per plan."""
-        return self.planner.n
+        self.emato = EmatoPlanner(vehicle, variant, horizon.n, horizon.dt_s, solver.method)
 
     def instance(self, ego: EgoState, leader: Prediction, slope: SlopeLookup) -> NlpInstance:
         """The NLP instance of this step (``leader`` with ``n + 1`` samples)."""
-        n = self.n
-        theta = slope(predicted_positions(self.planner.previous, ego, n, self.dt_s))
-        end_s, end_v, end_a = self.spacing.target(leader, n - 1)
+        n, dt = self.horizon.n, self.horizon.dt_s
+        settings = self.settings
+        theta = slope(predicted_positions(self.emato.previous, ego, n, dt))
+        end_s, end_v, end_a = settings.target(leader, n - 1)
         return NlpInstance(
             start=ego,
             slope_rad=theta,
             weights=self.weights,
             end_s_m=end_s,
-            end_s_tolerance_m=self.spacing.end_relax_m if self.variant is Variant.R else 0.0,
+            end_s_tolerance_m=settings.end_relax_m if self.variant is Variant.R else 0.0,
             end_v_mps=end_v,
             end_a_mps2=end_a,
             leader_s_m=leader.s_m[:n],
-            gap_min_m=self.spacing.d_min_m,
-            gap_max_m=self.spacing.d_min_m + self.spacing.d_max_m,
+            gap_min_m=settings.d_min_m,
+            gap_max_m=settings.d_min_m + settings.d_max_m,
             v_ref_mps=leader.v_mps[:n] if self.variant is Variant.V else None,
         )
 
-    def plan(self, ego: EgoState, leader: Prediction, slope: SlopeLookup, inst: NlpInstance | None = None) -> Plan:
-        """The EMATO plan for this step (``leader`` with ``n + 1`` samples); ``inst`` defaults
-        to :meth:`instance`. With no usable solution: the shifted previous plan, else the
-        ACC quintic rolled out within the vehicle bounds. Both fallbacks keep to the safe
-        speed behind the predicted leader (:class:`SafeFollowing`, standstill ``d_min``): a
-        shifted plan that exceeds it is replaced by the roll-out, which brakes for it."""
-        inst = self.instance(ego, leader, slope) if inst is None else inst
+    def plan(self, ego: EgoState, leader: Prediction, slope: SlopeLookup) -> Plan:
+        """The EMATO plan for this step (``leader`` with ``n + 1`` samples). With no usable
+        solution: the shifted previous plan, else the ACC quintic rolled out within the
+        vehicle bounds. Both fallbacks keep to the safe speed behind the predicted leader
+        (:class:`SafeFollowing`, standstill ``d_min``): a shifted plan that exceeds it is
+        replaced by the roll-out, which brakes for it."""
+        inst = self.instance(ego, leader, slope)
+        dt = self.horizon.dt_s
 
         def following() -> SafeFollowing:  # built only when a fallback needs it
-            return SafeFollowing.for_vehicle(self.vehicle, leader, self.spacing.d_min_m, self.dt_s)
+            return SafeFollowing.for_vehicle(self.vehicle, leader, self.settings.d_min_m, dt)
 
         def reference() -> Plan:
-            guide = quintic_to_target(self.vehicle, ego, leader, self.spacing, self.n, self.dt_s, slope)
-            return bounded_rollout(self.vehicle, ego, guide.a_mps2, inst.slope_rad, self.dt_s, following=following())
+            guide = quintic_to_target(self.vehicle, ego, leader, self.settings, self.horizon, slope)
+            return bounded_rollout(self.vehicle, ego, guide.a_mps2, inst.slope_rad, dt, following=following())
 
-        return self.planner.plan(inst, reference, lambda plan: following().admits(plan))
-
+        return self.emato.plan(inst, reference, lambda plan: following().admits(plan))

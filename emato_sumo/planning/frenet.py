@@ -50,7 +50,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from emato_sumo.geometry import RoadGeometry, body_centre
-from emato_sumo.planning.emato import SlopeLookup
+from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.planning.types import Horizon, SlopeLookup
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.vehicles import VehicleModel
 
@@ -136,36 +137,10 @@ def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray
                            np.asarray(width_m, dtype=float).reshape(-1), rate[:, 0])
 
 
-@dataclass(frozen=True)
-class FrenetConfig:
-    """Settings of the candidate planner (defaults: METHOD.md 4.5 and 6.3, decision 14)."""
-
-    v_desired_mps: float = 70.0 / 3.6
-    horizon_s: float = 5.0
-    dt_s: float = 0.1
-    lateral_offsets_m: tuple[float, ...] = tuple(float(d) for d in range(-5, 6))
-    longitudinal_step_m: float = 5.0
-    longitudinal_first_m: float = 20.0
-    longitudinal_extra_m: float = 50.0
-    acc_d_min_m: float = 50.0
-    acc_time_headway_s: float = 1.5
-    acc_min_gap_m: float | None = 5.0
-    safety_radius_m: float = 5.0
-    min_gap_m: float = 1.0
-    max_curvature_per_m: float = 0.1
-    jerk_sum_limit: float | None = 1000.0
-    look_ahead_m: float = 100.0
-    look_behind_m: float = 50.0
-
-    @property
-    def n(self) -> int:
-        """Samples per candidate (both ends included)."""
-        return int(round(self.horizon_s / self.dt_s)) + 1
-
-    @property
-    def longitudinal_offsets_m(self) -> np.ndarray:
-        """End-position offsets of the speed-keeping set: ``first, first + step, ... < v_d T + extra``."""
-        return np.arange(self.longitudinal_first_m, self.v_desired_mps * self.horizon_s + self.longitudinal_extra_m, self.longitudinal_step_m)
+def longitudinal_offsets_m(settings: FrenetSettings, horizon: Horizon) -> np.ndarray:
+    """End-position offsets of the speed-keeping set: ``first, first + step, ... < v_d T + extra``."""
+    reach = settings.v_desired_mps * horizon.duration_s + settings.longitudinal_extra_m
+    return np.arange(settings.longitudinal_first_m, reach, settings.longitudinal_step_m)
 
 
 @dataclass
@@ -225,9 +200,10 @@ def _plane_heading_curvature(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, 
     return heading, curvature
 
 
-def end_states(state: FrenetState, config: FrenetConfig, leader: TrafficForecast | None) -> tuple[np.ndarray, ...]:
+def end_states(state: FrenetState, config: FrenetSettings, horizon: Horizon,
+               leader: TrafficForecast | None) -> tuple[np.ndarray, ...]:
     """End ``(s, v, d)`` of every candidate and whether it belongs to the ACC set."""
-    gd, gs = np.meshgrid(np.asarray(config.lateral_offsets_m, dtype=float), state.s_m + config.longitudinal_offsets_m)
+    gd, gs = np.meshgrid(np.asarray(config.lateral_offsets_m, dtype=float), state.s_m + longitudinal_offsets_m(config, horizon))
     s_end, d_end = gs.ravel(), gd.ravel()
     v_end = np.full(s_end.shape, config.v_desired_mps)
     is_acc = np.zeros(s_end.shape, dtype=bool)
@@ -245,26 +221,26 @@ def end_states(state: FrenetState, config: FrenetConfig, leader: TrafficForecast
     return s_end, v_end, d_end, is_acc
 
 
-def generate(state: FrenetState, config: FrenetConfig, road: RoadGeometry, slope: SlopeLookup, vehicle: VehicleModel,
-             leader: TrafficForecast | None = None) -> Candidates:
+def generate(state: FrenetState, config: FrenetSettings, horizon: Horizon, road: RoadGeometry, slope: SlopeLookup,
+             vehicle: VehicleModel, leader: TrafficForecast | None = None) -> Candidates:
     """Every candidate from ``state`` with its path, kinematics and fuel (no checks yet)."""
-    s_end, v_end, d_end, is_acc = end_states(state, config, leader)
-    t = np.arange(config.n) * config.dt_s
-    s_poly = quintic(state.s_m, state.s_dot_mps, state.s_ddot_mps2, s_end, v_end, 0.0, config.horizon_s)
-    d_poly = quintic(state.d_m, state.d_dot_mps, state.d_ddot_mps2, d_end, 0.0, 0.0, config.horizon_s)
+    s_end, v_end, d_end, is_acc = end_states(state, config, horizon, leader)
+    t, dt = horizon.times_s, horizon.dt_s
+    s_poly = quintic(state.s_m, state.s_dot_mps, state.s_ddot_mps2, s_end, v_end, 0.0, horizon.duration_s)
+    d_poly = quintic(state.d_m, state.d_dot_mps, state.d_ddot_mps2, d_end, 0.0, 0.0, horizon.duration_s)
     s_states, d_states = s_poly.states(t), d_poly.states(t)
     s_road = np.clip(s_states[0], 0.0, road.length_m)
     x, y, kappa = road.plane_frame(s_road, d_states[0])
     heading, curvature = _plane_heading_curvature(x, y)
     theta = slope(s_road)
     v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1])
-    a = np.gradient(v, config.dt_s, axis=1, edge_order=2)
-    l_m = cumulative_trapezoid(v, config.dt_s)
+    a = np.gradient(v, dt, axis=1, edge_order=2)
+    l_m = cumulative_trapezoid(v, dt)
     rate = vehicle.executed_fuel_rate(v, a, theta)
     return Candidates(t, s_poly, d_poly, is_acc, s_states, d_states, x, y, heading, curvature, theta, v, a, l_m, rate)
 
 
-def cared_traffic(state: FrenetState, traffic: TrafficForecast, config: FrenetConfig) -> TrafficForecast:
+def cared_traffic(state: FrenetState, traffic: TrafficForecast, config: FrenetSettings) -> TrafficForecast:
     """The vehicles within ``look_behind_m`` behind and ``look_ahead_m`` ahead of the ego now."""
     ahead = traffic.s_m[:, 0] - state.s_m
     return traffic.subset((ahead > -config.look_behind_m) & (ahead < config.look_ahead_m))
@@ -285,7 +261,7 @@ def leading_vehicle(state: FrenetState, traffic: TrafficForecast, ego_length_m: 
 
 def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: np.ndarray, d: np.ndarray,
                          traffic: TrafficForecast, road: RoadGeometry, ego_length_m: float, ego_width_m: float,
-                         config: FrenetConfig) -> tuple[np.ndarray, np.ndarray]:
+                         config: FrenetSettings) -> tuple[np.ndarray, np.ndarray]:
     """Collision and footprint tests of trajectories (rows) against ``traffic`` at the same times.
 
     ``x, y, heading`` are the ego's front-bumper path, ``s, d`` its Frenet front position,
@@ -322,7 +298,7 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     return margin, footprint
 
 
-def check(cands: Candidates, traffic: TrafficForecast, config: FrenetConfig, road: RoadGeometry, vehicle: VehicleModel) -> None:
+def check(cands: Candidates, traffic: TrafficForecast, config: FrenetSettings, road: RoadGeometry, vehicle: VehicleModel) -> None:
     """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc)."""
     limits = vehicle.limits
     s_jerk, d_jerk = cands.s[3], cands.d[3]
@@ -344,11 +320,11 @@ def check(cands: Candidates, traffic: TrafficForecast, config: FrenetConfig, roa
     cands.clearance_m = margin
 
 
-def score(cands: Candidates, config: FrenetConfig) -> None:
+def score(cands: Candidates, config: FrenetSettings, dt_s: float) -> None:
     """Fill ``cands.costs`` with the QF-V, QF-M and QF-E costs."""
     r_v = ((cands.s[1] - config.v_desired_mps) ** 2).sum(axis=1)
     r_jerk = (cands.s[3] ** 2 + cands.d[3] ** 2).sum(axis=1)
-    fuel = (cands.fuel_rate_mlps[:, :-1] * config.dt_s).sum(axis=1)
+    fuel = (cands.fuel_rate_mlps[:, :-1] * dt_s).sum(axis=1)
     r_fe = fuel / np.maximum(cands.s[0][:, -1] - cands.s[0][:, 0], 1e-9)
     cands.costs = {"QF-V": r_v, "QF-M": 1e-3 * r_jerk + r_v + 100.0 * r_fe, "QF-E": r_fe, "fuel_ml": fuel}
 
@@ -366,19 +342,20 @@ class FrenetChoice:
 class QuinticFrenetPlanner:
     """QF-V / QF-M / QF-E: generate, check and rank the candidates of one step."""
 
-    def __init__(self, vehicle: VehicleModel, road: RoadGeometry, slope: SlopeLookup, cost: str, config: FrenetConfig):
+    def __init__(self, vehicle: VehicleModel, road: RoadGeometry, slope: SlopeLookup, cost: str, config: FrenetSettings,
+                 horizon: Horizon):
         if cost not in COSTS:
             raise ValueError(f"unknown Frenet cost {cost!r}: allowed {', '.join(COSTS)}")
-        self.vehicle, self.road, self.slope, self.cost, self.config = vehicle, road, slope, cost, config
+        self.vehicle, self.road, self.slope, self.cost, self.config, self.horizon = vehicle, road, slope, cost, config, horizon
 
     def choose(self, state: FrenetState, traffic: TrafficForecast) -> FrenetChoice:
         """Candidates from ``state`` against ``traffic`` (predicted on the candidates' time grid)."""
         started = time.perf_counter()
         cared = cared_traffic(state, traffic, self.config)
         leader = leading_vehicle(state, cared, self.vehicle.sumo.length_m)
-        cands = generate(state, self.config, self.road, self.slope, self.vehicle, leader)
+        cands = generate(state, self.config, self.horizon, self.road, self.slope, self.vehicle, leader)
         check(cands, cared, self.config, self.road, self.vehicle)
-        score(cands, self.config)
+        score(cands, self.config, self.horizon.dt_s)
         feasible = np.flatnonzero(cands.feasible)
         index = int(feasible[np.argmin(cands.costs[self.cost][feasible])]) if len(feasible) else None
         return FrenetChoice(cands, index, cared, 1e3 * (time.perf_counter() - started))

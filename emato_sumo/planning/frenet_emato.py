@@ -39,6 +39,7 @@ from emato_sumo.planning.frenet import (
 )
 from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
 from emato_sumo.planning.polynomials import Polynomial
+from emato_sumo.planning.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState
 from emato_sumo.planning.weights import ObjectiveWeights
 
@@ -57,13 +58,11 @@ class HighwayStep:
     solve_ms: float = float("nan")
     iterations: int = 0
     generate_ms: float = float("nan")
-    n_candidates: int = 0
-    n_feasible: int = 0
     xi_m: float = float("nan")
 
 
 def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np.ndarray, accel_mps2: np.ndarray,
-           planner: QuinticFrenetPlanner) -> FrenetTrajectory:
+           candidates: QuinticFrenetPlanner) -> FrenetTrajectory:
     """Candidate ``index`` re-timed to the path length, speed and acceleration profile
     ``L(t), V(t), A(t)`` (on the candidate's time grid)."""
     cands = choice.candidates
@@ -71,9 +70,9 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
     tau = np.interp(length_m, l_c, t)
     s, s1, s2, _ = Polynomial(cands.s_poly.coefficients[index]).states(tau)
     d, d1, d2, _ = Polynomial(cands.d_poly.coefficients[index]).states(tau)
-    on_road = np.clip(s, 0.0, planner.road.length_m)
-    x, y, kappa = planner.road.plane_frame(on_road, d)
-    v_c = path_speed(planner.slope(on_road), kappa, s1, d, d1)
+    on_road = np.clip(s, 0.0, candidates.road.length_m)
+    x, y, kappa = candidates.road.plane_frame(on_road, d)
+    v_c = path_speed(candidates.slope(on_road), kappa, s1, d, d1)
     a_c = np.interp(tau, t, cands.a_mps2[index])
     moving = v_c > _STOPPED_MPS
     safe_v = np.where(moving, v_c, 1.0)
@@ -87,13 +86,13 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
 class EmatoFrenet:
     """The Frenet BVP of one ego: re-times chosen candidates (decision 15)."""
 
-    def __init__(self, planner: QuinticFrenetPlanner, weights: ObjectiveWeights, solver: str = "sqp"):
-        self.planner = planner
+    def __init__(self, candidates: QuinticFrenetPlanner, weights: ObjectiveWeights, solver: SolverSettings = SolverSettings()):
+        self.candidates = candidates
         self.weights = weights
-        config = planner.config
-        self.nlp = EmatoNlp(planner.vehicle, Variant.FRENET, config.n, config.dt_s, solver)
+        horizon = candidates.horizon
+        self.nlp = EmatoNlp(candidates.vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver.method)
 
-    def plan(self, choice: FrenetChoice) -> HighwayStep:
+    def retime_choice(self, choice: FrenetChoice) -> HighwayStep:
         """Re-time the chosen candidate; the candidate itself (a fallback) when that is unsafe or fails."""
         cands, i = choice.candidates, choice.index
         quintic = candidate_trajectory(cands, i)
@@ -106,15 +105,14 @@ class EmatoFrenet:
             end_s_m=origin + float(cands.l_m[i, -1]), end_v_mps=float(cands.v_mps[i, -1]), end_a_mps2=float(cands.a_mps2[i, -1]),
         )
         plan, outcome, solve_ms = self.nlp.timed_solve(inst)
-        common = dict(solve_ms=solve_ms, iterations=outcome.iterations, generate_ms=choice.generate_ms,
-                      n_candidates=cands.size, n_feasible=int(cands.feasible.sum()))
+        common = dict(solve_ms=solve_ms, iterations=outcome.iterations, generate_ms=choice.generate_ms)
         if plan is None:
             return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
-        retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.planner)
+        retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.candidates)
         xi = float(np.hypot(retimed.x_m - quintic.x_m, retimed.y_m - quintic.y_m).max())
-        vehicle, config = self.planner.vehicle, self.planner.config
+        vehicle, config = self.candidates.vehicle, self.candidates.config
         margin, footprint = clearance_to_traffic(retimed.x_m[None], retimed.y_m[None], retimed.heading_rad[None],
-                                                 retimed.s[None], retimed.d[None], choice.traffic, self.planner.road,
+                                                 retimed.s[None], retimed.d[None], choice.traffic, self.candidates.road,
                                                  vehicle.sumo.length_m, vehicle.sumo.width_m, config)
         clearance = float(cands.clearance_m[i])
         reasons = []
@@ -133,29 +131,28 @@ class EmatoFrenet:
 class HighwayPolicy:
     """One ego's highway planner: QF-V/M/E, optionally followed by EMATO re-timing."""
 
-    def __init__(self, planner: QuinticFrenetPlanner, emato: EmatoFrenet | None = None):
-        self.planner, self.emato = planner, emato
+    def __init__(self, candidates: QuinticFrenetPlanner, emato: EmatoFrenet | None = None):
+        self.candidates, self.emato = candidates, emato
         self.previous: FrenetTrajectory | None = None
         self.infeasible_steps = 0
 
     def plan(self, state: FrenetState, traffic: TrafficForecast) -> HighwayStep:
         """The trajectory to execute from ``state``; its sample 1 is the next state."""
-        choice = self.planner.choose(state, traffic)
-        cands = choice.candidates
-        counts = dict(generate_ms=choice.generate_ms, n_candidates=cands.size, n_feasible=int(cands.feasible.sum()))
+        choice = self.candidates.choose(state, traffic)
         if choice.index is None:
             self.infeasible_steps += 1
             trajectory, which = self._fallback(choice)
             self.previous = trajectory
-            return HighwayStep(trajectory, f"no feasible candidate ({self.infeasible_steps} steps): {which}", True, **counts)
+            return HighwayStep(trajectory, f"no feasible candidate ({self.infeasible_steps} steps): {which}", True,
+                               generate_ms=choice.generate_ms)
         self.infeasible_steps = 0
         if self.emato is None:
-            step = HighwayStep(candidate_trajectory(cands, choice.index), f"{self.planner.cost}: ok", False, **counts)
+            step = HighwayStep(candidate_trajectory(choice.candidates, choice.index), f"{self.candidates.cost}: ok", False,
+                               generate_ms=choice.generate_ms)
         else:
-            step = self.emato.plan(choice)
+            step = self.emato.retime_choice(choice)
         self.previous = step.trajectory
         return step
-
 
     def _fallback(self, choice: FrenetChoice) -> tuple[FrenetTrajectory, str]:
         """The previous trajectory continued, when it still keeps clear of the traffic as now
@@ -166,10 +163,10 @@ class HighwayPolicy:
         if self.previous is None or self.previous.n <= 2:
             return candidate, "least infeasible"
         tail = self.previous.tail(1)
-        vehicle = self.planner.vehicle
+        vehicle = self.candidates.vehicle
         margin, footprint = clearance_to_traffic(tail.x_m[None], tail.y_m[None], tail.heading_rad[None], tail.s[None], tail.d[None],
-                                                 choice.traffic.head(tail.n), self.planner.road, vehicle.sumo.length_m,
-                                                 vehicle.sumo.width_m, self.planner.config)
+                                                 choice.traffic.head(tail.n), self.candidates.road, vehicle.sumo.length_m,
+                                                 vehicle.sumo.width_m, self.candidates.config)
         candidate_footprint = bool(cands.checks["footprint"][i])
         if footprint[0] and (not candidate_footprint or margin[0] >= cands.clearance_m[i]):
             return tail, "previous trajectory"

@@ -1,25 +1,26 @@
 """Cruise control and pulse-and-glide on a fixed distance (paper Sec. III-B, decision 12).
 
 The distance is driven in segments of ``segment_m``; each segment is planned once from the
-state reached at its start and executed without replanning.
+state reached at its start and executed without replanning. A segment planner is a callable
+``(start, slope) -> Plan``; :class:`SegmentedPlanner` turns one into a longitudinal planner.
 
-* ``CC``: constant speed ``v_d``.
-* ``Quintic-E`` ("Energy"): quintic candidates from ``(s0, v_d, 0)`` to ``(s0 + ds, v_d, 0)``
-  with end times ``T`` spanning ``duration_factors * ds / v_d`` in steps of ``duration_step_s``,
-  plus ``T = ds / v_d`` exactly; jerk-feasible ones (``|j| <= jerk_max``) compete on fuel.
-* ``EMATO``: the PnG BVP on the CC reference: start ``s, v, a`` fixed, end ``s, v`` fixed, end
-  acceleration free, its own jerk and acceleration bounds.
+* ``CC``: constant speed ``v_d`` (:func:`cruise_plan`).
+* ``Quintic-E`` ("Energy", :func:`energy_quintic`): quintic candidates from ``(s0, v_d, 0)``
+  to ``(s0 + ds, v_d, 0)`` with end times ``T`` spanning ``duration_factors * ds / v_d`` in
+  steps of ``duration_step_s``, plus ``T = ds / v_d`` exactly; jerk-feasible ones
+  (``|j| <= jerk_max``) compete on fuel.
+* ``EMATO`` (:class:`EmatoPng`): the PnG BVP on the CC reference: start ``s, v, a`` fixed, end
+  ``s, v`` fixed, end acceleration free, its own jerk and acceleration bounds.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from emato_sumo.planning.emato import EmatoPlanner, SlopeLookup
+from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import (
     bounded_rollout,
     fuel_ml,
@@ -28,22 +29,13 @@ from emato_sumo.planning.longitudinal import (
 )
 from emato_sumo.planning.nlp import NlpInstance, Variant
 from emato_sumo.planning.polynomials import quintic
-from emato_sumo.planning.types import EgoState, Plan
+from emato_sumo.planning.settings import PngSettings
+from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.planning.types import EgoState, Horizon, Plan, Prediction, SlopeLookup
 from emato_sumo.planning.weights import ObjectiveWeights
 from emato_sumo.vehicles import VehicleModel
 
-
-@dataclass(frozen=True)
-class Segment:
-    """One PnG segment: drive ``length_m`` at a desired speed ``v_desired_mps``."""
-
-    length_m: float
-    v_desired_mps: float
-
-    @property
-    def cruise_duration_s(self) -> float:
-        """Time to drive the segment at the desired speed [s]."""
-        return self.length_m / self.v_desired_mps
+SegmentPlanner = Callable[[EgoState, SlopeLookup], Plan]
 
 
 def _steps(duration_s: float, dt_s: float) -> int:
@@ -51,43 +43,41 @@ def _steps(duration_s: float, dt_s: float) -> int:
     return int(np.ceil(duration_s / dt_s - 1e-9))
 
 
-def cruise_plan(vehicle: VehicleModel, start: EgoState, segment: Segment, dt_s: float, slope: SlopeLookup) -> Plan:
-    """The CC plan: the quintic to ``(s0 + ds, v_d, 0)`` in ``ds / v_d`` (constant speed from a cruise start)."""
-    return quintic_candidates(vehicle, start, segment, np.array([segment.cruise_duration_s]), dt_s, slope)[0]
+def segment_horizon(settings: PngSettings, dt_s: float) -> Horizon:
+    """The horizon of one segment's plan: its cruise time, rounded up to whole steps."""
+    return Horizon(_steps(settings.cruise_duration_s, dt_s) + 1, dt_s)
 
 
-def quintic_candidates(
-    vehicle: VehicleModel, start: EgoState, segment: Segment, durations_s: np.ndarray, dt_s: float, slope: SlopeLookup
-) -> list[Plan]:
+def quintic_candidates(vehicle: VehicleModel, settings: PngSettings, dt_s: float, start: EgoState, slope: SlopeLookup,
+                       durations_s: np.ndarray) -> list[Plan]:
     """One quintic plan per end time, from ``start`` to ``(s0 + ds, v_d, 0)``, sampled up to ``T``."""
     plans = []
     for duration in durations_s:
-        poly = quintic(start.s_m, start.v_mps, start.a_mps2, start.s_m + segment.length_m, segment.v_desired_mps, 0.0, duration)
+        poly = quintic(start.s_m, start.v_mps, start.a_mps2, start.s_m + settings.segment_m, settings.v_desired_mps, 0.0, duration)
         s, v, a, j = sample_polynomial(poly, _steps(duration, dt_s) + 1, dt_s)
         plans.append(plan_from_motion(vehicle, dt_s, s, v, a, j, slope(s), status=f"quintic T={duration:.2f} s"))
     return plans
 
 
-def energy_quintic(
-    vehicle: VehicleModel,
-    start: EgoState,
-    segment: Segment,
-    dt_s: float,
-    slope: SlopeLookup,
-    duration_factors: tuple[float, float] = (0.9, 1.5),
-    duration_step_s: float = 0.1,
-    jerk_max: float | None = None,
-) -> Plan:
+def cruise_plan(vehicle: VehicleModel, settings: PngSettings, dt_s: float, start: EgoState, slope: SlopeLookup) -> Plan:
+    """The CC plan: the quintic to ``(s0 + ds, v_d, 0)`` in ``ds / v_d`` (constant speed from a cruise start)."""
+    return quintic_candidates(vehicle, settings, dt_s, start, slope, np.array([settings.cruise_duration_s]))[0]
+
+
+def energy_quintic(vehicle: VehicleModel, settings: PngSettings, dt_s: float, start: EgoState, slope: SlopeLookup,
+                   jerk_max: float | None = None) -> Plan:
     """The "Energy" quintic: the jerk-feasible candidate with the least fuel [mL] over its steps.
 
-    Candidate end times: ``arange(f0 T_cc, f1 T_cc, step)`` plus ``T_cc`` itself. Raises
-    ``ValueError`` when no candidate is jerk-feasible.
+    Candidate end times: ``arange(f0 T_cc, f1 T_cc, step)`` plus ``T_cc`` itself (``jerk_max``
+    defaults to the vehicle's). Raises ``ValueError`` when no candidate is jerk-feasible.
     """
-    t_cc = segment.cruise_duration_s
-    grid = np.arange(duration_factors[0] * t_cc, duration_factors[1] * t_cc - 1e-9, duration_step_s)
+    t_cc = settings.cruise_duration_s
+    low, high = settings.duration_factors
+    grid = np.arange(low * t_cc, high * t_cc - 1e-9, settings.duration_step_s)
     durations = np.unique(np.round(np.append(grid, t_cc), 9))
     limit = vehicle.limits.jerk_max_mps3 if jerk_max is None else jerk_max
-    feasible = [p for p in quintic_candidates(vehicle, start, segment, durations, dt_s, slope) if np.max(np.abs(p.jerk_mps3)) <= limit]
+    candidates = quintic_candidates(vehicle, settings, dt_s, start, slope, durations)
+    feasible = [p for p in candidates if np.max(np.abs(p.jerk_mps3)) <= limit]
     if not feasible:
         raise ValueError(f"no jerk-feasible quintic candidate (|j| <= {limit:g} m/s^3) for this segment")
     fuel = [fuel_ml(vehicle, p, slope(p.s_m)) for p in feasible]
@@ -95,35 +85,28 @@ def energy_quintic(
 
 
 class EmatoPng:
-    """The PnG BVP of one segment, built once per segment length (``n`` = steps + 1 samples)."""
+    """The PnG BVP of one segment (:func:`segment_horizon` samples), built once."""
 
-    def __init__(
-        self,
-        vehicle: VehicleModel,
-        segment: Segment,
-        weights: ObjectiveWeights,
-        dt_s: float = 0.1,
-        solver: str = "sqp",
-        jerk_max: float = 2.0,
-        accel_bounds: tuple[float, float] = (-5.0, 5.0),
-    ):
-        self.vehicle, self.segment, self.weights, self.dt_s = vehicle, segment, weights, dt_s
-        n = _steps(segment.cruise_duration_s, dt_s) + 1
-        self.planner = EmatoPlanner(vehicle, Variant.PNG, n, dt_s, solver, jerk_max=jerk_max, accel_bounds=accel_bounds)
+    def __init__(self, vehicle: VehicleModel, settings: PngSettings, weights: ObjectiveWeights, dt_s: float,
+                 solver: SolverSettings = SolverSettings()):
+        self.vehicle, self.settings, self.weights, self.dt_s = vehicle, settings, weights, dt_s
+        horizon = segment_horizon(settings, dt_s)
+        self.emato = EmatoPlanner(vehicle, Variant.PNG, horizon.n, dt_s, solver.method, jerk_max=settings.emato_jerk_max_mps3,
+                                  accel_bounds=settings.emato_accel_bounds_mps2)
 
-    def plan(self, start: EgoState, slope: SlopeLookup) -> Plan:
+    def plan_segment(self, start: EgoState, slope: SlopeLookup) -> Plan:
         """The segment's EMATO plan from ``start`` (the slope at the CC reference positions)."""
-        reference = cruise_plan(self.vehicle, start, self.segment, self.dt_s, slope)
-        n = self.planner.n
+        reference = cruise_plan(self.vehicle, self.settings, self.dt_s, start, slope)
+        n = self.emato.n
         inst = NlpInstance(
             start=start,
             slope_rad=slope(reference.s_m[:n]),
             weights=self.weights,
-            end_s_m=start.s_m + self.segment.length_m,
-            end_v_mps=self.segment.v_desired_mps,
+            end_s_m=start.s_m + self.settings.segment_m,
+            end_v_mps=self.settings.v_desired_mps,
         )
-        self.planner.reset()  # segments are independent problems: each starts from the CC guess
-        return self.planner.plan(inst, lambda: bounded_rollout(self.vehicle, start, reference.a_mps2[:n], inst.slope_rad, self.dt_s))
+        self.emato.reset()  # segments are independent problems: each starts from the CC guess
+        return self.emato.plan(inst, lambda: bounded_rollout(self.vehicle, start, reference.a_mps2[:n], inst.slope_rad, self.dt_s))
 
 
 class SegmentedPlanner:
@@ -134,12 +117,12 @@ class SegmentedPlanner:
     next segment from the state reached once the current one is used up.
     """
 
-    def __init__(self, plan_segment: Callable[[EgoState, SlopeLookup], Plan]):
+    def __init__(self, plan_segment: SegmentPlanner):
         self.plan_segment = plan_segment
         self._plan: Plan | None = None
         self._k = 0
 
-    def plan(self, ego: EgoState, leader: object, slope: SlopeLookup) -> Plan:
+    def plan(self, ego: EgoState, leader: Prediction | None, slope: SlopeLookup) -> Plan:
         """This step's plan: a new segment plan at segment starts, else the continuation."""
         if self._plan is None or self._k >= self._plan.n - 1:
             start = time.perf_counter()

@@ -2,9 +2,42 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
+
+SlopeLookup = Callable[[np.ndarray], np.ndarray]
+"""Road slope [rad] at road distances ``s`` [m] (any array shape)."""
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """A planning horizon: ``n`` samples ``t_k = k dt_s``, ``k = 0 .. n-1`` (both ends
+    included), so a plan spans ``(n - 1) dt_s`` seconds."""
+
+    n: int
+    dt_s: float
+
+    def __post_init__(self) -> None:
+        if self.n < 3 or not self.dt_s > 0:
+            raise ValueError(f"a horizon needs at least 3 samples and a positive step, got n = {self.n}, dt = {self.dt_s}")
+
+    @classmethod
+    def spanning(cls, duration_s: float, dt_s: float) -> Horizon:
+        """The horizon whose last sample is ``duration_s`` after the first (a multiple of ``dt_s``)."""
+        return cls(int(round(duration_s / dt_s)) + 1, dt_s)
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to the last sample [s]."""
+        return (self.n - 1) * self.dt_s
+
+    @property
+    def times_s(self) -> np.ndarray:
+        """The sample times ``k dt`` [s]."""
+        return np.arange(self.n) * self.dt_s
 
 
 @dataclass(frozen=True)
@@ -84,3 +117,12 @@ class Plan:
             a_traction_mps2=self.a_traction_mps2[k:], a_brake_mps2=self.a_brake_mps2[k:], gap_slack_m=slack,
             solve_ms=float("nan"), iterations=0,
         )
+
+
+class LongitudinalPlanner(Protocol):
+    """What a single-lane ego plans with (ACC and PnG planners): the plan from ``ego``
+    given the predicted vehicle ahead (``None`` without one) and the road's slope."""
+
+    def plan(self, ego: EgoState, leader: Prediction | None, slope: SlopeLookup) -> Plan:
+        """The plan to execute from ``ego`` (its first step is executed)."""
+        ...

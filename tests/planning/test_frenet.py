@@ -8,7 +8,6 @@ import pytest
 from emato_sumo import geometry, network, road, vehicles
 from emato_sumo.planning.frenet import (
     FrenetChoice,
-    FrenetConfig,
     FrenetState,
     QuinticFrenetPlanner,
     TrafficForecast,
@@ -17,11 +16,14 @@ from emato_sumo.planning.frenet import (
     path_speed,
 )
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
-from emato_sumo.planning.types import ObjectiveWeights
+from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.planning.types import Horizon
+from emato_sumo.planning.weights import PRESETS
 
 V_D = 70.0 / 3.6
-HOLISTIC = ObjectiveWeights(0.0, 9.51, 9.51, 1.16, 38.91)
+HOLISTIC = PRESETS["holistic"]
 CAR_LENGTH, CAR_WIDTH = 4.5, 2.0
+HORIZON = Horizon(51, 0.1)  # 5 s
 
 
 @pytest.fixture(scope="module")
@@ -47,20 +49,20 @@ def flat(s):
 STRAIGHT = geometry.RoadGeometry("straight", geometry.straight_line(2000.0), road.named("flat", 2000.0), (-4.0, 0.0, 4.0), 4.0)
 
 
-def cars(config: FrenetConfig, *placed: tuple[float, float, float]) -> TrafficForecast:
+def cars(config: FrenetSettings, *placed: tuple[float, float, float]) -> TrafficForecast:
     """Cars at centres (s, d) on the straight road, keeping lane at speed v: ``placed`` = (s, d, v) tuples."""
     s, d, v = (np.array([p[i] for p in placed], dtype=float) for i in range(3))
     n = len(placed)
     return lane_keeping_forecast(tuple(f"car{i}" for i in range(n)), s, d, v, np.full(n, CAR_LENGTH), np.full(n, CAR_WIDTH),
-                                 STRAIGHT, flat, config.n, config.dt_s)
+                                 STRAIGHT, flat, HORIZON.n, HORIZON.dt_s)
 
 
 def test_the_speed_keeping_set_has_the_reference_grid(truck, straight):
-    config = FrenetConfig()
-    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON)
     choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
     cands = choice.candidates
-    assert config.n == 51 and cands.size == 26 * 11  # ends s + 20 ... s + 145 m x d in -5 ... +5 m
+    assert HORIZON.n == 51 and cands.size == 26 * 11  # ends s + 20 ... s + 145 m x d in -5 ... +5 m
     ends = np.round(cands.s[0][:, -1] - 100.0, 9)
     assert ends.min() == 20.0 and ends.max() == 145.0
     np.testing.assert_allclose(cands.s[1][:, -1], V_D)
@@ -75,8 +77,8 @@ def test_the_speed_keeping_set_has_the_reference_grid(truck, straight):
 def test_path_speed_matches_the_motion_of_the_global_points(truck, highway):
     """The analytic path speed equals the numerical speed of the 3-D points, off the reference line too."""
     lane = network.lane_slope_profile(network.network_path("three_lane", "rolling"), "road_1")
-    config = FrenetConfig()
-    planner = QuinticFrenetPlanner(truck, highway, lambda s: lane.slope_rad(s), "QF-V", config)
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, highway, lambda s: lane.slope_rad(s), "QF-V", config, HORIZON)
     cands = planner.choose(FrenetState(560.0, 15.0, 0.5, 3.5, -0.4, 0.0), cars(config)).candidates
     i = int(np.flatnonzero(np.isclose(cands.d[0][:, -1], -4.0))[3])
     t_fine = np.linspace(0.0, 5.0, 5001)
@@ -88,8 +90,8 @@ def test_path_speed_matches_the_motion_of_the_global_points(truck, highway):
 
 
 def test_a_slow_car_ahead_makes_qf_v_change_lane_into_the_free_lane(truck, straight):
-    config = FrenetConfig()
-    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON)
     # A 15.56 m/s car 18 m ahead of the truck's centre in its lane; the left lane is free, the right
     # lane has a car alongside.
     traffic = cars(config, (114.25, 0.0, 15.56), (96.0, -4.0, V_D))
@@ -106,8 +108,8 @@ def test_a_slow_car_ahead_makes_qf_v_change_lane_into_the_free_lane(truck, strai
 
 
 def test_the_footprint_test_catches_a_truck_that_the_circle_test_lets_overlap_a_car(truck, straight):
-    config = FrenetConfig(safety_radius_m=5.0)
-    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    config = FrenetSettings(safety_radius_m=5.0)
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON)
     # Truck front at 100 m (centre 96.25); car centre 5.5 m ahead of the truck's centre, same lane, same speed:
     # the centres are 5.5 m apart (circle test passes) but the bodies (7.5 + 4.5 m long) overlap by 0.5 m.
     choice = planner.choose(FrenetState(100.0, 15.0, 0.0, 0.0), cars(config, (101.75, 0.0, 15.0)))
@@ -119,8 +121,8 @@ def test_the_footprint_test_catches_a_truck_that_the_circle_test_lets_overlap_a_
 
 
 def test_a_vehicle_already_inside_the_radius_only_forbids_getting_closer(truck, straight):
-    config = FrenetConfig()
-    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON)
     # A car alongside in the next lane, 4 m to the left of the truck's centre: inside the 5 m radius now.
     traffic = cars(config, (96.25, 4.0, V_D))
     choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), traffic)
@@ -146,11 +148,11 @@ def test_lane_keeping_forecast_moves_at_constant_path_speed(highway):
 
 
 def test_emato_retimes_along_the_same_path_and_ends_at_the_candidate_end(truck, straight):
-    config = FrenetConfig()
-    planner = QuinticFrenetPlanner(truck, straight, lambda s: 0.03 * np.sin(np.asarray(s) / 80.0), "QF-M", config)
-    emato = EmatoFrenet(planner, HOLISTIC, "sqp")
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, straight, lambda s: 0.03 * np.sin(np.asarray(s) / 80.0), "QF-M", config, HORIZON)
+    emato = EmatoFrenet(planner, HOLISTIC)
     choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
-    step = emato.plan(choice)
+    step = emato.retime_choice(choice)
     assert not step.fallback and step.status.startswith("emato")
     trajectory, quintic = step.trajectory, candidate_trajectory(choice.candidates, choice.index)
     # Homotopic: every re-timed point lies on the candidate's path: at the time the candidate
@@ -170,19 +172,19 @@ def test_emato_retimes_along_the_same_path_and_ends_at_the_candidate_end(truck, 
 
 
 def test_emato_executes_the_quintic_when_the_shift_exceeds_the_clearance(truck, straight):
-    config = FrenetConfig()
-    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-M", config)
-    emato = EmatoFrenet(planner, HOLISTIC, "sqp")
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-M", config, HORIZON)
+    emato = EmatoFrenet(planner, HOLISTIC)
     choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config, (180.0, 4.0, 16.0)))
     choice.candidates.clearance_m[choice.index] = 0.0  # pretend the chosen candidate just grazes the safety radius
-    step = emato.plan(choice)
+    step = emato.retime_choice(choice)
     assert step.fallback and "shift xi" in step.status and step.xi_m > 0.0
     np.testing.assert_array_equal(step.trajectory.s, choice.candidates.s[0][choice.index])
 
 
 def test_with_no_feasible_candidate_the_policy_continues_the_previous_trajectory_while_it_is_safe(truck, straight):
-    config = FrenetConfig()
-    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config)
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON)
     policy = HighwayPolicy(planner)
     first = policy.plan(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
     assert not first.fallback
@@ -197,19 +199,19 @@ def test_with_no_feasible_candidate_the_policy_continues_the_previous_trajectory
 
     planner.choose = nothing_feasible
     second = policy.plan(first.trajectory.state(1), cars(config))
-    assert second.fallback and "previous trajectory" in second.status and second.n_feasible == 0
+    assert second.fallback and "no feasible candidate" in second.status and "previous trajectory" in second.status
     np.testing.assert_allclose(second.trajectory.s, first.trajectory.s[1:])
 
 
 def test_a_previous_trajectory_that_now_runs_into_traffic_gives_way_to_the_least_infeasible_candidate(truck, straight):
-    config = FrenetConfig()
-    policy = HighwayPolicy(QuinticFrenetPlanner(truck, straight, flat, "QF-V", config))
+    config = FrenetSettings()
+    policy = HighwayPolicy(QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON))
     first = policy.plan(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
     # Boxed in: slow cars 6 m ahead of the truck's centre in every reachable lateral position.
     boxed = cars(config, *[(102.0 + 6.0, d, 5.0) for d in (-4.0, -2.0, 0.0, 2.0, 4.0)])
     second = policy.plan(first.trajectory.state(1), boxed)
-    assert second.fallback and "least infeasible" in second.status and second.n_feasible == 0
-    choice = policy.planner.choose(first.trajectory.state(1), boxed)
+    assert second.fallback and "no feasible candidate" in second.status and "least infeasible" in second.status
+    choice = policy.candidates.choose(first.trajectory.state(1), boxed)
     cands = choice.candidates
     drivable = cands.checks["jerk"] & cands.checks["curvature"] & cands.checks["bounds"]
     best = np.flatnonzero(drivable & cands.checks["footprint"]) if (drivable & cands.checks["footprint"]).any() else np.flatnonzero(drivable)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from emato_sumo import road, vehicles
-from emato_sumo.planning.acc import AccSpacing, EmatoAcc, QuinticAcc
+from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
 from emato_sumo.planning.compiled import library_key
 from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import (
@@ -18,15 +18,14 @@ from emato_sumo.planning.longitudinal import (
     shifted,
 )
 from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
-from emato_sumo.planning.types import (
-    EgoState,
-    ObjectiveWeights,
-    constant_acceleration_prediction,
-)
+from emato_sumo.planning.settings import AccSettings
+from emato_sumo.planning.types import EgoState, Horizon, constant_acceleration_prediction
+from emato_sumo.planning.weights import PRESETS
 
 DT = 0.1
 N = 50
-WEIGHTS = ObjectiveWeights(0.0, 14.51, 14.51, 1.16, 38.91)
+HORIZON = Horizon(N, DT)
+WEIGHTS = PRESETS["acc_2024"]
 SLOPE = road.named("rolling").slope_rad
 
 
@@ -43,7 +42,7 @@ def leader_at(step: int) -> tuple[float, float, float]:
 
 
 def acc_instance(planner: EmatoAcc, ego: EgoState, step: int) -> NlpInstance:
-    leader = constant_acceleration_prediction(*leader_at(step), planner.n + 1, DT)
+    leader = constant_acceleration_prediction(*leader_at(step), planner.horizon.n + 1, DT)
     return planner.instance(ego, leader, SLOPE)
 
 
@@ -66,15 +65,15 @@ def assert_dynamics_exact(plan, tol: float = 1e-8) -> None:
 
 @pytest.mark.parametrize("algorithm", ["EMATO-B", "EMATO-R", "EMATO-V"])
 def test_acc_plans_match_ipopt_respect_bounds_and_integrate_exactly(truck, algorithm: str) -> None:
-    planner = EmatoAcc(truck, algorithm, AccSpacing(), WEIGHTS, N, DT)
-    nlp = planner.planner.nlp
+    planner = EmatoAcc(truck, Variant(algorithm), AccSettings(), WEIGHTS, HORIZON)
+    nlp = planner.emato.nlp
     gaps, compared = [], 0
     ego, a_prev = EgoState(48.0, 15.0, 0.0), None
     for step in range(40):
         leader = constant_acceleration_prediction(*leader_at(step), N + 1, DT)
         inst = planner.instance(ego, leader, SLOPE)
         warm = nlp.warm_start
-        plan = planner.plan(ego, leader, SLOPE, inst)
+        plan = planner.plan(ego, leader, SLOPE)
         assert limit_violation(plan, truck.limits) <= 1e-6
         if not plan.fallback:
             assert_dynamics_exact(plan)
@@ -86,11 +85,11 @@ def test_acc_plans_match_ipopt_respect_bounds_and_integrate_exactly(truck, algor
                 compared += 1
         ego, a_prev, _ = execute_first_step(ego, plan, a_prev, truck.limits.jerk_max_mps3, DT)
     assert compared >= 3 and max(gaps) < 1e-6
-    assert planner.planner.counters.solves == 40
+    assert planner.emato.counters.solves == 40
 
 
 def test_the_gap_band_holds_once_open(truck) -> None:
-    planner = EmatoAcc(truck, "EMATO-R", AccSpacing(), WEIGHTS, N, DT)
+    planner = EmatoAcc(truck, Variant("EMATO-R"), AccSettings(), WEIGHTS, HORIZON)
     for _ego, leader, plan in run_loop(planner, truck, 60):
         gap = leader.s_m[: plan.n] - plan.s_m
         assert gap.min() >= 30.0 - 1e-6 and gap.max() <= 230.0 + 1e-6
@@ -98,7 +97,7 @@ def test_the_gap_band_holds_once_open(truck) -> None:
 
 
 def test_a_gap_below_the_minimum_uses_the_slack_instead_of_failing(truck) -> None:
-    planner = EmatoAcc(truck, "EMATO-R", AccSpacing(), WEIGHTS, N, DT)
+    planner = EmatoAcc(truck, Variant("EMATO-R"), AccSettings(), WEIGHTS, HORIZON)
     ego = EgoState(100.0 - 14.25, 15.0, 0.0)  # the HWFET start: 14.25 m behind the leader
     leader = constant_acceleration_prediction(100.0, 15.0, 0.0, N + 1, DT)
     plan = planner.plan(ego, leader, SLOPE)
@@ -111,7 +110,7 @@ def test_a_gap_below_the_minimum_uses_the_slack_instead_of_failing(truck) -> Non
 
 def test_warm_started_resolves_take_fewer_iterations_than_cold_ones(truck) -> None:
     warm_nlp = EmatoNlp(truck, Variant.R, N, DT, "sqp", cold_solver="sqp")
-    planner = EmatoAcc(truck, "EMATO-R", AccSpacing(), WEIGHTS, N, DT)
+    planner = EmatoAcc(truck, Variant("EMATO-R"), AccSettings(), WEIGHTS, HORIZON)
     ego = EgoState(48.0, 15.0, 0.0)
     first = acc_instance(planner, ego, 0)
     outcome, _ = warm_nlp.solve(first)
@@ -187,7 +186,7 @@ def test_acc_fallback_brakes_for_a_stopping_leader_and_keeps_the_standstill_gap(
     """EMATO-B's exact end target is out of reach here, so every plan is a fallback; at 27 m/s,
     110 m behind a leader braking from 12 m/s to a stop, they must stop the ego d_min behind."""
     sedan = vehicles.load("sedan")
-    planner = EmatoAcc(sedan, "EMATO-B", AccSpacing(), WEIGHTS, N, DT)
+    planner = EmatoAcc(sedan, Variant("EMATO-B"), AccSettings(), WEIGHTS, HORIZON)
     ego, a_prev, leader_s, leader_v, gaps = EgoState(0.0, 27.0, 0.0), None, 110.0, 12.0, []
     for _ in range(100):
         leader_a = -1.39 if leader_v > 0 else 0.0
@@ -197,13 +196,13 @@ def test_acc_fallback_brakes_for_a_stopping_leader_and_keeps_the_standstill_gap(
         next_v = max(leader_v + leader_a * DT, 0.0)
         leader_s, leader_v = leader_s + 0.5 * (leader_v + next_v) * DT, next_v
         gaps.append(leader_s - ego.s_m)
-    assert planner.planner.counters.fallbacks > 40
+    assert planner.emato.counters.fallbacks > 40
     assert min(gaps) >= 30.0 - 0.5 and ego.v_mps < 1.0
 
 
 def test_quintic_baseline_reaches_the_acc_target(truck) -> None:
-    spacing = AccSpacing()
-    planner = QuinticAcc(truck, spacing, N, DT)
+    spacing = AccSettings()
+    planner = QuinticAcc(truck, spacing, HORIZON)
     leader = constant_acceleration_prediction(150.0, 15.0, 0.2, N + 1, DT)
     plan = planner.plan(EgoState(90.0, 14.0, 0.0), leader, SLOPE)
     assert plan.n == N and plan.s_m[0] == 90.0

@@ -5,17 +5,13 @@ import pytest
 
 from emato_sumo import vehicles
 from emato_sumo.planning.longitudinal import fuel_ml, limit_violation
-from emato_sumo.planning.png import (
-    EmatoPng,
-    Segment,
-    cruise_plan,
-    energy_quintic,
-    quintic_candidates,
-)
-from emato_sumo.planning.types import EgoState, ObjectiveWeights
+from emato_sumo.planning.png import EmatoPng, cruise_plan, energy_quintic, quintic_candidates
+from emato_sumo.planning.settings import PngSettings
+from emato_sumo.planning.types import EgoState
+from emato_sumo.planning.weights import PRESETS
 
 DT = 0.1
-SEGMENT = Segment(150.0, 20.0)
+SEGMENT = PngSettings(v_desired_mps=20.0, segment_m=150.0)
 FLAT = lambda s: np.zeros_like(np.asarray(s, dtype=float))  # noqa: E731
 START = EgoState(0.0, 20.0, 0.0)
 
@@ -26,7 +22,7 @@ def truck():
 
 
 def test_cruise_plan_is_constant_speed(truck) -> None:
-    plan = cruise_plan(truck, START, SEGMENT, DT, FLAT)
+    plan = cruise_plan(truck, SEGMENT, DT, START, FLAT)
     assert plan.n == 76  # 7.5 s of 0.1 s steps, both ends
     np.testing.assert_allclose(plan.v_mps, 20.0, atol=1e-9)
     assert plan.s_m[-1] == pytest.approx(150.0)
@@ -37,13 +33,13 @@ def test_cruise_plan_is_constant_speed(truck) -> None:
 
 def test_energy_quintic_is_the_least_fuel_jerk_feasible_candidate(truck) -> None:
     durations = np.unique(np.round(np.append(np.arange(6.75, 11.25 - 1e-9, 0.1), 7.5), 9))
-    candidates = quintic_candidates(truck, START, SEGMENT, durations, DT, FLAT)
+    candidates = quintic_candidates(truck, SEGMENT, DT, START, FLAT, durations)
     assert len(candidates) == 46  # 6.75 ... 11.15 s and 7.5 s (the CC duration)
     # The end times far from 7.5 s need more jerk; with a 0.5 m/s^3 limit some are over-jerky.
     limit = 0.5
     feasible = [p for p in candidates if np.max(np.abs(p.jerk_mps3)) <= limit]
     assert 0 < len(feasible) < len(candidates)
-    best = energy_quintic(truck, START, SEGMENT, DT, FLAT, jerk_max=limit)
+    best = energy_quintic(truck, SEGMENT, DT, START, FLAT, jerk_max=limit)
     fuels = [fuel_ml(truck, p, np.zeros(p.n)) for p in feasible]
     assert fuel_ml(truck, best, np.zeros(best.n)) == pytest.approx(min(fuels))
     assert np.max(np.abs(best.jerk_mps3)) <= limit
@@ -51,17 +47,16 @@ def test_energy_quintic_is_the_least_fuel_jerk_feasible_candidate(truck) -> None
 
 def test_no_feasible_candidate_is_a_clear_error(truck) -> None:
     with pytest.raises(ValueError, match="no jerk-feasible"):
-        energy_quintic(truck, EgoState(0.0, 5.0, 0.0), SEGMENT, DT, FLAT, jerk_max=0.01)
+        energy_quintic(truck, SEGMENT, DT, EgoState(0.0, 5.0, 0.0), FLAT, jerk_max=0.01)
 
 
 def test_emato_png_beats_cruise_control_on_the_same_segment(truck) -> None:
-    weights = ObjectiveWeights(0.0, 1e-4, 1e-4, 1e-4, 35.0)
-    planner = EmatoPng(truck, SEGMENT, weights, DT)
-    plan = planner.plan(START, FLAT)
+    planner = EmatoPng(truck, SEGMENT, PRESETS["png"], DT)
+    plan = planner.plan_segment(START, FLAT)
     assert not plan.fallback
     assert plan.s_m[-1] == pytest.approx(150.0, abs=1e-6) and plan.v_mps[-1] == pytest.approx(20.0, abs=1e-6)
     assert limit_violation(plan, truck.limits, accel_bounds=(-5.0, 5.0), jerk_max=2.0) <= 1e-6
-    cruise = cruise_plan(truck, START, SEGMENT, DT, FLAT)
+    cruise = cruise_plan(truck, SEGMENT, DT, START, FLAT)
     emato_fuel, cruise_fuel = (fuel_ml(truck, p, np.zeros(p.n)) for p in (plan, cruise))
     assert emato_fuel < cruise_fuel  # same time, same distance, less fuel
     assert np.ptp(plan.v_mps) > 0.05  # it does not simply cruise

@@ -1,0 +1,114 @@
+"""What the co-simulation loop drives: one controller per vehicle it records.
+
+Every step each controller reads the :class:`~emato_sumo.cosim.world.World` and acts on its
+vehicle for the next step: drive-cycle leaders replay their cycle, planned egos run their
+planner and execute the plan's first step (decision 3), SUMO-driven egos leave the step to
+SUMO's car following, highway egos (:mod:`emato_sumo.cosim.highway`) plan among their
+neighbours and are placed on the plan's next point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+from emato_sumo.cosim.prediction import predict_ahead
+from emato_sumo.cosim.world import World
+from emato_sumo.cycles import LeaderProfile
+from emato_sumo.planning.longitudinal import execute_first_step
+from emato_sumo.planning.types import EgoState, Horizon, LongitudinalPlanner, SlopeLookup
+from emato_sumo.vehicles import VehicleModel
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What a planned ego's controller reports for one step (NaN / empty where it does not apply)."""
+
+    solve_ms: float = float("nan")  # wall time of the planning call [ms]
+    iterations: int = 0  # solver iterations
+    status: str = ""  # the solver that produced the plan, or the fallback used
+    fallback: bool = False
+    planned_s_m: float = float("nan")  # where the plan puts the vehicle after the step
+    planned_d_m: float = 0.0
+    closest_m: float = float("nan")  # centre distance to the nearest other vehicle now
+    gap_m: float | None = None  # bumper gap to the vehicle ahead, when the controller knows it
+    leader_id: str | None = None
+    overlap: bool = False  # the body overlaps another vehicle's now (true geometry)
+    plan_ms: float = float("nan")  # time spent generating and checking candidates [ms]
+
+
+class Controller(Protocol):
+    """One vehicle the loop drives and records.
+
+    ``role`` is the timeseries' role (``ego``, ``leader``); ``leader_id`` the vehicle whose
+    gap is recorded (``None``: none, or the controller reports it in its :class:`StepInfo`);
+    ``initial_accel`` the acceleration [m/s^2] at the start; ``takes_control``: SUMO hands the
+    vehicle over (speed mode 0, no lane changes of its own) before the first step.
+    """
+
+    vehicle_id: str
+    role: str
+    algorithm: str
+    leader_id: str | None
+    initial_accel: float
+    takes_control: bool
+
+    def act(self, world: World, k: int) -> StepInfo | None:
+        """Decide the vehicle's motion over step ``k`` (commands go to ``world.session``)."""
+        ...
+
+
+class CycleLeader:
+    """Replays a drive cycle: commands the cycle's speed of the next sample every step."""
+
+    role = "leader"
+    takes_control = True
+    leader_id = None
+
+    def __init__(self, vehicle_id: str, profile: LeaderProfile):
+        self.vehicle_id, self.profile = vehicle_id, profile
+        self.algorithm = f"cycle:{profile.name}"
+        self.initial_accel = float(profile.a_mps2[0])
+
+    def act(self, world: World, k: int) -> None:
+        world.session.command_speed(self.vehicle_id, float(self.profile.v_mps[k + 1]))
+
+
+class PlannedEgo:
+    """An ego driven by a longitudinal planner behind the vehicle ``leader_id`` (or none),
+    which is predicted over the horizon plus one sample (the ACC target's time)."""
+
+    role = "ego"
+    takes_control = True
+
+    def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, planner: LongitudinalPlanner, horizon: Horizon,
+                 slope: SlopeLookup, leader_id: str | None, initial_accel: float = 0.0):
+        self.vehicle_id, self.algorithm, self.vehicle, self.planner = vehicle_id, algorithm, vehicle, planner
+        self.horizon, self.slope, self.leader_id = horizon, slope, leader_id
+        self.initial_accel = initial_accel
+        self._accel = initial_accel  # the plan-integrated acceleration state (decision 3)
+        self._applied: float | None = None
+
+    def act(self, world: World, k: int) -> StepInfo:
+        ego = EgoState(world.position[self.vehicle_id], world.speed[self.vehicle_id], self._accel)
+        leader = predict_ahead(world, self.leader_id, self.horizon.n + 1) if self.leader_id else None
+        plan = self.planner.plan(ego, leader, self.slope)
+        state, self._applied, _ = execute_first_step(ego, plan, self._applied, self.vehicle.limits.jerk_max_mps3, world.dt_s)
+        self._accel = state.a_mps2
+        world.session.command_speed(self.vehicle_id, state.v_mps)
+        return StepInfo(solve_ms=plan.solve_ms, iterations=plan.iterations, status=plan.status, fallback=plan.fallback,
+                        planned_s_m=state.s_m)
+
+
+class SumoDrivenEgo:
+    """An ego driven by SUMO's own car-following model (recorded and scored the same way)."""
+
+    role = "ego"
+    takes_control = False
+    initial_accel = 0.0
+
+    def __init__(self, vehicle_id: str, algorithm: str, leader_id: str | None):
+        self.vehicle_id, self.algorithm, self.leader_id = vehicle_id, algorithm, leader_id
+
+    def act(self, world: World, k: int) -> None:
+        return None

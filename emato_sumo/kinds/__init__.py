@@ -1,0 +1,8 @@
+"""The scenario kinds (registry): ``acc``, ``png`` and ``frenet``; see :mod:`emato_sumo.kinds.base`."""
+
+from __future__ import annotations
+
+from emato_sumo.kinds import acc, frenet, png
+from emato_sumo.kinds.base import Kind
+
+KINDS: dict[str, Kind] = {kind.name: kind for kind in (acc.KIND, png.KIND, frenet.KIND)}

@@ -1,0 +1,174 @@
+"""Kind ``acc``: car following behind a drive-cycle leader on the single-lane road.
+
+Each cycle of the scenario is simulated on its own (its window, its own start): the leader
+replays the cycle, ``platoon_size`` egos follow it in a row, each planned by the scenario's
+algorithm (or driven by SUMO's IDM / ACC model, scored the same way).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import pandas as pd
+from pydantic import Field
+from typing_extensions import Annotated
+
+from emato_sumo import cycles, network
+from emato_sumo.cosim.controllers import CycleLeader, PlannedEgo, SumoDrivenEgo
+from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
+from emato_sumo.cosim.session import Insertion, VehicleType
+from emato_sumo.errors import InputError
+from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
+from emato_sumo.planning.nlp import Variant
+from emato_sumo.planning.settings import AccSettings
+from emato_sumo.results import timeseries_frame
+from emato_sumo.vehicles import VehicleModel
+
+if TYPE_CHECKING:
+    from emato_sumo.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class AccScenario(AccSettings):
+    """The ``acc:`` block: the planners' :class:`AccSettings` plus the start of the run."""
+
+    initial_gap_m: Annotated[float | Literal["paper"], Field(description="gap at the start [m]; 'paper' = the reference's effective gap per cycle")] = "paper"
+    platoon_size: Annotated[int, Field(ge=1, le=50, description="egos in a row behind the leader")] = 1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.initial_gap_m, str) and not 0 < self.initial_gap_m <= 1000:
+            raise ValueError("initial_gap_m: must be in (0, 1000] m or 'paper'")
+
+
+def _emato(variant: Variant):
+    def build(setup: RunSetup) -> EmatoAcc:
+        scenario = setup.scenario
+        return EmatoAcc(setup.vehicle, variant, scenario.acc, scenario.weights, setup.horizon, scenario.solver)
+    return build
+
+
+ALGORITHMS = {
+    "Quintic": Algorithm("the paper's single quintic to the ACC target, replanned every step (jerk not bounded)",
+                         lambda setup: QuinticAcc(setup.vehicle, setup.scenario.acc, setup.horizon)),
+    "EMATO-B": Algorithm("EMATO NLP, end state = the ACC target", _emato(Variant.B)),
+    "EMATO-R": Algorithm("EMATO NLP, end position within end_relax_m of the ACC target", _emato(Variant.R)),
+    "EMATO-V": Algorithm("EMATO NLP, no end constraint, tracks the leader's speed, start acceleration free", _emato(Variant.V)),
+    "SUMO-IDM": Algorithm("SUMO's IDM car following with the ACC spacing (scored the same way)", car_following="IDM"),
+    "SUMO-ACC": Algorithm("SUMO's ACC car-following model with the ACC spacing (scored the same way)", car_following="ACC"),
+}
+
+
+def initial_gap_m(scenario: Scenario, cycle_name: str) -> float:
+    """The ego's start gap behind the leader (front to front) [m] for cycle ``cycle_name``."""
+    gap = scenario.acc.initial_gap_m
+    return cycles.PAPER_INITIAL_GAPS_M[cycle_name.upper()] if gap == "paper" else float(gap)
+
+
+def leader_profile(scenario: Scenario, cycle_name: str) -> cycles.LeaderProfile:
+    """The leader's motion over the scenario's window of ``cycle_name``, on the step grid."""
+    profile = cycles.load(cycle_name).resample(scenario.dt_s)
+    if scenario.window == "paper":
+        return profile.paper_window()
+    if scenario.window == "full":
+        return profile
+    return profile.window(*scenario.window)
+
+
+def _start_offset_m(scenario: Scenario, model: VehicleModel, leader: cycles.LeaderProfile, gap_m: float) -> float:
+    """How far the run moves forward so that every ego starts on the road: the leader starts
+    at the cycle's own position (so the paper windows meet the reference's slopes) unless the
+    platoon behind it would then start before the road begins."""
+    return max(0.0, scenario.acc.platoon_size * gap_m + model.sumo.length_m - float(leader.s_m[0]))
+
+
+def sumo_driven_type(model: VehicleModel, settings: AccSettings, car_following: str) -> VehicleType:
+    """The vType of an ego driven by SUMO's ``car_following`` model with the ACC spacing
+    (time gap ``tau`` = headway, ``minGap`` = d_min minus the leader's length) and the
+    vehicle's bounds."""
+    limits = model.limits
+    return VehicleType("ego", model.sumo.length_m, model.sumo.width_m, model.sumo.emission_class, limits.v_mps[1],
+                       accel_mps2=limits.a_mps2[1], decel_mps2=-limits.a_mps2[0], car_following=car_following,
+                       tau_s=settings.time_headway_s, min_gap_m=max(settings.d_min_m - model.sumo.length_m, 0.0))
+
+
+def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
+    scenario, model = setup.scenario, setup.vehicle
+    settings = scenario.acc
+    algorithm = ALGORITHMS[scenario.algorithm]
+    gap = initial_gap_m(scenario, leader.name)
+    steps = leader.n_steps if scenario.stop.time_s is None else min(leader.n_steps, int(round(scenario.stop.time_s / scenario.dt_s)))
+    offset = _start_offset_m(scenario, model, leader, gap)
+    start_speed = float(leader.v_mps[0])
+    ego_type = vehicle_type(model, "ego") if algorithm.planner else sumo_driven_type(model, settings, algorithm.car_following)
+    insertions = [Insertion("leader", "leader", float(leader.s_m[0]) + offset, start_speed)]
+    controllers: list = [CycleLeader("leader", leader)]
+    ahead = "leader"
+    for i in range(settings.platoon_size):
+        ego_id = f"ego{i}" if settings.platoon_size > 1 else "ego"
+        insertions.append(Insertion(ego_id, "ego", float(leader.s_m[0]) + offset - (i + 1) * gap, start_speed))
+        if algorithm.planner is None:
+            controllers.append(SumoDrivenEgo(ego_id, scenario.algorithm, ahead))
+        else:
+            controllers.append(PlannedEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), setup.horizon,
+                                          setup.road.slope, ahead, initial_accel=float(leader.a_mps2[0])))
+        ahead = ego_id
+    return Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "leader"), ego_type), tuple(insertions),
+                      tuple(controllers), steps, scenario.dt_s, setup.seed, setup.gui)
+
+
+def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
+    """Every cycle of the scenario, one SUMO co-simulation each; the rows of all of them."""
+    frames, collisions, version = [], {}, ""
+    for name in setup.scenario.cycle_names:
+        leader = leader_profile(setup.scenario, name)
+        simulation = _simulation(setup, leader)
+        result = co_simulate(simulation, progress)
+        frames.append(timeseries_frame(result.observations, simulation.controllers, setup.vehicle, setup.road.slope, leader.name))
+        for vid, count in result.collisions.items():
+            collisions[vid] = collisions.get(vid, 0) + count
+        version = result.sumo_version
+    return KindResult(pd.concat(frames, ignore_index=True), collisions, version)
+
+
+def check(scenario: Scenario) -> None:
+    """Each cycle loads, its initial gap is known, and its window (plus a horizon at the top
+    speed) stays on the road; a SUMO-driven ego can start at the leader's speed."""
+    model = scenario.vehicle_model
+    length = road_length_m(scenario, KIND.road)
+    for name in scenario.cycle_names:
+        if scenario.acc.initial_gap_m == "paper" and name.upper() not in cycles.PAPER_INITIAL_GAPS_M:
+            raise InputError(f"'paper' is known only for the paper's cycles; set a number for cycle {name!r}", key="acc.initial_gap_m")
+        leader = leader_profile(scenario, name)
+        offset = _start_offset_m(scenario, model, leader, initial_gap_m(scenario, name))
+        reach = float(leader.s_m[-1]) + offset + model.limits.v_mps[1] * scenario.horizon.duration_s
+        if reach > length:
+            raise InputError(f"the window of cycle {name} reaches {reach:.0f} m, beyond the {length:.0f} m road", key="cycle")
+        if ALGORITHMS[scenario.algorithm].planner is None and leader.v_mps[0] > model.limits.v_mps[1]:
+            raise InputError(f"the leader of cycle {name} starts at {leader.v_mps[0]:.2f} m/s, above the ego's maximum "
+                             f"{model.limits.v_mps[1]:g} m/s", key="window")
+
+
+def expected_steps(scenario: Scenario) -> int | None:
+    """Steps over all cycles, when every window is known without loading the cycles."""
+    if scenario.window != "paper" or not all(n.upper() in cycles.PAPER_WINDOWS_S for n in scenario.cycle_names):
+        return None
+    per_cycle = [int(round((te - ts) / scenario.dt_s)) for ts, te in (cycles.PAPER_WINDOWS_S[n.upper()] for n in scenario.cycle_names)]
+    if scenario.stop.time_s is not None:
+        per_cycle = [min(k, int(round(scenario.stop.time_s / scenario.dt_s))) for k in per_cycle]
+    return sum(per_cycle)
+
+
+KIND = Kind(
+    name="acc",
+    summary="car following behind a drive-cycle leader on the single-lane road",
+    road="single_lane",
+    section=AccScenario,
+    algorithms=ALGORITHMS,
+    defaults={"algorithm": "EMATO-R", "weights": "acc_2024", "slope": "flat", "stop": {}, "horizon_s": 4.9},
+    top_level={"cycle": "HWFET", "window": "paper"},
+    simulate=simulate,
+    expected_steps=expected_steps,
+    check=check,
+)

@@ -1,0 +1,144 @@
+"""What every scenario kind is made of: its registry entry, its algorithms, its road.
+
+A :class:`Kind` names what a scenario of that kind adds to the schema (its settings block
+and top-level keys, with their defaults), which algorithms it offers (:class:`Algorithm`:
+name -> planner factory), what it inserts into SUMO and how its run goes
+(``simulate``), and the checks that need no simulation (``check``, run by ``validate`` and
+``run`` alike). Adding an algorithm is one entry in its kind's table plus its planner;
+adding a kind is one module and one entry in :data:`emato_sumo.kinds.KINDS`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pandas as pd
+
+from emato_sumo import network, road
+from emato_sumo.cosim.loop import Progress
+from emato_sumo.cosim.session import VehicleType
+from emato_sumo.geometry import RoadGeometry
+from emato_sumo.planning.types import Horizon, SlopeLookup
+from emato_sumo.vehicles import VehicleModel
+
+if TYPE_CHECKING:
+    from emato_sumo.scenario import Scenario
+
+DEFAULT_SEED = 42  # SUMO's random seed where the scenario sets none (no random draws without traffic models)
+UNBOUNDED_SPEED_MPS = 60.0  # vType maximum of externally driven vehicles (speed mode 0 ignores it)
+
+
+@dataclass(frozen=True)
+class RoadContext:
+    """The network of a run, the slope read back from it (by lane position) and, on the
+    multi-lane highway, the road geometry the planner works in."""
+
+    network: Path
+    slope: SlopeLookup
+    length_m: float
+    geometry: RoadGeometry | None = None
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """What a kind's planners and simulation are built from: the scenario, its vehicle and
+    road, and whether SUMO shows its GUI."""
+
+    scenario: Scenario
+    vehicle: VehicleModel
+    road: RoadContext
+    gui: bool = False
+
+    @property
+    def horizon(self) -> Horizon:
+        """The planning horizon of the scenario."""
+        return self.scenario.horizon
+
+    @property
+    def seed(self) -> int:
+        """SUMO's random seed: the traffic's, else :data:`DEFAULT_SEED`."""
+        traffic = getattr(self.scenario, "traffic", None)
+        return DEFAULT_SEED if traffic is None else traffic.seed
+
+
+@dataclass(frozen=True)
+class KindResult:
+    """A kind's simulation output: the timeseries rows, the collisions SUMO reported per
+    vehicle (steps) and SUMO's version."""
+
+    timeseries: pd.DataFrame
+    collisions: dict[str, int]
+    sumo_version: str
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """An algorithm a user names in a scenario: a one-line summary and how its ego is driven:
+    ``planner(setup)`` builds the planner, or, when ``planner`` is ``None``, SUMO drives the
+    ego with its car-following model ``car_following``."""
+
+    summary: str
+    planner: Callable[[RunSetup], Any] | None = None
+    car_following: str | None = None
+
+
+@dataclass(frozen=True)
+class Kind:
+    """One scenario kind (see the module doc).
+
+    ``section`` is the dataclass of the scenario block named like the kind (``acc:``...);
+    ``extra_sections`` the other blocks only this kind has (``traffic:``); ``top_level`` the
+    top-level keys only this kind has, with their defaults (``cycle``, ``window``);
+    ``defaults`` the kind's defaults of shared keys (algorithm, weights, slope, stop, horizon);
+    ``derived_horizon_s(section, dt_s)``, when given, is the only horizon the kind plans with
+    (PnG plans whole segments).
+    ``simulate(setup, progress)`` runs it; ``expected_steps(scenario)`` is the number of steps
+    when known in advance (progress bars); ``check(scenario)`` raises
+    :class:`~emato_sumo.errors.InputError` on what cannot run.
+    """
+
+    name: str
+    summary: str
+    road: str
+    section: type
+    algorithms: Mapping[str, Algorithm]
+    defaults: Mapping[str, Any]
+    simulate: Callable[[RunSetup, Progress | None], KindResult]
+    expected_steps: Callable[[Scenario], int | None]
+    check: Callable[[Scenario], None]
+    extra_sections: Mapping[str, type] = field(default_factory=dict)
+    top_level: Mapping[str, Any] = field(default_factory=dict)
+    custom_network: bool = True  # whether `network:` may name another SUMO network
+    derived_horizon_s: Callable[[Any, float], float] | None = None
+
+
+def road_context(scenario: Scenario, road_kind: str) -> RoadContext:
+    """The network of a run (standard, custom, or built for a CSV profile) and its slope look-up."""
+    if scenario.network is not None:
+        net = Path(scenario.network)
+    elif scenario.slope in road.PROFILE_NAMES:
+        net = network.network_path(road_kind, scenario.slope)
+        if not net.is_file():
+            net = network.build_network(network.road_geometry(road_kind, road.named(scenario.slope)), net)
+    else:
+        net = network.cached_network(road_kind, road.load(scenario.slope))
+    lane = network.lane_slope_profile(net, network.reference_lane_id(road_kind))
+    geometry = network.road_geometry(road_kind, road.load(scenario.slope)) if road_kind == "three_lane" else None
+    return RoadContext(net, lane.slope_rad_held, lane.length_m, geometry)
+
+
+def road_length_m(scenario: Scenario, road_kind: str) -> float:
+    """Length [m] of the run's road, without building a network: a custom network's
+    reference lane, else the standard road of ``road_kind`` for the scenario's slope."""
+    if scenario.network is not None:
+        return network.lane_slope_profile(scenario.network, network.reference_lane_id(road_kind)).length_m
+    return network.road_geometry(road_kind, road.load(scenario.slope)).length_m
+
+
+def vehicle_type(model: VehicleModel, type_id: str) -> VehicleType:
+    """The SUMO vType of an externally driven vehicle of ``model`` (speed mode 0: SUMO's
+    limits do not apply)."""
+    return VehicleType(type_id, model.sumo.length_m, model.sumo.width_m, model.sumo.emission_class, UNBOUNDED_SPEED_MPS)

@@ -1,0 +1,185 @@
+"""Kind ``frenet``: the paper's curved three-lane highway with traffic (decisions 13-15).
+
+Traffic drives in its lanes (constant speed as in the paper, or SUMO's own models);
+``frenet.egos`` egos start ``ego_spacing_m`` apart from ``start_s_m`` and drive until each has
+travelled ``stop.distance_m`` along the road (or ``stop.time_s`` has passed). Each ego plans
+with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMATO-FV/FM/FE).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+from pydantic import Field
+from typing_extensions import Annotated
+
+from emato_sumo import network
+from emato_sumo.config import StrictModel
+from emato_sumo.cosim.highway import FrenetEgo
+from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
+from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
+from emato_sumo.errors import InputError
+from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
+from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
+from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.results import timeseries_frame
+
+if TYPE_CHECKING:
+    from emato_sumo.scenario import Scenario
+
+MAX_STEPS_FACTOR = 4  # a run with a distance to drive stops after this many times its nominal duration
+REACH_MARGIN_M = 150.0  # candidates end up to v_d T + 50 m ahead of the ego
+TRAFFIC_EMISSION_CLASS = "HBEFA4/PC_petrol_Euro-4"
+TRAFFIC_SIGMA = 0.5  # SUMO's default driver imperfection, for traffic driven by SUMO's models
+
+
+@dataclass(frozen=True)
+class FrenetScenario(FrenetSettings):
+    """The ``frenet:`` block: the candidate planner's :class:`FrenetSettings` plus the egos' start."""
+
+    start_s_m: Annotated[float, Field(ge=0, le=10_000, description="the first ego's front bumper along the road [m]")] = 100.0
+    start_lane: Annotated[int, Field(ge=0, le=2, description="the egos' lane: 0 (right), 1 (middle), 2 (left)")] = 1
+    egos: Annotated[int, Field(ge=1, le=200, description="egos on the road, each traffic to the others")] = 1
+    ego_spacing_m: Annotated[float, Field(gt=0, le=10_000, description="further egos start this much further ahead each [m]")] = 60.0
+
+
+class TrafficLane(StrictModel):
+    """A lane of evenly spaced traffic vehicles."""
+
+    lane: int = Field(ge=0, le=2, description="lane index: 0 (right), 1 (middle), 2 (left)")
+    speed_kmh: float = Field(gt=0, le=150, description="speed [km/h]")
+    first_s_m: float = Field(ge=0, le=10_000, description="front bumper of the first vehicle along the road [m]")
+    spacing_m: float = Field(gt=0, le=10_000, description="distance between consecutive vehicles [m]")
+    count: int = Field(ge=0, le=1000, description="vehicles in the lane")
+
+
+PAPER_TRAFFIC = (
+    TrafficLane(lane=0, speed_kmh=50.0, first_s_m=0.0, spacing_m=70.0, count=26),
+    TrafficLane(lane=1, speed_kmh=56.0, first_s_m=30.0, spacing_m=90.0, count=20),
+    TrafficLane(lane=2, speed_kmh=60.0, first_s_m=40.0, spacing_m=70.0, count=26),
+)
+
+
+class Traffic(StrictModel):
+    """The ``traffic:`` block: constant speed in lane (the paper) or SUMO's own models."""
+
+    model: Literal["constant", "sumo"] = Field(default="constant", description="constant (speed mode 0, no lane changes, the paper) | sumo (Krauss + LC2013)")
+    seed: int = Field(default=42, ge=0, le=2**31 - 1, description="SUMO's random seed")
+    vehicle_length_m: float = Field(default=4.5, gt=0, le=30)
+    vehicle_width_m: float = Field(default=2.0, gt=0, le=4)
+    lanes: tuple[TrafficLane, ...] = PAPER_TRAFFIC
+
+
+def _policy(cost: str, emato: bool):
+    def build(setup: RunSetup) -> HighwayPolicy:
+        scenario = setup.scenario
+        candidates = QuinticFrenetPlanner(setup.vehicle, setup.road.geometry, setup.road.slope, cost, scenario.frenet, setup.horizon)
+        return HighwayPolicy(candidates, EmatoFrenet(candidates, scenario.weights, scenario.solver) if emato else None)
+    return build
+
+
+ALGORITHMS = {
+    "QF-V": Algorithm("quintic Frenet candidates, the one closest to the desired speed", _policy("QF-V", emato=False)),
+    "QF-M": Algorithm("quintic Frenet candidates, mixed cost (speed, jerk, fuel)", _policy("QF-M", emato=False)),
+    "QF-E": Algorithm("quintic Frenet candidates, the least fuel per metre", _policy("QF-E", emato=False)),
+    "EMATO-FV": Algorithm("QF-V's choice re-timed by the EMATO BVP along its path", _policy("QF-V", emato=True)),
+    "EMATO-FM": Algorithm("QF-M's choice re-timed by the EMATO BVP along its path", _policy("QF-M", emato=True)),
+    "EMATO-FE": Algorithm("QF-E's choice re-timed by the EMATO BVP along its path", _policy("QF-E", emato=True)),
+}
+
+
+def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insertion]]:
+    """The highway traffic: one vType per lane (its speed), vehicles evenly spaced.
+
+    A vehicle's ``first_s_m + i spacing_m`` is its front bumper's lane position (at least
+    its length, so it starts on the road).
+    """
+    driven_by_sumo = traffic.model == "sumo"
+    types, insertions = [], []
+    for lane in traffic.lanes:
+        speed = lane.speed_kmh / 3.6
+        type_id = f"traffic{lane.lane}"
+        types.append(VehicleType(type_id, traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
+                                 speed if driven_by_sumo else network.SPEED_LIMIT_MPS, sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0))
+        for i in range(lane.count):
+            position = max(lane.first_s_m + i * lane.spacing_m, traffic.vehicle_length_m)
+            insertions.append(Insertion(f"lane{lane.lane}.{i}", type_id, position, speed, lane.lane))
+    return types, insertions
+
+
+def ego_starts(scenario: Scenario) -> dict[str, float]:
+    """Each ego's id and start position ``s`` [m] (front bumper)."""
+    settings = scenario.frenet
+    ids = ["ego"] if settings.egos == 1 else [f"ego{i}" for i in range(settings.egos)]
+    return {ego_id: settings.start_s_m + i * settings.ego_spacing_m for i, ego_id in enumerate(ids)}
+
+
+def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
+    """Traffic and egos on the highway until every ego has driven ``stop.distance_m``."""
+    scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
+    settings, traffic = scenario.frenet, scenario.traffic
+    types, insertions = traffic_insertions(traffic)
+    types.append(vehicle_type(model, "ego"))
+    starts = ego_starts(scenario)
+    lane_offset = geometry.lane_offsets_m[settings.start_lane]
+    controllers = []
+    for ego_id, s0 in starts.items():
+        insertions.append(Insertion(ego_id, "ego", s0, settings.v_desired_mps, settings.start_lane))
+        policy = ALGORITHMS[scenario.algorithm].planner(setup)
+        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, policy, geometry, FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset)))
+    distance = scenario.stop.distance_m
+    steps = int(round(scenario.stop.time_s / scenario.dt_s)) if scenario.stop.time_s is not None else MAX_STEPS_FACTOR * expected_steps(scenario)
+
+    def stop(world, k: int) -> bool:
+        return distance is not None and all(world.position[v] - s0 >= distance for v, s0 in starts.items())
+
+    def prepare(session: SumoSession) -> None:
+        if traffic.model == "constant":
+            for vehicle in insertions:
+                if vehicle.vehicle_id not in starts:
+                    session.take_control(vehicle.vehicle_id)
+                    session.command_speed(vehicle.vehicle_id, vehicle.speed_mps)
+        for ego_id in starts:
+            session.watch_neighbours(ego_id, settings.look_ahead_m, settings.look_behind_m)
+
+    simulation = Simulation(setup.road.network, (network.EDGE_ID,), tuple(types), tuple(insertions), tuple(controllers), steps,
+                            scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry)
+    result = co_simulate(simulation, progress)
+    frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
+    return KindResult(frame, result.collisions, result.sumo_version)
+
+
+def check(scenario: Scenario) -> None:
+    """The egos' drive (and the planner's look ahead) stays on the highway."""
+    settings = scenario.frenet
+    last_start = max(ego_starts(scenario).values())
+    reach = last_start + (scenario.stop.distance_m or 0.0) + REACH_MARGIN_M
+    length = road_length_m(scenario, KIND.road)
+    if reach > length:
+        raise InputError(f"the egos would drive to {reach:.0f} m (start, distance and the {REACH_MARGIN_M:.0f} m the planner looks "
+                         f"ahead), beyond the {length:.0f} m highway", key="stop.distance_m" if settings.egos == 1 else "frenet.egos")
+
+
+def expected_steps(scenario: Scenario) -> int:
+    """Steps to drive the distance at the desired speed, or the time limit."""
+    if scenario.stop.time_s is not None:
+        return int(round(scenario.stop.time_s / scenario.dt_s))
+    return int(np.ceil(scenario.stop.distance_m / scenario.frenet.v_desired_mps / scenario.dt_s))
+
+
+KIND = Kind(
+    name="frenet",
+    summary="the paper's curved three-lane highway with traffic",
+    road="three_lane",
+    section=FrenetScenario,
+    algorithms=ALGORITHMS,
+    defaults={"algorithm": "EMATO-FM", "weights": "holistic", "slope": "rolling", "stop": {"distance_m": 2200.0}, "horizon_s": 5.0},
+    extra_sections={"traffic": Traffic},
+    simulate=simulate,
+    expected_steps=expected_steps,
+    check=check,
+    custom_network=False,
+)

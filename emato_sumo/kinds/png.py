@@ -1,0 +1,90 @@
+"""Kind ``png``: cruise control and pulse-and-glide over a fixed distance (decision 12).
+
+One ego drives ``stop.distance_m`` on the single-lane road in segments of ``png.segment_m``,
+each planned once from the state reached at its start (CC, Quintic-E or EMATO).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from emato_sumo import network
+from emato_sumo.cosim.controllers import PlannedEgo
+from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
+from emato_sumo.cosim.session import Insertion
+from emato_sumo.errors import InputError
+from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.planning.png import EmatoPng, SegmentedPlanner, cruise_plan, energy_quintic, segment_horizon
+from emato_sumo.planning.settings import PngSettings
+from emato_sumo.results import timeseries_frame
+
+if TYPE_CHECKING:
+    from emato_sumo.scenario import Scenario
+
+START_M = 100.0  # the ego's start on the road (front bumper) [m]
+
+
+ALGORITHMS = {
+    "CC": Algorithm("cruise control: constant v_desired_mps",
+                    lambda setup: SegmentedPlanner(partial(cruise_plan, setup.vehicle, setup.scenario.png, setup.scenario.dt_s))),
+    "Quintic-E": Algorithm("the least-fuel jerk-feasible quintic per segment over a grid of end times",
+                           lambda setup: SegmentedPlanner(partial(energy_quintic, setup.vehicle, setup.scenario.png, setup.scenario.dt_s))),
+    "EMATO": Algorithm("the EMATO BVP per segment on the CC reference (end position and speed fixed)",
+                       lambda setup: SegmentedPlanner(EmatoPng(setup.vehicle, setup.scenario.png, setup.scenario.weights, setup.scenario.dt_s,
+                                                        setup.scenario.solver).plan_segment)),
+}
+
+
+def _max_steps(scenario: Scenario) -> int:
+    """An upper bound of the run's steps: every segment at the longest Quintic-E end time."""
+    settings = scenario.png
+    segment_steps = int(np.ceil(settings.duration_factors[1] * settings.cruise_duration_s / scenario.dt_s)) + 1
+    return int(np.ceil(scenario.stop.distance_m / settings.segment_m)) * segment_steps
+
+
+def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
+    """One ego from ``START_M`` until it has travelled ``stop.distance_m``."""
+    scenario, model = setup.scenario, setup.vehicle
+    distance = scenario.stop.distance_m
+    ego = PlannedEgo("ego", scenario.algorithm, model, ALGORITHMS[scenario.algorithm].planner(setup), setup.horizon,
+                     setup.road.slope, None)
+    simulation = Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "ego"),),
+                            (Insertion("ego", "ego", START_M, scenario.png.v_desired_mps),), (ego,), _max_steps(scenario),
+                            scenario.dt_s, setup.seed, setup.gui,
+                            stop=lambda world, k: world.position["ego"] - START_M >= distance - 1e-6)
+    result = co_simulate(simulation, progress)
+    frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
+    return KindResult(frame, result.collisions, result.sumo_version)
+
+
+def check(scenario: Scenario) -> None:
+    """A distance to drive, on the road."""
+    if scenario.stop.distance_m is None:
+        raise InputError("a png run drives a fixed distance: set stop.distance_m (e.g. 900)", key="stop.distance_m")
+    reach = START_M + scenario.stop.distance_m + scenario.png.segment_m
+    length = road_length_m(scenario, KIND.road)
+    if reach > length:
+        raise InputError(f"the run reaches {reach:.0f} m (start, distance and one segment), beyond the {length:.0f} m road",
+                         key="stop.distance_m")
+
+
+def expected_steps(scenario: Scenario) -> int:
+    """Steps at the desired speed over the distance."""
+    return int(round(scenario.stop.distance_m / scenario.png.v_desired_mps / scenario.dt_s))
+
+
+KIND = Kind(
+    name="png",
+    summary="cruise control and pulse-and-glide over a fixed distance",
+    road="single_lane",
+    section=PngSettings,
+    algorithms=ALGORITHMS,
+    defaults={"algorithm": "EMATO", "weights": "png", "slope": "flat", "stop": {"distance_m": 900.0}, "horizon_s": None},
+    simulate=simulate,
+    expected_steps=expected_steps,
+    check=check,
+    derived_horizon_s=lambda settings, dt_s: segment_horizon(settings, dt_s).duration_s,
+)

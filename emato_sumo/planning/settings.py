@@ -1,0 +1,113 @@
+"""Settings of the planners: the one place where each planner default lives.
+
+The scenario schema is derived from these dataclasses (a scenario's ``acc:``, ``png:`` and
+``frenet:`` blocks extend them with what the case study adds), so a default written here is
+the default a scenario file gets, and the constraints in the annotations are the ranges a
+scenario file is checked against. Every number must be finite.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pydantic import AfterValidator, ConfigDict, Field, with_config
+from typing_extensions import Annotated
+
+from emato_sumo.planning.types import Prediction
+
+SETTINGS_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def _increasing_factors(value: tuple[float, float]) -> tuple[float, float]:
+    if not 0 < value[0] < value[1] <= 10:
+        raise ValueError(f"need 0 < first < second <= 10, got {list(value)}")
+    return value
+
+
+def _braking_and_accelerating(value: tuple[float, float]) -> tuple[float, float]:
+    if not -20 <= value[0] < 0 < value[1] <= 20:
+        raise ValueError(f"need -20 <= low < 0 < high <= 20 m/s^2, got {list(value)}")
+    return value
+
+
+@with_config(SETTINGS_CONFIG)
+@dataclass(frozen=True)
+class AccSettings:
+    """Car following behind a predicted leader (docs/method.md decision 9).
+
+    ACC target gap ``time_headway_s v_l + d_min_m``; the gap band ``[d_min_m, d_min_m +
+    d_max_m]`` (soft in the NLP); EMATO-R's end position may miss the target by
+    ``end_relax_m``; EMATO-V tracks the leader's speed with ``speed_tracking_weight``.
+    """
+
+    d_min_m: Annotated[float, Field(gt=0, le=1000, description="minimum gap [m], also the ACC spacing offset")] = 30.0
+    d_max_m: Annotated[float, Field(gt=0, le=10_000, description="the gap stays below d_min_m + d_max_m [m]")] = 200.0
+    time_headway_s: Annotated[float, Field(ge=0, le=10, description="ACC time headway [s]")] = 1.5
+    end_relax_m: Annotated[float, Field(ge=0, le=1000, description="EMATO-R end-position tolerance [m]")] = 30.0
+    speed_tracking_weight: Annotated[float | None, Field(ge=0, le=1e6, description="EMATO-V's w_v; null = 0.01 w_j as the reference")] = None
+
+    def target(self, leader: Prediction, k: int) -> tuple[float, float, float]:
+        """ACC end state ``(s, v, a)`` at leader sample ``k``: ``s_l - (T_h v_l + d_min)``, ``v_l``, ``a_l``."""
+        return (
+            float(leader.s_m[k] - (self.time_headway_s * leader.v_mps[k] + self.d_min_m)),
+            float(leader.v_mps[k]),
+            float(leader.a_mps2[k]),
+        )
+
+
+@with_config(SETTINGS_CONFIG)
+@dataclass(frozen=True)
+class PngSettings:
+    """Cruise control and pulse-and-glide over a fixed distance (decision 12).
+
+    The distance is driven in segments of ``segment_m``, each planned once from the state
+    reached at its start: CC at ``v_desired_mps``; Quintic-E with end times ``T`` spanning
+    ``duration_factors`` times the segment's cruise time in steps of ``duration_step_s``;
+    EMATO with its own jerk and acceleration bounds.
+    """
+
+    v_desired_mps: Annotated[float, Field(gt=0, le=40, description="cruise speed [m/s]")] = 20.0
+    segment_m: Annotated[float, Field(gt=0, le=10_000, description="replanning interval [m]")] = 150.0
+    duration_factors: Annotated[tuple[float, float], AfterValidator(_increasing_factors),
+                                Field(description="Quintic-E end times span these multiples of segment_m / v_desired_mps (0 < first < second <= 10)")] = (0.9, 1.5)
+    duration_step_s: Annotated[float, Field(gt=0, le=10, description="step of the Quintic-E end times [s]")] = 0.1
+    emato_jerk_max_mps3: Annotated[float, Field(gt=0, le=100, description="EMATO's jerk bound [m/s^3]")] = 2.0
+    emato_accel_bounds_mps2: Annotated[tuple[float, float], AfterValidator(_braking_and_accelerating),
+                                       Field(description="EMATO's acceleration bounds [m/s^2] (-20 <= low < 0 < high <= 20)")] = (-5.0, 5.0)
+
+    @property
+    def cruise_duration_s(self) -> float:
+        """Time to drive a segment at the desired speed [s]."""
+        return self.segment_m / self.v_desired_mps
+
+
+@with_config(SETTINGS_CONFIG)
+@dataclass(frozen=True)
+class FrenetSettings:
+    """The highway's Frenet candidate planner (docs/method.md 4.5 and 6, decisions 13-15).
+
+    Speed-keeping candidates end at ``d`` in ``lateral_offsets_m`` and ``s`` in
+    ``longitudinal_first_m, + longitudinal_step_m, ... < v_desired_mps T + longitudinal_extra_m``
+    ahead; ACC candidates behind a leader within the lateral window follow the spacing
+    ``acc_time_headway_s v_L + acc_d_min_m``, with ``acc_min_gap_m`` down to that bumper gap.
+    A candidate must keep ``safety_radius_m`` (centre to centre, equal times) and
+    ``min_gap_m`` (bumper gap where bodies overlap laterally) to every vehicle seen between
+    ``look_behind_m`` behind and ``look_ahead_m`` ahead, and stay below the curvature and
+    jerk limits.
+    """
+
+    v_desired_mps: Annotated[float, Field(gt=0, le=40, description="desired speed [m/s] (70 km/h)")] = 70.0 / 3.6
+    lateral_offsets_m: Annotated[tuple[Annotated[float, Field(ge=-6, le=6)], ...], Field(min_length=1, description="end lateral offsets [m] (road centre 0, positive left)")] = (
+        -5.0, -4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
+    longitudinal_first_m: Annotated[float, Field(gt=0, le=1000, description="nearest end position ahead [m]")] = 20.0
+    longitudinal_step_m: Annotated[float, Field(gt=0, le=1000, description="step of the end positions [m]")] = 5.0
+    longitudinal_extra_m: Annotated[float, Field(ge=0, le=1000, description="end positions reach v_desired T plus this [m]")] = 50.0
+    acc_d_min_m: Annotated[float, Field(gt=0, le=1000, description="ACC candidates' minimum gap [m]")] = 50.0
+    acc_time_headway_s: Annotated[float, Field(ge=0, le=10, description="ACC candidates' time headway [s]")] = 1.5
+    acc_min_gap_m: Annotated[float | None, Field(gt=0, le=1000, description="ACC candidates down to this bumper gap [m]; null: the reference's set only")] = 5.0
+    safety_radius_m: Annotated[float, Field(gt=0, le=100, description="centre-to-centre distance kept at equal times [m]")] = 5.0
+    min_gap_m: Annotated[float, Field(ge=0, le=100, description="bumper gap kept where the bodies overlap laterally [m]")] = 1.0
+    max_curvature_per_m: Annotated[float, Field(gt=0, le=10, description="largest path curvature [1/m]")] = 0.1
+    jerk_sum_limit: Annotated[float | None, Field(gt=0, description="the reference's hidden rule on the summed squared jerks [m^2/s^6]; null: off")] = 1000.0
+    look_ahead_m: Annotated[float, Field(gt=0, le=1000, description="vehicles this far ahead are considered [m]")] = 100.0
+    look_behind_m: Annotated[float, Field(gt=0, le=1000, description="vehicles this far behind are considered [m]")] = 50.0
