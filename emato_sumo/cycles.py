@@ -3,7 +3,7 @@
 A drive cycle is the leader's speed over time. It is read from an ADVISOR ``.mat`` file
 (variable ``cyc_mph``: an ``(n, 2)`` array of [time s, speed mph], 1 Hz) or from a CSV
 file with a time column and one speed column (see :func:`read_csv`), and turned into a
-:class:`LeaderProfile` on the simulation grid (METHOD.md section 5.2, project decision 6).
+:class:`LeaderProfile` on the simulation grid (docs/method.md section 4.2, decision 6).
 
 Units
     Time in seconds [s], positions in metres [m], speeds in metres per second [m/s],
@@ -76,7 +76,7 @@ PAPER_WINDOWS_S: dict[str, tuple[float, float]] = {
     "NYCC": (70.0, 570.0),
     "NYCTRUCK": (160.0, 1000.0),
 }
-"""Simulation window ``(ts, te)`` [s] per cycle, as in the reference (METHOD.md 1.2)."""
+"""Simulation window ``(ts, te)`` [s] per cycle, as in the reference (docs/method.md section 4.3)."""
 
 PAPER_INITIAL_GAPS_M: dict[str, float] = {
     "HWFET": 14.25,
@@ -292,7 +292,7 @@ class DriveCycle:
                   speed_key="speed_mps")
 
     def resample(self, dt_s: float = 0.1) -> LeaderProfile:
-        """The leader profile on a grid of step ``dt_s`` [s] (METHOD.md 5.2, decision 6).
+        """The leader profile on a grid of step ``dt_s`` [s] (docs/method.md section 4.2, decision 6).
 
         Grid ``t_k = t_0 + k*dt_s`` for every k with ``t_k < t_last`` (the last sample time is
         excluded, as with ``arange``; the count is computed without float drift), speed [m/s]

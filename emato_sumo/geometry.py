@@ -1,7 +1,7 @@
 """Road geometry: horizontal reference lines, lane layouts and the Frenet <-> global maps.
 
 A :class:`ReferenceLine` is a plane curve parametrised by its TRUE horizontal arc length
-``h`` [m] (spec METHOD.md decision 5; the reference implementation used the chord-length
+``h`` [m] (docs/method.md, decision 5; the reference implementation used the chord-length
 spline parameter instead). A :class:`RoadGeometry` adds a slope profile and lanes: the
 Frenet coordinate ``s`` [m] is the distance along the road surface of the reference line
 (3-D arc length, equal to SUMO's lane position on the lane that lies on the reference
@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # scipy is imported where it is used: 0.2 s that car-followin
 
 from emato_sumo.road import SlopeProfile
 
-# The paper's curved highway (METHOD.md 6.1): waypoints of the 2-D cubic spline.
+# The paper's curved highway (docs/method.md section 3.4): waypoints of the 2-D cubic spline.
 HIGHWAY_WAYPOINTS_X = (0.0, 350.0, 700.0, 1300.0, 1700.0, 2500.0, 2900.0)
 HIGHWAY_WAYPOINTS_Y = (0.0, 500.0, 150.0, 65.0, 0.0, -500.0, 0.0)
 
@@ -163,7 +163,7 @@ def spline_through(x_m: tuple[float, ...], y_m: tuple[float, ...], name: str) ->
 
 
 def paper_highway_line() -> ReferenceLine:
-    """The curved reference line of the paper's Frenet study (METHOD.md 6.1)."""
+    """The curved reference line of the paper's Frenet study (docs/method.md section 3.4)."""
     return spline_through(HIGHWAY_WAYPOINTS_X, HIGHWAY_WAYPOINTS_Y, name="paper_highway")
 
 

@@ -1,6 +1,6 @@
 """SUMO networks with elevation, built with netconvert from plain XML, and read back.
 
-Two roads (spec METHOD.md decision 5): ``single_lane``, a straight one-lane road of
+Two roads (docs/method.md, decision 5): ``single_lane``, a straight one-lane road of
 ``SINGLE_LANE_LENGTH_M`` for car following, and ``three_lane``, the paper's curved highway
 (three 4 m lanes, the middle lane on the reference line). Each road is ONE edge whose 3-D
 shape samples the road every ``SHAPE_SPACING_M`` or closer, so SUMO's lane position on the

@@ -4,7 +4,7 @@
 from ``t_k`` to ``t_k + dt``: the state at its start, the acceleration SUMO realised during
 it, the fuel rate at its start (decision 2) and ``fuel_ml``, the fuel used before ``t_k``
 (so ``fuel_ml[k+1] - fuel_ml[k] = fuel_rate_mlps[k] dt``). ``summary.csv`` has one row per
-ego, with the paper's metrics (METHOD.md 1.5): distance and fuel between the first and the
+ego, with the paper's metrics (docs/method.md section 8): distance and fuel between the first and the
 last recorded sample, mpg from their ratio, average speed = distance / duration,
 ``mean_sq_jerk`` = mean of jerk^2, ``rms_jerk`` its square root.
 """

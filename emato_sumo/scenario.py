@@ -80,7 +80,7 @@ def resolve_weights(value: Any, vehicle_name: str, default_preset: str) -> dict[
 
 
 class AccSettings(StrictModel):
-    """Car following behind a drive-cycle leader (METHOD.md decision 9)."""
+    """Car following behind a drive-cycle leader (docs/method.md, decision 9)."""
 
     d_min_m: float = Field(default=30.0, gt=0, description="minimum gap, also the ACC spacing offset")
     d_max_m: float = Field(default=200.0, gt=0, description="the gap stays below d_min + d_max")
@@ -103,7 +103,7 @@ class AccSettings(StrictModel):
 
 
 class PngSettings(StrictModel):
-    """Pulse-and-glide cruise on a flat road (METHOD.md decision 12)."""
+    """Pulse-and-glide cruise on a flat road (docs/method.md, decision 12)."""
 
     v_desired_mps: float = Field(default=20.0, gt=0)
     segment_m: float = Field(default=150.0, gt=0, description="replanning interval")
@@ -143,7 +143,7 @@ class Traffic(StrictModel):
 
 
 class FrenetSettings(StrictModel):
-    """The Frenet highway planner (METHOD.md 4.5, 6, decisions 13-15)."""
+    """The Frenet highway planner (docs/method.md sections 6.4-6.6 and 7.5, decisions 13-15)."""
 
     start_s_m: float = Field(default=100.0, ge=0)
     start_lane: int = Field(default=1, ge=0)

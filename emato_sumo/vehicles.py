@@ -1,7 +1,7 @@
 """Vehicle models: longitudinal resistance, the differentiable fuel-rate model, bounds.
 
 This module is the single definition of the vehicle physics used by the planners, the
-EMATO NLP, the simulator bookkeeping and the tests (spec METHOD.md 1.1-1.4, decision 2):
+EMATO NLP, the simulator bookkeeping and the tests (docs/method.md section 2, decision 2):
 
 * resistance acceleration ``a_r = k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2],
   slope ``theta`` in radians;
@@ -51,7 +51,7 @@ def fmax(a: Any, b: Any) -> Any:
 
 
 def transition(s: Any, v: Any, a: Any, j: Any, dt: float) -> tuple[Any, Any, Any]:
-    """One step of the discrete longitudinal dynamics (METHOD.md 1.1).
+    """One step of the discrete longitudinal dynamics (docs/method.md section 2.6).
 
     ``s`` [m], ``v`` [m/s], ``a`` [m/s^2], ``j`` [m/s^3], ``dt`` [s]; returns the next
     ``(s, v, a)``: ``s + v dt + a dt^2/2`` (no jerk term), ``v + a dt``, ``a + j dt``.
@@ -109,7 +109,7 @@ class FuelPolynomial(StrictModel):
 
 
 class Limits(StrictModel):
-    """Bounds every plan respects (METHOD.md 1.2, 3.1)."""
+    """Bounds every plan respects (docs/method.md sections 2.3 and 5.2)."""
 
     v_mps: Interval = (0.0, 27.0)
     a_traction_mps2: Interval = (0.0, 3.0)

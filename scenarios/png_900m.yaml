@@ -1,5 +1,5 @@
 # The paper's cruise-control / pulse-and-glide case study: truck, flat road, 900 m at
-# 20 m/s, replanning every 150 m (METHOD.md decision 12).
+# 20 m/s, replanning every 150 m (docs/method.md, decision 12).
 kind: png
 vehicle: truck
 slope: flat

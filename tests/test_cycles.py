@@ -498,7 +498,7 @@ def test_real_totals(real_windows):
 
 
 def test_real_leader_start_states(real_windows):
-    """Leader position / speed at ts (METHOD.md 5.3)."""
+    """Leader position / speed at ts (docs/method.md section 4.3)."""
     start = {p.name: (p.s_m[0], p.v_mps[0]) for p in real_windows}
     assert start["HWFET"] == pytest.approx((61.55, 11.53), abs=0.005)
     assert start["NYCC"] == pytest.approx((111.57, 1.12), abs=0.005)

@@ -26,11 +26,11 @@ def test_waypoints_are_the_papers():
 
 
 def test_highway_length(line):
-    # METHOD 6.1: 3787.58 m, from the reference's polyline at spline-parameter steps of 0.1
+    # docs/method.md section 3.4: 3787.58 m, from the reference's polyline at spline-parameter steps of 0.1
     # (which stops 0.05 short of the end and cuts corners); the true arc length is ~0.06 m more.
     assert line.length_m == pytest.approx(3787.6, abs=0.1)
     assert line.length_m == pytest.approx(3787.58, abs=0.1)
-    # The chord parameter (METHOD 6.1: 3700.25) is not the arc length.
+    # The chord parameter (docs/method.md section 3.4: 3700.25) is not the arc length.
     assert line.t_end == pytest.approx(3700.25, abs=0.01)
     # Independent check of the Gauss-Legendre arc length: a fine polyline of the same splines.
     t = np.linspace(0.0, line.t_end, 1_000_001)

@@ -1,6 +1,6 @@
 """Tests for emato_sumo.vehicles: presets, resistance, fuel model, dynamics, YAML loading.
 
-Reference numbers are the ones of spec METHOD.md 1.2 (parameter values) and 1.3 (derived
+Reference numbers are the ones of docs/method.md section 2.3 (parameter values) and 2.4 (derived
 characteristics, computed from the reference implementation's coefficients).
 """
 
@@ -57,7 +57,7 @@ def models(sedan: VehicleModel, truck: VehicleModel) -> dict[str, VehicleModel]:
 
 
 # ---------------------------------------------------------------------------------------
-# METHOD.md 1.3 cruise table: rate [mL/s] (mpg), idle-clamped, a_t = resistance(v, theta)
+# docs/method.md section 2.4 cruise table: rate [mL/s] (mpg), idle-clamped, a_t = resistance(v, theta)
 
 SPEEDS = (10.0, 15.0, 19.44, 20.0, 25.0, 27.0)
 CRUISE_TABLE = {
@@ -96,7 +96,7 @@ def test_cruise_uses_true_o4_v4_term(sedan, truck):
 
 
 # ---------------------------------------------------------------------------------------
-# METHOD.md 1.2 parameter values
+# docs/method.md section 2.3 parameter values
 
 
 def test_sedan_preset_values(sedan):
@@ -148,7 +148,7 @@ def test_preset_bounds(models, name):
 
 
 def test_sedan_o_is_the_classic_model_remapped(sedan):
-    # METHOD.md 1.2 provenance: o from b = (0.1569, 0.0245, -0.0007415, 0.00005975) and a_v -> a_t.
+    # docs/method.md section 2.3 provenance: o from b = (0.1569, 0.0245, -0.0007415, 0.00005975) and a_v -> a_t.
     b0, b1, b2, b3 = 0.1569, 0.0245, -0.0007415, 0.00005975
     c0, c1, c2 = sedan.fuel.c
     k1, k2 = sedan.road_load.k1_per_m, sedan.road_load.k2_mps2
@@ -157,7 +157,7 @@ def test_sedan_o_is_the_classic_model_remapped(sedan):
 
 
 # ---------------------------------------------------------------------------------------
-# METHOD.md 1.3 derived characteristics
+# docs/method.md section 2.4 derived characteristics
 
 
 def test_sedan_coasting_polynomial(sedan):
@@ -172,7 +172,7 @@ def test_sedan_coasting_polynomial(sedan):
     assert 22.03 <= below_idle <= 22.05
     assert np.all(f[v > below_idle + 1e-6] < 0.052)
     assert np.all(f[v < below_idle - 1e-6] > 0.052)
-    # Spot values quoted in METHOD.md 1.3.
+    # Spot values quoted in docs/method.md section 2.4.
     assert coast(0.0) == pytest.approx(0.146, abs=5e-4)
     assert coast(10.0) == pytest.approx(0.173, abs=5e-4)
     assert coast(20.0) == pytest.approx(0.085, abs=5e-4)

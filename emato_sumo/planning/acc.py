@@ -1,4 +1,4 @@
-"""Adaptive cruise control behind a predicted leader (paper Table I, METHOD.md decision 9).
+"""Adaptive cruise control behind a predicted leader (paper Table I, docs/method.md, decision 9).
 
 ``Quintic`` is the reference's single quintic BVP to the ACC target; ``EMATO-B``, ``-R`` and
 ``-V`` are the NLP variants with the gap band ``[d_min, d_min + d_max]`` kept softly.

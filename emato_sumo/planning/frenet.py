@@ -1,6 +1,6 @@
 """The Frenet quintic planner of the highway study: candidates, feasibility, costs (QF-V/M/E).
 
-Spec METHOD.md 4.5 and decision 14, in the true arc length ``s`` of the road (3-D distance
+docs/method.md section 6.4 and decision 14, in the true arc length ``s`` of the road (3-D distance
 along the reference line) and the lateral offset ``d`` [m, positive left]. Every candidate is
 a pair of quintics over the horizon ``T`` (5 s, 51 samples of 0.1 s): ``s(t)`` from the ego's
 ``(s, s', s'')`` to ``(s_end, v_end, 0)`` and ``d(t)`` from ``(d, d', d'')`` to ``(d_end, 0, 0)``.
@@ -138,7 +138,7 @@ def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray
 
 @dataclass(frozen=True)
 class FrenetConfig:
-    """Settings of the candidate planner (defaults: METHOD.md 4.5 and 6.3, decision 14)."""
+    """Settings of the candidate planner (defaults: docs/method.md sections 6.4 and 7.5, decision 14)."""
 
     v_desired_mps: float = 70.0 / 3.6
     horizon_s: float = 5.0

@@ -1,6 +1,6 @@
 """The EMATO nonlinear program, built once and re-solved with new parameters and warm starts.
 
-The problem (spec METHOD.md 3.1) over ``k = 0 .. N-1`` samples of ``dt``:
+The problem (docs/method.md section 5) over ``k = 0 .. N-1`` samples of ``dt``:
 
     minimise  w_v sum (V - v_ref)^2 + w_a sum A^2 + w_b sum B^2 + w_j sum J^2
               + w_f sum_k f_r(V_k, U_k) / D  [+ rho sum sigma]

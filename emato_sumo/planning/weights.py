@@ -1,6 +1,6 @@
 """EMATO objective weights and the named sets of the paper and its reference implementation.
 
-The objective (paper Eq. objective, METHOD.md 3.1) weighs speed tracking ``w_v``,
+The objective (paper Eq. objective, docs/method.md section 5.3) weighs speed tracking ``w_v``,
 acceleration ``w_a``, braking ``w_b``, jerk ``w_j`` and fuel efficiency ``w_f``. The presets
 are those of decisions 9, 11, 12 and 15: ``holistic`` (the ablation and the paper's default),
 ``acc_2024`` (the seven-cycle ACC study), the ablation's ``jerk``, ``general`` and

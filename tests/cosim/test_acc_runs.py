@@ -68,7 +68,7 @@ def test_sumo_puts_the_ego_where_the_plan_said(emato_r_run) -> None:
     timeseries, summary, _ = emato_r_run
     ego = timeseries[timeseries["vehicle_id"] == "ego"]
     assert np.nanmax(np.abs(ego["plan_error_m"])) < 1e-6
-    # The recorded motion is the METHOD.md transition of the recorded accelerations.
+    # The recorded motion is the docs/method.md section 2.6 transition of the recorded accelerations.
     s, v, a = ego["s_m"].to_numpy(), ego["v_mps"].to_numpy(), ego["a_mps2"].to_numpy()
     np.testing.assert_allclose(s[1:], s[:-1] + v[:-1] * DT + 0.5 * a[:-1] * DT**2, atol=1e-6)
 

@@ -1,6 +1,6 @@
 # Sedan of the EMATO paper (reference implementation param/param.py, CarParam).
 # Resistance from the literature sedan model (Kamal et al.); the fuel polynomial is that
-# model re-expressed in traction acceleration (o, c); see spec METHOD.md 1.2.
+# model re-expressed in traction acceleration (o, c); see docs/method.md section 2.3.
 name: sedan
 description: EMATO paper sedan (literature model remapped to traction acceleration)
 resistance:
