@@ -1,6 +1,6 @@
 """The Frenet quintic planner of the highway study: candidates, feasibility, costs (QF-V/M/E).
 
-Spec METHOD.md 4.5 and decision 14, in the true arc length ``s`` of the road (3-D distance
+docs/method.md section 6.4 and decision 14, in the true arc length ``s`` of the road (3-D distance
 along the reference line) and the lateral offset ``d`` [m, positive left]. Every candidate is
 a pair of quintics over the horizon ``T`` (5 s, 51 samples of 0.1 s): ``s(t)`` from the ego's
 ``(s, s', s'')`` to ``(s_end, v_end, 0)`` and ``d(t)`` from ``(d, d', d'')`` to ``(d_end, 0, 0)``.

@@ -84,7 +84,7 @@ class PngSettings:
 @with_config(SETTINGS_CONFIG)
 @dataclass(frozen=True)
 class FrenetSettings:
-    """The highway's Frenet candidate planner (docs/method.md 4.5 and 6, decisions 13-15).
+    """The highway's Frenet candidate planner (docs/method.md sections 6.4 and 7.5, decisions 13-15).
 
     Speed-keeping candidates end at ``d`` in ``lateral_offsets_m`` and ``s`` in
     ``longitudinal_first_m, + longitudinal_step_m, ... < v_desired_mps T + longitudinal_extra_m``
