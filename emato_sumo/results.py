@@ -35,7 +35,7 @@ SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m",
     "fuel_ml", "mpg", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "min_gap_m",
     "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "n_solves", "n_fallbacks", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
-    "fuel_density_g_per_l", "wall_s",
+    "fuel_density_gpl", "wall_s",
 )
 ML_PER_GALLON = 3785.41178
 M_PER_MILE = 1609.344
@@ -75,7 +75,7 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     return pd.concat(frames, ignore_index=True)
 
 
-def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_g_per_l: float) -> dict[str, float]:
+def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float) -> dict[str, float]:
     """Metrics of one ego's rows (one cycle, or several whose figures are pooled).
 
     Per cycle segment: distance and fuel between its first and last recorded sample; the
@@ -89,7 +89,7 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_g_per_l: float) ->
         sumo_g += float(segment["sumo_fuel_mgps"].iloc[:-1].sum()) * dt_s / 1000.0
     jerk = rows["jerk_mps3"].to_numpy()
     solve = rows["solve_ms"].dropna().to_numpy()
-    sumo_ml = sumo_g / fuel_density_g_per_l * 1000.0
+    sumo_ml = sumo_g / fuel_density_gpl * 1000.0
     return {
         "duration_s": duration,
         "distance_m": distance,
@@ -112,7 +112,7 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_g_per_l: float) ->
         "sumo_fuel_g": sumo_g,
         "sumo_fuel_ml": sumo_ml,
         "sumo_mpg": mpg(distance, sumo_ml),
-        "fuel_density_g_per_l": fuel_density_g_per_l,
+        "fuel_density_gpl": fuel_density_gpl,
     }
 
 

@@ -133,7 +133,7 @@ class SumoType(StrictModel):
 
     emission_class: str = Field(description="SUMO emission class, e.g. HBEFA4/PC_petrol_Euro-4")
     fuel: Literal["petrol", "diesel"]
-    fuel_density_g_per_l: float = Field(gt=0, description="converts SUMO's mg/s to mL/s")
+    fuel_density_gpl: float = Field(gt=0, description="converts SUMO's mg/s to mL/s")
     length_m: float = Field(gt=0)
     width_m: float = Field(gt=0)
 

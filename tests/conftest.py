@@ -1,7 +1,35 @@
-"""Test-suite settings."""
+"""Test-suite settings.
+
+Compiling NLP functions takes ~12 s per problem; the tests solve the same problems
+uncompiled (identical results) except tests/planning/test_nlp.py::test_compiled_functions_give_the_same_solution.
+
+The paper's drive cycles are test data outside the project: ``EMATO_CYCLES`` names their
+folder (default: ``../shared/cycles`` beside the checkout, when it exists). Tests marked
+``cycles`` need them and are skipped, saying why, when they are absent.
+"""
 
 import os
+from pathlib import Path
 
-# Compiling NLP functions takes ~12 s per problem; tests solve the same problems uncompiled
-# (identical results) except tests/test_nlp.py::test_compiled_functions_give_the_same_solution.
+import pytest
+
 os.environ.setdefault("EMATO_COMPILE", "0")
+
+_SHARED_CYCLES = Path(__file__).resolve().parents[2] / "shared" / "cycles"
+if not os.environ.get("EMATO_CYCLES", "").strip() and (_SHARED_CYCLES / "CYC_HWFET.mat").is_file():
+    os.environ["EMATO_CYCLES"] = str(_SHARED_CYCLES)
+
+
+def cycles_folder() -> Path | None:
+    """The folder of the paper's drive cycles, or ``None`` when it is not available."""
+    folder = Path(os.environ.get("EMATO_CYCLES", "").strip() or _SHARED_CYCLES)
+    return folder if (folder / "CYC_HWFET.mat").is_file() else None
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if cycles_folder() is not None:
+        return
+    skip = pytest.mark.skip(reason="drive cycles not found: set EMATO_CYCLES to the folder holding the ADVISOR CYC_*.mat files")
+    for item in items:
+        if "cycles" in item.keywords:
+            item.add_marker(skip)

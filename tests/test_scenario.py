@@ -20,13 +20,24 @@ def write(tmp_path: Path, text: str, name: str = "case.yaml") -> Path:
     return path
 
 
+def synthetic_acc(tmp_path: Path) -> str:
+    """The head of an acc scenario behind a short synthetic cycle (no paper cycles needed)."""
+    (tmp_path / "wave.csv").write_text("time_s,speed_mps\n0,12\n30,15\n60,10\n")
+    return "kind: acc\ncycle: wave.csv\nwindow: full\nacc: {initial_gap_m: 40}\n"
+
+
 def error_of(path: Path, overrides: tuple[str, ...] = ()) -> InputError:
     with pytest.raises(InputError) as info:
         scenario.load(path, overrides)
     return info.value
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def needs_cycles(path: Path) -> bool:
+    return yaml.safe_load(path.read_text())["kind"] == "acc"
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=[pytest.mark.cycles] if needs_cycles(p) else []) for p in SHIPPED],
+                         ids=[p.stem for p in SHIPPED])
 def test_shipped_scenarios_validate_and_round_trip(path: Path, tmp_path: Path) -> None:
     loaded = scenario.load(path)
     assert loaded.runs
@@ -36,6 +47,7 @@ def test_shipped_scenarios_validate_and_round_trip(path: Path, tmp_path: Path) -
     assert again.base.resolved() == resolved
 
 
+@pytest.mark.cycles
 def test_sweep_sizes_of_the_paper_studies() -> None:
     runs = {p.stem: len(scenario.load(p).runs) for p in SHIPPED}
     assert runs["acc_combined"] == 2 * 3 * 4
@@ -46,12 +58,16 @@ def test_sweep_sizes_of_the_paper_studies() -> None:
     assert runs["acc_hwfet"] == 1
 
 
-def test_defaults_per_kind(tmp_path: Path) -> None:
+@pytest.mark.cycles
+def test_defaults_of_kind_acc(tmp_path: Path) -> None:
     acc = scenario.load(write(tmp_path, "kind: acc\n")).base
     assert (acc.vehicle, acc.slope, acc.algorithm, acc.cycle, acc.window) == ("truck", "flat", "EMATO-R", "HWFET", "paper")
     assert acc.acc.d_min_m == 30.0 and acc.acc.d_max_m == 200.0 and acc.acc.time_headway_s == 1.5
     assert acc.horizon.n == 50 and acc.horizon_s == 4.9 and acc.stop.distance_m is None
     assert acc.weights.as_tuple() == (0.0, 14.51, 14.51, 1.16, 38.91)
+
+
+def test_defaults_of_kinds_frenet_and_png(tmp_path: Path) -> None:
     frenet = scenario.load(write(tmp_path, "kind: frenet\n")).base
     assert (frenet.vehicle, frenet.slope, frenet.algorithm) == ("truck", "rolling", "EMATO-FM")
     assert frenet.stop.distance_m == 2200.0
@@ -87,12 +103,12 @@ def test_weight_presets(tmp_path: Path, preset: str, vehicle: str, expected: tup
 
 
 def test_weight_preset_with_override_and_explicit_weights(tmp_path: Path) -> None:
-    base = scenario.load(write(tmp_path, "kind: acc\nweights: {preset: holistic, w_f: 5}\n")).base
+    base = scenario.load(write(tmp_path, synthetic_acc(tmp_path) + "weights: {preset: holistic, w_f: 5}\n")).base
     assert base.weights.as_tuple() == (0.0, 9.51, 9.51, 1.16, 5.0)
     # Without a preset key a mapping refines the kind's default preset; preset: null starts from zeros.
-    base = scenario.load(write(tmp_path, "kind: acc\nweights: {w_j: 2}\n")).base
+    base = scenario.load(write(tmp_path, synthetic_acc(tmp_path) + "weights: {w_j: 2}\n")).base
     assert base.weights.as_tuple() == (0.0, 14.51, 14.51, 2.0, 38.91) and base.weights.preset == "acc_2024"
-    base = scenario.load(write(tmp_path, "kind: acc\nweights: {preset: null, w_j: 2}\n")).base
+    base = scenario.load(write(tmp_path, synthetic_acc(tmp_path) + "weights: {preset: null, w_j: 2}\n")).base
     assert base.weights.as_tuple() == (0.0, 0.0, 0.0, 2.0, 0.0) and base.weights.preset is None
 
 
@@ -104,7 +120,7 @@ def test_sweep_resolves_vehicle_dependent_preset_per_run(tmp_path: Path) -> None
 
 def test_sweep_expansion_order_ids_and_dotted_keys(tmp_path: Path) -> None:
     loaded = scenario.load(
-        write(tmp_path, "kind: acc\nsweep:\n  slope: [flat, steep]\n  acc.d_min_m: [20, 40]\n  weights: [jerk, holistic]\n")
+        write(tmp_path, synthetic_acc(tmp_path) + "sweep:\n  slope: [flat, steep]\n  acc.d_min_m: [20, 40]\n  weights: [jerk, holistic]\n")
     )
     assert len(loaded.runs) == 8
     first = loaded.runs[0]
@@ -116,12 +132,12 @@ def test_sweep_expansion_order_ids_and_dotted_keys(tmp_path: Path) -> None:
 
 
 def test_overrides_parse_yaml_values(tmp_path: Path) -> None:
-    path = write(tmp_path, "kind: acc\nsweep: {vehicle: [sedan, truck]}\n")
-    loaded = scenario.load(path, ("horizon_s=4", "sweep.vehicle=[truck]", "acc.d_min_m=25", "weights.w_f=1", "window=[20, 80]"))
+    path = write(tmp_path, synthetic_acc(tmp_path) + "sweep: {vehicle: [sedan, truck]}\n")
+    loaded = scenario.load(path, ("horizon_s=4", "sweep.vehicle=[truck]", "acc.d_min_m=25", "weights.w_f=1", "window=[5, 50]"))
     assert len(loaded.runs) == 1 and loaded.runs[0].scenario.vehicle == "truck"
     assert loaded.base.horizon.n == 41 and loaded.base.acc.d_min_m == 25.0
     assert loaded.base.weights.w_f == 1.0 and loaded.base.weights.preset == "acc_2024"
-    assert loaded.base.window == (20.0, 80.0)
+    assert loaded.base.window == (5.0, 50.0)
 
 
 def test_relative_paths_resolve_against_the_scenario_file(tmp_path: Path) -> None:
@@ -129,7 +145,7 @@ def test_relative_paths_resolve_against_the_scenario_file(tmp_path: Path) -> Non
     (tmp_path / "cars").mkdir()
     (tmp_path / "cars" / "mine.yaml").write_text(vehicle)
     (tmp_path / "hill.csv").write_text("distance_m,slope_rad\n0,0\n1000,0.01\n")
-    base = scenario.load(write(tmp_path, "kind: acc\nvehicle: cars/mine.yaml\nslope: hill.csv\nwindow: [12, 40]\n")).base
+    base = scenario.load(write(tmp_path, synthetic_acc(tmp_path) + "vehicle: cars/mine.yaml\nslope: hill.csv\n")).base
     assert base.vehicle == str(tmp_path / "cars" / "mine.yaml")
     assert base.slope == str(tmp_path / "hill.csv")
 
@@ -158,9 +174,11 @@ def test_relative_paths_resolve_against_the_scenario_file(tmp_path: Path) -> Non
         ("kind: frenet\nfrenet: {start_lane: 3}\n", "frenet.start_lane", "less than or equal to 2"),
         ("kind: frenet\ntraffic: {lanes: [{lane: 3, speed_kmh: 50, first_s_m: 0, spacing_m: 70, count: 2}]}\n", "traffic.lanes[0].lane", "less than or equal to 2"),
         ("kind: png\nhorizon_s: 5\n", "horizon_s", "the segment's cruise time, 7.5 s"),
+        ("kind: frenet\ntraffic: {lanes: [{lane: 0, speed_kmh: 50, first_s_m: 0, spacing_m: 70, count: 100}]}\n", "traffic.lanes[0]",
+         "would start at 6930 m, beyond the"),
         ("kind: acc\nsweep: {vehcle: [sedan]}\n", "sweep.vehcle", "unknown scenario key"),
         ("kind: acc\nsweep: {vehicle: []}\n", "sweep.vehicle", "at least one value"),
-        ("kind: acc\nsweep: {vehicle: [sedan, bus]}\n", "vehicle", "sweep run vehicle=bus"),
+        ("kind: png\nsweep: {vehicle: [sedan, bus]}\n", "vehicle", "sweep run vehicle=bus"),
         ("kind: frenet\nweights: frenet_2024\nvehicle: sedan\nsweep: {weights: [holistic, bogus]}\n", "weights.preset", "weights=bogus"),
         ("- just\n- a list\n", None, "mapping"),
         ("kind: [unclosed\n", None, "not valid YAML"),

@@ -1,9 +1,10 @@
 """A SUMO simulation embedded through libsumo (or traci + sumo-gui on request).
 
 This is the only module that talks to SUMO. It writes the vehicle types and vehicles of a
-run into a route file, starts SUMO with the settings of spec SUMO_NOTES.md (0.1 s steps,
-ballistic update, collisions counted not acted on, no teleports) and offers the few calls
-the co-simulation needs. One SUMO simulation per process: libsumo is a singleton.
+run into a route file, starts SUMO with the settings exact external control needs (the
+run's step, the ballistic position update so that SUMO's position equals the plan's,
+collisions counted but not acted on, no teleports) and offers the few calls the
+co-simulation needs. One SUMO simulation per process: libsumo is a singleton.
 """
 
 from __future__ import annotations
@@ -154,12 +155,24 @@ class SumoSession:
         log.info("starting %s", " ".join(command))
         self._sumo.start(command)
         self._sumo.simulationStep()  # inserts the vehicles (they move from the next step on)
-        missing = {v.vehicle_id for v in insertions} - set(self._sumo.vehicle.getIDList())
-        if missing:
+        problem = self._misplaced(insertions)
+        if problem:
             self.close()
-            raise RuntimeError(f"SUMO did not insert {sorted(missing)}")
-        self.start_time_s = self._sumo.simulation.getTime()
+            raise RuntimeError(problem)
         self.collisions: dict[str, int] = {}
+
+    def _misplaced(self, insertions: list[Insertion]) -> str:
+        """What went wrong with the insertion ("" when every vehicle is where it was asked to be:
+        SUMO moves a position beyond the lane to its end without complaint)."""
+        present = set(self._sumo.vehicle.getIDList())
+        missing = sorted({v.vehicle_id for v in insertions} - present)
+        if missing:
+            return f"SUMO did not insert {missing}"
+        for v in insertions:
+            placed = self._sumo.vehicle.getLanePosition(v.vehicle_id)
+            if abs(placed - v.position_m) > 1e-3:
+                return f"SUMO placed {v.vehicle_id} at {placed:.3f} m instead of {v.position_m:.3f} m (beyond the lane?)"
+        return ""
 
     # -- lifecycle ----------------------------------------------------------------------------
 
@@ -175,11 +188,6 @@ class SumoSession:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-    @property
-    def time_s(self) -> float:
-        """Simulated time since the vehicles were inserted [s]."""
-        return self._sumo.simulation.getTime() - self.start_time_s
 
     def step(self) -> None:
         """Advance one step and count the collisions SUMO reports for each vehicle."""

@@ -17,7 +17,7 @@ from pydantic import ValidationError
 from emato_sumo.energy import engine_map, polynomial, sumo_map
 from emato_sumo.energy.figure import plot_fit
 from emato_sumo.energy.vehicle_file import (
-    FUEL_DENSITY_G_PER_L,
+    FUEL_DENSITY_GPL,
     checked_vehicle_path,
     fitted_vehicle,
     fuel_of,
@@ -60,8 +60,8 @@ def add_parser(commands) -> None:
     fit.add_argument("--rolling-coeff", type=float, required=True, help="rolling resistance coefficient")
     fit.add_argument("-o", "--output", type=Path, required=True, help="vehicle YAML to write")
     fit.add_argument("--name", help="vehicle name (default: the output file's stem)")
-    fit.add_argument("--fuel", choices=sorted(FUEL_DENSITY_G_PER_L), help="fuel (default: from the emission class; diesel for engine maps)")
-    fit.add_argument("--fuel-density-g-per-l", type=float, help="converts mass to volume (default: petrol 745, diesel 835)")
+    fit.add_argument("--fuel", choices=sorted(FUEL_DENSITY_GPL), help="fuel (default: from the emission class; diesel for engine maps)")
+    fit.add_argument("--fuel-density-gpl", type=float, help="converts mass to volume (default: petrol 745, diesel 835)")
     fit.add_argument("--sumo-emission-class", help="the class SUMO scores the vehicle with (default: --emission-class)")
     fit.add_argument("--length-m", type=float, default=4.5)
     fit.add_argument("--width-m", type=float, default=1.8)
@@ -84,7 +84,7 @@ def _axis(low: float, high: float, step: float) -> np.ndarray:
 
 _OPTION_OF_FIELD = {"mass_kg": "--mass-kg", "frontal_area_m2": "--frontal-area-m2", "drag_coefficient": "--cd",
                     "rolling_coefficient": "--rolling-coeff", "jerk_max_mps3": "--jerk-max-mps3", "length_m": "--length-m",
-                    "width_m": "--width-m", "fuel_density_g_per_l": "--fuel-density-g-per-l"}
+                    "width_m": "--width-m", "fuel_density_gpl": "--fuel-density-gpl"}
 
 
 def _validated(model_type, **values):
@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     physical = _validated(Physical, mass_kg=args.mass_kg, frontal_area_m2=args.frontal_area_m2, drag_coefficient=args.cd,
                           rolling_coefficient=args.rolling_coeff)
     fuel = args.fuel or (fuel_of(args.emission_class) if args.emission_class else "diesel")
-    density = args.fuel_density_g_per_l or FUEL_DENSITY_G_PER_L[fuel]
+    density = args.fuel_density_gpl or FUEL_DENSITY_GPL[fuel]
     resistance = physical.road_load()
     gear = engine = None
     if args.emission_class:
@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     sumo_class = args.sumo_emission_class or args.emission_class
     if sumo_class is None:
         raise InputError("name the SUMO emission class that scores this vehicle", key="--sumo-emission-class")
-    sumo = _validated(SumoType, emission_class=sumo_class, fuel=fuel, fuel_density_g_per_l=density, length_m=args.length_m, width_m=args.width_m)
+    sumo = _validated(SumoType, emission_class=sumo_class, fuel=fuel, fuel_density_gpl=density, length_m=args.length_m, width_m=args.width_m)
     braking = args.braking or ("fuel_cut" if cuts_fuel else "idle_clamp")
     model = fitted_vehicle(args.name or args.output.stem, physical, result, sumo, _validated(Limits, jerk_max_mps3=args.jerk_max_mps3),
                            source, braking)

@@ -18,7 +18,7 @@ from emato_sumo.vehicles import (
     VehicleModel,
 )
 
-FUEL_DENSITY_G_PER_L = {"petrol": 745.0, "diesel": 835.0}
+FUEL_DENSITY_GPL = {"petrol": 745.0, "diesel": 835.0}
 
 
 def fitted_vehicle(name: str, physical: Physical, fuel_fit: FuelFit, sumo: SumoType, limits: Limits, source: str,

@@ -140,7 +140,10 @@ def check(scenario: Scenario) -> None:
     for name in scenario.cycle_names:
         if scenario.acc.initial_gap_m == "paper" and name.upper() not in cycles.PAPER_INITIAL_GAPS_M:
             raise InputError(f"'paper' is known only for the paper's cycles; set a number for cycle {name!r}", key="acc.initial_gap_m")
-        leader = leader_profile(scenario, name)
+        try:
+            leader = leader_profile(scenario, name)
+        except InputError as exc:
+            raise InputError(str(exc), key="cycle") from None
         offset = _start_offset_m(scenario, model, leader, initial_gap_m(scenario, name))
         reach = float(leader.s_m[-1]) + offset + model.limits.v_mps[1] * scenario.horizon.duration_s
         if reach > length:

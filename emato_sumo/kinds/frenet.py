@@ -153,11 +153,16 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
 
 
 def check(scenario: Scenario) -> None:
-    """The egos' drive (and the planner's look ahead) stays on the highway."""
+    """The traffic starts on the highway; the egos' drive (and the planner's look ahead) stays on it."""
     settings = scenario.frenet
     last_start = max(ego_starts(scenario).values())
     reach = last_start + (scenario.stop.distance_m or 0.0) + REACH_MARGIN_M
     length = road_length_m(scenario, KIND.road)
+    for i, lane in enumerate(scenario.traffic.lanes):
+        last = lane.first_s_m + max(lane.count - 1, 0) * lane.spacing_m
+        if lane.count and last > length:
+            raise InputError(f"the last of the {lane.count} vehicles would start at {last:.0f} m, beyond the {length:.0f} m highway",
+                             key=f"traffic.lanes[{i}]")
     if reach > length:
         raise InputError(f"the egos would drive to {reach:.0f} m (start, distance and the {REACH_MARGIN_M:.0f} m the planner looks "
                          f"ahead), beyond the {length:.0f} m highway", key="stop.distance_m" if settings.egos == 1 else "frenet.egos")

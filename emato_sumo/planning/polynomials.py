@@ -1,10 +1,9 @@
-"""Quintic and quartic polynomials in time, vectorised over many candidates.
+"""Quintic polynomials in time, vectorised over many candidates.
 
-``QuinticPolynomial`` joins a start state (x, x', x'') to an end state (x, x', x'') in time
-``T``; ``QuarticPolynomial`` joins a start state to an end velocity and acceleration (the
-end position is free: velocity keeping). Boundary values and ``T`` may be arrays of the same
-shape (one polynomial each); :meth:`evaluate` samples every polynomial on a common time grid
-and returns arrays of shape ``(n_polynomials, n_times)`` (or ``(n_times,)`` for scalars).
+:func:`quintic` joins a start state (x, x', x'') to an end state (x, x', x'') in time ``T``.
+Boundary values and ``T`` may be arrays of the same shape (one polynomial each);
+:meth:`Polynomial.evaluate` samples every polynomial on a common time grid and returns arrays
+of shape ``(n_polynomials, n_times)`` (or ``(n_times,)`` for scalars).
 """
 
 from __future__ import annotations
@@ -57,16 +56,3 @@ def quintic(x0: ArrayLike, v0: ArrayLike, a0: ArrayLike, x1: ArrayLike, v1: Arra
     c4 = (-15 * dx + 7 * dv * T - da * T**2) / T**4
     c5 = (6 * dx - 3 * dv * T + 0.5 * da * T**2) / T**5
     return Polynomial(np.stack([x0, v0, 0.5 * a0, c3, c4, c5], axis=-1))
-
-
-def quartic(x0: ArrayLike, v0: ArrayLike, a0: ArrayLike, v1: ArrayLike, a1: ArrayLike, duration_s: ArrayLike) -> Polynomial:
-    """Quartic with ``x(0), x'(0), x''(0) = x0, v0, a0`` and ``x'(T), x''(T) = v1, a1`` (end position free)."""
-    x0, v0, a0, v1, a1, T = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x0, v0, a0, v1, a1, duration_s)))
-    if np.any(T <= 0):
-        raise ValueError("polynomial duration must be positive")
-    dv = v1 - v0 - a0 * T
-    da = a1 - a0
-    c3 = (3 * dv - da * T) / (3 * T**2)
-    c4 = (-2 * dv + da * T) / (4 * T**3)
-    zero = np.zeros_like(x0)
-    return Polynomial(np.stack([x0, v0, 0.5 * a0, c3, c4, zero], axis=-1))

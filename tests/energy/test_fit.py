@@ -81,7 +81,7 @@ def test_fit_command_writes_a_vehicle_file_every_scenario_accepts(tmp_path: Path
     model = vehicles.load(out)
     assert model.fit is not None and model.fit.accuracy_pct >= 98.0 and f"{model.fit.accuracy_pct:.3f}" in printed
     assert model.sumo.emission_class == "HBEFA4/RT_le7.5t_Euro-VI_A-C" and model.sumo.fuel == "diesel"
-    assert model.sumo.fuel_density_g_per_l == 835.0
+    assert model.sumo.fuel_density_gpl == 835.0
     assert model.road_load.k1_per_m == pytest.approx(0.5 * 0.6 * 1.184 * 2.5 / 4800)
     from emato_sumo import scenario
 

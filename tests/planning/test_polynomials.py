@@ -1,9 +1,9 @@
-"""Quintic and quartic polynomials: boundary conditions, vectorisation, derivatives."""
+"""Quintic polynomials: boundary conditions, vectorisation, derivatives."""
 
 import numpy as np
 import pytest
 
-from emato_sumo.planning.polynomials import quartic, quintic
+from emato_sumo.planning.polynomials import quintic
 
 
 def test_quintic_meets_all_six_boundary_conditions() -> None:
@@ -34,12 +34,6 @@ def test_constant_speed_quintic_is_linear() -> None:
     np.testing.assert_allclose(s, 20.0 * t, atol=1e-9)
     np.testing.assert_allclose(a, 0.0, atol=1e-12)
     np.testing.assert_allclose(j, 0.0, atol=1e-12)
-
-
-def test_quartic_meets_start_state_and_end_speed_and_acceleration() -> None:
-    poly = quartic(5.0, 10.0, 1.0, 19.44, 0.0, 5.0)
-    np.testing.assert_allclose([poly.evaluate(0.0, k)[0] for k in range(3)], [5.0, 10.0, 1.0], atol=1e-12)
-    np.testing.assert_allclose([poly.evaluate(5.0, k)[0] for k in (1, 2)], [19.44, 0.0], atol=1e-9)
 
 
 def test_bad_duration_and_order_are_errors() -> None:

@@ -20,6 +20,6 @@ limits:
 sumo:
   emission_class: HBEFA4/PC_petrol_Euro-4
   fuel: petrol
-  fuel_density_g_per_l: 745.0
+  fuel_density_gpl: 745.0
   length_m: 4.5
   width_m: 1.8

@@ -27,6 +27,6 @@ limits:
 sumo:
   emission_class: HBEFA4/RT_le7.5t_Euro-VI_A-C
   fuel: diesel
-  fuel_density_g_per_l: 835.0
+  fuel_density_gpl: 835.0
   length_m: 7.5
   width_m: 2.4

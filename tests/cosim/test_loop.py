@@ -1,0 +1,57 @@
+"""The co-simulation loop on a real SUMO run: what it records each step, the stop rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from emato_sumo import cycles, network, vehicles
+from emato_sumo.cosim.controllers import CycleLeader, StepInfo
+from emato_sumo.cosim.loop import Simulation, co_simulate
+from emato_sumo.cosim.session import Insertion
+from emato_sumo.kinds.base import vehicle_type
+
+pytestmark = pytest.mark.sumo
+
+DT = 0.1
+
+
+class Follower:
+    """Holds a constant speed behind the leader; reports a made-up solve time."""
+
+    role, algorithm, takes_control, initial_accel = "ego", "test", True, 0.0
+
+    def __init__(self, vehicle_id: str, leader_id: str, speed_mps: float):
+        self.vehicle_id, self.leader_id, self.speed = vehicle_id, leader_id, speed_mps
+
+    def act(self, world, k: int) -> StepInfo:
+        world.session.command_speed(self.vehicle_id, self.speed)
+        return StepInfo(solve_ms=float(k), planned_s_m=world.position[self.vehicle_id] + self.speed * DT, status="steady")
+
+
+def leader_profile() -> cycles.LeaderProfile:
+    t = np.arange(0, 31.0)
+    return cycles.DriveCycle("ramp", t, np.interp(t, [0, 10, 30], [8.0, 12.0, 12.0])).resample(DT)
+
+
+def test_the_loop_records_every_controlled_vehicle_before_each_step_and_stops_on_request() -> None:
+    truck = vehicles.load("truck")
+    profile = leader_profile()
+    leader, ego = CycleLeader("leader", profile), Follower("ego", "leader", 8.0)
+    insertions = (Insertion("leader", "leader", 100.0, float(profile.v_mps[0])), Insertion("ego", "ego", 60.0, 8.0))
+    simulation = Simulation(network.network_path("single_lane", "flat"), (network.EDGE_ID,),
+                            (vehicle_type(truck, "leader"), vehicle_type(truck, "ego")), insertions, (leader, ego),
+                            steps=200, dt_s=DT, seed=42, stop=lambda world, k: world.position["ego"] >= 70.0)
+    calls = []
+    result = co_simulate(simulation, progress=calls.append)
+    records = result.observations.records
+    steps = len(records["ego"])
+    assert steps == 13 and calls == list(range(steps))  # 60 m + 8 m/s * 1.3 s >= 70 m
+    first = records["ego"][0]
+    assert first["time_s"] == 0.0 and first["s_m"] == pytest.approx(60.0) and first["gap_m"] == pytest.approx(40.0)
+    for k, record in enumerate(records["ego"]):
+        assert record["v_next_mps"] == pytest.approx(8.0) and record["solve_ms"] == k and record["plan_error_m"] < 1e-6
+    lead = records["leader"]
+    np.testing.assert_allclose([r["v_next_mps"] for r in lead], profile.v_mps[1:steps + 1], atol=1e-9)
+    assert lead[0]["leader_id"] == "" and np.isnan(lead[0]["gap_m"])
+    assert result.collisions == {} and result.sumo_version

@@ -1,0 +1,61 @@
+"""The SUMO session: insertion, exact external control, readings, collisions, clean-up (real SUMO)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from emato_sumo import network
+from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
+
+pytestmark = pytest.mark.sumo
+
+NET = network.network_path("single_lane", "flat")
+CAR = VehicleType("car", 4.5, 1.8, "HBEFA4/PC_petrol_Euro-4", 60.0)
+
+
+def session(*insertions: Insertion) -> SumoSession:
+    return SumoSession(NET, (network.EDGE_ID,), [CAR], list(insertions), 0.1)
+
+
+def test_a_controlled_vehicle_drives_the_commanded_speed_with_the_ballistic_update() -> None:
+    with session(Insertion("a", "car", 50.0, 10.0)) as sim:
+        sim.take_control("a")
+        sim.track("a")
+        position, speed = 50.0, 10.0
+        for k in range(30):
+            target = 10.0 + 0.2 * k  # 2 m/s^2, above nothing SUMO would allow by itself here
+            sim.command_speed("a", target)
+            sim.step()
+            position += 0.5 * (speed + target) * 0.1
+            speed = target
+            reading = sim.reading("a")
+            assert reading.speed_mps == pytest.approx(target, abs=1e-9)
+            assert reading.lane_position_m == pytest.approx(position, abs=1e-6)
+        assert reading.lane_index == 0 and reading.fuel_mgps > 0
+        x, y, z = sim.position_3d("a")
+        assert (x, y) == pytest.approx((position, 0.0), abs=1e-3) and z == pytest.approx(100.0, abs=1e-3)
+
+
+def test_overlapping_vehicles_count_as_collisions_without_teleports() -> None:
+    with session(Insertion("front", "car", 60.0, 5.0), Insertion("back", "car", 58.0, 5.0)) as sim:
+        for vid in ("front", "back"):
+            sim.take_control(vid)
+            sim.command_speed(vid, 5.0)
+        for _ in range(5):
+            sim.step()
+        assert sim.collisions == {"front": 1, "back": 1}  # one report per collision, not per step of overlap
+
+
+def test_the_temporary_route_folder_is_removed_on_close() -> None:
+    with session(Insertion("a", "car", 50.0, 10.0)) as sim:
+        workdir = Path(sim._workdir.name)
+        assert (workdir / "run.rou.xml").is_file()
+        assert sim.sumo_version()
+    assert not workdir.exists()
+
+
+def test_a_vehicle_placed_beyond_the_road_is_an_error() -> None:
+    with pytest.raises(RuntimeError, match="placed far at .* instead of 30000.000 m"):
+        session(Insertion("far", "car", 30_000.0, 10.0))  # beyond the 25 km road: SUMO would put it at the end

@@ -1,0 +1,49 @@
+"""Atomic writes, leftovers of interrupted writes and the cache folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from emato_sumo import io
+
+
+def test_an_atomic_write_leaves_only_the_file(tmp_path: Path) -> None:
+    target = tmp_path / "deep" / "summary.csv"
+    io.write_csv_atomic(pd.DataFrame({"a": [1, 2]}), target)
+    io.write_text_atomic("x: 1\n", tmp_path / "deep" / "scenario.yaml")
+    assert sorted(p.name for p in target.parent.iterdir()) == ["scenario.yaml", "summary.csv"]
+    assert pd.read_csv(target)["a"].tolist() == [1, 2]
+
+
+def test_a_failed_write_leaves_neither_the_file_nor_its_temporary(tmp_path: Path) -> None:
+    target = tmp_path / "out.txt"
+    with pytest.raises(RuntimeError), io.atomic_path(target) as partial:
+        partial.write_text("half")
+        raise RuntimeError("killed")
+    assert not target.exists() and not list(tmp_path.iterdir())
+
+
+def test_an_existing_file_is_replaced_whole(tmp_path: Path) -> None:
+    target = tmp_path / "out.txt"
+    target.write_text("old")
+    io.write_text_atomic("new", target)
+    assert target.read_text() == "new"
+
+
+def test_leftover_partials_are_removed(tmp_path: Path) -> None:
+    (tmp_path / "run").mkdir()
+    leftover = tmp_path / "run" / ".summary.csv.1234.partial"
+    leftover.write_text("half")
+    (tmp_path / "run" / "summary.csv").write_text("whole")
+    assert io.remove_partials(tmp_path) == [leftover]
+    assert [p.name for p in (tmp_path / "run").iterdir()] == ["summary.csv"]
+
+
+def test_the_cache_folder_follows_the_environment(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(io.CACHE_ENV, str(tmp_path))
+    assert io.cache_dir("nlp") == tmp_path / "nlp"
+    monkeypatch.delenv(io.CACHE_ENV)
+    assert io.cache_dir("nlp") == Path.home() / ".cache" / "emato_sumo" / "nlp"
