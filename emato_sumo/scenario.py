@@ -414,9 +414,14 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scena
 
 
 def dump_resolved(scenario_file: ScenarioFile) -> str:
-    """YAML text of the fully resolved base scenario, followed by the list of its runs."""
-    text = yaml.safe_dump(scenario_file.base.resolved(), sort_keys=False, default_flow_style=None)
-    lines = [text.rstrip(), f"# {len(scenario_file.runs)} run(s):"]
-    lines += [f"#   {run.run_id}" for run in scenario_file.runs]
+    """YAML text of the fully resolved base scenario, then (as comments) the algorithms of its
+    kind and the list of its runs."""
+    base = scenario_file.base
+    kind = KINDS[base.kind]
+    text = yaml.safe_dump(base.resolved(), sort_keys=False, default_flow_style=None)
+    width = max(map(len, kind.algorithms))
+    lines = [text.rstrip(), f"# kind {kind.name}: {kind.summary}; its algorithms:"]
+    lines += [f"#   {name:<{width}}  {algorithm.summary}" for name, algorithm in kind.algorithms.items()]
+    lines += [f"# {len(scenario_file.runs)} run(s):"] + [f"#   {run.run_id}" for run in scenario_file.runs]
     return "\n".join(lines) + "\n"
 

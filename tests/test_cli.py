@@ -84,3 +84,13 @@ def test_networks_build_check_reports_a_stale_file(tmp_path: Path, capsys: pytes
     out = capsys.readouterr().out
     assert "three_lane_flat.net.xml" in out and "7 of 8 networks" in out
     assert os.path.getsize(tmp_path / "single_lane_flat.net.xml") > 100_000
+
+
+def test_validate_lists_the_kinds_algorithms_from_the_registry(capsys: pytest.CaptureFixture[str]) -> None:
+    from emato_sumo.kinds import KINDS
+
+    assert main(["validate", str(ROOT / "scenarios" / "png_900m.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "# kind png: " in out and "# 3 run(s):" in out
+    for name, algorithm in KINDS["png"].algorithms.items():
+        assert f"#   {name}" in out and algorithm.summary in out
