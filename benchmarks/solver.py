@@ -28,10 +28,10 @@ from emato_sumo import road, vehicles
 from emato_sumo.planning.acc import EmatoAcc
 from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import bounded_rollout, execute_first_step, plan_from_motion, sample_polynomial
-from emato_sumo.planning.nlp import NlpInstance, SOLVERS, Variant
+from emato_sumo.planning.nlp import NlpInstance, Variant
 from emato_sumo.planning.png import EmatoPng
 from emato_sumo.planning.settings import AccSettings, PngSettings
-from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.planning.solver_settings import SOLVER_METHODS, SolverSettings
 from emato_sumo.planning.polynomials import quintic
 from emato_sumo.planning.types import EgoState, Horizon, constant_acceleration_prediction
 from emato_sumo.planning.weights import PRESETS
@@ -107,7 +107,7 @@ def acc_loop(vehicle, algorithm: str, solver: str, steps: int, compare: bool) ->
 def frenet_loop(vehicle, solver: str, steps: int, compare: bool) -> dict:
     """Re-time a quintic reference every step: start = ego, end = (s + 95 m, 19.44 m/s, 0) at 5 s."""
     n = 51
-    planner = EmatoPlanner(vehicle, Variant.FRENET, n, DT, solver)
+    planner = EmatoPlanner(vehicle, Variant.FRENET, n, DT, SolverSettings(method=solver))
     slope = road.named("rolling").slope_rad
     record = Record()
     ego, a_prev = EgoState(100.0, 17.0, 0.0), None
@@ -165,9 +165,9 @@ def main() -> int:
 
     results: dict[str, dict[str, dict]] = {}
     for variant in ("EMATO-R", "EMATO-B", "EMATO-V"):
-        results[variant] = {solver: measure(acc_loop, vehicle, variant, solver, args.steps) for solver in SOLVERS}
-    results["FRENET"] = {solver: measure(frenet_loop, vehicle, solver, args.steps) for solver in SOLVERS}
-    results["PNG"] = {solver: measure(png_loop, vehicle, solver, 6) for solver in SOLVERS}
+        results[variant] = {solver: measure(acc_loop, vehicle, variant, solver, args.steps) for solver in SOLVER_METHODS}
+    results["FRENET"] = {solver: measure(frenet_loop, vehicle, solver, args.steps) for solver in SOLVER_METHODS}
+    results["PNG"] = {solver: measure(png_loop, vehicle, solver, 6) for solver in SOLVER_METHODS}
     report = {
         "vehicle": args.vehicle,
         "horizon_samples": {"acc": 50, "frenet": 51, "png": 76},

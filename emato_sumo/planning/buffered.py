@@ -3,6 +3,14 @@
 Calling a CasADi function from Python converts every argument and result between numpy and
 CasADi matrices, about ten microseconds per argument; a function bound to numpy buffers
 reads and writes the arrays in place and costs about a microsecond per call.
+
+Interrupts: a SIGINT (Ctrl-C) that lands inside a CasADi evaluation reaches Python in one of
+three forms, depending on where it lands: a plain ``KeyboardInterrupt`` (CasADi's virtual
+machine, compiled code: the signal is handled when the call returns), a ``RuntimeError``
+whose message ends in ``KeyboardInterrupt`` (``qrqp``, which checks for signals and turns the
+interrupt into an error), or a ``SystemError`` caused by a ``KeyboardInterrupt`` (IPOPT, whose
+callbacks check for signals and stop the solve). Every evaluation here raises all three as
+``KeyboardInterrupt``, so an interrupt never reads as a solver failure.
 """
 
 from __future__ import annotations
@@ -39,7 +47,17 @@ class BoundFunction:
 
     def __call__(self) -> list[np.ndarray]:
         """Evaluate; the outputs are the buffers, overwritten by the next call."""
-        self._evaluate()
+        try:
+            self._evaluate()
+        except (RuntimeError, SystemError) as exc:
+            if is_interrupt(exc):
+                raise KeyboardInterrupt(f"interrupted in {self.name}") from exc
+            raise
         if self._buffer.ret() != 0:
             raise RuntimeError(f"{self.name} returned {self._buffer.ret()}")
         return self.outputs
+
+
+def is_interrupt(exc: BaseException) -> bool:
+    """True when CasADi raised ``exc`` for a SIGINT (see the module docstring)."""
+    return isinstance(exc.__cause__, KeyboardInterrupt) or str(exc).rstrip().endswith("KeyboardInterrupt")

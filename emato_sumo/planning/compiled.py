@@ -3,11 +3,14 @@
 CasADi can emit C code for the functions a solver evaluates (objective, constraints and
 their derivatives, the warm-start and check helpers). Compiled once with the system C
 compiler and loaded from a shared library, they evaluate several times faster than CasADi's
-virtual machine. The library is cached under ``$EMATO_CACHE`` (default
-``~/.cache/emato_sumo``), keyed by a hash of the functions' serialisation, so each distinct
-problem is compiled once per machine (about 14 s here) and a cached one costs no code
-generation. Set ``EMATO_COMPILE=0`` to skip compilation (the solver then uses the
-uncompiled functions).
+virtual machine. The library is cached in the folder :func:`library_dir` (under
+``$EMATO_CACHE``, default ``~/.cache/emato_sumo``), keyed by a hash of the functions'
+serialisation, so each distinct problem is compiled once per machine and a cached one costs
+no code generation. Whether to compile at all is the solver settings' ``compiled``.
+
+Libraries are written readable by their owner only, and the SHA-256 of each is recorded
+beside it (``<library>.sha256``); a library whose file no longer matches its record (changed,
+truncated, or written by something else) is not loaded but compiled again.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -26,25 +30,29 @@ from emato_sumo.io import atomic_path, cache_dir
 
 log = logging.getLogger(__name__)
 
+COMPILER = "gcc"
 COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
+OWNER_ONLY = 0o600  # file mode of libraries and their records
+OWNER_ONLY_DIR = 0o700
+HASH_SUFFIX = ".sha256"
+COMPILE_S_PER_KB = 0.015  # gcc -O2 here: the EMATO-R problem, 1 190 kB of C, in 16-18 s
 
 
 def library_dir() -> Path:
-    """Folder of the compiled libraries."""
-    return cache_dir("nlp")
+    """Folder of the compiled libraries (created owner-only)."""
+    folder = cache_dir("nlp")
+    folder.mkdir(mode=OWNER_ONLY_DIR, parents=True, exist_ok=True)
+    return folder
 
 
-def compilation_enabled() -> bool:
-    """False when ``EMATO_COMPILE=0`` or no C compiler is on the PATH."""
-    return os.environ.get("EMATO_COMPILE", "1") != "0" and shutil.which("gcc") is not None
-
-
-def compiled_functions(functions: list[ca.Function]) -> list[ca.Function]:
-    """``functions`` compiled into one cached library and loaded from it, or unchanged
-    when compilation is disabled or fails."""
-    if not compilation_enabled():
+def compiled_functions(functions: list[ca.Function], description: str) -> list[ca.Function]:
+    """``functions`` compiled into one cached library and loaded from it, or unchanged when no
+    C compiler is on the PATH or compiling fails; ``description`` names them in the log
+    (e.g. ``"the EMATO-R problem for truck, N = 50"``)."""
+    if shutil.which(COMPILER) is None:
+        log.warning("no C compiler (%s) on the PATH: %s runs uncompiled (several times slower)", COMPILER, description)
         return functions
-    library = _library(functions)
+    library = _library(functions, description)
     return functions if library is None else [ca.external(f.name(), str(library)) for f in functions]
 
 
@@ -58,23 +66,55 @@ def library_key(functions: list[ca.Function]) -> str:
     return digest.hexdigest()[:20]
 
 
-def _library(functions: list[ca.Function]) -> Path | None:
-    """The cached shared library of ``functions``, generated and compiled on a cache miss;
-    ``None`` when the compiler fails."""
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's content (hex)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def hash_record(library: Path) -> Path:
+    """The file recording the SHA-256 of ``library``."""
+    return library.with_name(library.name + HASH_SUFFIX)
+
+
+def is_intact(library: Path) -> bool:
+    """True when ``library`` exists and matches its recorded SHA-256."""
+    record = hash_record(library)
+    if not (library.is_file() and record.is_file()):
+        return False
+    return record.read_text().strip() == file_sha256(library)
+
+
+def _library(functions: list[ca.Function], description: str) -> Path | None:
+    """The cached shared library of ``functions``, generated and compiled when missing or
+    not intact; ``None`` when the compiler fails."""
     target = library_dir() / f"nlp_{library_key(functions)}.so"
-    if target.is_file():
+    if is_intact(target):
         return target
+    if target.exists():
+        log.warning("%s does not match its recorded SHA-256: compiling it again", target)
+    started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="emato_cg_") as work:
         source = Path(work) / "nlp.c"
         generator = ca.CodeGenerator(source.name, {"with_header": False})
         for function in functions:
             generator.add(function)
         generator.generate(f"{work}{os.sep}")  # the prefix: the folder the C file goes to
-        log.info("compiling NLP functions (%d kB of C) to %s", source.stat().st_size // 1024, target)
+        size_kb = source.stat().st_size / 1024
+        log.info("compiling %s (%.0f kB of C, about %.0f s on first use) into %s",
+                 description, size_kb, COMPILE_S_PER_KB * size_kb, target.parent)
         try:
             with atomic_path(target) as partial:
-                subprocess.run(["gcc", *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True, check=True)
+                subprocess.run([COMPILER, *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True, check=True)
+                os.chmod(partial, OWNER_ONLY)
         except subprocess.CalledProcessError as exc:
-            log.warning("compiling the NLP functions failed, using them uncompiled: %s", exc.stderr.strip()[:500])
+            log.warning("compiling %s failed, using it uncompiled: %s", description, exc.stderr.strip()[:500])
             return None
-        return target
+    with atomic_path(hash_record(target)) as partial:
+        partial.write_text(file_sha256(target) + "\n")
+        os.chmod(partial, OWNER_ONLY)
+    log.info("compiled %s in %.1f s", description, time.perf_counter() - started)
+    return target

@@ -12,26 +12,16 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from emato_sumo.planning.longitudinal import shifted
-from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
+from emato_sumo.planning.nlp import NlpInstance, NlpSolver, Variant, nlp_problem
+from emato_sumo.planning.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState, Plan
 from emato_sumo.vehicles import VehicleModel
 
 log = logging.getLogger(__name__)
-
-SlopeLookup = Callable[[np.ndarray], np.ndarray]
-
-
-@dataclass
-class SolveCounters:
-    """Per-planner statistics: solves and plans that came from a fallback."""
-
-    solves: int = 0
-    fallbacks: int = 0
 
 
 def predicted_positions(previous: Plan | None, state: EgoState, n: int, dt_s: float) -> np.ndarray:
@@ -43,13 +33,15 @@ def predicted_positions(previous: Plan | None, state: EgoState, n: int, dt_s: fl
 
 
 class EmatoPlanner:
-    """An :class:`EmatoNlp` with the fallback chain and statistics of one ego."""
+    """One ego's EMATO planner: its solver state (:attr:`nlp`) on the shared problem of this
+    vehicle, variant, horizon ``n`` samples of ``dt_s``, bounds and solver settings, and the
+    fallback chain. ``accel_bounds`` and ``jerk_max`` replace the vehicle's bounds."""
 
-    def __init__(self, vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, solver: str = "sqp", **nlp_options: object):
+    def __init__(self, vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, settings: SolverSettings = SolverSettings(), *,
+                 accel_bounds: tuple[float, float] | None = None, jerk_max: float | None = None):
         self.vehicle = vehicle
-        self.nlp = EmatoNlp(vehicle, variant, n, dt_s, solver, **nlp_options)
+        self.nlp = NlpSolver(nlp_problem(vehicle, variant, n, dt_s, settings, accel_bounds, jerk_max))
         self.previous: Plan | None = None
-        self.counters = SolveCounters()
         self._consecutive_fallbacks = 0
 
     @property
@@ -67,9 +59,7 @@ class EmatoPlanner:
         """Solve ``inst``; on failure return the shifted previous plan (when ``admits``, if
         given, accepts it) or ``reference()``."""
         plan, outcome, elapsed_ms = self.nlp.timed_solve(inst)
-        self.counters.solves += 1
         if plan is None:
-            self.counters.fallbacks += 1
             self._consecutive_fallbacks += 1
             reason = f"fallback after {outcome.status}"
             plan = None

@@ -37,7 +37,7 @@ from emato_sumo.planning.frenet import (
     clearance_to_traffic,
     path_speed,
 )
-from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
+from emato_sumo.planning.nlp import NlpInstance, NlpSolver, Variant, nlp_problem
 from emato_sumo.planning.polynomials import Polynomial
 from emato_sumo.planning.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState
@@ -90,7 +90,7 @@ class EmatoFrenet:
         self.candidates = candidates
         self.weights = weights
         horizon = candidates.horizon
-        self.nlp = EmatoNlp(candidates.vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver.method)
+        self.nlp = NlpSolver(nlp_problem(candidates.vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver))
 
     def retime_choice(self, choice: FrenetChoice) -> HighwayStep:
         """Re-time the chosen candidate; the candidate itself (a fallback) when that is unsafe or fails."""

@@ -26,7 +26,6 @@ import numpy as np
 
 from emato_sumo.planning.active_set_step import active_set_step
 from emato_sumo.planning.buffered import BoundFunction
-from emato_sumo.planning.compiled import compiled_functions
 
 
 def relative_violation(x: ca.SX, g: ca.SX, lbx: ca.SX, ubx: ca.SX, lbg: ca.DM, ubg: ca.DM) -> ca.SX:
@@ -67,20 +66,29 @@ class NewtonSqpResult:
         return "QP_Failed" if self.qp_failed else "Maximum_Iterations_Exceeded"
 
 
-class NewtonSqp:
-    """The SQP loop for one NLP ``{x, p, f, g}`` with constraint bounds ``lbg``, ``ubg``.
+def qp_options(max_iter: int) -> dict:
+    """Options of the active-set QP solver ``qrqp``: silent, failures reported in its stats."""
+    return {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False, "max_iter": max_iter}
 
-    :meth:`solve` starts from :attr:`x`, :attr:`lam_x`, :attr:`lam_g` (buffers the caller
-    fills) with the variable bounds :attr:`lbx`, :attr:`ubx` and the parameters in
-    ``parameters`` (the caller's buffer, read in place), and leaves the last iterate in the
-    same buffers; :attr:`g` holds the constraint values there.
+
+@dataclass(frozen=True)
+class SqpFunctions:
+    """The functions the SQP evaluates for one NLP, shared by every :class:`NewtonSqp` of it.
+
+    ``point(x, p, lam_x, lam_g, lbx, ubx)``: everything an iteration needs at the current
+    point in one call (the convergence measures, and the QP's matrices and step bounds as the
+    QP solver reads them); ``step``: the step on the predicted active set
+    (:func:`~emato_sumo.planning.active_set_step.active_set_step`); ``qp``: ``qrqp``.
     """
 
-    def __init__(self, name: str, nlp: dict, lbg: ca.DM, ubg: ca.DM, parameters: np.ndarray, max_iter: int,
-                 tol_pr: float, tol_du: float, qp_options: dict):
-        self.max_iter, self.tol_pr, self.tol_du = max_iter, tol_pr, tol_du
-        self.acceptance = 1.0  # running share of predicted steps accepted (see _predicted_step)
-        self._skipped = 0
+    point: ca.Function
+    step: ca.Function
+    qp: ca.Function
+
+    @classmethod
+    def symbolic(cls, name: str, nlp: dict, lbg: ca.DM, ubg: ca.DM, qp_max_iter: int) -> SqpFunctions:
+        """The functions of the NLP ``{x, p, f, g}`` with constraint bounds ``lbg``, ``ubg``
+        (uncompiled: :attr:`point` and :attr:`step` can be compiled and replaced)."""
         x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
         lam_x, lam_g = ca.SX.sym("lam_x", x.numel()), ca.SX.sym("lam_g", g.numel())
         lbx, ubx = ca.SX.sym("lbx", x.numel()), ca.SX.sym("ubx", x.numel())
@@ -89,19 +97,33 @@ class NewtonSqp:
         hessian = ca.hessian(f + ca.dot(lam_g, g), x)[0]
         infeasibility = relative_violation(x, g, lbx, ubx, lbg, ubg)
         stationarity = ca.mmax(ca.fabs(gradient + ca.mtimes(jacobian.T, lam_g) + lam_x))
-        # Everything an iteration needs at the current point, in one call: the convergence
-        # measures, and the QP's matrices and step bounds (as the QP solver reads them).
         point = ca.Function(f"{name}_point", [x, p, lam_x, lam_g, lbx, ubx],
                             [infeasibility, stationarity, f, g, hessian, gradient, jacobian, lbg - g, ubg - g, lbx - x, ubx - x])
         step = active_set_step(f"{name}_step", hessian.sparsity(), jacobian.sparsity())
-        point, step = compiled_functions([point, step])
-        qp = ca.conic(f"{name}_qp", "qrqp", {"h": hessian.sparsity(), "a": jacobian.sparsity()}, qp_options)
-        self._point = BoundFunction(point, {1: parameters})
+        qp = ca.conic(f"{name}_qp", "qrqp", {"h": hessian.sparsity(), "a": jacobian.sparsity()}, qp_options(qp_max_iter))
+        return cls(point, step, qp)
+
+
+class NewtonSqp:
+    """The SQP state of one solver user: buffers, and the running share of accepted
+    predicted steps (see :meth:`_predicted_step`).
+
+    :meth:`solve` starts from :attr:`x`, :attr:`lam_x`, :attr:`lam_g` (buffers the caller
+    fills) with the variable bounds :attr:`lbx`, :attr:`ubx` and the parameters in
+    ``parameters`` (the caller's buffer, read in place), and leaves the last iterate in the
+    same buffers; :attr:`g` holds the constraint values there.
+    """
+
+    def __init__(self, functions: SqpFunctions, parameters: np.ndarray, max_iter: int, tol_pr: float, tol_du: float):
+        self.max_iter, self.tol_pr, self.tol_du = max_iter, tol_pr, tol_du
+        self.acceptance = 1.0  # running share of predicted steps accepted (see _predicted_step)
+        self._skipped = 0
+        self._point = BoundFunction(functions.point, {1: parameters})
         self.x, _, self.lam_x, self.lam_g, self.lbx, self.ubx = self._point.inputs
         *_, self.g, h, grad, a, lba, uba, lbd, ubd = self._point.outputs
-        self._step = BoundFunction(step, dict(enumerate((h, grad, a, lba, uba, lbd, ubd, self.lam_x, self.lam_g))))
+        self._step = BoundFunction(functions.step, dict(enumerate((h, grad, a, lba, uba, lbd, ubd, self.lam_x, self.lam_g))))
         # QP inputs h, g, a, lba, uba, lbx, ubx, x0 (the step starts at 0), lam_x0, lam_a0.
-        self._qp = BoundFunction(qp, dict(enumerate((h, grad, a, lba, uba, lbd, ubd, np.zeros(x.numel()), self.lam_x, self.lam_g))))
+        self._qp = BoundFunction(functions.qp, dict(enumerate((h, grad, a, lba, uba, lbd, ubd, np.zeros(self.x.size), self.lam_x, self.lam_g))))
 
     def solve(self) -> NewtonSqpResult:
         """Iterate from the point in the buffers until it converges, after ``max_iter`` QP

@@ -91,7 +91,7 @@ class EmatoPng:
                  solver: SolverSettings = SolverSettings()):
         self.vehicle, self.settings, self.weights, self.dt_s = vehicle, settings, weights, dt_s
         horizon = segment_horizon(settings, dt_s)
-        self.emato = EmatoPlanner(vehicle, Variant.PNG, horizon.n, dt_s, solver.method, jerk_max=settings.emato_jerk_max_mps3,
+        self.emato = EmatoPlanner(vehicle, Variant.PNG, horizon.n, dt_s, solver, jerk_max=settings.emato_jerk_max_mps3,
                                   accel_bounds=settings.emato_accel_bounds_mps2)
 
     def plan_segment(self, start: EgoState, slope: SlopeLookup) -> Plan:

@@ -2,32 +2,55 @@
 
 Kept apart from :mod:`emato_sumo.planning.nlp` so that reading a scenario does not import
 CasADi.
+
+Compilation: with ``compiled`` true the NLP's functions are compiled to C once per machine and
+loaded from a cached library (:mod:`emato_sumo.planning.compiled`; several times faster, same
+results). Its default is the machine-wide ``EMATO_COMPILE`` environment variable (``0``: off,
+anything else or unset: on), read by :func:`compile_by_default` and nowhere else; the test
+suite sets ``EMATO_COMPILE=0``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+import os
+from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 from pydantic import Field
 from typing_extensions import Annotated
 
 SolverMethod = Literal["sqp", "ipopt"]
+SOLVER_METHODS: tuple[str, ...] = get_args(SolverMethod)
+COMPILE_ENV = "EMATO_COMPILE"
+
+
+def compile_by_default() -> bool:
+    """Whether NLP functions are compiled unless a scenario says otherwise: false when the
+    environment variable ``EMATO_COMPILE`` is ``0``."""
+    return os.environ.get(COMPILE_ENV, "1") != "0"
 
 
 @dataclass(frozen=True)
 class SolverSettings:
     """How the EMATO NLPs are solved.
 
-    ``method``: ``sqp`` (the fast full-step SQP, warm-started every step) or ``ipopt``; the
-    first (cold) solve of an ego and any failed fast solve are made by IPOPT.
+    ``method``: ``sqp`` (the fast full-step SQP, warm-started every step) or ``ipopt``;
+    ``cold_method`` makes an ego's first solve (no warm start yet) and the solve after a
+    failure; a failed fast solve is redone by IPOPT.
     """
 
     method: Annotated[SolverMethod, Field(description="sqp (fast, warm-started) or ipopt")] = "sqp"
+    cold_method: Annotated[SolverMethod, Field(description="solver of a solve without a warm start (an ego's first)")] = "ipopt"
+    # Warm-started solves take 1-3 SQP iterations; a solve that needs more than the cap is
+    # handed to IPOPT.
     sqp_max_iter: Annotated[int, Field(ge=1, le=1000, description="SQP iterations per solve before IPOPT takes over")] = 10
-    sqp_tolerance: Annotated[float, Field(gt=0, lt=1, description="SQP stopping test: relative infeasibility and stationarity")] = 1e-6
+    # At 1e-6 the objective is within 5.4e-8 (relative) of IPOPT's at tol 1e-11 on the ACC
+    # variants, with the same active set (benchmarks/solver.py).
+    sqp_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False, description="SQP stopping test: relative infeasibility and stationarity")] = 1e-6
     qp_max_iter: Annotated[int, Field(ge=1, le=10000, description="iterations of one QP (qrqp) before it counts as failed")] = 100
-    ipopt_tolerance: Annotated[float, Field(gt=0, lt=1, description="IPOPT's tol (the reference's 1e-8)")] = 1e-8
+    ipopt_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False, description="IPOPT's tol (the reference's 1e-8)")] = 1e-8
+    # A rescue that needs more than 500 iterations is of no use 0.1 s later (infeasible instances).
     ipopt_max_iter: Annotated[int, Field(ge=1, le=100000, description="IPOPT iterations per solve")] = 500
     gap_penalty: Annotated[float, Field(gt=0, allow_inf_nan=False, description="exact L1 penalty per metre of gap violation and sample")] = 1e4
-    feasibility_tolerance: Annotated[float, Field(gt=0, lt=1, description="largest relative bound violation of an accepted solution")] = 1e-6
+    feasibility_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False, description="largest relative bound violation of an accepted solution")] = 1e-6
+    compiled: Annotated[bool, Field(description="compile the NLP functions to C (default: on unless EMATO_COMPILE=0)")] = field(default_factory=compile_by_default)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from emato_sumo.planning.active_set_step import active_set_step
-from emato_sumo.planning.nlp import QP_OPTIONS
+from emato_sumo.planning.newton_sqp import qp_options
 
 INF = np.inf
 
@@ -25,7 +25,7 @@ def random_qp(seed: int) -> dict:
 
 
 def qrqp_solution(qp: dict) -> dict:
-    solver = ca.conic("reference", "qrqp", {"h": ca.DM(qp["h"]).sparsity(), "a": ca.DM(qp["a"]).sparsity()}, QP_OPTIONS)
+    solver = ca.conic("reference", "qrqp", {"h": ca.DM(qp["h"]).sparsity(), "a": ca.DM(qp["a"]).sparsity()}, qp_options(100))
     r = solver(h=qp["h"], g=qp["q"], a=qp["a"], lba=qp["lba"], uba=qp["uba"], lbx=qp["lbx"], ubx=qp["ubx"])
     assert solver.stats()["success"]
     return {k: np.asarray(r[k]).ravel() for k in ("x", "lam_a", "lam_x")}

@@ -6,8 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from emato_sumo.planning.newton_sqp import PROBE_INTERVAL, PROBE_WEIGHT, NewtonSqp
-from emato_sumo.planning.nlp import QP_OPTIONS
+from emato_sumo.planning.newton_sqp import PROBE_INTERVAL, PROBE_WEIGHT, NewtonSqp, SqpFunctions
 
 
 def hyperbola_nlp() -> tuple[dict, ca.DM, ca.DM]:
@@ -19,7 +18,7 @@ def hyperbola_nlp() -> tuple[dict, ca.DM, ca.DM]:
 def solver(max_iter: int = 20) -> tuple[NewtonSqp, np.ndarray]:
     nlp, lbg, ubg = hyperbola_nlp()
     parameters = np.zeros(1)
-    return NewtonSqp("test_hyperbola", nlp, lbg, ubg, parameters, max_iter, 1e-10, 1e-10, QP_OPTIONS), parameters
+    return NewtonSqp(SqpFunctions.symbolic("test_hyperbola", nlp, lbg, ubg, 100), parameters, max_iter, 1e-10, 1e-10), parameters
 
 
 def test_it_converges_to_the_constrained_optimum_with_its_multiplier() -> None:
@@ -75,7 +74,7 @@ def test_two_failed_qps_in_a_row_end_the_solve() -> None:
     nlp, lbg, ubg = hyperbola_nlp()
     parameters = np.array([0.5])
     # No qrqp iteration at all: every QP fails, and its start (a zero step) is taken once.
-    sqp = NewtonSqp("test_hyperbola_qp_cap", nlp, lbg, ubg, parameters, 20, 1e-10, 1e-10, QP_OPTIONS | {"max_iter": 0})
+    sqp = NewtonSqp(SqpFunctions.symbolic("test_hyperbola_qp_cap", nlp, lbg, ubg, qp_max_iter=0), parameters, 20, 1e-10, 1e-10)
     sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
     result = sqp.solve()
     assert not result.converged and result.qp_failed and result.status == "QP_Failed"

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 
 from emato_sumo import road, vehicles
 from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
-from emato_sumo.planning.compiled import library_key
 from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import (
     SafeFollowing,
@@ -17,7 +15,8 @@ from emato_sumo.planning.longitudinal import (
     limit_violation,
     shifted,
 )
-from emato_sumo.planning.nlp import EmatoNlp, NlpInstance, Variant
+from emato_sumo.planning.nlp import NlpInstance, NlpSolver, Variant, nlp_problem
+from emato_sumo.planning.solver_settings import SolverSettings
 from emato_sumo.planning.settings import AccSettings
 from emato_sumo.planning.types import EgoState, Horizon, constant_acceleration_prediction
 from emato_sumo.planning.weights import PRESETS
@@ -85,7 +84,6 @@ def test_acc_plans_match_ipopt_respect_bounds_and_integrate_exactly(truck, algor
                 compared += 1
         ego, a_prev, _ = execute_first_step(ego, plan, a_prev, truck.limits.jerk_max_mps3, DT)
     assert compared >= 3 and max(gaps) < 1e-6
-    assert planner.emato.counters.solves == 40
 
 
 def test_the_gap_band_holds_once_open(truck) -> None:
@@ -109,17 +107,18 @@ def test_a_gap_below_the_minimum_uses_the_slack_instead_of_failing(truck) -> Non
 
 
 def test_warm_started_resolves_take_fewer_iterations_than_cold_ones(truck) -> None:
-    warm_nlp = EmatoNlp(truck, Variant.R, N, DT, "sqp", cold_solver="sqp")
+    problem = nlp_problem(truck, Variant.R, N, DT, SolverSettings(cold_method="sqp"))
+    warm_nlp = NlpSolver(problem)
     planner = EmatoAcc(truck, Variant("EMATO-R"), AccSettings(), WEIGHTS, HORIZON)
     ego = EgoState(48.0, 15.0, 0.0)
     first = acc_instance(planner, ego, 0)
     outcome, _ = warm_nlp.solve(first)
     assert outcome.success
-    plan = warm_nlp.to_plan(outcome, first, 0.0, "sqp")
+    plan = warm_nlp.to_plan(outcome, 0.0, "sqp")
     ego, _, _ = execute_first_step(ego, plan, None, truck.limits.jerk_max_mps3, DT)
     second = acc_instance(planner, ego, 1)
     warm, _ = warm_nlp.solve(second)
-    cold, _ = EmatoNlp(truck, Variant.R, N, DT, "sqp", cold_solver="sqp").solve(second)
+    cold, _ = NlpSolver(problem).solve(second)
     assert warm.success and cold.success
     assert warm.iterations < cold.iterations
     assert warm.objective == pytest.approx(cold.objective, rel=1e-8)
@@ -133,11 +132,11 @@ def test_an_infeasible_instance_falls_back_within_bounds_and_is_counted(truck) -
     inst = NlpInstance(start=ego, slope_rad=theta, weights=WEIGHTS, end_s_m=300.0, end_v_mps=15.0, end_a_mps2=0.0)
     reference = lambda: bounded_rollout(truck, ego, np.full(51, 2.0), theta, DT)  # noqa: E731
     plan = planner.plan(inst, reference)
-    assert plan.fallback and "fallback" in plan.status and planner.counters.fallbacks == 1
+    assert plan.fallback and "fallback" in plan.status
     assert limit_violation(plan, truck.limits) <= 1e-9
     # The next failure shifts the previous (fallback) plan.
     later = planner.plan(NlpInstance(start=EgoState(float(plan.s_m[1]), float(plan.v_mps[1]), float(plan.a_mps2[1])), slope_rad=theta, weights=WEIGHTS, end_s_m=310.0, end_v_mps=15.0, end_a_mps2=0.0), reference)
-    assert later.fallback and "previous plan shifted" in later.status and planner.counters.fallbacks == 2
+    assert later.fallback and "previous plan shifted" in later.status
     np.testing.assert_allclose(later.s_m[:-1], plan.s_m[1:])
     assert limit_violation(later, truck.limits) <= 1e-9
 
@@ -187,16 +186,17 @@ def test_acc_fallback_brakes_for_a_stopping_leader_and_keeps_the_standstill_gap(
     110 m behind a leader braking from 12 m/s to a stop, they must stop the ego d_min behind."""
     sedan = vehicles.load("sedan")
     planner = EmatoAcc(sedan, Variant("EMATO-B"), AccSettings(), WEIGHTS, HORIZON)
-    ego, a_prev, leader_s, leader_v, gaps = EgoState(0.0, 27.0, 0.0), None, 110.0, 12.0, []
+    ego, a_prev, leader_s, leader_v, gaps, fallbacks = EgoState(0.0, 27.0, 0.0), None, 110.0, 12.0, [], 0
     for _ in range(100):
         leader_a = -1.39 if leader_v > 0 else 0.0
         plan = planner.plan(ego, constant_acceleration_prediction(leader_s, leader_v, leader_a, N + 1, DT), lambda s: np.zeros_like(s))
         assert limit_violation(plan, sedan.limits) <= 1e-9
+        fallbacks += plan.fallback
         ego, a_prev, _ = execute_first_step(ego, plan, a_prev, sedan.limits.jerk_max_mps3, DT)
         next_v = max(leader_v + leader_a * DT, 0.0)
         leader_s, leader_v = leader_s + 0.5 * (leader_v + next_v) * DT, next_v
         gaps.append(leader_s - ego.s_m)
-    assert planner.emato.counters.fallbacks > 40
+    assert fallbacks > 40
     assert min(gaps) >= 30.0 - 0.5 and ego.v_mps < 1.0
 
 
@@ -214,7 +214,7 @@ def test_quintic_baseline_reaches_the_acc_target(truck) -> None:
 
 @pytest.mark.parametrize("variant", list(Variant))
 def test_missing_instance_data_is_a_clear_error(truck, variant: Variant) -> None:
-    nlp = EmatoNlp(truck, variant, 10, DT, "ipopt")
+    nlp = NlpSolver(nlp_problem(truck, variant, 10, DT, SolverSettings(method="ipopt")))
     inst = NlpInstance(start=EgoState(0.0, 10.0, 0.0), slope_rad=np.zeros(10), weights=WEIGHTS)
     if variant is Variant.V:
         with pytest.raises(ValueError, match="leader"):
@@ -226,7 +226,7 @@ def test_missing_instance_data_is_a_clear_error(truck, variant: Variant) -> None
 
 def test_unknown_solver_is_rejected(truck) -> None:
     with pytest.raises(ValueError, match="allowed sqp, ipopt"):
-        EmatoNlp(truck, Variant.R, N, DT, "snopt")
+        nlp_problem(truck, Variant.R, N, DT, SolverSettings(method="snopt"))
 
 
 @pytest.mark.slow
@@ -234,20 +234,9 @@ def test_compiled_functions_give_the_same_solution(truck, tmp_path, monkeypatch)
     monkeypatch.setenv("EMATO_CACHE", str(tmp_path))
     inst = NlpInstance(start=EgoState(0.0, 15.0, 0.0), slope_rad=SLOPE(np.linspace(0, 29, 20)), weights=WEIGHTS,
                        end_s_m=29.0, end_v_mps=15.5, end_a_mps2=0.0)
-    monkeypatch.setenv("EMATO_COMPILE", "0")
-    plain = EmatoNlp(truck, Variant.FRENET, 20, DT, "sqp", cold_solver="sqp").solve(inst)[0]
-    monkeypatch.setenv("EMATO_COMPILE", "1")
-    compiled = EmatoNlp(truck, Variant.FRENET, 20, DT, "sqp", cold_solver="sqp").solve(inst)[0]
+    solver = lambda compiled: NlpSolver(nlp_problem(truck, Variant.FRENET, 20, DT, SolverSettings(cold_method="sqp", compiled=compiled)))  # noqa: E731
+    plain = solver(False).solve(inst)[0]
+    compiled = solver(True).solve(inst)[0]
     assert list((tmp_path / "nlp").glob("nlp_*.so")), "the compiled library is cached"
     assert plain.success and compiled.success
     np.testing.assert_allclose(compiled.x, plain.x, atol=1e-9)
-
-
-def test_library_key_follows_the_functions() -> None:
-    def function(scale: float) -> ca.Function:
-        x = ca.SX.sym("x", 3)
-        return ca.Function("f", [x], [scale * ca.sumsqr(x)])
-
-    assert library_key([function(2.0)]) == library_key([function(2.0)]), "rebuilt, the same functions hit the cache"
-    assert library_key([function(2.0)]) != library_key([function(3.0)])
-    assert library_key([function(2.0), function(3.0)]) != library_key([function(3.0), function(2.0)])

@@ -1,0 +1,79 @@
+"""Compiled NLP libraries: cached owner-only, loaded only when their recorded hash matches."""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import stat
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from emato_sumo.planning.compiled import compiled_functions, file_sha256, hash_record, is_intact, library_dir, library_key
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
+
+
+def function(scale: float) -> ca.Function:
+    x = ca.SX.sym("x", 3)
+    return ca.Function("f", [x], [scale * ca.sumsqr(x) + ca.sin(x[0])])
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("EMATO_CACHE", str(tmp_path))
+    return tmp_path
+
+
+def test_a_compiled_library_is_owner_only_records_its_hash_and_evaluates_the_same(cache, caplog) -> None:
+    plain = function(2.0)
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.compiled"):
+        (compiled,) = compiled_functions([plain], "the test function")
+    library = library_dir() / f"nlp_{library_key([plain])}.so"
+    assert library.parent == cache / "nlp"
+    for path in (library, hash_record(library)):
+        assert stat.S_IMODE(path.stat().st_mode) == 0o600, f"{path.name} is readable by its owner only"
+    assert stat.S_IMODE(library.parent.stat().st_mode) == 0o700
+    assert hash_record(library).read_text().strip() == file_sha256(library) and is_intact(library)
+    x = np.array([0.3, -1.2, 2.0])
+    assert float(compiled(x)) == pytest.approx(float(plain(x)), rel=1e-15)
+    messages = [r.getMessage() for r in caplog.records]
+    assert any(m.startswith("compiling the test function") and str(cache / "nlp") in m for m in messages), messages
+    assert any(m.startswith("compiled the test function in") for m in messages), messages
+
+
+def test_a_cached_library_is_loaded_without_compiling(cache, caplog) -> None:
+    compiled_functions([function(2.0)], "the test function")
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.compiled"):
+        compiled_functions([function(2.0)], "the test function")
+    assert not any("compil" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize("tampered", ["library", "record", "no record"])
+def test_a_library_that_does_not_match_its_hash_is_compiled_again(cache, caplog, tampered: str) -> None:
+    plain = function(3.0)
+    compiled_functions([plain], "the test function")
+    library = library_dir() / f"nlp_{library_key([plain])}.so"
+    original = library.read_bytes()
+    if tampered == "library":  # a new file under the name (the loaded one stays mapped intact)
+        replacement = library.with_suffix(".new")
+        replacement.write_bytes(original[:-64] + b"\0" * 64)
+        os.replace(replacement, library)
+    elif tampered == "record":
+        hash_record(library).write_text("0" * 64 + "\n")
+    else:
+        hash_record(library).unlink()
+    assert not is_intact(library)
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.compiled"):
+        (compiled,) = compiled_functions([plain], "the test function")
+    assert any(r.getMessage().startswith("compiling the test function") for r in caplog.records), "rebuilt"
+    assert is_intact(library) and hash_record(library).read_text().strip() == file_sha256(library)
+    assert float(compiled(np.ones(3))) == pytest.approx(float(plain(np.ones(3))), rel=1e-15)
+
+
+def test_library_key_follows_the_functions() -> None:
+    assert library_key([function(2.0)]) == library_key([function(2.0)]), "rebuilt, the same functions hit the cache"
+    assert library_key([function(2.0)]) != library_key([function(3.0)])
+    assert library_key([function(2.0), function(3.0)]) != library_key([function(3.0), function(2.0)])
