@@ -1,0 +1,80 @@
+"""EmatoPlanner's fallback chain: the shifted previous plan for at most half a horizon, else the reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from emato_sumo import vehicles
+from emato_sumo.planning.emato import EmatoPlanner, predicted_positions
+from emato_sumo.planning.longitudinal import bounded_rollout, limit_violation
+from emato_sumo.planning.nlp import NlpInstance, Variant
+from emato_sumo.planning.types import EgoState
+from emato_sumo.planning.weights import PRESETS
+
+DT = 0.1
+N = 10
+THETA = np.zeros(N)
+
+
+@pytest.fixture(scope="module")
+def truck() -> vehicles.VehicleModel:
+    return vehicles.load("truck")
+
+
+def instance(start: EgoState, end_s_m: float) -> NlpInstance:
+    return NlpInstance(start=start, slope_rad=THETA, weights=PRESETS["holistic"], end_s_m=end_s_m, end_v_mps=15.0, end_a_mps2=0.0)
+
+
+def reference_for(truck, start: EgoState):
+    return lambda: bounded_rollout(truck, start, np.zeros(N), THETA, DT)
+
+
+def test_failures_shift_the_previous_plan_for_half_a_horizon_then_use_the_reference(truck) -> None:
+    planner = EmatoPlanner(truck, Variant.FRENET, N, DT)
+    start = EgoState(0.0, 15.0, 0.0)
+    good = planner.plan(instance(start, 15.0 * (N - 1) * DT), reference_for(truck, start))
+    assert not good.fallback and good.status.startswith("ipopt")  # the first solve is a cold one
+    previous, sources = good, []
+    for _ in range(N // 2 + 2):  # 100 m in 0.9 s: out of reach, every solve fails
+        state = EgoState(float(previous.s_m[1]), float(previous.v_mps[1]), float(previous.a_mps2[1]))
+        plan = planner.plan(instance(state, state.s_m + 100.0), reference_for(truck, state))
+        assert plan.fallback and limit_violation(plan, truck.limits) <= 1e-9
+        if plan.status.endswith("previous plan shifted"):
+            np.testing.assert_allclose(plan.s_m[:-1], previous.s_m[1:])
+        sources.append(plan.status.rsplit(": ", 1)[-1])
+        previous = plan
+    assert sources == ["previous plan shifted"] * (N // 2) + ["reference"] * 2
+    assert planner.nlp.warm_start is None, "a failure clears the warm start"
+    recovered = planner.plan(instance(start, 15.0 * (N - 1) * DT), reference_for(truck, start))
+    assert not recovered.fallback
+    again = planner.plan(instance(start, 100.0), reference_for(truck, start))
+    assert again.status.endswith("previous plan shifted"), "a success resets the count"
+
+
+def test_a_shifted_plan_the_caller_does_not_admit_is_replaced_by_the_reference(truck) -> None:
+    planner = EmatoPlanner(truck, Variant.FRENET, N, DT)
+    start = EgoState(0.0, 15.0, 0.0)
+    assert not planner.plan(instance(start, 15.0 * (N - 1) * DT), reference_for(truck, start)).fallback
+    seen = []
+    plan = planner.plan(instance(start, 100.0), reference_for(truck, start), admits=lambda p: seen.append(p) or False)
+    assert len(seen) == 1 and seen[0].status.endswith("previous plan shifted")
+    assert plan.fallback and plan.status.endswith(": reference")
+
+
+def test_reset_forgets_the_previous_plan_and_the_warm_start(truck) -> None:
+    planner = EmatoPlanner(truck, Variant.FRENET, N, DT)
+    start = EgoState(0.0, 15.0, 0.0)
+    planner.plan(instance(start, 15.0 * (N - 1) * DT), reference_for(truck, start))
+    assert planner.previous is not None and planner.nlp.warm_start is not None
+    planner.reset()
+    assert planner.previous is None and planner.nlp.warm_start is None
+    assert planner.plan(instance(start, 100.0), reference_for(truck, start)).status.endswith(": reference")
+
+
+def test_predicted_positions_shift_the_previous_plan_or_hold_the_speed(truck) -> None:
+    state = EgoState(5.0, 10.0, 0.0)
+    np.testing.assert_allclose(predicted_positions(None, state, 4, DT), [5.0, 6.0, 7.0, 8.0])
+    plan = bounded_rollout(truck, state, np.full(4, 1.0), np.zeros(4), DT)
+    np.testing.assert_array_equal(predicted_positions(plan, state, 4, DT), np.append(plan.s_m[1:], plan.s_m[-1]))
+    np.testing.assert_allclose(predicted_positions(plan, state, 5, DT), 5.0 + 10.0 * np.arange(5) * DT), "a plan of another length is ignored"
