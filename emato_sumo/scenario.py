@@ -102,7 +102,7 @@ class ScenarioBase(StrictModel):
         default=None, description="acc: paper (the paper's window per cycle) | full | [start_s, end_s]")
     horizon_s: float = Field(gt=0, le=60, description="planning horizon [s]: from the present to the plan's last sample")
     dt_s: float = Field(default=0.1, ge=0.001, le=1.0, description="simulation and planning step [s]")
-    solver: SolverSettings = Field(default=SolverSettings(), description="the EMATO NLP solver: sqp | ipopt | a mapping of settings")
+    solver: SolverSettings = Field(default_factory=SolverSettings, description="the EMATO NLP solver: sqp | ipopt | a mapping of settings")
     weights: Weights = Field(description="a preset name or a mapping {preset, w_v, w_a, w_b, w_j, w_f}")
     network: Optional[str] = Field(default=None, description="a SUMO network with elevation; default: the standard one")
     stop: Stop = Stop()

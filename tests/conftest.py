@@ -1,7 +1,8 @@
 """Test-suite settings.
 
-Compiling NLP functions takes ~12 s per problem; the tests solve the same problems
-uncompiled (identical results) except tests/planning/test_nlp.py::test_compiled_functions_give_the_same_solution.
+Compiling an NLP problem takes ~15 s; the tests solve the same problems uncompiled
+(identical results): EMATO_COMPILE=0 is the machine-wide default of SolverSettings.compiled,
+which tests/planning/test_nlp.py::test_compiled_functions_give_the_same_solution overrides.
 
 The paper's drive cycles are test data outside the project: ``EMATO_CYCLES`` names their
 folder (default: ``../shared/cycles`` beside the checkout, when it exists). Tests marked
