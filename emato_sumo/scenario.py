@@ -19,7 +19,6 @@ writes every default out.
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import math
 import re
@@ -41,6 +40,7 @@ from emato_sumo.planning.types import Horizon
 from emato_sumo.planning.weights import PRESETS as WEIGHT_PRESETS
 from emato_sumo.planning.weights import WEIGHT_NAMES, ObjectiveWeights
 from emato_sumo.planning.weights import preset as weight_preset
+from emato_sumo.run_ids import check_distinct_runs, check_distinct_values, run_id
 from emato_sumo.vehicles import VehicleModel
 
 DEFAULT_VEHICLE = "truck"
@@ -241,21 +241,6 @@ class ScenarioFile:
     runs: tuple[Run, ...]
 
 
-def _id_part(value: Any) -> str:
-    if isinstance(value, (dict, list, tuple)):
-        text = yaml.safe_dump(value, sort_keys=True)
-        return hashlib.sha1(text.encode()).hexdigest()[:8]
-    text = Path(str(value)).stem if isinstance(value, str) and ("/" in value or "\\" in value) else str(value)
-    return "".join(ch if ch.isalnum() or ch in "._-" else "_" for ch in text)
-
-
-def run_id(sweep_values: dict[str, Any]) -> str:
-    """Deterministic run id from the sweep values (``"single"`` without a sweep)."""
-    if not sweep_values:
-        return "single"
-    return "__".join(f"{key.split('.')[-1]}-{_id_part(value)}" for key, value in sweep_values.items())
-
-
 def parse_override(text: str) -> tuple[str, Any]:
     """Split a ``key.path=value`` override; the value is parsed as YAML."""
     key, sep, value = text.partition("=")
@@ -380,7 +365,13 @@ def _validate(data: dict[str, Any], source: Path, context: str = "", runnable: b
 
 
 def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...]]:
-    """Validate ``data`` (a scenario mapping) and expand its sweep into runs."""
+    """Validate ``data`` (a scenario mapping) and expand its sweep into runs.
+
+    Relative file paths, also those among the sweep values, are resolved against the folder
+    of ``source``; run ids are made from the sweep values as written.
+    """
+    base_dir = Path(source).resolve().parent
+    data = _resolve_relative(data, base_dir)
     base = _validate(data, source, runnable=False)
     keys = list(base.sweep)
     for key in keys:
@@ -389,6 +380,7 @@ def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...
             raise InputError(f"unknown scenario key to sweep over; allowed keys start with one of {allowed}", source=source, key=f"sweep.{key}")
         if not base.sweep[key]:
             raise InputError("needs at least one value", source=source, key=f"sweep.{key}")
+    check_distinct_values(base.sweep, source)
     runs = []
     for combination in itertools.product(*(base.sweep[key] for key in keys)):
         values = dict(zip(keys, combination))
@@ -396,7 +388,8 @@ def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...
         for key, value in values.items():
             run_data = set_path(run_data, key, value, source=str(source))
         context = ", ".join(f"{k}={v}" for k, v in values.items())
-        runs.append(Run(run_id(values), values, _validate(run_data, source, context)))
+        runs.append(Run(run_id(values), values, _validate(_resolve_relative(run_data, base_dir), source, context)))
+    check_distinct_runs([(run.sweep_values, run.scenario.resolved()) for run in runs], source)
     return base, tuple(runs)
 
 
@@ -408,7 +401,6 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scena
     for text in overrides:
         key, value = parse_override(text)
         data = set_path(data, key, value, source="--set")
-    data = _resolve_relative(data, path.resolve().parent)
     base, runs = expand(data, path)
     return ScenarioFile(path=path, base=base, runs=runs)
 

@@ -1,0 +1,86 @@
+"""Run ids: unique and stable by construction; duplicate sweep values are input errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from emato_sumo import scenario
+from emato_sumo.errors import InputError
+from emato_sumo.run_ids import HASH_SEPARATOR, run_id, scenario_hash, value_label
+
+
+@pytest.mark.parametrize("value, label", [
+    ("flat", "flat"), ("EMATO-R", "EMATO-R"), ("rolling_fig", "rolling_fig"), (20, "20"), (20.0, "20.0"), (-5.0, "-5.0"),
+    (0.5, "0.5"),
+])
+def test_plain_values_are_their_own_label(value, label) -> None:
+    assert value_label(value) == label
+
+
+def test_other_values_get_a_readable_prefix_and_a_hash() -> None:
+    a, b = value_label("a/prof.csv"), value_label("b/prof.csv")
+    assert a.startswith("prof~") and b.startswith("prof~") and a != b
+    # Strings YAML reads as something else, odd characters, booleans, mappings: never a plain label.
+    labels = [value_label(v) for v in ("20", "true", "null", "a b", "a__b", True, None, {"preset": "holistic", "w_f": 10}, [1, 2])]
+    assert all(HASH_SEPARATOR in label for label in labels)
+    assert len(set(labels)) == len(labels)
+    assert value_label("20") != value_label(20) and value_label(True) != value_label("True")
+    # Stable: the label depends on the value alone.
+    assert value_label("a/prof.csv") == a and value_label({"w_f": 10, "preset": "holistic"}) == labels[7]
+
+
+def test_run_ids_join_key_and_label() -> None:
+    assert run_id({}) == "single"
+    assert run_id({"slope": "flat", "acc.d_min_m": 20, "algorithm": "EMATO-R"}) == "slope-flat__d_min_m-20__algorithm-EMATO-R"
+
+
+def write(folder: Path, text: str, name: str = "study.yaml") -> Path:
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+def profile(folder: Path, slope_rad: float) -> None:
+    folder.mkdir()
+    (folder / "prof.csv").write_text(f"distance_m,slope_rad\n0,{slope_rad}\n30000,{slope_rad}\n")
+
+
+def test_two_profiles_of_the_same_name_get_distinct_stable_ids(tmp_path: Path) -> None:
+    profile(tmp_path / "a", 0.0)
+    profile(tmp_path / "b", 0.01)
+    path = write(tmp_path, "kind: acc\nsweep:\n  slope: [a/prof.csv, b/prof.csv]\n")
+    runs = scenario.load(path).runs
+    ids = [run.run_id for run in runs]
+    assert len(set(ids)) == 2 and all(i.startswith("slope-prof~") for i in ids)
+    # Relative sweep paths resolve against the scenario file, not the working directory.
+    assert runs[1].scenario.slope == str(tmp_path / "b" / "prof.csv")
+    # The same value keeps its id when the sweep lists other values too.
+    profile(tmp_path / "c", 0.02)
+    again = scenario.load(path, ["sweep.slope=[c/prof.csv, b/prof.csv]"]).runs
+    assert again[1].run_id == ids[1]
+
+
+@pytest.mark.parametrize("sweep, fragment", [
+    ("slope: [flat, flat]", "sweep.slope: the value 'flat' is listed more than once"),
+    ("slope: [a/prof.csv, ./a/prof.csv]", "describe the same scenario"),
+    ("acc.d_min_m: [30, 30.0]", "describe the same scenario"),
+    ("weights: [holistic, {preset: holistic}]", "describe the same scenario"),
+])
+def test_duplicate_sweep_values_are_input_errors(tmp_path: Path, sweep: str, fragment: str) -> None:
+    profile(tmp_path / "a", 0.0)
+    path = write(tmp_path, f"kind: acc\nsweep:\n  {sweep}\n")
+    with pytest.raises(InputError) as info:
+        scenario.load(path)
+    assert str(path) in str(info.value) and fragment in str(info.value)
+
+
+def test_the_scenario_hash_follows_values_and_file_contents_but_not_the_output_folder(tmp_path: Path) -> None:
+    profile(tmp_path / "a", 0.0)
+    path = write(tmp_path, "kind: acc\nslope: a/prof.csv\n")
+    base = scenario_hash(scenario.load(path).runs[0].scenario)
+    assert scenario_hash(scenario.load(path, ["output.dir=elsewhere"]).runs[0].scenario) == base
+    assert scenario_hash(scenario.load(path, ["acc.d_min_m=31"]).runs[0].scenario) != base
+    (tmp_path / "a" / "prof.csv").write_text("distance_m,slope_rad\n0,0.01\n30000,0.01\n")
+    assert scenario_hash(scenario.load(path).runs[0].scenario) != base
