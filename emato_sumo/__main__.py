@@ -1,7 +1,7 @@
 """Command line: ``python -m emato_sumo SCENARIO.yaml`` and its subcommands.
 
-Exit codes: 0 success, 1 failure while running, 2 invalid input (scenario, vehicle,
-cycle or profile file, command-line option).
+Exit codes: 0 success, 1 failure while running (some run failed), 2 invalid input
+(scenario, vehicle, cycle or profile file, command-line option), 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -18,11 +18,12 @@ from emato_sumo.errors import InputError
 
 EXIT_FAILURE = 1
 EXIT_INPUT = 2
-SUBCOMMANDS = ("run", "validate", "networks", "fit")
+EXIT_INTERRUPTED = 130
+SUBCOMMANDS = ("run", "validate", "networks", "fit", "report")
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", type=Path, help="scenario YAML file")
+    parser.add_argument("scenario", type=Path, help="scenario YAML file, or a study file listing scenario files")
     parser.add_argument(
         "--set",
         dest="overrides",
@@ -49,7 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="run a scenario (the default command)", description="Run a scenario and write its results.")
     _add_scenario_arguments(run)
     run.add_argument("--out", type=Path, help="results folder (default: the scenario's output.dir)")
-    run.add_argument("--gui", action="store_true", help="show the run in sumo-gui (needs a display)")
+    run.add_argument("--gui", action="store_true", help="show the runs in sumo-gui, one after another (needs a display)")
+    run.add_argument("--jobs", type=int, default=None, metavar="N", help="local worker processes (default: the number of cores)")
+    run.add_argument("--force", action="store_true", help="rerun runs whose results are already complete")
+    run.add_argument("--executor", choices=("local", "dask"), default="local",
+                     help="local processes (default) or a Dask cluster (one task per run; results are written here)")
+    run.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="the Dask scheduler's address (with --executor dask)")
 
     validate = commands.add_parser(
         "validate",
@@ -71,25 +77,51 @@ def build_parser() -> argparse.ArgumentParser:
     from emato_sumo.energy import command as fit_command
 
     fit_command.add_parser(commands)
+    report = commands.add_parser(
+        "report",
+        help="paper-style tables (CSV, Markdown) and figures (PNG) of a results folder",
+        description="Tables and figures of whatever runs RESULTS_DIR holds; says which runs a table lacks.",
+    )
+    report.add_argument("results", type=Path, metavar="RESULTS_DIR", help="a results folder (e.g. results/ or results/acc_combined/)")
+    report.add_argument("--out", type=Path, help="where to write the report (default: RESULTS_DIR/report)")
+    report.add_argument("--select", action="append", default=[], metavar="COLUMN=VALUE",
+                        help="choose the runs of the time-series figures (repeatable), e.g. --select vehicle=truck --select cycle=HWFET")
     return parser
 
 
 def _validate(args: argparse.Namespace) -> int:
     from emato_sumo import scenario
+    from emato_sumo.sweep import load_study
 
-    loaded = scenario.load(args.scenario, args.overrides)
-    sys.stdout.write(scenario.dump_resolved(loaded))
+    for loaded in load_study(args.scenario, args.overrides):
+        sys.stdout.write(scenario.dump_resolved(loaded))
     return 0
 
 
 def _run(args: argparse.Namespace) -> int:
-    from emato_sumo import scenario
-    from emato_sumo.progress import print_summary, progress_bars
-    from emato_sumo.run import execute_file
+    from emato_sumo.progress import SweepProgress, print_summary
+    from emato_sumo.sweep import load_study, run_sweep
 
-    loaded = scenario.load(args.scenario, args.overrides)
-    summary = execute_file(loaded, args.out, args.gui, progress_bars)
-    print_summary(summary, loaded, args.out)
+    files = load_study(args.scenario, args.overrides)
+    result = run_sweep(files, args.out, jobs=args.jobs, executor=args.executor, scheduler=args.scheduler, force=args.force,
+                       gui=args.gui, listener=SweepProgress())
+    for loaded in files:
+        rows = result.summary[result.summary["scenario"] == loaded.base.name] if len(result.summary) else result.summary
+        if len(rows):
+            print_summary(rows.reset_index(drop=True), loaded, args.out)
+    for failure in result.failures:
+        where = "input error" if failure.input_error else f"traceback in {failure.error_file}"
+        print(f"failed: {failure.scenario_name}/{failure.run_id}: {failure.message} ({where})", file=sys.stderr)
+    if not result.failures:
+        return 0
+    return EXIT_INPUT if all(f.input_error for f in result.failures) else EXIT_FAILURE
+
+
+def _report(args: argparse.Namespace) -> int:
+    from emato_sumo.report import write_report
+
+    report = write_report(args.results, args.out, select=args.select)
+    print(report.text())
     return 0
 
 
@@ -118,7 +150,7 @@ def _fit(args: argparse.Namespace) -> int:
 
 def _first_positional(argv: list[str]) -> int | None:
     """Index of the first argument that is neither an option nor an option's value."""
-    takes_value = {"--set", "--out"}
+    takes_value = {"--set", "--out", "--jobs", "--executor", "--scheduler", "--select"}
     skip = False
     for index, arg in enumerate(argv):
         if skip:
@@ -139,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    handlers = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit}
+    handlers = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit, "report": _report}
     if args.command is None:
         parser.print_help()
         return EXIT_INPUT
@@ -148,6 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -4,12 +4,18 @@ Every file is written under a temporary name in its own folder (``.<name>.<pid>.
 the process id keeps concurrent writers apart) and renamed into place, so a killed process
 never leaves a half-written file under the final name. Generated files reused across runs
 (compiled NLP libraries, networks of custom slope profiles, converted drive cycles) live in
-the cache folder ``$EMATO_CACHE`` (default ``~/.cache/emato_sumo``).
+the cache folder ``$EMATO_CACHE`` (default ``~/.cache/emato_sumo``). Temporary folders
+(SUMO's route files, a run's results before they are handed over) are scratch folders named
+after the process that made them, so that the folders of a killed process can be found and
+removed (:func:`remove_stale_scratch`).
 """
 
 from __future__ import annotations
 
 import os
+import re
+import shutil
+import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -20,6 +26,8 @@ if TYPE_CHECKING:
 
 PARTIAL_SUFFIX = ".partial"
 CACHE_ENV = "EMATO_CACHE"
+SCRATCH_PREFIX = "emato_sumo_"
+_SCRATCH_NAME = re.compile(rf"^{SCRATCH_PREFIX}(\d+)_")
 
 
 def partial_path(path: Path) -> Path:
@@ -68,3 +76,31 @@ def remove_partials(folder: str | os.PathLike[str]) -> list[Path]:
 def cache_dir(name: str) -> Path:
     """Folder ``name`` of the cache (``$EMATO_CACHE``, default ``~/.cache/emato_sumo``)."""
     return Path(os.environ.get(CACHE_ENV, Path.home() / ".cache" / "emato_sumo")) / name
+
+
+def scratch_dir(purpose: str) -> tempfile.TemporaryDirectory:
+    """A temporary folder ``$TMPDIR/emato_sumo_<pid>_<purpose>_<random>`` (use it as a
+    context manager; it is removed when the block ends, also on an exception)."""
+    return tempfile.TemporaryDirectory(prefix=f"{SCRATCH_PREFIX}{os.getpid()}_{purpose}_")
+
+
+def _process_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_scratch() -> list[Path]:
+    """Remove the scratch folders whose process no longer exists (left behind by a process
+    that was killed); returns what was removed."""
+    removed = []
+    for folder in Path(tempfile.gettempdir()).glob(f"{SCRATCH_PREFIX}*"):
+        match = _SCRATCH_NAME.match(folder.name)
+        if match and folder.is_dir() and not _process_exists(int(match.group(1))):
+            shutil.rmtree(folder, ignore_errors=True)
+            removed.append(folder)
+    return removed

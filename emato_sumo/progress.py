@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
@@ -10,6 +11,7 @@ from tqdm import tqdm
 
 from emato_sumo.run import expected_steps
 from emato_sumo.scenario import Run, ScenarioFile
+from emato_sumo.sweep import PlannedRun, RunFailure, SweepListener
 
 TABLE_COLUMNS = {
     "algorithm": "algorithm", "vehicle_id": "ego", "distance_m": "distance m", "duration_s": "time s", "fuel_ml": "fuel mL",
@@ -23,9 +25,9 @@ TABLE_COLUMNS = {
 class _StepBar:
     """A tqdm bar over simulated time, advanced once per step."""
 
-    def __init__(self, run: Run, index: int, total: int):
-        steps = expected_steps(run)
-        self._bar = tqdm(total=steps, desc=f"[{index}/{total}] {run.run_id}", unit="step", file=sys.stderr, leave=False, disable=None, dynamic_ncols=True)
+    def __init__(self, run: Run, position: int):
+        self._bar = tqdm(total=expected_steps(run), desc=run.run_id, unit="step", file=sys.stderr, leave=False, disable=None,
+                         dynamic_ncols=True, position=position)
 
     def __call__(self, k: int) -> None:
         self._bar.update(1)
@@ -34,9 +36,49 @@ class _StepBar:
         self._bar.close()
 
 
-def progress_bars(run: Run, index: int, total: int) -> _StepBar:
-    """Progress bar factory for :func:`emato_sumo.run.execute_file`."""
-    return _StepBar(run, index, total)
+def result_line(summary: pd.DataFrame) -> str:
+    """One line of a finished run's figures (the mean over its egos when it has several)."""
+    egos = f" ({len(summary)} egos, mean)" if len(summary) > 1 else ""
+    row = summary.mean(numeric_only=True)
+    return (f"mpg {row['mpg']:.2f} (SUMO {row['sumo_mpg']:.2f}), {row['avg_speed_mps']:.2f} m/s, "
+            f"RMS jerk {row['rms_jerk']:.3f} m/s^3, {row['n_fallbacks']:.0f} fallbacks, {row['wall_s']:.0f} s{egos}")
+
+
+class SweepProgress(SweepListener):
+    """The command line's view of a sweep: a bar over runs (done / total, ETA), one line per
+    finished run, a bar over steps for a run executed in this process."""
+
+    def __init__(self) -> None:
+        self._bar: tqdm | None = None
+        self._done = self._total = 0
+
+    def planned(self, pending: Sequence[PlannedRun], skipped: Sequence[PlannedRun], workers: str) -> None:
+        if skipped:
+            shown = ", ".join(item.label for item in skipped[:5]) + (", ..." if len(skipped) > 5 else "")
+            tqdm.write(f"skipped {len(skipped)} finished run(s) (--force reruns them): {shown}", file=sys.stderr)
+        self._total = len(pending)
+        if self._total > 1:
+            tqdm.write(f"running {self._total} run(s) in {workers}", file=sys.stderr)
+            self._bar = tqdm(total=self._total, desc="runs", unit="run", file=sys.stderr, disable=None, dynamic_ncols=True)
+
+    def run_progress(self, item: PlannedRun) -> _StepBar:
+        return _StepBar(item.run, position=0 if self._bar is None else 1)
+
+    def finished(self, item: PlannedRun, summary: pd.DataFrame | None, failure: RunFailure | None) -> None:
+        self._done += 1
+        if failure is None:
+            text = result_line(summary)
+        elif failure.input_error:
+            text = f"input error: {failure.message}"
+        else:
+            text = f"FAILED: {failure.message} (traceback in {failure.error_file})"
+        tqdm.write(f"[{self._done}/{self._total}] {item.label}: {text}", file=sys.stderr)
+        if self._bar is not None:
+            self._bar.update(1)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
 
 
 def print_summary(summary: pd.DataFrame, loaded: ScenarioFile, out_root: Path | None) -> None:

@@ -11,8 +11,7 @@ last recorded sample, mpg from their ratio, average speed = distance / duration,
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
-from pathlib import Path
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -59,12 +58,14 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     frames = []
     dt = observed.dt_s
     for c in controllers:
+        if c.vehicle_id not in observed.records:  # recorded traffic that left the road before the first step ended
+            continue
         data = pd.DataFrame.from_records(observed.records[c.vehicle_id])
         v = data["v_mps"].to_numpy()
         a = (data["v_next_mps"].to_numpy() - v) / dt
         theta = slope(data["s_m"].to_numpy())
         a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
-        rate = vehicle.executed_fuel_rate(v, a, theta)
+        rate = vehicle.executed_fuel_rate(v, a, theta) if c.role != "traffic" else np.full(len(v), np.nan)  # not of `vehicle`
         data = data.assign(
             run_id=run_id, cycle=cycle, time_s=np.round(data["time_s"], 9), vehicle_id=c.vehicle_id, role=c.role,
             algorithm=c.algorithm, a_mps2=a, jerk_mps3=np.concatenate(([0.0], np.diff(a) / dt)), a_traction_mps2=a_t,
@@ -114,9 +115,3 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float) -> dic
         "sumo_mpg": mpg(distance, sumo_ml),
         "fuel_density_gpl": fuel_density_gpl,
     }
-
-
-def concatenate_summaries(paths: Iterable[Path]) -> pd.DataFrame:
-    """All runs' summary rows in one table (the sweep's ``summary.csv``)."""
-    frames = [pd.read_csv(p) for p in paths if p.is_file()]
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(SUMMARY_COLUMNS))

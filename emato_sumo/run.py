@@ -2,12 +2,11 @@
 
 ``results/<scenario>/<run_id>/`` receives ``scenario.yaml`` (the fully resolved scenario
 plus SUMO version, emission class, network and seed), ``timeseries.csv`` and ``summary.csv``;
-a sweep also writes ``results/<scenario>/summary.csv`` with every run's rows.
+a sweep (:mod:`emato_sumo.sweep`) also writes ``results/<scenario>/summary.csv`` with every run's rows.
 """
 
 from __future__ import annotations
 
-import logging
 import time
 from pathlib import Path
 
@@ -18,10 +17,9 @@ from emato_sumo.cosim.loop import Progress
 from emato_sumo.io import write_csv_atomic, write_text_atomic
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
-from emato_sumo.results import SUMMARY_COLUMNS, concatenate_summaries, ego_summary
-from emato_sumo.scenario import Run, ScenarioFile
-
-log = logging.getLogger(__name__)
+from emato_sumo.results import SUMMARY_COLUMNS, ego_summary
+from emato_sumo.run_ids import scenario_hash
+from emato_sumo.scenario import Run
 
 
 def expected_steps(run: Run) -> int | None:
@@ -54,28 +52,9 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     run_dir = out_root / scenario_name / run.run_id
     resolved = scenario.resolved() | {"run": {"run_id": run.run_id, "sweep_values": run.sweep_values, "sumo_version": result.sumo_version,
                                               "emission_class": model.sumo.emission_class, "network": str(setup.road.network),
-                                              "seed": setup.seed}}
+                                              "seed": setup.seed, "scenario_hash": scenario_hash(scenario)}}
     write_text_atomic(yaml.safe_dump(resolved, sort_keys=False), run_dir / "scenario.yaml")
     if scenario.output.timeseries:
         write_csv_atomic(timeseries, run_dir / "timeseries.csv")
     write_csv_atomic(summary, run_dir / "summary.csv")
     return summary
-
-
-def execute_file(loaded: ScenarioFile, out_root: Path | None = None, gui: bool = False, progress_factory=None) -> pd.DataFrame:
-    """Run every run of a scenario file one after another; returns all summary rows."""
-    base = loaded.base
-    root = Path(out_root or base.output.dir)
-    summaries = []
-    for i, run in enumerate(loaded.runs, start=1):
-        log.info("run %d/%d: %s", i, len(loaded.runs), run.run_id)
-        progress = progress_factory(run, i, len(loaded.runs)) if progress_factory else None
-        try:
-            summaries.append(execute(run, base.name, root, gui, progress))
-        finally:
-            if progress is not None and hasattr(progress, "close"):
-                progress.close()
-    if len(loaded.runs) > 1:
-        combined = concatenate_summaries(root / base.name / run.run_id / "summary.csv" for run in loaded.runs)
-        write_csv_atomic(combined, root / base.name / "summary.csv")
-    return pd.concat(summaries, ignore_index=True)

@@ -87,6 +87,7 @@ class Output(StrictModel):
 
     dir: str = Field(default="results", description="results folder")
     timeseries: bool = Field(default=True, description="write timeseries.csv")
+    traffic: bool = Field(default=False, description="highway: also record every traffic vehicle's rows in the timeseries")
 
 
 class ScenarioBase(StrictModel):

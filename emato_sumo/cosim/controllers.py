@@ -100,6 +100,22 @@ class PlannedEgo:
                         planned_s_m=state.s_m)
 
 
+class RecordedTraffic:
+    """A traffic vehicle that is only recorded (SUMO, or the speed commanded at the start, drives it)."""
+
+    role = "traffic"
+    algorithm = "traffic"
+    takes_control = False
+    leader_id = None
+    initial_accel = 0.0
+
+    def __init__(self, vehicle_id: str):
+        self.vehicle_id = vehicle_id
+
+    def act(self, world: World, k: int) -> None:
+        return None
+
+
 class SumoDrivenEgo:
     """An ego driven by SUMO's own car-following model (recorded and scored the same way)."""
 

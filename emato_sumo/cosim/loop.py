@@ -90,17 +90,20 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
     world = World(session, dt_s, {c.vehicle_id: c.initial_accel for c in controllers}, road)
     observed = Observations(dt_s)
     for k in range(steps):
+        present = [c for c in controllers if c.vehicle_id in world.speed]  # recorded traffic may leave the road
         before = {}
-        for c in controllers:
+        for c in present:
             vid = c.vehicle_id
             x, y, z = world.xyz[vid]
             before[vid] = dict(time_s=k * dt_s, s_m=world.position[vid], d_m=world.lateral[vid], v_mps=world.speed[vid],
                                x_m=x, y_m=y, z_m=z, lane_index=world.lane_index[vid])
-        infos = {c.vehicle_id: c.act(world, k) for c in controllers}
+        infos = {c.vehicle_id: c.act(world, k) for c in present}
         session.step()
         world.refresh()
-        for c in controllers:
+        for c in present:
             vid = c.vehicle_id
+            if vid not in world.speed:  # it left the road during the step
+                continue
             info = infos[vid] or StepInfo()
             gap = world_gap(before, c.leader_id, vid) if info.gap_m is None else info.gap_m
             leader_id = c.leader_id if info.leader_id is None else info.leader_id

@@ -12,7 +12,6 @@ from __future__ import annotations
 import logging
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -20,6 +19,7 @@ from typing import NamedTuple
 from xml.sax.saxutils import quoteattr
 
 from emato_sumo.errors import InputError
+from emato_sumo.io import scratch_dir
 
 log = logging.getLogger(__name__)
 
@@ -132,7 +132,7 @@ class SumoSession:
 
         self.dt_s = dt_s
         self._sumo = _sumo_module(gui)
-        self._workdir = tempfile.TemporaryDirectory(prefix="emato_sumo_")
+        self._workdir = scratch_dir("sumo")
         routes = Path(self._workdir.name) / "run.rou.xml"
         route_id = "route"
         body = [t.xml() for t in types] + [f'<route id="{route_id}" edges="{" ".join(edges)}"/>'] + [v.xml(route_id) for v in insertions]
@@ -245,9 +245,12 @@ class SumoSession:
         self._sumo.vehicle.subscribe(vehicle_id, [constants.VAR_SPEED, constants.VAR_POSITION3D, constants.VAR_LANEPOSITION,
                                                   constants.VAR_LANE_INDEX, constants.VAR_FUELCONSUMPTION])
 
-    def reading(self, vehicle_id: str) -> VehicleReading:
-        """The tracked vehicle as of the last step (see :meth:`track`)."""
+    def reading(self, vehicle_id: str) -> VehicleReading | None:
+        """The tracked vehicle as of the last step (see :meth:`track`); ``None`` once it has
+        left the simulation (reached the end of the road)."""
         values = self._sumo.vehicle.getSubscriptionResults(vehicle_id)
+        if not values:
+            return None
         constants = self._sumo.constants
         return VehicleReading(values[constants.VAR_SPEED], values[constants.VAR_POSITION3D], values[constants.VAR_LANEPOSITION],
                               values[constants.VAR_LANE_INDEX], values[constants.VAR_FUELCONSUMPTION])

@@ -34,13 +34,18 @@ class World:
         self._observe(list(initial_accel))
 
     def _observe(self, vehicle_ids: list[str]) -> None:
-        for vid in vehicle_ids:
+        for vid in list(vehicle_ids):
             reading = self.session.reading(vid)
+            if reading is None:  # it left the road (recorded traffic): no longer observed
+                vehicle_ids.remove(vid)
+                for values in (self.speed, self.position, self.lateral, self.xyz, self.lane_index, self.sumo_fuel_mgps):
+                    values.pop(vid, None)
+                continue
             self.speed[vid], self.xyz[vid], self.lane_index[vid] = reading.speed_mps, reading.xyz_m, reading.lane_index
             self.sumo_fuel_mgps[vid] = reading.fuel_mgps
             if self.road is None:
                 self.position[vid], self.lateral[vid] = reading.lane_position_m, 0.0
-        if self.road is None:
+        if self.road is None or not vehicle_ids:
             return
         xy = np.array([self.xyz[vid][:2] for vid in vehicle_ids])
         s, d = self.road.global_to_frenet(xy[:, 0], xy[:, 1])

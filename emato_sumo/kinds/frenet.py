@@ -17,6 +17,7 @@ from typing_extensions import Annotated
 
 from emato_sumo import network
 from emato_sumo.config import StrictModel
+from emato_sumo.cosim.controllers import RecordedTraffic
 from emato_sumo.cosim.highway import FrenetEgo
 from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
@@ -130,6 +131,8 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
         insertions.append(Insertion(ego_id, "ego", s0, settings.v_desired_mps, settings.start_lane))
         policy = ALGORITHMS[scenario.algorithm].planner(setup)
         controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, policy, geometry, FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset)))
+    if scenario.output.traffic:
+        controllers += [RecordedTraffic(v.vehicle_id) for v in insertions if v.vehicle_id not in starts]
     distance = scenario.stop.distance_m
     steps = int(round(scenario.stop.time_s / scenario.dt_s)) if scenario.stop.time_s is not None else MAX_STEPS_FACTOR * expected_steps(scenario)
 

@@ -11,7 +11,7 @@ import pytest
 from emato_sumo import cycles, scenario, vehicles
 from emato_sumo.__main__ import main
 from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
-from emato_sumo.run import execute_file
+from emato_sumo.sweep import run_sweep
 
 pytestmark = pytest.mark.sumo
 
@@ -36,7 +36,7 @@ def run_acc(tmp_path: Path, cycle_csv: Path, algorithm: str, **extra: str) -> tu
     path = tmp_path / "short.yaml"
     path.write_text(text)
     out = tmp_path / "results"
-    execute_file(scenario.load(path), out)
+    run_sweep(scenario.load(path), out, jobs=1).raise_failures()
     run_dir = out / "short" / "single"
     return pd.read_csv(run_dir / "timeseries.csv"), pd.read_csv(run_dir / "summary.csv"), run_dir
 
@@ -116,7 +116,7 @@ def test_a_platoon_has_one_summary_row_per_ego(tmp_path, cycle_csv) -> None:
 def test_cruise_control_run(tmp_path) -> None:
     path = tmp_path / "cc.yaml"
     path.write_text("kind: png\nvehicle: truck\nslope: flat\nalgorithm: CC\nstop: {distance_m: 300}\n")
-    summary = execute_file(scenario.load(path), tmp_path / "out")
+    summary = run_sweep(scenario.load(path), tmp_path / "out", jobs=1).raise_failures().summary
     row = summary.iloc[0]
     truck = vehicles.load("truck")
     assert row["avg_speed_mps"] == pytest.approx(20.0)
@@ -148,7 +148,7 @@ REGRESSION = {"distance_m": 1085.937, "fuel_ml": 223.01, "rms_jerk": 0.2701}  # 
 def test_a_sweep_writes_every_run_and_the_combined_summary(tmp_path) -> None:
     path = tmp_path / "cruise.yaml"
     path.write_text("kind: png\nvehicle: truck\nslope: flat\nstop: {distance_m: 300}\nsweep: {algorithm: [CC, Quintic-E]}\n")
-    execute_file(scenario.load(path), tmp_path / "out")
+    run_sweep(scenario.load(path), tmp_path / "out", jobs=1).raise_failures()
     root = tmp_path / "out" / "cruise"
     combined = pd.read_csv(root / "summary.csv")
     assert list(combined["run_id"]) == ["algorithm-CC", "algorithm-Quintic-E"]

@@ -10,7 +10,7 @@ import pytest
 
 from emato_sumo import network, road, scenario
 from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
-from emato_sumo.run import execute_file
+from emato_sumo.sweep import run_sweep
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
@@ -21,7 +21,7 @@ def run_highway(tmp_path: Path, text: str) -> tuple[pd.DataFrame, pd.DataFrame]:
     path = tmp_path / "hw.yaml"
     path.write_text("kind: frenet\nvehicle: truck\nslope: rolling\nstop: {distance_m: 250}\n" + text)
     out = tmp_path / "results"
-    execute_file(scenario.load(path), out)
+    run_sweep(scenario.load(path), out, jobs=1).raise_failures()
     run_dir = next(p for p in (out / "hw").iterdir() if p.is_dir())
     return pd.read_csv(run_dir / "timeseries.csv"), pd.read_csv(run_dir / "summary.csv")
 
