@@ -65,12 +65,14 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
         a = (data["v_next_mps"].to_numpy() - v) / dt
         theta = slope(data["s_m"].to_numpy())
         a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
-        rate = vehicle.executed_fuel_rate(v, a, theta) if c.role != "traffic" else np.full(len(v), np.nan)  # not of `vehicle`
+        own_model = c.role != "traffic"  # traffic is not of `vehicle`'s model: no fuel of the planner's model
+        rate = vehicle.executed_fuel_rate(v, a, theta) if own_model else np.full(len(v), np.nan)
+        fuel = np.concatenate(([0.0], np.cumsum(rate[:-1] * dt))) if own_model else rate
         data = data.assign(
             run_id=run_id, cycle=cycle, time_s=np.round(data["time_s"], 9), vehicle_id=c.vehicle_id, role=c.role,
             algorithm=c.algorithm, a_mps2=a, jerk_mps3=np.concatenate(([0.0], np.diff(a) / dt)), a_traction_mps2=a_t,
             a_brake_mps2=a_b, a_resist_mps2=a_r, slope_rad=theta, fuel_rate_mlps=rate,
-            fuel_ml=np.concatenate(([0.0], np.cumsum(rate[:-1] * dt))),
+            fuel_ml=fuel,
         )
         frames.append(data[list(TIMESERIES_COLUMNS)])
     return pd.concat(frames, ignore_index=True)

@@ -14,9 +14,9 @@ runs, in sweep order.
 libsumo is one simulation per process, so runs execute in separate processes (a worker
 runs one run at a time) or, with one job, one after another in this process.
 
-A *study file* lists scenario files (``studies: [png_900m.yaml, ...]``, relative to the
-study file); :func:`load_study` loads them all and :func:`run_sweep` runs their runs in one
-pool.
+A *study file* lists scenario files (``studies: [png_900m.yaml, {file: frenet_3lane.yaml,
+set: [output.traffic=true]}, ...]``, relative to the study file); :func:`load_study` loads
+them all and :func:`run_sweep` runs their runs in one pool.
 """
 
 from __future__ import annotations
@@ -178,9 +178,24 @@ class SweepListener:
         """After the last run (also when the sweep is interrupted)."""
 
 
+def _study_entry(entry: Any, path: Path, index: int) -> tuple[Path, list[str]]:
+    """A study entry: a scenario file path, or ``{file: PATH, set: [KEY=VALUE, ...]}``."""
+    key = f"{STUDY_KEY}[{index}]"
+    if isinstance(entry, str):
+        return path.parent / entry, []
+    if isinstance(entry, dict) and set(entry) <= {"file", "set"} and isinstance(entry.get("file"), str):
+        overrides = entry.get("set", [])
+        if isinstance(overrides, list) and all(isinstance(o, str) for o in overrides):
+            return path.parent / entry["file"], overrides
+    raise InputError("expected a scenario file path or {file: PATH, set: [KEY=VALUE, ...]}", source=path, key=key)
+
+
 def load_study(path: str | Path, overrides: Sequence[str] = ()) -> tuple[ScenarioFile, ...]:
-    """The scenario files of ``path``: itself, or those a study file lists under ``studies``
-    (paths relative to the study file; every override applies to each of them)."""
+    """The scenario files of ``path``: itself, or those a study file lists under ``studies``.
+
+    Entries are paths relative to the study file, or ``{file: PATH, set: [KEY=VALUE, ...]}``
+    with overrides of that file alone; ``overrides`` apply to every file, after the entry's.
+    """
     path = Path(path)
     data = read_yaml(path)
     if STUDY_KEY not in data:
@@ -190,9 +205,13 @@ def load_study(path: str | Path, overrides: Sequence[str] = ()) -> tuple[Scenari
         raise InputError(f"a study file holds only `{STUDY_KEY}` (a list of scenario files); unknown keys: {', '.join(unknown)}",
                          source=path, key=unknown[0])
     entries = data[STUDY_KEY]
-    if not isinstance(entries, list) or not entries or not all(isinstance(e, str) for e in entries):
-        raise InputError("expected a non-empty list of scenario file paths", source=path, key=STUDY_KEY)
-    files = tuple(scenario_module.load(path.parent / entry, overrides) for entry in entries)
+    if not isinstance(entries, list) or not entries:
+        raise InputError("expected a non-empty list of scenario files", source=path, key=STUDY_KEY)
+    files = []
+    for index, entry in enumerate(entries):
+        file, own = _study_entry(entry, path, index)
+        files.append(scenario_module.load(file, [*own, *overrides]))
+    files = tuple(files)
     names = [f.base.name for f in files]
     for name in names:
         if names.count(name) > 1:

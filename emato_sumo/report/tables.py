@@ -1,0 +1,224 @@
+"""The paper's tables from a :func:`~emato_sumo.analysis.load_results` frame.
+
+Every table compares runs of one scenario (sweep) that differ only in the compared value
+(algorithm or weight set). Rows are vehicle x slope plus any other swept key; runs that
+differ only in their drive cycle (a swept ``cycle``) and the egos of a run are pooled as the
+paper pools its cycles: total distance / total fuel for mpg, total distance / total duration
+for the average speed, the pooled mean of jerk^2 over every recorded sample for the jerk.
+Each metric can be computed with the planner's fuel model (``fuel_ml``) or SUMO's emission
+model (``sumo_fuel_ml``), which gives the cross-model table.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from emato_sumo.results import mpg
+
+ACC_BASELINE = "Quintic"
+ACC_EMATO = ("EMATO-B", "EMATO-R", "EMATO-V")
+FRENET_PAIRS = {"EMATO-FV": "QF-V", "EMATO-FM": "QF-M", "EMATO-FE": "QF-E"}
+PNG_ALGORITHMS = ("CC", "Quintic-E", "EMATO")
+PNG_BASELINE = "CC"
+ROW_KEYS = ("vehicle", "slope")
+POOLED = ("cycle", "vehicle_id")  # summed over: a swept drive cycle, the egos of a run
+FUEL_MODELS = {"planner": "fuel_ml", "sumo": "sumo_fuel_ml"}
+NOT_SWEPT = "-"  # a row key that another scenario of the same table sweeps
+
+
+@dataclass
+class Table:
+    """A finished table: its file stem, title, rows, and the runs it lacks."""
+
+    name: str
+    title: str
+    frame: pd.DataFrame
+    lacking: list[str] = field(default_factory=list)
+
+
+def _swept(runs: pd.DataFrame) -> list[str]:
+    """The sweep keys whose values vary among ``runs``."""
+    return [k for k in runs.attrs.get("sweep_keys", []) if k in runs.columns and runs[k].nunique(dropna=False) > 1]
+
+
+def row_keys(runs: pd.DataFrame, compared: str) -> list[str]:
+    """``scenario``, vehicle, slope and any other swept key except ``compared`` and the pooled ones."""
+    extra = [k for k in _swept(runs) if k not in (*ROW_KEYS, compared, *POOLED) and not k.startswith(compared + ".")]
+    return ["scenario", *ROW_KEYS, *extra]
+
+
+def pooled(runs: pd.DataFrame, keys: Sequence[str], fuel: str = "fuel_ml") -> pd.DataFrame:
+    """Totals per group of ``keys``: distance, duration, fuel (column ``fuel``), mpg, average
+    speed, pooled mean jerk^2 and RMS jerk [m/s^3] and the number of runs."""
+    runs = runs.assign(_samples=runs["duration_s"] / runs["dt_s"] + runs["cycle"].astype(str).str.count(r"\+") + 1)
+    rows = []
+    for key, group in runs.groupby(list(keys), observed=True, sort=False):
+        distance, duration, used = group["distance_m"].sum(), group["duration_s"].sum(), group[fuel].sum()
+        mean_sq = float(np.average(group["mean_sq_jerk"], weights=group["_samples"]))
+        rows.append({**dict(zip(keys, key if isinstance(key, tuple) else (key,))), "runs": group["run_id"].nunique(),
+                     "distance_m": distance, "duration_s": duration, "fuel_ml": used, "mpg": mpg(distance, used),
+                     "avg_speed_mps": distance / duration if duration > 0 else np.nan, "mean_sq_jerk": mean_sq,
+                     "rms_jerk_mps3": np.sqrt(mean_sq)})
+    return pd.DataFrame(rows)
+
+
+def _describe(row: pd.Series, keys: Sequence[str]) -> str:
+    return ", ".join(f"{k}={row[k]}" for k in keys)
+
+
+def _lacking(totals: pd.DataFrame, keys: Sequence[str], compared: str, expected: Sequence[str]) -> list[str]:
+    """Rows (every combination of the row keys' values within a scenario) that miss one of ``expected``."""
+    notes = []
+    for scenario, group in totals.groupby("scenario", observed=True, sort=False):
+        others = [k for k in keys if k != "scenario"]
+        combos = pd.MultiIndex.from_product([list(dict.fromkeys(group[k])) for k in others], names=others).to_frame(index=False)
+        for _, combo in combos.iterrows():
+            match = group
+            for k in others:
+                match = match[match[k] == combo[k]]
+            missing = [a for a in expected if a not in set(match[compared])]
+            if missing:
+                notes.append(f"{scenario}: {_describe(combo, others)} lacks {', '.join(missing)}")
+    return notes
+
+
+def _comparison(results: pd.DataFrame, kind: str, algorithms: Sequence[str], fuel: str) -> tuple[pd.DataFrame, list[str]]:
+    """Pooled totals per row and algorithm of the ``kind`` scenarios that hold at least two of
+    ``algorithms``, and the row keys (the union over those scenarios)."""
+    runs = results[(results["kind"] == kind) & results["algorithm"].isin(algorithms)]
+    keep = [s for s, g in runs.groupby("scenario", observed=True) if g["algorithm"].nunique() >= 2]
+    runs = runs[runs["scenario"].isin(keep)]
+    if runs.empty:
+        return pd.DataFrame(), []
+    frames, keys = [], {}
+    for _, group in runs.groupby("scenario", observed=True, sort=False):
+        group.attrs = results.attrs
+        own = row_keys(group, "algorithm")
+        keys.update(dict.fromkeys(own))
+        frames.append(pooled(group, [*own, "algorithm"], fuel))
+    totals = pd.concat(frames, ignore_index=True)
+    for k in keys:
+        totals[k] = totals[k].astype(object).fillna(NOT_SWEPT) if k in totals.columns else NOT_SWEPT
+    return totals, list(keys)
+
+
+def _improvements(totals: pd.DataFrame, keys: Sequence[str], pairs: dict[str, str]) -> pd.DataFrame:
+    """Per row: the mpg of every algorithm and ``(mpg / mpg of its baseline - 1) * 100`` per pair."""
+    wide = totals.pivot_table(index=list(keys), columns="algorithm", values="mpg", observed=True, sort=False, dropna=False)
+    wide.columns = [f"mpg {a}" for a in wide.columns]
+    for algorithm, baseline in pairs.items():
+        if f"mpg {algorithm}" in wide and f"mpg {baseline}" in wide:
+            wide[f"{algorithm} vs {baseline} %"] = (wide[f"mpg {algorithm}"] / wide[f"mpg {baseline}"] - 1.0) * 100.0
+    return wide.reset_index().dropna(axis=1, how="all")
+
+
+def _metrics(totals: pd.DataFrame, keys: Sequence[str]) -> pd.DataFrame:
+    return totals[[*keys, "algorithm", "runs", "avg_speed_mps", "rms_jerk_mps3", "mpg", "fuel_ml", "distance_m", "duration_s"]]
+
+
+def acc_tables(results: pd.DataFrame) -> list[Table]:
+    """Table III: mpg % of EMATO-B/R/V over Quintic per vehicle x slope, and each algorithm's
+    average speed, RMS jerk and mpg (paper Fig. 6A-C)."""
+    totals, keys = _comparison(results, "acc", (ACC_BASELINE, *ACC_EMATO), "fuel_ml")
+    if totals.empty:
+        return []
+    lacking = _lacking(totals, keys, "algorithm", (ACC_BASELINE, *ACC_EMATO))
+    return [Table("acc_improvement", "ACC: mpg improvement of EMATO over Quintic (all cycles pooled)",
+                  _improvements(totals, keys, {a: ACC_BASELINE for a in ACC_EMATO}), lacking),
+            Table("acc_metrics", "ACC: average speed, RMS jerk and mpg per algorithm (all cycles pooled)", _metrics(totals, keys), lacking)]
+
+
+def frenet_tables(results: pd.DataFrame) -> list[Table]:
+    """Table V: mpg % of EMATO-FV/FM/FE over QF-V/M/E per vehicle x slope, and each
+    algorithm's average speed (along s), RMS jerk and mpg (paper Fig. 6D-F)."""
+    algorithms = (*FRENET_PAIRS.values(), *FRENET_PAIRS)
+    totals, keys = _comparison(results, "frenet", algorithms, "fuel_ml")
+    if totals.empty:
+        return []
+    lacking = _lacking(totals, keys, "algorithm", algorithms)
+    return [Table("frenet_improvement", "Frenet: mpg improvement of EMATO-F over its quintic", _improvements(totals, keys, FRENET_PAIRS), lacking),
+            Table("frenet_metrics", "Frenet: average speed (along s), RMS jerk and mpg per algorithm", _metrics(totals, keys), lacking)]
+
+
+def weight_set(results: pd.DataFrame) -> pd.Series:
+    """The weight set of each row: the swept ``weights`` value, else the preset's name."""
+    if "weights" in results.columns:
+        return results["weights"].astype(str)
+    return results["weights.preset"].astype(str)
+
+
+def ablation_table(results: pd.DataFrame) -> list[Table]:
+    """Table IV: average speed, mean jerk^2 and mpg per weight set x slope, of the acc
+    scenarios that sweep the objective weights."""
+    frames, lacking = [], []
+    for scenario, runs in results[results["kind"] == "acc"].groupby("scenario", observed=True, sort=False):
+        runs = runs.copy()
+        runs.attrs = results.attrs
+        if not any(k == "weights" or k.startswith("weights.") for k in _swept(runs)):
+            continue
+        runs["weight_set"] = weight_set(runs)
+        keys = [k for k in row_keys(runs, "weights") if k != "vehicle"] + ["vehicle", "algorithm"]
+        totals = pooled(runs, ["weight_set", *keys])
+        frames.append(totals)
+        lacking += _lacking(totals, [k for k in keys if k != "algorithm"], "weight_set", list(dict.fromkeys(runs["weight_set"])))
+    if not frames:
+        return []
+    frame = pd.concat(frames, ignore_index=True)
+    columns = ["scenario", "weight_set", "slope", "vehicle", "algorithm", "avg_speed_mps", "mean_sq_jerk", "mpg"]
+    extra = [c for c in frame.columns if c not in columns and c not in ("runs", "distance_m", "duration_s", "fuel_ml", "rms_jerk_mps3")]
+    return [Table("ablation", "Ablation: average speed, mean jerk^2 and mpg per weight set", frame[columns[:3] + extra + columns[3:]], lacking)]
+
+
+def png_table(results: pd.DataFrame) -> list[Table]:
+    """The PnG study: fuel and travel time of CC, Quintic-E and EMATO, and the saving over CC."""
+    totals, keys = _comparison(results, "png", PNG_ALGORITHMS, "fuel_ml")
+    if totals.empty:
+        return []
+    sumo, _ = _comparison(results, "png", PNG_ALGORITHMS, "sumo_fuel_ml")
+    totals["sumo_fuel_ml"] = sumo["fuel_ml"].to_numpy()
+    baseline = totals[totals["algorithm"] == PNG_BASELINE].set_index(keys)["fuel_ml"]
+    cc = totals.set_index(keys).index.map(baseline.get)
+    totals["fuel_saving_vs_CC_pct"] = (1.0 - totals["fuel_ml"] / np.asarray(cc, dtype=float)) * 100.0
+    frame = totals[[*keys, "algorithm", "fuel_ml", "duration_s", "distance_m", "mpg", "sumo_fuel_ml", "fuel_saving_vs_CC_pct"]]
+    return [Table("png", "Pulse and glide: fuel and travel time", frame.rename(columns={"duration_s": "travel_time_s"}),
+                  _lacking(totals, keys, "algorithm", PNG_ALGORITHMS))]
+
+
+def cross_model_table(results: pd.DataFrame) -> list[Table]:
+    """Every improvement of the ACC, Frenet and PnG tables computed with the planner's fuel
+    model and with SUMO's emission model of the same runs, side by side."""
+    studies = (("acc", (ACC_BASELINE, *ACC_EMATO), {a: ACC_BASELINE for a in ACC_EMATO}),
+               ("frenet", (*FRENET_PAIRS.values(), *FRENET_PAIRS), FRENET_PAIRS),
+               ("png", PNG_ALGORITHMS, {"EMATO": PNG_BASELINE, "Quintic-E": PNG_BASELINE}))
+    rows = []
+    for kind, algorithms, pairs in studies:
+        by_model = {}
+        for model, fuel in FUEL_MODELS.items():
+            totals, keys = _comparison(results, kind, algorithms, fuel)
+            if totals.empty:
+                break
+            by_model[model] = totals.set_index([*keys, "algorithm"])["mpg"]
+        else:
+            index = by_model["planner"].index
+            for algorithm, baseline in pairs.items():
+                for row in dict.fromkeys(i[:-1] for i in index):
+                    if (*row, algorithm) not in index or (*row, baseline) not in index:
+                        continue
+                    entry = {"study": kind, **dict(zip(keys, row)), "algorithm": algorithm, "baseline": baseline}
+                    for model, mpgs in by_model.items():
+                        entry[f"{model}_mpg_improvement_pct"] = (mpgs[(*row, algorithm)] / mpgs[(*row, baseline)] - 1.0) * 100.0
+                    rows.append(entry)
+    if not rows:
+        return []
+    frame = pd.DataFrame(rows)
+    frame["difference_pct_points"] = frame["sumo_mpg_improvement_pct"] - frame["planner_mpg_improvement_pct"]
+    return [Table("cross_model", "Every improvement with the planner's fuel model and with SUMO's (HBEFA4) fuel", frame)]
+
+
+def all_tables(results: pd.DataFrame) -> list[Table]:
+    """Every table the runs in ``results`` allow."""
+    return [*acc_tables(results), *frenet_tables(results), *ablation_table(results), *png_table(results), *cross_model_table(results)]
