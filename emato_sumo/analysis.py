@@ -33,13 +33,24 @@ SWEEP_KEYS_ATTR = "sweep_keys"
 SAME_AS_SUMMARY = ("name", "kind", "algorithm", "sweep")  # the summary's scenario, kind, algorithm; the run's own sweep is empty
 
 
+def _sweep_order(folder: Path) -> dict[str, int]:
+    """Run id -> position in the sweep summary of the scenario folder ``folder`` (if it has one)."""
+    summary = folder / SUMMARY_FILE
+    if (folder / SCENARIO_FILE).is_file() or not summary.is_file():
+        return {}
+    ids = pd.read_csv(summary, usecols=["run_id"])["run_id"]
+    return {run_id: i for i, run_id in enumerate(dict.fromkeys(ids))}
+
+
 def run_folders(path: str | Path) -> list[Path]:
-    """The finished run folders at or below ``path``, sorted by path."""
+    """The finished run folders at or below ``path``: by scenario folder, and within one in
+    the order of its sweep summary (the sweep's order; runs it does not list after, by name)."""
     path = Path(path)
     if not path.exists():
         raise InputError("no such results folder", source=path)
-    found = [p.parent for p in path.rglob(SUMMARY_FILE) if (p.parent / SCENARIO_FILE).is_file()]
-    return sorted(found)
+    found = sorted(p.parent for p in path.rglob(SUMMARY_FILE) if (p.parent / SCENARIO_FILE).is_file())
+    orders = {parent: _sweep_order(parent) for parent in {f.parent for f in found}}
+    return sorted(found, key=lambda f: (str(f.parent), orders[f.parent].get(f.name, len(orders[f.parent])), f.name))
 
 
 def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -37,15 +37,15 @@ def _first_or_preferred(values: Sequence, preferred: object) -> object:
 
 
 def choose_runs(results: pd.DataFrame, kind: str, selection: dict[str, str]) -> pd.DataFrame:
-    """One run per algorithm of the first ``kind`` scenario with several algorithms: the
+    """One run per algorithm of the ``kind`` scenario with the most algorithms: the
     ``selection`` (column -> value) where given, else the paper's case where present, else
     the first value of each swept key."""
     runs = results[results["kind"] == kind]
     runs = select(runs, **{k: v for k, v in selection.items() if k in runs.columns and k != "cycle"})
     if runs.empty:
         return runs
-    several = [s for s, g in runs.groupby("scenario", observed=True, sort=False) if g["algorithm"].nunique() > 1]
-    runs = runs[runs["scenario"] == (several[0] if several else runs["scenario"].iloc[0])]
+    counts = runs.groupby("scenario", observed=True, sort=False)["algorithm"].nunique()
+    runs = runs[runs["scenario"] == counts.idxmax()]
     runs.attrs = results.attrs
     for key in row_keys(runs, "algorithm")[1:]:
         runs = runs[runs[key] == _first_or_preferred(runs[key], selection.get(key, PAPER_CASE.get(key)))]
@@ -94,9 +94,10 @@ BAR_METRICS = (("avg_speed_mps", "average speed [m/s]"), ("rms_jerk_mps3", "RMS 
 
 
 def bars_figure(metrics: Table, kind: str, out: Path) -> Path:
-    """Average speed, RMS jerk and mpg per algorithm (bars) x slope (groups) x vehicle (columns)."""
+    """Average speed, RMS jerk and mpg per algorithm (bars) x slope (groups) x vehicle (columns)
+    of the scenario with the most rows (the first value of any other swept key)."""
     frame = metrics.frame
-    frame = frame[frame["scenario"] == frame["scenario"].iloc[0]]
+    frame = frame[frame["scenario"] == frame["scenario"].value_counts(sort=True).index[0]]  # the scenario with the most rows
     for key in [c for c in frame.columns[: frame.columns.get_loc("algorithm")] if c not in ("scenario", *ROW_KEYS)]:
         frame = frame[frame[key] == frame[key].iloc[0]]
     vehicle_names = list(dict.fromkeys(frame["vehicle"]))
@@ -166,16 +167,18 @@ def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
     s = np.linspace(0.0, geometry.length_m, 3000)
     changes = ego["time_s"][ego["lane_index"].diff().fillna(0) != 0]
     centre = float(changes.iloc[0]) if len(changes) else float(ego["time_s"].median())
-    t0, t1 = centre - ZOOM_HALF_WINDOW_S, centre + ZOOM_HALF_WINDOW_S
+    t0, t1 = max(centre - ZOOM_HALF_WINDOW_S, float(ego["time_s"].min())), min(centre + ZOOM_HALF_WINDOW_S, float(ego["time_s"].max()))
     window = rows[(rows["time_s"] >= t0) & (rows["time_s"] <= t1)]
     near = ego[(ego["time_s"] >= t0) & (ego["time_s"] <= t1)]
     x0, x1, y0, y1 = near["x_m"].min() - 40, near["x_m"].max() + 40, near["y_m"].min() - 40, near["y_m"].max() + 40
     fig, (overview, zoom) = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1, 1.4]})
     half = geometry.lane_width_m / 2
+    edges = (min(geometry.lane_offsets_m) - half, *(o + half for o in geometry.lane_offsets_m))
     for ax in (overview, zoom):
-        for d in (min(geometry.lane_offsets_m) - half, *(o + half for o in geometry.lane_offsets_m)):
+        for d in edges:
             x, y, _ = geometry.frenet_to_global(s, np.full_like(s, d))
-            ax.plot(x, y, color="0.6", lw=0.7)
+            outer = d in (edges[0], edges[-1])
+            ax.plot(x, y, color="0.55" if outer else "0.75", lw=0.9 if outer else 0.7, ls="-" if outer else "--")
     overview.plot(ego["x_m"], ego["y_m"], color="C3", lw=1.5, label=f"ego ({algorithm})")
     overview.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="k", lw=1))
     times = np.linspace(t0, t1, SNAPSHOTS)
@@ -186,7 +189,7 @@ def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
         if not ((path["x_m"].between(x0, x1)) & (path["y_m"].between(y0, y1))).any():
             continue
         is_ego = (path["role"] == "ego").iloc[0]
-        zoom.plot(path["x_m"], path["y_m"], color="C3" if is_ego else "0.35", lw=1.6 if is_ego else 0.8)
+        zoom.plot(path["x_m"], path["y_m"], color="C3" if is_ego else "C0", lw=1.6 if is_ego else 0.8, alpha=1.0 if is_ego else 0.6)
         heading = np.arctan2(np.gradient(path["y_m"].to_numpy()), np.gradient(path["x_m"].to_numpy()))
         for t, colour in zip(times, colours):
             i = int(np.argmin(np.abs(path["time_s"].to_numpy() - t)))
@@ -200,7 +203,7 @@ def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_title(title)
-    handles = [plt.Line2D([], [], color="C3", lw=1.6, label=f"ego ({algorithm})"), plt.Line2D([], [], color="0.35", lw=0.8, label="traffic")]
+    handles = [plt.Line2D([], [], color="C3", lw=1.6, label=f"ego ({algorithm})"), plt.Line2D([], [], color="C0", lw=0.8, alpha=0.6, label="traffic")]
     handles += [plt.Rectangle((0, 0), 1, 1, color=c, label=f"t = {t:.1f} s") for t, c in zip(times, colours)]
     zoom.legend(handles=handles, fontsize=8, loc="best")
     fig.suptitle(f"{run['scenario'].iloc[0]}: {run['vehicle'].iloc[0]}, {run['slope'].iloc[0]}, {algorithm} among the traffic")

@@ -108,12 +108,15 @@ def _comparison(results: pd.DataFrame, kind: str, algorithms: Sequence[str], fue
 
 def _improvements(totals: pd.DataFrame, keys: Sequence[str], pairs: dict[str, str]) -> pd.DataFrame:
     """Per row: the mpg of every algorithm and ``(mpg / mpg of its baseline - 1) * 100`` per pair."""
-    wide = totals.pivot_table(index=list(keys), columns="algorithm", values="mpg", observed=True, sort=False, dropna=False)
+    order = list(dict.fromkeys([*pairs.values(), *pairs]))
+    wide = totals.set_index([*keys, "algorithm"])["mpg"].unstack("algorithm")
+    wide = wide[[a for a in order if a in wide.columns]]
     wide.columns = [f"mpg {a}" for a in wide.columns]
     for algorithm, baseline in pairs.items():
         if f"mpg {algorithm}" in wide and f"mpg {baseline}" in wide:
             wide[f"{algorithm} vs {baseline} %"] = (wide[f"mpg {algorithm}"] / wide[f"mpg {baseline}"] - 1.0) * 100.0
-    return wide.reset_index().dropna(axis=1, how="all")
+    rows = totals[keys].drop_duplicates()  # the rows in the order the runs came
+    return rows.merge(wide.reset_index(), on=keys, how="left").dropna(axis=1, how="all")
 
 
 def _metrics(totals: pd.DataFrame, keys: Sequence[str]) -> pd.DataFrame:
