@@ -79,7 +79,7 @@ def _scenario_columns(folder: Path) -> tuple[dict[str, Any], list[str]]:
 
 def _typed(frame: pd.DataFrame) -> pd.DataFrame:
     """Text columns as categoricals ordered by first appearance, columns without any value as
-    float NaN, booleans as bool; numbers as they are."""
+    float NaN, booleans as bool, numbers with gaps as float; numbers as they are."""
     for column in frame.columns:
         values = frame[column]
         if isinstance(values.dtype, pd.CategoricalDtype) or pd.api.types.is_numeric_dtype(values.dtype):
@@ -89,6 +89,8 @@ def _typed(frame: pd.DataFrame) -> pd.DataFrame:
             frame[column] = values.astype(float)
         elif present.map(lambda v: isinstance(v, bool)).all() and len(present) == len(values):
             frame[column] = values.astype(bool)
+        elif present.map(lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)).all():
+            frame[column] = pd.to_numeric(values)  # numbers where some runs have none (NaN)
         elif present.map(lambda v: isinstance(v, str)).all():
             frame[column] = pd.Categorical(values, categories=list(dict.fromkeys(present)))
     return frame
