@@ -52,7 +52,7 @@ def test_load_results_has_typed_scenario_and_sweep_columns(results: Path) -> Non
     assert frame["output.traffic"].dtype == bool and frame["output.timeseries"].all()
     assert frame.loc[frame["kind"] == "acc", "acc.d_min_m"].eq(30.0).all() and frame.loc[frame["kind"] != "acc", "acc.d_min_m"].isna().all()
     assert set(frame.loc[frame["scenario"] == "ablation_small", "weights"]) == {"jerk", "holistic"}
-    assert frame.attrs["sweep_keys"] == ["slope", "algorithm", "weights"]
+    assert frame.attrs["sweep_keys"] == ["weights", "slope", "algorithm"]  # ablation_small first
 
 
 def test_load_timeseries_selects_runs_and_rows(results: Path) -> None:
