@@ -11,7 +11,7 @@ from emato_sumo import scenario
 from emato_sumo.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = sorted((ROOT / "scenarios").glob("*.yaml"))
+SHIPPED = sorted(p for p in (ROOT / "scenarios").glob("*.yaml") if "studies" not in yaml.safe_load(p.read_text()))  # study files: tests/study
 
 
 def write(tmp_path: Path, text: str, name: str = "case.yaml") -> Path:

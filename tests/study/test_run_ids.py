@@ -9,6 +9,7 @@ import pytest
 from emato_sumo import scenario
 from emato_sumo.errors import InputError
 from emato_sumo.run_ids import HASH_SEPARATOR, run_id, scenario_hash, value_label
+from emato_sumo.sweep import load_study
 
 
 @pytest.mark.parametrize("value, label", [
@@ -84,3 +85,29 @@ def test_the_scenario_hash_follows_values_and_file_contents_but_not_the_output_f
     assert scenario_hash(scenario.load(path, ["acc.d_min_m=31"]).runs[0].scenario) != base
     (tmp_path / "a" / "prof.csv").write_text("distance_m,slope_rad\n0,0.01\n30000,0.01\n")
     assert scenario_hash(scenario.load(path).runs[0].scenario) != base
+
+
+def test_the_paper_study_file_lists_every_study_once() -> None:
+    files = load_study(Path(__file__).resolve().parents[2] / "scenarios" / "paper_all.yaml")
+    sizes = {f.base.name: len(f.runs) for f in files}
+    assert sizes == {"png_900m": 3, "ablation_hwfet": 12, "acc_combined": 24, "paper_frenet": 36, "frenet_3lane": 2}
+    assert all(run.scenario.output.traffic == (f.base.name == "frenet_3lane") for f in files for run in f.runs)
+
+
+@pytest.mark.parametrize("text, key", [
+    ("studies: []\n", "studies"),
+    ("studies: [a.yaml]\nextra: 1\n", "extra"),
+    ("studies: [{file: a.yaml, set: 3}]\n", "studies[0]"),
+])
+def test_bad_study_files_are_input_errors(tmp_path: Path, text: str, key: str) -> None:
+    path = write(tmp_path, text)
+    with pytest.raises(InputError) as info:
+        load_study(path)
+    assert info.value.key == key and str(path) in str(info.value)
+
+
+def test_two_studies_of_one_name_are_refused(tmp_path: Path) -> None:
+    write(tmp_path, "kind: png\nname: same\n", "a.yaml")
+    write(tmp_path, "kind: png\nname: same\n", "b.yaml")
+    with pytest.raises(InputError, match="two scenario files are named 'same'"):
+        load_study(write(tmp_path, "studies: [a.yaml, b.yaml]\n"))
