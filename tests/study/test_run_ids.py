@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -48,10 +49,15 @@ def profile(folder: Path, slope_rad: float) -> None:
     (folder / "prof.csv").write_text(f"distance_m,slope_rad\n0,{slope_rad}\n30000,{slope_rad}\n")
 
 
-def test_two_profiles_of_the_same_name_get_distinct_stable_ids(tmp_path: Path) -> None:
+def acc(cycle: Path) -> str:
+    """A kind-acc scenario's head on the synthetic cycle (no cycle files needed)."""
+    return f"kind: acc\ncycle: {cycle}\nwindow: full\nacc: {{initial_gap_m: 40}}\n"
+
+
+def test_two_profiles_of_the_same_name_get_distinct_stable_ids(tmp_path: Path, wave_cycle: Path) -> None:
     profile(tmp_path / "a", 0.0)
     profile(tmp_path / "b", 0.01)
-    path = write(tmp_path, "kind: acc\nsweep:\n  slope: [a/prof.csv, b/prof.csv]\n")
+    path = write(tmp_path, acc(wave_cycle) + "sweep:\n  slope: [a/prof.csv, b/prof.csv]\n")
     runs = scenario.load(path).runs
     ids = [run.run_id for run in runs]
     assert len(set(ids)) == 2 and all(i.startswith("slope-prof~") for i in ids)
@@ -69,17 +75,17 @@ def test_two_profiles_of_the_same_name_get_distinct_stable_ids(tmp_path: Path) -
     ("acc.d_min_m: [30, 30.0]", "describe the same scenario"),
     ("weights: [holistic, {preset: holistic}]", "describe the same scenario"),
 ])
-def test_duplicate_sweep_values_are_input_errors(tmp_path: Path, sweep: str, fragment: str) -> None:
+def test_duplicate_sweep_values_are_input_errors(tmp_path: Path, wave_cycle: Path, sweep: str, fragment: str) -> None:
     profile(tmp_path / "a", 0.0)
-    path = write(tmp_path, f"kind: acc\nsweep:\n  {sweep}\n")
+    path = write(tmp_path, acc(wave_cycle) + f"sweep:\n  {sweep}\n")
     with pytest.raises(InputError) as info:
         scenario.load(path)
     assert str(path) in str(info.value) and fragment in str(info.value)
 
 
-def test_the_scenario_hash_follows_values_and_file_contents_but_not_the_output_folder(tmp_path: Path) -> None:
+def test_the_scenario_hash_follows_values_and_file_contents_but_not_the_output_folder(tmp_path: Path, wave_cycle: Path) -> None:
     profile(tmp_path / "a", 0.0)
-    path = write(tmp_path, "kind: acc\nslope: a/prof.csv\n")
+    path = write(tmp_path, acc(wave_cycle) + "slope: a/prof.csv\n")
     base = scenario_hash(scenario.load(path).runs[0].scenario)
     assert scenario_hash(scenario.load(path, ["output.dir=elsewhere"]).runs[0].scenario) == base
     assert scenario_hash(scenario.load(path, ["acc.d_min_m=31"]).runs[0].scenario) != base
@@ -88,6 +94,8 @@ def test_the_scenario_hash_follows_values_and_file_contents_but_not_the_output_f
 
 
 def test_the_paper_study_file_lists_every_study_once() -> None:
+    if not os.environ.get("EMATO_CYCLES"):
+        pytest.skip("the paper's studies need the drive cycles: set EMATO_CYCLES")
     files = load_study(Path(__file__).resolve().parents[2] / "scenarios" / "paper_all.yaml")
     sizes = {f.base.name: len(f.runs) for f in files}
     assert sizes == {"png_900m": 3, "ablation_hwfet": 12, "acc_combined": 24, "paper_frenet": 36, "frenet_3lane": 2}
