@@ -40,6 +40,7 @@ ABBREVIATION_CHARS = 24
 _PLAIN = re.compile(r"^[A-Za-z0-9]+(?:[.-][A-Za-z0-9]+|_[A-Za-z0-9]+)*$")
 _UNSAFE = re.compile(r"[^A-Za-z0-9.-]+")
 FILE_KEYS = ("vehicle", "slope", "cycle", "network")
+NOT_HASHED = (("output", "dir"), ("solver", "compiled"))  # where results go; compiled and uncompiled NLPs solve alike
 
 
 def canonical(value: Any) -> str:
@@ -117,14 +118,16 @@ def _file_digest(path: Path) -> str:
 
 def scenario_hash(scenario: Scenario) -> str:
     """SHA-256 of what a run computes: the fully resolved scenario (less ``output.dir``,
-    which says only where the results go) and the content of every file it names by path
-    (vehicle, slope profile, cycles, network), so that editing such a file reruns its runs.
+    which says only where the results go, and ``solver.compiled``, since compiled and
+    uncompiled NLP functions give identical results) and the content of every file it names
+    by path (vehicle, slope profile, cycles, network), so that editing such a file reruns its runs.
 
     Named presets (the packaged vehicles, the cycles found through ``$EMATO_CYCLES``) and
     the package's code are not part of it.
     """
     resolved = scenario.resolved()
-    resolved["output"] = {k: v for k, v in resolved["output"].items() if k != "dir"}
+    for section, key in NOT_HASHED:
+        resolved[section] = {k: v for k, v in resolved[section].items() if k != key}
     files = {}
     for key in FILE_KEYS:
         value = resolved.get(key)

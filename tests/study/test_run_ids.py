@@ -88,6 +88,8 @@ def test_the_scenario_hash_follows_values_and_file_contents_but_not_the_output_f
     path = write(tmp_path, acc(wave_cycle) + "slope: a/prof.csv\n")
     base = scenario_hash(scenario.load(path).runs[0].scenario)
     assert scenario_hash(scenario.load(path, ["output.dir=elsewhere"]).runs[0].scenario) == base
+    assert scenario_hash(scenario.load(path, ["solver.compiled=false"]).runs[0].scenario) == base
+    assert scenario_hash(scenario.load(path, ["solver.compiled=true"]).runs[0].scenario) == base
     assert scenario_hash(scenario.load(path, ["acc.d_min_m=31"]).runs[0].scenario) != base
     (tmp_path / "a" / "prof.csv").write_text("distance_m,slope_rad\n0,0.01\n30000,0.01\n")
     assert scenario_hash(scenario.load(path).runs[0].scenario) != base
