@@ -29,7 +29,7 @@ import signal
 import threading
 import traceback
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import closing, contextmanager
 from dataclasses import dataclass, field
@@ -41,6 +41,7 @@ import yaml
 
 from emato_sumo import scenario as scenario_module
 from emato_sumo.config import read_yaml
+from emato_sumo.cosim.loop import Progress
 from emato_sumo.errors import InputError
 from emato_sumo.io import atomic_path, remove_partials, remove_stale_scratch, scratch_dir, write_csv_atomic, write_text_atomic
 from emato_sumo.run import execute
@@ -55,7 +56,6 @@ SUMMARY_FILE = "summary.csv"
 ERROR_FILE = "error.txt"
 STUDY_KEY = "studies"
 Executor = Literal["local", "dask"]
-Progress = Callable[[int], None]
 
 _SUMO_LOCK = threading.Lock()  # one simulation at a time per process (a Dask worker may run tasks in threads)
 

@@ -10,7 +10,7 @@ import pytest
 
 from emato_sumo import vehicles
 from emato_sumo.cosim.loop import Observations
-from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS, concatenate_summaries, ego_summary, mpg, timeseries_frame
+from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS, ego_summary, mpg, timeseries_frame
 
 DT = 0.1
 
@@ -66,10 +66,3 @@ def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     assert summary["sumo_fuel_g"] == pytest.approx(500.0 * (9 + 19) * DT / 1000.0)
     assert summary["sumo_fuel_ml"] == pytest.approx(summary["sumo_fuel_g"] / 835.0 * 1000.0)
     assert set(summary) <= set(SUMMARY_COLUMNS)
-
-
-def test_concatenated_summaries_skip_missing_files(tmp_path) -> None:
-    pd.DataFrame({"run_id": ["a"], "mpg": [30.0]}).to_csv(tmp_path / "a.csv", index=False)
-    combined = concatenate_summaries([tmp_path / "a.csv", tmp_path / "missing.csv"])
-    assert list(combined["run_id"]) == ["a"]
-    assert list(concatenate_summaries([]).columns) == list(SUMMARY_COLUMNS)

@@ -96,9 +96,9 @@ def run_acc(tmp_path: Path, cycles: list[Path], **acc: object) -> pd.DataFrame:
             f"stop: {{time_s: 8}}\nacc: {{initial_gap_m: 40{', ' + extra if extra else ''}}}\n")
     path = tmp_path / "share.yaml"
     path.write_text(text)
-    from emato_sumo.run import execute_file
+    from emato_sumo.sweep import run_sweep
 
-    return execute_file(scenario.load(path), tmp_path / "results")
+    return run_sweep(scenario.load(path), tmp_path / "results", jobs=1).raise_failures().summary  # in this process
 
 
 @pytest.fixture(scope="module")
