@@ -89,6 +89,9 @@ PAPER_INITIAL_GAPS_M: dict[str, float] = {
 }
 """Initial leader-to-ego gap [m] per cycle: the reference's effective gaps (decision 8)."""
 
+MAX_DURATION_S = 100_000.0
+"""The longest drive cycle read (27.8 h; the paper's last 1 000 to 2 000 s)."""
+
 CYCLES_ENV = "EMATO_CYCLES"
 """Environment variable naming the folder that holds the ADVISOR ``CYC_*.mat`` files."""
 
@@ -364,6 +367,9 @@ def _validate(time_s: np.ndarray, speed_mps: np.ndarray, *, source: object, time
                 source=source,
                 key=key,
             )
+    if time_s[-1] - time_s[0] > MAX_DURATION_S:
+        raise InputError(f"the cycle lasts {time_s[-1] - time_s[0]:g} s; a drive cycle may last at most {MAX_DURATION_S:g} s",
+                         source=source, key=time_key)
     steps = np.diff(time_s)
     bad = np.flatnonzero(steps <= 0)
     if bad.size:
@@ -583,6 +589,13 @@ def read_csv(path: str | os.PathLike[str]) -> DriveCycle:
 # --------------------------------------------------------------------------------------------
 
 
+def paper_cycle(name_or_path: str) -> str | None:
+    """The paper cycle a cycle name (``HWFET``) or file (``.../CYC_HWFET.mat``, by its stem)
+    stands for, or None for any other cycle."""
+    text = str(name_or_path)
+    return _paper_name(Path(text).stem if Path(text).suffix.lower() in (".mat", ".csv") else text)
+
+
 def _paper_name(name: str) -> str | None:
     """The paper cycle name for a cycle name or ADVISOR file stem, or None."""
     upper = name.strip().upper()
@@ -619,23 +632,22 @@ def cycle_file(name: str, cycles_dir: str | os.PathLike[str] | None = None) -> P
             source="drive cycle",
             key=name,
         )
+    env_dir = cycles_dir is None
     if cycles_dir is None:
         env = os.environ.get(CYCLES_ENV, "").strip()
         if not env:
             raise InputError(
-                f"cannot locate drive cycle {upper}: set the environment variable {CYCLES_ENV} "
-                "to the folder holding the ADVISOR CYC_*.mat files, or pass a path to the file",
-                source=CYCLES_ENV,
-                key=upper,
+                f"the paper's cycle {upper} is read from the folder the environment variable {CYCLES_ENV} names, "
+                f"and {CYCLES_ENV} is not set: point it at the folder holding the ADVISOR CYC_*.mat files, or give "
+                "the path of a cycle file"
             )
         cycles_dir = env
     path = Path(cycles_dir).expanduser() / f"{_file_stem(upper)}.mat"
     if not path.is_file():
+        where = f"{CYCLES_ENV}={cycles_dir}" if env_dir else str(cycles_dir)
         raise InputError(
-            f"drive cycle file for {upper} not found (looked at {path}); {CYCLES_ENV} or the "
-            "given folder must hold the ADVISOR CYC_*.mat files",
-            source=path,
-            key=upper,
+            f"the paper's cycle {upper} is not in {where} (looked for {path}); the folder must hold the "
+            "ADVISOR CYC_*.mat files"
         )
     return path
 

@@ -23,6 +23,7 @@ import subprocess
 import tempfile
 from functools import lru_cache
 from pathlib import Path
+from xml.sax import SAXException
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -154,8 +155,12 @@ def build_standard_networks(directory: Path = NETWORK_DIR) -> list[Path]:
 def _lane_shape(net_path: Path, lane_id: str, mtime_ns: int) -> np.ndarray:
     import sumolib
 
-    net = sumolib.net.readNet(str(net_path), withInternal=False)
-    return np.asarray(net.getLane(lane_id).getShape3D(), dtype=float)
+    try:
+        net = sumolib.net.readNet(str(net_path), withInternal=False)
+        shape = net.getLane(lane_id).getShape3D()
+    except (SAXException, LookupError, AttributeError, UnicodeDecodeError) as exc:  # what sumolib raises on other files
+        raise ValueError(f"{net_path}: not a SUMO network with a lane {lane_id} ({type(exc).__name__}: {exc})") from None
+    return np.asarray(shape, dtype=float)
 
 
 def lane_slope_profile(net_path: str | Path, lane_id: str) -> road.TabulatedProfile:

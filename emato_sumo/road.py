@@ -30,6 +30,7 @@ from emato_sumo.errors import InputError
 PROFILE_NAMES = ("flat", "rolling", "steep", "rolling_fig")
 START_ELEVATION_M = 100.0
 MAX_GRADE = 0.30  # |tan(theta)| allowed in user profiles (30 %)
+MAX_PROFILE_LENGTH_M = 100_000.0  # user profiles (the longest road is 25 km)
 INTEGRATION_STEP_M = 0.25  # grid of the elevation / horizontal-progress integrals
 
 # (amplitude rad, wavelength m) terms and offset rad of the named profiles.
@@ -180,11 +181,14 @@ def read_csv(path: str | Path) -> TabulatedProfile:
     path = Path(path)
     if not path.is_file():
         raise InputError("slope profile file not found", source=path)
-    with path.open(newline="") as handle:
-        reader = csv.DictReader(handle)
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        reader.fieldnames = header
-        rows = list(reader)
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as handle:
+            reader = csv.DictReader(handle)
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            reader.fieldnames = header
+            rows = list(reader)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"cannot read as a CSV text file: {exc}", source=path) from None
     if "distance_m" not in header or ("slope_rad" in header) == ("elevation_m" in header):
         raise InputError(
             f"needs a 'distance_m' column and exactly one of 'slope_rad' or 'elevation_m'; found columns {header}",
@@ -198,6 +202,8 @@ def read_csv(path: str | Path) -> TabulatedProfile:
         row = int(np.argmax(steps <= 0)) + 3
         raise InputError(f"must be strictly increasing (row {row}: {distance[row - 2]:g} after {distance[row - 3]:g})", source=path, key="distance_m")
     s = distance - distance[0]
+    if s[-1] > MAX_PROFILE_LENGTH_M:
+        raise InputError(f"the profile spans {s[-1]:g} m; a profile may span at most {MAX_PROFILE_LENGTH_M:g} m", source=path, key="distance_m")
     if "slope_rad" in header:
         theta = _column(rows, "slope_rad", path)
         _check_grade(s, theta, distance[0], path, "slope_rad")

@@ -29,9 +29,12 @@ from typing import Any, Literal, Optional
 import yaml
 from pydantic import Field, TypeAdapter, ValidationError, create_model, field_validator, model_validator
 from pydantic import with_config
+from typing_extensions import Annotated
 
-from emato_sumo import cycles, road, vehicles
-from emato_sumo.config import KeyedValueError, StrictModel, read_yaml, validation_error
+from emato_sumo import cycles, network, road, vehicles
+from emato_sumo.energy import sumo_map
+from emato_sumo.config import NO_DEFAULT, KeyedValueError, SchemaNode, StrictModel, json_schema, key_path, load_yaml_text
+from emato_sumo.config import nested_validation_error, read_yaml, validation_error
 from emato_sumo.errors import InputError
 from emato_sumo.kinds import KINDS
 from emato_sumo.planning.settings import SETTINGS_CONFIG
@@ -44,6 +47,10 @@ from emato_sumo.run_ids import check_distinct_runs, check_distinct_values, run_i
 from emato_sumo.vehicles import VehicleModel
 
 DEFAULT_VEHICLE = "truck"
+SUMO_TIME_RESOLUTION_S = 0.001  # SUMO counts time in whole milliseconds
+MAX_HORIZON_S = 60.0
+MAX_HORIZON_STEPS = 600  # samples of a plan beyond the first: 60 s at the default 0.1 s step
+SHORTHANDS = {"weights": "preset", "solver": "method"}  # blocks that a single name stands for ({preset: name})
 
 
 @with_config(SETTINGS_CONFIG)
@@ -93,16 +100,19 @@ class Output(StrictModel):
 class ScenarioBase(StrictModel):
     """The keys every kind shares; :data:`Scenario` adds each kind's blocks (see the module doc)."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", description="the results folder's name (default: the file name)")
+    name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$", max_length=100,
+                      description="the results folder's name (default: the file name): letters, digits, '_', '.', '-'")
     kind: Literal[tuple(KINDS)]  # type: ignore[valid-type]
     vehicle: str = Field(description="sedan | truck | path of a vehicle YAML file")
     slope: str = Field(description=f"{' | '.join(road.PROFILE_NAMES)} | path of a profile CSV")
     algorithm: str = Field(description="one of the kind's algorithms")
-    cycle: Optional[str | tuple[str, ...]] = Field(default=None, description="acc: a drive cycle (name or .mat/.csv path) or a list of them")
+    cycle: Optional[str | Annotated[tuple[str, ...], Field(min_length=1)]] = Field(
+        default=None, description="acc: a drive cycle (name or .mat/.csv path) or a list of them")
     window: Optional[Literal["paper", "full"] | tuple[float, float]] = Field(
         default=None, description="acc: paper (the paper's window per cycle) | full | [start_s, end_s]")
-    horizon_s: float = Field(gt=0, le=60, description="planning horizon [s]: from the present to the plan's last sample")
-    dt_s: float = Field(default=0.1, ge=0.001, le=1.0, description="simulation and planning step [s]")
+    horizon_s: float = Field(gt=0, le=MAX_HORIZON_S, description=f"planning horizon [s]: from the present to the plan's last sample, "
+                             f"at most {MAX_HORIZON_STEPS} steps")
+    dt_s: float = Field(default=0.1, ge=SUMO_TIME_RESOLUTION_S, le=1.0, description="simulation and planning step [s], whole milliseconds")
     solver: SolverSettings = Field(default_factory=SolverSettings, description="the EMATO NLP solver: sqp | ipopt | a mapping of settings")
     weights: Weights = Field(description="a preset name or a mapping {preset, w_v, w_a, w_b, w_j, w_f}")
     network: Optional[str] = Field(default=None, description="a SUMO network with elevation; default: the standard one")
@@ -118,19 +128,25 @@ class ScenarioBase(StrictModel):
     @model_validator(mode="before")
     @classmethod
     def _kind_defaults(cls, data: Any) -> Any:
-        if not isinstance(data, dict) or data.get("kind") not in KINDS:
+        if not isinstance(data, dict):
             return data
+        if data.get("kind") not in KINDS:  # reported alone: every other default depends on the kind
+            given = f"{data['kind']!r} is not a kind; allowed" if "kind" in data else "required key is missing: give one of"
+            raise KeyedValueError("kind", f"{given} {', '.join(KINDS)}")
         kind = KINDS[data["kind"]]
-        data = dict(data)
+        data = kind.adapt_defaults(dict(data)) if kind.adapt_defaults is not None else dict(data)
         for key, value in {**kind.defaults, **kind.top_level}.items():
             if key not in ("weights", "stop"):
                 data.setdefault(key, value)
-        for section in (kind.name, *kind.extra_sections):
-            data.setdefault(section, {})
+        for section in (kind.name, *kind.extra_sections, "output"):
+            if data.get(section) is None:  # an empty block (`acc:` with nothing below) keeps the defaults
+                data[section] = {}
         data.setdefault("vehicle", DEFAULT_VEHICLE)
-        stop = data.setdefault("stop", {})
-        if isinstance(stop, dict) and not stop:
+        if data.get("stop") is None or data["stop"] == {}:
             data["stop"] = dict(kind.defaults["stop"])
+        if not isinstance(data["vehicle"], str):
+            raise KeyedValueError("vehicle", f"must be {' or '.join(vehicles.PRESETS)} or the path of a vehicle YAML file "
+                                  f"(got {data['vehicle']!r})")
         try:
             vehicle_name = vehicles.load(data["vehicle"]).name
         except InputError as exc:
@@ -152,14 +168,24 @@ class ScenarioBase(StrictModel):
             for key in (other.name, *other.extra_sections, *other.top_level):
                 if key not in (kind.name, *kind.extra_sections, *kind.top_level) and getattr(self, key) is not None:
                     raise KeyedValueError(key, f"applies to kind {other.name} only; this scenario is kind {self.kind}")
+        if not _whole(self.dt_s / SUMO_TIME_RESOLUTION_S):
+            raise KeyedValueError("dt_s", f"SUMO counts time in whole milliseconds: {self.dt_s:g} s is not a multiple of 0.001 s")
         steps = self.horizon_s / self.dt_s
-        if abs(steps - round(steps)) > 1e-9 or round(steps) < 2:
+        if not _whole(steps) or round(steps) < 2:
             raise KeyedValueError("horizon_s", f"{self.horizon_s:g} s must be a multiple (at least 2) of dt_s = {self.dt_s:g} s")
+        if round(steps) > MAX_HORIZON_STEPS:
+            raise KeyedValueError("horizon_s", f"{self.horizon_s:g} s is {round(steps)} steps of dt_s = {self.dt_s:g} s; a plan has at most "
+                                  f"{MAX_HORIZON_STEPS} steps: shorten horizon_s or lengthen dt_s")
+        if self.stop.time_s is not None and self.stop.time_s < 2 * self.dt_s - 1e-12:
+            raise KeyedValueError("stop.time_s", f"{self.stop.time_s:g} s is shorter than two steps of dt_s = {self.dt_s:g} s")
+        if len(set(self.cycle_names)) < len(self.cycle_names):
+            repeated = next(name for name in self.cycle_names if self.cycle_names.count(name) > 1)
+            raise KeyedValueError("cycle", f"{repeated} is listed twice; list each drive cycle once")
         if isinstance(self.window, tuple) and not 0 <= self.window[0] < self.window[1]:
             raise KeyedValueError("window", f"need 0 <= start < end, got [{self.window[0]:g}, {self.window[1]:g}] s")
         for name in self.cycle_names:
             if name.upper() not in cycles.CYCLE_NAMES and Path(name).suffix.lower() not in (".mat", ".csv"):
-                raise KeyedValueError("cycle", f"unknown drive cycle {name!r}: allowed {', '.join(cycles.CYCLE_NAMES)} or a .mat/.csv path")
+                raise KeyedValueError("cycle", f"unknown drive cycle {name!r}: allowed {', '.join(cycles.CYCLE_NAMES)} or the path of a .mat/.csv file")
         if self.network is not None and not kind.custom_network:
             raise KeyedValueError("network", f"kind {self.kind} runs on the standard {kind.road.replace('_', '-')} road (its planner "
                                   "needs the road's geometry); remove `network` and choose the slope with `slope` (a profile name or CSV)")
@@ -191,15 +217,28 @@ class ScenarioBase(StrictModel):
         return {key: value for key, value in data.items() if value is not None or key not in _KIND_SPECIFIC}
 
 
+def _whole(value: float) -> bool:
+    """Whether ``value`` is a whole number up to rounding error."""
+    return abs(value - round(value)) <= 1e-9 * max(1.0, abs(value))
+
+
 def _derived_horizon(kind: Any, data: dict[str, Any]) -> Any:
-    """The horizon the kind plans with; a different ``horizon_s`` in ``data`` is an error.
-    Left as given when the kind's block or ``dt_s`` is invalid (the model reports those)."""
+    """The horizon the kind plans with; a different ``horizon_s`` in ``data`` is an error, and
+    so is a derived horizon beyond the limits (blamed on the block's keys it derives from).
+    Left as given when ``dt_s`` is invalid (the model reports it)."""
     try:
         section = TypeAdapter(kind.section).validate_python(data[kind.name])
+    except ValidationError as exc:
+        raise nested_validation_error(exc, (kind.name,)) from None
+    try:
         dt = float(data.get("dt_s", ScenarioBase.model_fields["dt_s"].default))
-    except (ValidationError, TypeError, ValueError):
+    except (TypeError, ValueError):
         return data.get("horizon_s")
     derived = kind.derived_horizon_s(section, dt)
+    if dt > 0 and (derived > MAX_HORIZON_S or derived / dt > MAX_HORIZON_STEPS + 1e-9):
+        raise KeyedValueError(f"{kind.name}.{kind.derived_horizon_keys[0]}", f"the horizon derived from {' and '.join(f'{kind.name}.{k}' for k in kind.derived_horizon_keys)} "
+                              f"is {derived:g} s ({derived / dt:.0f} steps of {dt:g} s); a plan spans at most {MAX_HORIZON_S:g} s and "
+                              f"{MAX_HORIZON_STEPS} steps")
     given = data.get("horizon_s")
     if given is not None and not (isinstance(given, (int, float)) and math.isclose(given, derived, rel_tol=1e-9)):
         raise KeyedValueError("horizon_s", f"kind {kind.name} plans each segment in one piece: its horizon is the segment's cruise "
@@ -249,9 +288,9 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not sep or not key or any(not part for part in key.split(".")):
         raise InputError(f"expected key.path=value, got {text!r}", source="--set")
     try:
-        return key, yaml.safe_load(value) if value.strip() else None
-    except yaml.YAMLError as exc:
-        raise InputError(f"value {value!r} is not valid YAML: {exc}", source="--set", key=key) from None
+        return key, load_yaml_text(value, source="--set") if value.strip() else None
+    except InputError as exc:
+        raise InputError(f"value {value!r}: {exc.reason}", source="--set", key=key) from None
 
 
 _INDEXED = re.compile(r"^([^\[\]]+)((?:\[\d+\])*)$")
@@ -268,23 +307,39 @@ def _split_key(key: str, source: str) -> list[str | int]:
     return parts
 
 
+def _schema_root() -> SchemaNode:
+    return SchemaNode(json_schema(Scenario), json_schema(Scenario).get("$defs", {}))
+
+
 def set_path(data: dict[str, Any], key: str, value: Any, source: str) -> dict[str, Any]:
     """A copy of ``data`` with the dotted ``key`` (``a.b[2].c``) set to ``value``.
 
-    Missing mappings are created; a preset name met on the way becomes ``{preset: name}``
-    so that one of its values can be refined (``weights.w_f=1``).
+    Missing mappings are created, and a list or mapping the data leave at its default is first
+    filled in with that default (from the schema), so that one entry can be changed
+    (``traffic.lanes[0].count=10``). A name given for a block a name stands for becomes that
+    block (``weights: holistic`` -> ``{preset: holistic}``) so that one of its values can be
+    refined (``weights.w_f=1``). Below ``sweep`` the rest of the key is one dotted scenario key
+    (``sweep.acc.d_min_m`` sets the sweep over ``acc.d_min_m``).
     """
     parts = _split_key(key, source)
+    if parts[0] == "sweep" and len(parts) > 1:
+        sweep = data.get("sweep") or {}
+        if not isinstance(sweep, dict):
+            raise InputError(f"sweep holds {sweep!r}, not a mapping of scenario keys to lists", source=source, key=key)
+        return {**data, "sweep": {**sweep, key.split(".", 1)[1]: value}}
     out = dict(data)
     node: Any = out
+    schema: SchemaNode | None = _schema_root()
     for depth, part in enumerate(parts[:-1]):
-        where = key if depth == len(parts) - 2 else ".".join(str(p) for p in parts[: depth + 1])
+        where = key_path(tuple(parts[: depth + 1]))
+        schema = schema.child(part) if schema is not None else None
         child = _child(node, part, where, source)
         if child is None:
-            child = {}
-        elif isinstance(child, str):
-            child = {"preset": child}
-        elif isinstance(child, (list, tuple)):
+            default = schema.default if schema is not None else NO_DEFAULT
+            child = default if isinstance(default, (dict, list)) else {}
+        if isinstance(child, str) and depth == 0 and part in SHORTHANDS:
+            child = {SHORTHANDS[part]: child}
+        if isinstance(child, (list, tuple)):
             child = list(child)
         elif isinstance(child, dict):
             child = dict(child)
@@ -299,12 +354,29 @@ def set_path(data: dict[str, Any], key: str, value: Any, source: str) -> dict[st
 
 def _child(node: Any, part: str | int, where: str, source: str) -> Any:
     if isinstance(part, int):
-        if not isinstance(node, list) or part >= len(node):
-            raise InputError(f"no list entry [{part}] here", source=source, key=where)
+        if not isinstance(node, list):
+            raise InputError(f"[{part}] indexes a list, but this is a mapping", source=source, key=where)
+        if part >= len(node):
+            raise InputError(f"no list entry [{part}]: the list has {len(node)} entries (from [0])", source=source, key=where)
         return node[part]
     if not isinstance(node, dict):
-        raise InputError("expected a list index here", source=source, key=where)
+        raise InputError("expected a list index [i] here", source=source, key=where)
     return node.get(part)
+
+
+def _check_sweep_key(key: str, source: Path) -> None:
+    """A sweep key names a scenario key (any depth) other than ``name`` and ``sweep``."""
+    parts = _split_key(key, str(source))
+    node = _schema_root()
+    for depth, part in enumerate(parts):
+        child = node.child(part) if not (depth == 0 and part in ("name", "sweep")) else None
+        if child is None:
+            where = key_path(tuple(parts[:depth]))
+            keys = [k for k in node.keys() if depth or k not in ("name", "sweep")]
+            allowed = f"the keys {('of ' + where) if where else 'at the top level'}: {', '.join(keys)}" if keys else f"{where} has no keys below it"
+            raise InputError(f"{key_path(tuple(parts[: depth + 1]))} is not a scenario key to sweep over; allowed are {allowed}",
+                             source=source, key=f"sweep.{key}")
+        node = child
 
 
 def _resolve_relative(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
@@ -332,16 +404,26 @@ def _resolve_relative(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
 
 
 def _check_references(scenario: Scenario, source: Path) -> None:
-    """Load what the scenario names (slope profile, cycle and network files) to catch errors early."""
+    """Load what the scenario names (slope profile, cycle and network files; the vehicle's
+    emission class) to catch errors early."""
     try:
         road.load(scenario.slope)
     except InputError as exc:
-        raise InputError(exc.reason, source=exc.source or source, key=exc.key or "slope") from None
+        raise InputError(exc.reason if exc.source is None else str(exc), source=source, key="slope") from None
     for name in scenario.cycle_names:
         if name.upper() not in cycles.CYCLE_NAMES and not Path(name).is_file():
             raise InputError(f"drive cycle file {name} not found", source=source, key="cycle")
-    if scenario.network is not None and not Path(scenario.network).is_file():
-        raise InputError(f"network file {scenario.network} not found", source=source, key="network")
+    if scenario.network is not None:
+        if not Path(scenario.network).is_file():
+            raise InputError(f"network file {scenario.network} not found", source=source, key="network")
+        try:
+            network.lane_slope_profile(scenario.network, network.reference_lane_id(KINDS[scenario.kind].road))
+        except ValueError as exc:
+            raise InputError(str(exc), source=source, key="network") from None
+    try:
+        sumo_map.check_emission_class(scenario.vehicle_model.sumo.emission_class)
+    except InputError as exc:
+        raise InputError(f"{scenario.vehicle}: sumo.emission_class: {exc.reason}", source=source, key="vehicle") from None
 
 
 def _in_run(error: InputError, source: Path, context: str) -> InputError:
@@ -359,7 +441,7 @@ def _validate(data: dict[str, Any], source: Path, context: str = "", runnable: b
         if runnable:
             KINDS[scenario.kind].check(scenario)
     except ValidationError as exc:
-        raise _in_run(validation_error(exc, source), source, context) from None
+        raise _in_run(validation_error(exc, source, model=Scenario), source, context) from None
     except InputError as exc:
         raise _in_run(exc, source, context) from None
     return scenario
@@ -371,14 +453,13 @@ def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...
     Relative file paths, also those among the sweep values, are resolved against the folder
     of ``source``; run ids are made from the sweep values as written.
     """
+    for key in data.get("sweep") or {} if isinstance(data.get("sweep"), dict) else {}:
+        _check_sweep_key(str(key), source)
     base_dir = Path(source).resolve().parent
     data = _resolve_relative(data, base_dir)
     base = _validate(data, source, runnable=False)
     keys = list(base.sweep)
     for key in keys:
-        if key.split(".")[0] not in Scenario.model_fields or key.split(".")[0] in ("sweep", "name"):
-            allowed = ", ".join(f for f in Scenario.model_fields if f not in ("sweep", "name"))
-            raise InputError(f"unknown scenario key to sweep over; allowed keys start with one of {allowed}", source=source, key=f"sweep.{key}")
         if not base.sweep[key]:
             raise InputError("needs at least one value", source=source, key=f"sweep.{key}")
     check_distinct_values(base.sweep, source)
@@ -397,13 +478,29 @@ def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...
 def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> ScenarioFile:
     """Read, override (``key.path=value`` strings), validate and expand a scenario file."""
     path = Path(path)
-    data = read_yaml(path)
+    data = read_yaml(path, what="scenario file")
     data.setdefault("name", path.stem)
+    given = []
     for text in overrides:
         key, value = parse_override(text)
         data = set_path(data, key, value, source="--set")
-    base, runs = expand(data, path)
+        given.append((key, text))
+    try:
+        base, runs = expand(data, path)
+    except InputError as exc:
+        raise _blame_override(exc, path, given) from None
     return ScenarioFile(path=path, base=base, runs=runs)
+
+
+def _blame_override(error: InputError, path: Path, overrides: list[tuple[str, str]]) -> InputError:
+    """``error`` attributed to the ``--set`` that gave the bad key, if one did."""
+    if error.source != str(path) or not error.key:
+        return error
+    for key, text in reversed(overrides):
+        for given in (key, key.removeprefix("sweep.")):
+            if any(a == b or a.startswith(b + ".") or a.startswith(b + "[") for a, b in ((error.key, given), (given, error.key))):
+                return InputError(error.reason, source=f"{path} (--set {text})", key=error.key)
+    return error
 
 
 def dump_resolved(scenario_file: ScenarioFile) -> str:

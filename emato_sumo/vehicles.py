@@ -26,8 +26,9 @@ from typing import Any, Literal
 
 import numpy as np
 from pydantic import ConfigDict, Field, ValidationError, model_validator
+from typing_extensions import Annotated
 
-from emato_sumo.config import StrictModel, parse, read_yaml
+from emato_sumo.config import StrictModel, nested_validation_error, parse, read_yaml
 from emato_sumo.errors import InputError
 
 PRESET_DIR = Path(__file__).parent / "data" / "vehicles"
@@ -65,9 +66,9 @@ Interval = tuple[float, float]
 class Resistance(StrictModel):
     """Coefficients of ``a_r = k1 v^2 + k2 cos(theta) + k3 sin(theta)``."""
 
-    k1_per_m: float = Field(ge=0, description="aerodynamic term, 0.5 Cd rho A / M [1/m]")
-    k2_mps2: float = Field(ge=0, description="rolling term mu g [m/s^2]")
-    k3_mps2: float = Field(gt=0, description="grade term g [m/s^2]")
+    k1_per_m: float = Field(ge=0, le=0.01, description="aerodynamic term, 0.5 Cd rho A / M [1/m]")
+    k2_mps2: float = Field(ge=0, le=5, description="rolling term mu g [m/s^2]")
+    k3_mps2: float = Field(gt=0, le=20, description="grade term g [m/s^2]")
 
     def acceleration(self, v_mps: Any, slope_rad: Any) -> Any:
         """``a_r = k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2] (floats, arrays, CasADi)."""
@@ -78,12 +79,12 @@ class Resistance(StrictModel):
 class Physical(StrictModel):
     """Physical vehicle data from which the resistance coefficients follow (paper Eq. k)."""
 
-    mass_kg: float = Field(gt=0)
-    frontal_area_m2: float = Field(gt=0)
-    drag_coefficient: float = Field(gt=0)
-    rolling_coefficient: float = Field(ge=0)
-    air_density_kgpm3: float = Field(default=1.184, gt=0)
-    gravity_mps2: float = Field(default=9.81, gt=0)
+    mass_kg: float = Field(gt=0, le=100_000, description="vehicle mass [kg]")
+    frontal_area_m2: float = Field(gt=0, le=20, description="frontal area [m^2]")
+    drag_coefficient: float = Field(gt=0, le=3, description="aerodynamic drag coefficient Cd")
+    rolling_coefficient: float = Field(ge=0, le=0.5, description="rolling resistance coefficient mu")
+    air_density_kgpm3: float = Field(default=1.184, gt=0, le=2, description="air density [kg/m^3]")
+    gravity_mps2: float = Field(default=9.81, gt=0, le=20, description="gravity [m/s^2]")
 
     def road_load(self) -> Resistance:
         """``k1 = Cd rho A / (2 M)``, ``k2 = mu g``, ``k3 = g``."""
@@ -99,7 +100,7 @@ class FuelPolynomial(StrictModel):
 
     o: tuple[float, float, float, float, float]
     c: tuple[float, float, float]
-    idle_mlps: float = Field(ge=0, description="idle fuel rate, lower clamp of the accounting [mL/s]")
+    idle_mlps: float = Field(ge=0, le=100, description="idle fuel rate, lower clamp of the accounting [mL/s]")
     braking: Literal["idle_clamp", "fuel_cut"] = Field(
         default="idle_clamp",
         description="accounting of executed motion: idle_clamp = max(idle, f(v, max(0, a + a_r))) (decision 2, the paper); "
@@ -108,14 +109,28 @@ class FuelPolynomial(StrictModel):
     )
 
 
+MAX_SPEED_MPS = 60.0  # the vType speed of externally driven vehicles (kinds.base.UNBOUNDED_SPEED_MPS)
+MAX_ACCELERATION_MPS2 = 20.0
+
+
+def _interval(low: float, high: float, unit: str) -> Any:
+    return Annotated[tuple[Annotated[float, Field(ge=low, le=high)], Annotated[float, Field(ge=low, le=high)]],
+                     Field(description=f"[lower, upper] [{unit}], each in [{low:g}, {high:g}], lower below upper")]
+
+
+SpeedInterval = _interval(0.0, MAX_SPEED_MPS, "m/s")
+MagnitudeInterval = _interval(0.0, MAX_ACCELERATION_MPS2, "m/s^2")
+AccelerationInterval = _interval(-MAX_ACCELERATION_MPS2, MAX_ACCELERATION_MPS2, "m/s^2")
+
+
 class Limits(StrictModel):
     """Bounds every plan respects (docs/method.md sections 2.3 and 5.2)."""
 
-    v_mps: Interval = (0.0, 27.0)
-    a_traction_mps2: Interval = (0.0, 3.0)
-    a_brake_mps2: Interval = (0.0, 5.0)
-    a_mps2: Interval = (-3.0, 2.0)
-    jerk_max_mps3: float = Field(gt=0)
+    v_mps: SpeedInterval = (0.0, 27.0)
+    a_traction_mps2: MagnitudeInterval = (0.0, 3.0)
+    a_brake_mps2: MagnitudeInterval = (0.0, 5.0)
+    a_mps2: AccelerationInterval = (-3.0, 2.0)
+    jerk_max_mps3: float = Field(gt=0, le=100, description="jerk bound [m/s^3]")
 
     @model_validator(mode="after")
     def _ordered(self) -> "Limits":
@@ -123,19 +138,17 @@ class Limits(StrictModel):
             low, high = getattr(self, name)
             if not low < high:
                 raise ValueError(f"{name}: lower bound {low} must be below upper bound {high}")
-        if self.v_mps[0] < 0 or self.a_traction_mps2[0] < 0 or self.a_brake_mps2[0] < 0:
-            raise ValueError("speed, traction and brake bounds must be non-negative")
         return self
 
 
 class SumoType(StrictModel):
     """How SUMO represents and scores the vehicle."""
 
-    emission_class: str = Field(description="SUMO emission class, e.g. HBEFA4/PC_petrol_Euro-4")
+    emission_class: str = Field(description="one of SUMO's emission classes, e.g. HBEFA4/PC_petrol_Euro-4 (checked with SUMO's list)")
     fuel: Literal["petrol", "diesel"]
-    fuel_density_gpl: float = Field(gt=0, description="converts SUMO's mg/s to mL/s")
-    length_m: float = Field(gt=0)
-    width_m: float = Field(gt=0)
+    fuel_density_gpl: float = Field(gt=0, le=2000, description="converts SUMO's mg/s to mL/s [g/L]")
+    length_m: float = Field(gt=0, le=30, description="vehicle length [m]")
+    width_m: float = Field(gt=0, le=4, description="vehicle width [m]")
 
 
 class FitRegion(StrictModel):
@@ -164,7 +177,7 @@ class VehicleModel(StrictModel):
     coefficients are the attribute ``road_load``; ``resistance(v, theta)`` evaluates them.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
 
     name: str
     description: str = ""
@@ -183,15 +196,8 @@ class VehicleModel(StrictModel):
                 raise ValueError("give 'resistance' (k1_per_m, k2_mps2, k3_mps2) or 'physical' vehicle data")
             try:
                 physical = Physical.model_validate(data["physical"])
-            except ValidationError as exc:
-                # Re-raise under the key 'physical' so messages name e.g. 'physical.mass_kg'.
-                raise ValidationError.from_exception_data(
-                    exc.title,
-                    [
-                        {"type": e["type"], "loc": ("physical", *e["loc"]), "input": e["input"], **({"ctx": e["ctx"]} if "ctx" in e else {})}
-                        for e in exc.errors()
-                    ],
-                ) from None
+            except ValidationError as exc:  # reported under the key 'physical' (e.g. 'physical.mass_kg')
+                raise nested_validation_error(exc, ("physical",)) from None
             data = {**data, "resistance": physical.road_load().model_dump()}
         return data
 
@@ -246,13 +252,13 @@ class VehicleModel(StrictModel):
 
 @lru_cache(maxsize=64)
 def _parse_file(path: Path, mtime_ns: int) -> VehicleModel:
-    return parse(VehicleModel, read_yaml(path), source=path)
+    return parse(VehicleModel, read_yaml(path, what="vehicle file"), source=path)
 
 
 def _load_file(path: Path) -> VehicleModel:
     """Parse a vehicle file once per modification (cached on path and mtime)."""
     if not path.is_file():
-        raise InputError("vehicle file not found", source=path)
+        read_yaml(path, what="vehicle file")  # says why: missing, or a folder
     return _parse_file(path, path.stat().st_mtime_ns)
 
 

@@ -34,10 +34,10 @@ def test_key_paths_join_names_and_indices() -> None:
 
 
 @pytest.mark.parametrize(("data", "key", "fragment"), [
-    ({"inner": {"rate": -1}}, "inner.rate", "greater than 0"),
+    ({"inner": {"rate": -1}}, "inner.rate", "must be a finite number > 0 (got -1)"),
     ({"inner": {"rate": 1, "extra": 2}}, "inner.extra", "unknown key"),
     ({}, "inner", "required key is missing"),
-    ({"inner": {"rate": 1}, "items": [{"rate": 1}, {"rate": 0}]}, "items[1].rate", "greater than 0"),
+    ({"inner": {"rate": 1}, "items": [{"rate": 1}, {"rate": 0}]}, "items[1].rate", "must be a finite number > 0 (got 0)"),
     ({"inner": {"rate": 1}, "low": 2.0, "high": 1.0}, "high", "must be above low"),
 ])
 def test_validation_errors_name_the_key(data: dict, key: str, fragment: str) -> None:

@@ -154,14 +154,14 @@ def test_relative_paths_resolve_against_the_scenario_file(tmp_path: Path) -> Non
     ("text", "key", "fragment"),
     [
         ("kind: acc\nalgoritm: EMATO-R\n", "algoritm", "unknown key"),
-        ("kind: bus\n", "kind", "'acc', 'png' or 'frenet'"),
+        ("kind: bus\n", "kind", "allowed acc, png, frenet"),
         ("vehicle: truck\n", "kind", "required key is missing"),
         ("kind: acc\nalgorithm: QF-M\n", "algorithm", "allowed Quintic, EMATO-B, EMATO-R, EMATO-V, SUMO-IDM, SUMO-ACC"),
-        ("kind: acc\nacc: {d_min_m: -3}\n", "acc.d_min_m", "greater than 0"),
+        ("kind: acc\nacc: {d_min_m: -3}\n", "acc.d_min_m", "must be a finite number in (0, 1000] (got -3)"),
         ("kind: acc\nacc: {gap: 3}\n", "acc.gap", "unknown key"),
         ("kind: acc\nvehicle: bus\n", "vehicle", "use a preset (sedan, truck)"),
         ("kind: acc\nweights: heavy\n", "weights.preset", "allowed holistic, acc_2024"),
-        ("kind: acc\nweights: {w_f: -1}\n", "weights.w_f", "greater than or equal to 0"),
+        ("kind: acc\nweights: {w_f: -1}\n", "weights.w_f", "must be a finite number >= 0"),
         ("kind: acc\nhorizon_s: 0.35\n", "horizon_s", "multiple"),
         ("kind: acc\ncycle: FOO\n", "cycle", "unknown drive cycle 'FOO'"),
         ("kind: acc\ncycle: missing.mat\nacc: {initial_gap_m: 20}\n", "cycle", "not found"),
@@ -171,12 +171,12 @@ def test_relative_paths_resolve_against_the_scenario_file(tmp_path: Path) -> Non
         ("kind: png\nacc: {}\n", "acc", "applies to kind acc only"),
         ("kind: acc\ntraffic: {}\n", "traffic", "applies to kind frenet only"),
         ("kind: acc\ncycle: my.csv\n", "cycle", "my.csv not found"),
-        ("kind: frenet\nfrenet: {start_lane: 3}\n", "frenet.start_lane", "less than or equal to 2"),
-        ("kind: frenet\ntraffic: {lanes: [{lane: 3, speed_kmh: 50, first_s_m: 0, spacing_m: 70, count: 2}]}\n", "traffic.lanes[0].lane", "less than or equal to 2"),
+        ("kind: frenet\nfrenet: {start_lane: 3}\n", "frenet.start_lane", "must be a whole number in [0, 2]"),
+        ("kind: frenet\ntraffic: {lanes: [{lane: 3, speed_kmh: 50, first_s_m: 0, spacing_m: 70, count: 2}]}\n", "traffic.lanes[0].lane", "must be a whole number in [0, 2]"),
         ("kind: png\nhorizon_s: 5\n", "horizon_s", "the segment's cruise time, 7.5 s"),
         ("kind: frenet\ntraffic: {lanes: [{lane: 0, speed_kmh: 50, first_s_m: 0, spacing_m: 70, count: 100}]}\n", "traffic.lanes[0]",
          "would start at 6930 m, beyond the"),
-        ("kind: acc\nsweep: {vehcle: [sedan]}\n", "sweep.vehcle", "unknown scenario key"),
+        ("kind: acc\nsweep: {vehcle: [sedan]}\n", "sweep.vehcle", "vehcle is not a scenario key to sweep over"),
         ("kind: acc\nsweep: {vehicle: []}\n", "sweep.vehicle", "at least one value"),
         ("kind: png\nsweep: {vehicle: [sedan, bus]}\n", "vehicle", "sweep run vehicle=bus"),
         ("kind: frenet\nweights: frenet_2024\nvehicle: sedan\nsweep: {weights: [holistic, bogus]}\n", "weights.preset", "weights=bogus"),
@@ -210,8 +210,8 @@ def test_override_errors_name_the_option(tmp_path: Path, override: str, fragment
 
 def test_the_paper_gap_of_a_custom_cycle_is_refused_naming_the_key(tmp_path: Path) -> None:
     (tmp_path / "my.csv").write_text("time_s,speed_mps\n0,10\n60,12\n")
-    error = error_of(write(tmp_path, "kind: acc\ncycle: my.csv\nwindow: full\n"))
-    assert error.key == "acc.initial_gap_m" and "set a number" in str(error)
+    error = error_of(write(tmp_path, "kind: acc\ncycle: my.csv\nwindow: full\nacc: {initial_gap_m: paper}\n"))
+    assert error.key == "acc.initial_gap_m" and "set a gap in metres or 'target'" in str(error)
 
 
 def test_missing_file_is_an_input_error(tmp_path: Path) -> None:

@@ -439,7 +439,7 @@ def test_unknown_key_in_physical_names_full_key_path(tmp_path):
     del data["resistance"]
     data["physical"]["mass_kg"] = -1.0
     err = _load_error(tmp_path, data, name="negative_mass.yaml")
-    assert "physical.mass_kg" in str(err) and "greater than 0" in str(err)
+    assert "physical.mass_kg" in str(err) and "in (0, 100000] (got -1.0)" in str(err)
 
 
 def test_missing_key_names_file_and_key(tmp_path):
@@ -467,7 +467,7 @@ def test_negative_speed_bound_rejected(tmp_path):
     data = preset_dict("truck")
     data["limits"]["v_mps"] = [-1.0, 27.0]
     err = _load_error(tmp_path, data)
-    assert "limits" in str(err) and "non-negative" in str(err)
+    assert "limits.v_mps[0]" in str(err) and "in [0, 60] (got -1.0)" in str(err)
 
 
 def test_non_yaml_content(tmp_path):

@@ -9,15 +9,78 @@ by the fuel density (g/L = mg/mL).
 
 from __future__ import annotations
 
+import difflib
+import hashlib
+import re
 import subprocess
 import tempfile
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from emato_sumo.errors import InputError
+from emato_sumo.io import cache_dir, write_text_atomic
+
+_ONE_POINT = ["--v-min", "0", "--v-max", "0", "--v-step", "1", "--a-min", "0", "--a-max", "0", "--a-step", "1",
+              "--s-min", "0", "--s-max", "0", "--s-step", "1"]
+_MISSING_FOLDER = re.compile(r"Could not open file '(.+)/[^/]+' for writing")
+MAX_GRID_POINTS = 1_000_000  # emissionsMap samples; the default grid has 37 x 25 x 13 = 12 025
+
+
+def _emissions_map_binary() -> str:
+    import sumolib
+
+    return sumolib.checkBinary("emissionsMap")
+
+
+@lru_cache(maxsize=1)
+def emission_classes() -> frozenset[str]:
+    """SUMO's emission classes (``HBEFA4/PC_petrol_Euro-4``, ...), as its ``emissionsMap``
+    lists them without a simulation (``--iterate`` writes one map per class into a folder per
+    model); cached per SUMO binary in the cache folder. PHEMlight classes, which need data
+    files, are not listed (:func:`check_emission_class` asks SUMO about those one by one)."""
+    binary = Path(_emissions_map_binary())
+    stat = binary.stat()
+    key = hashlib.sha256(f"{binary.resolve()}:{stat.st_size}:{stat.st_mtime_ns}".encode()).hexdigest()[:16]
+    cached = cache_dir("sumo") / f"emission_classes_{key}.txt"
+    if cached.is_file():
+        return frozenset(cached.read_text().split())
+    with tempfile.TemporaryDirectory(prefix="emato_classes_") as folder:
+        for _ in range(50):  # emissionsMap writes <folder>/<model>/<class>.csv but creates no folder
+            done = subprocess.run([str(binary), "--iterate", "-o", f"{folder}/", *_ONE_POINT], capture_output=True, text=True)
+            missing = _MISSING_FOLDER.search(done.stderr + done.stdout)
+            if done.returncode == 0 or missing is None:
+                break
+            Path(missing.group(1)).mkdir(parents=True)
+        names = sorted(f"{path.parent.name}/{path.stem}" for path in Path(folder).glob("*/*.csv"))
+    if not names:
+        raise RuntimeError(f"emissionsMap --iterate listed no emission class: {done.stderr.strip()}")
+    write_text_atomic("\n".join(names) + "\n", cached)
+    return frozenset(names)
+
+
+@lru_cache(maxsize=64)
+def _sumo_accepts(emission_class: str) -> str:
+    """SUMO's complaint about ``emission_class`` ("" when emissionsMap evaluates it)."""
+    with tempfile.TemporaryDirectory(prefix="emato_fit_") as folder:
+        done = subprocess.run([_emissions_map_binary(), "-e", emission_class, "-o", str(Path(folder) / "map.csv"), *_ONE_POINT],
+                              capture_output=True, text=True)
+    return "" if done.returncode == 0 else ((done.stderr or done.stdout).strip().splitlines() or ["rejected"])[0]
+
+
+def check_emission_class(emission_class: str) -> None:
+    """Raise :class:`InputError` unless SUMO knows ``emission_class`` (names are case-sensitive)."""
+    known = emission_classes()
+    if emission_class in known or not _sumo_accepts(emission_class):
+        return
+    close = difflib.get_close_matches(emission_class, sorted(known), n=3, cutoff=0.6)
+    hint = f"; did you mean {' or '.join(close)}?" if close else ""
+    models = sorted({name.split("/")[0] for name in known})
+    raise InputError(f"{emission_class!r} is not one of SUMO's {len(known)} emission classes (<model>/<class>, models "
+                     f"{', '.join(models)}; e.g. HBEFA4/PC_petrol_Euro-4){hint}")
 
 
 @dataclass(frozen=True)

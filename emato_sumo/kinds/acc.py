@@ -8,8 +8,9 @@ algorithm (or driven by SUMO's IDM / ACC model, scored the same way).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
+import numpy as np
 import pandas as pd
 from pydantic import Field
 from typing_extensions import Annotated
@@ -34,12 +35,11 @@ if TYPE_CHECKING:
 class AccScenario(AccSettings):
     """The ``acc:`` block: the planners' :class:`AccSettings` plus the start of the run."""
 
-    initial_gap_m: Annotated[float | Literal["paper"], Field(description="gap at the start [m]; 'paper' = the reference's effective gap per cycle")] = "paper"
+    initial_gap_m: Annotated[Annotated[float, Field(gt=0, le=1000)] | Literal["paper", "target"], Field(
+        description="the start gap behind the leader, front to front [m]; 'paper': the reference's effective gap of each paper "
+                    "cycle; 'target': the ACC spacing at the leader's start speed, d_min_m + time_headway_s v_leader(0) "
+                    "(the default for other cycles)")] = "paper"
     platoon_size: Annotated[int, Field(ge=1, le=50, description="egos in a row behind the leader")] = 1
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.initial_gap_m, str) and not 0 < self.initial_gap_m <= 1000:
-            raise ValueError("initial_gap_m: must be in (0, 1000] m or 'paper'")
 
 
 def _emato(variant: Variant):
@@ -60,15 +60,37 @@ ALGORITHMS = {
 }
 
 
-def initial_gap_m(scenario: Scenario, cycle_name: str) -> float:
-    """The ego's start gap behind the leader (front to front) [m] for cycle ``cycle_name``."""
-    gap = scenario.acc.initial_gap_m
-    return cycles.PAPER_INITIAL_GAPS_M[cycle_name.upper()] if gap == "paper" else float(gap)
+def adapt_defaults(data: dict[str, Any]) -> dict[str, Any]:
+    """The defaults that follow from the cycles: the paper's window and start gap for the
+    paper's cycles; the whole cycle (``window: full``) and the ACC spacing (``initial_gap_m:
+    target``) once any other cycle is in the list."""
+    names = data.get("cycle", KIND.top_level["cycle"])
+    names = [names] if isinstance(names, str) else names
+    if not isinstance(names, list) or all(isinstance(n, str) and cycles.paper_cycle(n) for n in names):
+        return data
+    data.setdefault("window", "full")
+    block = data.get("acc")
+    if block is None or isinstance(block, dict):
+        data["acc"] = {"initial_gap_m": "target", **(block or {})}
+    return data
+
+
+def initial_gap_m(scenario: Scenario, leader: cycles.LeaderProfile) -> float:
+    """The ego's start gap behind ``leader`` (front to front) [m]."""
+    gap, settings = scenario.acc.initial_gap_m, scenario.acc
+    if gap == "paper":
+        return cycles.PAPER_INITIAL_GAPS_M[cycles.paper_cycle(leader.name)]
+    if gap == "target":
+        return settings.d_min_m + settings.time_headway_s * float(leader.v_mps[0])
+    return float(gap)
 
 
 def leader_profile(scenario: Scenario, cycle_name: str) -> cycles.LeaderProfile:
     """The leader's motion over the scenario's window of ``cycle_name``, on the step grid."""
-    profile = cycles.load(cycle_name).resample(scenario.dt_s)
+    return _window(scenario, cycles.load(cycle_name).resample(scenario.dt_s))
+
+
+def _window(scenario: Scenario, profile: cycles.LeaderProfile) -> cycles.LeaderProfile:
     if scenario.window == "paper":
         return profile.paper_window()
     if scenario.window == "full":
@@ -97,7 +119,7 @@ def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
     scenario, model = setup.scenario, setup.vehicle
     settings = scenario.acc
     algorithm = ALGORITHMS[scenario.algorithm]
-    gap = initial_gap_m(scenario, leader.name)
+    gap = initial_gap_m(scenario, leader)
     steps = leader.n_steps if scenario.stop.time_s is None else min(leader.n_steps, int(round(scenario.stop.time_s / scenario.dt_s)))
     offset = _start_offset_m(scenario, model, leader, gap)
     start_speed = float(leader.v_mps[0])
@@ -133,21 +155,44 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
 
 
 def check(scenario: Scenario) -> None:
-    """Each cycle loads, its initial gap is known, and its window (plus a horizon at the top
-    speed) stays on the road; a SUMO-driven ego can start at the leader's speed."""
+    """The paper's window and gap are asked for the paper's cycles only; each cycle loads, its
+    speeds stay below the road's limit, the egos start behind the leader without overlapping
+    it, the window (plus a horizon at the top speed) stays on the road, and a SUMO-driven ego
+    can start at the leader's speed."""
     model = scenario.vehicle_model
     length = road_length_m(scenario, KIND.road)
+    if scenario.stop.distance_m is not None:
+        raise InputError("kind acc runs over the cycle's window: it has no distance to drive; end it earlier with stop.time_s "
+                         "or window: [start_s, end_s]", key="stop.distance_m")
     for name in scenario.cycle_names:
-        if scenario.acc.initial_gap_m == "paper" and name.upper() not in cycles.PAPER_INITIAL_GAPS_M:
-            raise InputError(f"'paper' is known only for the paper's cycles; set a number for cycle {name!r}", key="acc.initial_gap_m")
+        paper = cycles.paper_cycle(name)
+        if scenario.window == "paper" and paper is None:
+            raise InputError(f"'paper' is the paper's window of its own cycles ({', '.join(cycles.CYCLE_NAMES)}); for cycle {name} "
+                             "set window: full (the whole cycle) or window: [start_s, end_s]", key="window")
+        if scenario.acc.initial_gap_m == "paper" and paper is None:
+            raise InputError(f"'paper' is the reference's start gap of the paper's cycles; for cycle {name} set a gap in metres "
+                             "or 'target' (the ACC spacing at the leader's start speed)", key="acc.initial_gap_m")
         try:
-            leader = leader_profile(scenario, name)
+            profile = cycles.load(name).resample(scenario.dt_s)
         except InputError as exc:
             raise InputError(str(exc), key="cycle") from None
-        offset = _start_offset_m(scenario, model, leader, initial_gap_m(scenario, name))
+        try:
+            leader = _window(scenario, profile)
+        except InputError as exc:
+            raise InputError(f"cycle {name}: {exc.reason}", key="window") from None
+        fastest = int(np.argmax(leader.v_mps))
+        if leader.v_mps[fastest] > network.SPEED_LIMIT_MPS:
+            raise InputError(f"the leader of cycle {name} reaches {leader.v_mps[fastest]:.1f} m/s at {leader.time_s[fastest]:g} s; "
+                             f"the road allows at most {network.SPEED_LIMIT_MPS:g} m/s", key="cycle")
+        gap = initial_gap_m(scenario, leader)
+        if gap <= model.sumo.length_m:
+            raise InputError(f"{gap:g} m (front to front) is not more than the vehicle's length, {model.sumo.length_m:g} m: "
+                             "each ego would start inside the vehicle ahead", key="acc.initial_gap_m")
+        offset = _start_offset_m(scenario, model, leader, gap)
         reach = float(leader.s_m[-1]) + offset + model.limits.v_mps[1] * scenario.horizon.duration_s
         if reach > length:
-            raise InputError(f"the window of cycle {name} reaches {reach:.0f} m, beyond the {length:.0f} m road", key="cycle")
+            raise InputError(f"cycle {name} over this window reaches {reach:.0f} m (the leader's distance, the platoon behind it "
+                             f"and a horizon at the top speed), beyond the {length:.0f} m road", key="window")
         if ALGORITHMS[scenario.algorithm].planner is None and leader.v_mps[0] > model.limits.v_mps[1]:
             raise InputError(f"the leader of cycle {name} starts at {leader.v_mps[0]:.2f} m/s, above the ego's maximum "
                              f"{model.limits.v_mps[1]:g} m/s", key="window")
@@ -174,4 +219,5 @@ KIND = Kind(
     simulate=simulate,
     expected_steps=expected_steps,
     check=check,
+    adapt_defaults=adapt_defaults,
 )

@@ -94,7 +94,9 @@ class Kind:
     top-level keys only this kind has, with their defaults (``cycle``, ``window``);
     ``defaults`` the kind's defaults of shared keys (algorithm, weights, slope, stop, horizon);
     ``derived_horizon_s(section, dt_s)``, when given, is the only horizon the kind plans with
-    (PnG plans whole segments).
+    (PnG plans whole segments), computed from the block's ``derived_horizon_keys``;
+    ``adapt_defaults(data)``, when given, returns the scenario mapping with the defaults that
+    depend on other keys filled in (``acc``: the window and start gap of a user's cycle).
     ``simulate(setup, progress)`` runs it; ``expected_steps(scenario)`` is the number of steps
     when known in advance (progress bars); ``check(scenario)`` raises
     :class:`~emato_sumo.errors.InputError` on what cannot run.
@@ -113,6 +115,8 @@ class Kind:
     top_level: Mapping[str, Any] = field(default_factory=dict)
     custom_network: bool = True  # whether `network:` may name another SUMO network
     derived_horizon_s: Callable[[Any, float], float] | None = None
+    derived_horizon_keys: tuple[str, ...] = ()  # the keys of the kind's block the derived horizon follows from
+    adapt_defaults: Callable[[dict[str, Any]], dict[str, Any]] | None = None
 
 
 def road_context(scenario: Scenario, road_kind: str) -> RoadContext:

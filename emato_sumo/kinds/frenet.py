@@ -9,6 +9,7 @@ with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMA
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -35,6 +36,7 @@ MAX_STEPS_FACTOR = 4  # a run with a distance to drive stops after this many tim
 REACH_MARGIN_M = 150.0  # candidates end up to v_d T + 50 m ahead of the ego
 TRAFFIC_EMISSION_CLASS = "HBEFA4/PC_petrol_Euro-4"
 TRAFFIC_SIGMA = 0.5  # SUMO's default driver imperfection, for traffic driven by SUMO's models
+MIN_START_GAP_M = 2.5  # bumper gap between vehicles at the start (SUMO's default minGap)
 
 
 @dataclass(frozen=True)
@@ -51,9 +53,10 @@ class TrafficLane(StrictModel):
     """A lane of evenly spaced traffic vehicles."""
 
     lane: int = Field(ge=0, le=2, description="lane index: 0 (right), 1 (middle), 2 (left)")
-    speed_kmh: float = Field(gt=0, le=150, description="speed [km/h]")
+    speed_kmh: float = Field(gt=0, le=network.SPEED_LIMIT_MPS * 3.6, description="speed [km/h], at most the road's limit")
     first_s_m: float = Field(ge=0, le=10_000, description="front bumper of the first vehicle along the road [m]")
-    spacing_m: float = Field(gt=0, le=10_000, description="distance between consecutive vehicles [m]")
+    spacing_m: float = Field(gt=0, le=10_000, description="distance between consecutive vehicles, front to front [m]: at least "
+                             "vehicle_length_m + 2.5 m")
     count: int = Field(ge=0, le=1000, description="vehicles in the lane")
 
 
@@ -155,20 +158,59 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     return KindResult(frame, result.collisions, result.sumo_version)
 
 
+def _start_positions(scenario: Scenario) -> dict[int, list[tuple[float, float, str, str]]]:
+    """Per lane, every vehicle's start: (front bumper s [m], length [m], its id, the key that places it)."""
+    traffic, lanes = scenario.traffic, {}
+    for index, lane in enumerate(traffic.lanes):
+        for i in range(lane.count):
+            position = max(lane.first_s_m + i * lane.spacing_m, traffic.vehicle_length_m)
+            lanes.setdefault(lane.lane, []).append((position, traffic.vehicle_length_m, f"lane{lane.lane}.{i}", f"traffic.lanes[{index}]"))
+    for ego_id, s0 in ego_starts(scenario).items():
+        lanes.setdefault(scenario.frenet.start_lane, []).append((s0, scenario.vehicle_model.sumo.length_m, ego_id, "frenet"))
+    return lanes
+
+
+def _check_start_gaps(scenario: Scenario) -> None:
+    """No two vehicles of a lane start closer than the one ahead's length plus :data:`MIN_START_GAP_M`."""
+    for lane, vehicles in _start_positions(scenario).items():
+        vehicles.sort()
+        for (s_back, _, back, back_key), (s_ahead, length, ahead, ahead_key) in zip(vehicles, vehicles[1:]):
+            gap = s_ahead - length - s_back
+            if gap >= MIN_START_GAP_M:
+                continue
+            apart = f"{gap:.2f} m apart (bumper to bumper)" if gap >= 0 else f"overlapping by {-gap:.2f} m"
+            where = f"{back} (front at {s_back:g} m) and {ahead} (front at {s_ahead:g} m, {length:g} m long) in lane {lane} start {apart}"
+            if back_key == ahead_key == "frenet":
+                key = "frenet.ego_spacing_m"
+            elif back_key == ahead_key:
+                key = f"{back_key}.spacing_m"
+            else:
+                key = ahead_key if back_key == "frenet" else back_key
+            raise InputError(f"{where}; vehicles start at least {MIN_START_GAP_M:g} m apart: space them by at least their "
+                             f"length plus {MIN_START_GAP_M:g} m", key=key)
+
+
 def check(scenario: Scenario) -> None:
-    """The traffic starts on the highway; the egos' drive (and the planner's look ahead) stays on it."""
+    """Vehicles start on the highway without overlapping; the egos' drive (and the planner's look
+    ahead) stays on it."""
     settings = scenario.frenet
     last_start = max(ego_starts(scenario).values())
-    reach = last_start + (scenario.stop.distance_m or 0.0) + REACH_MARGIN_M
     length = road_length_m(scenario, KIND.road)
     for i, lane in enumerate(scenario.traffic.lanes):
         last = lane.first_s_m + max(lane.count - 1, 0) * lane.spacing_m
         if lane.count and last > length:
             raise InputError(f"the last of the {lane.count} vehicles would start at {last:.0f} m, beyond the {length:.0f} m highway",
                              key=f"traffic.lanes[{i}]")
+    _check_start_gaps(scenario)
+    stop = scenario.stop
+    by_time = math.inf if stop.time_s is None else settings.v_desired_mps * stop.time_s
+    drive = min(by_time, stop.distance_m if stop.distance_m is not None else math.inf)
+    reach = last_start + drive + REACH_MARGIN_M
     if reach > length:
-        raise InputError(f"the egos would drive to {reach:.0f} m (start, distance and the {REACH_MARGIN_M:.0f} m the planner looks "
-                         f"ahead), beyond the {length:.0f} m highway", key="stop.distance_m" if settings.egos == 1 else "frenet.egos")
+        key = "stop.time_s" if drive == by_time else ("stop.distance_m" if settings.egos == 1 else "frenet.egos")
+        how = f"{stop.time_s:g} s at the desired {settings.v_desired_mps:g} m/s" if drive == by_time else "its distance"
+        raise InputError(f"the egos would drive to {reach:.0f} m (start, {how} and the {REACH_MARGIN_M:.0f} m the planner looks "
+                         f"ahead), beyond the {length:.0f} m highway", key=key)
 
 
 def expected_steps(scenario: Scenario) -> int:

@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from emato_sumo.scenario import Scenario
 
 START_M = 100.0  # the ego's start on the road (front bumper) [m]
+MAX_END_TIMES = 2000  # Quintic-E's candidate end times per segment (the paper's setting: 45)
 
 
 ALGORITHMS = {
@@ -46,13 +47,14 @@ def _max_steps(scenario: Scenario) -> int:
 
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
-    """One ego from ``START_M`` until it has travelled ``stop.distance_m``."""
+    """One ego from ``START_M`` until it has travelled ``stop.distance_m`` (or ``stop.time_s`` has passed)."""
     scenario, model = setup.scenario, setup.vehicle
     distance = scenario.stop.distance_m
+    steps = _max_steps(scenario) if scenario.stop.time_s is None else min(_max_steps(scenario), int(round(scenario.stop.time_s / scenario.dt_s)))
     ego = PlannedEgo("ego", scenario.algorithm, model, ALGORITHMS[scenario.algorithm].planner(setup), setup.horizon,
                      setup.road.slope, None)
     simulation = Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "ego"),),
-                            (Insertion("ego", "ego", START_M, scenario.png.v_desired_mps),), (ego,), _max_steps(scenario),
+                            (Insertion("ego", "ego", START_M, scenario.png.v_desired_mps),), (ego,), steps,
                             scenario.dt_s, setup.seed, setup.gui,
                             stop=lambda world, k: world.position["ego"] - START_M >= distance - 1e-6)
     result = co_simulate(simulation, progress)
@@ -61,9 +63,15 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
 
 
 def check(scenario: Scenario) -> None:
-    """A distance to drive, on the road."""
+    """A distance to drive, on the road; Quintic-E's end times are not too many."""
     if scenario.stop.distance_m is None:
         raise InputError("a png run drives a fixed distance: set stop.distance_m (e.g. 900)", key="stop.distance_m")
+    settings = scenario.png
+    end_times = (settings.duration_factors[1] - settings.duration_factors[0]) * settings.cruise_duration_s / settings.duration_step_s
+    if end_times > MAX_END_TIMES:
+        raise InputError(f"Quintic-E would try {end_times:.0f} end times per segment (duration_factors times the "
+                         f"{settings.cruise_duration_s:g} s cruise time in steps of {settings.duration_step_s:g} s); at most "
+                         f"{MAX_END_TIMES}: lengthen the step", key="png.duration_step_s")
     reach = START_M + scenario.stop.distance_m + scenario.png.segment_m
     length = road_length_m(scenario, KIND.road)
     if reach > length:
@@ -72,8 +80,9 @@ def check(scenario: Scenario) -> None:
 
 
 def expected_steps(scenario: Scenario) -> int:
-    """Steps at the desired speed over the distance."""
-    return int(round(scenario.stop.distance_m / scenario.png.v_desired_mps / scenario.dt_s))
+    """Steps at the desired speed over the distance (or the time limit, when shorter)."""
+    steps = int(round(scenario.stop.distance_m / scenario.png.v_desired_mps / scenario.dt_s))
+    return steps if scenario.stop.time_s is None else min(steps, int(round(scenario.stop.time_s / scenario.dt_s)))
 
 
 KIND = Kind(
@@ -87,4 +96,5 @@ KIND = Kind(
     expected_steps=expected_steps,
     check=check,
     derived_horizon_s=lambda settings, dt_s: segment_horizon(settings, dt_s).duration_s,
+    derived_horizon_keys=("segment_m", "v_desired_mps"),
 )

@@ -29,9 +29,10 @@ def cycle_csv(tmp_path_factory) -> Path:
 
 
 def run_acc(tmp_path: Path, cycle_csv: Path, algorithm: str, **extra: str) -> tuple[pd.DataFrame, pd.DataFrame, Path]:
+    keys = {"acc": "{initial_gap_m: 40}", **extra}  # extra keys replace the defaults (a key given twice is an error)
     text = (
         f"kind: acc\nvehicle: truck\nslope: rolling\ncycle: {cycle_csv}\nwindow: full\nalgorithm: {algorithm}\n"
-        "acc: {initial_gap_m: 40}\n" + "".join(f"{k}: {v}\n" for k, v in extra.items())
+        + "".join(f"{k}: {v}\n" for k, v in keys.items())
     )
     path = tmp_path / "short.yaml"
     path.write_text(text)
