@@ -1,7 +1,7 @@
 """Command line: ``python -m emato_sumo SCENARIO.yaml`` and its subcommands.
 
 Exit codes: 0 success, 1 failure while running (some run failed), 2 invalid input
-(scenario, vehicle, cycle or profile file, command-line option), 130 interrupted (Ctrl-C).
+(scenario, vehicle, cycle or profile file, command-line option, environment), 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from emato_sumo.errors import InputError
 
 EXIT_FAILURE = 1
 EXIT_INPUT = 2
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
 SUBCOMMANDS = ("run", "validate", "networks", "fit", "report")
 
 
@@ -91,9 +91,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _validate(args: argparse.Namespace) -> int:
     from emato_sumo import scenario
+    from emato_sumo.run import check_output_folders
     from emato_sumo.sweep import load_study
 
     for loaded in load_study(args.scenario, args.overrides):
+        check_output_folders(loaded)
         sys.stdout.write(scenario.dump_resolved(loaded))
     return 0
 
@@ -103,6 +105,10 @@ def _run(args: argparse.Namespace) -> int:
     from emato_sumo.sweep import load_study, run_sweep
 
     files = load_study(args.scenario, args.overrides)
+    if args.gui:
+        from emato_sumo.cosim.session import check_display
+
+        check_display()
     result = run_sweep(files, args.out, jobs=args.jobs, executor=args.executor, scheduler=args.scheduler, force=args.force,
                        gui=args.gui, listener=SweepProgress())
     for loaded in files:
@@ -127,8 +133,12 @@ def _report(args: argparse.Namespace) -> int:
 
 def _networks(args: argparse.Namespace) -> int:
     from emato_sumo import network
+    from emato_sumo.io import unwritable_reason
 
     target = args.out or network.NETWORK_DIR
+    reason = unwritable_reason(target) if not args.check else ""
+    if reason:
+        raise InputError(reason, source=f"--out {target}")
     if not args.check:
         for path in network.build_standard_networks(target):
             print(path)
@@ -181,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print("interrupted: stopped; runs already finished are in place, the unfinished one wrote nothing", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

@@ -18,8 +18,11 @@ import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
+from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from emato_sumo.errors import InputError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -73,9 +76,35 @@ def remove_partials(folder: str | os.PathLike[str]) -> list[Path]:
     return removed
 
 
+def unwritable_reason(folder: str | os.PathLike[str]) -> str:
+    """Why files cannot be written into ``folder`` (created as needed), or "" when they can:
+    a file in its place or on its path, or a folder that refuses writing. Leaves nothing
+    behind (a probe folder is made and removed in the nearest folder that exists)."""
+    existing = Path(folder).absolute()
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        return f"{existing} is a file, not a folder"
+    try:
+        probe = tempfile.mkdtemp(prefix=".emato_write_test_", dir=existing)
+    except OSError as exc:
+        return f"cannot write into {existing}: {exc.strerror}"
+    os.rmdir(probe)
+    return ""
+
+
 def cache_dir(name: str) -> Path:
-    """Folder ``name`` of the cache (``$EMATO_CACHE``, default ``~/.cache/emato_sumo``)."""
-    return Path(os.environ.get(CACHE_ENV, Path.home() / ".cache" / "emato_sumo")) / name
+    """Folder ``name`` of the cache (``$EMATO_CACHE``, default ``~/.cache/emato_sumo``);
+    :class:`~emato_sumo.errors.InputError` when the cache cannot be written there."""
+    return _writable_cache_root(os.environ.get(CACHE_ENV, "").strip() or str(Path.home() / ".cache" / "emato_sumo")) / name
+
+
+@lru_cache(maxsize=8)
+def _writable_cache_root(root: str) -> Path:
+    reason = unwritable_reason(root)
+    if reason:
+        raise InputError(f"the cache folder {root}: {reason} (set {CACHE_ENV} to a folder that can be written)", source=CACHE_ENV)
+    return Path(root)
 
 
 def scratch_dir(purpose: str) -> tempfile.TemporaryDirectory:

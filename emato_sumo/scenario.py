@@ -290,7 +290,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     try:
         return key, load_yaml_text(value, source="--set") if value.strip() else None
     except InputError as exc:
-        raise InputError(f"value {value!r}: {exc.reason}", source="--set", key=key) from None
+        raise InputError(f"value {value!r}: {exc.key + ': ' if exc.key else ''}{exc.reason}", source="--set", key=key) from None
 
 
 _INDEXED = re.compile(r"^([^\[\]]+)((?:\[\d+\])*)$")

@@ -44,7 +44,7 @@ from emato_sumo.config import read_yaml
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.errors import InputError
 from emato_sumo.io import atomic_path, remove_partials, remove_stale_scratch, scratch_dir, write_csv_atomic, write_text_atomic
-from emato_sumo.run import execute
+from emato_sumo.run import check_output_folders, execute
 from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run, ScenarioFile
 
@@ -197,7 +197,7 @@ def load_study(path: str | Path, overrides: Sequence[str] = ()) -> tuple[Scenari
     with overrides of that file alone; ``overrides`` apply to every file, after the entry's.
     """
     path = Path(path)
-    data = read_yaml(path)
+    data = read_yaml(path, what="scenario file")
     if STUDY_KEY not in data:
         return (scenario_module.load(path, overrides),)
     unknown = sorted(set(data) - {STUDY_KEY})
@@ -421,6 +421,8 @@ def run_sweep(
         raise InputError(f"must be at least 1, got {jobs}", source="--jobs")
     if executor == "dask" and not scheduler:
         raise InputError("the Dask executor needs the scheduler's address (tcp://HOST:PORT)", source="--scheduler")
+    for loaded in files:
+        check_output_folders(loaded, out_root)
     items = plan(files, out_root)
     for folder in {item.root / item.name for item in items}:
         if folder.is_dir():

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -94,3 +96,32 @@ def test_validate_lists_the_kinds_algorithms_from_the_registry(capsys: pytest.Ca
     assert "# kind png: " in out and "# 3 run(s):" in out
     for name, algorithm in KINDS["png"].algorithms.items():
         assert f"#   {name}" in out and algorithm.summary in out
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_ctrl_c_inside_a_solve_exits_130_and_leaves_nothing_behind(tmp_path: Path) -> None:
+    """A real SIGINT to `python -m emato_sumo` during an EMATO run: exit 130 with one line,
+    no file under --out, no SUMO temporary folder. The run solves with IPOPT every step, so
+    nearly all of its time (and the interrupt) falls inside a CasADi solve."""
+    (tmp_path / "wave.csv").write_text("time_s,speed_mps\n0,12\n40,16\n80,9\n120,14\n")
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text("kind: acc\ncycle: wave.csv\nalgorithm: EMATO-R\nsolver: {method: ipopt}\n")
+    out, scratch = tmp_path / "out", tmp_path / "tmp"
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch), "EMATO_COMPILE": "0"}
+    process = subprocess.Popen([sys.executable, "-m", "emato_sumo", "-v", str(scenario), "--out", str(out)], cwd=ROOT, env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = []
+    for line in process.stderr:  # the planners are built before SUMO starts; the solves begin right after
+        seen.append(line)
+        if "starting" in line:
+            break
+    time.sleep(1.5)
+    assert process.poll() is None, "".join(seen)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, "".join(seen) + err
+    assert err.strip().splitlines()[-1].startswith("interrupted:") and "Traceback" not in err
+    assert not [p for p in out.rglob("*") if p.is_file()], "a file was written under --out"
+    assert not list(scratch.glob("emato_*")), "a temporary folder was left behind"

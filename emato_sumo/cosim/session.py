@@ -12,6 +12,8 @@ from __future__ import annotations
 import logging
 import math
 import os
+import re
+import socket
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -103,13 +105,36 @@ def _heading_rad(sumo_angle_deg: float) -> float:
     return math.radians(90.0 - sumo_angle_deg)
 
 
+def check_display() -> None:
+    """Raise :class:`InputError` unless an X server answers on ``$DISPLAY`` (sumo-gui needs one;
+    without it traci would retry for a minute). Connects to the server's socket, nothing more."""
+    display = os.environ.get("DISPLAY", "").strip()
+    if not display:
+        raise InputError("needs a display: DISPLAY is not set (run under an X session or Xvfb)", source="--gui")
+    match = re.fullmatch(r"(?:(?P<host>[^:]*)/)?(?P<hostname>[^:]*):(?P<number>\d+)(?:\.\d+)?", display)
+    if match is None:
+        raise InputError(f"needs a display: DISPLAY={display!r} is not of the form [host]:number[.screen]", source="--gui")
+    host, number = match.group("hostname"), int(match.group("number"))
+    addresses = ([(socket.AF_UNIX, f"\0/tmp/.X11-unix/X{number}"), (socket.AF_UNIX, f"/tmp/.X11-unix/X{number}")]
+                 if host in ("", "unix") else [(socket.AF_INET, (host, 6000 + number))])
+    for family, address in addresses:
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.settimeout(2.0)
+            try:
+                probe.connect(address)
+                return
+            except OSError:
+                continue
+    hint = f" (start one, e.g. Xvfb :{number} &)" if host in ("", "unix") else ""
+    raise InputError(f"needs a display: no X server answers on DISPLAY={display}{hint}", source="--gui")
+
+
 def _sumo_module(gui: bool) -> ModuleType:
     if not gui:
         import libsumo
 
         return libsumo
-    if not os.environ.get("DISPLAY"):
-        raise InputError("--gui needs a display (set DISPLAY, e.g. run under Xvfb); none is available here", source="--gui")
+    check_display()
     import traci
 
     return traci
@@ -152,7 +177,7 @@ class SumoSession:
             "--no-warnings", "true",
             "--duration-log.disable", "true",
         ]
-        log.info("starting %s", " ".join(command))
+        log.info("starting %s (%d vehicles to insert)", " ".join(command), len(insertions))
         self._sumo.start(command)
         self._sumo.simulationStep()  # inserts the vehicles (they move from the next step on)
         problem = self._misplaced(insertions)

@@ -9,11 +9,11 @@ traction accelerations and become the file's ``physical`` section.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
-from pydantic import ValidationError
-
+from emato_sumo.config import parse
 from emato_sumo.energy import engine_map, polynomial, sumo_map
 from emato_sumo.energy.figure import plot_fit
 from emato_sumo.energy.vehicle_file import (
@@ -24,27 +24,41 @@ from emato_sumo.energy.vehicle_file import (
     write_vehicle,
 )
 from emato_sumo.errors import InputError
+from emato_sumo.io import unwritable_reason
 from emato_sumo.vehicles import Limits, Physical, SumoType
 
 DEFAULT_ENGINE_MAP_V_MPS = (1.0, 36.0, 0.5)
 DEFAULT_ENGINE_MAP_A_MPS2 = (0.05, 3.0, 0.05)
 
 
-def _triple(text: str) -> tuple[float, float, float]:
+def _finite(text: str) -> float:
+    """A finite number (argparse type)."""
     try:
-        values = tuple(float(x) for x in text.split(","))
+        value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not MIN,MAX,STEP") from None
-    if len(values) != 3:
-        raise argparse.ArgumentTypeError(f"{text!r} is not MIN,MAX,STEP")
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def _triple(text: str) -> tuple[float, float, float]:
+    """``MIN,MAX,STEP`` with MIN <= MAX and STEP > 0 (argparse type)."""
+    values = tuple(_finite(x) for x in text.split(","))
+    if len(values) != 3 or not (values[0] <= values[1] and values[2] > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not MIN,MAX,STEP with MIN <= MAX and STEP > 0 (write --x-grid=MIN,MAX,STEP "
+                                         "when MIN is negative)")
     return values  # type: ignore[return-value]
 
 
 def _ratios(text: str) -> tuple[float, ...]:
-    try:
-        return tuple(float(x) for x in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+    """Comma-separated finite numbers (argparse type)."""
+    return tuple(_finite(x) for x in text.split(","))
+
+
+def _points(*grids: tuple[float, float, float]) -> int:
+    """Points of the grid the ``MIN,MAX,STEP`` axes span."""
+    return math.prod(int((high - low) / step + 1e-9) + 1 for low, high, step in grids)
 
 
 def add_parser(commands) -> None:
@@ -54,25 +68,25 @@ def add_parser(commands) -> None:
     source = fit.add_mutually_exclusive_group(required=True)
     source.add_argument("--emission-class", help="SUMO emission class, e.g. HBEFA4/PC_petrol_Euro-4")
     source.add_argument("--engine-map", type=Path, help="engine map CSV: speed_rpm, torque_nm and one fuel column")
-    fit.add_argument("--mass-kg", type=float, required=True)
-    fit.add_argument("--frontal-area-m2", type=float, required=True)
-    fit.add_argument("--cd", type=float, required=True, help="aerodynamic drag coefficient")
-    fit.add_argument("--rolling-coeff", type=float, required=True, help="rolling resistance coefficient")
+    fit.add_argument("--mass-kg", type=_finite, required=True)
+    fit.add_argument("--frontal-area-m2", type=_finite, required=True)
+    fit.add_argument("--cd", type=_finite, required=True, help="aerodynamic drag coefficient")
+    fit.add_argument("--rolling-coeff", type=_finite, required=True, help="rolling resistance coefficient")
     fit.add_argument("-o", "--output", type=Path, required=True, help="vehicle YAML to write")
     fit.add_argument("--name", help="vehicle name (default: the output file's stem)")
     fit.add_argument("--fuel", choices=sorted(FUEL_DENSITY_GPL), help="fuel (default: from the emission class; diesel for engine maps)")
-    fit.add_argument("--fuel-density-gpl", type=float, help="converts mass to volume (default: petrol 745, diesel 835)")
+    fit.add_argument("--fuel-density-gpl", type=_finite, help="converts mass to volume (default: petrol 745, diesel 835)")
     fit.add_argument("--sumo-emission-class", help="the class SUMO scores the vehicle with (default: --emission-class)")
-    fit.add_argument("--length-m", type=float, default=4.5)
-    fit.add_argument("--width-m", type=float, default=1.8)
-    fit.add_argument("--jerk-max-mps3", type=float, default=5.0)
+    fit.add_argument("--length-m", type=_finite, default=4.5)
+    fit.add_argument("--width-m", type=_finite, default=1.8)
+    fit.add_argument("--jerk-max-mps3", type=_finite, default=5.0)
     fit.add_argument("--v-grid", type=_triple, help="speeds MIN,MAX,STEP [m/s] (emissionsMap: 0,36,1; engine map: 1,36,0.5)")
     fit.add_argument("--a-grid", type=_triple, help="accelerations MIN,MAX,STEP [m/s^2] (emissionsMap: -3,3,0.25; engine map: traction 0.05,3,0.05)")
     fit.add_argument("--slope-grid", type=_triple, help="slopes MIN,MAX,STEP [deg] (emissionsMap only)")
     fit.add_argument("--gear-ratios", type=_ratios, help="engine map: gear ratios, e.g. 6.1,3.5,2.2,1.5,1.0,0.8")
-    fit.add_argument("--final-drive", type=float, help="engine map: final drive ratio")
-    fit.add_argument("--wheel-radius-m", type=float, help="engine map: wheel radius [m]")
-    fit.add_argument("--efficiency", type=float, default=0.9, help="engine map: transmission efficiency (default 0.9)")
+    fit.add_argument("--final-drive", type=_finite, help="engine map: final drive ratio")
+    fit.add_argument("--wheel-radius-m", type=_finite, help="engine map: wheel radius [m]")
+    fit.add_argument("--efficiency", type=_finite, default=0.9, help="engine map: transmission efficiency (default 0.9)")
     fit.add_argument("--braking", choices=("idle_clamp", "fuel_cut"),
                      help="accounting while braking (default: fuel_cut when the emission class cuts the fuel, else idle_clamp)")
     fit.add_argument("--plot", type=Path, help="write the fit figure (PNG) here")
@@ -90,20 +104,53 @@ _OPTION_OF_FIELD = {"mass_kg": "--mass-kg", "frontal_area_m2": "--frontal-area-m
 def _validated(model_type, **values):
     """``model_type(**values)``, with a validation error reported against the command-line option."""
     try:
-        return model_type(**values)
-    except ValidationError as exc:
-        error = exc.errors()[0]
-        field = str(error["loc"][0]) if error["loc"] else ""
-        raise InputError(f"{error['msg']} (got {error.get('input')!r})", key=_OPTION_OF_FIELD.get(field, field)) from None
+        return parse(model_type, values, source=None)
+    except InputError as exc:
+        raise InputError(exc.reason, key=_OPTION_OF_FIELD.get(exc.key, exc.key)) from None
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """What can be checked before fitting: the output paths, the emission classes, the engine
+    map's driveline options and the grid sizes."""
+    checked_vehicle_path(args.output)
+    for option, path in (("-o", args.output), ("--plot", args.plot)):
+        reason = unwritable_reason(Path(path).absolute().parent) if path is not None else ""
+        if reason:
+            raise InputError(reason, key=option)
+    for option in ("--emission-class", "--sumo-emission-class"):
+        if getattr(args, option[2:].replace("-", "_")):
+            try:
+                sumo_map.check_emission_class(getattr(args, option[2:].replace("-", "_")))
+            except InputError as exc:
+                raise InputError(exc.reason, key=option) from None
+    if args.engine_map is not None:
+        if not Path(args.engine_map).is_file():
+            raise InputError("engine map file not found" if not Path(args.engine_map).is_dir() else "is a folder, not an engine map CSV",
+                             source=args.engine_map, key="--engine-map")
+        missing = [flag for flag, value in (("--gear-ratios", args.gear_ratios), ("--final-drive", args.final_drive),
+                                            ("--wheel-radius-m", args.wheel_radius_m), ("--sumo-emission-class", args.sumo_emission_class))
+                   if value is None]
+        if missing:
+            raise InputError(f"an engine-map fit needs {', '.join(missing)}", key=missing[0])
+        grids = (args.v_grid or DEFAULT_ENGINE_MAP_V_MPS, args.a_grid or DEFAULT_ENGINE_MAP_A_MPS2)
+    else:
+        default = sumo_map.Grid()
+        grids = (args.v_grid or default.v_mps, args.a_grid or default.a_mps2, args.slope_grid or default.slope_deg)
+    if _points(*grids) > sumo_map.MAX_GRID_POINTS:
+        raise InputError(f"the grid has {_points(*grids)} points; at most {sumo_map.MAX_GRID_POINTS}: coarsen the steps",
+                         key="--v-grid/--a-grid/--slope-grid")
 
 
 def run(args: argparse.Namespace) -> int:
     """Fit, write the vehicle file (and the figure), print the figures of merit."""
-    checked_vehicle_path(args.output)
+    _check_options(args)
     physical = _validated(Physical, mass_kg=args.mass_kg, frontal_area_m2=args.frontal_area_m2, drag_coefficient=args.cd,
                           rolling_coefficient=args.rolling_coeff)
     fuel = args.fuel or (fuel_of(args.emission_class) if args.emission_class else "diesel")
     density = args.fuel_density_gpl or FUEL_DENSITY_GPL[fuel]
+    sumo = _validated(SumoType, emission_class=args.sumo_emission_class or args.emission_class, fuel=fuel, fuel_density_gpl=density,
+                      length_m=args.length_m, width_m=args.width_m)
+    limits = _validated(Limits, jerk_max_mps3=args.jerk_max_mps3)
     resistance = physical.road_load()
     gear = engine = None
     if args.emission_class:
@@ -116,10 +163,6 @@ def run(args: argparse.Namespace) -> int:
         cuts_fuel = bool(np.any((rate == 0) & (v > 0) & (a_t < 0)))
         source = f"SUMO emissionsMap {args.emission_class}"
     else:
-        missing = [flag for flag, value in (("--gear-ratios", args.gear_ratios), ("--final-drive", args.final_drive),
-                                            ("--wheel-radius-m", args.wheel_radius_m)) if value is None]
-        if missing:
-            raise InputError(f"an engine-map fit needs {', '.join(missing)}", key=missing[0])
         engine = engine_map.read_engine_map(args.engine_map, density)
         driveline = engine_map.Driveline(tuple(args.gear_ratios), args.final_drive, args.wheel_radius_m, args.efficiency, args.mass_kg)
         v_axis, a_axis = _axis(*(args.v_grid or DEFAULT_ENGINE_MAP_V_MPS)), _axis(*(args.a_grid or DEFAULT_ENGINE_MAP_A_MPS2))
@@ -130,14 +173,12 @@ def run(args: argparse.Namespace) -> int:
         idle = engine.idle_mlps
         cuts_fuel = False  # an engine map says nothing about motoring
         source = f"engine map {args.engine_map.name} (ECO gear policy, {len(args.gear_ratios)} gears)"
-    result = polynomial.fit(v, a_t, rate, idle)
-    sumo_class = args.sumo_emission_class or args.emission_class
-    if sumo_class is None:
-        raise InputError("name the SUMO emission class that scores this vehicle", key="--sumo-emission-class")
-    sumo = _validated(SumoType, emission_class=sumo_class, fuel=fuel, fuel_density_gpl=density, length_m=args.length_m, width_m=args.width_m)
+    try:
+        result = polynomial.fit(v, a_t, rate, idle)
+    except ValueError as exc:  # too few usable points
+        raise InputError(str(exc), key="--v-grid/--a-grid") from None
     braking = args.braking or ("fuel_cut" if cuts_fuel else "idle_clamp")
-    model = fitted_vehicle(args.name or args.output.stem, physical, result, sumo, _validated(Limits, jerk_max_mps3=args.jerk_max_mps3),
-                           source, braking)
+    model = fitted_vehicle(args.name or args.output.stem, physical, result, sumo, limits, source, braking)
     write_vehicle(model, args.output)
     print(f"{source}: accuracy {result.accuracy_pct:.3f} % over {result.points} points (100 % - MAPE, idle and fuel-cut points excluded)")
     print(f"o = {list(result.o)}\nc = {list(result.c)}\nidle = {result.idle_mlps:.6g} mL/s, braking accounting: {braking}")

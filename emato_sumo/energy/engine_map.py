@@ -55,7 +55,7 @@ def read_engine_map(path: str | Path, density_g_per_l: float) -> EngineMap:
     path = Path(path)
     try:
         table = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InputError(f"cannot read the engine map: {exc}", source=str(path)) from None
     missing = [c for c in ("speed_rpm", "torque_nm") if c not in table.columns]
     fuel_columns = [c for c in FUEL_COLUMNS if c in table.columns]
@@ -63,6 +63,13 @@ def read_engine_map(path: str | Path, density_g_per_l: float) -> EngineMap:
         need = ", ".join(missing) if missing else f"exactly one of {', '.join(FUEL_COLUMNS)}"
         raise InputError(f"columns found: {', '.join(map(str, table.columns))}; needed: {need}", source=str(path), key="columns")
     fuel_column = fuel_columns[0]
+    for column in ("speed_rpm", "torque_nm", fuel_column):
+        numbers = pd.to_numeric(table[column], errors="coerce")
+        bad = numbers.isna() & table[column].notna()
+        if bad.any():
+            row = int(np.argmax(bad.to_numpy()))
+            raise InputError(f"row {row + 2} holds {table[column].iloc[row]!r}, not a number", source=str(path), key=column)
+        table[column] = numbers
     for column in ("speed_rpm", "torque_nm"):
         if not np.all(np.isfinite(table[column].to_numpy(float))):
             raise InputError("every row needs a finite value", source=str(path), key=column)

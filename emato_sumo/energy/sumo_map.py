@@ -45,8 +45,11 @@ def emission_classes() -> frozenset[str]:
     binary = Path(_emissions_map_binary())
     stat = binary.stat()
     key = hashlib.sha256(f"{binary.resolve()}:{stat.st_size}:{stat.st_mtime_ns}".encode()).hexdigest()[:16]
-    cached = cache_dir("sumo") / f"emission_classes_{key}.txt"
-    if cached.is_file():
+    try:
+        cached: Path | None = cache_dir("sumo") / f"emission_classes_{key}.txt"
+    except InputError:  # an unusable cache folder is reported before a run (run.check_output_folders)
+        cached = None
+    if cached is not None and cached.is_file():
         return frozenset(cached.read_text().split())
     with tempfile.TemporaryDirectory(prefix="emato_classes_") as folder:
         for _ in range(50):  # emissionsMap writes <folder>/<model>/<class>.csv but creates no folder
@@ -58,7 +61,8 @@ def emission_classes() -> frozenset[str]:
         names = sorted(f"{path.parent.name}/{path.stem}" for path in Path(folder).glob("*/*.csv"))
     if not names:
         raise RuntimeError(f"emissionsMap --iterate listed no emission class: {done.stderr.strip()}")
-    write_text_atomic("\n".join(names) + "\n", cached)
+    if cached is not None:
+        write_text_atomic("\n".join(names) + "\n", cached)
     return frozenset(names)
 
 
@@ -115,7 +119,7 @@ class FuelSamples:
         """The rate at standstill on the level, not accelerating."""
         at_rest = (self.v_mps == 0) & (self.a_mps2 == 0) & (self.slope_rad == 0)
         if not at_rest.any():
-            raise InputError("the grid must contain v = 0, a = 0, slope = 0 (the idle point)", key="--grid")
+            raise InputError("the grid must contain v = 0, a = 0, slope = 0 (the idle point)", key="--v-grid/--a-grid/--slope-grid")
         return float(self.rate_mlps[at_rest][0])
 
 
