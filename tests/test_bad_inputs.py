@@ -11,7 +11,9 @@ No case starts a simulation.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -292,3 +294,26 @@ def test_a_paper_cycle_window_beyond_the_cycle_is_refused_by_validate(capsys: py
     assert exit_code(["validate", str(SCENARIOS / "acc_hwfet.yaml"), "--set", "window=[10, 800]"]) == EXIT_INPUT
     err = capsys.readouterr().err
     assert "window: cycle HWFET: " in err and "lies outside the cycle" in err
+
+
+@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed")
+def test_the_display_check_passes_once_an_x_server_answers(monkeypatch: pytest.MonkeyPatch) -> None:
+    from emato_sumo.cosim.session import check_display
+    from emato_sumo.errors import InputError
+
+    monkeypatch.setenv("DISPLAY", ":87")
+    with pytest.raises(InputError, match="no X server answers on DISPLAY=:87"):
+        check_display()
+    server = subprocess.Popen(["Xvfb", ":87", "-nolisten", "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                check_display()
+                break
+            except InputError:
+                assert time.monotonic() < deadline and server.poll() is None, "Xvfb did not start"
+                time.sleep(0.1)
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
