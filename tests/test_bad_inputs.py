@@ -101,7 +101,7 @@ CASES: dict[str, Case] = {
     "frenet start inf": Case("frenet.start_s_m", "[0, 10000] (got .inf)", FRENET + "frenet: {start_s_m: .inf}\n"),
     "frenet start lane 5": Case("frenet.start_lane", "whole number in [0, 2] (got 5)", FRENET + "frenet: {start_lane: 5}\n"),
     "frenet offset nan": Case("frenet.lateral_offsets_m[0]", "[-6, 6] (got .nan)", FRENET + "frenet: {lateral_offsets_m: [.nan]}\n"),
-    "traffic speed above the road's": Case("traffic.lanes[0].speed_kmh", "(0, 144]", FRENET + f"traffic: {{lanes: [{{lane: 0, speed_kmh: 149, first_s_m: 10, spacing_m: 70, count: 2}}]}}\n"),
+    "traffic speed above the road's": Case("traffic.lanes[0].speed_kmh", "(0, 144]", FRENET + "traffic: {lanes: [{lane: 0, speed_kmh: 149, first_s_m: 10, spacing_m: 70, count: 2}]}\n"),
     "traffic count 1e6": Case("traffic.lanes[0].count", "[0, 1000] (got 1000000)", FRENET + f"traffic: {{lanes: {lanes((0, 10, 10, 1000000))}}}\n"),
     "traffic seed": Case("traffic.seed", "[0, 2147483647]", FRENET + "traffic: {seed: -1}\n"),
     # -- accepted nonsense -----------------------------------------------------------------------------------------------
