@@ -10,11 +10,17 @@ folder (default: ``../shared/cycles`` beside the checkout, when it exists). Test
 """
 
 import os
+import signal
 from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("EMATO_COMPILE", "0")
+
+# Ctrl-C raises KeyboardInterrupt here, and in the subprocesses the tests start, even when the
+# suite itself was started with SIGINT ignored (a background job of a non-interactive shell):
+# the tests of interrupts send real SIGINTs.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 _SHARED_CYCLES = Path(__file__).resolve().parents[2] / "shared" / "cycles"
 if not os.environ.get("EMATO_CYCLES", "").strip() and (_SHARED_CYCLES / "CYC_HWFET.mat").is_file():
