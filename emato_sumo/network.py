@@ -48,12 +48,21 @@ _LANE_OFFSETS_M = {"single_lane": (0.0,), "three_lane": (-LANE_WIDTH_M, 0.0, LAN
 def road_geometry(kind: str, profile: road.SlopeProfile) -> RoadGeometry:
     """The geometry of road ``kind`` (``ROAD_KINDS``) with slope ``profile``."""
     if kind == "single_lane":
-        line = straight_line(float(profile.horizontal_m(min(SINGLE_LANE_LENGTH_M, profile.length_m))))
+        line = straight_line(float(profile.horizontal_m(road_length_m(kind, profile))))
     elif kind == "three_lane":
         line = paper_highway_line()
     else:
         raise ValueError(f"unknown road kind {kind!r}: allowed {', '.join(ROAD_KINDS)}")
     return RoadGeometry(kind, line, profile, _LANE_OFFSETS_M[kind], LANE_WIDTH_M)
+
+
+def road_length_m(kind: str, profile: road.SlopeProfile) -> float:
+    """Length [m] of road ``kind`` with slope ``profile`` along its reference line's surface:
+    ``road_geometry(kind, profile).length_m``, computed for the straight single-lane road
+    without building its geometry (whose splines need scipy, which validation does without)."""
+    if kind == "single_lane":
+        return min(SINGLE_LANE_LENGTH_M, profile.length_m)
+    return road_geometry(kind, profile).length_m
 
 
 def network_path(kind: str, profile_name: str, directory: Path = NETWORK_DIR) -> Path:

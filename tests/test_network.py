@@ -109,6 +109,15 @@ def test_single_lane_length(name):
     np.testing.assert_allclose(shape[:, 1], 0.0, atol=1e-4)  # straight along x
 
 
+@pytest.mark.parametrize("kind", network.ROAD_KINDS)
+def test_road_length_is_the_geometrys_without_building_it(kind):
+    for profile in (road.named("steep"), road.TabulatedProfile(name="short", length_m=9_000.0, s_table_m=np.array([0.0, 9_000.0]),
+                                                               theta_table_rad=np.array([0.0, 0.05]))):
+        expected = network.road_geometry(kind, profile).length_m
+        assert network.road_length_m(kind, profile) == pytest.approx(expected, rel=1e-9)
+    assert network.road_length_m("single_lane", road.named("flat")) == network.SINGLE_LANE_LENGTH_M
+
+
 @pytest.mark.parametrize("name", ["flat", "rolling", "steep"])
 def test_three_lanes_4m_apart(name):
     path = network.network_path("three_lane", name)

@@ -3,7 +3,9 @@
 From a SUMO emission class (``--emission-class``, sampled with ``emissionsMap``) or from
 an engine map (``--engine-map`` with the driveline, through the ECO gear policy); the
 road-load data (mass, frontal area, drag and rolling coefficients) turn accelerations into
-traction accelerations and become the file's ``physical`` section.
+traction accelerations and become the file's ``physical`` section. The fitting code (and
+pandas, which it reads tables with) is imported only when a fit runs, so that building the
+command line stays fast.
 """
 
 from __future__ import annotations
@@ -13,9 +15,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+
 from emato_sumo.config import parse
-from emato_sumo.energy import engine_map, polynomial, sumo_map
-from emato_sumo.energy.figure import plot_fit
 from emato_sumo.energy.vehicle_file import (
     FUEL_DENSITY_GPL,
     checked_vehicle_path,
@@ -61,25 +62,36 @@ def _points(*grids: tuple[float, float, float]) -> int:
     return math.prod(int((high - low) / step + 1e-9) + 1 for low, high, step in grids)
 
 
+DESCRIPTION = """\
+Fit the fuel polynomial f = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) a_t of a vehicle
+and write its vehicle file (YAML, usable as `vehicle: FILE.yaml` in a scenario).
+
+Source: a SUMO emission class (--emission-class, sampled with SUMO's emissionsMap) or an
+engine map (--engine-map with --gear-ratios, --final-drive and --wheel-radius-m, through the
+ECO gear policy). The road-load data (--mass-kg, --frontal-area-m2, --cd, --rolling-coeff)
+turn accelerations into traction accelerations a_t and become the file's `physical` section.
+"""
+
+
 def add_parser(commands) -> None:
     """Register the ``fit`` subcommand."""
     fit = commands.add_parser("fit", help="fit a vehicle's fuel polynomial (SUMO emission class or engine map)",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     source = fit.add_mutually_exclusive_group(required=True)
     source.add_argument("--emission-class", help="SUMO emission class, e.g. HBEFA4/PC_petrol_Euro-4")
     source.add_argument("--engine-map", type=Path, help="engine map CSV: speed_rpm, torque_nm and one fuel column")
-    fit.add_argument("--mass-kg", type=_finite, required=True)
-    fit.add_argument("--frontal-area-m2", type=_finite, required=True)
-    fit.add_argument("--cd", type=_finite, required=True, help="aerodynamic drag coefficient")
-    fit.add_argument("--rolling-coeff", type=_finite, required=True, help="rolling resistance coefficient")
-    fit.add_argument("-o", "--output", type=Path, required=True, help="vehicle YAML to write")
+    fit.add_argument("--mass-kg", type=_finite, required=True, metavar="KG", help="vehicle mass [kg]")
+    fit.add_argument("--frontal-area-m2", type=_finite, required=True, metavar="M2", help="frontal area [m^2]")
+    fit.add_argument("--cd", type=_finite, required=True, help="aerodynamic drag coefficient [-]")
+    fit.add_argument("--rolling-coeff", type=_finite, required=True, metavar="MU", help="rolling resistance coefficient [-]")
+    fit.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.yaml", help="vehicle YAML to write")
     fit.add_argument("--name", help="vehicle name (default: the output file's stem)")
     fit.add_argument("--fuel", choices=sorted(FUEL_DENSITY_GPL), help="fuel (default: from the emission class; diesel for engine maps)")
     fit.add_argument("--fuel-density-gpl", type=_finite, help="converts mass to volume (default: petrol 745, diesel 835)")
     fit.add_argument("--sumo-emission-class", help="the class SUMO scores the vehicle with (default: --emission-class)")
-    fit.add_argument("--length-m", type=_finite, default=4.5)
-    fit.add_argument("--width-m", type=_finite, default=1.8)
-    fit.add_argument("--jerk-max-mps3", type=_finite, default=5.0)
+    fit.add_argument("--length-m", type=_finite, default=4.5, metavar="M", help="body length in SUMO [m] (default 4.5)")
+    fit.add_argument("--width-m", type=_finite, default=1.8, metavar="M", help="body width in SUMO [m] (default 1.8)")
+    fit.add_argument("--jerk-max-mps3", type=_finite, default=5.0, metavar="J", help="jerk bound of the plans [m/s^3] (default 5)")
     fit.add_argument("--v-grid", type=_triple, help="speeds MIN,MAX,STEP [m/s] (emissionsMap: 0,36,1; engine map: 1,36,0.5)")
     fit.add_argument("--a-grid", type=_triple, help="accelerations MIN,MAX,STEP [m/s^2] (emissionsMap: -3,3,0.25; engine map: traction 0.05,3,0.05)")
     fit.add_argument("--slope-grid", type=_triple, help="slopes MIN,MAX,STEP [deg] (emissionsMap only)")
@@ -112,6 +124,8 @@ def _validated(model_type, **values):
 def _check_options(args: argparse.Namespace) -> None:
     """What can be checked before fitting: the output paths, the emission classes, the engine
     map's driveline options and the grid sizes."""
+    from emato_sumo.energy import sumo_map
+
     checked_vehicle_path(args.output)
     for option, path in (("-o", args.output), ("--plot", args.plot)):
         reason = unwritable_reason(Path(path).absolute().parent) if path is not None else ""
@@ -143,6 +157,9 @@ def _check_options(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Fit, write the vehicle file (and the figure), print the figures of merit."""
+    from emato_sumo.energy import engine_map, polynomial, sumo_map
+    from emato_sumo.energy.figure import plot_fit
+
     _check_options(args)
     physical = _validated(Physical, mass_kg=args.mass_kg, frontal_area_m2=args.frontal_area_m2, drag_coefficient=args.cd,
                           rolling_coefficient=args.rolling_coeff)

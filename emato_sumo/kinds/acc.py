@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import pandas as pd
 from pydantic import Field
 from typing_extensions import Annotated
 
@@ -24,7 +23,6 @@ from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_le
 from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
 from emato_sumo.planning.nlp import Variant
 from emato_sumo.planning.settings import AccSettings
-from emato_sumo.results import timeseries_frame
 from emato_sumo.vehicles import VehicleModel
 
 if TYPE_CHECKING:
@@ -142,6 +140,10 @@ def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """Every cycle of the scenario, one SUMO co-simulation each; the rows of all of them."""
+    import pandas as pd  # pandas (0.5 s of imports) only where a run needs it, not to validate
+
+    from emato_sumo.results import timeseries_frame
+
     frames, collisions, version = [], {}, ""
     for name in setup.scenario.cycle_names:
         leader = leader_profile(setup.scenario, name)

@@ -15,8 +15,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import pandas as pd
-
 from emato_sumo import network, road
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.cosim.session import VehicleType
@@ -25,6 +23,8 @@ from emato_sumo.planning.types import Horizon, SlopeLookup
 from emato_sumo.vehicles import VehicleModel
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from emato_sumo.scenario import Scenario
 
 DEFAULT_SEED = 42  # SUMO's random seed where the scenario sets none (no random draws without traffic models)
@@ -139,7 +139,7 @@ def road_length_m(scenario: Scenario, road_kind: str) -> float:
     reference lane, else the standard road of ``road_kind`` for the scenario's slope."""
     if scenario.network is not None:
         return network.lane_slope_profile(scenario.network, network.reference_lane_id(road_kind)).length_m
-    return network.road_geometry(road_kind, road.load(scenario.slope)).length_m
+    return network.road_length_m(road_kind, road.load(scenario.slope))
 
 
 def vehicle_type(model: VehicleModel, type_id: str) -> VehicleType:

@@ -27,7 +27,6 @@ from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_le
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
-from emato_sumo.results import timeseries_frame
 
 if TYPE_CHECKING:
     from emato_sumo.scenario import Scenario
@@ -123,6 +122,8 @@ def ego_starts(scenario: Scenario) -> dict[str, float]:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """Traffic and egos on the highway until every ego has driven ``stop.distance_m``."""
+    from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
+
     scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
     settings, traffic = scenario.frenet, scenario.traffic
     types, insertions = traffic_insertions(traffic)

@@ -19,7 +19,6 @@ from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
 from emato_sumo.planning.png import EmatoPng, SegmentedPlanner, cruise_plan, energy_quintic, segment_horizon
 from emato_sumo.planning.settings import PngSettings
-from emato_sumo.results import timeseries_frame
 
 if TYPE_CHECKING:
     from emato_sumo.scenario import Scenario
@@ -48,6 +47,8 @@ def _max_steps(scenario: Scenario) -> int:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """One ego from ``START_M`` until it has travelled ``stop.distance_m`` (or ``stop.time_s`` has passed)."""
+    from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
+
     scenario, model = setup.scenario, setup.vehicle
     distance = scenario.stop.distance_m
     steps = _max_steps(scenario) if scenario.stop.time_s is None else min(_max_steps(scenario), int(round(scenario.stop.time_s / scenario.dt_s)))
