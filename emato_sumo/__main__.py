@@ -22,6 +22,12 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
 SUBCOMMANDS = ("run", "validate", "networks", "fit", "report")
 
 
+def _add_verbose(parser: argparse.ArgumentParser, default: object = False) -> None:
+    """``-v``: on the main parser (default False) and on every subcommand (no default, so that a
+    ``-v`` before the subcommand is not reset by one that is absent after it)."""
+    parser.add_argument("-v", "--verbose", action="store_true", default=default, help="log progress details")
+
+
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", type=Path, help="scenario YAML file, or a study file listing scenario files")
     parser.add_argument(
@@ -44,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"emato_sumo {__version__}")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    _add_verbose(parser)
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     run = commands.add_parser("run", help="run a scenario (the default command)", description="Run a scenario and write its results.")
@@ -56,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--executor", choices=("local", "dask"), default="local",
                      help="local processes (default) or a Dask cluster (one task per run; results are written here)")
     run.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="the Dask scheduler's address (with --executor dask)")
+    run.add_argument("--wide", action="store_true", help="print every summary column (default: the essential ones, 100 characters wide)")
 
     validate = commands.add_parser(
         "validate",
@@ -86,6 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--out", type=Path, help="where to write the report (default: RESULTS_DIR/report)")
     report.add_argument("--select", action="append", default=[], metavar="COLUMN=VALUE",
                         help="choose the runs of the time-series figures (repeatable), e.g. --select vehicle=truck --select cycle=HWFET")
+    for subparser in (run, validate, build, commands.choices["fit"], report):
+        _add_verbose(subparser, default=argparse.SUPPRESS)
     return parser
 
 
@@ -101,7 +110,9 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from emato_sumo.progress import SweepProgress, print_summary
+    from emato_sumo.api import results_dir
+    from emato_sumo.console import print_results
+    from emato_sumo.progress import SweepProgress
     from emato_sumo.sweep import load_study, run_sweep
 
     files = load_study(args.scenario, args.overrides)
@@ -114,7 +125,7 @@ def _run(args: argparse.Namespace) -> int:
     for loaded in files:
         rows = result.summary[result.summary["scenario"] == loaded.base.name] if len(result.summary) else result.summary
         if len(rows):
-            print_summary(rows.reset_index(drop=True), loaded, args.out)
+            print_results(rows.reset_index(drop=True), loaded, results_dir(loaded, args.out), wide=args.wide)
     for failure in result.failures:
         where = "input error" if failure.input_error else f"traceback in {failure.error_file}"
         print(f"failed: {failure.scenario_name}/{failure.run_id}: {failure.message} ({where})", file=sys.stderr)

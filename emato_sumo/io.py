@@ -66,6 +66,14 @@ def write_csv_atomic(frame: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
     return Path(path)
 
 
+def copy_atomic(source: str | os.PathLike[str], path: str | os.PathLike[str]) -> Path:
+    """Copy ``source`` to ``path`` atomically (a copy, not a link: editing one never changes
+    the other); returns the path."""
+    with atomic_path(path) as partial:
+        shutil.copyfile(source, partial)
+    return Path(path)
+
+
 def remove_partials(folder: str | os.PathLike[str]) -> list[Path]:
     """Remove the temporary files interrupted atomic writes left anywhere below ``folder``;
     returns what was removed."""

@@ -1,39 +1,96 @@
-"""What the command line shows while and after running: progress bars and summary tables."""
+"""What the console shows while a sweep runs: a bar over its runs, a line per finished run and
+a bar over the steps of a run executed in this process.
+
+On a terminal a run's step bar has its total and an ETA whenever its length is known in advance
+(the kind's ``expected_steps``: exact for car following, nominal for a distance to drive);
+when stderr is not a terminal (a log file, a batch job) the run prints one line per 10 % of its
+steps instead, and one when it ends.
+"""
 
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Sequence
-from pathlib import Path
+from typing import TextIO
 
 import pandas as pd
 from tqdm import tqdm
 
 from emato_sumo.run import expected_steps
-from emato_sumo.scenario import Run, ScenarioFile
 from emato_sumo.sweep import PlannedRun, RunFailure, SweepListener
 
-TABLE_COLUMNS = {
-    "algorithm": "algorithm", "vehicle_id": "ego", "distance_m": "distance m", "duration_s": "time s", "fuel_ml": "fuel mL",
-    "mpg": "mpg", "avg_speed_mps": "speed m/s", "rms_jerk": "RMS jerk", "mean_abs_jerk": "|jerk|", "min_gap_m": "min gap m",
-    "lane_changes": "lane changes", "closest_approach_m": "closest m", "overlap_steps": "overlaps",
-    "collisions": "collisions", "n_solves": "solves", "n_fallbacks": "fallbacks", "solve_ms_median": "solve ms med",
-    "solve_ms_p95": "solve ms p95", "plan_ms_median": "cand ms med", "sumo_fuel_ml": "SUMO mL", "sumo_mpg": "SUMO mpg", "wall_s": "wall s",
-}
+LOG_EVERY = 0.1  # share of a run's steps between two lines when stderr is not a terminal
+LOG_EVERY_STEPS_UNKNOWN = 1000  # steps between two lines when the run's length is unknown
 
 
-class _StepBar:
-    """A tqdm bar over simulated time, advanced once per step."""
+def _duration(seconds: float) -> str:
+    """``seconds`` as ``1:02:03``, ``2:03`` or ``3 s``."""
+    seconds = int(round(seconds))
+    hours, rest = divmod(seconds, 3600)
+    minutes, secs = divmod(rest, 60)
+    if hours:
+        return f"{hours}:{minutes:02d}:{secs:02d}"
+    return f"{minutes}:{secs:02d}" if minutes else f"{secs} s"
 
-    def __init__(self, run: Run, position: int):
-        self._bar = tqdm(total=expected_steps(run), desc=run.run_id, unit="step", file=sys.stderr, leave=False, disable=None,
-                         dynamic_ncols=True, position=position)
 
-    def __call__(self, k: int) -> None:
-        self._bar.update(1)
+class _LogLines:
+    """Progress as text lines, for a stderr that is not a terminal: one per ``LOG_EVERY`` of
+    ``total`` steps (every ``LOG_EVERY_STEPS_UNKNOWN`` without a total) and one at the end."""
+
+    def __init__(self, description: str, total: int | None, stream: TextIO):
+        self._description, self._total, self._stream = description, total, stream
+        self._started = time.perf_counter()
+        self._steps = 0
+        self._next = self._interval()
+
+    def _interval(self) -> int:
+        return max(1, round(LOG_EVERY * self._total)) if self._total else LOG_EVERY_STEPS_UNKNOWN
+
+    def _print(self, text: str) -> None:
+        print(f"{self._description}: {text}", file=self._stream, flush=True)
+
+    def update(self) -> None:
+        """Count one step; print a line when the next tenth (or thousand) is reached."""
+        self._steps += 1
+        if self._steps < self._next:
+            return
+        self._next += self._interval()
+        elapsed = time.perf_counter() - self._started
+        if self._total:
+            left = elapsed * max(self._total - self._steps, 0) / self._steps
+            self._print(f"{100 * self._steps / self._total:3.0f} % ({self._steps}/{self._total} steps, "
+                        f"{_duration(elapsed)}, about {_duration(left)} left)")
+        else:
+            self._print(f"{self._steps} steps, {_duration(elapsed)}")
 
     def close(self) -> None:
-        self._bar.close()
+        """Print the run's step count and wall time."""
+        self._print(f"done, {self._steps} steps in {_duration(time.perf_counter() - self._started)}")
+
+
+class StepProgress:
+    """The progress of one run over its steps (called once per step, closed at the end): a tqdm
+    bar on a terminal (at line ``position``), :class:`_LogLines` otherwise. Both start at the
+    first step, so that the time spent building the planners (and compiling their NLPs) does
+    not count in the ETA."""
+
+    def __init__(self, description: str, total: int | None, stream: TextIO | None = None, position: int = 0):
+        self._description, self._total, self._position = description, total, position
+        self._stream = stream or sys.stderr
+        self._bar: tqdm | _LogLines | None = None
+
+    def __call__(self, k: int) -> None:
+        if self._bar is None:
+            self._bar = (tqdm(total=self._total, desc=self._description, unit="step", file=self._stream, leave=False,
+                              dynamic_ncols=True, position=self._position)
+                         if self._stream.isatty() else _LogLines(self._description, self._total, self._stream))
+        self._bar.update()
+
+    def close(self) -> None:
+        """End the bar (or print the last line)."""
+        if self._bar is not None:
+            self._bar.close()
 
 
 def result_line(summary: pd.DataFrame) -> str:
@@ -46,7 +103,7 @@ def result_line(summary: pd.DataFrame) -> str:
 
 class SweepProgress(SweepListener):
     """The command line's view of a sweep: a bar over runs (done / total, ETA), one line per
-    finished run, a bar over steps for a run executed in this process."""
+    finished run, a step progress (:class:`StepProgress`) for a run executed in this process."""
 
     def __init__(self) -> None:
         self._bar: tqdm | None = None
@@ -61,8 +118,8 @@ class SweepProgress(SweepListener):
             tqdm.write(f"running {self._total} run(s) in {workers}", file=sys.stderr)
             self._bar = tqdm(total=self._total, desc="runs", unit="run", file=sys.stderr, disable=None, dynamic_ncols=True)
 
-    def run_progress(self, item: PlannedRun) -> _StepBar:
-        return _StepBar(item.run, position=0 if self._bar is None else 1)
+    def run_progress(self, item: PlannedRun) -> StepProgress:
+        return StepProgress(item.run.run_id, expected_steps(item.run), position=0 if self._bar is None else 1)
 
     def finished(self, item: PlannedRun, summary: pd.DataFrame | None, failure: RunFailure | None) -> None:
         self._done += 1
@@ -79,14 +136,3 @@ class SweepProgress(SweepListener):
     def close(self) -> None:
         if self._bar is not None:
             self._bar.close()
-
-
-def print_summary(summary: pd.DataFrame, loaded: ScenarioFile, out_root: Path | None) -> None:
-    """Print the per-ego summary table and where the results are."""
-    extra = [k for k in loaded.base.sweep if k in summary.columns and k != "algorithm"]
-    columns = extra + [c for c in TABLE_COLUMNS if c in summary.columns]
-    table = summary[columns].rename(columns=TABLE_COLUMNS)
-    with pd.option_context("display.max_columns", None, "display.width", 200, "display.float_format", "{:.4g}".format):
-        print(table.to_string(index=False))
-    root = Path(out_root or loaded.base.output.dir) / loaded.base.name
-    print(f"results: {root}/")

@@ -1,7 +1,8 @@
 """Running scenarios: one run = its kind's SUMO co-simulation(s), then the run's folder.
 
 ``results/<scenario>/<run_id>/`` receives ``scenario.yaml`` (the fully resolved scenario
-plus SUMO version, emission class, network and seed), ``timeseries.csv`` and ``summary.csv``;
+plus SUMO version, emission class, network and seed), ``network.net.xml`` (the network the
+run used), ``timeseries.csv``, ``summary.csv`` and SUMO's own outputs (``output.sumo``);
 a sweep (:mod:`emato_sumo.sweep`) also writes ``results/<scenario>/summary.csv`` with every run's rows.
 """
 
@@ -13,14 +14,17 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
+from emato_sumo.announcements import announcements
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.errors import InputError
-from emato_sumo.io import cache_dir, unwritable_reason, write_csv_atomic, write_text_atomic
+from emato_sumo.io import cache_dir, copy_atomic, unwritable_reason, write_csv_atomic, write_text_atomic
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
 from emato_sumo.results import SUMMARY_COLUMNS, ego_summary
 from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run, ScenarioFile
+
+NETWORK_FILE = "network.net.xml"  # the run folder's copy of the SUMO network the run used
 
 
 def expected_steps(run: Run) -> int | None:
@@ -34,8 +38,10 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     started = time.perf_counter()
     kind = KINDS[scenario.kind]
     model = scenario.vehicle_model
-    setup = RunSetup(scenario, model, road_context(scenario, kind.road), gui)
-    result = kind.simulate(setup, progress)
+    run_dir = out_root / scenario_name / run.run_id
+    setup = RunSetup(scenario, model, road_context(scenario, kind.road), gui, run_dir)
+    with announcements():  # e.g. compiling the NLP: shown without -v
+        result = kind.simulate(setup, progress)
     timeseries = result.timeseries.assign(run_id=run.run_id)
     wall = time.perf_counter() - started
     rows = []
@@ -50,11 +56,11 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
     for key, value in run.sweep_values.items():
         summary[key] = value if not isinstance(value, (dict, list)) else yaml.safe_dump(value, default_flow_style=True).strip()
-    run_dir = out_root / scenario_name / run.run_id
     resolved = scenario.resolved() | {"run": {"run_id": run.run_id, "sweep_values": run.sweep_values, "sumo_version": result.sumo_version,
                                               "emission_class": model.sumo.emission_class, "network": str(setup.road.network),
                                               "seed": setup.seed, "scenario_hash": scenario_hash(scenario)}}
     write_text_atomic(yaml.safe_dump(resolved, sort_keys=False), run_dir / "scenario.yaml")
+    copy_atomic(setup.road.network, run_dir / NETWORK_FILE)
     if scenario.output.timeseries:
         write_csv_atomic(timeseries, run_dir / "timeseries.csv")
     write_csv_atomic(summary, run_dir / "summary.csv")

@@ -22,6 +22,7 @@ from __future__ import annotations
 import itertools
 import math
 import re
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal, Optional
@@ -35,6 +36,7 @@ from emato_sumo import cycles, network, road, vehicles
 from emato_sumo.energy import sumo_map
 from emato_sumo.config import NO_DEFAULT, KeyedValueError, SchemaNode, StrictModel, json_schema, key_path, load_yaml_text
 from emato_sumo.config import nested_validation_error, read_yaml, validation_error
+from emato_sumo.cosim.session import SUMO_OUTPUTS
 from emato_sumo.errors import InputError
 from emato_sumo.kinds import KINDS
 from emato_sumo.planning.settings import SETTINGS_CONFIG
@@ -90,11 +92,15 @@ class Stop(StrictModel):
 
 
 class Output(StrictModel):
-    """Where results go: ``<dir>/<scenario name>/<run id>/``."""
+    """Where results go: ``<dir>/<scenario name>/<run id>/``, and what is written there."""
 
-    dir: str = Field(default="results", description="results folder")
+    dir: str = Field(default="results", description="results folder; a relative one is relative to the current folder "
+                     "(not to the scenario file), like --out")
     timeseries: bool = Field(default=True, description="write timeseries.csv")
     traffic: bool = Field(default=False, description="highway: also record every traffic vehicle's rows in the timeseries")
+    sumo: tuple[Literal[tuple(SUMO_OUTPUTS)], ...] = Field(  # type: ignore[valid-type]
+        default=(), description=f"SUMO's own output files to write into the run folder, any of {', '.join(SUMO_OUTPUTS)} "
+        "(--fcd-output, --emission-output, --collision-output): <name>.xml, one per cycle (<name>_<cycle>.xml) in car following")
 
 
 class ScenarioBase(StrictModel):
@@ -475,31 +481,47 @@ def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...
     return base, tuple(runs)
 
 
-def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> ScenarioFile:
-    """Read, override (``key.path=value`` strings), validate and expand a scenario file."""
+def load(path: str | Path, overrides: list[str] | tuple[str, ...] | Mapping[str, Any] = (), overrides_source: str = "--set") -> ScenarioFile:
+    """Read, override (``key.path=value`` strings, or a mapping of dotted keys to values),
+    validate and expand a scenario file."""
     path = Path(path)
     data = read_yaml(path, what="scenario file")
     data.setdefault("name", path.stem)
+    return load_mapping(data, overrides, path, overrides_source)
+
+
+def load_mapping(data: Mapping[str, Any], overrides: Mapping[str, Any] | Sequence[str] = (), source: str | Path = "<scenario mapping>",
+                 overrides_source: str = "--set") -> ScenarioFile:
+    """Override, validate and expand a scenario given as a mapping (the content of a scenario
+    file). ``overrides``: ``key.path=value`` strings (the value parsed as YAML) or a mapping of
+    dotted keys to values, applied in order. Relative file paths resolve against the folder of
+    ``source`` (the current folder for the default, which names no file); errors name
+    ``source``, and the override (``overrides_source``: ``--set`` or ``overrides``) that gave the
+    bad key. Without a ``name`` the scenario is called ``scenario``."""
+    data = {"name": "scenario", **data}
+    if isinstance(overrides, Mapping):
+        pairs = [(key, value, f"{key}={value}") for key, value in overrides.items()]
+    else:
+        pairs = [(*parse_override(text), text) for text in overrides]
     given = []
-    for text in overrides:
-        key, value = parse_override(text)
-        data = set_path(data, key, value, source="--set")
+    for key, value, text in pairs:
+        data = set_path(data, key, value, source=overrides_source)
         given.append((key, text))
     try:
-        base, runs = expand(data, path)
+        base, runs = expand(data, Path(source))
     except InputError as exc:
-        raise _blame_override(exc, path, given) from None
-    return ScenarioFile(path=path, base=base, runs=runs)
+        raise _blame_override(exc, Path(source), given, overrides_source) from None
+    return ScenarioFile(path=Path(source), base=base, runs=runs)
 
 
-def _blame_override(error: InputError, path: Path, overrides: list[tuple[str, str]]) -> InputError:
-    """``error`` attributed to the ``--set`` that gave the bad key, if one did."""
+def _blame_override(error: InputError, path: Path, overrides: list[tuple[str, str]], overrides_source: str = "--set") -> InputError:
+    """``error`` attributed to the override (``--set``) that gave the bad key, if one did."""
     if error.source != str(path) or not error.key:
         return error
     for key, text in reversed(overrides):
         for given in (key, key.removeprefix("sweep.")):
             if any(a == b or a.startswith(b + ".") or a.startswith(b + "[") for a, b in ((error.key, given), (given, error.key))):
-                return InputError(error.reason, source=f"{path} (--set {text})", key=error.key)
+                return InputError(error.reason, source=f"{path} ({overrides_source} {text})", key=error.key)
     return error
 
 

@@ -9,7 +9,8 @@ the output contract's rows in :func:`emato_sumo.results.timeseries_frame`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from emato_sumo.cosim.controllers import Controller, StepInfo
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.cosim.world import World
 from emato_sumo.geometry import RoadGeometry
+from emato_sumo.io import atomic_path
 
 Progress = Callable[[int], None]
 
@@ -30,7 +32,8 @@ class Simulation:
     ``edges`` is the route every vehicle takes; ``steps`` the most steps to run; ``stop(world,
     k)`` ends the run earlier; ``prepare(session)`` runs once after the insertion (watch
     neighbours, command traffic); ``road``: the multi-lane road geometry, when positions are
-    Frenet coordinates (see :class:`~emato_sumo.cosim.world.World`).
+    Frenet coordinates (see :class:`~emato_sumo.cosim.world.World`); ``sumo_outputs``: SUMO's
+    own output files to write (a name of :data:`~emato_sumo.cosim.session.SUMO_OUTPUTS` -> path).
     """
 
     network: Path
@@ -45,6 +48,7 @@ class Simulation:
     stop: Callable[[World, int], bool] | None = None
     prepare: Callable[[SumoSession], None] | None = None
     road: RoadGeometry | None = None
+    sumo_outputs: Mapping[str, Path] = field(default_factory=dict)
 
 
 @dataclass
@@ -70,9 +74,17 @@ class SimulationResult:
 
 
 def co_simulate(simulation: Simulation, progress: Progress | None = None) -> SimulationResult:
-    """Start SUMO with ``simulation``'s vehicles, run the loop, close SUMO."""
+    """Start SUMO with ``simulation``'s vehicles, run the loop, close SUMO. SUMO's own output
+    files are written under temporary names and renamed once SUMO has closed them (removed
+    when the run fails)."""
+    with ExitStack() as files:
+        outputs = {name: files.enter_context(atomic_path(path)) for name, path in simulation.sumo_outputs.items()}
+        return _run_session(simulation, outputs, progress)
+
+
+def _run_session(simulation: Simulation, outputs: Mapping[str, Path], progress: Progress | None) -> SimulationResult:
     with SumoSession(simulation.network, simulation.edges, simulation.vehicle_types, simulation.insertions, simulation.dt_s,
-                     simulation.gui, seed=simulation.seed) as session:
+                     simulation.gui, seed=simulation.seed, outputs=outputs) as session:
         for controller in simulation.controllers:
             if controller.takes_control:
                 session.take_control(controller.vehicle_id)

@@ -14,6 +14,7 @@ import math
 import os
 import re
 import socket
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -27,6 +28,8 @@ log = logging.getLogger(__name__)
 
 SPEED_MODE_EXTERNAL = 0  # bypass every SUMO speed check: the planner owns the speed
 LANE_CHANGE_MODE_NONE = 0
+SUMO_OUTPUTS = {"fcd": "--fcd-output", "emission": "--emission-output", "collision": "--collision-output"}
+"""SUMO's own output files a run can ask for (``output.sumo``), by name: the option that writes it."""
 
 
 class VehicleReading(NamedTuple):
@@ -152,7 +155,9 @@ class SumoSession:
         dt_s: float,
         gui: bool = False,
         seed: int = 42,
+        outputs: Mapping[str, Path] | None = None,
     ):
+        """``outputs`` maps names of :data:`SUMO_OUTPUTS` to the files SUMO writes them to."""
         import sumolib
 
         self.dt_s = dt_s
@@ -177,6 +182,8 @@ class SumoSession:
             "--no-warnings", "true",
             "--duration-log.disable", "true",
         ]
+        for name, path in (outputs or {}).items():
+            command += [SUMO_OUTPUTS[name], str(path)]
         log.info("starting %s (%d vehicles to insert)", " ".join(command), len(insertions))
         self._sumo.start(command)
         self._sumo.simulationStep()  # inserts the vehicles (they move from the next step on)

@@ -113,12 +113,17 @@ def sumo_driven_type(model: VehicleModel, settings: AccSettings, car_following: 
                        tau_s=settings.time_headway_s, min_gap_m=max(settings.d_min_m - model.sumo.length_m, 0.0))
 
 
+def _steps(scenario: Scenario, leader: cycles.LeaderProfile) -> int:
+    """Steps of the run behind ``leader``: its whole window, or up to ``stop.time_s``."""
+    return leader.n_steps if scenario.stop.time_s is None else min(leader.n_steps, int(round(scenario.stop.time_s / scenario.dt_s)))
+
+
 def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
     scenario, model = setup.scenario, setup.vehicle
     settings = scenario.acc
     algorithm = ALGORITHMS[scenario.algorithm]
     gap = initial_gap_m(scenario, leader)
-    steps = leader.n_steps if scenario.stop.time_s is None else min(leader.n_steps, int(round(scenario.stop.time_s / scenario.dt_s)))
+    steps = _steps(scenario, leader)
     offset = _start_offset_m(scenario, model, leader, gap)
     start_speed = float(leader.v_mps[0])
     ego_type = vehicle_type(model, "ego") if algorithm.planner else sumo_driven_type(model, settings, algorithm.car_following)
@@ -135,7 +140,7 @@ def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
                                           setup.road.slope, ahead, initial_accel=float(leader.a_mps2[0])))
         ahead = ego_id
     return Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "leader"), ego_type), tuple(insertions),
-                      tuple(controllers), steps, scenario.dt_s, setup.seed, setup.gui)
+                      tuple(controllers), steps, scenario.dt_s, setup.seed, setup.gui, sumo_outputs=setup.sumo_outputs(leader.name))
 
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
@@ -200,14 +205,9 @@ def check(scenario: Scenario) -> None:
                              f"{model.limits.v_mps[1]:g} m/s", key="window")
 
 
-def expected_steps(scenario: Scenario) -> int | None:
-    """Steps over all cycles, when every window is known without loading the cycles."""
-    if scenario.window != "paper" or not all(n.upper() in cycles.PAPER_WINDOWS_S for n in scenario.cycle_names):
-        return None
-    per_cycle = [int(round((te - ts) / scenario.dt_s)) for ts, te in (cycles.PAPER_WINDOWS_S[n.upper()] for n in scenario.cycle_names)]
-    if scenario.stop.time_s is not None:
-        per_cycle = [min(k, int(round(scenario.stop.time_s / scenario.dt_s))) for k in per_cycle]
-    return sum(per_cycle)
+def expected_steps(scenario: Scenario) -> int:
+    """Steps over all cycles (each cycle's window, or up to ``stop.time_s``)."""
+    return sum(_steps(scenario, leader_profile(scenario, name)) for name in scenario.cycle_names)
 
 
 KIND = Kind(

@@ -45,12 +45,22 @@ class RoadContext:
 @dataclass(frozen=True)
 class RunSetup:
     """What a kind's planners and simulation are built from: the scenario, its vehicle and
-    road, and whether SUMO shows its GUI."""
+    road, whether SUMO shows its GUI and the run's folder (for SUMO's own output files)."""
 
     scenario: Scenario
     vehicle: VehicleModel
     road: RoadContext
     gui: bool = False
+    run_dir: Path | None = None
+
+    def sumo_outputs(self, part: str = "") -> dict[str, Path]:
+        """SUMO's output files the scenario asks for (``output.sumo``) of the simulation ``part``
+        of the run (a cycle's name; "" when the run is one simulation): name -> ``<run
+        folder>/<name>.xml`` or ``<name>_<part>.xml``. Empty without a run folder."""
+        if self.run_dir is None:
+            return {}
+        suffix = f"_{part}" if part else ""
+        return {name: self.run_dir / f"{name}{suffix}.xml" for name in self.scenario.output.sumo}
 
     @property
     def horizon(self) -> Horizon:

@@ -153,7 +153,8 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
             session.watch_neighbours(ego_id, settings.look_ahead_m, settings.look_behind_m)
 
     simulation = Simulation(setup.road.network, (network.EDGE_ID,), tuple(types), tuple(insertions), tuple(controllers), steps,
-                            scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry)
+                            scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry,
+                            sumo_outputs=setup.sumo_outputs())
     result = co_simulate(simulation, progress)
     frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
     return KindResult(frame, result.collisions, result.sumo_version)
@@ -215,10 +216,11 @@ def check(scenario: Scenario) -> None:
 
 
 def expected_steps(scenario: Scenario) -> int:
-    """Steps to drive the distance at the desired speed, or the time limit."""
-    if scenario.stop.time_s is not None:
-        return int(round(scenario.stop.time_s / scenario.dt_s))
-    return int(np.ceil(scenario.stop.distance_m / scenario.frenet.v_desired_mps / scenario.dt_s))
+    """Steps to drive the distance at the desired speed, or up to the time limit if that comes first."""
+    steps = [int(round(scenario.stop.time_s / scenario.dt_s))] if scenario.stop.time_s is not None else []
+    if scenario.stop.distance_m is not None:
+        steps.append(int(np.ceil(scenario.stop.distance_m / scenario.frenet.v_desired_mps / scenario.dt_s)))
+    return min(steps)
 
 
 KIND = Kind(

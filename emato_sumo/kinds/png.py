@@ -57,7 +57,8 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     simulation = Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "ego"),),
                             (Insertion("ego", "ego", START_M, scenario.png.v_desired_mps),), (ego,), steps,
                             scenario.dt_s, setup.seed, setup.gui,
-                            stop=lambda world, k: world.position["ego"] - START_M >= distance - 1e-6)
+                            stop=lambda world, k: world.position["ego"] - START_M >= distance - 1e-6,
+                            sumo_outputs=setup.sumo_outputs())
     result = co_simulate(simulation, progress)
     frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
     return KindResult(frame, result.collisions, result.sumo_version)

@@ -155,4 +155,4 @@ def test_a_sweep_writes_every_run_and_the_combined_summary(tmp_path) -> None:
     assert list(combined["run_id"]) == ["algorithm-CC", "algorithm-Quintic-E"]
     assert list(combined["algorithm"]) == ["CC", "Quintic-E"]
     for run_id in combined["run_id"]:
-        assert {p.name for p in (root / run_id).iterdir()} == {"scenario.yaml", "timeseries.csv", "summary.csv"}
+        assert {p.name for p in (root / run_id).iterdir()} == {"scenario.yaml", "network.net.xml", "timeseries.csv", "summary.csv"}

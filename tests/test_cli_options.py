@@ -1,0 +1,29 @@
+"""Command-line options that work the same everywhere: -v before or after the subcommand, fit --help."""
+
+from __future__ import annotations
+
+import pytest
+
+from emato_sumo.__main__ import build_parser, main
+
+
+@pytest.mark.parametrize("argv", [
+    ["-v", "validate", "s.yaml"], ["validate", "-v", "s.yaml"], ["validate", "s.yaml", "-v"], ["run", "s.yaml", "--set", "a=1", "--verbose"],
+    ["networks", "build", "-v"], ["-v", "networks", "build"],
+])
+def test_verbose_anywhere(argv: list[str]) -> None:
+    assert build_parser().parse_args(argv).verbose is True
+
+
+@pytest.mark.parametrize("argv", [["validate", "s.yaml"], ["run", "s.yaml"], ["networks", "build"]])
+def test_not_verbose_by_default(argv: list[str]) -> None:
+    assert build_parser().parse_args(argv).verbose is False
+
+
+def test_fit_help_is_plain_text(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(["fit", "--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert "``" not in out and ":func:" not in out
+    assert "Fit the fuel polynomial" in out and "vehicle mass [kg]" in out and "-v, --verbose" in out
