@@ -12,7 +12,8 @@ Named profiles (decision 4): ``flat``; ``rolling`` = 0.05 sin(2 pi s/1870) + 0.0
 s/1136) (what the paper's experiments used); ``steep`` = 0.05 sin(2 pi s/2380) + 0.02
 sin(2 pi s/1860) + 0.01 sin(2 pi s/1430) + 0.02; ``rolling_fig`` = 0.04 sin(2 pi s/2870) +
 0.02 sin(2 pi s/2136) (the profile the paper's figure plots). A profile can also come from a
-CSV file with a ``distance_m`` column and either ``elevation_m`` or ``slope_rad``.
+CSV file with a ``distance_m`` column and one of ``elevation_m``, ``slope_rad`` or
+``grade_pct`` (percent grade, 100 tan(theta)).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ PROFILE_NAMES = ("flat", "rolling", "steep", "rolling_fig")
 START_ELEVATION_M = 100.0
 MAX_GRADE = 0.30  # |tan(theta)| allowed in user profiles (30 %)
 MAX_PROFILE_LENGTH_M = 100_000.0  # user profiles (the longest road is 25 km)
+SLOPE_COLUMNS = ("elevation_m", "slope_rad", "grade_pct")  # a profile CSV has exactly one of them, beside distance_m
 INTEGRATION_STEP_M = 0.25  # grid of the elevation / horizontal-progress integrals
 
 # (amplitude rad, wavelength m) terms and offset rad of the named profiles.
@@ -173,10 +175,12 @@ def read_csv(path: str | Path) -> TabulatedProfile:
     """Read a slope profile from a CSV file.
 
     Columns: ``distance_m`` (distance along the road, strictly increasing; taken relative
-    to the first row) and either ``slope_rad`` or ``elevation_m``. With elevations the slope
-    of each segment is ``asin(dz/ds)``, assigned to the segment midpoint; with slopes they are
-    used as given. Grades beyond +-30 % (|tan(theta)| > 0.3) are rejected. The elevation of
-    the profile starts at the first ``elevation_m`` value, else at 100 m.
+    to the first row) and one of ``slope_rad``, ``grade_pct`` (percent grade: rise over
+    horizontal run x 100, so ``theta = atan(grade_pct / 100)``) or ``elevation_m``. With
+    elevations the slope of each segment is ``asin(dz/ds)``, assigned to the segment midpoint;
+    slopes and grades apply at their rows. Grades beyond +-30 % (|tan(theta)| > 0.3) are
+    rejected. The elevation of the profile starts at the first ``elevation_m`` value, else at
+    100 m.
     """
     path = Path(path)
     if not path.is_file():
@@ -189,9 +193,9 @@ def read_csv(path: str | Path) -> TabulatedProfile:
             rows = list(reader)
     except (UnicodeDecodeError, csv.Error) as exc:
         raise InputError(f"cannot read as a CSV text file: {exc}", source=path) from None
-    if "distance_m" not in header or ("slope_rad" in header) == ("elevation_m" in header):
+    if "distance_m" not in header or sum(column in header for column in SLOPE_COLUMNS) != 1:
         raise InputError(
-            f"needs a 'distance_m' column and exactly one of 'slope_rad' or 'elevation_m'; found columns {header}",
+            f"needs a 'distance_m' column and exactly one of {', '.join(repr(c) for c in SLOPE_COLUMNS)}; found columns {header}",
             source=path,
         )
     if len(rows) < 2:
@@ -204,9 +208,11 @@ def read_csv(path: str | Path) -> TabulatedProfile:
     s = distance - distance[0]
     if s[-1] > MAX_PROFILE_LENGTH_M:
         raise InputError(f"the profile spans {s[-1]:g} m; a profile may span at most {MAX_PROFILE_LENGTH_M:g} m", source=path, key="distance_m")
-    if "slope_rad" in header:
-        theta = _column(rows, "slope_rad", path)
-        _check_grade(s, theta, distance[0], path, "slope_rad")
+    if "slope_rad" in header or "grade_pct" in header:
+        column = "slope_rad" if "slope_rad" in header else "grade_pct"
+        values = _column(rows, column, path)
+        theta = values if column == "slope_rad" else np.arctan(values / 100.0)
+        _check_grade(s, theta, distance[0], path, column)
         s_table, start = s, START_ELEVATION_M
     else:
         elevation = _column(rows, "elevation_m", path)

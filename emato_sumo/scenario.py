@@ -27,6 +27,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal, Optional
 
+from typing_extensions import Annotated
+
 import yaml
 from pydantic import Field, TypeAdapter, ValidationError, create_model, field_validator, model_validator
 from pydantic import with_config
@@ -60,7 +62,7 @@ SHORTHANDS = {"weights": "preset", "solver": "method"}  # blocks that a single n
 class Weights(ObjectiveWeights):
     """The ``weights:`` block: the objective weights and the preset they came from."""
 
-    preset: Optional[str] = None
+    preset: Annotated[Optional[str], Field(description="the preset the weights start from (null: all zero)")] = None
 
 
 def resolve_weights(value: Any, vehicle_name: str, default_preset: str) -> dict[str, Any]:
@@ -108,7 +110,7 @@ class ScenarioBase(StrictModel):
 
     name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$", max_length=100,
                       description="the results folder's name (default: the file name): letters, digits, '_', '.', '-'")
-    kind: Literal[tuple(KINDS)]  # type: ignore[valid-type]
+    kind: Literal[tuple(KINDS)] = Field(description="what the scenario simulates (one section per kind below)")  # type: ignore[valid-type]
     vehicle: str = Field(description="sedan | truck | path of a vehicle YAML file")
     slope: str = Field(description=f"{' | '.join(road.PROFILE_NAMES)} | path of a profile CSV")
     algorithm: str = Field(description="one of the kind's algorithms")
@@ -122,8 +124,8 @@ class ScenarioBase(StrictModel):
     solver: SolverSettings = Field(default_factory=SolverSettings, description="the EMATO NLP solver: sqp | ipopt | a mapping of settings")
     weights: Weights = Field(description="a preset name or a mapping {preset, w_v, w_a, w_b, w_j, w_f}")
     network: Optional[str] = Field(default=None, description="a SUMO network with elevation; default: the standard one")
-    stop: Stop = Stop()
-    output: Output = Output()
+    stop: Stop = Field(default=Stop(), description="when a run ends (the kind's default when the block is absent or empty)")
+    output: Output = Field(default=Output(), description="where the results go and which files are written")
     sweep: dict[str, tuple[Any, ...]] = Field(default_factory=dict, description="dotted scenario keys -> lists of values")
 
     @field_validator("solver", mode="before")

@@ -79,12 +79,12 @@ class Resistance(StrictModel):
 class Physical(StrictModel):
     """Physical vehicle data from which the resistance coefficients follow (paper Eq. k)."""
 
-    mass_kg: float = Field(gt=0, le=100_000, description="vehicle mass [kg]")
-    frontal_area_m2: float = Field(gt=0, le=20, description="frontal area [m^2]")
-    drag_coefficient: float = Field(gt=0, le=3, description="aerodynamic drag coefficient Cd")
-    rolling_coefficient: float = Field(ge=0, le=0.5, description="rolling resistance coefficient mu")
-    air_density_kgpm3: float = Field(default=1.184, gt=0, le=2, description="air density [kg/m^3]")
-    gravity_mps2: float = Field(default=9.81, gt=0, le=20, description="gravity [m/s^2]")
+    mass_kg: float = Field(gt=0, le=100_000, description="vehicle mass M [kg]")
+    frontal_area_m2: float = Field(gt=0, le=20, description="frontal area A [m^2]")
+    drag_coefficient: float = Field(gt=0, le=3, description="aerodynamic drag coefficient Cd [-]")
+    rolling_coefficient: float = Field(ge=0, le=0.5, description="rolling resistance coefficient mu [-]")
+    air_density_kgpm3: float = Field(default=1.184, gt=0, le=2, description="air density rho [kg/m^3]")
+    gravity_mps2: float = Field(default=9.81, gt=0, le=20, description="gravitational acceleration g [m/s^2]")
 
     def road_load(self) -> Resistance:
         """``k1 = Cd rho A / (2 M)``, ``k2 = mu g``, ``k3 = g``."""
@@ -98,8 +98,10 @@ class Physical(StrictModel):
 class FuelPolynomial(StrictModel):
     """``f_r(v, a_t) = sum_i o_i v^i + (c0 + c1 v + c2 v^2) a_t`` [mL/s] and the idle rate."""
 
-    o: tuple[float, float, float, float, float]
-    c: tuple[float, float, float]
+    o: tuple[float, float, float, float, float] = Field(description="o0 ... o4: the rate without traction, o0 + o1 v + ... + o4 v^4 "
+                                                        "[mL/s, mL/s per (m/s)^i]")
+    c: tuple[float, float, float] = Field(description="c0, c1, c2: the rate per unit traction, (c0 + c1 v + c2 v^2) a_t "
+                                          "[mL/s per m/s^2, per (m/s)^i]")
     idle_mlps: float = Field(ge=0, le=100, description="idle fuel rate, lower clamp of the accounting [mL/s]")
     braking: Literal["idle_clamp", "fuel_cut"] = Field(
         default="idle_clamp",
@@ -126,11 +128,11 @@ AccelerationInterval = _interval(-MAX_ACCELERATION_MPS2, MAX_ACCELERATION_MPS2, 
 class Limits(StrictModel):
     """Bounds every plan respects (docs/method.md sections 2.3 and 5.2)."""
 
-    v_mps: SpeedInterval = (0.0, 27.0)
-    a_traction_mps2: MagnitudeInterval = (0.0, 3.0)
-    a_brake_mps2: MagnitudeInterval = (0.0, 5.0)
-    a_mps2: AccelerationInterval = (-3.0, 2.0)
-    jerk_max_mps3: float = Field(gt=0, le=100, description="jerk bound [m/s^3]")
+    v_mps: SpeedInterval = Field(default=(0.0, 27.0), description="speed bounds [m/s]")
+    a_traction_mps2: MagnitudeInterval = Field(default=(0.0, 3.0), description="traction acceleration bounds a_t [m/s^2]")
+    a_brake_mps2: MagnitudeInterval = Field(default=(0.0, 5.0), description="brake acceleration bounds a_b [m/s^2]")
+    a_mps2: AccelerationInterval = Field(default=(-3.0, 2.0), description="apparent acceleration bounds a [m/s^2]")
+    jerk_max_mps3: float = Field(gt=0, le=100, description="jerk bound, |j| <= jerk_max [m/s^3]")
 
     @model_validator(mode="after")
     def _ordered(self) -> "Limits":
@@ -145,19 +147,19 @@ class SumoType(StrictModel):
     """How SUMO represents and scores the vehicle."""
 
     emission_class: str = Field(description="one of SUMO's emission classes, e.g. HBEFA4/PC_petrol_Euro-4 (checked with SUMO's list)")
-    fuel: Literal["petrol", "diesel"]
-    fuel_density_gpl: float = Field(gt=0, le=2000, description="converts SUMO's mg/s to mL/s [g/L]")
-    length_m: float = Field(gt=0, le=30, description="vehicle length [m]")
-    width_m: float = Field(gt=0, le=4, description="vehicle width [m]")
+    fuel: Literal["petrol", "diesel"] = Field(description="the fuel SUMO's class burns")
+    fuel_density_gpl: float = Field(gt=0, le=2000, description="fuel density [g/L], converts SUMO's mg/s to mL/s (petrol 745, diesel 835)")
+    length_m: float = Field(gt=0, le=30, description="body length in SUMO [m]")
+    width_m: float = Field(gt=0, le=4, description="body width in SUMO [m]")
 
 
 class FitRegion(StrictModel):
     """A (speed, traction) cell of a fit's residuals."""
 
-    v_mps: Interval
-    a_traction_mps2: Interval
-    mean_abs_error_pct: float
-    points: int
+    v_mps: Interval = Field(description="speed range of the cell [m/s]")
+    a_traction_mps2: Interval = Field(description="traction range of the cell [m/s^2]")
+    mean_abs_error_pct: float = Field(description="mean absolute percentage error of the fit in the cell [%]")
+    points: int = Field(description="fitted points in the cell")
 
 
 class FitReport(StrictModel):
@@ -165,9 +167,10 @@ class FitReport(StrictModel):
 
     source: str = Field(description="what was fitted, e.g. 'SUMO emissionsMap HBEFA4/PC_petrol_Euro-4'")
     accuracy_pct: float = Field(description="100 % minus the mean absolute percentage error over the fitted points")
-    points: int = Field(ge=0)
-    metric: str = "100 % - MAPE over points with v > 0, a_t > 0 and a rate above idle"
-    worst_regions: tuple[FitRegion, ...] = ()
+    points: int = Field(ge=0, description="points the polynomial was fitted to")
+    metric: str = Field(default="100 % - MAPE over points with v > 0, a_t > 0 and a rate above idle",
+                        description="how accuracy_pct is measured")
+    worst_regions: tuple[FitRegion, ...] = Field(default=(), description="the (speed, traction) cells the fit misses most")
 
 
 class VehicleModel(StrictModel):
@@ -179,14 +182,15 @@ class VehicleModel(StrictModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
 
-    name: str
-    description: str = ""
-    physical: Physical | None = None
-    road_load: Resistance = Field(alias="resistance")
-    fuel: FuelPolynomial
-    limits: Limits
-    sumo: SumoType
-    fit: FitReport | None = None
+    name: str = Field(description="the vehicle's name (summary column `vehicle`; selects vehicle-dependent weight presets)")
+    description: str = Field(default="", description="one line about the vehicle")
+    physical: Physical | None = Field(default=None, description="physical data, where known; the resistance follows from them "
+                                      "(fit writes them; the sedan has none: its model gives only k1 and k2)")
+    road_load: Resistance = Field(alias="resistance", description="the resistance coefficients (may be left out when `physical` is given)")
+    fuel: FuelPolynomial = Field(description="the fuel model the planners and the bookkeeping use")
+    limits: Limits = Field(description="the bounds every plan respects")
+    sumo: SumoType = Field(description="how SUMO represents and scores the vehicle")
+    fit: FitReport | None = Field(default=None, description="where a fitted fuel model comes from (written by fit)")
 
     @model_validator(mode="before")
     @classmethod

@@ -149,6 +149,17 @@ def test_csv_slope_rad(tmp_path):
         profile.slope_rad(401.0)
 
 
+def test_csv_grade_pct(tmp_path):
+    path = write_csv(tmp_path / "ramp.csv", "distance_m,grade_pct", [(0, 0.0), (100, 5.0), (300, -2.0), (400, 0.0)])
+    profile = road.load(path)
+    np.testing.assert_allclose(profile.slope_rad([0, 100, 300, 400]), [0.0, math.atan(0.05), math.atan(-0.02), 0.0], atol=1e-15)
+    as_radians = road.read_csv(write_csv(tmp_path / "rad.csv", "distance_m,slope_rad",
+                                         [(0, 0.0), (100, math.atan(0.05)), (300, math.atan(-0.02)), (400, 0.0)]))
+    np.testing.assert_allclose(profile.elevation_m([50, 250, 400]), as_radians.elevation_m([50, 250, 400]), atol=1e-12)
+    err = _csv_error(tmp_path, "steep_pct.csv", "distance_m,grade_pct\n0,0\n10,31\n")
+    assert "grade_pct" in str(err) and "31.0 %" in str(err)
+
+
 def test_csv_relative_distances(tmp_path):
     # Distances are taken relative to the first row; whitespace around headers is ignored.
     path = write_csv(tmp_path / "km5.csv", " distance_m , slope_rad ", [(5000, 0.01), (5100, 0.03), (5300, -0.01)])
@@ -221,13 +232,14 @@ def test_csv_grade_limit(tmp_path):
     assert "elevation_m" in str(err)
 
 
-@pytest.mark.parametrize("header", ["distance_m,foo", "dist,slope_rad", "distance_m", "distance_m,slope_rad,elevation_m"])
+@pytest.mark.parametrize("header", ["distance_m,foo", "dist,slope_rad", "distance_m", "distance_m,slope_rad,elevation_m",
+                                    "distance_m,grade_pct,slope_rad"])
 def test_csv_columns(tmp_path, header):
     n = len(header.split(","))
     text = header + "\n" + "0" + ",0" * (n - 1) + "\n" + "10" + ",0" * (n - 1) + "\n"
     err = _csv_error(tmp_path, "cols.csv", text)
     message = str(err)
-    assert "distance_m" in message and "slope_rad" in message and "elevation_m" in message
+    assert "distance_m" in message and "slope_rad" in message and "elevation_m" in message and "grade_pct" in message
     assert "found columns" in message
 
 

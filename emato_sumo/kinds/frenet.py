@@ -71,9 +71,9 @@ class Traffic(StrictModel):
 
     model: Literal["constant", "sumo"] = Field(default="constant", description="constant (speed mode 0, no lane changes, the paper) | sumo (Krauss + LC2013)")
     seed: int = Field(default=42, ge=0, le=2**31 - 1, description="SUMO's random seed")
-    vehicle_length_m: float = Field(default=4.5, gt=0, le=30)
-    vehicle_width_m: float = Field(default=2.0, gt=0, le=4)
-    lanes: tuple[TrafficLane, ...] = PAPER_TRAFFIC
+    vehicle_length_m: float = Field(default=4.5, gt=0, le=30, description="length of every traffic vehicle [m]")
+    vehicle_width_m: float = Field(default=2.0, gt=0, le=4, description="width of every traffic vehicle [m]")
+    lanes: tuple[TrafficLane, ...] = Field(default=PAPER_TRAFFIC, description="the lanes of traffic (default: the paper's 72 vehicles)")
 
 
 def _policy(cost: str, emato: bool):

@@ -21,11 +21,11 @@ Weight = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 class ObjectiveWeights:
     """EMATO objective weights, named as in the paper: ``w = (w_v, w_a, w_b, w_j, w_f)``."""
 
-    w_v: Weight = 0.0
-    w_a: Weight = 0.0
-    w_b: Weight = 0.0
-    w_j: Weight = 0.0
-    w_f: Weight = 0.0
+    w_v: Annotated[Weight, Field(description="speed tracking: weight of the summed squared deviation from the reference speed")] = 0.0
+    w_a: Annotated[Weight, Field(description="acceleration: weight of the summed squared accelerations")] = 0.0
+    w_b: Annotated[Weight, Field(description="braking: weight of the summed squared brake accelerations")] = 0.0
+    w_j: Annotated[Weight, Field(description="jerk: weight of the summed squared jerks")] = 0.0
+    w_f: Annotated[Weight, Field(description="fuel efficiency: weight of the planned fuel per planned distance")] = 0.0
 
     def as_tuple(self) -> tuple[float, float, float, float, float]:
         """``(w_v, w_a, w_b, w_j, w_f)``."""

@@ -1,0 +1,119 @@
+"""The documentation: the generated references are current, the README's commands and examples are real."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+from pydantic import BaseModel
+
+from emato_sumo import schema_docs
+from emato_sumo.__main__ import SUBCOMMANDS, _first_positional, build_parser
+from emato_sumo.kinds import KINDS
+from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
+from emato_sumo.vehicles import VehicleModel
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def test_the_generated_references_are_up_to_date(tmp_path: Path) -> None:
+    assert schema_docs.main(["--check"]) == 0, "regenerate with: python -m emato_sumo.schema_docs"
+    assert schema_docs.main(["--out", str(tmp_path)]) == 0
+    for name in schema_docs.GENERATED:
+        assert (tmp_path / name).read_text() == (ROOT / "docs" / name).read_text()
+
+
+def documented_keys(text: str, heading: str) -> set[str]:
+    """The keys of the table under ``heading`` (up to the next heading)."""
+    section = text.split(f"\n{heading}\n", 1)[1].split("\n#", 1)[0]
+    return set(re.findall(r"^\| `([^`]+)` \|", section, flags=re.M))
+
+
+def test_every_scenario_key_and_vehicle_field_is_documented() -> None:
+    text = (ROOT / "docs" / "scenarios.md").read_text()
+    for kind in KINDS.values():
+        for section, model in ((kind.name, kind.section), *kind.extra_sections.items()):
+            fields = model.model_fields if isinstance(model, type) and issubclass(model, BaseModel) else model.__dataclass_fields__
+            assert documented_keys(text, f"### `{section}`") == set(fields), section
+        assert f"## Kind `{kind.name}`" in text and all(f"| `{name}` |" in text for name in kind.algorithms)
+    assert {"solver", "network", "stop", "output", "sweep", "dt_s"} <= documented_keys(text, "## Keys of every kind")
+    assert documented_keys(text, "### `output`") == {"dir", "timeseries", "sumo"}
+    assert documented_keys(text, "### `solver`") == set(SolverSettings.__dataclass_fields__)
+    vehicles = (ROOT / "docs" / "vehicles.md").read_text()
+    assert documented_keys(vehicles, "## Fields") == {field.alias or name for name, field in VehicleModel.model_fields.items()}
+    assert documented_keys(vehicles, "### `physical`") == {"mass_kg", "frontal_area_m2", "drag_coefficient", "rolling_coefficient",
+                                                           "air_density_kgpm3", "gravity_mps2"}
+
+
+def test_a_key_without_a_description_is_refused_by_name() -> None:
+    class Block(BaseModel):
+        speed_mps: float = 1.0
+
+    with pytest.raises(ValueError, match="block.speed_mps: no description"):
+        schema_docs._blocks(schema_docs._Schema(Block.model_json_schema()), Block.model_json_schema(), "block.", 2)
+
+
+def test_the_readme_names_every_output_column() -> None:
+    summary = README.split("Summary columns: ", 1)[1].split(", plus one column", 1)[0]
+    assert re.findall(r"\w+", summary.replace("`", "")) == list(SUMMARY_COLUMNS)
+    timeseries = README.split("Timeseries columns (units in every name): ", 1)[1].split(". Row", 1)[0]
+    assert re.findall(r"\w+", timeseries.replace("`", "")) == list(TIMESERIES_COLUMNS)
+
+
+def python_blocks(text: str) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", text, flags=re.S)
+
+
+def test_the_readme_examples_are_the_example_scripts() -> None:
+    blocks = python_blocks(README)
+    for script in sorted((ROOT / "examples").glob("*.py")):
+        body = script.read_text().split('"""', 2)[2].lstrip("\n")  # without the docstring
+        assert body in blocks, f"{script.name} differs from its README block"
+        assert f"examples/{script.name}" in README
+
+
+def readme_commands() -> list[str]:
+    """Every ``python -m emato_sumo ...`` command the README shows (code blocks and inline code)."""
+    text = README.replace("\\\n", " ")
+    lines = [line for block in re.findall(r"```(?:bash|text)\n(.*?)```", text, flags=re.S) for line in block.splitlines()]
+    lines += re.findall(r"`(python -m emato_sumo[^`]*)`", text)
+    commands = []
+    for line in lines:
+        for part in line.split("&&"):
+            part = part.strip()
+            if part.startswith("python -m emato_sumo ") or part.startswith("python -m emato_sumo."):
+                commands.append(part)
+    return commands
+
+
+def subparser(parser: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
+    """The subcommand ``name`` of ``parser``."""
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return commands.choices[name]
+
+
+def test_the_readme_commands_exist() -> None:
+    commands = readme_commands()
+    assert len(commands) >= 8
+    parser = build_parser()
+    for command in commands:
+        module, *argv = shlex.split(command)[2:]
+        if module != "emato_sumo":
+            assert module == "emato_sumo.schema_docs" and argv == []
+            continue
+        if any(mark in " ".join(argv) for mark in ("[", "(", "|")):  # a synopsis: its options must exist
+            subcommand = subparser(parser, argv[0] if argv[0] in SUBCOMMANDS else "run")
+            if argv[0] == "networks":
+                subcommand = subparser(subcommand, "build")
+            for option in re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", " ".join(argv)):
+                assert option in subcommand._option_string_actions, f"{command}: {option}"
+            continue
+        position = _first_positional(argv)
+        if position is not None and argv[position] not in SUBCOMMANDS:
+            argv.insert(position, "run")
+        parser.parse_args(argv)  # exits (fails the test) on an unknown option
