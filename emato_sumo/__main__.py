@@ -101,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _validate(args: argparse.Namespace) -> int:
     from emato_sumo import scenario
     from emato_sumo.run import check_output_folders
-    from emato_sumo.sweep import load_study
+    from emato_sumo.study import load_study
 
     for loaded in load_study(args.scenario, args.overrides):
         check_output_folders(loaded)

@@ -36,7 +36,7 @@ def _duration(seconds: float) -> str:
 
 class _LogLines:
     """Progress as text lines, for a stderr that is not a terminal: one per ``LOG_EVERY`` of
-    ``total`` steps (every ``LOG_EVERY_STEPS_UNKNOWN`` without a total) and one at the end."""
+    ``total`` steps (every ``LOG_EVERY_STEPS_UNKNOWN`` without a total)."""
 
     def __init__(self, description: str, total: int | None, stream: TextIO):
         self._description, self._total, self._stream = description, total, stream
@@ -65,8 +65,7 @@ class _LogLines:
             self._print(f"{self._steps} steps, {_duration(elapsed)}")
 
     def close(self) -> None:
-        """Print the run's step count and wall time."""
-        self._print(f"done, {self._steps} steps in {_duration(time.perf_counter() - self._started)}")
+        """Nothing more to print: the sweep reports the finished run on a line of its own."""
 
 
 class StepProgress:

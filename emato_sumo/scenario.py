@@ -25,9 +25,7 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Literal, Optional
-
-from typing_extensions import Annotated
+from typing import Annotated, Any, Literal, Optional
 
 import yaml
 from pydantic import Field, TypeAdapter, ValidationError, create_model, field_validator, model_validator

@@ -142,7 +142,8 @@ def _table(schema: _Schema, block: Mapping[str, Any], path: str, keys: Iterable[
         elif key in block.get("required", ()):
             default = "required"
         else:
-            default = "`{}`" if schema.resolve(node).get("type") == "object" else "`[]`"  # a default factory: empty
+            kind = schema.resolve(node).get("type")  # a default factory: an empty container, or computed when the run starts
+            default = {"object": "`{}`", "array": "`[]`"}.get(kind, "see meaning")
         rows.append(f"| `{key}` | {schema.type_text(node)} | {default} | {_allowed(node)} | {_markdown(description)} |")
     return rows, long_defaults
 

@@ -15,8 +15,8 @@ libsumo is one simulation per process, so runs execute in separate processes (a 
 runs one run at a time) or, with one job, one after another in this process.
 
 A *study file* lists scenario files (``studies: [png_900m.yaml, {file: frenet_3lane.yaml,
-set: [output.traffic=true]}, ...]``, relative to the study file); :func:`load_study` loads
-them all and :func:`run_sweep` runs their runs in one pool.
+set: [output.traffic=true]}, ...]``, relative to the study file); :func:`load_study`
+(:mod:`emato_sumo.study`) loads them all and :func:`run_sweep` runs their runs in one pool.
 """
 
 from __future__ import annotations
@@ -39,14 +39,13 @@ from typing import Any, Literal
 import pandas as pd
 import yaml
 
-from emato_sumo import scenario as scenario_module
-from emato_sumo.config import read_yaml
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.errors import InputError
 from emato_sumo.io import atomic_path, remove_partials, remove_stale_scratch, scratch_dir, write_csv_atomic, write_text_atomic
 from emato_sumo.run import check_output_folders, execute
 from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run, ScenarioFile
+from emato_sumo.study import load_study  # noqa: F401 (emato_sumo.sweep.load_study, as documented)
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +53,6 @@ SCENARIO_FILE = "scenario.yaml"
 TIMESERIES_FILE = "timeseries.csv"
 SUMMARY_FILE = "summary.csv"
 ERROR_FILE = "error.txt"
-STUDY_KEY = "studies"
 Executor = Literal["local", "dask"]
 
 _SUMO_LOCK = threading.Lock()  # one simulation at a time per process (a Dask worker may run tasks in threads)
@@ -176,47 +174,6 @@ class SweepListener:
 
     def close(self) -> None:
         """After the last run (also when the sweep is interrupted)."""
-
-
-def _study_entry(entry: Any, path: Path, index: int) -> tuple[Path, list[str]]:
-    """A study entry: a scenario file path, or ``{file: PATH, set: [KEY=VALUE, ...]}``."""
-    key = f"{STUDY_KEY}[{index}]"
-    if isinstance(entry, str):
-        return path.parent / entry, []
-    if isinstance(entry, dict) and set(entry) <= {"file", "set"} and isinstance(entry.get("file"), str):
-        overrides = entry.get("set", [])
-        if isinstance(overrides, list) and all(isinstance(o, str) for o in overrides):
-            return path.parent / entry["file"], overrides
-    raise InputError("expected a scenario file path or {file: PATH, set: [KEY=VALUE, ...]}", source=path, key=key)
-
-
-def load_study(path: str | Path, overrides: Sequence[str] = ()) -> tuple[ScenarioFile, ...]:
-    """The scenario files of ``path``: itself, or those a study file lists under ``studies``.
-
-    Entries are paths relative to the study file, or ``{file: PATH, set: [KEY=VALUE, ...]}``
-    with overrides of that file alone; ``overrides`` apply to every file, after the entry's.
-    """
-    path = Path(path)
-    data = read_yaml(path, what="scenario file")
-    if STUDY_KEY not in data:
-        return (scenario_module.load(path, overrides),)
-    unknown = sorted(set(data) - {STUDY_KEY})
-    if unknown:
-        raise InputError(f"a study file holds only `{STUDY_KEY}` (a list of scenario files); unknown keys: {', '.join(unknown)}",
-                         source=path, key=unknown[0])
-    entries = data[STUDY_KEY]
-    if not isinstance(entries, list) or not entries:
-        raise InputError("expected a non-empty list of scenario files", source=path, key=STUDY_KEY)
-    files = []
-    for index, entry in enumerate(entries):
-        file, own = _study_entry(entry, path, index)
-        files.append(scenario_module.load(file, [*own, *overrides]))
-    files = tuple(files)
-    names = [f.base.name for f in files]
-    for name in names:
-        if names.count(name) > 1:
-            raise InputError(f"two scenario files are named {name!r}; their results would share one folder", source=path, key=STUDY_KEY)
-    return files
 
 
 def plan(files: Sequence[ScenarioFile], out_root: str | Path | None = None) -> list[PlannedRun]:

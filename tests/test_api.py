@@ -91,7 +91,7 @@ def test_the_examples_run(tmp_path: Path, example: str) -> None:
         assert written == {"results/acc_hwfet/single/summary.csv"}
         assert (tmp_path / "acc_hwfet.png").stat().st_size > 10_000
         assert "sumo_fuel_ml" in done.stdout and "EMATO-R" in done.stdout
-        assert "[1/1] single: 100 % (300/300 steps" in done.stderr  # stderr is not a terminal: one line per 10 %
+        assert "single: 100 % (300/300 steps" in done.stderr  # stderr is not a terminal: one line per 10 %
     else:
         assert "results/png_300m/summary.csv" in written and len(written) == 5
         assert "sumo_fuel_ml" in done.stdout

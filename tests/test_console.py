@@ -8,12 +8,14 @@ import pandas as pd
 import pytest
 
 from emato_sumo import console, scenario
+from emato_sumo.config import read_yaml
+from emato_sumo.study import STUDY_KEY
 from emato_sumo.__main__ import main
 from emato_sumo.results import SUMMARY_COLUMNS
-from emato_sumo.run import execute_file
+from emato_sumo.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = sorted(p.stem for p in (ROOT / "scenarios").glob("*.yaml"))
+SHIPPED = sorted(p.stem for p in (ROOT / "scenarios").glob("*.yaml") if STUDY_KEY not in read_yaml(p))  # study files list these
 HEADER = ["distance", "time", "fuel", "fuel", "mpg", "speed", "RMS", "jerk", "gap", "collisions", "fallbacks"]
 UNITS = ["m", "s", "mL", "SUMO", "mL", "m/s", "m/s^3", "min", "m"]
 
@@ -22,7 +24,7 @@ def short_run(name: str, out: Path) -> tuple[pd.DataFrame, scenario.ScenarioFile
     """A shipped scenario, every run of its sweep, cut to 0.3 s (one cycle for the seven-cycle study)."""
     overrides = ["stop.time_s=0.3", "output.timeseries=false"] + (["cycle=HWFET"] if name == "acc_combined" else [])
     loaded = scenario.load(ROOT / "scenarios" / f"{name}.yaml", overrides)
-    return execute_file(loaded, out), loaded
+    return run_sweep(loaded, out, jobs=1).raise_failures().summary, loaded
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +32,7 @@ def png_summary(tmp_path_factory) -> pd.DataFrame:
     """Two real 150 m cruise runs (no leader: no gap)."""
     path = tmp_path_factory.mktemp("png") / "cruise.yaml"
     path.write_text("kind: png\nvehicle: sedan\nstop: {distance_m: 150}\nsweep: {algorithm: [CC, Quintic-E]}\n")
-    return execute_file(scenario.load(path), path.parent / "results")
+    return run_sweep(scenario.load(path), path.parent / "results", jobs=1).raise_failures().summary
 
 
 @pytest.mark.sumo

@@ -15,6 +15,7 @@ from emato_sumo.__main__ import SUBCOMMANDS, _first_positional, build_parser
 from emato_sumo.kinds import KINDS
 from emato_sumo.planning.solver_settings import SolverSettings
 from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
+from emato_sumo.scenario import Output
 from emato_sumo.vehicles import VehicleModel
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,7 +43,7 @@ def test_every_scenario_key_and_vehicle_field_is_documented() -> None:
             assert documented_keys(text, f"### `{section}`") == set(fields), section
         assert f"## Kind `{kind.name}`" in text and all(f"| `{name}` |" in text for name in kind.algorithms)
     assert {"solver", "network", "stop", "output", "sweep", "dt_s"} <= documented_keys(text, "## Keys of every kind")
-    assert documented_keys(text, "### `output`") == {"dir", "timeseries", "sumo"}
+    assert documented_keys(text, "### `output`") == set(Output.model_fields)
     assert documented_keys(text, "### `solver`") == set(SolverSettings.__dataclass_fields__)
     vehicles = (ROOT / "docs" / "vehicles.md").read_text()
     assert documented_keys(vehicles, "## Fields") == {field.alias or name for name, field in VehicleModel.model_fields.items()}
@@ -102,7 +103,7 @@ def test_the_readme_commands_exist() -> None:
     assert len(commands) >= 8
     parser = build_parser()
     for command in commands:
-        module, *argv = shlex.split(command)[2:]
+        module, *argv = shlex.split(command, comments=True)[2:]
         if module != "emato_sumo":
             assert module == "emato_sumo.schema_docs" and argv == []
             continue

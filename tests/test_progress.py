@@ -10,8 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emato_sumo import progress, scenario
-from emato_sumo.run import execute_file, expected_steps
+from emato_sumo import announcements, progress, scenario
+from emato_sumo.run import expected_steps
+from emato_sumo.sweep import run_sweep
 
 
 class Terminal(io.StringIO):
@@ -27,10 +28,9 @@ def test_log_lines_every_tenth_counting_from_the_first_step() -> None:
         bar(k)
     bar.close()
     lines = stream.getvalue().splitlines()
-    assert len(lines) == 11
-    assert lines[0].startswith("[1/2] single:  10 % (5/50 steps, 0 s, about 0 s left)")
-    assert lines[9].startswith("[1/2] single: 100 % (50/50 steps")
-    assert lines[10] == "[1/2] single: done, 50 steps in 0 s"
+    assert len(lines) == 10
+    assert lines[0] == "[1/2] single:  10 % (5/50 steps, 0 s, about 0 s left)"
+    assert lines[9] == "[1/2] single: 100 % (50/50 steps, 0 s, about 0 s left)"
 
 
 def test_log_lines_without_a_total_every_thousand_steps() -> None:
@@ -39,7 +39,7 @@ def test_log_lines_without_a_total_every_thousand_steps() -> None:
     for k in range(2500):
         bar(k)
     bar.close()
-    assert stream.getvalue().splitlines() == ["run: 1000 steps, 0 s", "run: 2000 steps, 0 s", "run: done, 2500 steps in 0 s"]
+    assert stream.getvalue().splitlines() == ["run: 1000 steps, 0 s", "run: 2000 steps, 0 s"]
 
 
 def test_a_terminal_gets_a_bar_with_its_total() -> None:
@@ -56,9 +56,9 @@ def test_durations() -> None:
 
 
 def test_compilation_messages_reach_the_console_without_verbose(capsys: pytest.CaptureFixture[str]) -> None:
-    logger = logging.getLogger(progress.ANNOUNCED_LOGGERS[0])
+    logger = logging.getLogger(announcements.ANNOUNCED_LOGGERS[0])
     level, propagate = logger.level, logger.propagate
-    with progress.announcements():
+    with announcements.announcements():
         logger.info("compiling the EMATO-R problem (about a minute on first use)")
         logging.getLogger("emato_sumo.run").info("not announced")
     logger.info("after the run")
@@ -89,7 +89,7 @@ def test_expected_steps_are_the_steps_the_run_takes(tmp_path: Path, cycle_csv: P
     path.write_text(text.format(cycle=cycle_csv))
     loaded = scenario.load(path)
     assert expected_steps(loaded.runs[0]) == steps
-    execute_file(loaded, tmp_path)
+    run_sweep(loaded, tmp_path, jobs=1).raise_failures()
     timeseries = pd.read_csv(tmp_path / "short" / "single" / "timeseries.csv")
     assert (timeseries["vehicle_id"] == "ego").sum() == steps
 

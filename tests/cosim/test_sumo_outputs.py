@@ -12,7 +12,8 @@ import yaml
 
 from emato_sumo import scenario
 from emato_sumo.io import cache_dir
-from emato_sumo.run import NETWORK_FILE, execute_file
+from emato_sumo.run import NETWORK_FILE
+from emato_sumo.sweep import run_sweep
 
 pytestmark = pytest.mark.sumo
 
@@ -20,7 +21,7 @@ pytestmark = pytest.mark.sumo
 def run(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "short.yaml"
     path.write_text(text)
-    execute_file(scenario.load(path), tmp_path / "results")
+    run_sweep(scenario.load(path), tmp_path / "results", jobs=1).raise_failures()
     return tmp_path / "results" / "short" / "single"
 
 

@@ -33,5 +33,5 @@ def test_a_sweep_on_a_local_dask_cluster_matches_the_local_run(tmp_path: Path, w
 
     pd.testing.assert_frame_equal(numbers(tmp_path / "dask"), numbers(tmp_path / "local"))
     for run in loaded.runs:  # the client wrote every run's files
-        assert {p.name for p in (tmp_path / "dask" / "dask" / run.run_id).iterdir()} == {"scenario.yaml", "timeseries.csv", "summary.csv"}
+        assert {p.name for p in (tmp_path / "dask" / "dask" / run.run_id).iterdir()} == {"scenario.yaml", "network.net.xml", "timeseries.csv", "summary.csv"}
     assert len(local.summary) == 4
