@@ -100,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _validate(args: argparse.Namespace) -> int:
     from emato_sumo import scenario
-    from emato_sumo.run import check_output_folders
+    from emato_sumo.outputs import check_output_folders
     from emato_sumo.study import load_study
 
     for loaded in load_study(args.scenario, args.overrides):
@@ -110,8 +110,8 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from emato_sumo.api import results_dir
     from emato_sumo.console import print_results
+    from emato_sumo.outputs import results_dir
     from emato_sumo.progress import SweepProgress
     from emato_sumo.sweep import load_study, run_sweep
 

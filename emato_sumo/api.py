@@ -21,6 +21,7 @@ from typing import Any
 import pandas as pd
 
 from emato_sumo import scenario as scenarios
+from emato_sumo.outputs import results_dir
 from emato_sumo.scenario import ScenarioFile
 
 OVERRIDES_SOURCE = "overrides"  # how errors name a bad entry of ``overrides``
@@ -58,14 +59,6 @@ def load_scenario(source: str | Path | Mapping[str, Any], overrides: Mapping[str
     if isinstance(source, Mapping):
         return scenarios.load_mapping(source, overrides or {}, overrides_source=OVERRIDES_SOURCE)
     return scenarios.load(source, overrides or {}, OVERRIDES_SOURCE)
-
-
-def results_dir(loaded: ScenarioFile, out: str | Path | None = None) -> Path:
-    """Where the runs of ``loaded`` are written: ``<out, else output.dir>/<name>/`` (a relative
-    folder is relative to the current folder)."""
-    from emato_sumo.sweep import plan
-
-    return plan([loaded], out)[0].root / loaded.base.name
 
 
 def run_scenario(source: str | Path | Mapping[str, Any] | ScenarioFile, overrides: Mapping[str, Any] | None = None,

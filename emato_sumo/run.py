@@ -16,13 +16,12 @@ import yaml
 
 from emato_sumo.announcements import announcements
 from emato_sumo.cosim.loop import Progress
-from emato_sumo.errors import InputError
-from emato_sumo.io import cache_dir, copy_atomic, unwritable_reason, write_csv_atomic, write_text_atomic
+from emato_sumo.io import copy_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
 from emato_sumo.results import SUMMARY_COLUMNS, ego_summary
 from emato_sumo.run_ids import scenario_hash
-from emato_sumo.scenario import Run, ScenarioFile
+from emato_sumo.scenario import Run
 
 NETWORK_FILE = "network.net.xml"  # the run folder's copy of the SUMO network the run used
 
@@ -65,13 +64,3 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
         write_csv_atomic(timeseries, run_dir / "timeseries.csv")
     write_csv_atomic(summary, run_dir / "summary.csv")
     return summary
-
-
-def check_output_folders(loaded: ScenarioFile, out_root: Path | None = None) -> None:
-    """Raise :class:`InputError` unless the results folder (``out_root`` or the scenario's
-    ``output.dir``) and the cache folder can be written; nothing is created."""
-    root = Path(out_root or loaded.base.output.dir)
-    reason = unwritable_reason(root / loaded.base.name)
-    if reason:
-        raise InputError(reason, source=f"--out {out_root}") if out_root else InputError(reason, source=loaded.path, key="output.dir")
-    cache_dir("")  # raises when the cache folder cannot be written

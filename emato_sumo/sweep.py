@@ -42,7 +42,8 @@ import yaml
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.errors import InputError
 from emato_sumo.io import atomic_path, remove_partials, remove_stale_scratch, scratch_dir, write_csv_atomic, write_text_atomic
-from emato_sumo.run import check_output_folders, execute
+from emato_sumo.outputs import check_output_folders, results_root
+from emato_sumo.run import execute
 from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run, ScenarioFile
 from emato_sumo.study import load_study  # noqa: F401 (emato_sumo.sweep.load_study, as documented)
@@ -178,7 +179,7 @@ class SweepListener:
 
 def plan(files: Sequence[ScenarioFile], out_root: str | Path | None = None) -> list[PlannedRun]:
     """Every run of ``files`` with its results folder (``out_root``, default each file's ``output.dir``)."""
-    return [PlannedRun(f, run, Path(out_root or f.base.output.dir), scenario_hash(run.scenario)) for f in files for run in f.runs]
+    return [PlannedRun(f, run, results_root(f, out_root), scenario_hash(run.scenario)) for f in files for run in f.runs]
 
 
 def is_finished(item: PlannedRun) -> bool:

@@ -60,11 +60,11 @@ def test_a_file_with_overrides_and_its_run_folder(tmp_path: Path) -> None:
 
 
 def test_invalid_input_raises_before_anything_is_written(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match=r"(?s)<scenario mapping>: .*png.segment_m: Input should be greater than 0"):
+    with pytest.raises(InputError, match=r"^<scenario mapping>: png.segment_m: must be a finite number in \(0, 10000\] \(got -1\)$"):
         emato_sumo.run_scenario({**PNG_300M, "png": {"segment_m": -1}}, out=tmp_path)
-    with pytest.raises(InputError, match=r"acc_hwfet.yaml: stop.time_s: Input should be greater than 0"):
+    with pytest.raises(InputError, match=r"acc_hwfet.yaml \(overrides stop.time_s=-3\): stop.time_s: must be a finite number in"):
         emato_sumo.run_scenario(ROOT / "scenarios" / "acc_hwfet.yaml", overrides={"stop.time_s": -3}, out=tmp_path)
-    with pytest.raises(InputError, match=r"overrides: stop.time_s\[0\]: no list entry"):
+    with pytest.raises(InputError, match=r"^overrides: stop.time_s\[0\]: \[0\] indexes a list, but this is a mapping$"):
         emato_sumo.run_scenario(PNG_300M, overrides={"stop.time_s[0]": 1}, out=tmp_path)
     assert not any(tmp_path.iterdir())
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ("pandas", "scipy", "matplotlib", "tqdm", "emato_sumo.energy.engine_map", "emato_sumo.energy.sumo_map",
-         "emato_sumo.energy.figure")
+HEAVY = ("pandas", "scipy", "matplotlib", "tqdm", "emato_sumo.energy.engine_map", "emato_sumo.energy.figure",
+         "emato_sumo.run", "emato_sumo.sweep")  # validation checks emission classes: sumo_map is light
 PROBE = """
 import sys
 from emato_sumo.__main__ import main

@@ -19,7 +19,6 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from emato_sumo.errors import InputError
 from emato_sumo.io import cache_dir, write_text_atomic
@@ -135,6 +134,8 @@ def emissions_map(emission_class: str, density_g_per_l: float, grid: Grid = Grid
             message = (done.stderr or done.stdout).strip().splitlines()
             raise InputError(f"SUMO's emissionsMap rejected emission class {emission_class!r}: {message[0] if message else 'no output'}",
                              key="--emission-class")
+        import pandas as pd  # only to fit: the emission-class check of every scenario needs no pandas
+
         table = pd.read_csv(out, sep=";", names=["v", "a", "slope", "pollutant", "value"])
     fuel = table[table["pollutant"] == "fuel"]
     if fuel.empty:

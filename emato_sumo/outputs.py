@@ -1,0 +1,37 @@
+"""Where a scenario file's results go, and whether they can be written there.
+
+``<out_root>/<scenario name>/<run id>/``, with ``out_root`` the ``--out`` option (``out=`` in
+Python), else the scenario's ``output.dir``; a relative folder is relative to the current
+folder, not to the scenario file. Kept free of the simulation code, so that ``validate``
+checks the folders without importing it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from emato_sumo.errors import InputError
+from emato_sumo.io import cache_dir, unwritable_reason
+
+if TYPE_CHECKING:
+    from emato_sumo.scenario import ScenarioFile
+
+
+def results_root(loaded: ScenarioFile, out_root: str | Path | None = None) -> Path:
+    """The folder the scenario's results folder is in: ``out_root``, else its ``output.dir``."""
+    return Path(out_root or loaded.base.output.dir)
+
+
+def results_dir(loaded: ScenarioFile, out_root: str | Path | None = None) -> Path:
+    """The scenario's results folder, ``<results_root>/<name>/``: one folder per run in it."""
+    return results_root(loaded, out_root) / loaded.base.name
+
+
+def check_output_folders(loaded: ScenarioFile, out_root: str | Path | None = None) -> None:
+    """Raise :class:`InputError` unless the results folder (``out_root`` or the scenario's
+    ``output.dir``) and the cache folder can be written; nothing is created."""
+    reason = unwritable_reason(results_dir(loaded, out_root))
+    if reason:
+        raise InputError(reason, source=f"--out {out_root}") if out_root else InputError(reason, source=loaded.path, key="output.dir")
+    cache_dir("")  # raises when the cache folder cannot be written
