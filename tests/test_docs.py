@@ -56,7 +56,7 @@ def test_a_key_without_a_description_is_refused_by_name() -> None:
         speed_mps: float = 1.0
 
     with pytest.raises(ValueError, match="block.speed_mps: no description"):
-        schema_docs._blocks(schema_docs._Schema(Block.model_json_schema()), Block.model_json_schema(), "block.", 2)
+        schema_docs._blocks(schema_docs._root(Block), "block.", 2)
 
 
 def test_the_readme_names_every_output_column() -> None:
