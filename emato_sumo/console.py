@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import textwrap
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -30,6 +30,7 @@ SEPARATOR = "  "
 MISSING = "-"
 MIN_MPG_DISTANCE_M = 1.0  # below this distance a run shows no mpg
 MANY_FALLBACKS = 0.01  # share of a run's steps above which the fallbacks are explained
+MAX_LISTED = 3  # runs a note names one by one; more are summed up per algorithm
 
 
 @dataclass(frozen=True)
@@ -153,6 +154,20 @@ def wide_table(summary: pd.DataFrame) -> str:
     return formatted.to_string(index=False)
 
 
+def _listed(items: list[tuple[str, str, str, float]], span: Callable[[float, float], str]) -> str:
+    """The runs a note is about: ``(name, algorithm, text, value)`` each; up to
+    :data:`MAX_LISTED` one by one (``name: text``), more summed up per algorithm (``algorithm:
+    N runs, span(lowest, highest value)``; an algorithm with one such run as ``name: text``)."""
+    if len(items) <= MAX_LISTED:
+        return "; ".join(f"{name}: {text}" for name, _, text, _ in items)
+    groups: dict[str, list[tuple[str, str, str, float]]] = {}
+    for item in items:
+        groups.setdefault(item[1], []).append(item)
+    return "; ".join(f"{group[0][0]}: {group[0][2]}" if len(group) == 1 else
+                     f"{algorithm}: {len(group)} runs, {span(min(i[3] for i in group), max(i[3] for i in group))}"
+                     for algorithm, group in groups.items())
+
+
 def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, float], width: int = TABLE_WIDTH) -> list[str]:
     """What the collisions and frequent fallbacks in ``summary`` mean (a paragraph each, wrapped
     to ``width``; none without them). ``dt_s`` maps each run id to its step [s]."""
@@ -164,7 +179,8 @@ def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, f
     paragraphs = []
     collided = summary[summary["collisions"] > 0]
     if len(collided):
-        where = ", ".join(f"{name(r)}: {int(r['collisions'])}" for r in collided.to_dict("records"))
+        where = _listed([(name(r), str(r["algorithm"]), str(int(r["collisions"])), float(r["collisions"]))
+                         for r in collided.to_dict("records")], lambda low, high: f"{low:.0f} to {high:.0f} reports each")
         highway = collided[collided["kind"] == "frenet"]
         if len(highway):
             overlaps = int(highway["overlap_steps"].sum())
@@ -180,9 +196,11 @@ def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, f
     for r in summary.to_dict("records"):
         steps = r["duration_s"] / dt_s[r["run_id"]]
         if steps > 0 and r["n_fallbacks"] > MANY_FALLBACKS * steps:
-            many.append(f"{name(r)}: {int(r['n_fallbacks'])} of {steps:.0f} steps, {100 * r['n_fallbacks'] / steps:.1f} %")
+            share = 100 * r["n_fallbacks"] / steps
+            many.append((name(r), str(r["algorithm"]), f"{int(r['n_fallbacks'])} of {steps:.0f} steps, {share:.1f} %", share))
     if many:
-        paragraphs.append(f"fallbacks ({'; '.join(many)}) are steps that executed a fallback instead of the planner's choice (no solver "
+        where = _listed(many, lambda low, high: f"{low:.1f} to {high:.1f} % of their steps")
+        paragraphs.append(f"fallbacks ({where}) are steps that executed a fallback instead of the planner's choice (no solver "
                           "succeeded: the previous plan shifted, or a braking roll-out; on the highway also a re-timed plan that left "
                           "the candidate's clearance, or no feasible candidate). See the README, 'Planners and solver'.")
     return [textwrap.fill(p, width, initial_indent="note: ", subsequent_indent="  ") for p in paragraphs]

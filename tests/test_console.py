@@ -91,6 +91,11 @@ def test_notes_explain_collisions_and_many_fallbacks(png_summary: pd.DataFrame) 
     assert f"fallbacks (Quintic-E: 30 of {steps:.0f} steps, {3000 / steps:.1f} %)" in text
     overlapping = highway.assign(overlap_steps=[4, 0])
     assert "the bodies really overlapped in 4 steps" in " ".join(console.notes(overlapping, ["algorithm"], dt)[0].split())
+    many = pd.concat([highway.assign(run_id=highway["run_id"] + f"-{i}") for i in range(2)], ignore_index=True)
+    many = many.assign(collisions=[3, 0, 5, 0], n_fallbacks=[30, 30, 60, 60])
+    grouped = " ".join(" ".join(note.split()) for note in console.notes(many, ["algorithm"], dict.fromkeys(many["run_id"], 0.1)))
+    assert f"Quintic-E: 2 runs, {3000 / steps:.1f} to {6000 / steps:.1f} % of their steps)" in grouped and "fallbacks (CC: 2 runs, " in grouped
+    assert "collisions (CC: 3; CC: 5)" in grouped  # up to three runs are named one by one
     following = highway.assign(kind="acc", n_fallbacks=0)
     assert "fell below the leader's length" in " ".join(" ".join(console.notes(following, ["algorithm"], dt)).split())
 
