@@ -22,9 +22,10 @@ from __future__ import annotations
 import itertools
 import math
 import re
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Literal, Optional
+from typing import Annotated, Any, Literal, Optional
 
 import yaml
 from pydantic import Field, TypeAdapter, ValidationError, create_model, field_validator, model_validator
@@ -35,6 +36,7 @@ from emato_sumo import cycles, network, road, vehicles
 from emato_sumo.energy import sumo_map
 from emato_sumo.config import NO_DEFAULT, KeyedValueError, SchemaNode, StrictModel, json_schema, key_path, load_yaml_text
 from emato_sumo.config import nested_validation_error, read_yaml, validation_error
+from emato_sumo.cosim.session import SUMO_OUTPUTS
 from emato_sumo.errors import InputError
 from emato_sumo.kinds import KINDS
 from emato_sumo.planning.settings import SETTINGS_CONFIG
@@ -58,7 +60,7 @@ SHORTHANDS = {"weights": "preset", "solver": "method"}  # blocks that a single n
 class Weights(ObjectiveWeights):
     """The ``weights:`` block: the objective weights and the preset they came from."""
 
-    preset: Optional[str] = None
+    preset: Annotated[Optional[str], Field(description="the preset the weights start from (null: all zero)")] = None
 
 
 def resolve_weights(value: Any, vehicle_name: str, default_preset: str) -> dict[str, Any]:
@@ -90,11 +92,15 @@ class Stop(StrictModel):
 
 
 class Output(StrictModel):
-    """Where results go: ``<dir>/<scenario name>/<run id>/``."""
+    """Where results go: ``<dir>/<scenario name>/<run id>/``, and what is written there."""
 
-    dir: str = Field(default="results", description="results folder")
+    dir: str = Field(default="results", description="results folder; a relative one is relative to the current folder "
+                     "(not to the scenario file), like --out")
     timeseries: bool = Field(default=True, description="write timeseries.csv")
     traffic: bool = Field(default=False, description="highway: also record every traffic vehicle's rows in the timeseries")
+    sumo: tuple[Literal[tuple(SUMO_OUTPUTS)], ...] = Field(  # type: ignore[valid-type]
+        default=(), description=f"SUMO's own output files to write into the run folder, any of {', '.join(SUMO_OUTPUTS)} "
+        "(--fcd-output, --emission-output, --collision-output): <name>.xml, one per cycle (<name>_<cycle>.xml) in car following")
 
 
 class ScenarioBase(StrictModel):
@@ -102,7 +108,7 @@ class ScenarioBase(StrictModel):
 
     name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$", max_length=100,
                       description="the results folder's name (default: the file name): letters, digits, '_', '.', '-'")
-    kind: Literal[tuple(KINDS)]  # type: ignore[valid-type]
+    kind: Literal[tuple(KINDS)] = Field(description="what the scenario simulates (one section per kind below)")  # type: ignore[valid-type]
     vehicle: str = Field(description="sedan | truck | path of a vehicle YAML file")
     slope: str = Field(description=f"{' | '.join(road.PROFILE_NAMES)} | path of a profile CSV")
     algorithm: str = Field(description="one of the kind's algorithms")
@@ -116,8 +122,8 @@ class ScenarioBase(StrictModel):
     solver: SolverSettings = Field(default_factory=SolverSettings, description="the EMATO NLP solver: sqp | ipopt | a mapping of settings")
     weights: Weights = Field(description="a preset name or a mapping {preset, w_v, w_a, w_b, w_j, w_f}")
     network: Optional[str] = Field(default=None, description="a SUMO network with elevation; default: the standard one")
-    stop: Stop = Stop()
-    output: Output = Output()
+    stop: Stop = Field(default=Stop(), description="when a run ends (the kind's default when the block is absent or empty)")
+    output: Output = Field(default=Output(), description="where the results go and which files are written")
     sweep: dict[str, tuple[Any, ...]] = Field(default_factory=dict, description="dotted scenario keys -> lists of values")
 
     @field_validator("solver", mode="before")
@@ -475,31 +481,47 @@ def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...
     return base, tuple(runs)
 
 
-def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> ScenarioFile:
-    """Read, override (``key.path=value`` strings), validate and expand a scenario file."""
+def load(path: str | Path, overrides: list[str] | tuple[str, ...] | Mapping[str, Any] = (), overrides_source: str = "--set") -> ScenarioFile:
+    """Read, override (``key.path=value`` strings, or a mapping of dotted keys to values),
+    validate and expand a scenario file."""
     path = Path(path)
     data = read_yaml(path, what="scenario file")
     data.setdefault("name", path.stem)
+    return load_mapping(data, overrides, path, overrides_source)
+
+
+def load_mapping(data: Mapping[str, Any], overrides: Mapping[str, Any] | Sequence[str] = (), source: str | Path = "<scenario mapping>",
+                 overrides_source: str = "--set") -> ScenarioFile:
+    """Override, validate and expand a scenario given as a mapping (the content of a scenario
+    file). ``overrides``: ``key.path=value`` strings (the value parsed as YAML) or a mapping of
+    dotted keys to values, applied in order. Relative file paths resolve against the folder of
+    ``source`` (the current folder for the default, which names no file); errors name
+    ``source``, and the override (``overrides_source``: ``--set`` or ``overrides``) that gave the
+    bad key. Without a ``name`` the scenario is called ``scenario``."""
+    data = {"name": "scenario", **data}
+    if isinstance(overrides, Mapping):
+        pairs = [(key, value, f"{key}={value}") for key, value in overrides.items()]
+    else:
+        pairs = [(*parse_override(text), text) for text in overrides]
     given = []
-    for text in overrides:
-        key, value = parse_override(text)
-        data = set_path(data, key, value, source="--set")
+    for key, value, text in pairs:
+        data = set_path(data, key, value, source=overrides_source)
         given.append((key, text))
     try:
-        base, runs = expand(data, path)
+        base, runs = expand(data, Path(source))
     except InputError as exc:
-        raise _blame_override(exc, path, given) from None
-    return ScenarioFile(path=path, base=base, runs=runs)
+        raise _blame_override(exc, Path(source), given, overrides_source) from None
+    return ScenarioFile(path=Path(source), base=base, runs=runs)
 
 
-def _blame_override(error: InputError, path: Path, overrides: list[tuple[str, str]]) -> InputError:
-    """``error`` attributed to the ``--set`` that gave the bad key, if one did."""
+def _blame_override(error: InputError, path: Path, overrides: list[tuple[str, str]], overrides_source: str = "--set") -> InputError:
+    """``error`` attributed to the override (``--set``) that gave the bad key, if one did."""
     if error.source != str(path) or not error.key:
         return error
     for key, text in reversed(overrides):
         for given in (key, key.removeprefix("sweep.")):
             if any(a == b or a.startswith(b + ".") or a.startswith(b + "[") for a, b in ((error.key, given), (given, error.key))):
-                return InputError(error.reason, source=f"{path} (--set {text})", key=error.key)
+                return InputError(error.reason, source=f"{path} ({overrides_source} {text})", key=error.key)
     return error
 
 

@@ -27,7 +27,6 @@ from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_le
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
-from emato_sumo.results import timeseries_frame
 
 if TYPE_CHECKING:
     from emato_sumo.scenario import Scenario
@@ -72,9 +71,9 @@ class Traffic(StrictModel):
 
     model: Literal["constant", "sumo"] = Field(default="constant", description="constant (speed mode 0, no lane changes, the paper) | sumo (Krauss + LC2013)")
     seed: int = Field(default=42, ge=0, le=2**31 - 1, description="SUMO's random seed")
-    vehicle_length_m: float = Field(default=4.5, gt=0, le=30)
-    vehicle_width_m: float = Field(default=2.0, gt=0, le=4)
-    lanes: tuple[TrafficLane, ...] = PAPER_TRAFFIC
+    vehicle_length_m: float = Field(default=4.5, gt=0, le=30, description="length of every traffic vehicle [m]")
+    vehicle_width_m: float = Field(default=2.0, gt=0, le=4, description="width of every traffic vehicle [m]")
+    lanes: tuple[TrafficLane, ...] = Field(default=PAPER_TRAFFIC, description="the lanes of traffic (default: the paper's 72 vehicles)")
 
 
 def _policy(cost: str, emato: bool):
@@ -123,6 +122,8 @@ def ego_starts(scenario: Scenario) -> dict[str, float]:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """Traffic and egos on the highway until every ego has driven ``stop.distance_m``."""
+    from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
+
     scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
     settings, traffic = scenario.frenet, scenario.traffic
     types, insertions = traffic_insertions(traffic)
@@ -152,7 +153,8 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
             session.watch_neighbours(ego_id, settings.look_ahead_m, settings.look_behind_m)
 
     simulation = Simulation(setup.road.network, (network.EDGE_ID,), tuple(types), tuple(insertions), tuple(controllers), steps,
-                            scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry)
+                            scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry,
+                            sumo_outputs=setup.sumo_outputs())
     result = co_simulate(simulation, progress)
     frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
     return KindResult(frame, result.collisions, result.sumo_version)
@@ -214,10 +216,11 @@ def check(scenario: Scenario) -> None:
 
 
 def expected_steps(scenario: Scenario) -> int:
-    """Steps to drive the distance at the desired speed, or the time limit."""
-    if scenario.stop.time_s is not None:
-        return int(round(scenario.stop.time_s / scenario.dt_s))
-    return int(np.ceil(scenario.stop.distance_m / scenario.frenet.v_desired_mps / scenario.dt_s))
+    """Steps to drive the distance at the desired speed, or up to the time limit if that comes first."""
+    steps = [int(round(scenario.stop.time_s / scenario.dt_s))] if scenario.stop.time_s is not None else []
+    if scenario.stop.distance_m is not None:
+        steps.append(int(np.ceil(scenario.stop.distance_m / scenario.frenet.v_desired_mps / scenario.dt_s)))
+    return min(steps)
 
 
 KIND = Kind(
