@@ -30,7 +30,6 @@ from typing import Annotated, Any, Literal, Optional
 import yaml
 from pydantic import Field, TypeAdapter, ValidationError, create_model, field_validator, model_validator
 from pydantic import with_config
-from typing_extensions import Annotated
 
 from emato_sumo import cycles, network, road, vehicles
 from emato_sumo.energy import sumo_map

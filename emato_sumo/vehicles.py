@@ -22,11 +22,10 @@ from __future__ import annotations
 from functools import lru_cache
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import ConfigDict, Field, ValidationError, model_validator
-from typing_extensions import Annotated
 
 from emato_sumo.config import StrictModel, nested_validation_error, parse, read_yaml
 from emato_sumo.errors import InputError

@@ -8,11 +8,10 @@ algorithm (or driven by SUMO's IDM / ACC model, scored the same way).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Annotated, Any, Literal, TYPE_CHECKING
 
 import numpy as np
 from pydantic import Field
-from typing_extensions import Annotated
 
 from emato_sumo import cycles, network
 from emato_sumo.cosim.controllers import CycleLeader, PlannedEgo, SumoDrivenEgo

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import TYPE_CHECKING, Literal
+from typing import Annotated, Literal, TYPE_CHECKING
 
 import numpy as np
 from pydantic import Field
-from typing_extensions import Annotated
 
 from emato_sumo import network
 from emato_sumo.config import StrictModel

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pydantic import AfterValidator, ConfigDict, Field, with_config
-from typing_extensions import Annotated
+from typing import Annotated
 
 from emato_sumo.planning.types import Prediction
 

@@ -14,10 +14,9 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Literal, get_args
+from typing import Annotated, Literal, get_args
 
 from pydantic import Field
-from typing_extensions import Annotated
 
 SolverMethod = Literal["sqp", "ipopt"]
 SOLVER_METHODS: tuple[str, ...] = get_args(SolverMethod)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 from pydantic import Field
-from typing_extensions import Annotated
+from typing import Annotated
 
 Weight = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
