@@ -27,6 +27,16 @@ How it is written down, for speed (the problem is the same):
   plan keeps a finite objective (a relative change below 3e-5 once d > 100 m);
 * the minimum (and maximum) gap is soft: a non-negative slack with an exact L1 penalty
   (decision 9), so the problem stays feasible when the gap is already below ``d_min``;
+* the end targets of EMATO-B (s, v, a) and EMATO-R (the s window) are elastic on the low side:
+  the end value is ``low + offset - slack`` with the offset in ``[0, high - low]`` and a
+  non-negative slack priced like the gap slack (exact L1 penalty), so a target out of reach
+  because the ego cannot keep up (a leader above the ego's top speed, the ego held back by
+  the start transient) is missed by the least it must instead of making the problem
+  infeasible; above ``high`` the end stays a hard bound (a target the ego cannot slow down
+  to is a safety matter: the fallback brakes). Before, those instances failed: 4.4 % of
+  EMATO-B's steps on the seven ACC cycles (truck, flat), all 42 fallbacks of an ablation
+  run with the ``jerk`` weights. The Frenet and PnG BVPs keep their end values as bounds
+  (a feasible candidate or the cruise reaches them);
 * ``J_(N-1)`` appears only in the objective (it goes to zero), as in the reference;
 * a Tikhonov term ``1e-6 sum (U^2 + B^2 + J^2)`` keeps the optimum unique when a weight set
   leaves variables without cost (the ablation's "Jerk" set prices neither U nor B, so any
@@ -81,6 +91,7 @@ TIGHT_IPOPT_MAX_ITER = 3000
 N_SCALARS = 8  # w_v, w_a, w_b, w_j, w_f, rho, gap_min, gap_max
 N_BOUNDS = 9  # s0, v0, a0, then low/high of s, v, a at the last sample
 MULTIPLIER_THRESHOLD = 1e-6
+END_SLACK_REPORTED = 1e-6  # end slack [m, m/s, m/s^2] above which a plan's status says the end was out of reach
 REGULARIZATION = 1e-6  # keeps the optimum unique when a weight set leaves U, B or J without cost
 
 
@@ -98,6 +109,18 @@ class Variant(str, enum.Enum):
         """Whether the problem keeps a gap to a predicted leader."""
         return self in (Variant.B, Variant.R, Variant.V)
 
+    @property
+    def end_values(self) -> tuple[str, ...]:
+        """The values (``s``, ``v``, ``a``) the problem fixes or bounds at the last sample."""
+        return {Variant.B: ("s", "v", "a"), Variant.R: ("s",), Variant.V: (), Variant.FRENET: ("s", "v", "a"), Variant.PNG: ("s", "v")}[self]
+
+    @property
+    def elastic_end(self) -> bool:
+        """Whether the end values are targets the plan may fall short of (the ACC variants,
+        whose targets follow a predicted leader and can be out of reach) rather than bounds
+        (the Frenet and PnG BVPs, whose end values a feasible candidate or the cruise reaches)."""
+        return self in (Variant.B, Variant.R)
+
 
 @dataclass(frozen=True)
 class StageLayout:
@@ -105,12 +128,17 @@ class StageLayout:
 
     Stage ``k`` holds the variables ``x[k nx : (k + 1) nx]`` in the order of :attr:`fields`,
     and the rows :meth:`rows` ``(k)`` of ``g``: :data:`TRANSITION_ROWS` (not at stage 0),
-    then :data:`STAGE_ROWS` and, with a gap, :data:`GAP_ROWS`. The problem builder and the
+    then :data:`STAGE_ROWS` and, with a gap, :data:`GAP_ROWS`. After the stages come two
+    variables per end target (:attr:`ends`): its slack, how far the end value falls short of
+    the target window ``[low, high]`` (:meth:`end_slack`), and its offset in the window
+    (:meth:`end_offset`, within ``[0, high - low]``); after the stage rows one row per end
+    target (:meth:`end_row`: ``X + slack - offset = low``). The problem builder and the
     warm-start shift both use this layout.
     """
 
     n: int
     has_gap: bool
+    ends: tuple[str, ...] = ()
 
     @property
     def fields(self) -> tuple[str, ...]:
@@ -133,25 +161,52 @@ class StageLayout:
         return range(start, start + len(self.row_names(k)))
 
     @property
+    def n_stage_rows(self) -> int:
+        """Rows of all stages (the end rows follow them)."""
+        return self.rows(self.n - 1).stop
+
+    @property
     def n_rows(self) -> int:
         """Length of ``g``."""
-        return self.rows(self.n - 1).stop
+        return self.n_stage_rows + len(self.ends)
+
+    def end_row(self, target: str) -> int:
+        """Row ``X + slack - offset = low`` of end target ``target``."""
+        return self.n_stage_rows + self.ends.index(target)
+
+    @property
+    def n_stage_variables(self) -> int:
+        """Variables of all stages (the end slacks follow them)."""
+        return self.n * self.nx
+
+    @property
+    def n_variables(self) -> int:
+        """Length of ``x``."""
+        return self.n_stage_variables + 2 * len(self.ends)
 
     def variable(self, field: str) -> slice:
         """Slice of ``x`` holding ``field`` at every stage."""
-        return slice(self.fields.index(field), None, self.nx)
+        return slice(self.fields.index(field), self.n_stage_variables, self.nx)
+
+    def end_slack(self, target: str) -> int:
+        """Index in ``x`` of the slack of end target ``target``."""
+        return self.n_stage_variables + 2 * self.ends.index(target)
+
+    def end_offset(self, target: str) -> int:
+        """Index in ``x`` of the offset of end target ``target`` in its window."""
+        return self.end_slack(target) + 1
 
     def shifted_rows(self) -> list[int]:
         """For the warm start shifted one stage earlier, the row whose multiplier each row of
         ``g`` takes: stage ``k`` that of stage ``k + 1``, but the last two stages keep their
         own (what is active at the end of the horizon, the gap the fuel term presses to
         ``d_min`` or the end target, moves with the end, not with time: 10-17 % fewer QP
-        iterations in the EMATO-R and -V benchmark loops). Stage 0 has no transition rows:
-        it takes stage 1's rows without them."""
+        iterations in the EMATO-R and -V benchmark loops), and so do the end rows. Stage 0
+        has no transition rows: it takes stage 1's rows without them."""
         n = self.n
         first = list(self.rows(1))[len(TRANSITION_ROWS):]
         moved = [r for k in range(2, n - 1) for r in self.rows(k)]
-        kept = [r for k in (n - 2, n - 1) for r in self.rows(k)]
+        kept = [r for k in (n - 2, n - 1) for r in self.rows(k)] + list(range(self.n_stage_rows, self.n_rows))
         return first + moved + kept
 
 
@@ -221,7 +276,7 @@ class NlpProblem:
         started = time.perf_counter()
         self.vehicle, self.variant, self.n, self.dt_s, self.settings = vehicle, Variant(variant), n, dt_s, settings
         self.accel_bounds, self.jerk_max = accel_bounds, jerk_max
-        self.layout = StageLayout(n, self.variant.has_gap)
+        self.layout = StageLayout(n, self.variant.has_gap, self.variant.end_values if self.variant.elastic_end else ())
         limits = vehicle.limits
         low = {"s": -np.inf, "v": limits.v_mps[0], "a": accel_bounds[0], "j": -jerk_max, "u": limits.a_traction_mps2[0], "b": limits.a_brake_mps2[0], "f": -np.inf, "slack": 0.0}
         high = {"s": np.inf, "v": limits.v_mps[1], "a": accel_bounds[1], "j": jerk_max, "u": limits.a_traction_mps2[1], "b": limits.a_brake_mps2[1], "f": np.inf, "slack": np.inf}
@@ -263,7 +318,7 @@ class NlpProblem:
 
     def _build(self) -> tuple[dict, ca.DM, ca.DM]:
         n, dt, veh, layout = self.n, self.dt_s, self.vehicle, self.layout
-        x = ca.SX.sym("x", layout.nx * n)
+        x = ca.SX.sym("x", layout.n_variables)
         col = {f: x[layout.variable(f)] for f in layout.fields}
         S, V, A, J, U, B, F = (col[f] for f in FIELDS)
         p = ca.SX.sym("p", self.n_parameters)
@@ -271,6 +326,7 @@ class NlpProblem:
         leader = p[2 * n : 3 * n] if self.variant.has_gap else None
         w_v, w_a, w_b, w_j, w_f, rho, gap_min, gap_max = (p[self.scalars_offset + i] for i in range(N_SCALARS))
         s0 = p[self.scalars_offset + N_SCALARS]
+        end_bounds = self._end_bounds(p)
         rows, lbg, ubg = [], [], []
         for k in range(n):
             stage = {}  # row name -> (expression, low, high)
@@ -288,6 +344,11 @@ class NlpProblem:
                 rows.append(expression)
                 lbg.append(low)
                 ubg.append(high)
+        end_slacks = x[layout.n_stage_variables :: 2]
+        for target in layout.ends:  # X = low + offset - slack, offset in [0, high - low], slack >= 0
+            rows.append(col[target][n - 1] + x[layout.end_slack(target)] - x[layout.end_offset(target)] - end_bounds[target][0])
+            lbg.append(0.0)
+            ubg.append(0.0)
         distance = S[n - 1] - s0
         distance = 0.5 * (distance + ca.sqrt(distance * distance + DISTANCE_SMOOTHING_M**2))
         objective = (
@@ -297,8 +358,21 @@ class NlpProblem:
         )
         if self.variant.has_gap:
             objective += rho * ca.sum1(col["slack"])
+        objective += rho * ca.sum1(end_slacks)
         nlp = {"x": x, "p": p, "f": objective, "g": ca.vertcat(*rows)}
         return nlp, ca.DM(lbg), ca.DM(ubg)
+
+    def _end_bounds(self, p: ca.SX) -> dict[str, tuple[ca.SX, ca.SX]]:
+        """``target -> (low, high)`` of the end values from the parameters, moved inside the
+        variable's own bounds (a leader's acceleration of 2 + 1e-15 m/s^2 as an end target
+        asks for 2 m/s^2, one above the ego's top speed for its top speed)."""
+        q = p[self.n_parameters - N_BOUNDS :]
+        bounds = {}
+        for i, target in enumerate(("s", "v", "a")):
+            index = self.layout.fields.index(target)
+            low, high = self.stage_low[index], self.stage_high[index]
+            bounds[target] = (ca.fmin(ca.fmax(q[3 + 2 * i], low), high), ca.fmax(ca.fmin(q[4 + 2 * i], high), low))
+        return bounds
 
     def _helpers(self) -> tuple[ca.Function, ca.Function]:
         """CasADi functions that keep the per-solve bookkeeping out of Python.
@@ -307,18 +381,20 @@ class NlpProblem:
         ``shift = 1`` the previous solution moves one stage earlier (the last stage
         extrapolated by one transition with its own jerk, the fuel sum re-based) and so do the
         multipliers but those of the last two stages (:meth:`StageLayout.shifted_rows`); the
-        last ``N_BOUNDS`` parameters, start (s, v, a) and end bounds (s, v, a low/high),
-        define the variable bounds; ``x0`` is clipped into them.
+        end slacks and their multipliers stay; the start (s, v, a) in the parameters fixes
+        the first stage's bounds, the end values the last stage's bounds (fixed ends) or the
+        end offsets' (elastic ends); ``x0`` is clipped into the bounds.
         ``violation(x, g, lbx, ubx)``: :func:`relative_violation`.
         """
         n, layout, dt = self.n, self.layout, self.dt_s
-        nx, ng = layout.nx, layout.n_rows
+        nx, ng, n_end = layout.nx, layout.n_rows, len(layout.ends)
         x = ca.SX.sym("x", nx, n)  # column k = stage k
         lam_x = ca.SX.sym("lam_x", nx, n)
+        end, lam_end = ca.SX.sym("end", 2 * n_end), ca.SX.sym("lam_end", 2 * n_end)  # slack, offset per end target
         lam_g = ca.SX.sym("lam_g", ng)
         shift = ca.SX.sym("shift")
         p = ca.SX.sym("p", self.n_parameters)
-        q = p[self.n_parameters - N_BOUNDS :]
+        q = p[self.n_parameters - N_BOUNDS :]  # s0, v0, a0 and the end bounds
         s, v, a, j, f = (layout.fields.index(k) for k in ("s", "v", "a", "j", "f"))
         last = ca.SX(x[:, n - 1])
         last[s], last[v], last[a] = transition(x[s, n - 1], x[v, n - 1], x[a, n - 1], x[j, n - 1], dt)
@@ -330,26 +406,29 @@ class NlpProblem:
         lam_g0 = ca.if_else(shift, lam_g[layout.shifted_rows()], lam_g)
         # An active-set QP solver reads every non-zero multiplier as an active constraint;
         # interior-point results (IPOPT) carry tiny multipliers on inactive ones: drop them.
-        lam_x0 = ca.if_else(ca.fabs(lam_x0) > MULTIPLIER_THRESHOLD, lam_x0, 0)
-        lam_g0 = ca.if_else(ca.fabs(lam_g0) > MULTIPLIER_THRESHOLD, lam_g0, 0)
+        significant = lambda lam: ca.if_else(ca.fabs(lam) > MULTIPLIER_THRESHOLD, lam, 0)  # noqa: E731
         lbx = ca.SX(ca.repmat(ca.DM(self.stage_low), 1, n))
         ubx = ca.SX(ca.repmat(ca.DM(self.stage_high), 1, n))
-        fixed_start = ("s", "v") + (() if self.variant is Variant.V else ("a",))
-        for i, field in enumerate(("s", "v", "a")):
+        for i, field in enumerate(("s", "v") + (() if self.variant is Variant.V else ("a",))):
             row = layout.fields.index(field)
-            if field in fixed_start:
-                lbx[row, 0] = ubx[row, 0] = q[i]
-            # End bounds inside the variable's own bounds (a leader's acceleration of
-            # 2 + 1e-15 m/s^2 as an end target must not make lbx > ubx).
-            low, high = lbx[row, n - 1], ubx[row, n - 1]
-            lbx[row, n - 1] = ca.fmin(ca.fmax(q[3 + 2 * i], low), high)
-            ubx[row, n - 1] = ca.fmax(ca.fmin(q[4 + 2 * i], high), low)
+            lbx[row, 0] = ubx[row, 0] = q[i]
+        end_bounds = self._end_bounds(p)
+        for target in () if self.variant.elastic_end else self.variant.end_values:
+            row = layout.fields.index(target)
+            lbx[row, n - 1], ubx[row, n - 1] = end_bounds[target]
         x0 = ca.fmin(ca.fmax(x0, lbx), ubx)
-        flat = lambda m: ca.reshape(m, -1, 1)  # noqa: E731 - column-major: stage after stage
+        end_low, end_high = ca.DM.zeros(2 * n_end), ca.SX(ca.DM.inf(2 * n_end))
+        for i, target in enumerate(layout.ends):
+            low, high = end_bounds[target]
+            end_high[2 * i + 1] = ca.fmax(high - low, 0)
+        end0 = ca.fmin(ca.fmax(end, end_low), end_high)
+        flat = lambda m, tail: ca.vertcat(ca.reshape(m, -1, 1), tail)  # noqa: E731 - column-major: stage after stage
         prepare = ca.Function(
-            "emato_prepare", [flat(x), flat(lam_x), lam_g, shift, p], [flat(x0), flat(lam_x0), lam_g0, flat(lbx), flat(ubx)]
+            "emato_prepare", [flat(x, end), flat(lam_x, lam_end), lam_g, shift, p],
+            [flat(x0, end0), significant(flat(lam_x0, lam_end)), significant(lam_g0), flat(lbx, end_low), flat(ubx, end_high)],
         )
-        xs, gs, lo, hi = (ca.SX.sym(name, size) for name, size in (("x", nx * n), ("g", ng), ("lbx", nx * n), ("ubx", nx * n)))
+        size = layout.n_variables
+        xs, gs, lo, hi = (ca.SX.sym(name, length) for name, length in (("x", size), ("g", ng), ("lbx", size), ("ubx", size)))
         violation = ca.Function("emato_violation", [xs, gs, lo, hi], [relative_violation(xs, gs, lo, hi, self.lbg, self.ubg)])
         return prepare, violation
 
@@ -387,6 +466,7 @@ class _IpoptCall:
         self._violation = BoundFunction(problem.violation, dict(enumerate((x, g, lbx, ubx))))
         self._use_duals = True
         self.results = (x, lam_x, lam_g, lbx, ubx, f, self._violation.outputs[0])
+        self.start = x0  # the prepared start point of the last evaluation
 
     def set_start(self, x: np.ndarray, lam_x: np.ndarray | float, lam_g: np.ndarray | float, shift: bool, use_duals: bool) -> None:
         """The start point: primal and dual values, shifted one stage or not, duals used or not."""
@@ -422,6 +502,7 @@ class _SqpCall:
         self._use_duals = True
         self._objective, self._violation = np.zeros(1), np.zeros(1)
         self._stats: dict = {}
+        self.start = np.zeros(newton.x.size)  # the prepared start point of the last evaluation
 
     def set_start(self, x: np.ndarray, lam_x: np.ndarray | float, lam_g: np.ndarray | float, shift: bool, use_duals: bool) -> None:
         """The start point: primal and dual values, shifted one stage or not, duals used or not."""
@@ -433,6 +514,7 @@ class _SqpCall:
         """Prepare, iterate, check; the outputs are buffers, overwritten by the next call."""
         self._prepare()
         newton = self.newton
+        self.start[:] = newton.x
         if not self._use_duals:
             newton.lam_x[:] = newton.lam_g[:] = 0.0
         result = newton.solve()
@@ -527,7 +609,7 @@ class NlpSolver:
     def initial_guess(self, inst: NlpInstance) -> np.ndarray:
         """A cold-start guess: the start speed held over the horizon."""
         problem, layout = self.problem, self.problem.layout
-        x = np.zeros(layout.nx * problem.n)
+        x = np.zeros(layout.n_variables)
         tau = np.arange(problem.n) * problem.dt_s
         v0 = np.full(problem.n, max(inst.start.v_mps, 0.0))
         x[layout.variable("s")] = inst.start.s_m + v0 * tau
@@ -548,7 +630,7 @@ class NlpSolver:
             x, lam_x, lam_g, lbx, ubx, f, violation = call.evaluate()
         except RuntimeError as exc:  # an evaluation error inside the solver (an interrupt is a KeyboardInterrupt)
             log.warning("%s %s raised: %s", self.problem.variant.value, name, exc)
-            return SolveOutcome(False, f"error: {exc}", 0, np.full(self.problem.layout.nx * self.n, np.nan), np.nan, np.inf)
+            return SolveOutcome(False, f"error: {exc}", 0, np.full(self.problem.layout.n_variables, np.nan), np.nan, np.inf)
         stats = call.solver_stats()
         violation = float(violation[0])
         success = bool(stats.get("success", False)) and bool(np.isfinite(x).all()) and violation <= self.problem.settings.feasibility_tolerance
@@ -561,20 +643,25 @@ class NlpSolver:
         With a warm start the configured solver runs from it (shifted, primal and dual);
         without one the cold solver runs (IPOPT by default). A failed fast solve is redone
         by IPOPT from the shifted primal guess. A successful result becomes the next warm
-        start; a failure clears it.
+        start; when every solver fails, the start point they were given (the last solution
+        shifted, without its multipliers) does, so the next solve is a warm one too (a cold
+        IPOPT solve costs 100-300 ms).
         """
         settings = self.problem.settings
-        first = (settings.cold_method, False) if self._warm is None else (settings.method, True)
+        warm = self._warm
+        first = (settings.cold_method, False) if warm is None else (settings.method, True)
         attempts = [first] + ([("ipopt", False)] if first[0] != "ipopt" else [])
         outcome: SolveOutcome | None = None
         for name, use_duals in attempts:
-            outcome = self._call(name, inst, self._warm, use_duals)
+            outcome = self._call(name, inst, warm, use_duals)
             self.last_outcome = outcome
             if outcome.success:
                 self._warm = outcome.warm
                 return outcome, name
             log.info("%s: %s failed (%s, violation %.2g)", self.problem.variant.value, name, outcome.status, outcome.violation)
-        self._warm = None
+        if warm is not None:
+            start = self._call_function(attempts[0][0]).start
+            self._warm = {"x": start.copy(), "lam_x": np.zeros(start.size), "lam_g": np.zeros(self.problem.layout.n_rows)}
         return outcome, attempts[-1][0]
 
     def solve_reference(self, inst: NlpInstance, warm: dict | None) -> SolveOutcome:
@@ -584,7 +671,7 @@ class NlpSolver:
     def to_plan(self, outcome: SolveOutcome, solve_ms: float, solver: str) -> Plan:
         """The plan held by a solver outcome (its own arrays: ``outcome.x`` is not shared)."""
         layout = self.problem.layout
-        column = dict(zip(layout.fields, outcome.x.reshape(self.n, layout.nx).T, strict=True))
+        column = dict(zip(layout.fields, outcome.x[: layout.n_stage_variables].reshape(self.n, layout.nx).T, strict=True))
         return Plan(
             dt_s=self.problem.dt_s,
             s_m=column["s"],
@@ -593,13 +680,22 @@ class NlpSolver:
             jerk_mps3=column["j"],
             a_traction_mps2=column["u"],
             a_brake_mps2=column["b"],
-            status=f"{solver}: {outcome.status}",
+            status=f"{solver}: {outcome.status}{self._end_miss(outcome.x)}",
             fallback=False,
             solve_ms=solve_ms,
             iterations=outcome.iterations,
             objective=outcome.objective,
             gap_slack_m=column.get("slack"),
         )
+
+    def _end_miss(self, x: np.ndarray) -> str:
+        """`` (end out of reach: s missed by 2.3)`` when the solution needs end slack, else empty."""
+        layout = self.problem.layout
+        missed = {t: x[layout.end_slack(t)] for t in layout.ends if x[layout.end_slack(t)] > END_SLACK_REPORTED}
+        if not missed:
+            return ""
+        units = {"s": "m", "v": "m/s", "a": "m/s^2"}
+        return " (end out of reach: " + ", ".join(f"{t} missed by {value:.3g} {units[t]}" for t, value in missed.items()) + ")"
 
     def timed_solve(self, inst: NlpInstance) -> tuple[Plan | None, SolveOutcome, float]:
         """Solve and time it [ms]; the plan is ``None`` when every solver failed."""

@@ -26,6 +26,11 @@ def instance(start: EgoState, end_s_m: float) -> NlpInstance:
     return NlpInstance(start=start, slope_rad=THETA, weights=PRESETS["holistic"], end_s_m=end_s_m, end_v_mps=15.0, end_a_mps2=0.0)
 
 
+def infeasible(s_m: float) -> NlpInstance:
+    """Braking at 3 m/s^2 at 0.05 m/s: the next speed is below zero whatever the plan."""
+    return instance(EgoState(s_m, 0.05, -3.0), s_m + 1.0)
+
+
 def reference_for(truck, start: EgoState):
     return lambda: bounded_rollout(truck, start, np.zeros(N), THETA, DT)
 
@@ -36,19 +41,20 @@ def test_failures_shift_the_previous_plan_for_half_a_horizon_then_use_the_refere
     good = planner.plan(instance(start, 15.0 * (N - 1) * DT), reference_for(truck, start))
     assert not good.fallback and good.status.startswith("ipopt")  # the first solve is a cold one
     previous, sources = good, []
-    for _ in range(N // 2 + 2):  # 100 m in 0.9 s: out of reach, every solve fails
+    for _ in range(N // 2 + 2):  # every solve fails
         state = EgoState(float(previous.s_m[1]), float(previous.v_mps[1]), float(previous.a_mps2[1]))
-        plan = planner.plan(instance(state, state.s_m + 100.0), reference_for(truck, state))
+        plan = planner.plan(infeasible(state.s_m), reference_for(truck, state))
         assert plan.fallback and limit_violation(plan, truck.limits) <= 1e-9
         if plan.status.endswith("previous plan shifted"):
             np.testing.assert_allclose(plan.s_m[:-1], previous.s_m[1:])
         sources.append(plan.status.rsplit(": ", 1)[-1])
         previous = plan
     assert sources == ["previous plan shifted"] * (N // 2) + ["reference"] * 2
-    assert planner.nlp.warm_start is None, "a failure clears the warm start"
+    warm = planner.nlp.warm_start
+    assert warm is not None and not warm["lam_x"].any() and not warm["lam_g"].any(), "a failure keeps the primal warm start only"
     recovered = planner.plan(instance(start, 15.0 * (N - 1) * DT), reference_for(truck, start))
-    assert not recovered.fallback
-    again = planner.plan(instance(start, 100.0), reference_for(truck, start))
+    assert not recovered.fallback and recovered.status.startswith("sqp"), "warm: solved by the fast solver"
+    again = planner.plan(infeasible(0.0), reference_for(truck, start))
     assert again.status.endswith("previous plan shifted"), "a success resets the count"
 
 
@@ -57,7 +63,7 @@ def test_a_shifted_plan_the_caller_does_not_admit_is_replaced_by_the_reference(t
     start = EgoState(0.0, 15.0, 0.0)
     assert not planner.plan(instance(start, 15.0 * (N - 1) * DT), reference_for(truck, start)).fallback
     seen = []
-    plan = planner.plan(instance(start, 100.0), reference_for(truck, start), admits=lambda p: seen.append(p) or False)
+    plan = planner.plan(infeasible(0.0), reference_for(truck, start), admits=lambda p: seen.append(p) or False)
     assert len(seen) == 1 and seen[0].status.endswith("previous plan shifted")
     assert plan.fallback and plan.status.endswith(": reference")
 
@@ -69,7 +75,7 @@ def test_reset_forgets_the_previous_plan_and_the_warm_start(truck) -> None:
     assert planner.previous is not None and planner.nlp.warm_start is not None
     planner.reset()
     assert planner.previous is None and planner.nlp.warm_start is None
-    assert planner.plan(instance(start, 100.0), reference_for(truck, start)).status.endswith(": reference")
+    assert planner.plan(infeasible(0.0), reference_for(truck, start)).status.endswith(": reference")
 
 
 def test_predicted_positions_shift_the_previous_plan_or_hold_the_speed(truck) -> None:

@@ -124,21 +124,40 @@ def test_warm_started_resolves_take_fewer_iterations_than_cold_ones(truck) -> No
     assert warm.objective == pytest.approx(cold.objective, rel=1e-8)
 
 
-def test_an_infeasible_instance_falls_back_within_bounds_and_is_counted(truck) -> None:
+def test_an_infeasible_instance_falls_back_within_bounds(truck) -> None:
     planner = EmatoPlanner(truck, Variant.FRENET, 51, DT)
-    ego = EgoState(0.0, 15.0, 0.0)
     theta = np.zeros(51)
-    # 300 m in 5 s ending at 15 m/s is out of reach with a <= 2 m/s^2 and v <= 27 m/s.
-    inst = NlpInstance(start=ego, slope_rad=theta, weights=WEIGHTS, end_s_m=300.0, end_v_mps=15.0, end_a_mps2=0.0)
-    reference = lambda: bounded_rollout(truck, ego, np.full(51, 2.0), theta, DT)  # noqa: E731
+    # Braking at 3 m/s^2 at 0.05 m/s: the next speed, 0.05 - 0.3 m/s, is below zero whatever the plan.
+    ego = EgoState(0.0, 0.05, -3.0)
+    inst = NlpInstance(start=ego, slope_rad=theta, weights=WEIGHTS, end_s_m=1.0, end_v_mps=0.0, end_a_mps2=0.0)
+    reference = lambda: bounded_rollout(truck, ego, np.zeros(51), theta, DT)  # noqa: E731
     plan = planner.plan(inst, reference)
     assert plan.fallback and "fallback" in plan.status
-    assert limit_violation(plan, truck.limits) <= 1e-9
+    # Within the speed and acceleration bounds (the roll-out ramps the braking off faster than
+    # the jerk limit allows: the physical bound wins from such a start).
+    assert limit_violation(plan, truck.limits, jerk_max=np.inf) <= 1e-9
     # The next failure shifts the previous (fallback) plan.
-    later = planner.plan(NlpInstance(start=EgoState(float(plan.s_m[1]), float(plan.v_mps[1]), float(plan.a_mps2[1])), slope_rad=theta, weights=WEIGHTS, end_s_m=310.0, end_v_mps=15.0, end_a_mps2=0.0), reference)
+    later = planner.plan(NlpInstance(start=EgoState(0.01, 0.04, -3.0), slope_rad=theta, weights=WEIGHTS, end_s_m=1.0, end_v_mps=0.0, end_a_mps2=0.0), reference)
     assert later.fallback and "previous plan shifted" in later.status
     np.testing.assert_allclose(later.s_m[:-1], plan.s_m[1:])
-    assert limit_violation(later, truck.limits) <= 1e-9
+    assert limit_violation(later, truck.limits, jerk_max=np.inf) <= 1e-9
+
+
+@pytest.mark.parametrize("variant", [Variant.B, Variant.R])
+def test_an_end_target_out_of_reach_is_missed_by_the_least_it_must(truck, variant: Variant) -> None:
+    """300 m in 4.9 s from 15 m/s is out of reach (a <= 2 m/s^2, v <= 27 m/s): the elastic end
+    target gives the plan that gets closest (full acceleration) instead of a failure."""
+    planner = EmatoPlanner(truck, variant, 50, DT)
+    theta = np.zeros(50)
+    inst = NlpInstance(start=EgoState(0.0, 15.0, 0.0), slope_rad=theta, weights=WEIGHTS, end_s_m=300.0, end_v_mps=15.0, end_a_mps2=0.0,
+                       leader_s_m=np.linspace(400.0, 500.0, 50), gap_min_m=30.0, gap_max_m=500.0)
+    plan = planner.plan(inst, lambda: pytest.fail("no fallback expected"))
+    assert not plan.fallback and "end out of reach: s missed by" in plan.status
+    assert limit_violation(plan, truck.limits) <= 1e-6
+    layout = planner.nlp.problem.layout
+    x = planner.nlp.last_outcome.x
+    assert x[layout.end_slack("s")] == pytest.approx(300.0 - plan.s_m[-1], abs=1e-6)
+    assert plan.s_m[-1] > 15.0 * 4.9 + 10.0, "it accelerates toward the target"
 
 
 def test_bounded_rollout_respects_every_bound_even_for_a_wild_reference(truck) -> None:
@@ -182,8 +201,9 @@ def test_safe_speed_stops_the_ego_the_standstill_gap_behind_the_leader(truck) ->
 
 @pytest.mark.slow
 def test_acc_fallback_brakes_for_a_stopping_leader_and_keeps_the_standstill_gap() -> None:
-    """EMATO-B's exact end target is out of reach here, so every plan is a fallback; at 27 m/s,
-    110 m behind a leader braking from 12 m/s to a stop, they must stop the ego d_min behind."""
+    """EMATO-B's exact end target is out of reach here on the unsafe side (the ego cannot slow
+    down to it), so nearly every plan is a fallback; at 27 m/s, 110 m behind a leader braking
+    from 12 m/s to a stop, they must stop the ego d_min behind."""
     sedan = vehicles.load("sedan")
     planner = EmatoAcc(sedan, Variant("EMATO-B"), AccSettings(), WEIGHTS, HORIZON)
     ego, a_prev, leader_s, leader_v, gaps, fallbacks = EgoState(0.0, 27.0, 0.0), None, 110.0, 12.0, [], 0

@@ -85,7 +85,13 @@ def test_the_stage_layout_names_every_row(truck) -> None:
     assert shifted[4:11] == list(layout.rows(2)) and shifted[-14:] == list(layout.rows(3)) + list(layout.rows(4))
     problem = nlp_problem(truck, Variant.R, 10, DT, SolverSettings())
     assert problem.lbg.numel() == problem.layout.n_rows
-    assert StageLayout(10, has_gap=False).n_rows == nlp_problem(truck, Variant.FRENET, 10, DT, SolverSettings()).lbg.numel()
+    frenet = nlp_problem(truck, Variant.FRENET, 10, DT, SolverSettings())
+    assert frenet.layout == StageLayout(10, has_gap=False) and frenet.layout.n_rows == frenet.lbg.numel()
+    emato_b = nlp_problem(truck, Variant.B, 10, DT, SolverSettings()).layout
+    assert emato_b == StageLayout(10, has_gap=True, ends=("s", "v", "a"))
+    assert emato_b.n_rows == StageLayout(10, has_gap=True).n_rows + 3 and emato_b.end_row("v") == emato_b.n_stage_rows + 1
+    assert emato_b.n_variables == 80 + 6 and emato_b.end_slack("a") == 84 and emato_b.end_offset("a") == 85
+    assert emato_b.shifted_rows()[-3:] == list(range(emato_b.n_stage_rows, emato_b.n_rows)), "end rows keep theirs"
 
 
 def run_acc(tmp_path: Path, cycles: list[Path], **acc: object) -> pd.DataFrame:
