@@ -42,7 +42,7 @@ def scenario_timing(scenario: Path, overrides: list[str] = ()) -> dict:
                 ego = series[series["vehicle_id"] == row["vehicle_id"]]
                 runs.append({
                     "run_id": row["run_id"], "algorithm": row["algorithm"], "vehicle_id": row["vehicle_id"],
-                    "wall_s": float(row["wall_s"]), "steps": len(ego),
+                    "wall_s": float(row["wall_s"]), "steps": len(ego) - 1,  # the last row is the final state
                     "solve_ms_median": float(ego["solve_ms"].median()), "solve_ms_p95": float(ego["solve_ms"].quantile(0.95)),
                     "plan_ms_median": float(ego["plan_ms"].median()), "plan_ms_p95": float(ego["plan_ms"].quantile(0.95)),
                     "fallbacks": int(row["n_fallbacks"]), "fuel_ml": float(row["fuel_ml"]), "mpg": float(row["mpg"]),

@@ -1,12 +1,14 @@
 """Per-step records, the output contract's CSV files and the summary metrics.
 
-``timeseries.csv`` has one row per recorded vehicle per step; row ``k`` describes the step
-from ``t_k`` to ``t_k + dt``: the state at its start, the acceleration SUMO realised during
-it, the fuel rate at its start (decision 2) and ``fuel_ml``, the fuel used before ``t_k``
-(so ``fuel_ml[k+1] - fuel_ml[k] = fuel_rate_mlps[k] dt``). ``summary.csv`` has one row per
-ego, with the paper's metrics (docs/method.md section 8): distance and fuel between the first and the
-last recorded sample, mpg from their ratio, average speed = distance / duration,
-``mean_sq_jerk`` = mean of jerk^2, ``rms_jerk`` its square root.
+``timeseries.csv`` has one row per recorded vehicle per step and a last row with the state
+after the last step; row ``k`` describes the step from ``t_k`` to ``t_k + dt``: the state at
+its start, the acceleration SUMO realised during it, the fuel rate at its start (decision 2)
+and ``fuel_ml``, the fuel used before ``t_k`` (so ``fuel_ml[k+1] - fuel_ml[k] =
+fuel_rate_mlps[k] dt``); the last row has the state and ``fuel_ml`` only. ``summary.csv``
+has one row per ego, with the paper's metrics (docs/method.md section 8): distance and fuel
+between the first and the last recorded sample (so every executed step counts: a 900 m run
+is 900 m), mpg from their ratio, average speed = distance / duration, ``mean_sq_jerk`` =
+mean of jerk^2 over the steps, ``rms_jerk`` its square root.
 """
 
 from __future__ import annotations
@@ -53,7 +55,8 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     Acceleration = SUMO's realised speed change over the step; jerk = its change (0 first);
     fuel rate at the start of the step by the vehicle's executed-motion accounting
     (``a_t = max(0, a + a_r)`` and the idle clamp, or the fuel cut of fitted SUMO classes);
-    ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2).
+    ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2). The last row
+    of a vehicle is its state after the last step: the columns of a step are empty there.
     """
     frames = []
     dt = observed.dt_s
@@ -89,8 +92,8 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float) -> dic
         distance += float(segment["s_m"].iloc[-1] - segment["s_m"].iloc[0])
         fuel += float(segment["fuel_ml"].iloc[-1] - segment["fuel_ml"].iloc[0])
         duration += float(segment["time_s"].iloc[-1] - segment["time_s"].iloc[0])
-        sumo_g += float(segment["sumo_fuel_mgps"].iloc[:-1].sum()) * dt_s / 1000.0
-    jerk = rows["jerk_mps3"].to_numpy()
+        sumo_g += float(segment["sumo_fuel_mgps"].sum()) * dt_s / 1000.0  # every step (the last row has none)
+    jerk = rows["jerk_mps3"].dropna().to_numpy()
     solve = rows["solve_ms"].dropna().to_numpy()
     sumo_ml = sumo_g / fuel_density_gpl * 1000.0
     return {

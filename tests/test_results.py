@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from emato_sumo import vehicles
-from emato_sumo.cosim.loop import Observations
+from emato_sumo.cosim.loop import FINAL_RECORD, Observations
 from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS, ego_summary, mpg, timeseries_frame
 
 DT = 0.1
@@ -22,15 +22,17 @@ def test_mpg_is_the_paper_conversion() -> None:
 
 
 def observations(v: np.ndarray, s0: float = 10.0) -> Observations:
-    """One ego's records at speeds ``v`` (the last value is the speed after the last step)."""
+    """One ego's records at speeds ``v`` (the last value is the speed after the last step, the
+    final record, as the loop makes it)."""
     observed = Observations(DT)
     s = s0
+    state = lambda k: dict(time_s=k * DT, s_m=s, d_m=0.0, v_mps=v[k], x_m=s, y_m=0.0, z_m=100.0, lane_index=0)  # noqa: E731
     for k in range(len(v) - 1):
-        observed.add("ego", dict(time_s=k * DT, s_m=s, d_m=0.0, v_mps=v[k], x_m=s, y_m=0.0, z_m=100.0, lane_index=0,
-                                 v_next_mps=v[k + 1], sumo_fuel_mgps=500.0, gap_m=40.0 - k, leader_id="leader", closest_m=np.nan,
-                                 overlap=k == 3, plan_ms=np.nan, solve_ms=1.0 + k, solver_iterations=1, solver_status="sqp: ok",
-                                 fallback=k in (2, 5), plan_error_m=0.0))
+        observed.add("ego", state(k) | dict(v_next_mps=v[k + 1], sumo_fuel_mgps=500.0, gap_m=40.0 - k, leader_id="leader",
+                                            closest_m=np.nan, overlap=k == 3, plan_ms=np.nan, solve_ms=1.0 + k, solver_iterations=1,
+                                            solver_status="sqp: ok", fallback=k in (2, 5), plan_error_m=0.0))
         s += 0.5 * (v[k] + v[k + 1]) * DT
+    observed.add("ego", state(len(v) - 1) | FINAL_RECORD | dict(gap_m=40.0 - (len(v) - 1), leader_id="leader"))
     return observed
 
 
@@ -39,12 +41,15 @@ def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> Non
     v = np.array([10.0, 10.5, 11.5, 12.0, 12.0, 11.0, 10.0, 10.0])
     ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R")
     frame = timeseries_frame(observations(v), [ego], truck, lambda s: np.full(np.shape(s), 0.02), "HWFET", run_id="r1")
-    assert tuple(frame.columns) == TIMESERIES_COLUMNS and len(frame) == 7
-    np.testing.assert_allclose(frame["a_mps2"], np.diff(v) / DT)
-    np.testing.assert_allclose(frame["jerk_mps3"], np.concatenate(([0.0], np.diff(np.diff(v) / DT) / DT)))
-    np.testing.assert_allclose(np.diff(frame["fuel_ml"]), frame["fuel_rate_mlps"].to_numpy()[:-1] * DT, rtol=1e-12)
+    assert tuple(frame.columns) == TIMESERIES_COLUMNS and len(frame) == 8  # 7 steps and the final state
+    steps = frame.iloc[:-1]
+    np.testing.assert_allclose(steps["a_mps2"], np.diff(v) / DT)
+    np.testing.assert_allclose(steps["jerk_mps3"], np.concatenate(([0.0], np.diff(np.diff(v) / DT) / DT)))
+    np.testing.assert_allclose(np.diff(frame["fuel_ml"]), steps["fuel_rate_mlps"].to_numpy() * DT, rtol=1e-12)
     rate = truck.executed_fuel_rate(v[:-1], np.diff(v) / DT, 0.02)
-    np.testing.assert_allclose(frame["fuel_rate_mlps"], rate, rtol=1e-12)
+    np.testing.assert_allclose(steps["fuel_rate_mlps"], rate, rtol=1e-12)
+    final = frame.iloc[-1]
+    assert final["v_mps"] == v[-1] and np.isnan(final["a_mps2"]) and np.isnan(final["fuel_rate_mlps"])
     assert (frame["run_id"] == "r1").all() and (frame["cycle"] == "HWFET").all()
 
 
@@ -55,14 +60,15 @@ def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     first = timeseries_frame(observations(np.full(11, 10.0)), [ego], truck, slope, "A")
     second = timeseries_frame(observations(np.full(21, 20.0), s0=500.0), [ego], truck, slope, "B")
     summary = ego_summary(pd.concat([first, second], ignore_index=True), DT, 835.0)
-    assert summary["distance_m"] == pytest.approx(9 * 10.0 * DT + 19 * 20.0 * DT)  # first to last sample per cycle
-    assert summary["duration_s"] == pytest.approx((9 + 19) * DT)
-    fuel = (9 * truck.executed_fuel_rate(10.0, 0.0, 0.0) + 19 * truck.executed_fuel_rate(20.0, 0.0, 0.0)) * DT
+    # First to last sample per cycle: every step, the final state recorded.
+    assert summary["distance_m"] == pytest.approx(10 * 10.0 * DT + 20 * 20.0 * DT)
+    assert summary["duration_s"] == pytest.approx((10 + 20) * DT)
+    fuel = (10 * truck.executed_fuel_rate(10.0, 0.0, 0.0) + 20 * truck.executed_fuel_rate(20.0, 0.0, 0.0)) * DT
     assert summary["fuel_ml"] == pytest.approx(fuel)
     assert summary["mpg"] == pytest.approx(mpg(summary["distance_m"], fuel))
     assert summary["mean_sq_jerk"] == 0.0 and summary["n_fallbacks"] == 4 and summary["overlap_steps"] == 2
-    assert summary["min_gap_m"] == 40.0 - 19 and summary["n_solves"] == 30
-    # SUMO's 500 mg/s over every step but each cycle's last, in mL of diesel at 835 g/L.
-    assert summary["sumo_fuel_g"] == pytest.approx(500.0 * (9 + 19) * DT / 1000.0)
+    assert summary["min_gap_m"] == 40.0 - 20 and summary["n_solves"] == 30
+    # SUMO's 500 mg/s over every step, in mL of diesel at 835 g/L.
+    assert summary["sumo_fuel_g"] == pytest.approx(500.0 * (10 + 20) * DT / 1000.0)
     assert summary["sumo_fuel_ml"] == pytest.approx(summary["sumo_fuel_g"] / 835.0 * 1000.0)
     assert set(summary) <= set(SUMMARY_COLUMNS)

@@ -101,14 +101,10 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
     """Run up to ``steps`` steps (or until ``stop(world, k)``) and return the observations."""
     world = World(session, dt_s, {c.vehicle_id: c.initial_accel for c in controllers}, road)
     observed = Observations(dt_s)
+    k = -1
     for k in range(steps):
         present = [c for c in controllers if c.vehicle_id in world.speed]  # recorded traffic may leave the road
-        before = {}
-        for c in present:
-            vid = c.vehicle_id
-            x, y, z = world.xyz[vid]
-            before[vid] = dict(time_s=k * dt_s, s_m=world.position[vid], d_m=world.lateral[vid], v_mps=world.speed[vid],
-                               x_m=x, y_m=y, z_m=z, lane_index=world.lane_index[vid])
+        before = _states(world, present, k * dt_s)
         infos = {c.vehicle_id: c.act(world, k) for c in present}
         session.step()
         world.refresh()
@@ -130,7 +126,31 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
             progress(k)
         if stop is not None and stop(world, k):
             break
+    present = [c for c in controllers if c.vehicle_id in world.speed]
+    final = _states(world, present, (k + 1) * dt_s)
+    for c in present:
+        record = final[c.vehicle_id]
+        gap = world_gap(final, c.leader_id, c.vehicle_id) if c.leader_id in final else float("nan")
+        record.update(FINAL_RECORD, gap_m=gap, leader_id=c.leader_id or "")
+        observed.add(c.vehicle_id, record)
     return observed
+
+
+# The last record of every vehicle: its state after the last step, where no step starts (so
+# the distance and the fuel between the first and the last record cover every step).
+FINAL_RECORD = dict(v_next_mps=np.nan, sumo_fuel_mgps=np.nan, closest_m=np.nan, overlap=False, plan_ms=np.nan, solve_ms=np.nan,
+                    solver_iterations=0, solver_status="", fallback=False, plan_error_m=np.nan)
+
+
+def _states(world: World, controllers: Sequence[Controller], time_s: float) -> dict[str, dict]:
+    """Each vehicle's state as SUMO shows it now (the record's state columns)."""
+    states = {}
+    for c in controllers:
+        vid = c.vehicle_id
+        x, y, z = world.xyz[vid]
+        states[vid] = dict(time_s=time_s, s_m=world.position[vid], d_m=world.lateral[vid], v_mps=world.speed[vid],
+                           x_m=x, y_m=y, z_m=z, lane_index=world.lane_index[vid])
+    return states
 
 
 def world_gap(before: dict[str, dict], leader_id: str | None, vehicle_id: str) -> float:

@@ -54,7 +54,7 @@ def row_keys(runs: pd.DataFrame, compared: str) -> list[str]:
 def pooled(runs: pd.DataFrame, keys: Sequence[str], fuel: str = "fuel_ml") -> pd.DataFrame:
     """Totals per group of ``keys``: distance, duration, fuel (column ``fuel``), mpg, average
     speed, pooled mean jerk^2 and RMS jerk [m/s^3] and the number of runs."""
-    runs = runs.assign(_samples=runs["duration_s"] / runs["dt_s"] + runs["cycle"].astype(str).str.count(r"\+") + 1)
+    runs = runs.assign(_samples=runs["duration_s"] / runs["dt_s"])  # steps: the duration covers every step
     rows = []
     for key, group in runs.groupby(list(keys), observed=True, sort=False):
         distance, duration, used = group["distance_m"].sum(), group["duration_s"].sum(), group[fuel].sum()

@@ -55,7 +55,8 @@ def test_output_contract_columns_and_files(emato_r_run) -> None:
     assert not list(run_dir.glob("*.partial")) and not list(run_dir.glob(".*partial"))
     assert len(summary) == 1 and summary["vehicle_id"].iloc[0] == "ego"
     steps = 799  # 80 s cycle: samples 0 .. 79.9 s (the last second is dropped), 799 steps
-    assert (timeseries["vehicle_id"] == "leader").sum() == steps
+    assert (timeseries["vehicle_id"] == "leader").sum() == steps + 1  # and the state after the last
+    assert summary["duration_s"].iloc[0] == pytest.approx(steps * DT)
 
 
 def test_the_leader_follows_the_cycle_exactly(emato_r_run, cycle_csv) -> None:
@@ -78,7 +79,7 @@ def test_bounds_fuel_bookkeeping_and_gap(emato_r_run) -> None:
     timeseries, summary, _ = emato_r_run
     truck = vehicles.load("truck")
     ego = timeseries[timeseries["vehicle_id"] == "ego"]
-    assert ego["a_mps2"].between(-3 - 1e-9, 2 + 1e-9).all()
+    assert ego["a_mps2"].dropna().between(-3 - 1e-9, 2 + 1e-9).all()
     assert ego["jerk_mps3"].abs().max() <= truck.limits.jerk_max_mps3 + 1e-6
     assert ego["v_mps"].between(0, 27 + 1e-9).all()
     fuel = ego["fuel_ml"].to_numpy()
@@ -89,11 +90,12 @@ def test_bounds_fuel_bookkeeping_and_gap(emato_r_run) -> None:
     opened = np.argmax(gap >= 30.0)
     assert gap[opened:].min() >= 30.0 - 0.5
     row = summary.iloc[0]
-    assert row["collisions"] == 0 and row["n_solves"] == len(ego)
+    assert row["collisions"] == 0 and row["n_solves"] == len(ego) - 1
     assert row["distance_m"] == pytest.approx(ego["s_m"].iloc[-1] - ego["s_m"].iloc[0])
     assert row["fuel_ml"] == pytest.approx(fuel[-1])
     assert row["mpg"] == pytest.approx(row["distance_m"] / row["fuel_ml"] * 3785.41178 / 1609.344)
-    assert row["rms_jerk"] == pytest.approx(np.sqrt(np.mean(ego["jerk_mps3"] ** 2)))
+    assert row["rms_jerk"] == pytest.approx(np.sqrt(np.nanmean(ego["jerk_mps3"] ** 2)))
+    assert ego["a_mps2"].iloc[-1] != ego["a_mps2"].iloc[-1]  # the final state: no step starts there
     assert ego["sumo_fuel_mgps"].gt(0).any() and row["sumo_fuel_g"] > 0
 
 
@@ -101,7 +103,7 @@ def test_bounds_fuel_bookkeeping_and_gap(emato_r_run) -> None:
 def test_baselines_run_and_are_scored_the_same_way(tmp_path, cycle_csv, algorithm: str) -> None:
     timeseries, summary, _ = run_acc(tmp_path, cycle_csv, algorithm, **{"stop": "{time_s: 30}"})
     ego = timeseries[timeseries["vehicle_id"] == "ego"]
-    assert len(ego) == 300 and summary["collisions"].iloc[0] == 0
+    assert len(ego) == 301 and summary["collisions"].iloc[0] == 0
     assert summary["fuel_ml"].iloc[0] > 0 and summary["distance_m"].iloc[0] > 300
     if algorithm == "SUMO-IDM":
         assert summary["n_solves"].iloc[0] == 0 and ego["plan_error_m"].isna().all()
@@ -116,10 +118,12 @@ def test_a_platoon_has_one_summary_row_per_ego(tmp_path, cycle_csv) -> None:
 
 def test_cruise_control_run(tmp_path) -> None:
     path = tmp_path / "cc.yaml"
-    path.write_text("kind: png\nvehicle: truck\nslope: flat\nalgorithm: CC\nstop: {distance_m: 300}\n")
+    path.write_text("kind: png\nvehicle: truck\nslope: flat\nalgorithm: CC\nstop: {distance_m: 900}\n")
     summary = run_sweep(scenario.load(path), tmp_path / "out", jobs=1).raise_failures().summary
     row = summary.iloc[0]
     truck = vehicles.load("truck")
+    # The final state is recorded: 900 m in 45.0 s, not 898 m in 44.9 s.
+    assert row["distance_m"] == pytest.approx(900.0, abs=1e-6) and row["duration_s"] == pytest.approx(45.0)
     assert row["avg_speed_mps"] == pytest.approx(20.0)
     assert row["fuel_ml"] == pytest.approx(truck.fuel_rate_clamped(20.0, truck.resistance(20.0, 0.0)) * row["duration_s"])
 
@@ -143,7 +147,9 @@ def test_regression_figures_of_the_short_run(emato_r_run) -> None:
     assert row["n_fallbacks"] == 0
 
 
-REGRESSION = {"distance_m": 1085.937, "fuel_ml": 223.01, "rms_jerk": 0.2701}  # measured 2026-12-12, SUMO 1.28, CasADi 3.8
+# Measured 2026-12-12, SUMO 1.28, CasADi 3.8; distance and fuel include the last step since the
+# final state is recorded (1085.937 m and 223.01 mL to the start of the last step).
+REGRESSION = {"distance_m": 1087.331, "fuel_ml": 223.06, "rms_jerk": 0.2701}
 
 
 def test_a_sweep_writes_every_run_and_the_combined_summary(tmp_path) -> None:

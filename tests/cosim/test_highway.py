@@ -47,12 +47,12 @@ def test_a_short_highway_run_is_safe_exact_and_changes_lane(tmp_path: Path, geom
     # SUMO's ego position is the plan's; its lane follows the lateral offset.
     assert ts["plan_error_m"].max() < 0.01
     np.testing.assert_array_equal(ts["lane_index"], geometry.lane_index(ts["d_m"]))
-    # The run ends once 250 m are travelled; fuel is the sum of rate * dt.
-    assert 250.0 - 3.0 < row["distance_m"] < 250.0
+    # The run ends once 250 m are travelled (the final state recorded); fuel is the sum of rate * dt.
+    assert 250.0 <= row["distance_m"] < 253.0
     np.testing.assert_allclose(np.diff(ts["fuel_ml"]), ts["fuel_rate_mlps"].iloc[:-1] * 0.1, rtol=1e-12)
     assert ts["v_mps"].between(0.0, 27.0).all()
     if algorithm.startswith("EMATO"):
-        assert row["n_solves"] == len(ts) and row["solve_ms_median"] > 0
+        assert row["n_solves"] == len(ts) - 1 and row["solve_ms_median"] > 0
     else:
         assert row["n_solves"] == 0
     assert row["plan_ms_median"] > 0
@@ -65,7 +65,8 @@ def test_sumo_driven_traffic_and_two_egos(tmp_path: Path) -> None:
     # Each ego is traffic to the other: they start 60 m apart in one lane and both see it.
     first = ts[ts["time_s"] == 0.0].set_index("vehicle_id")
     assert first.loc["ego1", "s_m"] - first.loc["ego0", "s_m"] == pytest.approx(60.0, abs=1e-3)
-    assert ts["closest_m"].notna().all()
+    steps = ts[ts["fuel_rate_mlps"].notna()]  # every row but the final states
+    assert steps["closest_m"].notna().all() and len(steps) == len(ts) - 2
 
 
 def test_sumo_reports_a_collision_for_a_lane_change_where_its_lane_positions_are_misaligned(geometry) -> None:

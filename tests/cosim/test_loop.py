@@ -45,13 +45,14 @@ def test_the_loop_records_every_controlled_vehicle_before_each_step_and_stops_on
     calls = []
     result = co_simulate(simulation, progress=calls.append)
     records = result.observations.records
-    steps = len(records["ego"])
+    steps = len(records["ego"]) - 1  # and the state after the last step
     assert steps == 13 and calls == list(range(steps))  # 60 m + 8 m/s * 1.3 s >= 70 m
-    first = records["ego"][0]
+    first, final = records["ego"][0], records["ego"][-1]
     assert first["time_s"] == 0.0 and first["s_m"] == pytest.approx(60.0) and first["gap_m"] == pytest.approx(40.0)
-    for k, record in enumerate(records["ego"]):
+    for k, record in enumerate(records["ego"][:-1]):
         assert record["v_next_mps"] == pytest.approx(8.0) and record["solve_ms"] == k and record["plan_error_m"] < 1e-6
-    lead = records["leader"]
+    assert final["time_s"] == pytest.approx(1.3) and final["s_m"] == pytest.approx(70.4) and np.isnan(final["v_next_mps"])
+    lead = records["leader"][:-1]
     np.testing.assert_allclose([r["v_next_mps"] for r in lead], profile.v_mps[1:steps + 1], atol=1e-9)
     assert lead[0]["leader_id"] == "" and np.isnan(lead[0]["gap_m"])
     assert result.collisions == {} and result.sumo_version
