@@ -57,6 +57,15 @@ def fuel_ml(vehicle: VehicleModel, plan: Plan, slope_rad: np.ndarray, steps: int
     return float(np.sum(rate) * plan.dt_s)
 
 
+def planned_fuel_ml(vehicle: VehicleModel, plan: Plan, steps: int | None = None) -> float:
+    """Fuel [mL] the plan's own model gives its first ``steps`` steps (all but the last sample
+    by default): the raw polynomial at the planned speed and traction, at each step's start
+    (what the NLP minimises, without the idle clamp). Equals :func:`fuel_ml` where neither
+    the clamp binds nor traction and brake overlap."""
+    k = plan.n - 1 if steps is None else steps
+    return float(np.sum(vehicle.fuel_rate(plan.v_mps[:k], plan.a_traction_mps2[:k])) * plan.dt_s)
+
+
 def limit_violation(plan: Plan, limits: Limits, accel_bounds: tuple[float, float] | None = None, jerk_max: float | None = None) -> float:
     """Largest violation of the vehicle bounds by ``plan`` (0 when every bound holds)."""
     a_low, a_high = accel_bounds or limits.a_mps2

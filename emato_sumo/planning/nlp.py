@@ -250,6 +250,11 @@ class NlpProblem:
         """IPOPT at tolerance 1e-11 (checks the other solvers; built on first use)."""
         return _make_ipopt("emato_ipopt_tight", self.nlp, TIGHT_IPOPT_TOLERANCE, TIGHT_IPOPT_MAX_ITER)
 
+    @cached_property
+    def objective_function(self) -> ca.Function:
+        """The objective ``f(x, p)`` (built on first use; :meth:`NlpSolver.objective_of`)."""
+        return ca.Function("emato_objective", [self.nlp["x"], self.nlp["p"]], [self.nlp["f"]])
+
     @property
     def n_parameters(self) -> int:
         """Length of the parameter vector: slope, speed reference, [leader,] scalars, bounds."""
@@ -576,6 +581,22 @@ class NlpSolver:
             log.info("%s: %s failed (%s, violation %.2g)", self.problem.variant.value, name, outcome.status, outcome.violation)
         self._warm = None
         return outcome, attempts[-1][0]
+
+    def objective_of(self, inst: NlpInstance, plan: Plan) -> float:
+        """The objective of ``inst`` at ``plan`` (``n`` samples), in the NLP's own terms: its
+        S, V, A, J, U, B, the fuel-rate sum of its V and U and, with a gap, the least slack
+        that makes it feasible. Compares any plan (a quintic, a cruise) with a solution."""
+        problem = self.problem
+        if plan.n != problem.n:
+            raise ValueError(f"the plan has {plan.n} samples, the problem {problem.n}")
+        self._parameters(inst)
+        columns = {"s": plan.s_m, "v": plan.v_mps, "a": plan.a_mps2, "j": plan.jerk_mps3, "u": plan.a_traction_mps2,
+                   "b": plan.a_brake_mps2, "f": np.cumsum(problem.vehicle.fuel_rate(plan.v_mps, plan.a_traction_mps2))}
+        if problem.variant.has_gap:
+            gap = inst.leader_s_m - plan.s_m
+            columns["slack"] = np.maximum.reduce([np.zeros(problem.n), inst.gap_min_m - gap, gap - min(inst.gap_max_m, 1e9)])
+        x = np.column_stack([columns[f] for f in problem.layout.fields]).ravel()
+        return float(problem.objective_function(x, self._p))
 
     def solve_reference(self, inst: NlpInstance, warm: dict | None) -> SolveOutcome:
         """IPOPT at a tight tolerance from the shifted ``warm`` result (checks the fast solver)."""

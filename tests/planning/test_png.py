@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 
 from emato_sumo import vehicles
-from emato_sumo.planning.longitudinal import fuel_ml, limit_violation
+from emato_sumo.planning.longitudinal import (
+    execute_first_step,
+    fuel_ml,
+    limit_violation,
+    planned_fuel_ml,
+)
+from emato_sumo.planning.nlp import NlpInstance
 from emato_sumo.planning.png import EmatoPng, cruise_plan, energy_quintic, quintic_candidates
 from emato_sumo.planning.settings import PngSettings
 from emato_sumo.planning.types import EgoState
@@ -60,3 +66,33 @@ def test_emato_png_beats_cruise_control_on_the_same_segment(truck) -> None:
     emato_fuel, cruise_fuel = (fuel_ml(truck, p, np.zeros(p.n)) for p in (plan, cruise))
     assert emato_fuel < cruise_fuel  # same time, same distance, less fuel
     assert np.ptp(plan.v_mps) > 0.05  # it does not simply cruise
+
+
+@pytest.mark.parametrize("v_desired", [10.0, 15.0, 20.0, 25.0])
+@pytest.mark.parametrize("length", [100.0, 150.0])
+def test_emato_objective_is_never_above_cruise_control_in_the_nlp_terms(truck, v_desired: float, length: float) -> None:
+    """From a cruise start the constant-speed plan is a feasible point of EMATO's problem
+    (same start, end s and v), so the optimum is at most its objective."""
+    settings, start = PngSettings(v_desired_mps=v_desired, segment_m=length), EgoState(0.0, v_desired, 0.0)
+    planner = EmatoPng(truck, settings, PRESETS["png"], DT)
+    plan, cruise = planner.plan_segment(start, FLAT), cruise_plan(truck, settings, DT, start, FLAT)
+    assert not plan.fallback and cruise.n == plan.n
+    inst = NlpInstance(start=start, slope_rad=np.zeros(plan.n), weights=PRESETS["png"], end_s_m=length, end_v_mps=v_desired)
+    nlp = planner.emato.nlp
+    assert nlp.objective_of(inst, plan) == pytest.approx(plan.objective, rel=1e-8)  # to the solver tolerance
+    assert nlp.objective_of(inst, plan) <= nlp.objective_of(inst, cruise) + 1e-9
+
+
+def test_executed_fuel_of_a_plan_equals_its_planned_fuel(truck) -> None:
+    """Executing an EMATO PnG plan step by step (decision 3) costs what the plan's own model
+    says: the truck's idle clamp never binds and traction and brake never overlap."""
+    plan = EmatoPng(truck, SEGMENT, PRESETS["png"], DT).plan_segment(START, FLAT)
+    state, applied, rates = START, None, []
+    for k in range(plan.n - 1):
+        rest = plan.tail(k)
+        rates.append(truck.executed_fuel_rate(state.v_mps, float(rest.a_mps2[0]), 0.0))
+        state, applied, _ = execute_first_step(state, rest, applied, truck.limits.jerk_max_mps3, DT)
+    assert state.s_m == pytest.approx(plan.s_m[-1], abs=1e-9) and state.v_mps == pytest.approx(plan.v_mps[-1], abs=1e-9)
+    executed = float(np.sum(rates)) * DT
+    assert executed == pytest.approx(planned_fuel_ml(truck, plan), rel=1e-4)
+    assert executed == pytest.approx(fuel_ml(truck, plan, np.zeros(plan.n)), rel=1e-12)
