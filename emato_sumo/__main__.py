@@ -19,7 +19,7 @@ from emato_sumo.errors import InputError
 EXIT_FAILURE = 1
 EXIT_INPUT = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
-SUBCOMMANDS = ("run", "validate", "networks", "fit", "report")
+SUBCOMMANDS = ("run", "validate", "networks", "fit", "report", "png-potential")
 
 
 def _add_verbose(parser: argparse.ArgumentParser, default: object = False) -> None:
@@ -82,6 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("--check", action="store_true", help="build into a temporary folder and compare with --out instead of writing")
 
     from emato_sumo.energy import command as fit_command
+    from emato_sumo.energy import potential_command
 
     fit_command.add_parser(commands)
     report = commands.add_parser(
@@ -93,7 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--out", type=Path, help="where to write the report (default: RESULTS_DIR/report)")
     report.add_argument("--select", action="append", default=[], metavar="COLUMN=VALUE",
                         help="choose the runs of the time-series figures (repeatable), e.g. --select vehicle=truck --select cycle=HWFET")
-    for subparser in (run, validate, build, commands.choices["fit"], report):
+    potential_command.add_parser(commands)
+    for subparser in (run, validate, build, commands.choices["fit"], report, commands.choices["png-potential"]):
         _add_verbose(subparser, default=argparse.SUPPRESS)
     return parser
 
@@ -169,6 +171,12 @@ def _fit(args: argparse.Namespace) -> int:
     return fit_command.run(args)
 
 
+def _png_potential(args: argparse.Namespace) -> int:
+    from emato_sumo.energy import potential_command
+
+    return potential_command.run(args)
+
+
 def _first_positional(argv: list[str]) -> int | None:
     """Index of the first argument that is neither an option nor an option's value."""
     takes_value = {"--set", "--out", "--jobs", "--executor", "--scheduler", "--select"}
@@ -192,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    handlers = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit, "report": _report}
+    handlers = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit, "report": _report,
+                "png-potential": _png_potential}
     if args.command is None:
         parser.print_help()
         return EXIT_INPUT

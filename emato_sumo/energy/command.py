@@ -32,7 +32,7 @@ DEFAULT_ENGINE_MAP_V_MPS = (1.0, 36.0, 0.5)
 DEFAULT_ENGINE_MAP_A_MPS2 = (0.05, 3.0, 0.05)
 
 
-def _finite(text: str) -> float:
+def parse_finite(text: str) -> float:
     """A finite number (argparse type)."""
     try:
         value = float(text)
@@ -43,9 +43,9 @@ def _finite(text: str) -> float:
     return value
 
 
-def _triple(text: str) -> tuple[float, float, float]:
+def parse_triple(text: str) -> tuple[float, float, float]:
     """``MIN,MAX,STEP`` with MIN <= MAX and STEP > 0 (argparse type)."""
-    values = tuple(_finite(x) for x in text.split(","))
+    values = tuple(parse_finite(x) for x in text.split(","))
     if len(values) != 3 or not (values[0] <= values[1] and values[2] > 0):
         raise argparse.ArgumentTypeError(f"{text!r} is not MIN,MAX,STEP with MIN <= MAX and STEP > 0 (write --x-grid=MIN,MAX,STEP "
                                          "when MIN is negative)")
@@ -54,7 +54,7 @@ def _triple(text: str) -> tuple[float, float, float]:
 
 def _ratios(text: str) -> tuple[float, ...]:
     """Comma-separated finite numbers (argparse type)."""
-    return tuple(_finite(x) for x in text.split(","))
+    return tuple(parse_finite(x) for x in text.split(","))
 
 
 def _points(*grids: tuple[float, float, float]) -> int:
@@ -80,25 +80,25 @@ def add_parser(commands) -> None:
     source = fit.add_mutually_exclusive_group(required=True)
     source.add_argument("--emission-class", help="SUMO emission class, e.g. HBEFA4/PC_petrol_Euro-4")
     source.add_argument("--engine-map", type=Path, help="engine map CSV: speed_rpm, torque_nm and one fuel column")
-    fit.add_argument("--mass-kg", type=_finite, required=True, metavar="KG", help="vehicle mass [kg]")
-    fit.add_argument("--frontal-area-m2", type=_finite, required=True, metavar="M2", help="frontal area [m^2]")
-    fit.add_argument("--cd", type=_finite, required=True, help="aerodynamic drag coefficient [-]")
-    fit.add_argument("--rolling-coeff", type=_finite, required=True, metavar="MU", help="rolling resistance coefficient [-]")
+    fit.add_argument("--mass-kg", type=parse_finite, required=True, metavar="KG", help="vehicle mass [kg]")
+    fit.add_argument("--frontal-area-m2", type=parse_finite, required=True, metavar="M2", help="frontal area [m^2]")
+    fit.add_argument("--cd", type=parse_finite, required=True, help="aerodynamic drag coefficient [-]")
+    fit.add_argument("--rolling-coeff", type=parse_finite, required=True, metavar="MU", help="rolling resistance coefficient [-]")
     fit.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.yaml", help="vehicle YAML to write")
     fit.add_argument("--name", help="vehicle name (default: the output file's stem)")
     fit.add_argument("--fuel", choices=sorted(FUEL_DENSITY_GPL), help="fuel (default: from the emission class; diesel for engine maps)")
-    fit.add_argument("--fuel-density-gpl", type=_finite, help="converts mass to volume (default: petrol 745, diesel 835)")
+    fit.add_argument("--fuel-density-gpl", type=parse_finite, help="converts mass to volume (default: petrol 745, diesel 835)")
     fit.add_argument("--sumo-emission-class", help="the class SUMO scores the vehicle with (default: --emission-class)")
-    fit.add_argument("--length-m", type=_finite, default=4.5, metavar="M", help="body length in SUMO [m] (default 4.5)")
-    fit.add_argument("--width-m", type=_finite, default=1.8, metavar="M", help="body width in SUMO [m] (default 1.8)")
-    fit.add_argument("--jerk-max-mps3", type=_finite, default=5.0, metavar="J", help="jerk bound of the plans [m/s^3] (default 5)")
-    fit.add_argument("--v-grid", type=_triple, help="speeds MIN,MAX,STEP [m/s] (emissionsMap: 0,36,1; engine map: 1,36,0.5)")
-    fit.add_argument("--a-grid", type=_triple, help="accelerations MIN,MAX,STEP [m/s^2] (emissionsMap: -3,3,0.25; engine map: traction 0.05,3,0.05)")
-    fit.add_argument("--slope-grid", type=_triple, help="slopes MIN,MAX,STEP [deg] (emissionsMap only)")
+    fit.add_argument("--length-m", type=parse_finite, default=4.5, metavar="M", help="body length in SUMO [m] (default 4.5)")
+    fit.add_argument("--width-m", type=parse_finite, default=1.8, metavar="M", help="body width in SUMO [m] (default 1.8)")
+    fit.add_argument("--jerk-max-mps3", type=parse_finite, default=5.0, metavar="J", help="jerk bound of the plans [m/s^3] (default 5)")
+    fit.add_argument("--v-grid", type=parse_triple, help="speeds MIN,MAX,STEP [m/s] (emissionsMap: 0,36,1; engine map: 1,36,0.5)")
+    fit.add_argument("--a-grid", type=parse_triple, help="accelerations MIN,MAX,STEP [m/s^2] (emissionsMap: -3,3,0.25; engine map: traction 0.05,3,0.05)")
+    fit.add_argument("--slope-grid", type=parse_triple, help="slopes MIN,MAX,STEP [deg] (emissionsMap only)")
     fit.add_argument("--gear-ratios", type=_ratios, help="engine map: gear ratios, e.g. 6.1,3.5,2.2,1.5,1.0,0.8")
-    fit.add_argument("--final-drive", type=_finite, help="engine map: final drive ratio")
-    fit.add_argument("--wheel-radius-m", type=_finite, help="engine map: wheel radius [m]")
-    fit.add_argument("--efficiency", type=_finite, default=0.9, help="engine map: transmission efficiency (default 0.9)")
+    fit.add_argument("--final-drive", type=parse_finite, help="engine map: final drive ratio")
+    fit.add_argument("--wheel-radius-m", type=parse_finite, help="engine map: wheel radius [m]")
+    fit.add_argument("--efficiency", type=parse_finite, default=0.9, help="engine map: transmission efficiency (default 0.9)")
     fit.add_argument("--braking", choices=("idle_clamp", "fuel_cut"),
                      help="accounting while braking (default: fuel_cut when the emission class cuts the fuel, else idle_clamp)")
     fit.add_argument("--plot", type=Path, help="write the fit figure (PNG) here")
