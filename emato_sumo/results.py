@@ -8,7 +8,11 @@ fuel_rate_mlps[k] dt``); the last row has the state and ``fuel_ml`` only. ``summ
 has one row per ego, with the paper's metrics (docs/method.md section 8): distance and fuel
 between the first and the last recorded sample (so every executed step counts: a 900 m run
 is 900 m), mpg from their ratio, average speed = distance / duration, ``mean_sq_jerk`` =
-mean of jerk^2 over the steps, ``rms_jerk`` its square root.
+mean of jerk^2 over the steps, ``rms_jerk`` its square root. In car following,
+``gap_open_s`` is the time the ego took to open a start gap below ``d_min`` (0 when it
+started at or above it; the longest over the cycles, NaN if one never opened) and
+``mean_sq_jerk_opened``, ``rms_jerk_opened`` the jerk statistics from then on, without the
+start-up.
 """
 
 from __future__ import annotations
@@ -34,7 +38,8 @@ TIMESERIES_COLUMNS = (
 )
 SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m",
-    "fuel_ml", "mpg", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "min_gap_m",
+    "fuel_ml", "mpg", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
+    "mean_sq_jerk_opened", "rms_jerk_opened", "min_gap_m",
     "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "n_solves", "n_fallbacks", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
     "fuel_density_gpl", "wall_s",
 )
@@ -81,19 +86,31 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     return pd.concat(frames, ignore_index=True)
 
 
-def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float) -> dict[str, float]:
+def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_m: float | None = None) -> dict[str, float]:
     """Metrics of one ego's rows (one cycle, or several whose figures are pooled).
 
     Per cycle segment: distance and fuel between its first and last recorded sample; the
-    duration likewise; sums over segments. Jerk statistics pool all samples.
+    duration likewise; sums over segments. Jerk statistics pool all samples. With
+    ``d_min_m`` (car following) also the time to open a start gap below it and the jerk
+    statistics after it opened (NaN when a gap never opens).
     """
     distance = fuel = duration = sumo_g = 0.0
+    open_s, opened_jerk = (0.0 if d_min_m is not None else float("nan")), []
     for _, segment in rows.groupby("cycle", sort=False):
+        if d_min_m is not None:
+            reached = np.flatnonzero(segment["gap_m"].to_numpy() >= d_min_m)
+            if len(reached):
+                open_s = max(open_s, float(segment["time_s"].iloc[reached[0]] - segment["time_s"].iloc[0]))
+                opened_jerk.append(segment["jerk_mps3"].iloc[reached[0]:].dropna().to_numpy())
+            else:
+                open_s = float("nan")
         distance += float(segment["s_m"].iloc[-1] - segment["s_m"].iloc[0])
         fuel += float(segment["fuel_ml"].iloc[-1] - segment["fuel_ml"].iloc[0])
         duration += float(segment["time_s"].iloc[-1] - segment["time_s"].iloc[0])
         sumo_g += float(segment["sumo_fuel_mgps"].sum()) * dt_s / 1000.0  # every step (the last row has none)
     jerk = rows["jerk_mps3"].dropna().to_numpy()
+    opened = np.concatenate(opened_jerk) if opened_jerk and not np.isnan(open_s) else np.array([])
+    opened_sq = float(np.mean(opened**2)) if len(opened) else float("nan")
     solve = rows["solve_ms"].dropna().to_numpy()
     sumo_ml = sumo_g / fuel_density_gpl * 1000.0
     return {
@@ -106,6 +123,9 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float) -> dic
         "mean_sq_jerk": float(np.mean(jerk**2)),
         "rms_jerk": float(np.sqrt(np.mean(jerk**2))),
         "mean_abs_jerk": float(np.mean(np.abs(jerk))),
+        "gap_open_s": open_s,
+        "mean_sq_jerk_opened": opened_sq,
+        "rms_jerk_opened": float(np.sqrt(opened_sq)),
         "min_gap_m": float(rows["gap_m"].min()) if rows["gap_m"].notna().any() else float("nan"),
         "closest_approach_m": float(rows["closest_m"].min()) if rows["closest_m"].notna().any() else float("nan"),
         "overlap_steps": int(rows["overlap"].sum()),

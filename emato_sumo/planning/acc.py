@@ -4,6 +4,12 @@
 ``-V`` are the NLP variants with the gap band ``[d_min, d_min + d_max]`` kept softly. Both
 planners follow the longitudinal planner protocol: ``plan(ego, leader, slope) -> Plan`` with
 the leader predicted over ``horizon.n + 1`` samples.
+
+A gap below ``d_min`` (the HWFET start: 14.25 m) is opened the way an ACC opens it, not at
+once: the plan's gap floor is then the gap a gentle opening from the present state keeps
+(:meth:`~emato_sumo.planning.settings.AccSettings.gap_floor`). On the ablation's HWFET
+runs the truck then slows to 10.4 m/s at -0.2 m/s^2 and the gap reaches d_min after 6-8 s,
+instead of braking at -3 m/s^2 to 2.8 m/s.
 """
 
 from __future__ import annotations
@@ -83,6 +89,10 @@ class EmatoAcc:
         settings = self.settings
         theta = slope(predicted_positions(self.emato.previous, ego, n, dt))
         end_s, end_v, end_a = settings.target(leader, n - 1)
+        # A floor below d_min enters the NLP as leader positions moved ahead by d_min - floor:
+        # its gap band's lower edge d_min then sits at the floor. The upper edge moves by the
+        # same (at most d_min, while the gap is below d_min: far from d_min + d_max).
+        lift = settings.d_min_m - settings.gap_floor(ego, leader, n, dt, self.vehicle.limits.jerk_max_mps3)
         return NlpInstance(
             start=ego,
             slope_rad=theta,
@@ -91,7 +101,7 @@ class EmatoAcc:
             end_s_tolerance_m=settings.end_relax_m if self.variant is Variant.R else 0.0,
             end_v_mps=end_v,
             end_a_mps2=end_a,
-            leader_s_m=leader.s_m[:n],
+            leader_s_m=leader.s_m[:n] + lift,
             gap_min_m=settings.d_min_m,
             gap_max_m=settings.d_min_m + settings.d_max_m,
             v_ref_mps=leader.v_mps[:n] if self.variant is Variant.V else None,

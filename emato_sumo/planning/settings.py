@@ -10,10 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 from pydantic import AfterValidator, ConfigDict, Field, with_config
 from typing import Annotated
 
-from emato_sumo.planning.types import Prediction
+from emato_sumo.planning.types import EgoState, Prediction
+from emato_sumo.vehicles import transition
 
 SETTINGS_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -37,7 +39,9 @@ class AccSettings:
 
     ACC target gap ``time_headway_s v_l + d_min_m``; the gap band ``[d_min_m, d_min_m +
     d_max_m]`` (soft in the NLP); EMATO-R's end position may miss the target by
-    ``end_relax_m``; EMATO-V tracks the leader's speed with ``speed_tracking_weight``.
+    ``end_relax_m``; EMATO-V tracks the leader's speed with ``speed_tracking_weight``. A gap
+    below ``d_min_m`` is opened gently (:meth:`gap_floor`): the ego decelerates relative to
+    the leader at ``opening_decel_mps2``, reached at ``opening_jerk_mps3``.
     """
 
     d_min_m: Annotated[float, Field(gt=0, le=1000, description="minimum gap [m], also the ACC spacing offset")] = 30.0
@@ -45,6 +49,10 @@ class AccSettings:
     time_headway_s: Annotated[float, Field(ge=0, le=10, description="ACC time headway [s]")] = 1.5
     end_relax_m: Annotated[float, Field(ge=0, le=1000, description="EMATO-R end-position tolerance [m]")] = 30.0
     speed_tracking_weight: Annotated[float | None, Field(ge=0, le=1e6, description="EMATO-V's w_v; null = 0.01 w_j as the reference")] = None
+    opening_decel_mps2: Annotated[float | None, Field(gt=0, le=10, description="relative deceleration that opens a gap below d_min_m "
+                                                      "[m/s^2]; null = the plain d_min_m floor (the reference: an emergency stop)")] = 0.5
+    opening_jerk_mps3: Annotated[float, Field(gt=0, le=100, description="jerk that reaches it [m/s^3] (at most the vehicle's "
+                                              "bound; 2.5 = ISO 15622's bound on an ACC's automatic jerk)")] = 2.5
 
     def target(self, leader: Prediction, k: int) -> tuple[float, float, float]:
         """ACC end state ``(s, v, a)`` at leader sample ``k``: ``s_l - (T_h v_l + d_min)``, ``v_l``, ``a_l``."""
@@ -53,6 +61,31 @@ class AccSettings:
             float(leader.v_mps[k]),
             float(leader.a_mps2[k]),
         )
+
+    def gap_floor(self, ego: EgoState, leader: Prediction, n: int, dt_s: float, jerk_max_mps3: float) -> float | np.ndarray:
+        """The lower gap bound [m] of a plan: ``d_min``, or, when the gap is below it, the gap
+        a gentle opening keeps at the plan's ``n`` samples, capped at ``d_min`` and never
+        below the gap now. The opening: the gap's acceleration ``a_l - a_e`` moves from its
+        present value to ``opening_decel_mps2`` at ``min(opening_jerk_mps3, jerk_max_mps3)``,
+        the ego's motion integrated by the plans' own transition (speed kept >= 0), so a
+        plan can follow it exactly and the soft-gap penalty acts only beyond it (when the ego
+        closes in, the floor holds the present gap and the penalty brakes as hard as it
+        takes). Without it the exact penalty (1e4 per metre and sample; it must stay large,
+        the gap rows' multipliers reach ~250 in ordinary following) turns the HWFET start
+        (14.25 m) into an emergency stop: -3 m/s^2 from 11.5 to 2.8 m/s."""
+        gap = float(leader.s_m[0] - ego.s_m)
+        if gap >= self.d_min_m or self.opening_decel_mps2 is None:
+            return self.d_min_m
+        step = min(self.opening_jerk_mps3, jerk_max_mps3) * dt_s * np.arange(n)
+        start = float(leader.a_mps2[0] - ego.a_mps2)
+        target = self.opening_decel_mps2
+        opening = np.minimum(start + step, target) if start < target else np.maximum(start - step, target)
+        accel = leader.a_mps2[:n] - opening
+        s, v = np.empty(n), ego.v_mps
+        s[0] = ego.s_m
+        for k in range(n - 1):
+            s[k + 1], v, _ = transition(s[k], v, max(accel[k], -v / dt_s), 0.0, dt_s)
+        return np.minimum(self.d_min_m, np.maximum(gap, leader.s_m[:n] - s))
 
 
 @with_config(SETTINGS_CONFIG)

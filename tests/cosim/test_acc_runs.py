@@ -109,6 +109,27 @@ def test_baselines_run_and_are_scored_the_same_way(tmp_path, cycle_csv, algorith
         assert summary["n_solves"].iloc[0] == 0 and ego["plan_error_m"].isna().all()
 
 
+def test_a_start_below_the_minimum_gap_opens_it_within_the_jerk_bound(tmp_path, cycle_csv) -> None:
+    """The HWFET start (14.25 m behind the leader): the gap opens to d_min = 30 m by a
+    comfortable deceleration, not an emergency stop; the summary reports the jerk over the
+    whole run and after the opening."""
+    timeseries, summary, _ = run_acc(tmp_path, cycle_csv, "EMATO-R", **{"stop": "{time_s: 20}", "acc": "{initial_gap_m: 14.25}"})
+    ego = timeseries[timeseries["vehicle_id"] == "ego"]
+    truck = vehicles.load("truck")
+    row = summary.iloc[0]
+    assert row["n_fallbacks"] == 0 and row["collisions"] == 0
+    assert ego["jerk_mps3"].abs().max() <= truck.limits.jerk_max_mps3 + 1e-6
+    assert ego["a_mps2"].min() > -1.0 and ego["v_mps"].min() > 6.0  # 12 m/s at the start (before: -3 m/s^2 to 2.3 m/s)
+    gap = ego["gap_m"].to_numpy()
+    opened = int(np.argmax(gap >= 30.0))
+    assert row["gap_open_s"] == pytest.approx(opened * DT) and 3.0 < opened * DT < 12.0
+    assert gap[opened:].min() >= 30.0 - 0.5
+    jerk = ego["jerk_mps3"].to_numpy()[:-1]
+    assert row["mean_sq_jerk"] == pytest.approx(np.mean(jerk**2))
+    assert row["mean_sq_jerk_opened"] == pytest.approx(np.mean(jerk[opened:] ** 2))
+    assert np.mean(jerk[:50] ** 2) < 1.0  # before: 5.8 m^2/s^6 (the emergency stop)
+
+
 def test_a_platoon_has_one_summary_row_per_ego(tmp_path, cycle_csv) -> None:
     timeseries, summary, _ = run_acc(tmp_path, cycle_csv, "EMATO-R", **{"stop": "{time_s: 20}", "acc": "{initial_gap_m: 40, platoon_size: 2}"})
     assert list(summary["vehicle_id"]) == ["ego0", "ego1"]

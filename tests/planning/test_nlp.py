@@ -20,6 +20,7 @@ from emato_sumo.planning.solver_settings import SolverSettings
 from emato_sumo.planning.settings import AccSettings
 from emato_sumo.planning.types import EgoState, Horizon, constant_acceleration_prediction
 from emato_sumo.planning.weights import PRESETS
+from emato_sumo.vehicles import transition
 
 DT = 0.1
 N = 50
@@ -94,16 +95,41 @@ def test_the_gap_band_holds_once_open(truck) -> None:
         assert np.max(plan.gap_slack_m) <= 1e-6
 
 
-def test_a_gap_below_the_minimum_uses_the_slack_instead_of_failing(truck) -> None:
-    planner = EmatoAcc(truck, Variant("EMATO-R"), AccSettings(), WEIGHTS, HORIZON)
-    ego = EgoState(100.0 - 14.25, 15.0, 0.0)  # the HWFET start: 14.25 m behind the leader
+def test_a_gap_below_the_minimum_is_opened_gently(truck) -> None:
+    """The HWFET start, 14.25 m behind the leader: the plan's gap floor is the gentle opening
+    (relative deceleration 0.5 m/s^2 reached at 2.5 m/s^3), which the plan meets without
+    slack; with the plain d_min floor the exact penalty brakes at the bound (-3 m/s^2)."""
+    ego = EgoState(100.0 - 14.25, 15.0, 0.0)
     leader = constant_acceleration_prediction(100.0, 15.0, 0.0, N + 1, DT)
+    planner = EmatoAcc(truck, Variant("EMATO-R"), AccSettings(), WEIGHTS, HORIZON)
+    inst = planner.instance(ego, leader, SLOPE)
+    floor = inst.gap_min_m - (inst.leader_s_m - leader.s_m[:N])  # the floor enters as leader positions moved ahead
+    assert floor[0] == pytest.approx(14.25) and np.all(np.diff(floor) >= -1e-12) and floor.max() <= 30.0
     plan = planner.plan(ego, leader, SLOPE)
-    assert not plan.fallback
-    assert plan.gap_slack_m[0] == pytest.approx(30.0 - 14.25, abs=1e-6)  # the gap now is what it is
+    assert not plan.fallback and np.max(plan.gap_slack_m) <= 1e-6
     gap = leader.s_m[:N] - plan.s_m
-    assert gap[-1] > gap[0]  # the plan opens the gap
-    assert np.all(gap + plan.gap_slack_m >= 30.0 - 1e-6)
+    assert np.all(gap >= floor - 1e-6) and gap[-1] > gap[0] + 8.0
+    assert plan.a_mps2.min() > -1.5  # the objective shapes the opening above the floor
+    plain = EmatoAcc(truck, Variant("EMATO-R"), AccSettings(opening_decel_mps2=None), WEIGHTS, HORIZON).plan(ego, leader, SLOPE)
+    assert not plain.fallback and plain.gap_slack_m[0] == pytest.approx(30.0 - 14.25, abs=1e-6)  # the gap now is what it is
+    assert plain.a_mps2.min() == pytest.approx(truck.limits.a_mps2[0], abs=1e-6)  # an emergency stop
+
+
+def test_the_gap_floor_is_met_exactly_by_the_gentle_opening() -> None:
+    """The floor is the gap of the opening motion itself (the plans' transition), so it is
+    feasible at the opening's jerk; at or above d_min it is d_min."""
+    settings = AccSettings()
+    leader = constant_acceleration_prediction(100.0, 15.0, 0.5, N, DT)
+    assert settings.gap_floor(EgoState(60.0, 15.0, 0.5), leader, N, DT, 5.0) == 30.0
+    ego = EgoState(80.0, 15.0, 0.5)
+    floor = settings.gap_floor(ego, leader, N, DT, 5.0)
+    s, v, a = [ego.s_m], ego.v_mps, ego.a_mps2
+    for _ in range(N - 1):
+        s_next, v, _ = transition(s[-1], v, a, 0.0, DT)
+        s.append(s_next)
+        a = max(a - settings.opening_jerk_mps3 * DT, 0.5 - settings.opening_decel_mps2)
+    np.testing.assert_allclose(floor, np.minimum(30.0, leader.s_m - np.array(s)), atol=1e-9)
+    assert floor[0] == pytest.approx(20.0) and 25.0 < floor[-1] < 30.0
 
 
 def test_warm_started_resolves_take_fewer_iterations_than_cold_ones(truck) -> None:
