@@ -34,13 +34,13 @@ TIMESERIES_COLUMNS = (
     "run_id", "cycle", "time_s", "vehicle_id", "role", "algorithm", "lane_index", "s_m", "d_m", "x_m", "y_m", "z_m",
     "v_mps", "a_mps2", "jerk_mps3", "a_traction_mps2", "a_brake_mps2", "a_resist_mps2", "slope_rad",
     "fuel_rate_mlps", "fuel_ml", "sumo_fuel_mgps", "gap_m", "leader_id", "closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations",
-    "solver_status", "fallback", "plan_error_m",
+    "solver_status", "fallback", "plan_error_m", "xi_m",
 )
 SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m",
     "fuel_ml", "mpg", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
     "mean_sq_jerk_opened", "rms_jerk_opened", "min_gap_m",
-    "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "n_solves", "n_fallbacks", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
+    "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "n_solves", "n_fallbacks", "own_plan_share", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
     "fuel_density_gpl", "wall_s",
 )
 ML_PER_GALLON = 3785.41178
@@ -133,6 +133,7 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_
         "lane_changes": int(sum((segment["lane_index"].diff().fillna(0) != 0).sum() for _, segment in rows.groupby("cycle", sort=False))),
         "n_solves": int(len(solve)),
         "n_fallbacks": int(rows["fallback"].sum()),
+        "own_plan_share": 1.0 - float(rows["fallback"].sum()) / len(jerk) if len(jerk) else float("nan"),
         "solve_ms_median": float(np.median(solve)) if len(solve) else float("nan"),
         "solve_ms_p95": float(np.percentile(solve, 95)) if len(solve) else float("nan"),
         "sumo_fuel_g": sumo_g,

@@ -30,7 +30,7 @@ def observations(v: np.ndarray, s0: float = 10.0) -> Observations:
     for k in range(len(v) - 1):
         observed.add("ego", state(k) | dict(v_next_mps=v[k + 1], sumo_fuel_mgps=500.0, gap_m=40.0 - k, leader_id="leader",
                                             closest_m=np.nan, overlap=k == 3, plan_ms=np.nan, solve_ms=1.0 + k, solver_iterations=1,
-                                            solver_status="sqp: ok", fallback=k in (2, 5), plan_error_m=0.0))
+                                            solver_status="sqp: ok", fallback=k in (2, 5), plan_error_m=0.0, xi_m=np.nan))
         s += 0.5 * (v[k] + v[k + 1]) * DT
     observed.add("ego", state(len(v) - 1) | FINAL_RECORD | dict(gap_m=40.0 - (len(v) - 1), leader_id="leader"))
     return observed

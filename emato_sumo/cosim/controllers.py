@@ -35,6 +35,7 @@ class StepInfo:
     leader_id: str | None = None
     overlap: bool = False  # the body overlaps another vehicle's now (true geometry)
     plan_ms: float = float("nan")  # time spent generating and checking candidates [ms]
+    xi_m: float = float("nan")  # EMATO-F: largest shift of the re-timed waypoints [m] (a diagnostic)
 
 
 class Controller(Protocol):

@@ -8,11 +8,16 @@ the candidate's path (homotopic), and with ``r = dtau/dt = V / v_c(tau)`` and
 ``r' = (A - r^2 a_c(tau)) / v_c(tau)`` the Frenet rates are ``s' = s'_c r``,
 ``s'' = s''_c r^2 + s'_c r'`` (likewise ``d``), so the re-timed path speed equals ``V``.
 
-The paper's safety remark, which the reference skipped: the re-timed waypoints are checked
-against the traffic predictions again, and when the largest waypoint shift ``xi`` (distance
-between re-timed and original positions at the same time) exceeds the candidate's clearance
-to the nearest predicted vehicle, or a check fails, or the solver fails, the original quintic
-is executed instead and a fallback is counted.
+The paper's safety remark, which the reference skipped: the re-timed motion is checked
+against the traffic predictions again, with the checks the candidates pass (the safety
+radius and the body footprint at the same times; the path, hence its curvature, is the
+candidate's, and the NLP keeps speed, acceleration and jerk within the vehicle's bounds),
+and when a check or the solver fails the original quintic is executed instead and a
+fallback is counted. The largest waypoint shift ``xi`` (distance between re-timed and
+original positions at the same time) is recorded as a diagnostic only: the cheapest
+feasible candidate usually sits on the safety boundary (clearance of centimetres), so a
+``xi``-versus-clearance rule rejects nearly every plan near traffic although the re-timed
+motion itself passes the checks (decision 15).
 
 :class:`HighwayPolicy` is one ego's planner for the whole run: QF choice, optional EMATO
 re-timing, and, when no candidate is feasible, the previous trajectory continued (the
@@ -114,10 +119,7 @@ class EmatoFrenet:
         margin, footprint = clearance_to_traffic(retimed.x_m[None], retimed.y_m[None], retimed.heading_rad[None],
                                                  retimed.s[None], retimed.d[None], choice.traffic, self.candidates.road,
                                                  vehicle.sumo.length_m, vehicle.sumo.width_m, config)
-        clearance = float(cands.clearance_m[i])
         reasons = []
-        if xi > clearance:
-            reasons.append(f"shift xi {xi:.2f} m > clearance {clearance:.2f} m")
         if margin[0] < -1e-9:
             reasons.append(f"re-timed waypoints {-margin[0]:.2f} m inside the safety distance")
         if not footprint[0]:

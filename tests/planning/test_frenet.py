@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -171,14 +173,29 @@ def test_emato_retimes_along_the_same_path_and_ends_at_the_candidate_end(truck, 
     assert step.xi_m > 0.0 and step.solve_ms > 0.0
 
 
-def test_emato_executes_the_quintic_when_the_shift_exceeds_the_clearance(truck, straight):
+def test_emato_is_executed_when_its_retimed_motion_passes_the_checks_whatever_the_shift(truck, straight):
+    """Decision 15: the re-check of the re-timed motion is the rule; the shift xi is only
+    recorded (the old rule 'xi > clearance' rejected this plan)."""
     config = FrenetSettings()
     planner = QuinticFrenetPlanner(truck, straight, flat, "QF-M", config, HORIZON)
     emato = EmatoFrenet(planner, HOLISTIC)
     choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config, (180.0, 4.0, 16.0)))
-    choice.candidates.clearance_m[choice.index] = 0.0  # pretend the chosen candidate just grazes the safety radius
+    choice.candidates.clearance_m[choice.index] = 0.0  # the chosen candidate just grazes the safety radius
     step = emato.retime_choice(choice)
-    assert step.fallback and "shift xi" in step.status and step.xi_m > 0.0
+    assert not step.fallback and step.status.startswith("emato") and step.xi_m > 0.0
+
+
+def test_emato_executes_the_quintic_when_the_retimed_motion_fails_the_recheck(truck, straight):
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-M", config, HORIZON)
+    emato = EmatoFrenet(planner, HOLISTIC)
+    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
+    retimed = emato.retime_choice(choice).trajectory
+    # A car standing where the re-timed motion puts the ego after 3 s (front bumper 3.75 m
+    # ahead of the centre of the truck's 7.5 m body).
+    blocking = cars(config, (float(retimed.s[30]) - 3.75, float(retimed.d[30]), 0.0))
+    step = emato.retime_choice(replace(choice, traffic=blocking))
+    assert step.fallback and "inside the safety distance" in step.status
     np.testing.assert_array_equal(step.trajectory.s, choice.candidates.s[0][choice.index])
 
 
