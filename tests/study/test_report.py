@@ -57,7 +57,7 @@ def test_load_results_has_typed_scenario_and_sweep_columns(results: Path) -> Non
 
 def test_load_timeseries_selects_runs_and_rows(results: Path) -> None:
     rows = load_timeseries(results, columns=("time_s", "v_mps", "role"), algorithm="EMATO-B", slope="rolling", role="ego")
-    assert len(rows) == 80 and set(rows["role"]) == {"ego"} and set(rows["run_id"]) == {"slope-rolling__algorithm-EMATO-B"}
+    assert len(rows) == 81 and set(rows["role"]) == {"ego"} and set(rows["run_id"]) == {"slope-rolling__algorithm-EMATO-B"}
     assert {"scenario", "kind", "vehicle", "slope", "weights"} <= set(rows.columns)
     traffic = load_timeseries(results, scenario="frenet_small", algorithm="QF-M", role="traffic")
     assert traffic["vehicle_id"].nunique() == 72 and traffic["fuel_ml"].isna().all() and traffic["sumo_fuel_mgps"].gt(0).any()
@@ -96,4 +96,4 @@ def test_report_writes_every_table_and_figure(results: Path, tmp_path: Path, cap
     assert ablation["mean_sq_jerk"].to_numpy() == pytest.approx(runs["mean_sq_jerk"].to_numpy(), rel=1e-9)
     png = pd.read_csv(out / "png.csv").set_index("algorithm")
     assert png.loc["CC", "fuel_saving_vs_CC_pct"] == 0.0
-    assert np.isfinite(png["travel_time_s"]).all() and png["distance_m"].between(150, 160).all()
+    assert np.isfinite(png["travel_time_s"]).all() and png["distance_m"].between(160, 163).all()  # the step that reaches 160 m counts
