@@ -34,7 +34,7 @@ TIMESERIES_COLUMNS = (
     "run_id", "cycle", "time_s", "vehicle_id", "role", "algorithm", "lane_index", "s_m", "d_m", "x_m", "y_m", "z_m",
     "v_mps", "a_mps2", "jerk_mps3", "a_traction_mps2", "a_brake_mps2", "a_resist_mps2", "slope_rad",
     "fuel_rate_mlps", "fuel_ml", "sumo_fuel_mgps", "gap_m", "leader_id", "closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations",
-    "solver_status", "fallback", "plan_error_m", "xi_m",
+    "solver_status", "fallback", "plan_error_m", "xi_m", "gap_slack_m",
 )
 SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m",
@@ -57,7 +57,8 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     """The output contract's rows (:data:`TIMESERIES_COLUMNS`) from the loop's observations,
     with the shared physics.
 
-    Acceleration = SUMO's realised speed change over the step; jerk = its change (0 first);
+    Acceleration = SUMO's realised speed change over the step; jerk = its change (the first
+    row's against the start acceleration of a vehicle the loop drives, 0 for one SUMO drives);
     fuel rate at the start of the step by the vehicle's executed-motion accounting
     (``a_t = max(0, a + a_r)`` and the idle clamp, or the fuel cut of fitted SUMO classes);
     ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2). The last row
@@ -71,6 +72,7 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
         data = pd.DataFrame.from_records(observed.records[c.vehicle_id])
         v = data["v_mps"].to_numpy()
         a = (data["v_next_mps"].to_numpy() - v) / dt
+        a_before = c.initial_accel if c.takes_control else a[0]  # SUMO-driven: its acceleration before is unknown
         theta = slope(data["s_m"].to_numpy())
         a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
         own_model = c.role != "traffic"  # traffic is not of `vehicle`'s model: no fuel of the planner's model
@@ -78,7 +80,7 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
         fuel = np.concatenate(([0.0], np.cumsum(rate[:-1] * dt))) if own_model else rate
         data = data.assign(
             run_id=run_id, cycle=cycle, time_s=np.round(data["time_s"], 9), vehicle_id=c.vehicle_id, role=c.role,
-            algorithm=c.algorithm, a_mps2=a, jerk_mps3=np.concatenate(([0.0], np.diff(a) / dt)), a_traction_mps2=a_t,
+            algorithm=c.algorithm, a_mps2=a, jerk_mps3=np.diff(a, prepend=a_before) / dt, a_traction_mps2=a_t,
             a_brake_mps2=a_b, a_resist_mps2=a_r, slope_rad=theta, fuel_rate_mlps=rate,
             fuel_ml=fuel,
         )

@@ -30,7 +30,8 @@ def observations(v: np.ndarray, s0: float = 10.0) -> Observations:
     for k in range(len(v) - 1):
         observed.add("ego", state(k) | dict(v_next_mps=v[k + 1], sumo_fuel_mgps=500.0, gap_m=40.0 - k, leader_id="leader",
                                             closest_m=np.nan, overlap=k == 3, plan_ms=np.nan, solve_ms=1.0 + k, solver_iterations=1,
-                                            solver_status="sqp: ok", fallback=k in (2, 5), plan_error_m=0.0, xi_m=np.nan))
+                                            solver_status="sqp: ok", fallback=k in (2, 5), plan_error_m=0.0, xi_m=np.nan,
+                                            gap_slack_m=np.nan))
         s += 0.5 * (v[k] + v[k + 1]) * DT
     observed.add("ego", state(len(v) - 1) | FINAL_RECORD | dict(gap_m=40.0 - (len(v) - 1), leader_id="leader"))
     return observed
@@ -39,12 +40,13 @@ def observations(v: np.ndarray, s0: float = 10.0) -> Observations:
 def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> None:
     truck = vehicles.load("truck")
     v = np.array([10.0, 10.5, 11.5, 12.0, 12.0, 11.0, 10.0, 10.0])
-    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R")
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel=4.0)
     frame = timeseries_frame(observations(v), [ego], truck, lambda s: np.full(np.shape(s), 0.02), "HWFET", run_id="r1")
     assert tuple(frame.columns) == TIMESERIES_COLUMNS and len(frame) == 8  # 7 steps and the final state
     steps = frame.iloc[:-1]
     np.testing.assert_allclose(steps["a_mps2"], np.diff(v) / DT)
-    np.testing.assert_allclose(steps["jerk_mps3"], np.concatenate(([0.0], np.diff(np.diff(v) / DT) / DT)))
+    # The first jerk is against the start acceleration (4 m/s^2 before a first step of 5 m/s^2).
+    np.testing.assert_allclose(steps["jerk_mps3"], np.concatenate(([10.0], np.diff(np.diff(v) / DT) / DT)))
     np.testing.assert_allclose(np.diff(frame["fuel_ml"]), steps["fuel_rate_mlps"].to_numpy() * DT, rtol=1e-12)
     rate = truck.executed_fuel_rate(v[:-1], np.diff(v) / DT, 0.02)
     np.testing.assert_allclose(steps["fuel_rate_mlps"], rate, rtol=1e-12)
@@ -55,7 +57,7 @@ def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> Non
 
 def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     truck = vehicles.load("truck")
-    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R")
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel=0.0)
     slope = lambda s: np.zeros(np.shape(s))  # noqa: E731
     first = timeseries_frame(observations(np.full(11, 10.0)), [ego], truck, slope, "A")
     second = timeseries_frame(observations(np.full(21, 20.0), s0=500.0), [ego], truck, slope, "B")

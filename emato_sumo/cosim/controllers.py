@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+import numpy as np
+
 from emato_sumo.cosim.prediction import predict_ahead
 from emato_sumo.cosim.world import World
 from emato_sumo.cycles import LeaderProfile
@@ -36,6 +38,7 @@ class StepInfo:
     overlap: bool = False  # the body overlaps another vehicle's now (true geometry)
     plan_ms: float = float("nan")  # time spent generating and checking candidates [ms]
     xi_m: float = float("nan")  # EMATO-F: largest shift of the re-timed waypoints [m] (a diagnostic)
+    gap_slack_m: float = float("nan")  # largest gap slack of the plan [m]: how far it goes below its gap floor
 
 
 class Controller(Protocol):
@@ -88,7 +91,7 @@ class PlannedEgo:
         self.horizon, self.slope, self.leader_id = horizon, slope, leader_id
         self.initial_accel = initial_accel
         self._accel = initial_accel  # the plan-integrated acceleration state (decision 3)
-        self._applied: float | None = None
+        self._applied = initial_accel  # the first step is clipped against the start acceleration too
 
     def act(self, world: World, k: int) -> StepInfo:
         ego = EgoState(world.position[self.vehicle_id], world.speed[self.vehicle_id], self._accel)
@@ -97,8 +100,9 @@ class PlannedEgo:
         state, self._applied, _ = execute_first_step(ego, plan, self._applied, self.vehicle.limits.jerk_max_mps3, world.dt_s)
         self._accel = state.a_mps2
         world.session.command_speed(self.vehicle_id, state.v_mps)
+        slack = float("nan") if plan.gap_slack_m is None else float(np.max(plan.gap_slack_m))
         return StepInfo(solve_ms=plan.solve_ms, iterations=plan.iterations, status=plan.status, fallback=plan.fallback,
-                        planned_s_m=state.s_m)
+                        planned_s_m=state.s_m, gap_slack_m=slack)
 
 
 class RecordedTraffic:
