@@ -12,7 +12,11 @@ mean of jerk^2 over the steps, ``rms_jerk`` its square root. In car following,
 ``gap_open_s`` is the time the ego took to open a start gap below ``d_min`` (0 when it
 started at or above it; the longest over the cycles, NaN if one never opened) and
 ``mean_sq_jerk_opened``, ``rms_jerk_opened`` the jerk statistics from then on, without the
-start-up.
+start-up. ``fuel_ke_ml`` and ``mpg_ke`` compare runs that end at different speeds (a
+highway run that stops behind a slow car or just after overtaking it): the fuel less the
+traction fuel of the speed change between the first and the last sample
+(:meth:`~emato_sumo.vehicles.VehicleModel.speed_change_fuel_ml`), i.e. at equal start and
+end speed.
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ TIMESERIES_COLUMNS = (
 )
 SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m",
-    "fuel_ml", "mpg", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
+    "fuel_ml", "mpg", "fuel_ke_ml", "mpg_ke", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
     "mean_sq_jerk_opened", "rms_jerk_opened", "min_gap_m",
     "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "n_solves", "n_fallbacks", "own_plan_share", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
     "fuel_density_gpl", "wall_s",
@@ -88,15 +92,17 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     return pd.concat(frames, ignore_index=True)
 
 
-def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_m: float | None = None) -> dict[str, float]:
+def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_m: float | None = None,
+                vehicle: VehicleModel | None = None) -> dict[str, float]:
     """Metrics of one ego's rows (one cycle, or several whose figures are pooled).
 
     Per cycle segment: distance and fuel between its first and last recorded sample; the
     duration likewise; sums over segments. Jerk statistics pool all samples. With
     ``d_min_m`` (car following) also the time to open a start gap below it and the jerk
-    statistics after it opened (NaN when a gap never opens).
+    statistics after it opened (NaN when a gap never opens). With ``vehicle`` also the fuel
+    at equal start and end speed (``fuel_ke_ml``, ``mpg_ke``; NaN without).
     """
-    distance = fuel = duration = sumo_g = 0.0
+    distance = fuel = duration = sumo_g = speed_change = 0.0
     open_s, opened_jerk = (0.0 if d_min_m is not None else float("nan")), []
     for _, segment in rows.groupby("cycle", sort=False):
         if d_min_m is not None:
@@ -110,6 +116,8 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_
         fuel += float(segment["fuel_ml"].iloc[-1] - segment["fuel_ml"].iloc[0])
         duration += float(segment["time_s"].iloc[-1] - segment["time_s"].iloc[0])
         sumo_g += float(segment["sumo_fuel_mgps"].sum()) * dt_s / 1000.0  # every step (the last row has none)
+        if vehicle is not None:
+            speed_change += float(vehicle.speed_change_fuel_ml(segment["v_mps"].iloc[0], segment["v_mps"].iloc[-1]))
     jerk = rows["jerk_mps3"].dropna().to_numpy()
     opened = np.concatenate(opened_jerk) if opened_jerk and not np.isnan(open_s) else np.array([])
     opened_sq = float(np.mean(opened**2)) if len(opened) else float("nan")
@@ -120,6 +128,8 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_
         "distance_m": distance,
         "fuel_ml": fuel,
         "mpg": mpg(distance, fuel),
+        "fuel_ke_ml": fuel - speed_change if vehicle is not None else float("nan"),
+        "mpg_ke": mpg(distance, fuel - speed_change) if vehicle is not None else float("nan"),
         "l_per_100km": 100.0 * fuel / distance if distance > 0 else float("nan"),
         "avg_speed_mps": distance / duration if duration > 0 else float("nan"),
         "mean_sq_jerk": float(np.mean(jerk**2)),

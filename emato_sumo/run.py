@@ -49,7 +49,8 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
             "run_id": run.run_id, "scenario": scenario_name, "kind": scenario.kind, "vehicle": model.name,
             "slope": Path(scenario.slope).stem, "algorithm": scenario.algorithm,
             "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none", "vehicle_id": vid,
-            **ego_summary(ego_rows, scenario.dt_s, model.sumo.fuel_density_gpl, scenario.acc.d_min_m if scenario.kind == "acc" else None),
+            **ego_summary(ego_rows, scenario.dt_s, model.sumo.fuel_density_gpl, scenario.acc.d_min_m if scenario.kind == "acc" else None,
+                          model),
             "collisions": result.collisions.get(vid, 0), "wall_s": wall,
         })
     summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))

@@ -243,6 +243,18 @@ class VehicleModel(StrictModel):
         demand = a_mps2 + a_r
         return fmax(0.0, demand), fmax(0.0, -demand), a_r
 
+    def speed_change_fuel_ml(self, v_from_mps: Any, v_to_mps: Any) -> Any:
+        """Fuel [mL] the model's traction term charges for a speed change, ``int c(v) dv`` from
+        ``v_from`` to ``v_to`` (``c = c0 + c1 v + c2 v^2``), whatever the time it takes: the
+        executed fuel is ``int (f(v) + c(v) a) dt`` plus what braking, coasting and the
+        idle clamp add, with ``f`` the raw cruise rate, so this is the kinetic energy's part."""
+        c0, c1, c2 = self.fuel.c
+
+        def primitive(v: Any) -> Any:
+            return v * (c0 + v * (0.5 * c1 + v * c2 / 3.0))
+
+        return primitive(v_to_mps) - primitive(v_from_mps)
+
     def executed_fuel_rate(self, v_mps: Any, a_mps2: Any, slope_rad: Any) -> Any:
         """Fuel rate [mL/s] of executed motion (decision 2): the clamped model at
         ``a_t = max(0, a + a_r)``; with ``fuel.braking = fuel_cut`` the polynomial at the

@@ -61,13 +61,14 @@ def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     slope = lambda s: np.zeros(np.shape(s))  # noqa: E731
     first = timeseries_frame(observations(np.full(11, 10.0)), [ego], truck, slope, "A")
     second = timeseries_frame(observations(np.full(21, 20.0), s0=500.0), [ego], truck, slope, "B")
-    summary = ego_summary(pd.concat([first, second], ignore_index=True), DT, 835.0)
+    summary = ego_summary(pd.concat([first, second], ignore_index=True), DT, 835.0, vehicle=truck)
     # First to last sample per cycle: every step, the final state recorded.
     assert summary["distance_m"] == pytest.approx(10 * 10.0 * DT + 20 * 20.0 * DT)
     assert summary["duration_s"] == pytest.approx((10 + 20) * DT)
     fuel = (10 * truck.executed_fuel_rate(10.0, 0.0, 0.0) + 20 * truck.executed_fuel_rate(20.0, 0.0, 0.0)) * DT
     assert summary["fuel_ml"] == pytest.approx(fuel)
     assert summary["mpg"] == pytest.approx(mpg(summary["distance_m"], fuel))
+    assert summary["fuel_ke_ml"] == pytest.approx(fuel) and summary["mpg_ke"] == pytest.approx(summary["mpg"])  # constant speeds
     assert summary["mean_sq_jerk"] == 0.0 and summary["n_fallbacks"] == 4 and summary["overlap_steps"] == 2
     assert summary["min_gap_m"] == 40.0 - 20 and summary["n_solves"] == 30
     # SUMO's 500 mg/s over every step, in mL of diesel at 835 g/L.

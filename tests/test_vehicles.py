@@ -488,3 +488,21 @@ def test_presets_are_frozen(sedan):
     with pytest.raises(ValidationError, match="frozen"):
         sedan.name = "other"  # type: ignore[misc]
     assert copy.deepcopy(sedan) == sedan
+
+
+def test_the_speed_change_fuel_is_the_traction_part_of_the_executed_fuel() -> None:
+    """With traction throughout (no clamp, no braking) the executed fuel of any motion is the
+    raw cruise rate integrated over time plus int c(v) dv: what the summary's fuel at equal
+    start and end speed takes away."""
+    truck = vehicles.load("truck")
+    dt = 1e-4
+    t = np.arange(0.0, 8.0, dt)
+    v = 15.0 + 2.0 * t / 8.0 + 0.1 * np.sin(t)
+    a = np.gradient(v, dt)
+    assert np.all(a + truck.resistance(v, 0.0) > 0)
+    executed = np.sum(truck.executed_fuel_rate(v, a, 0.0)) * dt
+    cruise = np.sum(truck.fuel_rate(v, truck.resistance(v, 0.0))) * dt
+    assert executed == pytest.approx(cruise + truck.speed_change_fuel_ml(v[0], v[-1]), rel=1e-5)
+    c0, c1, c2 = truck.fuel.c
+    assert truck.speed_change_fuel_ml(10.0, 20.0) == pytest.approx(c0 * 10 + c1 * 150 + c2 * 7000 / 3)
+    assert truck.speed_change_fuel_ml(20.0, 10.0) == pytest.approx(-truck.speed_change_fuel_ml(10.0, 20.0))
