@@ -51,7 +51,7 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
             "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none", "vehicle_id": vid,
             **ego_summary(ego_rows, scenario.dt_s, model.sumo.fuel_density_gpl, scenario.acc.d_min_m if scenario.kind == "acc" else None,
                           model),
-            "collisions": result.collisions.get(vid, 0), "wall_s": wall,
+            "collisions": result.collisions.get(vid, 0), "sumo_only_collisions": result.sumo_only_collisions.get(vid, 0), "wall_s": wall,
         })
     summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
     for key, value in run.sweep_values.items():

@@ -71,6 +71,7 @@ class SimulationResult:
     observations: Observations
     collisions: dict[str, int]
     sumo_version: str
+    sumo_only_collisions: dict[str, int] = field(default_factory=dict)  # reports whose bodies do not overlap
 
 
 def co_simulate(simulation: Simulation, progress: Progress | None = None) -> SimulationResult:
@@ -92,7 +93,7 @@ def _run_session(simulation: Simulation, outputs: Mapping[str, Path], progress: 
             simulation.prepare(session)
         observed = simulate(session, simulation.controllers, simulation.steps, simulation.dt_s, simulation.stop, progress,
                             simulation.road)
-        return SimulationResult(observed, dict(session.collisions), session.sumo_version())
+        return SimulationResult(observed, dict(session.collisions), session.sumo_version(), dict(session.sumo_only_collisions))
 
 
 def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int, dt_s: float,

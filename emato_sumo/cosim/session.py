@@ -21,7 +21,10 @@ from types import ModuleType
 from typing import NamedTuple
 from xml.sax.saxutils import quoteattr
 
+import numpy as np
+
 from emato_sumo.errors import InputError
+from emato_sumo.geometry import boxes_overlap
 from emato_sumo.io import scratch_dir
 
 log = logging.getLogger(__name__)
@@ -191,7 +194,9 @@ class SumoSession:
         if problem:
             self.close()
             raise RuntimeError(problem)
-        self.collisions: dict[str, int] = {}
+        self.collisions: dict[str, int] = {}  # reports whose two bodies overlap in the plane (true geometry)
+        self.sumo_only_collisions: dict[str, int] = {}  # reports where they do not (see :meth:`step`)
+        self._overlapping: set[tuple[str, str]] = set()  # the pairs SUMO reported in the last step
 
     def _misplaced(self, insertions: list[Insertion]) -> str:
         """What went wrong with the insertion ("" when every vehicle is where it was asked to be:
@@ -222,10 +227,35 @@ class SumoSession:
         self.close()
 
     def step(self) -> None:
-        """Advance one step and count the collisions SUMO reports for each vehicle."""
+        """Advance one step and count the collisions SUMO reports for each vehicle involved
+        (once per collision, however many steps the overlap lasts).
+
+        A report counts as a collision when the two bodies (rectangles behind the front
+        bumpers, SUMO's positions, headings and sizes) overlap in the plane; otherwise as a
+        SUMO-only report: on a curved multi-lane edge each lane's positions run along its own
+        shape, and a body straddling a lane boundary is compared with the other lane's
+        vehicles at misaligned positions (frenet_3lane.yaml: the truck at d = 2.1 m, a car
+        5.7 m ahead of its front bumper in lane 1; lane 2's position of the truck is 5.7 m
+        ahead of its position along the reference line there)."""
         self._sumo.simulationStep()
-        for vehicle_id in self._sumo.simulation.getCollidingVehiclesIDList():
-            self.collisions[vehicle_id] = self.collisions.get(vehicle_id, 0) + 1
+        overlapping = {(c.collider, c.victim) for c in self._sumo.simulation.getCollisions()}  # every step of an overlap
+        for pair in overlapping - self._overlapping:  # one report per collision
+            counts = self.collisions if self._bodies_overlap(*pair) else self.sumo_only_collisions
+            for vehicle_id in pair:
+                counts[vehicle_id] = counts.get(vehicle_id, 0) + 1
+        self._overlapping = overlapping
+
+    def _bodies_overlap(self, first: str, second: str) -> bool:
+        """Whether the two vehicles' bodies overlap in the plane now (True when one has left)."""
+        vehicle = self._sumo.vehicle
+        try:
+            bodies = [(vehicle.getPosition(v), _heading_rad(vehicle.getAngle(v)), vehicle.getLength(v), vehicle.getWidth(v))
+                      for v in (first, second)]
+        except self._sumo.TraCIException:
+            return True
+        (front_a, heading_a, length_a, width_a), (front_b, heading_b, length_b, width_b) = bodies
+        return bool(boxes_overlap(front_a, heading_a, length_a, width_a, np.array([front_b]), np.array([heading_b]),
+                                  np.array([length_b]), np.array([width_b]))[0])
 
     # -- control ------------------------------------------------------------------------------
 

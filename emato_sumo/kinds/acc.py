@@ -148,16 +148,17 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
 
     from emato_sumo.results import timeseries_frame
 
-    frames, collisions, version = [], {}, ""
+    frames, collisions, sumo_only, version = [], {}, {}, ""
     for name in setup.scenario.cycle_names:
         leader = leader_profile(setup.scenario, name)
         simulation = _simulation(setup, leader)
         result = co_simulate(simulation, progress)
         frames.append(timeseries_frame(result.observations, simulation.controllers, setup.vehicle, setup.road.slope, leader.name))
-        for vid, count in result.collisions.items():
-            collisions[vid] = collisions.get(vid, 0) + count
+        for counts, found in ((collisions, result.collisions), (sumo_only, result.sumo_only_collisions)):
+            for vid, count in found.items():
+                counts[vid] = counts.get(vid, 0) + count
         version = result.sumo_version
-    return KindResult(pd.concat(frames, ignore_index=True), collisions, version)
+    return KindResult(pd.concat(frames, ignore_index=True), collisions, version, sumo_only)
 
 
 def check(scenario: Scenario) -> None:

@@ -82,6 +82,7 @@ class KindResult:
     timeseries: pd.DataFrame
     collisions: dict[str, int]
     sumo_version: str
+    sumo_only_collisions: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

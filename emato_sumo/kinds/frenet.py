@@ -156,7 +156,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
                             sumo_outputs=setup.sumo_outputs())
     result = co_simulate(simulation, progress)
     frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
-    return KindResult(frame, result.collisions, result.sumo_version)
+    return KindResult(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
 
 
 def _start_positions(scenario: Scenario) -> dict[int, list[tuple[float, float, str, str]]]:

@@ -61,7 +61,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
                             sumo_outputs=setup.sumo_outputs())
     result = co_simulate(simulation, progress)
     frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
-    return KindResult(frame, result.collisions, result.sumo_version)
+    return KindResult(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
 
 
 def check(scenario: Scenario) -> None:

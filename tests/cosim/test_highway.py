@@ -97,6 +97,6 @@ def test_sumo_reports_a_collision_for_a_lane_change_where_its_lane_positions_are
                 fronts = np.array([session.position_3d(vid)[:2] for vid in ("car", "ego")])
                 car_s, ego_s = geometry.global_to_frenet(fronts[:, 0], fronts[:, 1])[0]
                 assert car_s - 4.5 - ego_s == pytest.approx(3.0, abs=0.05)  # the true bumper gap
-            reported[s0] = session.collisions.get("ego", 0)
-    assert reported == {1230.0: 1, 300.0: 0}
+            reported[s0] = (session.collisions.get("ego", 0), session.sumo_only_collisions.get("ego", 0))
+    assert reported == {1230.0: (0, 1), 300.0: (0, 0)}  # SUMO's report, but the bodies are 3 m apart: SUMO-only
 
