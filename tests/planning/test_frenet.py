@@ -18,8 +18,10 @@ from emato_sumo.planning.frenet import (
     path_speed,
 )
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
+from emato_sumo.planning.longitudinal import plan_from_motion, planned_fuel_ml
+from emato_sumo.planning.nlp import NlpInstance
 from emato_sumo.planning.settings import FrenetSettings
-from emato_sumo.planning.types import Horizon
+from emato_sumo.planning.types import EgoState, Horizon
 from emato_sumo.planning.weights import PRESETS
 
 V_D = 70.0 / 3.6
@@ -234,3 +236,31 @@ def test_a_previous_trajectory_that_now_runs_into_traffic_gives_way_to_the_least
     best = np.flatnonzero(drivable & cands.checks["footprint"]) if (drivable & cands.checks["footprint"]).any() else np.flatnonzero(drivable)
     chosen = int(np.flatnonzero(np.all(cands.s[0] == second.trajectory.s, axis=1))[0])
     assert chosen in best and cands.clearance_m[chosen] == cands.clearance_m[best].max()
+
+
+@pytest.mark.parametrize("weights", ["holistic", "png"])
+@pytest.mark.parametrize("cost", ["QF-V", "QF-E"])
+@pytest.mark.parametrize("vehicle", ["truck", "sedan"])
+def test_emato_f_plans_never_worse_than_its_candidate(straight, vehicle: str, weights: str, cost: str):
+    """The candidate is (to its discretisation) a feasible point of EMATO's problem, same
+    start and end: EMATO's objective is never above the candidate's in the NLP's own terms,
+    and with the fuel-dominated weights (png) neither is its planned fuel."""
+    config = FrenetSettings()
+    model = vehicles.load(vehicle)
+    planner = QuinticFrenetPlanner(model, straight, flat, cost, config, HORIZON)
+    emato = EmatoFrenet(planner, PRESETS[weights])
+    for v0, a0, car_ahead_m in ((V_D, 0.0, 25.0), (15.0, 0.5, 25.0), (17.0, -0.5, 40.0), (12.0, 1.0, 60.0)):
+        choice = planner.choose(FrenetState(100.0, v0, a0, 0.0), cars(config, (100.0 + car_ahead_m, 0.0, 14.0)))
+        step = emato.retime_choice(choice)
+        assert not step.fallback
+        cands, i = choice.candidates, choice.index
+        origin = float(cands.s[0][i, 0])
+        inst = NlpInstance(start=EgoState(origin, float(cands.v_mps[i, 0]), float(cands.a_mps2[i, 0])), slope_rad=cands.slope_rad[i],
+                           weights=PRESETS[weights], end_s_m=origin + float(cands.l_m[i, -1]), end_v_mps=float(cands.v_mps[i, -1]),
+                           end_a_mps2=float(cands.a_mps2[i, -1]))
+        plan = emato.nlp.to_plan(emato.nlp.last_outcome, 0.0, "sqp")
+        candidate = plan_from_motion(model, 0.1, origin + cands.l_m[i], cands.v_mps[i], cands.a_mps2[i],
+                                     np.append(np.diff(cands.a_mps2[i]) / 0.1, 0.0), cands.slope_rad[i])
+        assert emato.nlp.objective_of(inst, plan) <= emato.nlp.objective_of(inst, candidate) + 1e-9
+        if weights == "png":
+            assert planned_fuel_ml(model, plan) <= planned_fuel_ml(model, candidate) + 1e-9
