@@ -91,7 +91,7 @@ def test_expected_steps_are_the_steps_the_run_takes(tmp_path: Path, cycle_csv: P
     assert expected_steps(loaded.runs[0]) == steps
     run_sweep(loaded, tmp_path, jobs=1).raise_failures()
     timeseries = pd.read_csv(tmp_path / "short" / "single" / "timeseries.csv")
-    assert (timeseries["vehicle_id"] == "ego").sum() == steps
+    assert (timeseries["vehicle_id"] == "ego").sum() == steps + 1  # and the state after the last step
 
 
 def test_expected_steps_of_a_distance_to_drive_are_nominal() -> None:

@@ -46,12 +46,12 @@ def test_car_following_writes_fcd_emission_and_collision_files_per_cycle(tmp_pat
     ego = pd.read_csv(run_dir / "timeseries.csv").query("vehicle_id == 'ego'").set_index("time_s")
     speed = by_time(run_dir / "fcd_wave.xml", "ego", "speed")  # the state at each time: the timeseries row of that time
     position = by_time(run_dir / "fcd_wave.xml", "ego", "pos")
-    assert len(speed) == len(ego) + 1  # the start and every step
+    assert len(speed) == len(ego)  # the start, every step and the final state (the timeseries' last row)
     for time_s, row in ego.iterrows():
         assert speed[round(time_s, 6)] == pytest.approx(row["v_mps"], abs=0.006)  # fcd: 2 decimals
         assert position[round(time_s, 6)] == pytest.approx(row["s_m"], abs=0.006)
     fuel = by_time(run_dir / "emission_wave.xml", "ego", "fuel")  # written after each step: the step's consumption
-    for time_s, row in ego.iterrows():
+    for time_s, row in ego.iloc[:-1].iterrows():  # the final state starts no step
         assert fuel[round(time_s + 0.1, 6)] == pytest.approx(row["sumo_fuel_mgps"], abs=0.006)
     assert list(sumolib.output.parse(str(run_dir / "collision_wave.xml"), "collision")) == []
     resolved = yaml.safe_load((run_dir / "scenario.yaml").read_text())
