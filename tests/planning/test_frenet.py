@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -16,8 +18,10 @@ from emato_sumo.planning.frenet import (
     path_speed,
 )
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
+from emato_sumo.planning.longitudinal import plan_from_motion, planned_fuel_ml
+from emato_sumo.planning.nlp import NlpInstance
 from emato_sumo.planning.settings import FrenetSettings
-from emato_sumo.planning.types import Horizon
+from emato_sumo.planning.types import EgoState, Horizon
 from emato_sumo.planning.weights import PRESETS
 
 V_D = 70.0 / 3.6
@@ -171,14 +175,29 @@ def test_emato_retimes_along_the_same_path_and_ends_at_the_candidate_end(truck, 
     assert step.xi_m > 0.0 and step.solve_ms > 0.0
 
 
-def test_emato_executes_the_quintic_when_the_shift_exceeds_the_clearance(truck, straight):
+def test_emato_is_executed_when_its_retimed_motion_passes_the_checks_whatever_the_shift(truck, straight):
+    """Decision 15: the re-check of the re-timed motion is the rule; the shift xi is only
+    recorded (the old rule 'xi > clearance' rejected this plan)."""
     config = FrenetSettings()
     planner = QuinticFrenetPlanner(truck, straight, flat, "QF-M", config, HORIZON)
     emato = EmatoFrenet(planner, HOLISTIC)
     choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config, (180.0, 4.0, 16.0)))
-    choice.candidates.clearance_m[choice.index] = 0.0  # pretend the chosen candidate just grazes the safety radius
+    choice.candidates.clearance_m[choice.index] = 0.0  # the chosen candidate just grazes the safety radius
     step = emato.retime_choice(choice)
-    assert step.fallback and "shift xi" in step.status and step.xi_m > 0.0
+    assert not step.fallback and step.status.startswith("emato") and step.xi_m > 0.0
+
+
+def test_emato_executes_the_quintic_when_the_retimed_motion_fails_the_recheck(truck, straight):
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-M", config, HORIZON)
+    emato = EmatoFrenet(planner, HOLISTIC)
+    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
+    retimed = emato.retime_choice(choice).trajectory
+    # A car standing where the re-timed motion puts the ego after 3 s (front bumper 3.75 m
+    # ahead of the centre of the truck's 7.5 m body).
+    blocking = cars(config, (float(retimed.s[30]) - 3.75, float(retimed.d[30]), 0.0))
+    step = emato.retime_choice(replace(choice, traffic=blocking))
+    assert step.fallback and "inside the safety distance" in step.status
     np.testing.assert_array_equal(step.trajectory.s, choice.candidates.s[0][choice.index])
 
 
@@ -217,3 +236,31 @@ def test_a_previous_trajectory_that_now_runs_into_traffic_gives_way_to_the_least
     best = np.flatnonzero(drivable & cands.checks["footprint"]) if (drivable & cands.checks["footprint"]).any() else np.flatnonzero(drivable)
     chosen = int(np.flatnonzero(np.all(cands.s[0] == second.trajectory.s, axis=1))[0])
     assert chosen in best and cands.clearance_m[chosen] == cands.clearance_m[best].max()
+
+
+@pytest.mark.parametrize("weights", ["holistic", "png"])
+@pytest.mark.parametrize("cost", ["QF-V", "QF-E"])
+@pytest.mark.parametrize("vehicle", ["truck", "sedan"])
+def test_emato_f_plans_never_worse_than_its_candidate(straight, vehicle: str, weights: str, cost: str):
+    """The candidate is (to its discretisation) a feasible point of EMATO's problem, same
+    start and end: EMATO's objective is never above the candidate's in the NLP's own terms,
+    and with the fuel-dominated weights (png) neither is its planned fuel."""
+    config = FrenetSettings()
+    model = vehicles.load(vehicle)
+    planner = QuinticFrenetPlanner(model, straight, flat, cost, config, HORIZON)
+    emato = EmatoFrenet(planner, PRESETS[weights])
+    for v0, a0, car_ahead_m in ((V_D, 0.0, 25.0), (15.0, 0.5, 25.0), (17.0, -0.5, 40.0), (12.0, 1.0, 60.0)):
+        choice = planner.choose(FrenetState(100.0, v0, a0, 0.0), cars(config, (100.0 + car_ahead_m, 0.0, 14.0)))
+        step = emato.retime_choice(choice)
+        assert not step.fallback
+        cands, i = choice.candidates, choice.index
+        origin = float(cands.s[0][i, 0])
+        inst = NlpInstance(start=EgoState(origin, float(cands.v_mps[i, 0]), float(cands.a_mps2[i, 0])), slope_rad=cands.slope_rad[i],
+                           weights=PRESETS[weights], end_s_m=origin + float(cands.l_m[i, -1]), end_v_mps=float(cands.v_mps[i, -1]),
+                           end_a_mps2=float(cands.a_mps2[i, -1]))
+        plan = emato.nlp.to_plan(emato.nlp.last_outcome, 0.0, "sqp")
+        candidate = plan_from_motion(model, 0.1, origin + cands.l_m[i], cands.v_mps[i], cands.a_mps2[i],
+                                     np.append(np.diff(cands.a_mps2[i]) / 0.1, 0.0), cands.slope_rad[i])
+        assert emato.nlp.objective_of(inst, plan) <= emato.nlp.objective_of(inst, candidate) + 1e-9
+        if weights == "png":
+            assert planned_fuel_ml(model, plan) <= planned_fuel_ml(model, candidate) + 1e-9
