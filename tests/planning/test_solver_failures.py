@@ -1,9 +1,10 @@
 """Regressions of the solver failures of issue 15 item 4: ACC end targets out of reach.
 
-With the ablation's ``jerk`` weights (only the jerk priced) the HWFET start (the ego 14.25 m
-behind the leader, below d_min) is opened by braking at full force, which leaves the ego,
-about 5 s later, too slow to reach EMATO-R's end window: those instances were infeasible and
-fell back (42 per HWFET run). EMATO-B's exact end state is out of reach whenever the leader is
+With the ablation's ``jerk`` weights (only the jerk priced) and the reference's plain gap floor
+(``opening_decel_mps2: null``) the HWFET start (the ego 14.25 m behind the leader, below d_min)
+is opened by braking at full force, which leaves the ego, about 5 s later, too slow to reach
+EMATO-R's end window: those instances were infeasible and fell back (42 per HWFET run; the
+default gentle opening avoids them). EMATO-B's exact end state is out of reach whenever the leader is
 faster than the ego can follow (EUDC above 27 m/s). The end targets are elastic on the low
 side now: the plan then gets as close as it can.
 """
@@ -35,9 +36,11 @@ def hwfet_like_start(steps: int):
     return s, v, a
 
 
-def test_the_jerk_weights_open_the_hwfet_start_gap_without_a_fallback() -> None:
+@pytest.mark.parametrize("opening_decel_mps2", [None, 0.5])
+def test_the_jerk_weights_open_the_hwfet_start_gap_without_a_fallback(opening_decel_mps2: float | None) -> None:
     truck = vehicles.load("truck")
-    planner = EmatoAcc(truck, Variant.R, AccSettings(), PRESETS["jerk"], Horizon(50, DT))
+    settings = AccSettings(opening_decel_mps2=opening_decel_mps2)
+    planner = EmatoAcc(truck, Variant.R, settings, PRESETS["jerk"], Horizon(50, DT))
     steps = 100
     s, v, a = hwfet_like_start(steps)
     ego, applied, out_of_reach = EgoState(s[0] - 14.25, v[0], a[0]), None, 0
@@ -47,7 +50,10 @@ def test_the_jerk_weights_open_the_hwfet_start_gap_without_a_fallback() -> None:
         assert limit_violation(plan, truck.limits) <= 1e-6
         out_of_reach += "end out of reach" in plan.status
         ego, applied, _ = execute_first_step(ego, plan, applied, truck.limits.jerk_max_mps3, DT)
-    assert out_of_reach > 10, "the instances that used to be infeasible are met"
+    if opening_decel_mps2 is None:
+        assert out_of_reach > 10, "the instances that used to be infeasible are met"
+    else:
+        assert out_of_reach == 0, "a gentle opening keeps the end window in reach"
 
 
 @pytest.mark.sumo
