@@ -37,7 +37,9 @@ def hwfet_like_start(steps: int):
 
 def test_the_jerk_weights_open_the_hwfet_start_gap_without_a_fallback() -> None:
     truck = vehicles.load("truck")
-    planner = EmatoAcc(truck, Variant.R, AccSettings(), PRESETS["jerk"], Horizon(50, DT))
+    # The reference's plain d_min floor (no gentle opening): its emergency start is what reached
+    # the infeasible end targets.
+    planner = EmatoAcc(truck, Variant.R, AccSettings(opening_decel_mps2=None), PRESETS["jerk"], Horizon(50, DT))
     steps = 100
     s, v, a = hwfet_like_start(steps)
     ego, applied, out_of_reach = EgoState(s[0] - 14.25, v[0], a[0]), None, 0
@@ -48,6 +50,20 @@ def test_the_jerk_weights_open_the_hwfet_start_gap_without_a_fallback() -> None:
         out_of_reach += "end out of reach" in plan.status
         ego, applied, _ = execute_first_step(ego, plan, applied, truck.limits.jerk_max_mps3, DT)
     assert out_of_reach > 10, "the instances that used to be infeasible are met"
+
+
+def test_with_the_gentle_gap_opening_the_hwfet_start_needs_no_elastic_end() -> None:
+    """The default opening of a short start gap (AccSettings.gap_floor) is met without slack,
+    so the ACC end targets stay in reach: no step needs the elastic end, none falls back."""
+    truck = vehicles.load("truck")
+    planner = EmatoAcc(truck, Variant.R, AccSettings(), PRESETS["jerk"], Horizon(50, DT))
+    steps = 100
+    s, v, a = hwfet_like_start(steps)
+    ego, applied = EgoState(s[0] - 14.25, v[0], a[0]), None
+    for k in range(steps):
+        plan = planner.plan(ego, constant_acceleration_prediction(s[k], v[k], a[k], 51, DT), lambda x: np.zeros_like(x))
+        assert not plan.fallback and "end out of reach" not in plan.status, f"step {k}: {plan.status}"
+        ego, applied, _ = execute_first_step(ego, plan, applied, truck.limits.jerk_max_mps3, DT)
 
 
 @pytest.mark.sumo
