@@ -1,12 +1,15 @@
 """Highway figures: candidate generation time, EMATO-F solve time, wall time of frenet_3lane.yaml.
 
-    python benchmarks/frenet.py [--steps 400] [--skip-scenario]
+    python benchmarks/frenet.py [--steps 400] [--skip-scenario] [--distance M]
 
 Part 1 (no SUMO): the QF-M planner in a closed loop on the curved rolling highway among the
 paper's 72 constant-speed vehicles (the ego executes its own plans); per planning call the
-time to generate, check and rank the candidates, and how many there were.
+time to generate, check and rank the candidates, how many there were and how many of them
+were evaluated along the road (see ``QuinticFrenetPlanner.choose``).
 Part 2: ``python -m emato_sumo scenarios/frenet_3lane.yaml`` as a user runs it (SUMO, both
-algorithms), timed by ``benchmarks/scenario.py``.
+algorithms; ``--distance`` shortens the drive), timed by ``benchmarks/scenario.py``; for each
+EMATO run the ratio of its candidate time median to its solve time median (issue 16,
+target 2: at most 2), both measured in that run.
 Prints one JSON object.
 """
 
@@ -40,33 +43,41 @@ def candidate_timing(steps: int) -> dict:
     v = np.concatenate([np.full(lane_.count, lane_.speed_kmh / 3.6) for lane_ in PAPER_TRAFFIC])
     ids = tuple(f"car{i}" for i in range(len(s0)))
     state = FrenetState(100.0, config.v_desired_mps, 0.0, 0.0)
-    times, counts = [], []
+    times, counts, evaluated = [], [], []
     for k in range(steps):
         traffic = lane_keeping_forecast(ids, s0 + v * k * horizon.dt_s, d, v, np.full(len(ids), 4.5), np.full(len(ids), 2.0),
                                         geometry, lane.slope_rad, horizon.n, horizon.dt_s)
         started = time.perf_counter()
         choice = planner.choose(state, traffic)
         times.append(1e3 * (time.perf_counter() - started))
-        counts.append(choice.candidates.size)
+        counts.append(choice.generated)
+        evaluated.append(choice.candidates.size)
         if choice.index is not None:
             state = candidate_trajectory(choice.candidates, choice.index).state(1)
         else:
             state = FrenetState(state.s_m + state.s_dot_mps * horizon.dt_s, state.s_dot_mps, 0.0, state.d_m)
     return {"steps": steps, "candidates_median": int(np.median(counts)), "candidates_max": int(np.max(counts)),
-            "generate_check_ms_median": float(np.median(times)), "generate_check_ms_p95": float(np.percentile(times, 95))}
+            "evaluated_median": int(np.median(evaluated)), "generate_check_ms_median": float(np.median(times)),
+            "generate_check_ms_p95": float(np.percentile(times, 95))}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=400, help="planning calls in part 1")
     parser.add_argument("--skip-scenario", action="store_true", help="only part 1")
+    parser.add_argument("--distance", type=float, help="part 2: drive this far [m] instead of the scenario's 2200 m")
     args = parser.parse_args()
     result = {"load_average_before": os.getloadavg()[0], "candidates": candidate_timing(args.steps)}
     if not args.skip_scenario:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from scenario import scenario_timing  # the sibling benchmark script
 
-        result["frenet_3lane"] = scenario_timing(ROOT / "scenarios" / "frenet_3lane.yaml")
+        overrides = [] if args.distance is None else [f"stop.distance_m={args.distance:g}"]
+        timing = scenario_timing(ROOT / "scenarios" / "frenet_3lane.yaml", overrides)
+        for run in timing["runs"]:
+            if run["algorithm"].startswith("EMATO"):
+                run["plan_to_solve_median_ratio"] = round(run["plan_ms_median"] / run["solve_ms_median"], 3)
+        result["frenet_3lane"] = timing
     result["load_average_after"] = os.getloadavg()[0]
     print(json.dumps(result, indent=2))
 

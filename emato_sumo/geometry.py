@@ -114,7 +114,8 @@ class ReferenceLine:
         position = np.clip(np.asarray(h_m, dtype=float) / step, 0.0, table.shape[1] - 1.000001)
         i = position.astype(np.intp)
         w = position - i
-        x, y, tx, ty, kappa = (row[i] + w * (row[i + 1] - row[i]) for row in table)
+        low = table[:, i]
+        x, y, tx, ty, kappa = low + w * (table[:, i + 1] - low)
         norm = np.hypot(tx, ty)
         return x, y, tx / norm, ty / norm, kappa
 

@@ -65,6 +65,7 @@ LEADER_MIN_AHEAD_M = 5.0
 # body, and its centre (behind the front bumper the plan controls) first swings a few mm the other way.
 CLOSER_TOLERANCE_M = 0.05
 FOOTPRINT_REACH_FACTOR = 1.2  # the footprint test looks at pairs closer than this times their reach
+PREFILTER_MARGIN = 1e-9  # relative slack of the motion pre-test (GridQuintics.motion_plausible)
 
 
 @dataclass(frozen=True)
@@ -81,8 +82,9 @@ class FrenetState:
 
 @dataclass(frozen=True)
 class TrafficForecast:
-    """Predicted surrounding vehicles: centres ``s_m``, ``d_m`` of shape (vehicles, samples),
-    their ``length_m``, ``width_m`` and speed ``v_mps`` along ``s`` (vehicles,)."""
+    """Predicted surrounding vehicles: centres ``s_m``, ``d_m`` of shape (vehicles, samples)
+    and their plane positions ``x_m``, ``y_m`` (the same shape, see :meth:`on_road`), their
+    ``length_m``, ``width_m`` and speed ``v_mps`` along ``s`` (vehicles,)."""
 
     ids: tuple[str, ...]
     s_m: np.ndarray
@@ -90,6 +92,16 @@ class TrafficForecast:
     length_m: np.ndarray
     width_m: np.ndarray
     v_mps: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+
+    @classmethod
+    def on_road(cls, ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray, length_m: np.ndarray, width_m: np.ndarray,
+                v_mps: np.ndarray, road: RoadGeometry) -> TrafficForecast:
+        """The forecast of centres ``(s_m, d_m)`` on ``road``, their plane positions from the
+        road's interpolated frame (:meth:`RoadGeometry.plane_frame`, computed once here)."""
+        x, y, _ = road.plane_frame(np.clip(s_m, 0.0, road.length_m), d_m)
+        return cls(tuple(ids), s_m, d_m, length_m, width_m, v_mps, x, y)
 
     @property
     def size(self) -> int:
@@ -98,12 +110,13 @@ class TrafficForecast:
 
     def head(self, samples: int) -> TrafficForecast:
         """The forecast's first ``samples`` samples."""
-        return TrafficForecast(self.ids, self.s_m[:, :samples], self.d_m[:, :samples], self.length_m, self.width_m, self.v_mps)
+        return TrafficForecast(self.ids, self.s_m[:, :samples], self.d_m[:, :samples], self.length_m, self.width_m, self.v_mps,
+                               self.x_m[:, :samples], self.y_m[:, :samples])
 
     def subset(self, keep: np.ndarray) -> TrafficForecast:
         """The vehicles where ``keep`` is true."""
         return TrafficForecast(tuple(np.asarray(self.ids, dtype=object)[keep]), self.s_m[keep], self.d_m[keep],
-                               self.length_m[keep], self.width_m[keep], self.v_mps[keep])
+                               self.length_m[keep], self.width_m[keep], self.v_mps[keep], self.x_m[keep], self.y_m[keep])
 
 
 def cumulative_trapezoid(rate: np.ndarray, dt_s: float) -> np.ndarray:
@@ -133,8 +146,8 @@ def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray
     to_fine = np.stack([np.interp(tau, coarse, unit) for unit in np.eye(len(coarse))], axis=1)  # (n, coarse)
     rate = v[:, None] / (factor @ to_fine.T)
     s = s0[:, None] + cumulative_trapezoid(rate, dt_s)
-    return TrafficForecast(tuple(ids), s, np.repeat(d[:, None], n, axis=1), np.asarray(length_m, dtype=float).reshape(-1),
-                           np.asarray(width_m, dtype=float).reshape(-1), rate[:, 0])
+    return TrafficForecast.on_road(ids, s, np.repeat(d[:, None], n, axis=1), np.asarray(length_m, dtype=float).reshape(-1),
+                                   np.asarray(width_m, dtype=float).reshape(-1), rate[:, 0], road)
 
 
 def longitudinal_offsets_m(settings: FrenetSettings, horizon: Horizon) -> np.ndarray:
@@ -193,20 +206,29 @@ def _plane_heading_curvature(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, 
     """Heading [rad] and curvature [1/m] of plane polylines (rows), by forward differences."""
     dx, dy = np.diff(x, axis=-1), np.diff(y, axis=-1)
     heading = np.arctan2(dy, dx)
-    turn = (np.diff(heading, axis=-1) + np.pi) % (2.0 * np.pi) - np.pi
+    turn = np.diff(heading, axis=-1)
+    turn -= (2.0 * np.pi) * np.round(turn / (2.0 * np.pi))  # wrapped to [-pi, pi]
     curvature = turn / np.maximum(np.hypot(dx, dy)[..., :-1], 1e-9)
     heading = np.concatenate([heading, heading[..., -1:]], axis=-1)
     curvature = np.concatenate([curvature, curvature[..., -1:], curvature[..., -1:]], axis=-1)
     return heading, curvature
 
 
-def end_states(state: FrenetState, config: FrenetSettings, horizon: Horizon,
-               leader: TrafficForecast | None) -> tuple[np.ndarray, ...]:
-    """End ``(s, v, d)`` of every candidate and whether it belongs to the ACC set."""
-    gd, gs = np.meshgrid(np.asarray(config.lateral_offsets_m, dtype=float), state.s_m + longitudinal_offsets_m(config, horizon))
-    s_end, d_end = gs.ravel(), gd.ravel()
-    v_end = np.full(s_end.shape, config.v_desired_mps)
-    is_acc = np.zeros(s_end.shape, dtype=bool)
+@dataclass(frozen=True)
+class EndGrid:
+    """Candidate end states: every end position ``s_m`` [m] (reached at speed ``v_mps``, same
+    length) with every end offset ``d_m`` [m]; the candidates are ordered position-major."""
+
+    s_m: np.ndarray
+    v_mps: np.ndarray
+    d_m: np.ndarray
+    acc: bool  # from the ACC set
+
+
+def end_grids(state: FrenetState, config: FrenetSettings, horizon: Horizon, leader: TrafficForecast | None) -> tuple[EndGrid, ...]:
+    """The end states of every candidate: the speed-keeping grid, then the ACC set behind ``leader``."""
+    offsets = longitudinal_offsets_m(config, horizon)
+    grids = [EndGrid(state.s_m + offsets, np.full(offsets.shape, config.v_desired_mps), np.asarray(config.lateral_offsets_m, dtype=float), False)]
     if leader is not None and leader.size:
         s_l, d_l, v_l = float(leader.s_m[0, -1]), float(leader.d_m[0, -1]), float(leader.v_mps[0])
         nominal = s_l - config.acc_d_min_m - config.acc_time_headway_s * v_l
@@ -214,21 +236,73 @@ def end_states(state: FrenetState, config: FrenetSettings, horizon: Horizon,
         if config.acc_min_gap_m is not None:  # closer following, for when the gap is already short
             closest = s_l - 0.5 * float(leader.length_m[0]) - config.acc_min_gap_m
             acc_s = np.concatenate([acc_s, np.arange(s_l - config.acc_d_min_m, closest, ACC_CLOSE_STEP_M)])
-        s_end = np.concatenate([s_end, acc_s])
-        v_end = np.concatenate([v_end, np.full(acc_s.shape, v_l)])
-        d_end = np.concatenate([d_end, np.full(acc_s.shape, d_l)])
-        is_acc = np.concatenate([is_acc, np.ones(acc_s.shape, dtype=bool)])
-    return s_end, v_end, d_end, is_acc
+        grids.append(EndGrid(acc_s, np.full(acc_s.shape, v_l), np.array([d_l]), True))
+    return tuple(grids)
 
 
-def generate(state: FrenetState, config: FrenetSettings, horizon: Horizon, road: RoadGeometry, slope: SlopeLookup,
-             vehicle: VehicleModel, leader: TrafficForecast | None = None) -> Candidates:
-    """Every candidate from ``state`` with its path, kinematics and fuel (no checks yet)."""
-    s_end, v_end, d_end, is_acc = end_states(state, config, horizon, leader)
-    t, dt = horizon.times_s, horizon.dt_s
-    s_poly = quintic(state.s_m, state.s_dot_mps, state.s_ddot_mps2, s_end, v_end, 0.0, horizon.duration_s)
-    d_poly = quintic(state.d_m, state.d_dot_mps, state.d_ddot_mps2, d_end, 0.0, 0.0, horizon.duration_s)
-    s_states, d_states = s_poly.states(t), d_poly.states(t)
+@dataclass(frozen=True)
+class GridQuintics:
+    """The quintics of an :class:`EndGrid`'s candidates: one ``s(t)`` per end position and one
+    ``d(t)`` per end offset, with their states (value and first three derivatives) on the
+    horizon's samples, arrays of shape (4, positions, samples) and (4, offsets, samples).
+    Candidate ``i`` of the grid pairs position ``i // offsets`` with offset ``i % offsets``."""
+
+    grid: EndGrid
+    s_poly: Polynomial
+    d_poly: Polynomial
+    s: np.ndarray
+    d: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """Number of candidates."""
+        return len(self.grid.s_m) * len(self.grid.d_m)
+
+    def motion_plausible(self, config: FrenetSettings, vehicle: VehicleModel) -> np.ndarray:
+        """(candidates,) bool: may pass :func:`check`'s jerk, jerk-sum and ``s' >= 0`` tests
+        (the same sums, with a relative margin so that rounding never drops one that passes)."""
+        jerk2 = self.s[3][:, None, :] ** 2 + self.d[3][None, :, :] ** 2  # (positions, offsets, samples)
+        ok = jerk2.max(axis=-1) <= 2.0 * vehicle.limits.jerk_max_mps3**2 * (1.0 + PREFILTER_MARGIN)
+        if config.jerk_sum_limit is not None:
+            ok &= jerk2.sum(axis=-1) < config.jerk_sum_limit * (1.0 + PREFILTER_MARGIN)
+        ok &= (self.s[1].min(axis=-1) >= -PREFILTER_MARGIN)[:, None]
+        return ok.ravel()
+
+    def rows(self, keep: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """The candidates where ``keep`` is true (all for ``None``), one row each: ``s`` and ``d``
+        coefficients, whether from the ACC set, the ``s`` and the ``d`` states (4, rows, samples)."""
+        n_d = len(self.grid.d_m)
+        index = np.arange(self.size) if keep is None else np.flatnonzero(keep)
+        i_s, i_d = index // n_d, index % n_d
+        return (self.s_poly.coefficients[i_s], self.d_poly.coefficients[i_d], np.full(len(index), self.grid.acc),
+                self.s[:, i_s], self.d[:, i_d])
+
+
+def _stacked_states(poly: Polynomial, horizon: Horizon) -> np.ndarray:
+    """The four states of ``poly`` on the horizon's samples, stacked: (4, polynomials, samples)."""
+    return np.stack(poly.states_on_grid(horizon.n, horizon.dt_s))
+
+
+def candidate_quintics(state: FrenetState, config: FrenetSettings, horizon: Horizon, leader: TrafficForecast | None) -> tuple[GridQuintics, ...]:
+    """The quintics of every candidate from ``state``, per end grid (:func:`end_grids`)."""
+    quintics = []
+    for grid in end_grids(state, config, horizon, leader):
+        s_poly = quintic(state.s_m, state.s_dot_mps, state.s_ddot_mps2, grid.s_m, grid.v_mps, 0.0, horizon.duration_s)
+        d_poly = quintic(state.d_m, state.d_dot_mps, state.d_ddot_mps2, grid.d_m, 0.0, 0.0, horizon.duration_s)
+        quintics.append(GridQuintics(grid, s_poly, d_poly, _stacked_states(s_poly, horizon), _stacked_states(d_poly, horizon)))
+    return tuple(quintics)
+
+
+def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, horizon: Horizon, road: RoadGeometry,
+                   slope: SlopeLookup, vehicle: VehicleModel) -> Candidates:
+    """The candidates where ``keep`` (over all grids' candidates, in order) is true, or all of
+    them, with their path, kinematics and fuel (no checks yet)."""
+    bounds = np.cumsum([0] + [q.size for q in quintics])
+    parts = [q.rows(None if keep is None else keep[lo:hi]) for q, lo, hi in zip(quintics, bounds[:-1], bounds[1:], strict=True)]
+    s_coefficients, d_coefficients, is_acc, s_states, d_states = (np.concatenate(group, axis=-2 if group[0].ndim == 3 else 0)
+                                                                  for group in zip(*parts, strict=True))
+    s_states, d_states = tuple(s_states), tuple(d_states)
+    dt = horizon.dt_s
     s_road = np.clip(s_states[0], 0.0, road.length_m)
     x, y, kappa = road.plane_frame(s_road, d_states[0])
     heading, curvature = _plane_heading_curvature(x, y)
@@ -237,7 +311,14 @@ def generate(state: FrenetState, config: FrenetSettings, horizon: Horizon, road:
     a = np.gradient(v, dt, axis=1, edge_order=2)
     l_m = cumulative_trapezoid(v, dt)
     rate = vehicle.executed_fuel_rate(v, a, theta)
-    return Candidates(t, s_poly, d_poly, is_acc, s_states, d_states, x, y, heading, curvature, theta, v, a, l_m, rate)
+    return Candidates(horizon.times_s, Polynomial(s_coefficients), Polynomial(d_coefficients), is_acc, s_states, d_states, x, y,
+                      heading, curvature, theta, v, a, l_m, rate)
+
+
+def generate(state: FrenetState, config: FrenetSettings, horizon: Horizon, road: RoadGeometry, slope: SlopeLookup,
+             vehicle: VehicleModel, leader: TrafficForecast | None = None) -> Candidates:
+    """Every candidate from ``state`` with its path, kinematics and fuel (no checks yet)."""
+    return evaluate_paths(candidate_quintics(state, config, horizon, leader), None, horizon, road, slope, vehicle)
 
 
 def cared_traffic(state: FrenetState, traffic: TrafficForecast, config: FrenetSettings) -> TrafficForecast:
@@ -260,12 +341,13 @@ def leading_vehicle(state: FrenetState, traffic: TrafficForecast, ego_length_m: 
 
 
 def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: np.ndarray, d: np.ndarray,
-                         traffic: TrafficForecast, road: RoadGeometry, ego_length_m: float, ego_width_m: float,
+                         traffic: TrafficForecast, ego_length_m: float, ego_width_m: float,
                          config: FrenetSettings) -> tuple[np.ndarray, np.ndarray]:
     """Collision and footprint tests of trajectories (rows) against ``traffic`` at the same times.
 
     ``x, y, heading`` are the ego's front-bumper path, ``s, d`` its Frenet front position,
-    all of shape (trajectories, samples); sample 0 is the present, shared by every row.
+    all of shape (trajectories, samples); sample 0 is the present, shared by every row (the
+    present body centre is taken from the first row's initial heading).
     Returns per trajectory the collision margin [m] (``inf`` without traffic) and whether
     the footprint test passes. The margin is the smallest centre distance to a vehicle minus
     the distance required from it: the safety radius, or, for a vehicle already closer than
@@ -276,9 +358,8 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     if traffic.size == 0:
         return np.full(rows, np.inf), np.ones(rows, dtype=bool)
     cx, cy = body_centre(x, y, heading, ego_length_m)
-    tx, ty, _ = road.plane_frame(np.clip(traffic.s_m, 0.0, road.length_m), traffic.d_m)
-    dx = cx[:, None, :] - tx[None, :, :]
-    dy = cy[:, None, :] - ty[None, :, :]
+    dx = cx[:, None, :] - traffic.x_m[None, :, :]
+    dy = cy[:, None, :] - traffic.y_m[None, :, :]
     present = np.hypot(dx[0, :, 0], dy[0, :, 0])  # sample 0 is the same for every row
     dx *= dx
     dy *= dy
@@ -298,7 +379,7 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     return margin, footprint
 
 
-def check(cands: Candidates, traffic: TrafficForecast, config: FrenetSettings, road: RoadGeometry, vehicle: VehicleModel) -> None:
+def check(cands: Candidates, traffic: TrafficForecast, config: FrenetSettings, vehicle: VehicleModel) -> None:
     """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc)."""
     limits = vehicle.limits
     s_jerk, d_jerk = cands.s[3], cands.d[3]
@@ -314,7 +395,7 @@ def check(cands: Candidates, traffic: TrafficForecast, config: FrenetSettings, r
         & (cands.a_mps2.min(axis=1) >= limits.a_mps2[0]) & (cands.a_mps2.max(axis=1) <= limits.a_mps2[1])
     )
     margin, footprint = clearance_to_traffic(cands.x_m, cands.y_m, cands.heading_rad, cands.s[0], cands.d[0], traffic,
-                                             road, vehicle.sumo.length_m, vehicle.sumo.width_m, config)
+                                             vehicle.sumo.length_m, vehicle.sumo.width_m, config)
     cands.checks["collision"] = margin >= -1e-9
     cands.checks["footprint"] = footprint
     cands.clearance_m = margin
@@ -333,10 +414,11 @@ def score(cands: Candidates, config: FrenetSettings, dt_s: float) -> None:
 class FrenetChoice:
     """The outcome of one planning call: the candidates and the chosen one (``None``: none feasible)."""
 
-    candidates: Candidates
+    candidates: Candidates  # the candidates evaluated (see QuinticFrenetPlanner.choose)
     index: int | None
     traffic: TrafficForecast  # the cared vehicles the candidates were checked against
     generate_ms: float = float("nan")
+    generated: int = 0  # candidates generated, evaluated or not
 
 
 class QuinticFrenetPlanner:
@@ -348,17 +430,41 @@ class QuinticFrenetPlanner:
             raise ValueError(f"unknown Frenet cost {cost!r}: allowed {', '.join(COSTS)}")
         self.vehicle, self.road, self.slope, self.cost, self.config, self.horizon = vehicle, road, slope, cost, config, horizon
 
+    def evaluate(self, state: FrenetState, traffic: TrafficForecast) -> Candidates:
+        """Every candidate from ``state``, checked against ``traffic`` (as given: the planner
+        itself checks against :func:`cared_traffic`) and scored."""
+        leader = leading_vehicle(state, traffic, self.vehicle.sumo.length_m)
+        return self._checked(candidate_quintics(state, self.config, self.horizon, leader), None, traffic)
+
+    def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast) -> Candidates:
+        cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
+        check(cands, traffic, self.config, self.vehicle)
+        score(cands, self.config, self.horizon.dt_s)
+        return cands
+
     def choose(self, state: FrenetState, traffic: TrafficForecast) -> FrenetChoice:
-        """Candidates from ``state`` against ``traffic`` (predicted on the candidates' time grid)."""
+        """The cheapest feasible candidate from ``state`` against ``traffic`` (predicted on the
+        candidates' time grid).
+
+        Only the candidates whose quintics can pass the jerk, jerk-sum and ``s' >= 0`` tests
+        (about a fifth on the paper's highway), and the first candidate, are evaluated along
+        the road and checked against the traffic; when none of them is feasible every
+        candidate is, so that the fallback ranks them all. The choice is the one of
+        evaluating every candidate.
+        """
         started = time.perf_counter()
         cared = cared_traffic(state, traffic, self.config)
         leader = leading_vehicle(state, cared, self.vehicle.sumo.length_m)
-        cands = generate(state, self.config, self.horizon, self.road, self.slope, self.vehicle, leader)
-        check(cands, cared, self.config, self.road, self.vehicle)
-        score(cands, self.config, self.horizon.dt_s)
+        quintics = candidate_quintics(state, self.config, self.horizon, leader)
+        generated = sum(q.size for q in quintics)
+        keep = np.concatenate([q.motion_plausible(self.config, self.vehicle) for q in quintics])
+        keep[0] = True  # the first candidate's start is the present that clearance_to_traffic measures from
+        cands = self._checked(quintics, keep, cared)
+        if not cands.feasible.any() and cands.size < generated:
+            cands = self._checked(quintics, None, cared)
         feasible = np.flatnonzero(cands.feasible)
         index = int(feasible[np.argmin(cands.costs[self.cost][feasible])]) if len(feasible) else None
-        return FrenetChoice(cands, index, cared, 1e3 * (time.perf_counter() - started))
+        return FrenetChoice(cands, index, cared, 1e3 * (time.perf_counter() - started), generated)
 
 
 @dataclass(frozen=True)

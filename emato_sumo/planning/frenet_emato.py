@@ -117,8 +117,8 @@ class EmatoFrenet:
         xi = float(np.hypot(retimed.x_m - quintic.x_m, retimed.y_m - quintic.y_m).max())
         vehicle, config = self.candidates.vehicle, self.candidates.config
         margin, footprint = clearance_to_traffic(retimed.x_m[None], retimed.y_m[None], retimed.heading_rad[None],
-                                                 retimed.s[None], retimed.d[None], choice.traffic, self.candidates.road,
-                                                 vehicle.sumo.length_m, vehicle.sumo.width_m, config)
+                                                 retimed.s[None], retimed.d[None], choice.traffic, vehicle.sumo.length_m,
+                                                 vehicle.sumo.width_m, config)
         reasons = []
         if margin[0] < -1e-9:
             reasons.append(f"re-timed waypoints {-margin[0]:.2f} m inside the safety distance")
@@ -167,8 +167,8 @@ class HighwayPolicy:
         tail = self.previous.tail(1)
         vehicle = self.candidates.vehicle
         margin, footprint = clearance_to_traffic(tail.x_m[None], tail.y_m[None], tail.heading_rad[None], tail.s[None], tail.d[None],
-                                                 choice.traffic.head(tail.n), self.candidates.road, vehicle.sumo.length_m,
-                                                 vehicle.sumo.width_m, self.candidates.config)
+                                                 choice.traffic.head(tail.n), vehicle.sumo.length_m, vehicle.sumo.width_m,
+                                                 self.candidates.config)
         candidate_footprint = bool(cands.checks["footprint"][i])
         if footprint[0] and (not candidate_footprint or margin[0] >= cands.clearance_m[i]):
             return tail, "previous trajectory"

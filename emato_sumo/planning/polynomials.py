@@ -9,21 +9,31 @@ of shape ``(n_polynomials, n_times)`` (or ``(n_times,)`` for scalars).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 ArrayLike = float | np.ndarray
 
 
-def _coefficient_rows(c: np.ndarray, t: np.ndarray, order: int) -> np.ndarray:
-    """Derivative ``order`` (0-3) of sum_i c_i t^i for coefficient rows ``c`` (..., 6) at times ``t``."""
-    powers = np.arange(c.shape[-1])
+def _basis(t: np.ndarray, order: int, terms: int = 6) -> np.ndarray:
+    """(terms, m) matrix: row ``i`` is derivative ``order`` (0-3) of ``t^i`` at times ``t``."""
+    powers = np.arange(terms)
     factor = np.ones_like(powers, dtype=float)
     for k in range(order):
         factor = factor * np.maximum(powers - k, 0)
     exponent = np.maximum(powers - order, 0)
-    basis = factor[:, None] * np.asarray(t, dtype=float)[None, :] ** exponent[:, None]  # (6, m)
-    return c @ basis
+    return factor[:, None] * np.asarray(t, dtype=float)[None, :] ** exponent[:, None]
+
+
+@lru_cache(maxsize=16)
+def _grid_basis(n: int, dt_s: float, terms: int) -> np.ndarray:
+    """(terms, 4 n) matrix of the value and first three derivatives of ``t^i`` on the grid
+    ``t_k = k dt_s`` (cached: the planners sample the same horizon every step; read-only)."""
+    t = np.arange(n) * dt_s
+    basis = np.concatenate([_basis(t, order, terms) for order in range(4)], axis=1)
+    basis.flags.writeable = False
+    return basis
 
 
 @dataclass(frozen=True)
@@ -36,16 +46,22 @@ class Polynomial:
         """Value (order 0) or derivative (orders 1-3) at times ``t_s`` [s]."""
         if order not in (0, 1, 2, 3):
             raise ValueError("order must be 0, 1, 2 or 3")
-        return _coefficient_rows(self.coefficients, np.atleast_1d(t_s), order)
+        return self.coefficients @ _basis(np.atleast_1d(t_s), order, self.coefficients.shape[-1])
 
     def states(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration and jerk at times ``t_s``."""
         return tuple(self.evaluate(t_s, k) for k in range(4))  # type: ignore[return-value]
 
+    def states_on_grid(self, n: int, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity, acceleration and jerk at ``t_k = k dt_s``, ``k = 0 .. n-1``
+        (one matrix product with a cached basis: the per-step path of the planners)."""
+        values = self.coefficients @ _grid_basis(n, float(dt_s), self.coefficients.shape[-1])
+        return tuple(values[..., k * n : (k + 1) * n] for k in range(4))  # type: ignore[return-value]
+
 
 def quintic(x0: ArrayLike, v0: ArrayLike, a0: ArrayLike, x1: ArrayLike, v1: ArrayLike, a1: ArrayLike, duration_s: ArrayLike) -> Polynomial:
     """Quintic with ``x(0), x'(0), x''(0) = x0, v0, a0`` and ``x(T), x'(T), x''(T) = x1, v1, a1``."""
-    x0, v0, a0, x1, v1, a1, T = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x0, v0, a0, x1, v1, a1, duration_s)))
+    x0, v0, a0, x1, v1, a1, T = (np.asarray(v, dtype=float) for v in (x0, v0, a0, x1, v1, a1, duration_s))
     if np.any(T <= 0):
         raise ValueError("polynomial duration must be positive")
     # Closed-form solution of the 3x3 system for c3, c4, c5.
@@ -55,4 +71,8 @@ def quintic(x0: ArrayLike, v0: ArrayLike, a0: ArrayLike, x1: ArrayLike, v1: Arra
     c3 = (10 * dx - 4 * dv * T + 0.5 * da * T**2) / T**3
     c4 = (-15 * dx + 7 * dv * T - da * T**2) / T**4
     c5 = (6 * dx - 3 * dv * T + 0.5 * da * T**2) / T**5
-    return Polynomial(np.stack([x0, v0, 0.5 * a0, c3, c4, c5], axis=-1))
+    columns = (x0, v0, 0.5 * a0, c3, c4, c5)
+    coefficients = np.empty(np.broadcast_shapes(*(c.shape for c in columns)) + (6,))
+    for i, column in enumerate(columns):
+        coefficients[..., i] = column
+    return Polynomial(coefficients)

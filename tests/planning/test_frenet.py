@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from emato_sumo import geometry, network, road, vehicles
+from emato_sumo.kinds.frenet import PAPER_TRAFFIC
 from emato_sumo.planning.frenet import (
     FrenetChoice,
     FrenetState,
@@ -64,18 +65,49 @@ def cars(config: FrenetSettings, *placed: tuple[float, float, float]) -> Traffic
 def test_the_speed_keeping_set_has_the_reference_grid(truck, straight):
     config = FrenetSettings()
     planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON)
-    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
-    cands = choice.candidates
+    state, traffic = FrenetState(100.0, V_D, 0.0, 0.0), cars(config)
+    cands = planner.evaluate(state, traffic)
     assert HORIZON.n == 51 and cands.size == 26 * 11  # ends s + 20 ... s + 145 m x d in -5 ... +5 m
     ends = np.round(cands.s[0][:, -1] - 100.0, 9)
     assert ends.min() == 20.0 and ends.max() == 145.0
     np.testing.assert_allclose(cands.s[1][:, -1], V_D)
     # Alone on the road QF-V keeps the speed: it ends nearest to where v_d leads (s + 97.2 m). Its cost
     # ignores d (as the reference's: r_d is computed but unused), so the tie goes to the first offset, -5 m.
-    i = choice.index
-    assert cands.s[0][i, -1] == pytest.approx(100.0 + 95.0) and cands.d[0][i, -1] == pytest.approx(-5.0)
+    choice = planner.choose(state, traffic)
+    chosen, i = choice.candidates, choice.index
+    assert chosen.s[0][i, -1] == pytest.approx(100.0 + 95.0) and chosen.d[0][i, -1] == pytest.approx(-5.0)
     same_end = np.isclose(cands.s[0][:, -1], 195.0)
-    np.testing.assert_allclose(cands.costs["QF-V"][same_end], cands.costs["QF-V"][i])
+    np.testing.assert_allclose(cands.costs["QF-V"][same_end], chosen.costs["QF-V"][i])
+    # choose evaluates only the candidates whose quintics pass the jerk and speed tests.
+    plausible = cands.checks["jerk"] & cands.checks["jerk_sum"] & (cands.s[1].min(axis=1) >= 0)
+    plausible[0] = True
+    assert choice.generated == cands.size and chosen.size == plausible.sum()
+
+
+def test_choose_picks_what_evaluating_every_candidate_picks(truck, highway):
+    """Along a closed loop among the paper's traffic, the cheapest feasible candidate of the
+    full evaluation is the one choose returns (which evaluates about a fifth of them)."""
+    lane = network.lane_slope_profile(network.network_path("three_lane", "rolling"), "road_1")
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, highway, lane.slope_rad_held, "QF-M", config, HORIZON)
+    starts = [(lane_.lane, lane_.first_s_m + lane_.spacing_m * i, lane_.speed_kmh / 3.6) for lane_ in PAPER_TRAFFIC for i in range(lane_.count)]
+    s0, d, v = (np.array(values, dtype=float) for values in zip(*[(s, highway.lane_offsets_m[k], speed) for k, s, speed in starts]))
+    state, evaluated = FrenetState(100.0, V_D, 0.0, 0.0), []
+    for k in range(60):
+        traffic = lane_keeping_forecast(tuple(map(str, range(len(s0)))), s0 + v * k * HORIZON.dt_s, d, v, np.full(len(s0), CAR_LENGTH),
+                                        np.full(len(s0), CAR_WIDTH), highway, lane.slope_rad_held, HORIZON.n, HORIZON.dt_s)
+        choice = planner.choose(state, traffic)
+        every = planner.evaluate(state, choice.traffic)
+        feasible = np.flatnonzero(every.feasible)
+        best = int(feasible[np.argmin(every.costs["QF-M"][feasible])])
+        chosen = choice.candidates
+        np.testing.assert_array_equal(chosen.d_poly.coefficients[choice.index], every.d_poly.coefficients[best])
+        np.testing.assert_array_equal(chosen.s_poly.coefficients[choice.index], every.s_poly.coefficients[best])
+        assert chosen.costs["QF-M"][choice.index] == every.costs["QF-M"][best]
+        assert chosen.clearance_m[choice.index] == every.clearance_m[best]
+        evaluated.append(chosen.size / choice.generated)
+        state = candidate_trajectory(chosen, choice.index).state(1)
+    assert 0.05 < np.median(evaluated) < 0.5
 
 
 def test_path_speed_matches_the_motion_of_the_global_points(truck, highway):
@@ -100,12 +132,13 @@ def test_a_slow_car_ahead_makes_qf_v_change_lane_into_the_free_lane(truck, strai
     # lane has a car alongside.
     traffic = cars(config, (114.25, 0.0, 15.56), (96.0, -4.0, V_D))
     choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), traffic)
-    cands, i = choice.candidates, choice.index
+    cands = planner.evaluate(FrenetState(100.0, V_D, 0.0, 0.0), traffic)
     # Staying in lane at about v_d would run into the car: every such candidate is infeasible.
     in_lane = np.isclose(cands.d[0][:, -1], 0.0) & ~cands.is_acc & (cands.s[0][:, -1] - 100.0 >= 90.0)
     assert in_lane.sum() == 12 and not cands.feasible[in_lane].any()
     # QF-V keeps v_d by moving left, far enough to pass the car outside the 5 m radius.
-    assert i is not None and not cands.is_acc[i] and cands.d[0][i, -1] >= 4.0
+    chosen, i = choice.candidates, choice.index
+    assert i is not None and not chosen.is_acc[i] and chosen.d[0][i, -1] >= 4.0
     # The ACC set exists (behind the leader, at its speed) and no feasible candidate comes within 5 m.
     assert cands.is_acc.any() and np.allclose(cands.s[1][cands.is_acc, -1], 15.56)
     assert (cands.clearance_m[cands.feasible] >= 0.0).all()
@@ -232,6 +265,7 @@ def test_a_previous_trajectory_that_now_runs_into_traffic_gives_way_to_the_least
     assert second.fallback and "no feasible candidate" in second.status and "least infeasible" in second.status
     choice = policy.candidates.choose(first.trajectory.state(1), boxed)
     cands = choice.candidates
+    assert cands.size == choice.generated  # none feasible: every candidate was evaluated, for the ranking
     drivable = cands.checks["jerk"] & cands.checks["curvature"] & cands.checks["bounds"]
     best = np.flatnonzero(drivable & cands.checks["footprint"]) if (drivable & cands.checks["footprint"]).any() else np.flatnonzero(drivable)
     chosen = int(np.flatnonzero(np.all(cands.s[0] == second.trajectory.s, axis=1))[0])
