@@ -9,8 +9,7 @@ neighbours and are placed on the plan's next point.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -22,8 +21,7 @@ from emato_sumo.planning.types import EgoState, Horizon, LongitudinalPlanner, Sl
 from emato_sumo.vehicles import VehicleModel
 
 
-@dataclass(frozen=True)
-class StepInfo:
+class StepInfo(NamedTuple):
     """What a planned ego's controller reports for one step (NaN / empty where it does not apply)."""
 
     solve_ms: float = float("nan")  # wall time of the planning call [ms]
@@ -80,7 +78,8 @@ class CycleLeader:
 
 class PlannedEgo:
     """An ego driven by a longitudinal planner behind the vehicle ``leader_id`` (or none),
-    which is predicted over the horizon plus one sample (the ACC target's time)."""
+    which is predicted over the horizon plus one sample (the ACC target's time). It publishes
+    its plan every step (an ego behind it predicts it from that plan)."""
 
     role = "ego"
     takes_control = True
@@ -100,6 +99,7 @@ class PlannedEgo:
         state, self._applied, _ = execute_first_step(ego, plan, self._applied, self.vehicle.limits.jerk_max_mps3, world.dt_s)
         self._accel = state.a_mps2
         world.session.command_speed(self.vehicle_id, state.v_mps)
+        world.publish(self.vehicle_id, plan)
         slack = float("nan") if plan.gap_slack_m is None else float(np.max(plan.gap_slack_m))
         return StepInfo(solve_ms=plan.solve_ms, iterations=plan.iterations, status=plan.status, fallback=plan.fallback,
                         planned_s_m=state.s_m, gap_slack_m=slack)

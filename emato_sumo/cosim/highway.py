@@ -7,7 +7,7 @@ prediction), lets its :class:`~emato_sumo.planning.frenet_emato.HighwayPolicy` p
 moves the ego to the plan's next state: ``moveToXY`` puts the front bumper exactly on the
 planned point (lane index from the lateral offset) and the commanded speed is the planned
 path speed, so SUMO's position and speed are the plan's. Other egos are neighbours like any
-other vehicle.
+other vehicle, predicted from the path they published (see :mod:`emato_sumo.cosim.prediction`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from emato_sumo.cosim.controllers import StepInfo
-from emato_sumo.cosim.prediction import forecast_neighbours, neighbour_centres
+from emato_sumo.cosim.prediction import PlannedPath, forecast_neighbours, neighbour_centres
 from emato_sumo.cosim.session import Neighbour
 from emato_sumo.cosim.world import World
 from emato_sumo.geometry import RoadGeometry, body_centre, boxes_overlap
@@ -41,9 +41,10 @@ class FrenetEgo:
         session, candidates = world.session, self.policy.candidates
         neighbours = session.neighbours(self.vehicle_id)
         centres = neighbour_centres(neighbours)
-        traffic = forecast_neighbours(neighbours, centres, self.road, candidates.slope, candidates.horizon)
+        traffic = forecast_neighbours(world, neighbours, centres, self.road, candidates.slope, candidates.horizon)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory
+        world.publish(self.vehicle_id, PlannedPath(nxt, self.vehicle.sumo.length_m, self.road, candidates.horizon))
         self.state = nxt.state(1)
         lane = int(self.road.lane_index(self.state.d_m))
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)

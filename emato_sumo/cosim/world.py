@@ -1,7 +1,8 @@
 """SUMO's current state as the controllers see it, refreshed after every step.
 
 This module and :mod:`emato_sumo.cosim.session` are the only places that read SUMO's state;
-controllers and predictions read the :class:`World`.
+controllers and predictions read the :class:`World`. The world also carries the plans the
+egos publish for each other (see :mod:`emato_sumo.cosim.prediction`).
 """
 
 from __future__ import annotations
@@ -29,15 +30,18 @@ class World:
         self.xyz: dict[str, tuple[float, float, float]] = {}  # front-bumper position [m]
         self.lane_index: dict[str, int] = {}
         self.sumo_fuel_mgps: dict[str, float] = {}  # SUMO's fuel consumption over the last step
-        for vid in initial_accel:
+        self._published: dict[str, object] = {}  # the plans of the previous step
+        self._publishing: dict[str, object] = {}  # the plans of this step
+        self._ids = list(initial_accel)
+        for vid in self._ids:
             session.track(vid)
-        self._observe(list(initial_accel))
+        self._observe()
 
-    def _observe(self, vehicle_ids: list[str]) -> None:
-        for vid in list(vehicle_ids):
+    def _observe(self) -> None:
+        for vid in list(self._ids):
             reading = self.session.reading(vid)
             if reading is None:  # it left the road (recorded traffic): no longer observed
-                vehicle_ids.remove(vid)
+                self._ids.remove(vid)
                 for values in (self.speed, self.position, self.lateral, self.xyz, self.lane_index, self.sumo_fuel_mgps):
                     values.pop(vid, None)
                 continue
@@ -45,16 +49,26 @@ class World:
             self.sumo_fuel_mgps[vid] = reading.fuel_mgps
             if self.road is None:
                 self.position[vid], self.lateral[vid] = reading.lane_position_m, 0.0
-        if self.road is None or not vehicle_ids:
+        if self.road is None or not self._ids:
             return
-        xy = np.array([self.xyz[vid][:2] for vid in vehicle_ids])
+        xy = np.array([self.xyz[vid][:2] for vid in self._ids])
         s, d = self.road.global_to_frenet(xy[:, 0], xy[:, 1])
-        for vid, s_i, d_i in zip(vehicle_ids, s, d, strict=True):
-            self.position[vid], self.lateral[vid] = float(s_i), float(d_i)
+        for vid, s_i, d_i in zip(self._ids, s.tolist(), d.tolist(), strict=True):
+            self.position[vid], self.lateral[vid] = s_i, d_i
 
     def refresh(self) -> None:
-        """Read positions and speeds after a step; accelerations from the speed change."""
-        previous = dict(self.speed)
-        self._observe(list(self.speed))
+        """Read positions and speeds after a step; accelerations from the speed change. The
+        plans published during the step become the published ones."""
+        previous = self.speed.copy()
+        self._observe()
         for vid, speed in self.speed.items():
             self.accel[vid] = (speed - previous[vid]) / self.dt_s
+        self._published, self._publishing = self._publishing, {}
+
+    def publish(self, vehicle_id: str, plan: object) -> None:
+        """``vehicle_id``'s plan made this step, for the others to predict it from the next step on."""
+        self._publishing[vehicle_id] = plan
+
+    def published(self, vehicle_id: str) -> object | None:
+        """The plan ``vehicle_id`` published in the previous step (``None``: it publishes none)."""
+        return self._published.get(vehicle_id)

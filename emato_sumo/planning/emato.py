@@ -28,7 +28,7 @@ def predicted_positions(previous: Plan | None, state: EgoState, n: int, dt_s: fl
     """Where the ego will be at the next ``n`` samples: the previous plan shifted by one
     sample (its last position repeated), or the current speed held when there is none."""
     if previous is not None and previous.n == n:
-        return np.append(previous.s_m[1:], previous.s_m[-1])
+        return np.concatenate((previous.s_m[1:], previous.s_m[-1:]))
     return state.s_m + max(state.v_mps, 0.0) * np.arange(n) * dt_s
 
 

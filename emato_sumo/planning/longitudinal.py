@@ -43,7 +43,7 @@ def plan_from_motion(
 
 def sample_polynomial(poly: Polynomial, n: int, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Position, speed (clipped at 0 as the reference's ``Traj``), acceleration and jerk at ``k dt``."""
-    s, v, a, j = poly.states(np.arange(n) * dt_s)
+    s, v, a, j = poly.states_on_grid(n, dt_s)
     return s, np.maximum(v, 0.0), a, j
 
 

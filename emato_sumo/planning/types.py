@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -36,8 +37,8 @@ class Horizon:
 
     @property
     def times_s(self) -> np.ndarray:
-        """The sample times ``k dt`` [s]."""
-        return np.arange(self.n) * self.dt_s
+        """The sample times ``k dt`` [s] (read-only, see :func:`sample_times`)."""
+        return sample_times(self.n, self.dt_s)
 
 
 @dataclass(frozen=True)
@@ -61,12 +62,20 @@ class Prediction:
     a_mps2: np.ndarray
 
 
+@lru_cache(maxsize=8)
+def sample_times(n: int, dt_s: float) -> np.ndarray:
+    """``k dt_s`` [s], ``k = 0 .. n-1`` (cached and read-only: the planners use the same grid every step)."""
+    tau = np.arange(n) * dt_s
+    tau.flags.writeable = False
+    return tau
+
+
 def constant_acceleration_prediction(s_m: float, v_mps: float, a_mps2: float, n: int, dt_s: float) -> Prediction:
     """Constant-acceleration projection over ``n`` samples, speed kept >= 0 (decision 7).
 
     Once the projected speed reaches zero the vehicle stays where it stopped.
     """
-    tau = np.arange(n) * dt_s
+    tau = sample_times(n, dt_s)
     if a_mps2 < 0 and v_mps + a_mps2 * tau[-1] < 0:
         t_stop = v_mps / -a_mps2
         moving = tau < t_stop
