@@ -278,18 +278,23 @@ class GridQuintics:
                 self.s[:, i_s], self.d[:, i_d])
 
 
-def _stacked_states(poly: Polynomial, horizon: Horizon) -> np.ndarray:
-    """The four states of ``poly`` on the horizon's samples, stacked: (4, polynomials, samples)."""
-    return np.stack(poly.states_on_grid(horizon.n, horizon.dt_s))
-
-
 def candidate_quintics(state: FrenetState, config: FrenetSettings, horizon: Horizon, leader: TrafficForecast | None) -> tuple[GridQuintics, ...]:
-    """The quintics of every candidate from ``state``, per end grid (:func:`end_grids`)."""
-    quintics = []
-    for grid in end_grids(state, config, horizon, leader):
-        s_poly = quintic(state.s_m, state.s_dot_mps, state.s_ddot_mps2, grid.s_m, grid.v_mps, 0.0, horizon.duration_s)
-        d_poly = quintic(state.d_m, state.d_dot_mps, state.d_ddot_mps2, grid.d_m, 0.0, 0.0, horizon.duration_s)
-        quintics.append(GridQuintics(grid, s_poly, d_poly, _stacked_states(s_poly, horizon), _stacked_states(d_poly, horizon)))
+    """The quintics of every candidate from ``state``, per end grid (:func:`end_grids`): every
+    grid's ``s(t)`` and ``d(t)`` solved and sampled together."""
+    grids = end_grids(state, config, horizon, leader)
+    n_s, n_d = sum(len(g.s_m) for g in grids), sum(len(g.d_m) for g in grids)
+    start = [np.concatenate((np.full(n_s, a), np.full(n_d, b))) for a, b in
+             ((state.s_m, state.d_m), (state.s_dot_mps, state.d_dot_mps), (state.s_ddot_mps2, state.d_ddot_mps2))]
+    end_x = np.concatenate([g.s_m for g in grids] + [g.d_m for g in grids])
+    end_v = np.concatenate([g.v_mps for g in grids] + [np.zeros(n_d)])
+    poly = quintic(*start, end_x, end_v, 0.0, horizon.duration_s)
+    states = np.stack(poly.states_on_grid(horizon.n, horizon.dt_s))  # (4, rows, samples)
+    quintics, s_row, d_row = [], 0, n_s
+    for grid in grids:
+        s_rows, d_rows = slice(s_row, s_row + len(grid.s_m)), slice(d_row, d_row + len(grid.d_m))
+        quintics.append(GridQuintics(grid, Polynomial(poly.coefficients[s_rows]), Polynomial(poly.coefficients[d_rows]),
+                                     states[:, s_rows], states[:, d_rows]))
+        s_row, d_row = s_rows.stop, d_rows.stop
     return tuple(quintics)
 
 
