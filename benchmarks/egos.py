@@ -6,7 +6,9 @@ Highway: ``scenarios/frenet_3lane.yaml`` with ``frenet.egos`` EMATO-FM egos (the
 truck, ``ego_spacing_m`` = 60 m apart in the middle lane from s = 100 m) among the paper's
 72 vehicles, for ``--time-s`` simulated seconds. Platoon: ``scenarios/acc_hwfet.yaml``
 (truck, rolling road, HWFET behind a cycle leader) with ``acc.platoon_size`` EMATO-R egos in
-a row, for the same time. Egos predict each other from their published plans (see
+a row, each starting at the ACC spacing behind the vehicle ahead (``initial_gap_m: target``;
+the paper's 14.25 m start of HWFET would have every follower spend the run opening its gap),
+for the same time. Egos predict each other from their published plans (see
 ``emato_sumo.cosim.prediction``).
 
 Every run is timed in this process around its kind's simulation (SUMO start, loop,
@@ -15,8 +17,8 @@ problems). Per run: steps, egos, wall time, wall time per ego and step [ms], its
 the single-ego figure of the same kind (issue 16, target 5: at most 1.2 at 50 egos), the
 real-time factor (simulated time / wall time), the solve time median and the fallbacks of
 all egos, SUMO's collisions and the steps any ego's body overlapped another vehicle's.
-With ``--repeat N`` each size runs N times and the medians are reported. The load average
-is printed before and after. Prints one JSON object.
+With ``--repeat N`` each size runs N times (the sizes interleaved) and the medians are
+reported. The load average is printed before and after. Prints one JSON object.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from emato_sumo.kinds.base import RunSetup, road_context
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 KINDS_RUN = {
     "highway": (SCENARIOS / "frenet_3lane.yaml", lambda n: ["sweep.algorithm=[EMATO-FM]", f"frenet.egos={n}", "stop.distance_m=null"]),
-    "platoon": (SCENARIOS / "acc_hwfet.yaml", lambda n: ["algorithm=EMATO-R", f"acc.platoon_size={n}"]),
+    "platoon": (SCENARIOS / "acc_hwfet.yaml", lambda n: ["algorithm=EMATO-R", f"acc.platoon_size={n}", "acc.initial_gap_m=target"]),
 }
 WARM_UP_S = 1.0
 
@@ -78,11 +80,14 @@ def main() -> None:
     load_before = os.getloadavg()
     report = {}
     for kind, counts in (("highway", args.highway), ("platoon", args.platoon)):
+        runs = {egos: [] for egos in counts}
+        for _ in range(args.repeat):  # the sizes interleaved, so that a drift of the machine's load hits them alike
+            for egos in counts:
+                runs[egos].append(timed_run(kind, egos, args.time_s))
         results = []
         for egos in counts:
-            runs = [timed_run(kind, egos, args.time_s) for _ in range(args.repeat)]
-            median = {key: statistics.median(r[key] for r in runs) for key in ("wall_s", "ms_per_ego_step", "real_time_factor")}
-            results.append({**runs[0], **median, "repeats": [r["wall_s"] for r in runs]})
+            median = {key: statistics.median(r[key] for r in runs[egos]) for key in ("wall_s", "ms_per_ego_step", "real_time_factor")}
+            results.append({**runs[egos][0], **median, "repeats": [r["wall_s"] for r in runs[egos]]})
         single = next((r["ms_per_ego_step"] for r in results if r["egos"] == 1), None)
         for r in results:
             r["per_ego_step_vs_single"] = round(r["ms_per_ego_step"] / single, 3) if single else None
