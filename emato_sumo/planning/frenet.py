@@ -320,12 +320,6 @@ def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, 
                       heading, curvature, theta, v, a, l_m, rate)
 
 
-def generate(state: FrenetState, config: FrenetSettings, horizon: Horizon, road: RoadGeometry, slope: SlopeLookup,
-             vehicle: VehicleModel, leader: TrafficForecast | None = None) -> Candidates:
-    """Every candidate from ``state`` with its path, kinematics and fuel (no checks yet)."""
-    return evaluate_paths(candidate_quintics(state, config, horizon, leader), None, horizon, road, slope, vehicle)
-
-
 def cared_traffic(state: FrenetState, traffic: TrafficForecast, config: FrenetSettings) -> TrafficForecast:
     """The vehicles within ``look_behind_m`` behind and ``look_ahead_m`` ahead of the ego now."""
     ahead = traffic.s_m[:, 0] - state.s_m
