@@ -345,8 +345,8 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     """Collision and footprint tests of trajectories (rows) against ``traffic`` at the same times.
 
     ``x, y, heading`` are the ego's front-bumper path, ``s, d`` its Frenet front position,
-    all of shape (trajectories, samples); sample 0 is the present, shared by every row (the
-    present body centre is taken from the first row's initial heading).
+    all of shape (trajectories, samples); sample 0 is the present (each row's body centre there
+    from its own initial heading).
     Returns per trajectory the collision margin [m] (``inf`` without traffic) and whether
     the footprint test passes. The margin is the smallest centre distance to a vehicle minus
     the distance required from it: the safety radius, or, for a vehicle already closer than
@@ -359,13 +359,13 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     cx, cy = body_centre(x, y, heading, ego_length_m)
     dx = cx[:, None, :] - traffic.x_m[None, :, :]
     dy = cy[:, None, :] - traffic.y_m[None, :, :]
-    present = np.hypot(dx[0, :, 0], dy[0, :, 0])  # sample 0 is the same for every row
+    present = np.hypot(dx[:, :, 0], dy[:, :, 0])  # (trajectories, vehicles)
     dx *= dx
     dy *= dy
     dx += dy
     closest = np.sqrt(dx.min(axis=2))  # (trajectories, vehicles)
     required = np.minimum(config.safety_radius_m, present - CLOSER_TOLERANCE_M)
-    margin = (closest - required[None, :]).min(axis=1)
+    margin = (closest - required).min(axis=1)
     # Footprint, only for the pairs whose centres come near enough for the bodies to touch
     # (plane distance >= the Frenet separation shrunk by at most (1 - kappa |d|) on this road).
     length_sum = 0.5 * (ego_length_m + traffic.length_m) + config.min_gap_m
@@ -446,7 +446,7 @@ class QuinticFrenetPlanner:
         candidates' time grid).
 
         Only the candidates whose quintics can pass the jerk, jerk-sum and ``s' >= 0`` tests
-        (about a fifth on the paper's highway), and the first candidate, are evaluated along
+        (about a fifth on the paper's highway) are evaluated along
         the road and checked against the traffic; when none of them is feasible every
         candidate is, so that the fallback ranks them all. The choice is the one of
         evaluating every candidate.
@@ -457,7 +457,6 @@ class QuinticFrenetPlanner:
         quintics = candidate_quintics(state, self.config, self.horizon, leader)
         generated = sum(q.size for q in quintics)
         keep = np.concatenate([q.motion_plausible(self.config, self.vehicle) for q in quintics])
-        keep[0] = True  # the first candidate's start is the present that clearance_to_traffic measures from
         cands = self._checked(quintics, keep, cared)
         if not cands.feasible.any() and cands.size < generated:
             cands = self._checked(quintics, None, cared)

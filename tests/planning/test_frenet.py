@@ -15,6 +15,7 @@ from emato_sumo.planning.frenet import (
     QuinticFrenetPlanner,
     TrafficForecast,
     candidate_trajectory,
+    clearance_to_traffic,
     lane_keeping_forecast,
     path_speed,
 )
@@ -80,7 +81,6 @@ def test_the_speed_keeping_set_has_the_reference_grid(truck, straight):
     np.testing.assert_allclose(cands.costs["QF-V"][same_end], chosen.costs["QF-V"][i])
     # choose evaluates only the candidates whose quintics pass the jerk and speed tests.
     plausible = cands.checks["jerk"] & cands.checks["jerk_sum"] & (cands.s[1].min(axis=1) >= 0)
-    plausible[0] = True
     assert choice.generated == cands.size and chosen.size == plausible.sum()
 
 
@@ -298,3 +298,20 @@ def test_emato_f_plans_never_worse_than_its_candidate(straight, vehicle: str, we
         assert emato.nlp.objective_of(inst, plan) <= emato.nlp.objective_of(inst, candidate) + 1e-9
         if weights == "png":
             assert planned_fuel_ml(model, plan) <= planned_fuel_ml(model, candidate) + 1e-9
+
+
+def test_a_candidates_clearance_depends_on_its_own_motion_only(truck, straight):
+    """With a car already inside the safety radius (the "no closer than now" rule) each
+    candidate is judged from its own start: the margins of a batch are those of each alone."""
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON)
+    traffic = cars(config, (97.0, 3.0, V_D))  # beside the truck's centre (s = 96.25 m), about 3.1 m away: inside 5 m
+    cands = planner.evaluate(FrenetState(100.0, V_D, 0.0, 0.0), traffic)
+    rows = slice(0, 40)
+    batch, _ = clearance_to_traffic(cands.x_m[rows], cands.y_m[rows], cands.heading_rad[rows], cands.s[0][rows], cands.d[0][rows],
+                                    traffic, truck.sumo.length_m, truck.sumo.width_m, config)
+    alone = [clearance_to_traffic(cands.x_m[i:i + 1], cands.y_m[i:i + 1], cands.heading_rad[i:i + 1], cands.s[0][i:i + 1],
+                                  cands.d[0][i:i + 1], traffic, truck.sumo.length_m, truck.sumo.width_m, config)[0][0]
+             for i in range(40)]
+    np.testing.assert_array_equal(batch, alone)
+    assert (batch <= 0.05 + 1e-9).all() and np.ptp(batch) > 0  # no closer than each one's own present (tolerance 5 cm)
