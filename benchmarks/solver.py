@@ -6,12 +6,14 @@ Cases: the ACC variants EMATO-R, -B and -V with each ACC weight preset (``holist
 (``sqp``, ``ipopt``) a closed loop of ``--steps`` replanning steps (0.1 s each) on the rolling
 road: the ACC variants follow a synthetic leader (two superposed speed waves, 10 to 20 m/s),
 the Frenet BVP re-times a quintic reference to a moving end state, the PnG BVP plans
-``--segments`` 150 m segments on the flat road (each a cold solve). Times are wall times of
-the planning call (Python included) in ms; the first (cold) solve of an ACC or Frenet loop is
-left out of the median and p95.
+``--segments`` 150 m segments on the flat road (the first a cold solve, the others warm
+from the last segment's solution). Times are wall times of the solve (Python included) in
+ms; the first (cold) solve of each loop is left out of the median and p95. ``cpu_*``: the
+thread's CPU time of the whole planning call, which a busy machine does not inflate: when the
+wall-time p95 is far above the CPU-time one, the tail is the machine's, not the solver's.
 
-Optimality: a second pass of the same (deterministic) loop solves every ``--compare-every``-th
-instance also by IPOPT at a tight tolerance from the same warm start: ``obj_rel_gap_max`` is
+Optimality: a second pass of the fast solver's (deterministic) loop solves every
+``--compare-every``-th instance also by IPOPT at a tight tolerance from the same warm start: ``obj_rel_gap_max`` is
 the largest relative objective difference and ``active_set_mismatches`` the number of
 compared steps whose active bound sets differ (the reference solves would disturb the timed
 ones, hence the second pass). ``rescues`` counts solves the fast solver failed and IPOPT
@@ -73,16 +75,19 @@ class Record:
     """Per-step figures of one (case, solver) loop; ``compare_every`` > 0 also checks every
     so many steps against tight IPOPT."""
 
-    def __init__(self, compare_every: int, skip_first: bool) -> None:
-        self.compare_every, self.skip_first = compare_every, skip_first
+    def __init__(self, compare_every: int) -> None:
+        self.compare_every = compare_every
         self.ms: list[float] = []
+        self.cpu_ms: list[float] = []
         self.iters: list[int] = []
         self.gaps: list[float] = []
         self.mismatches = self.fallbacks = self.rescues = self.out_of_reach = 0
 
-    def add(self, plan: Plan, nlp: "NlpSolver", inst: NlpInstance, warm: dict | None, method: str) -> None:
-        """Record one step's plan (``warm``: the warm start it was solved from)."""
+    def add(self, plan: Plan, cpu_ms: float, nlp: "NlpSolver", inst: NlpInstance, warm: dict | None, method: str) -> None:
+        """Record one step's plan, the CPU time of its planning call [ms] (``warm``: the warm
+        start it was solved from)."""
         self.ms.append(plan.solve_ms)
+        self.cpu_ms.append(cpu_ms)
         self.iters.append(plan.iterations)
         self.fallbacks += plan.fallback
         self.out_of_reach += "end out of reach" in plan.status
@@ -97,11 +102,14 @@ class Record:
 
     def summary(self) -> dict[str, float]:
         """Median, p95 and max [ms] and the counts."""
-        ms = np.array(self.ms[1:] if self.skip_first and len(self.ms) > 1 else self.ms)
+        first = 1 if len(self.ms) > 1 else 0
+        ms, cpu = np.array(self.ms[first:]), np.array(self.cpu_ms[first:])
         return {
             "steps": len(self.ms),
             "median_ms": round(float(np.median(ms)), 4),
             "p95_ms": round(float(np.percentile(ms, 95)), 4),
+            "cpu_median_ms": round(float(np.median(cpu)), 4),
+            "cpu_p95_ms": round(float(np.percentile(cpu, 95)), 4),
             "max_ms": round(float(np.max(self.ms)), 3),
             "iters_median": float(np.median(self.iters)),
             "fallbacks": self.fallbacks,
@@ -120,8 +128,9 @@ def acc_loop(vehicle, variant: str, weights: str, method: str, steps: int, recor
         leader = constant_acceleration_prediction(*leader_state(step * DT), planner.horizon.n + 1, DT)
         inst = planner.instance(ego, leader, slope)
         warm = planner.emato.nlp.warm_start
+        cpu = time.thread_time()
         plan = planner.plan(ego, leader, slope)
-        record.add(plan, planner.emato.nlp, inst, warm, method)
+        record.add(plan, 1e3 * (time.thread_time() - cpu), planner.emato.nlp, inst, warm, method)
         ego, a_prev, _ = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
 
 
@@ -137,8 +146,9 @@ def frenet_loop(vehicle, weights: str, method: str, steps: int, record: Record) 
         reference = plan_from_motion(vehicle, DT, s, v, a, j, slope(s))
         inst = NlpInstance(start=ego, slope_rad=slope(s), weights=preset(weights, vehicle.name), end_s_m=end[0], end_v_mps=end[1], end_a_mps2=end[2])
         warm = planner.nlp.warm_start
+        cpu = time.thread_time()
         plan = planner.plan(inst, lambda ego=ego, ref=reference, inst=inst: bounded_rollout(vehicle, ego, ref.a_mps2, inst.slope_rad, DT))
-        record.add(plan, planner.nlp, inst, warm, method)
+        record.add(plan, 1e3 * (time.thread_time() - cpu), planner.nlp, inst, warm, method)
         ego, a_prev, _ = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
 
 
@@ -148,8 +158,9 @@ def png_loop(vehicle, weights: str, method: str, segments: int, record: Record) 
     flat = road.named("flat").slope_rad
     start = EgoState(0.0, 20.0, 0.0)
     for _ in range(segments):
+        cpu = time.thread_time()
         plan = planner.plan_segment(start, flat)
-        record.add(plan, planner.emato.nlp, None, None, method)  # cold solves: nothing to compare from
+        record.add(plan, 1e3 * (time.thread_time() - cpu), planner.emato.nlp, None, None, method)  # not compared
         start = EgoState(float(plan.s_m[-1]), float(plan.v_mps[-1]), float(plan.a_mps2[-1]))
 
 
@@ -164,10 +175,9 @@ def run_case(vehicle, variant: str, weights: str, method: str, steps: int, segme
             acc_loop(vehicle, variant, weights, method, steps, record)
         return record.summary()
 
-    skip_first = variant != "PNG"
-    result = loop(Record(0, skip_first))
-    if compare_every and variant != "PNG":
-        checked = loop(Record(compare_every, skip_first))
+    result = loop(Record(0))
+    if compare_every and variant != "PNG" and method != "ipopt":
+        checked = loop(Record(compare_every))
         result.update(obj_rel_gap_max=checked["obj_rel_gap_max"], active_set_mismatches=checked["active_set_mismatches"])
     return result
 
@@ -209,6 +219,7 @@ def main() -> int:
         fast, ipopt = by_method["sqp"], by_method["ipopt"]
         by_method["speedup"] = round(ipopt["median_ms"] / fast["median_ms"], 2)
         by_method["p95_over_median"] = round(fast["p95_ms"] / fast["median_ms"], 2)
+        by_method["cpu_p95_over_median"] = round(fast["cpu_p95_ms"] / fast["cpu_median_ms"], 2)
         results[f"{variant}/{weights}"] = by_method
     report = {
         "vehicle": args.vehicle,
@@ -233,12 +244,12 @@ def main() -> int:
 def print_table(report: dict) -> None:
     print(f"vehicle {report['vehicle']}, {report['steps']} steps, load {report['load_average_before']} -> "
           f"{report['load_average_after']}, {report['wall_s']} s")
-    print(f"{'case':22} {'sqp med':>8} {'p95':>7} {'p95/med':>7} {'ipopt med':>9} {'speedup':>7} {'iters':>5} "
+    print(f"{'case':22} {'sqp med':>8} {'p95':>7} {'p95/med':>7} {'cpu':>5} {'ipopt med':>9} {'speedup':>7} {'iters':>5} "
           f"{'fallb':>5} {'rescue':>6} {'reach':>5} {'obj gap':>8} {'AS':>3}")
     for case, r in report["results"].items():
         fast, ipopt = r["sqp"], r["ipopt"]
         gap = "-" if fast["obj_rel_gap_max"] is None else f"{fast['obj_rel_gap_max']:.1e}"
-        print(f"{case:22} {fast['median_ms']:8.3f} {fast['p95_ms']:7.3f} {r['p95_over_median']:7.2f} {ipopt['median_ms']:9.3f} "
+        print(f"{case:22} {fast['median_ms']:8.3f} {fast['p95_ms']:7.3f} {r['p95_over_median']:7.2f} {r['cpu_p95_over_median']:5.2f} {ipopt['median_ms']:9.3f} "
               f"{r['speedup']:7.1f} {fast['iters_median']:5.1f} {fast['fallbacks']:5d} {fast['rescues']:6d} "
               f"{fast['end_out_of_reach']:5d} {gap:>8} {fast['active_set_mismatches']:3d}")
     print("targets:", json.dumps(report["targets"]))

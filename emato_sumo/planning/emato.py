@@ -55,6 +55,13 @@ class EmatoPlanner:
         self._consecutive_fallbacks = 0
         self.nlp.reset()
 
+    def restart(self) -> None:
+        """Forget the previous plan; the next solve restarts the same problem from a new
+        start, warm from the last solution (:meth:`NlpSolver.restart`)."""
+        self.previous = None
+        self._consecutive_fallbacks = 0
+        self.nlp.restart()
+
     def plan(self, inst: NlpInstance, reference: Callable[[], Plan], admits: Callable[[Plan], bool] | None = None) -> Plan:
         """Solve ``inst``; on failure return the shifted previous plan (when ``admits``, if
         given, accepts it) or ``reference()``."""

@@ -54,9 +54,15 @@ N, dt, bounds, solver settings) by :func:`nlp_problem` and shared by every ego a
 multipliers, the SQP's statistics).
 
 Solvers (:class:`~emato_sumo.planning.solver_settings.SolverSettings`): ``sqp`` (full-step
-SQP with the exact Hessian and CasADi's ``qrqp`` active-set QP solver, primal and dual warm
-starts, compiled functions: :mod:`emato_sumo.planning.newton_sqp`; the default) and
-``ipopt``. The first (cold) solve, and any solve the fast solver fails, is made by IPOPT.
+SQP with the exact Hessian, the QP solved on the warm start's active set and its updates, with
+CasADi's ``qrqp`` when those fail, primal and dual warm starts, compiled functions:
+:mod:`emato_sumo.planning.newton_sqp`; the default) and ``ipopt``. The first (cold) solve,
+and any solve the fast solver fails, is made by IPOPT. Warm starts: the previous solution
+shifted by one stage (a receding horizon), or moved to a new start (:meth:`NlpSolver.restart`:
+the PnG segments, each the same problem from the next start; from the last segment's solution
+the SQP takes 0-2 iterations and under a millisecond, where IPOPT, warm or cold, takes
+100-450 iterations and 75-400 ms: its interior-point iterates must approach the many bounds
+a pulse-and-glide optimum sits on, traction at zero and jerk at its limit, from inside).
 """
 
 from __future__ import annotations
@@ -286,12 +292,13 @@ class NlpProblem:
         functions = list(self._helpers())
         sqp = None
         if "sqp" in (settings.method, settings.cold_method):
-            sqp = SqpFunctions.symbolic(f"emato_{self.variant.name.lower()}", self.nlp, self.lbg, self.ubg, settings.qp_max_iter)
-            functions += [sqp.point, sqp.step]
+            sqp = SqpFunctions.symbolic(f"emato_{self.variant.name.lower()}", self.nlp, self.lbg, self.ubg, settings.qp_max_iter,
+                                        settings.sqp_tolerance)
+            functions += [sqp.iterate, sqp.step]
         if settings.compiled:
             functions = compiled_functions(functions, self.description)
         self.prepare, self.violation = functions[:2]
-        self.sqp = None if sqp is None else replace(sqp, point=functions[2], step=functions[3])
+        self.sqp = None if sqp is None else replace(sqp, iterate=functions[2], step=functions[3])
         self.ipopt = _make_ipopt("emato_ipopt", self.nlp, settings.ipopt_tolerance, settings.ipopt_max_iter)
         log.debug("built %s in %.2f s", self.description, time.perf_counter() - started)
 
@@ -383,7 +390,9 @@ class NlpProblem:
         """CasADi functions that keep the per-solve bookkeeping out of Python.
 
         ``prepare(x, lam_x, lam_g, shift, p) -> (x0, lam_x0, lam_g0, lbx, ubx)``: with
-        ``shift = 1`` the previous solution moves one stage earlier (the last stage
+        ``shift = 0`` the previous solution is moved to the new start position (a restart
+        of the same problem: the next PnG segment); with ``shift = 1`` it moves one stage
+        earlier (the last stage
         extrapolated by one transition with its own jerk, the fuel sum re-based) and so do the
         multipliers but those of the last two stages (:meth:`StageLayout.shifted_rows`); the
         end slacks and their multipliers stay; the start (s, v, a) in the parameters fixes
@@ -407,7 +416,9 @@ class NlpProblem:
         moved = ca.horzcat(x[:, 1:], last)
         moved[f, :] = moved[f, :] - x[f, 0]
         lam_x0 = ca.if_else(shift, ca.horzcat(lam_x[:, 1 : n - 1], lam_x[:, n - 2 :]), lam_x)
-        x0 = ca.if_else(shift, moved, x)
+        restarted = ca.SX(x)
+        restarted[s, :] = x[s, :] - x[s, 0] + q[0]
+        x0 = ca.if_else(shift, moved, restarted)
         lam_g0 = ca.if_else(shift, lam_g[layout.shifted_rows()], lam_g)
         # An active-set QP solver reads every non-zero multiplier as an active constraint;
         # interior-point results (IPOPT) carry tiny multipliers on inactive ones: drop them.
@@ -499,7 +510,7 @@ class _SqpCall:
 
     def __init__(self, problem: NlpProblem, parameters: np.ndarray):
         settings = problem.settings
-        self.newton = NewtonSqp(problem.sqp, parameters, settings.sqp_max_iter, settings.sqp_tolerance, settings.sqp_tolerance)
+        self.newton = NewtonSqp(problem.sqp, parameters, settings.sqp_max_iter)
         newton = self.newton
         # The preparation writes the start point and bounds straight into the SQP's buffers.
         starts = (newton.x, newton.lam_x, newton.lam_g, newton.lbx, newton.ubx)
@@ -546,6 +557,7 @@ class NlpSolver:
         self._p = np.zeros(problem.n_parameters)
         self._calls: dict[str, _IpoptCall | _SqpCall] = {}
         self._warm: dict | None = None
+        self._restart = False
         self.last_outcome: SolveOutcome | None = None
 
     @property
@@ -566,6 +578,12 @@ class NlpSolver:
     def reset(self) -> None:
         """Forget the warm start (the next solve is a cold one)."""
         self._warm = None
+
+    def restart(self) -> None:
+        """The next instance restarts the same problem from a new start (the next segment of
+        a PnG run), not the next step of a receding horizon: it starts from the last solution
+        moved to the new start position (primal and dual), not shifted by a stage."""
+        self._restart = self._warm is not None
 
     def _call_function(self, name: str) -> _IpoptCall | _SqpCall:
         """Preparation, solve and check of solver ``name`` (``sqp``, ``ipopt`` or
@@ -630,7 +648,7 @@ class NlpSolver:
         if warm is None:
             call.set_start(self.initial_guess(inst), 0.0, 0.0, shift=False, use_duals=False)
         else:
-            call.set_start(warm["x"], warm["lam_x"], warm["lam_g"], shift=True, use_duals=use_duals)
+            call.set_start(warm["x"], warm["lam_x"], warm["lam_g"], shift=not self._restart, use_duals=use_duals)
         try:
             x, lam_x, lam_g, lbx, ubx, f, violation = call.evaluate()
         except RuntimeError as exc:  # an evaluation error inside the solver (an interrupt is a KeyboardInterrupt)
@@ -657,17 +675,20 @@ class NlpSolver:
         first = (settings.cold_method, False) if warm is None else (settings.method, True)
         attempts = [first] + ([("ipopt", False)] if first[0] != "ipopt" else [])
         outcome: SolveOutcome | None = None
-        for name, use_duals in attempts:
-            outcome = self._call(name, inst, warm, use_duals)
-            self.last_outcome = outcome
-            if outcome.success:
-                self._warm = outcome.warm
-                return outcome, name
-            log.info("%s: %s failed (%s, violation %.2g)", self.problem.variant.value, name, outcome.status, outcome.violation)
-        if warm is not None:
-            start = self._call_function(attempts[0][0]).start
-            self._warm = {"x": start.copy(), "lam_x": np.zeros(start.size), "lam_g": np.zeros(self.problem.layout.n_rows)}
-        return outcome, attempts[-1][0]
+        try:
+            for name, use_duals in attempts:
+                outcome = self._call(name, inst, warm, use_duals)
+                self.last_outcome = outcome
+                if outcome.success:
+                    self._warm = outcome.warm
+                    return outcome, name
+                log.info("%s: %s failed (%s, violation %.2g)", self.problem.variant.value, name, outcome.status, outcome.violation)
+            if warm is not None:
+                start = self._call_function(attempts[0][0]).start
+                self._warm = {"x": start.copy(), "lam_x": np.zeros(start.size), "lam_g": np.zeros(self.problem.layout.n_rows)}
+            return outcome, attempts[-1][0]
+        finally:
+            self._restart = False
 
     def objective_of(self, inst: NlpInstance, plan: Plan) -> float:
         """The objective of ``inst`` at ``plan`` (``n`` samples), in the NLP's own terms: its

@@ -105,7 +105,9 @@ class EmatoPng:
             end_s_m=start.s_m + self.settings.segment_m,
             end_v_mps=self.settings.v_desired_mps,
         )
-        self.emato.reset()  # segments are independent problems: each starts from the CC guess
+        # Every segment is the same problem from a new start: it starts from the last segment's
+        # solution moved to this start (the first from the start speed held).
+        self.emato.restart()
         return self.emato.plan(inst, lambda: bounded_rollout(self.vehicle, start, reference.a_mps2[:n], inst.slope_rad, self.dt_s))
 
 

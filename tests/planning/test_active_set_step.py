@@ -79,3 +79,53 @@ def test_holding_an_infinite_bound_is_rejected_not_returned_as_nan() -> None:
     lam_a[1] = -1.0  # row 1 has no lower bound
     result = step(qp, np.sign(reference["lam_x"]), lam_a)
     assert result["accepted"][0] == 0
+
+
+def updated_until_accepted(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray, updates: int = 4) -> tuple[dict, int]:
+    """The step after at most ``updates`` active-set updates, and how many were made."""
+    for made in range(updates + 1):
+        result = step(qp, lam_x, lam_a)
+        if result["accepted"][0]:
+            return result, made
+        lam_x, lam_a = result["next_lam_x"], result["next_lam_a"]
+    return result, updates
+
+
+def test_the_updates_reach_the_solution_from_a_wrong_active_set() -> None:
+    qp = random_qp(0)
+    qp["lbx"][3:], qp["ubx"][3:] = -0.1, 0.1  # tight boxes: variables 3..5 sit on a bound
+    reference = qrqp_solution(qp)
+    lam_x, lam_a = np.sign(reference["lam_x"]), np.sign(reference["lam_a"])
+    dropped = int(np.flatnonzero(lam_x[1:])[0]) + 1
+    lam_x[dropped] = 0.0  # one active bound missed
+    first = step(qp, lam_x, lam_a)
+    assert first["accepted"][0] == 0
+    assert first["next_lam_x"][dropped] == np.sign(reference["lam_x"][dropped]), "the violated bound is held on its side"
+    result, updates = updated_until_accepted(qp, lam_x, lam_a)
+    assert result["accepted"][0] == 1 and 1 <= updates <= 3
+    np.testing.assert_allclose(result["d"], reference["x"], atol=1e-10)
+    np.testing.assert_allclose(result["lam_x_step"], reference["lam_x"], atol=1e-9)
+
+
+def test_a_wrong_sign_multiplier_is_released_by_the_update() -> None:
+    qp = random_qp(3)
+    reference = qrqp_solution(qp)
+    lam_x, lam_a = np.sign(reference["lam_x"]), np.sign(reference["lam_a"])
+    inactive = np.flatnonzero((lam_x == 0) & (qp["lbx"] < qp["ubx"]))
+    lam_x[inactive[0]] = 1.0  # hold an upper bound the solution is not on
+    first = step(qp, lam_x, lam_a)
+    assert first["accepted"][0] == 0 and first["next_lam_x"][inactive[0]] == 0.0, "released"
+    result, updates = updated_until_accepted(qp, lam_x, lam_a)
+    assert result["accepted"][0] == 1 and 1 <= updates <= 3
+    np.testing.assert_allclose(result["d"], reference["x"], atol=1e-10)
+
+
+def test_a_row_whose_variables_are_all_held_does_not_make_the_system_singular() -> None:
+    """min |d - 1|^2 over d0, d1 in [0, 0.5] with the row d0 + d1 = 1: at the solution both
+    bounds hold and so would the row, which the bounds already fix."""
+    qp = {"h": 2.0 * np.eye(2), "q": np.array([-2.0, -2.0]), "a": np.array([[1.0, 1.0]]),
+          "lba": np.array([1.0]), "uba": np.array([1.0]), "lbx": np.zeros(2), "ubx": np.full(2, 0.5)}
+    result = step(qp, np.array([1.0, 1.0]), np.array([-1.0]))
+    assert result["accepted"][0] == 1
+    np.testing.assert_allclose(result["d"], [0.5, 0.5], atol=1e-12)
+    assert result["lam_a_step"][0] == 0.0 and np.all(result["lam_x_step"] > 0), "the bounds carry the multipliers"

@@ -84,3 +84,21 @@ def test_predicted_positions_shift_the_previous_plan_or_hold_the_speed(truck) ->
     plan = bounded_rollout(truck, state, np.full(4, 1.0), np.zeros(4), DT)
     np.testing.assert_array_equal(predicted_positions(plan, state, 4, DT), np.append(plan.s_m[1:], plan.s_m[-1]))
     np.testing.assert_allclose(predicted_positions(plan, state, 5, DT), 5.0 + 10.0 * np.arange(5) * DT), "a plan of another length is ignored"
+
+
+def test_a_restart_warm_starts_the_next_png_segment_from_the_last_solution(truck) -> None:
+    """Each PnG segment is the same problem from a new start: the second one starts from the
+    first one's solution moved to its start, and the fast solver takes it in a few iterations."""
+    from emato_sumo import road
+    from emato_sumo.planning.png import EmatoPng
+    from emato_sumo.planning.settings import PngSettings
+
+    flat = road.named("flat").slope_rad
+    planner = EmatoPng(truck, PngSettings(v_desired_mps=20.0, segment_m=150.0), PRESETS["png"], DT)
+    first = planner.plan_segment(EgoState(0.0, 20.0, 0.0), flat)
+    assert first.status.startswith("ipopt") and not first.fallback, "the first segment is a cold solve"
+    start = EgoState(float(first.s_m[-1]), float(first.v_mps[-1]), float(first.a_mps2[-1]))
+    second = planner.plan_segment(start, flat)
+    assert second.status.startswith("sqp") and second.iterations <= 3 and not second.fallback
+    assert second.s_m[0] == start.s_m and second.s_m[-1] == pytest.approx(start.s_m + 150.0, abs=1e-6)
+    assert second.objective <= first.objective + 1e-6, "at least as good as the cold solve of the same problem"

@@ -6,7 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from emato_sumo.planning.newton_sqp import PROBE_INTERVAL, PROBE_WEIGHT, NewtonSqp, SqpFunctions
+from emato_sumo.planning import newton_sqp
+from emato_sumo.planning.newton_sqp import NewtonSqp, SqpFunctions
 
 
 def hyperbola_nlp() -> tuple[dict, ca.DM, ca.DM]:
@@ -18,7 +19,7 @@ def hyperbola_nlp() -> tuple[dict, ca.DM, ca.DM]:
 def solver(max_iter: int = 20) -> tuple[NewtonSqp, np.ndarray]:
     nlp, lbg, ubg = hyperbola_nlp()
     parameters = np.zeros(1)
-    return NewtonSqp(SqpFunctions.symbolic("test_hyperbola", nlp, lbg, ubg, 100), parameters, max_iter, 1e-10, 1e-10), parameters
+    return NewtonSqp(SqpFunctions.symbolic("test_hyperbola", nlp, lbg, ubg, 100, 1e-10), parameters, max_iter), parameters
 
 
 def test_it_converges_to_the_constrained_optimum_with_its_multiplier() -> None:
@@ -59,41 +60,44 @@ def test_a_warm_start_on_the_same_active_set_needs_no_active_set_qp() -> None:
     parameters[0] = 0.5
     sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
     assert sqp.solve().converged
-    parameters[0] = 0.6  # the constraint stays active: every step is the predicted one
+    parameters[0] = 0.6  # the constraint stays active: every step is on the marked set
     result = sqp.solve()
-    assert result.converged and result.iterations >= 1 and result.qp_solves == 0
+    assert result.converged and result.iterations >= 1 and result.updates == result.qp_solves == 0
     np.testing.assert_allclose(sqp.x, [1.0, 1.0], atol=1e-9)
     assert sqp.lam_g[0] == pytest.approx(-0.8, abs=1e-8)  # 2 (1 - 0.6) + lam_g = 0
-    parameters[0] = 3.0  # the constraint lets go: the predicted step is rejected, qrqp solves
+    parameters[0] = 3.0  # the constraint lets go: one active-set update releases it, no qrqp
     result = sqp.solve()
-    assert result.converged and result.qp_solves >= 1
+    assert result.converged and result.updates >= 1 and result.qp_solves == 0
     np.testing.assert_allclose(sqp.x, [3.0, 3.0], atol=1e-9)
+    assert sqp.lam_g[0] == 0.0, "released: an exact zero"
 
 
-def test_two_failed_qps_in_a_row_end_the_solve() -> None:
+def test_a_cold_start_finds_the_active_constraint_by_updates() -> None:
+    sqp, parameters = solver()
+    parameters[0] = 0.5
+    sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0  # multipliers zero: nothing marked
+    result = sqp.solve()
+    assert result.converged and result.updates >= 1 and result.qp_solves == 0
+    np.testing.assert_allclose(sqp.x, [1.0, 1.0], atol=1e-9)
+
+
+def test_qrqp_solves_the_qp_when_the_updates_do_not(monkeypatch) -> None:
+    monkeypatch.setattr(newton_sqp, "ACTIVE_SET_UPDATES", 0)
+    sqp, parameters = solver()
+    parameters[0] = 0.5
+    sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
+    result = sqp.solve()
+    assert result.converged and result.qp_solves >= 1 and result.updates == 0
+    np.testing.assert_allclose(sqp.x, [1.0, 1.0], atol=1e-9)
+
+
+def test_two_failed_qps_in_a_row_end_the_solve(monkeypatch) -> None:
+    monkeypatch.setattr(newton_sqp, "ACTIVE_SET_UPDATES", 0)
     nlp, lbg, ubg = hyperbola_nlp()
     parameters = np.array([0.5])
     # No qrqp iteration at all: every QP fails, and its start (a zero step) is taken once.
-    sqp = NewtonSqp(SqpFunctions.symbolic("test_hyperbola_qp_cap", nlp, lbg, ubg, qp_max_iter=0), parameters, 20, 1e-10, 1e-10)
+    sqp = NewtonSqp(SqpFunctions.symbolic("test_hyperbola_qp_cap", nlp, lbg, ubg, 0, 1e-10), parameters, 20)
     sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
     result = sqp.solve()
     assert not result.converged and result.qp_failed and result.status == "QP_Failed"
     assert result.qp_solves == 2 and result.iterations == 1
-
-
-def test_predictions_that_keep_failing_are_only_probed() -> None:
-    sqp, parameters = solver()
-    parameters[0] = 0.5
-    sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
-    assert sqp.solve().converged
-    sqp.acceptance = 0.0  # as after a long run of rejected predictions
-    iterations = qp_solves = 0
-    for k in range(PROBE_INTERVAL):
-        parameters[0] = 0.6 + 0.01 * k  # same active set: a probe is accepted
-        result = sqp.solve()
-        assert result.converged
-        iterations, qp_solves = iterations + result.iterations, qp_solves + result.qp_solves
-        if iterations < PROBE_INTERVAL:
-            assert qp_solves == iterations and sqp.acceptance == 0.0, "no prediction before the probe"
-    assert iterations >= PROBE_INTERVAL and qp_solves < iterations
-    assert sqp.acceptance >= PROBE_WEIGHT, "an accepted probe stands for its interval"
