@@ -122,13 +122,22 @@ def scratch_dir(purpose: str) -> tempfile.TemporaryDirectory:
 
 
 def _process_exists(pid: int) -> bool:
+    """Whether process ``pid`` is alive. A killed process whose parent died too stays a
+    zombie until it is reaped, and ``kill(pid, 0)`` still finds it: on Linux its state in
+    ``/proc`` tells."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        return state not in ("Z", "X")  # zombie, dead
+    except FileNotFoundError:
         return False
-    except PermissionError:  # another user's process
+    except (OSError, IndexError):  # no /proc: ask the kernel
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # another user's process
+            return True
         return True
-    return True
 
 
 def remove_stale_scratch() -> list[Path]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pandas as pd
@@ -47,3 +48,23 @@ def test_the_cache_folder_follows_the_environment(tmp_path: Path, monkeypatch: p
     assert io.cache_dir("nlp") == tmp_path / "nlp"
     monkeypatch.delenv(io.CACHE_ENV)
     assert io.cache_dir("nlp") == Path.home() / ".cache" / "emato_sumo" / "nlp"
+
+
+def test_a_killed_process_that_is_not_reaped_yet_counts_as_gone(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import subprocess
+    import sys
+    import time
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    deadline = time.monotonic() + 10
+    while io._process_exists(child.pid) and time.monotonic() < deadline:  # exited, not yet waited for: a zombie
+        time.sleep(0.01)
+    assert not io._process_exists(child.pid)
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    stale, live = tmp_path / f"{io.SCRATCH_PREFIX}{child.pid}_run_x", tmp_path / f"{io.SCRATCH_PREFIX}{os.getpid()}_run_y"
+    stale.mkdir(), live.mkdir()
+    assert io.remove_stale_scratch() == [stale] and live.is_dir()
+    child.wait()
