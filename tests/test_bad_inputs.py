@@ -118,6 +118,11 @@ CASES: dict[str, Case] = {
     "duplicate nested key": Case("distance_m", "appears twice", "kind: png\nstop:\n  distance_m: 900\n  distance_m: 800\n"),
     "name escapes the folder": Case("name", "matching", PNG + "name: ..\n"),
     "png without distance": Case("stop.distance_m", "set stop.distance_m", PNG + "stop: {distance_m: null}\n"),
+    "frenet without an end": Case("stop", "stop.distance_m along the road or after stop.time_s: set one", FRENET + "stop: {distance_m: null}\n"),
+    "png faster than the vehicle": Case("png.v_desired_mps", "35 m/s is outside the speed bounds of vehicle truck, [0, 27] m/s",
+                                        PNG + "png: {v_desired_mps: 35}\n"),
+    "frenet faster than the vehicle": Case("frenet.v_desired_mps", "30 m/s is outside the speed bounds of vehicle sedan, [0, 27] m/s",
+                                           FRENET + "vehicle: sedan\nfrenet: {v_desired_mps: 30}\n"),
     # -- structure --------------------------------------------------------------------------------------------------------
     "binary scenario": Case("case.yaml", "not a text file", b"\x89PNG\r\n\x1a\n\xff\xfe\x00kind: acc"),
     "kind bogus": Case("kind", "'bogus' is not a kind; allowed acc, png, frenet", "kind: bogus\n"),

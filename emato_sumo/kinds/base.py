@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 from emato_sumo import network, road
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.cosim.session import VehicleType
+from emato_sumo.errors import InputError
 from emato_sumo.geometry import RoadGeometry
 from emato_sumo.planning.types import Horizon, SlopeLookup
 from emato_sumo.vehicles import VehicleModel
@@ -151,6 +152,16 @@ def road_length_m(scenario: Scenario, road_kind: str) -> float:
     if scenario.network is not None:
         return network.lane_slope_profile(scenario.network, network.reference_lane_id(road_kind)).length_m
     return network.road_length_m(road_kind, road.load(scenario.slope))
+
+
+def check_desired_speed(scenario: Scenario, section: str) -> None:
+    """Raise :class:`InputError` unless the ``v_desired_mps`` of block ``section`` lies within
+    the speed bounds of the scenario's vehicle (``limits.v_mps``)."""
+    v_desired = getattr(scenario, section).v_desired_mps
+    low, high = scenario.vehicle_model.limits.v_mps
+    if not low <= v_desired <= high:
+        raise InputError(f"{v_desired:g} m/s is outside the speed bounds of vehicle {scenario.vehicle_model.name}, "
+                         f"[{low:g}, {high:g}] m/s (its limits.v_mps): choose a speed within them", key=f"{section}.v_desired_mps")
 
 
 def vehicle_type(model: VehicleModel, type_id: str) -> VehicleType:

@@ -22,7 +22,7 @@ from emato_sumo.cosim.highway import FrenetEgo
 from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
@@ -192,8 +192,14 @@ def _check_start_gaps(scenario: Scenario) -> None:
 
 
 def check(scenario: Scenario) -> None:
-    """Vehicles start on the highway without overlapping; the egos' drive (and the planner's look
+    """The run ends (a distance or a time); the desired speed is one the vehicle can drive;
+    vehicles start on the highway without overlapping; the egos' drive (and the planner's look
     ahead) stays on it."""
+    stop = scenario.stop
+    if stop.time_s is None and stop.distance_m is None:
+        raise InputError("a frenet run ends after stop.distance_m along the road or after stop.time_s: set one (e.g. "
+                         "stop: {distance_m: 2200})", key="stop")
+    check_desired_speed(scenario, "frenet")
     settings = scenario.frenet
     last_start = max(ego_starts(scenario).values())
     length = road_length_m(scenario, KIND.road)
@@ -203,7 +209,6 @@ def check(scenario: Scenario) -> None:
             raise InputError(f"the last of the {lane.count} vehicles would start at {last:.0f} m, beyond the {length:.0f} m highway",
                              key=f"traffic.lanes[{i}]")
     _check_start_gaps(scenario)
-    stop = scenario.stop
     by_time = math.inf if stop.time_s is None else settings.v_desired_mps * stop.time_s
     drive = min(by_time, stop.distance_m if stop.distance_m is not None else math.inf)
     reach = last_start + drive + REACH_MARGIN_M

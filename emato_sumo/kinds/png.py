@@ -16,7 +16,7 @@ from emato_sumo.cosim.controllers import PlannedEgo
 from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
 from emato_sumo.planning.png import EmatoPng, SegmentedPlanner, cruise_plan, energy_quintic, segment_horizon
 from emato_sumo.planning.settings import PngSettings
 
@@ -65,9 +65,11 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
 
 
 def check(scenario: Scenario) -> None:
-    """A distance to drive, on the road; Quintic-E's end times are not too many."""
+    """A distance to drive, on the road; a cruise speed the vehicle can drive; Quintic-E's end
+    times are not too many."""
     if scenario.stop.distance_m is None:
         raise InputError("a png run drives a fixed distance: set stop.distance_m (e.g. 900)", key="stop.distance_m")
+    check_desired_speed(scenario, "png")
     settings = scenario.png
     end_times = (settings.duration_factors[1] - settings.duration_factors[0]) * settings.cruise_duration_s / settings.duration_step_s
     if end_times > MAX_END_TIMES:
