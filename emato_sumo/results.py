@@ -65,7 +65,9 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     row's against the start acceleration of a vehicle the loop drives, 0 for one SUMO drives);
     fuel rate at the start of the step by the vehicle's executed-motion accounting
     (``a_t = max(0, a + a_r)`` and the idle clamp, or the fuel cut of fitted SUMO classes);
-    ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2). The last row
+    ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2). Traffic rows
+    (``role`` traffic, not of ``vehicle``'s model) leave the traction, brake, resistance and
+    fuel columns empty. The last row
     of a vehicle is its state after the last step: the columns of a step are empty there.
     """
     frames = []
@@ -78,10 +80,12 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
         a = (data["v_next_mps"].to_numpy() - v) / dt
         a_before = c.initial_accel if c.takes_control else a[0]  # SUMO-driven: its acceleration before is unknown
         theta = slope(data["s_m"].to_numpy())
-        a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
-        own_model = c.role != "traffic"  # traffic is not of `vehicle`'s model: no fuel of the planner's model
-        rate = vehicle.executed_fuel_rate(v, a, theta) if own_model else np.full(len(v), np.nan)
-        fuel = np.concatenate(([0.0], np.cumsum(rate[:-1] * dt))) if own_model else rate
+        if c.role != "traffic":
+            a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
+            rate = vehicle.executed_fuel_rate(v, a, theta)
+            fuel = np.concatenate(([0.0], np.cumsum(rate[:-1] * dt)))
+        else:  # traffic is not of `vehicle`'s model: none of its road load, forces or fuel
+            a_t = a_b = a_r = rate = fuel = np.full(len(v), np.nan)
         data = data.assign(
             run_id=run_id, cycle=cycle, time_s=np.round(data["time_s"], 9), vehicle_id=c.vehicle_id, role=c.role,
             algorithm=c.algorithm, a_mps2=a, jerk_mps3=np.diff(a, prepend=a_before) / dt, a_traction_mps2=a_t,

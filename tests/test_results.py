@@ -55,6 +55,22 @@ def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> Non
     assert (frame["run_id"] == "r1").all() and (frame["cycle"] == "HWFET").all()
 
 
+def test_traffic_rows_carry_kinematics_but_nothing_of_the_ego_model() -> None:
+    truck = vehicles.load("truck")
+    v = np.array([10.0, 10.5, 11.5, 12.0])
+    car = SimpleNamespace(vehicle_id="lane0.0", role="traffic", algorithm="traffic", takes_control=False, initial_accel=0.0)
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-FM", takes_control=True, initial_accel=0.0)
+    observed = observations(v)
+    observed.records["lane0.0"] = observed.records["ego"]
+    frame = timeseries_frame(observed, [ego, car], truck, lambda s: np.full(np.shape(s), 0.02), "none")
+    traffic, own = frame[frame["role"] == "traffic"], frame[frame["role"] == "ego"]
+    np.testing.assert_allclose(traffic["a_mps2"].iloc[:-1], np.diff(v) / DT)
+    for column in ("a_traction_mps2", "a_brake_mps2", "a_resist_mps2", "fuel_rate_mlps", "fuel_ml"):
+        assert traffic[column].isna().all(), column
+        assert own[column].iloc[:-1].notna().all(), column
+    assert (traffic["slope_rad"] == 0.02).all()
+
+
 def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     truck = vehicles.load("truck")
     ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel=0.0)
