@@ -10,7 +10,6 @@ import argparse
 import filecmp
 import logging
 import sys
-import tempfile
 from pathlib import Path
 
 from emato_sumo import __version__
@@ -146,7 +145,7 @@ def _report(args: argparse.Namespace) -> int:
 
 def _networks(args: argparse.Namespace) -> int:
     from emato_sumo import network
-    from emato_sumo.io import unwritable_reason
+    from emato_sumo.io import scratch_dir, unwritable_reason
 
     target = args.out or network.NETWORK_DIR
     reason = unwritable_reason(target) if not args.check else ""
@@ -156,7 +155,7 @@ def _networks(args: argparse.Namespace) -> int:
         for path in network.build_standard_networks(target):
             print(path)
         return 0
-    with tempfile.TemporaryDirectory() as scratch:
+    with scratch_dir("networks-check") as scratch:
         built = network.build_standard_networks(Path(scratch))
         different = [p.name for p in built if not (target / p.name).is_file() or not filecmp.cmp(p, target / p.name, shallow=False)]
     for name in different:

@@ -20,7 +20,6 @@ import hashlib
 import logging
 import re
 import subprocess
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 from xml.sax import SAXException
@@ -29,7 +28,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from emato_sumo import road
-from emato_sumo.io import cache_dir, write_text_atomic
+from emato_sumo.io import cache_dir, scratch_dir, write_text_atomic
 from emato_sumo.geometry import RoadGeometry, paper_highway_line, straight_line
 
 log = logging.getLogger(__name__)
@@ -117,7 +116,7 @@ def build_network(geometry: RoadGeometry, out_path: Path, spacing_m: float = SHA
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     nodes, edges = _plain_xml(geometry, spacing_m)
-    with tempfile.TemporaryDirectory(prefix="emato_net_") as work:
+    with scratch_dir("netconvert") as work:
         work_dir = Path(work)
         (work_dir / "road.nod.xml").write_text(nodes)
         (work_dir / "road.edg.xml").write_text(edges)

@@ -68,3 +68,36 @@ def test_a_killed_process_that_is_not_reaped_yet_counts_as_gone(tmp_path: Path, 
     stale.mkdir(), live.mkdir()
     assert io.remove_stale_scratch() == [stale] and live.is_dir()
     child.wait()
+
+
+@pytest.mark.sumo
+def test_sumo_tools_work_in_scratch_folders_a_sweep_can_remove(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """netconvert and emissionsMap run inside ``emato_sumo_<pid>_<purpose>_*`` folders (found
+    and removed by :func:`io.remove_stale_scratch` once their process is gone), removed after."""
+    import subprocess
+    import tempfile
+
+    from emato_sumo import network, road
+    from emato_sumo.energy import sumo_map
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setenv(io.CACHE_ENV, str(tmp_path / "cache"))
+    during = []
+    real_run = subprocess.run
+
+    def run_and_look(*args, **kwargs):  # the real tool runs; we only note the temporary folders it runs beside
+        during.append(sorted(p.name for p in (tmp_path / "tmp").iterdir()))
+        return real_run(*args, **kwargs)
+
+    monkeypatch.setattr(subprocess, "run", run_and_look)
+    network.build_network(network.road_geometry("single_lane", road.named("flat", 300.0)), tmp_path / "road.net.xml")
+    grid = sumo_map.Grid((0.0, 1.0, 1.0), (0.0, 0.0, 1.0), (0.0, 0.0, 1.0))
+    assert len(sumo_map.emissions_map("HBEFA4/PC_petrol_Euro-4", 745.0, grid).rate_mlps) == 2
+    assert sumo_map._sumo_accepts.__wrapped__("HBEFA4/PC_petrol_Euro-4") == ""
+    assert "HBEFA4/PC_petrol_Euro-4" in sumo_map.emission_classes.__wrapped__()
+    assert len(during) >= 4
+    for names in during:
+        assert len(names) == 1 and io._SCRATCH_NAME.match(names[0]).group(1) == str(os.getpid()), names
+    assert {names[0].split("_")[3] for names in during} == {"netconvert", "emissions-map", "classes"}
+    assert not list((tmp_path / "tmp").iterdir())

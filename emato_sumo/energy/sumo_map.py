@@ -13,7 +13,6 @@ import difflib
 import hashlib
 import re
 import subprocess
-import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -21,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from emato_sumo.errors import InputError
-from emato_sumo.io import cache_dir, write_text_atomic
+from emato_sumo.io import cache_dir, scratch_dir, write_text_atomic
 
 _ONE_POINT = ["--v-min", "0", "--v-max", "0", "--v-step", "1", "--a-min", "0", "--a-max", "0", "--a-step", "1",
               "--s-min", "0", "--s-max", "0", "--s-step", "1"]
@@ -50,7 +49,7 @@ def emission_classes() -> frozenset[str]:
         cached = None
     if cached is not None and cached.is_file():
         return frozenset(cached.read_text().split())
-    with tempfile.TemporaryDirectory(prefix="emato_classes_") as folder:
+    with scratch_dir("classes") as folder:
         for _ in range(50):  # emissionsMap writes <folder>/<model>/<class>.csv but creates no folder
             done = subprocess.run([str(binary), "--iterate", "-o", f"{folder}/", *_ONE_POINT], capture_output=True, text=True)
             missing = _MISSING_FOLDER.search(done.stderr + done.stdout)
@@ -68,7 +67,7 @@ def emission_classes() -> frozenset[str]:
 @lru_cache(maxsize=64)
 def _sumo_accepts(emission_class: str) -> str:
     """SUMO's complaint about ``emission_class`` ("" when emissionsMap evaluates it)."""
-    with tempfile.TemporaryDirectory(prefix="emato_fit_") as folder:
+    with scratch_dir("emissions-map") as folder:
         done = subprocess.run([_emissions_map_binary(), "-e", emission_class, "-o", str(Path(folder) / "map.csv"), *_ONE_POINT],
                               capture_output=True, text=True)
     return "" if done.returncode == 0 else ((done.stderr or done.stdout).strip().splitlines() or ["rejected"])[0]
@@ -126,7 +125,7 @@ def emissions_map(emission_class: str, density_g_per_l: float, grid: Grid = Grid
     """Run ``emissionsMap`` for ``emission_class`` and return its fuel rates in mL/s."""
     import sumolib
 
-    with tempfile.TemporaryDirectory(prefix="emato_fit_") as folder:
+    with scratch_dir("emissions-map") as folder:
         out = Path(folder) / "map.csv"
         command = [sumolib.checkBinary("emissionsMap"), "-e", emission_class, "-o", str(out), *grid.options()]
         done = subprocess.run(command, capture_output=True, text=True)
