@@ -1,7 +1,8 @@
 """Command line: ``python -m emato_sumo SCENARIO.yaml`` and its subcommands.
 
 Exit codes: 0 success, 1 failure while running (some run failed), 2 invalid input
-(scenario, vehicle, cycle or profile file, command-line option, environment), 130 interrupted (Ctrl-C).
+(scenario, vehicle, cycle or profile file, command-line option, environment; nothing was
+written), 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -11,9 +12,13 @@ import filecmp
 import logging
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from emato_sumo import __version__
 from emato_sumo.errors import InputError
+
+if TYPE_CHECKING:
+    from emato_sumo.sweep import SweepResult
 
 EXIT_FAILURE = 1
 EXIT_INPUT = 2
@@ -130,9 +135,15 @@ def _run(args: argparse.Namespace) -> int:
     for failure in result.failures:
         where = "input error" if failure.input_error else f"traceback in {failure.error_file}"
         print(f"failed: {failure.scenario_name}/{failure.run_id}: {failure.message} ({where})", file=sys.stderr)
+    return exit_status(result)
+
+
+def exit_status(result: SweepResult) -> int:
+    """0 when every run finished; 2 when runs met input errors and none wrote results in this
+    call (nothing is written); else 1 (a run failed while others finished or failed otherwise)."""
     if not result.failures:
         return 0
-    return EXIT_INPUT if all(f.input_error for f in result.failures) else EXIT_FAILURE
+    return EXIT_INPUT if not result.executed and all(f.input_error for f in result.failures) else EXIT_FAILURE
 
 
 def _report(args: argparse.Namespace) -> int:

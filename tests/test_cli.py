@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from emato_sumo.__main__ import EXIT_INPUT, main
+from emato_sumo.__main__ import EXIT_FAILURE, EXIT_INPUT, exit_status, main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -125,3 +125,17 @@ def test_ctrl_c_inside_a_solve_exits_130_and_leaves_nothing_behind(tmp_path: Pat
     assert err.strip().splitlines()[-1].startswith("interrupted:") and "Traceback" not in err
     assert not [p for p in out.rglob("*") if p.is_file()], "a file was written under --out"
     assert not list(scratch.glob("emato_*")), "a temporary folder was left behind"
+
+
+def test_input_errors_of_runs_exit_2_only_when_no_run_wrote_results() -> None:
+    import pandas as pd
+
+    from emato_sumo.sweep import RunFailure, SweepResult
+
+    bad = RunFailure("sw", "slope-custom", "profile.csv: cannot be read", None)
+    crash = RunFailure("sw", "slope-flat", "RuntimeError: boom", Path("sw/slope-flat/error.txt"))
+    assert exit_status(SweepResult(pd.DataFrame(), (), (), ("sw/slope-flat",))) == 0
+    assert exit_status(SweepResult(pd.DataFrame(), (bad,), (), ())) == EXIT_INPUT
+    assert exit_status(SweepResult(pd.DataFrame(), (bad,), ("sw/slope-rolling",), ())) == EXIT_INPUT  # skipped: nothing written now
+    assert exit_status(SweepResult(pd.DataFrame(), (bad,), (), ("sw/slope-rolling",))) == EXIT_FAILURE  # another run wrote its folder
+    assert exit_status(SweepResult(pd.DataFrame(), (bad, crash), (), ())) == EXIT_FAILURE
