@@ -201,8 +201,9 @@ def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, f
     if many:
         where = _listed(many, lambda low, high: f"{low:.1f} to {high:.1f} % of their steps")
         paragraphs.append(f"fallbacks ({where}) are steps that executed a fallback instead of the planner's choice (no solver "
-                          "succeeded: the previous plan shifted, or a braking roll-out; on the highway also a re-timed plan that left "
-                          "the candidate's clearance, or no feasible candidate). See the README, 'Planners and solver'.")
+                          "succeeded: the previous plan shifted, or a braking roll-out; on the highway also a re-timed plan that failed "
+                          "the re-check (safety radius or body footprint), or no feasible candidate). See the README, 'Planners and "
+                          "solver'.")
     return [textwrap.fill(p, width, initial_indent="note: ", subsequent_indent="  ") for p in paragraphs]
 
 

@@ -1,4 +1,4 @@
-"""The command line: help, validate, the run placeholder message, networks build --check."""
+"""The command line: help, validate, bad input, networks build --check, exit statuses, Ctrl-C."""
 
 from __future__ import annotations
 

@@ -1,10 +1,12 @@
-"""Command-line options that work the same everywhere: -v before or after the subcommand, fit --help."""
+"""Command-line options that work the same everywhere: -v before or after the subcommand, plain --help texts."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
-from emato_sumo.__main__ import build_parser, main
+from emato_sumo.__main__ import SUBCOMMANDS, build_parser, main
 
 
 @pytest.mark.parametrize("argv", [
@@ -20,10 +22,18 @@ def test_not_verbose_by_default(argv: list[str]) -> None:
     assert build_parser().parse_args(argv).verbose is False
 
 
-def test_fit_help_is_plain_text(capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize("command", [[name] for name in SUBCOMMANDS if name != "networks"] + [["networks"], ["networks", "build"]])
+def test_every_help_is_plain_text(command: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exit_:
-        main(["fit", "--help"])
+        main([*command, "--help"])
     assert exit_.value.code == 0
     out = capsys.readouterr().out
-    assert "``" not in out and ":func:" not in out
+    assert "``" not in out and not re.search(r":(func|mod|class|meth|data):", out), out
+    assert "-h, --help" in out
+
+
+def test_fit_help_describes_the_fit(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["fit", "--help"])
+    out = capsys.readouterr().out
     assert "Fit the fuel polynomial" in out and "vehicle mass [kg]" in out and "-v, --verbose" in out

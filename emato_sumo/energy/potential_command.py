@@ -20,12 +20,17 @@ from emato_sumo.io import unwritable_reason
 
 DEFAULT_LOWEST_SPEED_MPS = 5.0
 MAX_GRADE_PCT = 30.0  # as the slope profiles
+DESCRIPTION = """\
+How much pulse and glide can save against cruising, per cruise speed, with a vehicle's fuel
+model: the continuous-time bound (the most any speed profile at that average speed can save)
+and the best periodic cycle found in the co-simulation's discrete accounting.
+"""
 
 
 def add_parser(commands) -> None:
     """Register the ``png-potential`` subcommand."""
     command = commands.add_parser("png-potential", help="the best possible pulse-and-glide saving against cruise speed",
-                                  description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                                  description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     command.add_argument("--vehicle", required=True, help="a preset (sedan, truck) or a vehicle YAML file")
     command.add_argument("--grade-pct", type=parse_finite, default=0.0, help="constant road grade [%%] (default 0)")
     command.add_argument("--speeds", type=parse_triple, help="cruise speeds MIN,MAX,STEP [m/s] (default 5 to the vehicle's maximum, step 1)")

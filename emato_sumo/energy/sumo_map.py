@@ -45,7 +45,7 @@ def emission_classes() -> frozenset[str]:
     key = hashlib.sha256(f"{binary.resolve()}:{stat.st_size}:{stat.st_mtime_ns}".encode()).hexdigest()[:16]
     try:
         cached: Path | None = cache_dir("sumo") / f"emission_classes_{key}.txt"
-    except InputError:  # an unusable cache folder is reported before a run (run.check_output_folders)
+    except InputError:  # an unusable cache folder is reported before a run (outputs.check_output_folders)
         cached = None
     if cached is not None and cached.is_file():
         return frozenset(cached.read_text().split())
