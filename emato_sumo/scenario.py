@@ -89,6 +89,15 @@ class Stop(StrictModel):
     time_s: Optional[float] = Field(default=None, gt=0, le=1e6, description="simulated time [s]")
     distance_m: Optional[float] = Field(default=None, gt=0, le=1e6, description="distance along the road [m]")
 
+    def steps(self, dt_s: float) -> int | None:
+        """Steps of ``dt_s`` [s] in ``time_s`` (``None`` without a time limit)."""
+        return None if self.time_s is None else int(round(self.time_s / dt_s))
+
+    def steps_within(self, steps: int, dt_s: float) -> int:
+        """``steps``, or fewer when ``time_s`` ends the run first."""
+        limit = self.steps(dt_s)
+        return steps if limit is None else min(steps, limit)
+
 
 class Output(StrictModel):
     """Where results go: ``<dir>/<scenario name>/<run id>/``, and what is written there."""

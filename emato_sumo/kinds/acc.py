@@ -114,7 +114,7 @@ def sumo_driven_type(model: VehicleModel, settings: AccSettings, car_following: 
 
 def _steps(scenario: Scenario, leader: cycles.LeaderProfile) -> int:
     """Steps of the run behind ``leader``: its whole window, or up to ``stop.time_s``."""
-    return leader.n_steps if scenario.stop.time_s is None else min(leader.n_steps, int(round(scenario.stop.time_s / scenario.dt_s)))
+    return scenario.stop.steps_within(leader.n_steps, scenario.dt_s)
 
 
 def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:

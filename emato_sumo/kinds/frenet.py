@@ -137,7 +137,8 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     if scenario.output.traffic:
         controllers += [RecordedTraffic(v.vehicle_id) for v in insertions if v.vehicle_id not in starts]
     distance = scenario.stop.distance_m
-    steps = int(round(scenario.stop.time_s / scenario.dt_s)) if scenario.stop.time_s is not None else MAX_STEPS_FACTOR * expected_steps(scenario)
+    by_time = scenario.stop.steps(scenario.dt_s)
+    steps = by_time if by_time is not None else MAX_STEPS_FACTOR * expected_steps(scenario)
 
     def stop(world, k: int) -> bool:
         return distance is not None and all(world.position[v] - s0 >= distance for v, s0 in starts.items())
@@ -221,10 +222,10 @@ def check(scenario: Scenario) -> None:
 
 def expected_steps(scenario: Scenario) -> int:
     """Steps to drive the distance at the desired speed, or up to the time limit if that comes first."""
-    steps = [int(round(scenario.stop.time_s / scenario.dt_s))] if scenario.stop.time_s is not None else []
-    if scenario.stop.distance_m is not None:
-        steps.append(int(np.ceil(scenario.stop.distance_m / scenario.frenet.v_desired_mps / scenario.dt_s)))
-    return min(steps)
+    stop, dt = scenario.stop, scenario.dt_s
+    if stop.distance_m is None:
+        return stop.steps(dt)
+    return stop.steps_within(int(np.ceil(stop.distance_m / scenario.frenet.v_desired_mps / dt)), dt)
 
 
 KIND = Kind(

@@ -51,7 +51,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
 
     scenario, model = setup.scenario, setup.vehicle
     distance = scenario.stop.distance_m
-    steps = _max_steps(scenario) if scenario.stop.time_s is None else min(_max_steps(scenario), int(round(scenario.stop.time_s / scenario.dt_s)))
+    steps = scenario.stop.steps_within(_max_steps(scenario), scenario.dt_s)
     ego = PlannedEgo("ego", scenario.algorithm, model, ALGORITHMS[scenario.algorithm].planner(setup), setup.horizon,
                      setup.road.slope, None)
     simulation = Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "ego"),),
@@ -86,7 +86,7 @@ def check(scenario: Scenario) -> None:
 def expected_steps(scenario: Scenario) -> int:
     """Steps at the desired speed over the distance (or the time limit, when shorter)."""
     steps = int(round(scenario.stop.distance_m / scenario.png.v_desired_mps / scenario.dt_s))
-    return steps if scenario.stop.time_s is None else min(steps, int(round(scenario.stop.time_s / scenario.dt_s)))
+    return scenario.stop.steps_within(steps, scenario.dt_s)
 
 
 KIND = Kind(
