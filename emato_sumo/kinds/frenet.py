@@ -8,6 +8,7 @@ with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMA
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 import math
 from typing import Annotated, Literal, TYPE_CHECKING
@@ -93,22 +94,23 @@ ALGORITHMS = {
 }
 
 
-def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insertion]]:
-    """The highway traffic: one vType per lane (its speed), vehicles evenly spaced.
-
-    A vehicle's ``first_s_m + i spacing_m`` is its front bumper's lane position (at least
-    its length, so it starts on the road).
-    """
-    driven_by_sumo = traffic.model == "sumo"
-    types, insertions = [], []
-    for lane in traffic.lanes:
-        speed = lane.speed_kmh / 3.6
-        type_id = f"traffic{lane.lane}"
-        types.append(VehicleType(type_id, traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
-                                 speed if driven_by_sumo else network.SPEED_LIMIT_MPS, sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0))
+def _traffic_starts(traffic: Traffic) -> Iterator[tuple[str, TrafficLane, float, int]]:
+    """Every traffic vehicle: its id, its ``traffic.lanes`` entry, its start (the front bumper's
+    lane position ``first_s_m + i spacing_m`` [m], at least its length so that it starts on the
+    road) and the entry's index."""
+    for index, lane in enumerate(traffic.lanes):
         for i in range(lane.count):
-            position = max(lane.first_s_m + i * lane.spacing_m, traffic.vehicle_length_m)
-            insertions.append(Insertion(f"lane{lane.lane}.{i}", type_id, position, speed, lane.lane))
+            yield f"lane{lane.lane}.{i}", lane, max(lane.first_s_m + i * lane.spacing_m, traffic.vehicle_length_m), index
+
+
+def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insertion]]:
+    """The highway traffic: one vType per lane (its speed), vehicles evenly spaced."""
+    driven_by_sumo = traffic.model == "sumo"
+    types = [VehicleType(f"traffic{lane.lane}", traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
+                         lane.speed_kmh / 3.6 if driven_by_sumo else network.SPEED_LIMIT_MPS, sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0)
+             for lane in traffic.lanes]
+    insertions = [Insertion(vehicle_id, f"traffic{lane.lane}", s_m, lane.speed_kmh / 3.6, lane.lane)
+                  for vehicle_id, lane, s_m, _ in _traffic_starts(traffic)]
     return types, insertions
 
 
@@ -163,10 +165,8 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
 def _start_positions(scenario: Scenario) -> dict[int, list[tuple[float, float, str, str]]]:
     """Per lane, every vehicle's start: (front bumper s [m], length [m], its id, the key that places it)."""
     traffic, lanes = scenario.traffic, {}
-    for index, lane in enumerate(traffic.lanes):
-        for i in range(lane.count):
-            position = max(lane.first_s_m + i * lane.spacing_m, traffic.vehicle_length_m)
-            lanes.setdefault(lane.lane, []).append((position, traffic.vehicle_length_m, f"lane{lane.lane}.{i}", f"traffic.lanes[{index}]"))
+    for vehicle_id, lane, s_m, index in _traffic_starts(traffic):
+        lanes.setdefault(lane.lane, []).append((s_m, traffic.vehicle_length_m, vehicle_id, f"traffic.lanes[{index}]"))
     for ego_id, s0 in ego_starts(scenario).items():
         lanes.setdefault(scenario.frenet.start_lane, []).append((s0, scenario.vehicle_model.sumo.length_m, ego_id, "frenet"))
     return lanes
@@ -204,11 +204,11 @@ def check(scenario: Scenario) -> None:
     settings = scenario.frenet
     last_start = max(ego_starts(scenario).values())
     length = road_length_m(scenario, KIND.road)
-    for i, lane in enumerate(scenario.traffic.lanes):
-        last = lane.first_s_m + max(lane.count - 1, 0) * lane.spacing_m
-        if lane.count and last > length:
-            raise InputError(f"the last of the {lane.count} vehicles would start at {last:.0f} m, beyond the {length:.0f} m highway",
-                             key=f"traffic.lanes[{i}]")
+    last = {index: (lane, s_m) for _, lane, s_m, index in _traffic_starts(scenario.traffic)}  # each entry's last vehicle
+    for index, (lane, s_m) in last.items():
+        if s_m > length:
+            raise InputError(f"the last of the {lane.count} vehicles would start at {s_m:.0f} m, beyond the {length:.0f} m highway",
+                             key=f"traffic.lanes[{index}]")
     _check_start_gaps(scenario)
     by_time = math.inf if stop.time_s is None else settings.v_desired_mps * stop.time_s
     drive = min(by_time, stop.distance_m if stop.distance_m is not None else math.inf)
