@@ -22,10 +22,7 @@ import pandas as pd
 import yaml
 
 from emato_sumo.errors import InputError
-
-SCENARIO_FILE = "scenario.yaml"
-SUMMARY_FILE = "summary.csv"
-TIMESERIES_FILE = "timeseries.csv"
+from emato_sumo.outputs import SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
 RUN_RECORD_KEYS = ("sumo_version", "emission_class", "network", "seed", "scenario_hash")
 RUN_DIR_COLUMN = "run_dir"
 RUN_LABELS = ("scenario", "kind", "vehicle", "slope")  # attached to timeseries rows, with the sweep keys

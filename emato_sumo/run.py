@@ -14,16 +14,16 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
+from emato_sumo import outputs
 from emato_sumo.announcements import announcements
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.io import copy_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
+from emato_sumo.outputs import NETWORK_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
 from emato_sumo.results import SUMMARY_COLUMNS, ego_summary
 from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run
-
-NETWORK_FILE = "network.net.xml"  # the run folder's copy of the SUMO network the run used
 
 
 def expected_steps(run: Run) -> int | None:
@@ -37,7 +37,7 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     started = time.perf_counter()
     kind = KINDS[scenario.kind]
     model = scenario.vehicle_model
-    run_dir = out_root / scenario_name / run.run_id
+    run_dir = outputs.run_dir(out_root, scenario_name, run.run_id)
     setup = RunSetup(scenario, model, road_context(scenario, kind.road), gui, run_dir)
     with announcements():  # e.g. compiling the NLP: shown without -v
         result = kind.simulate(setup, progress)
@@ -59,9 +59,9 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     resolved = scenario.resolved() | {"run": {"run_id": run.run_id, "sweep_values": run.sweep_values, "sumo_version": result.sumo_version,
                                               "emission_class": model.sumo.emission_class, "network": str(setup.road.network),
                                               "seed": setup.seed, "scenario_hash": scenario_hash(scenario)}}
-    write_text_atomic(yaml.safe_dump(resolved, sort_keys=False), run_dir / "scenario.yaml")
+    write_text_atomic(yaml.safe_dump(resolved, sort_keys=False), run_dir / SCENARIO_FILE)
     copy_atomic(setup.road.network, run_dir / NETWORK_FILE)
     if scenario.output.timeseries:
-        write_csv_atomic(timeseries, run_dir / "timeseries.csv")
-    write_csv_atomic(summary, run_dir / "summary.csv")
+        write_csv_atomic(timeseries, run_dir / TIMESERIES_FILE)
+    write_csv_atomic(summary, run_dir / SUMMARY_FILE)
     return summary

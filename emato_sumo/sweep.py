@@ -39,10 +39,11 @@ from typing import Any, Literal
 import pandas as pd
 import yaml
 
+from emato_sumo import outputs
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.errors import InputError
 from emato_sumo.io import atomic_path, remove_partials, remove_stale_scratch, scratch_dir, write_csv_atomic, write_text_atomic
-from emato_sumo.outputs import check_output_folders, results_root
+from emato_sumo.outputs import ERROR_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE, check_output_folders, results_root
 from emato_sumo.run import execute
 from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run, ScenarioFile
@@ -50,10 +51,6 @@ from emato_sumo.study import load_study  # noqa: F401 (emato_sumo.sweep.load_stu
 
 log = logging.getLogger(__name__)
 
-SCENARIO_FILE = "scenario.yaml"
-TIMESERIES_FILE = "timeseries.csv"
-SUMMARY_FILE = "summary.csv"
-ERROR_FILE = "error.txt"
 Executor = Literal["local", "dask"]
 
 _SUMO_LOCK = threading.Lock()  # one simulation at a time per process (a Dask worker may run tasks in threads)
@@ -89,7 +86,7 @@ def execute_task(run: Run, scenario_name: str, gui: bool = False, progress: Prog
             return RunOutcome(scenario_name, run.run_id, input_error=str(exc))
         except Exception:
             return RunOutcome(scenario_name, run.run_id, error=traceback.format_exc())
-        folder = Path(scratch) / scenario_name / run.run_id
+        folder = outputs.run_dir(scratch, scenario_name, run.run_id)
         return RunOutcome(scenario_name, run.run_id, files={p.name: p.read_bytes() for p in sorted(folder.iterdir())})
 
 
@@ -112,7 +109,8 @@ class PlannedRun:
 
     @property
     def run_dir(self) -> Path:
-        return self.root / self.name / self.run.run_id
+        """The run's results folder."""
+        return outputs.run_dir(self.root, self.name, self.run.run_id)
 
     @property
     def label(self) -> str:
@@ -343,7 +341,7 @@ def _write_sweep_summaries(files: Sequence[ScenarioFile], items: Sequence[Planne
         own = [item for item in items if item.scenario_file is scenario_file]
         frames = [summaries[item.label] for item in own if item.label in summaries]
         if frames:
-            write_csv_atomic(pd.concat(frames, ignore_index=True), own[0].root / scenario_file.base.name / SUMMARY_FILE)
+            write_csv_atomic(pd.concat(frames, ignore_index=True), outputs.scenario_dir(own[0].root, scenario_file.base.name) / SUMMARY_FILE)
 
 
 def default_jobs() -> int:
@@ -382,7 +380,7 @@ def run_sweep(
     for loaded in files:
         check_output_folders(loaded, out_root)
     items = plan(files, out_root)
-    for folder in {item.root / item.name for item in items}:
+    for folder in {outputs.scenario_dir(item.root, item.name) for item in items}:
         if folder.is_dir():
             remove_partials(folder)
     remove_stale_scratch()

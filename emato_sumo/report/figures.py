@@ -22,6 +22,7 @@ import pandas as pd  # noqa: E402
 
 from emato_sumo import network, road, vehicles  # noqa: E402
 from emato_sumo.analysis import load_timeseries, select  # noqa: E402
+from emato_sumo.outputs import TIMESERIES_FILE  # noqa: E402
 from emato_sumo.report.tables import ROW_KEYS, Table, row_keys  # noqa: E402
 
 PAPER_CASE = {"vehicle": "truck", "slope": "rolling", "cycle": "HWFET"}  # the paper's case study, where present
@@ -61,7 +62,7 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 def timeseries_figure(results: pd.DataFrame, kind: str, selection: dict[str, str], out: Path) -> Path | None:
     """Speed, jerk and cumulative fuel of the chosen runs; ``None`` without timeseries."""
     runs = choose_runs(results, kind, selection)
-    runs = runs[[(Path(d) / "timeseries.csv").is_file() for d in runs["run_dir"]]]
+    runs = runs[[(Path(d) / TIMESERIES_FILE).is_file() for d in runs["run_dir"]]]
     if runs.empty:
         return None
     rows = load_timeseries(runs, columns=("time_s", "vehicle_id", "role", "algorithm", "cycle", "v_mps", "jerk_mps3", "fuel_ml"))

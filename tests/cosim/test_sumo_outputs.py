@@ -12,7 +12,7 @@ import yaml
 
 from emato_sumo import scenario
 from emato_sumo.io import cache_dir
-from emato_sumo.run import NETWORK_FILE
+from emato_sumo.outputs import NETWORK_FILE
 from emato_sumo.sweep import run_sweep
 
 pytestmark = pytest.mark.sumo

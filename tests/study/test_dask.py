@@ -9,7 +9,8 @@ import pandas as pd
 import pytest
 
 from emato_sumo import scenario
-from emato_sumo.sweep import SUMMARY_FILE, run_sweep
+from emato_sumo.outputs import SUMMARY_FILE
+from emato_sumo.sweep import run_sweep
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 distributed = pytest.importorskip("distributed")

@@ -16,7 +16,8 @@ import pytest
 from emato_sumo import scenario
 from emato_sumo.__main__ import EXIT_FAILURE, EXIT_INTERRUPTED, main
 from emato_sumo.io import SCRATCH_PREFIX
-from emato_sumo.sweep import ERROR_FILE, SUMMARY_FILE, run_sweep
+from emato_sumo.outputs import ERROR_FILE, SUMMARY_FILE
+from emato_sumo.sweep import run_sweep
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
