@@ -53,6 +53,7 @@ import numpy as np
 
 from emato_sumo.io import atomic_path, cache_dir
 from emato_sumo.errors import InputError
+from emato_sumo.vehicles import KMH_PER_MPS
 
 logger = logging.getLogger(__name__)
 
@@ -98,7 +99,7 @@ CYCLES_ENV = "EMATO_CYCLES"
 # mph -> m/s with the reference implementation's mile of 1609.34 m (the exact international
 # mile is 1609.344 m); kept so that the paper's window distances are reproduced exactly.
 MPH_TO_MPS = 1609.34 / 3600.0
-KMH_TO_MPS = 1.0 / 3.6
+KMH_TO_MPS = 1.0 / KMH_PER_MPS
 
 _MAT_KEY = "cyc_mph"
 _SAMPLE_CYCLES = frozenset({"INDIA_HWY", "INDIA_URBAN"})

@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from emato_sumo.planning.types import SlopeLookup
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.vehicles import VehicleModel, fuel_volume_ml
 
 if TYPE_CHECKING:
     from emato_sumo.cosim.controllers import Controller
@@ -126,7 +126,7 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_
     opened = np.concatenate(opened_jerk) if opened_jerk and not np.isnan(open_s) else np.array([])
     opened_sq = float(np.mean(opened**2)) if len(opened) else float("nan")
     solve = rows["solve_ms"].dropna().to_numpy()
-    sumo_ml = sumo_g / fuel_density_gpl * 1000.0
+    sumo_ml = fuel_volume_ml(sumo_g, fuel_density_gpl)
     return {
         "duration_s": duration,
         "distance_m": distance,

@@ -32,6 +32,14 @@ from emato_sumo.errors import InputError
 
 PRESET_DIR = Path(__file__).parent / "data" / "vehicles"
 PRESETS = ("sedan", "truck")
+KMH_PER_MPS = 3.6  # speed [km/h] = speed [m/s] * KMH_PER_MPS
+ML_PER_L = 1000.0
+
+
+def fuel_volume_ml(mass_g: Any, density_gpl: float) -> Any:
+    """Volume [mL] of fuel of mass ``mass_g`` [g] at density ``density_gpl`` [g/L] (also per
+    second: g/s -> mL/s)."""
+    return mass_g / density_gpl * ML_PER_L
 
 
 def math_module(*values: Any) -> ModuleType:
@@ -300,6 +308,7 @@ __all__ = [
     "SumoType",
     "VehicleModel",
     "fmax",
+    "fuel_volume_ml",
     "load",
     "math_module",
     "transition",

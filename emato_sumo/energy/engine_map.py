@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from emato_sumo.errors import InputError
+from emato_sumo.vehicles import fuel_volume_ml
 
 RAD_PER_S_PER_RPM = 2.0 * np.pi / 60.0
 FUEL_COLUMNS = ("fuel_mlps", "fuel_gps", "fuel_kgph", "bsfc_g_per_kwh")
@@ -86,7 +87,7 @@ def read_engine_map(path: str | Path, density_g_per_l: float) -> EngineMap:
         raise InputError("fuel values must be non-negative", source=str(path), key=fuel_column)
     power_kw = (speeds[:, None] * RAD_PER_S_PER_RPM) * torques[None, :] / 1000.0
     grams_per_s = {"fuel_mlps": None, "fuel_gps": grid, "fuel_kgph": grid / 3.6, "bsfc_g_per_kwh": grid * power_kw / 3600.0}[fuel_column]
-    rate = grid if grams_per_s is None else grams_per_s / density_g_per_l * 1000.0
+    rate = grid if grams_per_s is None else fuel_volume_ml(grams_per_s, density_g_per_l)
     return EngineMap(speeds, torques, rate)
 
 

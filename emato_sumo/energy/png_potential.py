@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from emato_sumo.io import atomic_path
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.vehicles import VehicleModel, transition
 
 DEFAULT_PERIODS_S = (2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0)
 ENVELOPE_STEP_MPS = 0.01
@@ -116,8 +116,8 @@ class PeriodicCycle:
         mean_speed = ca.SX.sym("v_mean")
         demand = a + vehicle.resistance(v, slope_rad)
         nxt = list(range(1, steps)) + [0]
-        rows = [v[nxt] - v - a * dt_s, a[nxt] - a, ca.sum1(v * dt_s + 0.5 * a * dt_s**2) - mean_speed * steps * dt_s,
-                demand, u - demand]
+        advance, v_next, _ = transition(0.0, v, a, 0.0, dt_s)  # the step's distance and end speed
+        rows = [v[nxt] - v_next, a[nxt] - a, ca.sum1(advance) - mean_speed * steps * dt_s, demand, u - demand]
         low = [np.zeros(steps), np.full(steps, -jerk_max_mps3 * dt_s), np.zeros(1), np.full(steps, -limits.a_brake_mps2[1]),
                np.zeros(steps)]
         high = [np.zeros(steps), np.full(steps, jerk_max_mps3 * dt_s), np.zeros(1), np.full(steps, limits.a_traction_mps2[1]),

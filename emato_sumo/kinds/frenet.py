@@ -27,6 +27,7 @@ from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, check_d
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.vehicles import KMH_PER_MPS
 
 if TYPE_CHECKING:
     from emato_sumo.scenario import Scenario
@@ -52,7 +53,7 @@ class TrafficLane(StrictModel):
     """A lane of evenly spaced traffic vehicles."""
 
     lane: int = Field(ge=0, le=2, description="lane index: 0 (right), 1 (middle), 2 (left)")
-    speed_kmh: float = Field(gt=0, le=network.SPEED_LIMIT_MPS * 3.6, description="speed [km/h], at most the road's limit")
+    speed_kmh: float = Field(gt=0, le=network.SPEED_LIMIT_MPS * KMH_PER_MPS, description="speed [km/h], at most the road's limit")
     first_s_m: float = Field(ge=0, le=10_000, description="front bumper of the first vehicle along the road [m]")
     spacing_m: float = Field(gt=0, le=10_000, description="distance between consecutive vehicles, front to front [m]: at least "
                              "vehicle_length_m + 2.5 m")
@@ -107,9 +108,9 @@ def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insert
     """The highway traffic: one vType per lane (its speed), vehicles evenly spaced."""
     driven_by_sumo = traffic.model == "sumo"
     types = [VehicleType(f"traffic{lane.lane}", traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
-                         lane.speed_kmh / 3.6 if driven_by_sumo else network.SPEED_LIMIT_MPS, sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0)
+                         lane.speed_kmh / KMH_PER_MPS if driven_by_sumo else network.SPEED_LIMIT_MPS, sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0)
              for lane in traffic.lanes]
-    insertions = [Insertion(vehicle_id, f"traffic{lane.lane}", s_m, lane.speed_kmh / 3.6, lane.lane)
+    insertions = [Insertion(vehicle_id, f"traffic{lane.lane}", s_m, lane.speed_kmh / KMH_PER_MPS, lane.lane)
                   for vehicle_id, lane, s_m, _ in _traffic_starts(traffic)]
     return types, insertions
 

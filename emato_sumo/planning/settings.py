@@ -15,7 +15,7 @@ from pydantic import AfterValidator, ConfigDict, Field, with_config
 from typing import Annotated
 
 from emato_sumo.planning.types import EgoState, Prediction
-from emato_sumo.vehicles import transition
+from emato_sumo.vehicles import KMH_PER_MPS, transition
 
 SETTINGS_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -129,7 +129,7 @@ class FrenetSettings:
     jerk limits.
     """
 
-    v_desired_mps: Annotated[float, Field(gt=0, le=40, description="desired speed [m/s] (70 km/h)")] = 70.0 / 3.6
+    v_desired_mps: Annotated[float, Field(gt=0, le=40, description="desired speed [m/s] (70 km/h)")] = 70.0 / KMH_PER_MPS
     lateral_offsets_m: Annotated[tuple[Annotated[float, Field(ge=-6, le=6)], ...], Field(min_length=1, description="end lateral offsets [m] (road centre 0, positive left)")] = (
         -5.0, -4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
     longitudinal_first_m: Annotated[float, Field(gt=0, le=1000, description="nearest end position ahead [m]")] = 20.0
