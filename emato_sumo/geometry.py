@@ -218,25 +218,28 @@ def body_centre(x_m: np.ndarray | float, y_m: np.ndarray | float, heading_rad: n
     return np.asarray(x_m) - half * np.cos(heading_rad), np.asarray(y_m) - half * np.sin(heading_rad)
 
 
+def body_corners(front: np.ndarray, heading: np.ndarray | float, length: np.ndarray | float, width: np.ndarray | float) -> np.ndarray:
+    """Corners [m] of vehicle bodies: each the rectangle behind its front-bumper point
+    ``front`` (``(x, y)``, shape (..., 2)) along its heading [rad, counter-clockwise from +x],
+    ``length`` [m] long and ``width`` [m] wide; shape (..., 4, 2): front left, front right,
+    rear right, rear left."""
+    front, heading = np.asarray(front, dtype=float), np.asarray(heading, dtype=float)
+    length, width = np.asarray(length, dtype=float), np.asarray(width, dtype=float)
+    along = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * (0.5 * length)[..., None]
+    across = np.stack([-np.sin(heading), np.cos(heading)], axis=-1) * (0.5 * width)[..., None]
+    centre = front - along
+    return np.stack([centre + along + across, centre + along - across, centre - along - across, centre - along + across], axis=-2)
+
+
 def boxes_overlap(front_a: tuple[float, float], heading_a: float, length_a: float, width_a: float,
                   front_b: np.ndarray, heading_b: np.ndarray, length_b: np.ndarray, width_b: np.ndarray) -> np.ndarray:
-    """Whether vehicle body A overlaps each body B (separating-axis test on oriented rectangles).
-
-    A body is the rectangle behind its front-bumper point ``(x, y)`` [m] along its heading
-    [rad, counter-clockwise from +x], ``length`` long and ``width`` wide; ``front_b`` has
-    shape (k, 2), the other B arguments shape (k,).
-    """
-    def corners(front: np.ndarray, heading: np.ndarray, length: np.ndarray, width: np.ndarray) -> np.ndarray:
-        along = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * (0.5 * length)[..., None]
-        across = np.stack([-np.sin(heading), np.cos(heading)], axis=-1) * (0.5 * width)[..., None]
-        centre = front - along
-        return np.stack([centre + along + across, centre + along - across, centre - along - across, centre - along + across], axis=-2)
-
+    """Whether vehicle body A overlaps each body B (separating-axis test on oriented rectangles,
+    the bodies of :func:`body_corners`); ``front_b`` has shape (k, 2), the other B arguments
+    shape (k,)."""
     front_b = np.atleast_2d(np.asarray(front_b, dtype=float))
     k = len(front_b)
-    a = np.broadcast_to(corners(np.asarray(front_a, dtype=float), np.asarray(heading_a, dtype=float),
-                                np.asarray(length_a, dtype=float), np.asarray(width_a, dtype=float)), (k, 4, 2))
-    b = corners(front_b, np.asarray(heading_b, dtype=float), np.asarray(length_b, dtype=float), np.asarray(width_b, dtype=float))
+    a = np.broadcast_to(body_corners(front_a, heading_a, length_a, width_a), (k, 4, 2))
+    b = body_corners(front_b, heading_b, length_b, width_b)
     overlap = np.ones(k, dtype=bool)
     for box in (a, b):
         for edge in (box[:, 1] - box[:, 0], box[:, 3] - box[:, 0]):

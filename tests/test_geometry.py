@@ -156,3 +156,10 @@ def test_boxes_overlap_on_hand_made_bodies():
     up = geometry.boxes_overlap((0.0, 0.0), 0.0, 7.5, 2.4, np.array([[-3.0, 1.25], [-3.0, 1.15]]), np.full(2, -np.pi / 2),
                                 np.full(2, 4.5), np.full(2, 2.0))
     assert up.tolist() == [False, True]
+
+
+def test_body_corners_lie_behind_the_front_bumper():
+    corners = geometry.body_corners((10.0, 5.0), np.pi / 2, 4.0, 2.0)  # heading +y
+    np.testing.assert_allclose(corners, [[9.0, 5.0], [11.0, 5.0], [11.0, 1.0], [9.0, 1.0]], atol=1e-12)
+    many = geometry.body_corners(np.zeros((3, 2)), np.zeros(3), np.full(3, 4.0), np.full(3, 2.0))
+    assert many.shape == (3, 4, 2)

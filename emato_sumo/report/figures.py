@@ -22,6 +22,7 @@ import pandas as pd  # noqa: E402
 
 from emato_sumo import network, road, vehicles  # noqa: E402
 from emato_sumo.analysis import load_timeseries, select  # noqa: E402
+from emato_sumo.geometry import body_corners  # noqa: E402
 from emato_sumo.outputs import TIMESERIES_FILE  # noqa: E402
 from emato_sumo.report.tables import ROW_KEYS, Table, row_keys  # noqa: E402
 
@@ -144,15 +145,6 @@ def elevation_figure(results: pd.DataFrame, out: Path) -> Path:
     return _save(fig, out / "elevation.png")
 
 
-def _body(x: np.ndarray, y: np.ndarray, heading: float, length: float, width: float) -> np.ndarray:
-    """Corners of a vehicle body with its front bumper's centre at ``(x, y)``."""
-    c, s = np.cos(heading), np.sin(heading)
-    forward, left = np.array([c, s]), np.array([-s, c])
-    front = np.array([x, y])
-    return np.array([front + left * width / 2, front - left * width / 2, front - forward * length - left * width / 2,
-                     front - forward * length + left * width / 2])
-
-
 def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
     """One highway run with its traffic in x-y: the whole road, and a close-up around the
     ego's first lane change with the vehicles drawn at a few instants."""
@@ -195,7 +187,7 @@ def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
         for t, colour in zip(times, colours):
             i = int(np.argmin(np.abs(path["time_s"].to_numpy() - t)))
             length, width = (scenario.sumo.length_m, scenario.sumo.width_m) if is_ego else (traffic_length, traffic_width)
-            zoom.add_patch(plt.Polygon(_body(path["x_m"].iloc[i], path["y_m"].iloc[i], heading[i], length, width),
+            zoom.add_patch(plt.Polygon(body_corners((path["x_m"].iloc[i], path["y_m"].iloc[i]), heading[i], length, width),
                                        facecolor=colour, edgecolor="C3" if is_ego else "k", lw=1.2 if is_ego else 0.5, alpha=0.85))
     zoom.set_xlim(x0, x1)
     zoom.set_ylim(y0, y1)
