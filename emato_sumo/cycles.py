@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo.io import atomic_path, cache_dir
+from emato_sumo.io import atomic_path, cache_dir, names_a_file
 from emato_sumo.errors import InputError
 from emato_sumo.vehicles import KMH_PER_MPS
 
@@ -590,11 +590,20 @@ def read_csv(path: str | os.PathLike[str]) -> DriveCycle:
 # --------------------------------------------------------------------------------------------
 
 
+def is_cycle_file(name_or_path: str | os.PathLike[str]) -> bool:
+    """Whether ``name_or_path`` is the path of a cycle file (a :class:`~pathlib.Path`, or text
+    that :func:`~emato_sumo.io.names_a_file`), not one of :data:`CYCLE_NAMES`."""
+    if isinstance(name_or_path, os.PathLike):
+        return True
+    text = str(name_or_path)
+    return text.strip().upper() not in CYCLE_NAMES and names_a_file(text)
+
+
 def paper_cycle(name_or_path: str) -> str | None:
     """The paper cycle a cycle name (``HWFET``) or file (``.../CYC_HWFET.mat``, by its stem)
     stands for, or None for any other cycle."""
     text = str(name_or_path)
-    return _paper_name(Path(text).stem if Path(text).suffix.lower() in (".mat", ".csv") else text)
+    return _paper_name(Path(text).stem if is_cycle_file(text) else text)
 
 
 def _paper_name(name: str) -> str | None:
@@ -657,8 +666,8 @@ def load(name_or_path: str | os.PathLike[str],
          cycles_dir: str | os.PathLike[str] | None = None) -> DriveCycle:
     """Load a drive cycle by paper name or by file path.
 
-    A :class:`~pathlib.Path`, a string ending in ``.mat`` or ``.csv``, or a string naming an
-    existing file is read directly (:func:`read_mat` / :func:`read_csv` by suffix; the cycle
+    A file (:func:`is_cycle_file`: a :class:`~pathlib.Path`, or a string with a suffix or a
+    folder) is read directly (:func:`read_mat` / :func:`read_csv` by suffix; the cycle
     is named after the file stem). Any other string is a cycle name resolved with
     :func:`cycle_file` (the cycle is then named with its canonical upper-case name).
     Speeds are returned in m/s, times in s.
@@ -669,10 +678,7 @@ def load(name_or_path: str | os.PathLike[str],
         As :func:`cycle_file`, :func:`read_mat` and :func:`read_csv`; also for a file whose
         suffix is neither ``.mat`` nor ``.csv``.
     """
-    is_path = isinstance(name_or_path, os.PathLike) or (
-        Path(name_or_path).suffix.lower() in (".mat", ".csv") or Path(name_or_path).is_file()
-    )
-    if is_path:
+    if is_cycle_file(name_or_path):
         path = Path(name_or_path).expanduser()
         suffix = path.suffix.lower()
         if suffix == ".mat":

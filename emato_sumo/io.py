@@ -33,6 +33,12 @@ SCRATCH_PREFIX = "emato_sumo_"
 _SCRATCH_NAME = re.compile(rf"^{SCRATCH_PREFIX}(\d+)_")
 
 
+def names_a_file(text: str) -> bool:
+    """Whether a value that is a name or a file path (a vehicle, slope profile, drive cycle) is
+    a path, by its form alone: it has a suffix (``car.yaml``) or a folder (``data/car``)."""
+    return Path(text).suffix != "" or "/" in text or os.sep in text
+
+
 def partial_path(path: Path) -> Path:
     """The temporary name ``path`` is written under before the rename."""
     return path.with_name(f".{path.name}.{os.getpid()}{PARTIAL_SUFFIX}")

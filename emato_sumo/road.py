@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from emato_sumo.errors import InputError
+from emato_sumo.io import names_a_file
 
 PROFILE_NAMES = ("flat", "rolling", "steep", "rolling_fig")
 START_ELEVATION_M = 100.0
@@ -230,11 +231,17 @@ def read_csv(path: str | Path) -> TabulatedProfile:
     )
 
 
+def is_profile_file(name_or_path: str | Path) -> bool:
+    """Whether ``name_or_path`` is the path of a profile CSV (:func:`~emato_sumo.io.names_a_file`), not a profile name."""
+    text = str(name_or_path)
+    return text not in PROFILE_NAMES and names_a_file(text)
+
+
 def load(name_or_path: str | Path, length_m: float = DEFAULT_NAMED_LENGTH_M) -> SlopeProfile:
     """A named profile (``PROFILE_NAMES``, over ``[0, length_m]``) or one read from a CSV path."""
     text = str(name_or_path)
-    if text in _SINE_TERMS:
+    if text in PROFILE_NAMES:
         return named(text, length_m)
-    if text.lower().endswith(".csv") or Path(text).exists():
+    if is_profile_file(text):
         return read_csv(text)
     raise InputError(f"unknown slope profile {text!r}: allowed {', '.join(PROFILE_NAMES)} or a CSV path", key="slope")

@@ -401,15 +401,12 @@ def _resolve_relative(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
             return str((base_dir / value).resolve())
         return value
 
-    def looks_like_file(value: str) -> bool:
-        return Path(value).suffix != "" or "/" in value
-
     out = dict(data)
     for key, is_path in (
-        ("vehicle", lambda v: v not in vehicles.PRESETS and looks_like_file(v)),
-        ("slope", lambda v: v not in road.PROFILE_NAMES and looks_like_file(v)),
-        ("network", looks_like_file),
-        ("cycle", lambda v: v.upper() not in cycles.CYCLE_NAMES and looks_like_file(v)),
+        ("vehicle", vehicles.is_vehicle_file),
+        ("slope", road.is_profile_file),
+        ("network", lambda value: True),  # always a file
+        ("cycle", cycles.is_cycle_file),
     ):
         if key in out:
             value = out[key]
@@ -425,7 +422,7 @@ def _check_references(scenario: Scenario, source: Path) -> None:
     except InputError as exc:
         raise InputError(exc.reason if exc.source is None else str(exc), source=source, key="slope") from None
     for name in scenario.cycle_names:
-        if name.upper() not in cycles.CYCLE_NAMES and not Path(name).is_file():
+        if cycles.is_cycle_file(name) and not Path(name).is_file():
             raise InputError(f"drive cycle file {name} not found", source=source, key="cycle")
     if scenario.network is not None:
         if not Path(scenario.network).is_file():

@@ -29,6 +29,7 @@ from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from emato_sumo.config import StrictModel, nested_validation_error, parse, read_yaml
 from emato_sumo.errors import InputError
+from emato_sumo.io import names_a_file
 
 PRESET_DIR = Path(__file__).parent / "data" / "vehicles"
 PRESETS = ("sedan", "truck")
@@ -285,14 +286,19 @@ def _load_file(path: Path) -> VehicleModel:
     return _parse_file(path, path.stat().st_mtime_ns)
 
 
+def is_vehicle_file(name_or_path: str | Path) -> bool:
+    """Whether ``name_or_path`` is the path of a vehicle file (:func:`~emato_sumo.io.names_a_file`), not a preset."""
+    text = str(name_or_path)
+    return text not in PRESETS and names_a_file(text)
+
+
 def load(name_or_path: str | Path) -> VehicleModel:
     """Load a vehicle model by preset name (``sedan``, ``truck``) or from a YAML file."""
     text = str(name_or_path)
     if text in PRESETS:
         return _load_file(PRESET_DIR / f"{text}.yaml")
-    path = Path(text)
-    if path.suffix.lower() in (".yaml", ".yml") or path.exists():
-        return _load_file(path.resolve())
+    if is_vehicle_file(text):
+        return _load_file(Path(text).resolve())
     raise InputError(
         f"unknown vehicle {text!r}: use a preset ({', '.join(PRESETS)}) or the path of a vehicle YAML file",
         key="vehicle",
@@ -309,6 +315,7 @@ __all__ = [
     "VehicleModel",
     "fmax",
     "fuel_volume_ml",
+    "is_vehicle_file",
     "load",
     "math_module",
     "transition",

@@ -217,3 +217,28 @@ def test_the_paper_gap_of_a_custom_cycle_is_refused_naming_the_key(tmp_path: Pat
 def test_missing_file_is_an_input_error(tmp_path: Path) -> None:
     error = error_of(tmp_path / "nope.yaml")
     assert "nope.yaml" in str(error) and "file not found" in str(error)
+
+
+def test_a_file_is_told_from_a_name_by_its_form_and_read_beside_the_scenario(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Whether a vehicle, slope or cycle value is a file follows from its form alone (a suffix or
+    a folder), the same for resolving it against the scenario's folder and for loading it; the
+    current folder plays no part."""
+    from emato_sumo import cycles, road, vehicles
+
+    sedan = (ROOT / "emato_sumo" / "data" / "vehicles" / "sedan.yaml").read_text()
+    (tmp_path / "study" / "data").mkdir(parents=True)
+    (tmp_path / "study" / "data" / "car").write_text(sedan)  # a vehicle file without a suffix
+    (tmp_path / "car").write_text(sedan)  # in the current folder only: a name there, not a file
+    (tmp_path / "study" / "grade.csv").write_text("distance_m,grade_pct\n0,1\n5000,1\n")
+    monkeypatch.chdir(tmp_path)
+    loaded = scenario.load(write(tmp_path / "study", "kind: png\nvehicle: data/car\nslope: grade.csv\n"))
+    assert loaded.base.vehicle == str(tmp_path / "study" / "data" / "car") and loaded.base.vehicle_model.name == "sedan"
+    assert loaded.base.slope == str(tmp_path / "study" / "grade.csv")
+    error = error_of(write(tmp_path / "study", "kind: png\nvehicle: car\n"))
+    assert error.key == "vehicle" and "unknown vehicle 'car'" in str(error)
+    for value, is_file in (("truck", False), ("car.yaml", True), ("data/car", True), ("car", False)):
+        assert vehicles.is_vehicle_file(value) is is_file
+    for value, is_file in (("rolling", False), ("grade.csv", True), ("grade", False)):
+        assert road.is_profile_file(value) is is_file
+    for value, is_file in (("hwfet", False), ("CYC_HWFET.mat", True), ("cycles/wave", True), ("wave", False)):
+        assert cycles.is_cycle_file(value) is is_file
