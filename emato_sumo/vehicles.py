@@ -119,7 +119,7 @@ class FuelPolynomial(StrictModel):
     )
 
 
-MAX_SPEED_MPS = 60.0  # the vType speed of externally driven vehicles (kinds.base.UNBOUNDED_SPEED_MPS)
+MAX_SPEED_MPS = 60.0  # the highest speed bound of a vehicle file; the vType speed of externally driven vehicles
 MAX_ACCELERATION_MPS2 = 20.0
 
 

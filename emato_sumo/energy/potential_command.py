@@ -12,14 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo import vehicles
+from emato_sumo import road, vehicles
 from emato_sumo.energy.command import parse_finite, parse_triple
 from emato_sumo.energy.png_potential import DEFAULT_PERIODS_S, plot_potential, png_potential
 from emato_sumo.errors import InputError
 from emato_sumo.io import unwritable_reason
 
 DEFAULT_LOWEST_SPEED_MPS = 5.0
-MAX_GRADE_PCT = 30.0  # as the slope profiles
 DESCRIPTION = """\
 How much pulse and glide can save against cruising, per cruise speed, with a vehicle's fuel
 model: the continuous-time bound (the most any speed profile at that average speed can save)
@@ -51,8 +50,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"dt {args.dt_s:g} s: need 0 < dt <= {min(DEFAULT_PERIODS_S) / 4:g} s", key="--dt-s")
     if args.jerk_max_mps3 is not None and args.jerk_max_mps3 <= 0:
         raise InputError(f"jerk bound {args.jerk_max_mps3:g}: need a positive value", key="--jerk-max-mps3")
-    if abs(args.grade_pct) > MAX_GRADE_PCT:
-        raise InputError(f"grade {args.grade_pct:g} %: need at most {MAX_GRADE_PCT:g} % either way", key="--grade-pct")
+    if abs(args.grade_pct) / 100.0 > road.MAX_GRADE:  # as the slope profiles
+        raise InputError(f"grade {args.grade_pct:g} %: need at most {100 * road.MAX_GRADE:g} % either way", key="--grade-pct")
     reason = unwritable_reason(args.plot.absolute().parent) if args.plot is not None else ""
     if reason:
         raise InputError(f"cannot write the figure: {reason}", key="--plot")

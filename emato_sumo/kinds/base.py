@@ -21,7 +21,7 @@ from emato_sumo.cosim.session import VehicleType
 from emato_sumo.errors import InputError
 from emato_sumo.geometry import RoadGeometry
 from emato_sumo.planning.types import Horizon, SlopeLookup
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.vehicles import MAX_SPEED_MPS, VehicleModel
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -29,7 +29,6 @@ if TYPE_CHECKING:
     from emato_sumo.scenario import Scenario
 
 DEFAULT_SEED = 42  # SUMO's random seed where the scenario sets none (no random draws without traffic models)
-UNBOUNDED_SPEED_MPS = 60.0  # vType maximum of externally driven vehicles (speed mode 0 ignores it)
 
 
 @dataclass(frozen=True)
@@ -166,5 +165,5 @@ def check_desired_speed(scenario: Scenario, section: str) -> None:
 
 def vehicle_type(model: VehicleModel, type_id: str) -> VehicleType:
     """The SUMO vType of an externally driven vehicle of ``model`` (speed mode 0: SUMO's
-    limits do not apply)."""
-    return VehicleType(type_id, model.sumo.length_m, model.sumo.width_m, model.sumo.emission_class, UNBOUNDED_SPEED_MPS)
+    limits do not apply; its maximum speed is the highest any vehicle file allows)."""
+    return VehicleType(type_id, model.sumo.length_m, model.sumo.width_m, model.sumo.emission_class, MAX_SPEED_MPS)

@@ -23,7 +23,7 @@ from emato_sumo.cosim.highway import FrenetEgo
 from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
+from emato_sumo.kinds.base import DEFAULT_SEED, Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
@@ -71,7 +71,7 @@ class Traffic(StrictModel):
     """The ``traffic:`` block: constant speed in lane (the paper) or SUMO's own models."""
 
     model: Literal["constant", "sumo"] = Field(default="constant", description="constant (speed mode 0, no lane changes, the paper) | sumo (Krauss + LC2013)")
-    seed: int = Field(default=42, ge=0, le=2**31 - 1, description="SUMO's random seed")
+    seed: int = Field(default=DEFAULT_SEED, ge=0, le=2**31 - 1, description="SUMO's random seed")
     vehicle_length_m: float = Field(default=4.5, gt=0, le=30, description="length of every traffic vehicle [m]")
     vehicle_width_m: float = Field(default=2.0, gt=0, le=4, description="width of every traffic vehicle [m]")
     lanes: tuple[TrafficLane, ...] = Field(default=PAPER_TRAFFIC, description="the lanes of traffic (default: the paper's 72 vehicles)")
