@@ -156,13 +156,11 @@ def _report(args: argparse.Namespace) -> int:
 
 def _networks(args: argparse.Namespace) -> int:
     from emato_sumo import network
-    from emato_sumo.io import scratch_dir, unwritable_reason
+    from emato_sumo.io import require_writable, scratch_dir
 
     target = args.out or network.NETWORK_DIR
-    reason = unwritable_reason(target) if not args.check else ""
-    if reason:
-        raise InputError(reason, source=f"--out {target}")
     if not args.check:
+        require_writable(target, source=f"--out {target}")
         for path in network.build_standard_networks(target):
             print(path)
         return 0

@@ -107,6 +107,16 @@ def unwritable_reason(folder: str | os.PathLike[str]) -> str:
     return ""
 
 
+def require_writable(folder: str | os.PathLike[str], source: object = None, key: str | None = None, context: str = "") -> Path:
+    """``folder`` if files can be written into it (:func:`unwritable_reason`), else an
+    :class:`~emato_sumo.errors.InputError` naming ``source`` and ``key`` (the message starts
+    with ``context``, when given)."""
+    reason = unwritable_reason(folder)
+    if reason:
+        raise InputError(f"{context}: {reason}" if context else reason, source=source, key=key)
+    return Path(folder)
+
+
 def cache_dir(name: str) -> Path:
     """Folder ``name`` of the cache (``$EMATO_CACHE``, default ``~/.cache/emato_sumo``);
     :class:`~emato_sumo.errors.InputError` when the cache cannot be written there."""

@@ -14,8 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from emato_sumo.errors import InputError
-from emato_sumo.io import cache_dir, unwritable_reason
+from emato_sumo.io import cache_dir, require_writable
 
 if TYPE_CHECKING:
     from emato_sumo.scenario import ScenarioFile
@@ -49,9 +48,10 @@ def results_dir(loaded: ScenarioFile, out_root: str | Path | None = None) -> Pat
 
 
 def check_output_folders(loaded: ScenarioFile, out_root: str | Path | None = None) -> None:
-    """Raise :class:`InputError` unless the results folder (``out_root`` or the scenario's
+    """Raise :class:`~emato_sumo.errors.InputError` unless the results folder (``out_root`` or the scenario's
     ``output.dir``) and the cache folder can be written; nothing is created."""
-    reason = unwritable_reason(results_dir(loaded, out_root))
-    if reason:
-        raise InputError(reason, source=f"--out {out_root}") if out_root else InputError(reason, source=loaded.path, key="output.dir")
+    if out_root:
+        require_writable(results_dir(loaded, out_root), source=f"--out {out_root}")
+    else:
+        require_writable(results_dir(loaded), source=loaded.path, key="output.dir")
     cache_dir("")  # raises when the cache folder cannot be written

@@ -25,7 +25,7 @@ from emato_sumo.energy.vehicle_file import (
     write_vehicle,
 )
 from emato_sumo.errors import InputError
-from emato_sumo.io import unwritable_reason
+from emato_sumo.io import require_writable
 from emato_sumo.vehicles import Limits, Physical, SumoType
 
 DEFAULT_ENGINE_MAP_V_MPS = (1.0, 36.0, 0.5)
@@ -128,9 +128,8 @@ def _check_options(args: argparse.Namespace) -> None:
 
     checked_vehicle_path(args.output)
     for option, path in (("-o", args.output), ("--plot", args.plot)):
-        reason = unwritable_reason(Path(path).absolute().parent) if path is not None else ""
-        if reason:
-            raise InputError(reason, key=option)
+        if path is not None:
+            require_writable(Path(path).absolute().parent, key=option)
     for option in ("--emission-class", "--sumo-emission-class"):
         if getattr(args, option[2:].replace("-", "_")):
             try:

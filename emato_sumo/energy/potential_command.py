@@ -16,7 +16,7 @@ from emato_sumo import road, vehicles
 from emato_sumo.energy.command import parse_finite, parse_triple
 from emato_sumo.energy.png_potential import DEFAULT_PERIODS_S, plot_potential, png_potential
 from emato_sumo.errors import InputError
-from emato_sumo.io import unwritable_reason
+from emato_sumo.io import require_writable
 
 DEFAULT_LOWEST_SPEED_MPS = 5.0
 DESCRIPTION = """\
@@ -52,9 +52,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"jerk bound {args.jerk_max_mps3:g}: need a positive value", key="--jerk-max-mps3")
     if abs(args.grade_pct) / 100.0 > road.MAX_GRADE:  # as the slope profiles
         raise InputError(f"grade {args.grade_pct:g} %: need at most {100 * road.MAX_GRADE:g} % either way", key="--grade-pct")
-    reason = unwritable_reason(args.plot.absolute().parent) if args.plot is not None else ""
-    if reason:
-        raise InputError(f"cannot write the figure: {reason}", key="--plot")
+    if args.plot is not None:
+        require_writable(args.plot.absolute().parent, key="--plot", context="cannot write the figure")
     speeds = np.arange(low, high + 0.5 * step, step)
     potential = png_potential(model, speeds, float(np.arctan(args.grade_pct / 100.0)), args.dt_s, args.jerk_max_mps3)
     print(potential.table())
