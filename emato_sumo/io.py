@@ -65,6 +65,13 @@ def write_text_atomic(text: str, path: str | os.PathLike[str]) -> Path:
     return Path(path)
 
 
+def write_bytes_atomic(content: bytes, path: str | os.PathLike[str]) -> Path:
+    """Write ``content`` to ``path`` atomically; returns the path."""
+    with atomic_path(path) as partial:
+        partial.write_bytes(content)
+    return Path(path)
+
+
 def write_csv_atomic(frame: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
     """Write ``frame`` (no index) to ``path`` as CSV atomically; returns the path."""
     with atomic_path(path) as partial:

@@ -42,7 +42,7 @@ import yaml
 from emato_sumo import outputs
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.errors import InputError
-from emato_sumo.io import atomic_path, remove_partials, remove_stale_scratch, scratch_dir, write_csv_atomic, write_text_atomic
+from emato_sumo.io import remove_partials, remove_stale_scratch, scratch_dir, write_bytes_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.outputs import ERROR_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE, check_output_folders, results_root
 from emato_sumo.run import execute
 from emato_sumo.run_ids import scenario_hash
@@ -303,11 +303,6 @@ def _terminate_as_interrupt() -> Iterator[None]:
 # -- installing results ------------------------------------------------------------------------
 
 
-def _write_bytes_atomic(content: bytes, path: Path) -> None:
-    with atomic_path(path) as partial:
-        partial.write_bytes(content)
-
-
 def _last_line(text: str) -> str:
     lines = [line for line in text.strip().splitlines() if line.strip()]
     return lines[-1] if lines else "unknown error"
@@ -324,11 +319,11 @@ def _install(item: PlannedRun, outcome: RunOutcome) -> tuple[pd.DataFrame | None
         return None, RunFailure(item.name, item.run.run_id, _last_line(outcome.error), path)
     for name, content in outcome.files.items():
         if name != SUMMARY_FILE:
-            _write_bytes_atomic(content, run_dir / name)
+            write_bytes_atomic(content, run_dir / name)
     for stale in (TIMESERIES_FILE, ERROR_FILE):
         if stale not in outcome.files:
             (run_dir / stale).unlink(missing_ok=True)
-    _write_bytes_atomic(outcome.files[SUMMARY_FILE], run_dir / SUMMARY_FILE)
+    write_bytes_atomic(outcome.files[SUMMARY_FILE], run_dir / SUMMARY_FILE)
     return pd.read_csv(bytes_io.BytesIO(outcome.files[SUMMARY_FILE])), None
 
 

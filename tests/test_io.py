@@ -15,8 +15,9 @@ def test_an_atomic_write_leaves_only_the_file(tmp_path: Path) -> None:
     target = tmp_path / "deep" / "summary.csv"
     io.write_csv_atomic(pd.DataFrame({"a": [1, 2]}), target)
     io.write_text_atomic("x: 1\n", tmp_path / "deep" / "scenario.yaml")
-    assert sorted(p.name for p in target.parent.iterdir()) == ["scenario.yaml", "summary.csv"]
-    assert pd.read_csv(target)["a"].tolist() == [1, 2]
+    io.write_bytes_atomic(b"\x00\x01", tmp_path / "deep" / "fcd.xml")
+    assert sorted(p.name for p in target.parent.iterdir()) == ["fcd.xml", "scenario.yaml", "summary.csv"]
+    assert pd.read_csv(target)["a"].tolist() == [1, 2] and (tmp_path / "deep" / "fcd.xml").read_bytes() == b"\x00\x01"
 
 
 def test_a_failed_write_leaves_neither_the_file_nor_its_temporary(tmp_path: Path) -> None:
