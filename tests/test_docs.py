@@ -24,9 +24,19 @@ README = (ROOT / "README.md").read_text()
 
 def test_the_generated_references_are_up_to_date(tmp_path: Path) -> None:
     assert schema_docs.main(["--check"]) == 0, "regenerate with: python -m emato_sumo.schema_docs"
-    assert schema_docs.main(["--out", str(tmp_path)]) == 0
+    stale = tmp_path / "README.md"
+    stale.write_text(README.replace("`horizon_s` (0, 60]", "`horizon_s` (0, 99]"))
+    assert schema_docs.main(["--check", "--out", str(ROOT / "docs"), "--readme", str(stale)]) == 1
+    assert schema_docs.main(["--out", str(tmp_path), "--readme", str(stale)]) == 0
     for name in schema_docs.GENERATED:
         assert (tmp_path / name).read_text() == (ROOT / "docs" / name).read_text()
+    assert stale.read_text() == README  # the README's list of accepted ranges, regenerated
+
+
+def test_the_readme_lists_every_range_the_schema_checks() -> None:
+    ranges = schema_docs.ranges_markdown()
+    assert "* scenario `frenet`: `v_desired_mps` (0, 40]" in ranges and "* vehicle file `limits`: " in ranges
+    assert f"{schema_docs.RANGES_START}\n{ranges}\n{schema_docs.RANGES_END}" in README
 
 
 def documented_keys(text: str, heading: str) -> set[str]:
