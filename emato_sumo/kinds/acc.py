@@ -84,10 +84,16 @@ def initial_gap_m(scenario: Scenario, leader: cycles.LeaderProfile) -> float:
 
 def leader_profile(scenario: Scenario, cycle_name: str) -> cycles.LeaderProfile:
     """The leader's motion over the scenario's window of ``cycle_name``, on the step grid."""
-    return _window(scenario, cycles.load(cycle_name).resample(scenario.dt_s))
+    return _window(scenario, _whole_cycle(scenario, cycle_name))
+
+
+def _whole_cycle(scenario: Scenario, cycle_name: str) -> cycles.LeaderProfile:
+    """The leader's motion over the whole of ``cycle_name``, on the step grid."""
+    return cycles.load(cycle_name).resample(scenario.dt_s)
 
 
 def _window(scenario: Scenario, profile: cycles.LeaderProfile) -> cycles.LeaderProfile:
+    """The scenario's window of ``profile``."""
     if scenario.window == "paper":
         return profile.paper_window()
     if scenario.window == "full":
@@ -179,8 +185,8 @@ def check(scenario: Scenario) -> None:
         if scenario.acc.initial_gap_m == "paper" and paper is None:
             raise InputError(f"'paper' is the reference's start gap of the paper's cycles; for cycle {name} set a gap in metres "
                              "or 'target' (the ACC spacing at the leader's start speed)", key="acc.initial_gap_m")
-        try:
-            profile = cycles.load(name).resample(scenario.dt_s)
+        try:  # leader_profile, its errors blamed on the key that causes them
+            profile = _whole_cycle(scenario, name)
         except InputError as exc:
             raise InputError(str(exc), key="cycle") from None
         try:
