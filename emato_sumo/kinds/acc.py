@@ -150,21 +150,12 @@ def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """Every cycle of the scenario, one SUMO co-simulation each; the rows of all of them."""
-    import pandas as pd  # pandas (0.5 s of imports) only where a run needs it, not to validate
-
-    from emato_sumo.results import timeseries_frame
-
-    frames, collisions, sumo_only, version = [], {}, {}, ""
+    parts = []
     for name in setup.scenario.cycle_names:
         leader = leader_profile(setup.scenario, name)
         simulation = _simulation(setup, leader)
-        result = co_simulate(simulation, progress)
-        frames.append(timeseries_frame(result.observations, simulation.controllers, setup.vehicle, setup.road.slope, leader.name))
-        for counts, found in ((collisions, result.collisions), (sumo_only, result.sumo_only_collisions)):
-            for vid, count in found.items():
-                counts[vid] = counts.get(vid, 0) + count
-        version = result.sumo_version
-    return KindResult(pd.concat(frames, ignore_index=True), collisions, version, sumo_only)
+        parts.append(KindResult.of(setup, simulation, co_simulate(simulation, progress), leader.name))
+    return KindResult.combined(parts)
 
 
 def check(scenario: Scenario) -> None:

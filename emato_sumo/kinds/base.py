@@ -10,13 +10,13 @@ adding a kind is one module and one entry in :data:`emato_sumo.kinds.KINDS`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from emato_sumo import network, road
-from emato_sumo.cosim.loop import Progress
+from emato_sumo.cosim.loop import Progress, Simulation, SimulationResult
 from emato_sumo.cosim.session import VehicleType
 from emato_sumo.errors import InputError
 from emato_sumo.geometry import RoadGeometry
@@ -83,6 +83,27 @@ class KindResult:
     collisions: dict[str, int]
     sumo_version: str
     sumo_only_collisions: dict[str, int] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, setup: RunSetup, simulation: Simulation, result: SimulationResult, cycle: str = "none") -> KindResult:
+        """The rows (labelled ``cycle``) and collisions of one co-simulation of the run."""
+        from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
+
+        frame = timeseries_frame(result.observations, simulation.controllers, setup.vehicle, setup.road.slope, cycle)
+        return cls(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
+
+    @classmethod
+    def combined(cls, parts: Sequence[KindResult]) -> KindResult:
+        """The rows of all ``parts`` (one co-simulation each) in order, their collisions summed per vehicle."""
+        import pandas as pd
+
+        collisions: dict[str, int] = {}
+        sumo_only: dict[str, int] = {}
+        for part in parts:
+            for counts, found in ((collisions, part.collisions), (sumo_only, part.sumo_only_collisions)):
+                for vid, count in found.items():
+                    counts[vid] = counts.get(vid, 0) + count
+        return cls(pd.concat([part.timeseries for part in parts], ignore_index=True), collisions, parts[-1].sumo_version, sumo_only)
 
 
 @dataclass(frozen=True)

@@ -124,8 +124,6 @@ def ego_starts(scenario: Scenario) -> dict[str, float]:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """Traffic and egos on the highway until every ego has driven ``stop.distance_m``."""
-    from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
-
     scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
     settings, traffic = scenario.frenet, scenario.traffic
     types, insertions = traffic_insertions(traffic)
@@ -158,9 +156,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     simulation = Simulation(setup.road.network, (network.EDGE_ID,), tuple(types), tuple(insertions), tuple(controllers), steps,
                             scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry,
                             sumo_outputs=setup.sumo_outputs())
-    result = co_simulate(simulation, progress)
-    frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
-    return KindResult(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
+    return KindResult.of(setup, simulation, co_simulate(simulation, progress))
 
 
 def _start_positions(scenario: Scenario) -> dict[int, list[tuple[float, float, str, str]]]:

@@ -47,8 +47,6 @@ def _max_steps(scenario: Scenario) -> int:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """One ego from ``START_M`` until it has travelled ``stop.distance_m`` (or ``stop.time_s`` has passed)."""
-    from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
-
     scenario, model = setup.scenario, setup.vehicle
     distance = scenario.stop.distance_m
     steps = scenario.stop.steps_within(_max_steps(scenario), scenario.dt_s)
@@ -59,9 +57,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
                             scenario.dt_s, setup.seed, setup.gui,
                             stop=lambda world, k: world.position["ego"] - START_M >= distance - 1e-6,
                             sumo_outputs=setup.sumo_outputs())
-    result = co_simulate(simulation, progress)
-    frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
-    return KindResult(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
+    return KindResult.of(setup, simulation, co_simulate(simulation, progress))
 
 
 def check(scenario: Scenario) -> None:
