@@ -18,16 +18,18 @@ from emato_sumo.analysis import load_results
 from emato_sumo.errors import InputError
 from emato_sumo.io import write_csv_atomic, write_text_atomic
 from emato_sumo.report import figures
-from emato_sumo.report.tables import Table, all_tables
+from emato_sumo.report.tables import ACC_BASELINE, ACC_EMATO, FRENET_PAIRS, PNG_ALGORITHMS, Table, all_tables
 
 REPORT_FOLDER = "report"
+_ACC_RUNS = f"kind-acc runs of {ACC_BASELINE} and {', '.join(ACC_EMATO)} in one scenario"
+_FRENET_RUNS = f"kind-frenet runs of {', '.join(FRENET_PAIRS.values())} and {', '.join(FRENET_PAIRS)} in one scenario"
 EXPECTED_TABLES = {
-    "acc_improvement": "kind-acc runs of Quintic and EMATO-B/R/V in one scenario",
-    "acc_metrics": "kind-acc runs of Quintic and EMATO-B/R/V in one scenario",
-    "frenet_improvement": "kind-frenet runs of QF-V/M/E and EMATO-FV/FM/FE in one scenario",
-    "frenet_metrics": "kind-frenet runs of QF-V/M/E and EMATO-FV/FM/FE in one scenario",
+    "acc_improvement": _ACC_RUNS,
+    "acc_metrics": _ACC_RUNS,
+    "frenet_improvement": _FRENET_RUNS,
+    "frenet_metrics": _FRENET_RUNS,
     "ablation": "kind-acc runs that sweep the weights",
-    "png": "kind-png runs of CC, Quintic-E and EMATO in one scenario",
+    "png": f"kind-png runs of {', '.join(PNG_ALGORITHMS)} in one scenario",
     "cross_model": "runs for any of the tables above",
 }
 

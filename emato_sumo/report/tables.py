@@ -17,13 +17,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from emato_sumo.kinds import KINDS
 from emato_sumo.results import mpg
 
-ACC_BASELINE = "Quintic"
-ACC_EMATO = ("EMATO-B", "EMATO-R", "EMATO-V")
-FRENET_PAIRS = {"EMATO-FV": "QF-V", "EMATO-FM": "QF-M", "EMATO-FE": "QF-E"}
-PNG_ALGORITHMS = ("CC", "Quintic-E", "EMATO")
+ACC_BASELINE = "Quintic"  # the paper's baselines
 PNG_BASELINE = "CC"
+ACC_EMATO = tuple(name for name in KINDS["acc"].algorithms if name.startswith("EMATO-"))
+FRENET_PAIRS = {name: name.replace("EMATO-F", "QF-", 1) for name in KINDS["frenet"].algorithms if name.startswith("EMATO-F")}
+PNG_ALGORITHMS = tuple(KINDS["png"].algorithms)
+PNG_PAIRS = {name: PNG_BASELINE for name in PNG_ALGORITHMS if name != PNG_BASELINE}
 ROW_KEYS = ("vehicle", "slope")
 POOLED = ("cycle", "vehicle_id")  # summed over: a swept drive cycle, the egos of a run
 FUEL_MODELS = {"planner": "fuel_ml", "sumo": "sumo_fuel_ml"}
@@ -196,7 +198,7 @@ def cross_model_table(results: pd.DataFrame) -> list[Table]:
     model and with SUMO's emission model of the same runs, side by side."""
     studies = (("acc", (ACC_BASELINE, *ACC_EMATO), {a: ACC_BASELINE for a in ACC_EMATO}),
                ("frenet", (*FRENET_PAIRS.values(), *FRENET_PAIRS), FRENET_PAIRS),
-               ("png", PNG_ALGORITHMS, {"EMATO": PNG_BASELINE, "Quintic-E": PNG_BASELINE}))
+               ("png", PNG_ALGORITHMS, PNG_PAIRS))
     rows = []
     for kind, algorithms, pairs in studies:
         by_model = {}
