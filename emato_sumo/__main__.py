@@ -11,6 +11,7 @@ import argparse
 import filecmp
 import logging
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -23,7 +24,6 @@ if TYPE_CHECKING:
 EXIT_FAILURE = 1
 EXIT_INPUT = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
-SUBCOMMANDS = ("run", "validate", "networks", "fit", "report", "png-potential")
 
 
 def _add_verbose(parser: argparse.ArgumentParser, default: object = False) -> None:
@@ -99,9 +99,22 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--select", action="append", default=[], metavar="COLUMN=VALUE",
                         help="choose the runs of the time-series figures (repeatable), e.g. --select vehicle=truck --select cycle=HWFET")
     potential_command.add_parser(commands)
-    for subparser in (run, validate, build, commands.choices["fit"], report, commands.choices["png-potential"]):
-        _add_verbose(subparser, default=argparse.SUPPRESS)
+    for subparser in _parsers(parser):
+        if subparser is not parser and not _subcommands(subparser):  # every command (networks: its actions)
+            _add_verbose(subparser, default=argparse.SUPPRESS)
     return parser
+
+
+def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """The subcommands of ``parser`` by name (none for a command without them)."""
+    return next((dict(a.choices) for a in parser._actions if isinstance(a, argparse._SubParsersAction)), {})
+
+
+def _parsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParser]:
+    """``parser`` and every subcommand's parser below it."""
+    yield parser
+    for subparser in _subcommands(parser).values():
+        yield from _parsers(subparser)
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -185,9 +198,15 @@ def _png_potential(args: argparse.Namespace) -> int:
     return potential_command.run(args)
 
 
-def _first_positional(argv: list[str]) -> int | None:
-    """Index of the first argument that is neither an option nor an option's value."""
-    takes_value = {"--set", "--out", "--jobs", "--executor", "--scheduler", "--select"}
+HANDLERS = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit, "report": _report, "png-potential": _png_potential}
+SUBCOMMANDS = tuple(HANDLERS)  # the parser's commands, in its order
+
+
+def _first_positional(argv: list[str], parser: argparse.ArgumentParser) -> int | None:
+    """Index of the first argument that is neither an option nor an option's value (an option
+    of any of ``parser``'s commands that takes one)."""
+    takes_value = {option for command in _parsers(parser) for action in command._actions if action.nargs != 0
+                   for option in action.option_strings}
     skip = False
     for index, arg in enumerate(argv):
         if skip:
@@ -202,19 +221,17 @@ def _first_positional(argv: list[str]) -> int | None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    position = _first_positional(argv)
+    parser = build_parser()
+    position = _first_positional(argv, parser)
     if position is not None and argv[position] not in SUBCOMMANDS:
         argv.insert(position, "run")
-    parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    handlers = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit, "report": _report,
-                "png-potential": _png_potential}
     if args.command is None:
         parser.print_help()
         return EXIT_INPUT
     try:
-        return handlers[args.command](args)
+        return HANDLERS[args.command](args)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT

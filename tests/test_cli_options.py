@@ -37,3 +37,16 @@ def test_fit_help_describes_the_fit(capsys: pytest.CaptureFixture[str]) -> None:
         main(["fit", "--help"])
     out = capsys.readouterr().out
     assert "Fit the fuel polynomial" in out and "vehicle mass [kg]" in out and "-v, --verbose" in out
+
+
+def test_the_commands_are_the_parsers_and_every_one_takes_verbose() -> None:
+    from emato_sumo.__main__ import _first_positional, _subcommands
+
+    parser = build_parser()
+    assert tuple(_subcommands(parser)) == SUBCOMMANDS
+    for name, command in _subcommands(parser).items():
+        for leaf in _subcommands(command).values() or [command]:
+            assert "-v" in leaf._option_string_actions, name
+    # Option values are not positionals, whichever command's option it is.
+    assert _first_positional(["--out", "results", "s.yaml"], parser) == 2
+    assert _first_positional(["-v", "--select", "vehicle=truck", "report", "r/"], parser) == 3

@@ -124,7 +124,7 @@ def test_the_readme_commands_exist() -> None:
             for option in re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", " ".join(argv)):
                 assert option in subcommand._option_string_actions, f"{command}: {option}"
             continue
-        position = _first_positional(argv)
+        position = _first_positional(argv, parser)
         if position is not None and argv[position] not in SUBCOMMANDS:
             argv.insert(position, "run")
         parser.parse_args(argv)  # exits (fails the test) on an unknown option
