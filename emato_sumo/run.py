@@ -22,7 +22,6 @@ from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
 from emato_sumo.outputs import NETWORK_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
 from emato_sumo.results import SUMMARY_COLUMNS, ego_summary
-from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run
 
 
@@ -58,7 +57,7 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
         summary[key] = value if not isinstance(value, (dict, list)) else yaml.safe_dump(value, default_flow_style=True).strip()
     resolved = scenario.resolved() | {"run": {"run_id": run.run_id, "sweep_values": run.sweep_values, "sumo_version": result.sumo_version,
                                               "emission_class": model.sumo.emission_class, "network": str(setup.road.network),
-                                              "seed": setup.seed, "scenario_hash": scenario_hash(scenario)}}
+                                              "seed": setup.seed, "scenario_hash": run.scenario_hash}}
     write_text_atomic(yaml.safe_dump(resolved, sort_keys=False), run_dir / SCENARIO_FILE)
     copy_atomic(setup.road.network, run_dir / NETWORK_FILE)
     if scenario.output.timeseries:

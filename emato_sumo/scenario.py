@@ -24,6 +24,7 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional
 
@@ -44,7 +45,7 @@ from emato_sumo.planning.types import Horizon
 from emato_sumo.planning.weights import PRESETS as WEIGHT_PRESETS
 from emato_sumo.planning.weights import WEIGHT_NAMES, ObjectiveWeights
 from emato_sumo.planning.weights import preset as weight_preset
-from emato_sumo.run_ids import check_distinct_runs, check_distinct_values, run_id
+from emato_sumo.run_ids import check_distinct_runs, check_distinct_values, run_id, scenario_hash
 from emato_sumo.vehicles import VehicleModel
 
 DEFAULT_VEHICLE = "truck"
@@ -284,6 +285,12 @@ class Run:
     run_id: str
     sweep_values: dict[str, Any]
     scenario: Scenario
+
+    @cached_property
+    def scenario_hash(self) -> str:
+        """:func:`~emato_sumo.run_ids.scenario_hash` of the run's scenario, computed once
+        (it reads every file the scenario names; a worker receives it with the run)."""
+        return scenario_hash(self.scenario)
 
 
 @dataclass(frozen=True)

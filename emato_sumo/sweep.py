@@ -45,7 +45,6 @@ from emato_sumo.errors import InputError
 from emato_sumo.io import remove_partials, remove_stale_scratch, scratch_dir, write_bytes_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.outputs import ERROR_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE, check_output_folders, results_root
 from emato_sumo.run import execute
-from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run, ScenarioFile
 from emato_sumo.study import load_study  # noqa: F401 (emato_sumo.sweep.load_study, as documented)
 
@@ -95,12 +94,11 @@ def execute_task(run: Run, scenario_name: str, gui: bool = False, progress: Prog
 
 @dataclass(frozen=True)
 class PlannedRun:
-    """A run of a sweep, where its results go and the hash its finished folder must record."""
+    """A run of a sweep and where its results go."""
 
     scenario_file: ScenarioFile
     run: Run
     root: Path
-    digest: str
 
     @property
     def name(self) -> str:
@@ -177,11 +175,12 @@ class SweepListener:
 
 def plan(files: Sequence[ScenarioFile], out_root: str | Path | None = None) -> list[PlannedRun]:
     """Every run of ``files`` with its results folder (``out_root``, default each file's ``output.dir``)."""
-    return [PlannedRun(f, run, results_root(f, out_root), scenario_hash(run.scenario)) for f in files for run in f.runs]
+    return [PlannedRun(f, run, results_root(f, out_root)) for f in files for run in f.runs]
 
 
 def is_finished(item: PlannedRun) -> bool:
-    """Whether the run's folder holds a ``summary.csv`` written for the same resolved scenario."""
+    """Whether the run's folder holds a ``summary.csv`` written for the same resolved scenario
+    (its ``scenario.yaml`` records the run's :attr:`~emato_sumo.scenario.Run.scenario_hash`)."""
     summary, resolved = item.run_dir / SUMMARY_FILE, item.run_dir / SCENARIO_FILE
     if not (summary.is_file() and resolved.is_file()):
         return False
@@ -189,7 +188,7 @@ def is_finished(item: PlannedRun) -> bool:
         recorded = yaml.safe_load(resolved.read_text())["run"]["scenario_hash"]
     except (yaml.YAMLError, KeyError, TypeError):
         return False
-    return recorded == item.digest
+    return recorded == item.run.scenario_hash
 
 
 # -- executors ---------------------------------------------------------------------------------
