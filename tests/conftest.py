@@ -27,6 +27,22 @@ if not os.environ.get("EMATO_CYCLES", "").strip() and (_SHARED_CYCLES / "CYC_HWF
     os.environ["EMATO_CYCLES"] = str(_SHARED_CYCLES)
 
 
+@pytest.fixture(scope="session")
+def truck():
+    """The truck preset (emato_sumo/data/vehicles/truck.yaml)."""
+    from emato_sumo import vehicles
+
+    return vehicles.load("truck")
+
+
+@pytest.fixture(scope="session")
+def sedan():
+    """The sedan preset (emato_sumo/data/vehicles/sedan.yaml)."""
+    from emato_sumo import vehicles
+
+    return vehicles.load("sedan")
+
+
 def cycles_folder() -> Path | None:
     """The folder of the paper's drive cycles, or ``None`` when it is not available."""
     folder = Path(os.environ.get("EMATO_CYCLES", "").strip() or _SHARED_CYCLES)

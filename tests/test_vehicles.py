@@ -42,16 +42,6 @@ def half_unit_of_last_digit(text: str) -> float:
 
 
 @pytest.fixture(scope="module")
-def sedan() -> VehicleModel:
-    return vehicles.load("sedan")
-
-
-@pytest.fixture(scope="module")
-def truck() -> VehicleModel:
-    return vehicles.load("truck")
-
-
-@pytest.fixture(scope="module")
 def models(sedan: VehicleModel, truck: VehicleModel) -> dict[str, VehicleModel]:
     return {"sedan": sedan, "truck": truck}
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emato_sumo import vehicles
 from emato_sumo.__main__ import EXIT_INPUT, main
 from emato_sumo.energy.png_potential import (
     PeriodicCycle,
@@ -13,16 +12,6 @@ from emato_sumo.energy.png_potential import (
     cruise_rate,
     lower_convex_envelope,
 )
-
-
-@pytest.fixture(scope="module")
-def truck():
-    return vehicles.load("truck")
-
-
-@pytest.fixture(scope="module")
-def sedan():
-    return vehicles.load("sedan")
 
 
 def test_the_lower_convex_envelope() -> None:

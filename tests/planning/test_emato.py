@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emato_sumo import vehicles
 from emato_sumo.planning.emato import EmatoPlanner, predicted_positions
 from emato_sumo.planning.longitudinal import bounded_rollout, limit_violation
 from emato_sumo.planning.nlp import NlpInstance, Variant
@@ -15,11 +14,6 @@ from emato_sumo.planning.weights import PRESETS
 DT = 0.1
 N = 10
 THETA = np.zeros(N)
-
-
-@pytest.fixture(scope="module")
-def truck() -> vehicles.VehicleModel:
-    return vehicles.load("truck")
 
 
 def instance(start: EgoState, end_s_m: float) -> NlpInstance:

@@ -33,11 +33,6 @@ HORIZON = Horizon(51, 0.1)  # 5 s
 
 
 @pytest.fixture(scope="module")
-def truck():
-    return vehicles.load("truck")
-
-
-@pytest.fixture(scope="module")
 def straight():
     """A flat straight three-lane road, 2 km (lanes at d = -4, 0, +4)."""
     return STRAIGHT

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emato_sumo import vehicles
 from emato_sumo.planning.longitudinal import (
     execute_first_step,
     fuel_ml,
@@ -17,11 +16,6 @@ from emato_sumo.planning.polynomials import quintic
 from emato_sumo.planning.types import EgoState
 
 DT = 0.1
-
-
-@pytest.fixture(scope="module")
-def truck() -> vehicles.VehicleModel:
-    return vehicles.load("truck")
 
 
 def test_a_plan_from_motion_keeps_the_force_balance(truck) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emato_sumo import road, vehicles
+from emato_sumo import road
 from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
 from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import (
@@ -27,11 +27,6 @@ N = 50
 HORIZON = Horizon(N, DT)
 WEIGHTS = PRESETS["acc_2024"]
 SLOPE = road.named("rolling").slope_rad
-
-
-@pytest.fixture(scope="module")
-def truck() -> vehicles.VehicleModel:
-    return vehicles.load("truck")
 
 
 def leader_at(step: int) -> tuple[float, float, float]:
@@ -226,11 +221,10 @@ def test_safe_speed_stops_the_ego_the_standstill_gap_behind_the_leader(truck) ->
 
 
 @pytest.mark.slow
-def test_acc_fallback_brakes_for_a_stopping_leader_and_keeps_the_standstill_gap() -> None:
+def test_acc_fallback_brakes_for_a_stopping_leader_and_keeps_the_standstill_gap(sedan) -> None:
     """EMATO-B's exact end target is out of reach here on the unsafe side (the ego cannot slow
     down to it), so nearly every plan is a fallback; at 27 m/s, 110 m behind a leader braking
     from 12 m/s to a stop, they must stop the ego d_min behind."""
-    sedan = vehicles.load("sedan")
     planner = EmatoAcc(sedan, Variant("EMATO-B"), AccSettings(), WEIGHTS, HORIZON)
     ego, a_prev, leader_s, leader_v, gaps, fallbacks = EgoState(0.0, 27.0, 0.0), None, 110.0, 12.0, [], 0
     for _ in range(100):

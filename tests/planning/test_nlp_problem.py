@@ -31,11 +31,6 @@ DT = 0.1
 SLOPE = road.named("rolling").slope_rad
 
 
-@pytest.fixture(scope="module")
-def truck() -> vehicles.VehicleModel:
-    return vehicles.load("truck")
-
-
 def test_planners_with_the_same_key_share_one_problem(truck) -> None:
     first = EmatoPlanner(truck, Variant.R, 50, DT)
     second = EmatoPlanner(vehicles.load("truck"), Variant.R, 50, DT, SolverSettings())  # equal, not the same objects

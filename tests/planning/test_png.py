@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from emato_sumo import vehicles
 from emato_sumo.planning.longitudinal import (
     execute_first_step,
     fuel_ml,
@@ -20,11 +19,6 @@ DT = 0.1
 SEGMENT = PngSettings(v_desired_mps=20.0, segment_m=150.0)
 FLAT = lambda s: np.zeros_like(np.asarray(s, dtype=float))  # noqa: E731
 START = EgoState(0.0, 20.0, 0.0)
-
-
-@pytest.fixture(scope="module")
-def truck():
-    return vehicles.load("truck")
 
 
 def test_cruise_plan_is_constant_speed(truck) -> None:
