@@ -77,7 +77,8 @@ def test_predicted_positions_shift_the_previous_plan_or_hold_the_speed(truck) ->
     np.testing.assert_allclose(predicted_positions(None, state, 4, DT), [5.0, 6.0, 7.0, 8.0])
     plan = bounded_rollout(truck, state, np.full(4, 1.0), np.zeros(4), DT)
     np.testing.assert_array_equal(predicted_positions(plan, state, 4, DT), np.append(plan.s_m[1:], plan.s_m[-1]))
-    np.testing.assert_allclose(predicted_positions(plan, state, 5, DT), 5.0 + 10.0 * np.arange(5) * DT), "a plan of another length is ignored"
+    np.testing.assert_allclose(predicted_positions(plan, state, 5, DT), 5.0 + 10.0 * np.arange(5) * DT,
+                               err_msg="a plan of another length is ignored")
 
 
 def test_a_restart_warm_starts_the_next_png_segment_from_the_last_solution(truck) -> None:
