@@ -57,9 +57,9 @@ def mpg(distance_m: float, fuel_ml: float) -> float:
 
 
 def timeseries_frame(observed: Observations, controllers: Sequence[Controller], vehicle: VehicleModel, slope: SlopeLookup,
-                     cycle: str, run_id: str = "") -> pd.DataFrame:
+                     cycle: str) -> pd.DataFrame:
     """The output contract's rows (:data:`TIMESERIES_COLUMNS`) from the loop's observations,
-    with the shared physics.
+    with the shared physics (``run_id`` left empty: the run fills it in).
 
     Acceleration = SUMO's realised speed change over the step; jerk = its change (the first
     row's against the start acceleration of a vehicle the loop drives, 0 for one SUMO drives);
@@ -87,7 +87,7 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
         else:  # traffic is not of `vehicle`'s model: none of its road load, forces or fuel
             a_t = a_b = a_r = rate = fuel = np.full(len(v), np.nan)
         data = data.assign(
-            run_id=run_id, cycle=cycle, time_s=np.round(data["time_s"], 9), vehicle_id=c.vehicle_id, role=c.role,
+            run_id="", cycle=cycle, time_s=np.round(data["time_s"], 9), vehicle_id=c.vehicle_id, role=c.role,
             algorithm=c.algorithm, a_mps2=a, jerk_mps3=np.diff(a, prepend=a_before) / dt, a_traction_mps2=a_t,
             a_brake_mps2=a_b, a_resist_mps2=a_r, slope_rad=theta, fuel_rate_mlps=rate,
             fuel_ml=fuel,

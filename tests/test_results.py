@@ -41,7 +41,7 @@ def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> Non
     truck = vehicles.load("truck")
     v = np.array([10.0, 10.5, 11.5, 12.0, 12.0, 11.0, 10.0, 10.0])
     ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel=4.0)
-    frame = timeseries_frame(observations(v), [ego], truck, lambda s: np.full(np.shape(s), 0.02), "HWFET", run_id="r1")
+    frame = timeseries_frame(observations(v), [ego], truck, lambda s: np.full(np.shape(s), 0.02), "HWFET")
     assert tuple(frame.columns) == TIMESERIES_COLUMNS and len(frame) == 8  # 7 steps and the final state
     steps = frame.iloc[:-1]
     np.testing.assert_allclose(steps["a_mps2"], np.diff(v) / DT)
@@ -52,7 +52,7 @@ def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> Non
     np.testing.assert_allclose(steps["fuel_rate_mlps"], rate, rtol=1e-12)
     final = frame.iloc[-1]
     assert final["v_mps"] == v[-1] and np.isnan(final["a_mps2"]) and np.isnan(final["fuel_rate_mlps"])
-    assert (frame["run_id"] == "r1").all() and (frame["cycle"] == "HWFET").all()
+    assert (frame["cycle"] == "HWFET").all()
 
 
 def test_traffic_rows_carry_kinematics_but_nothing_of_the_ego_model() -> None:

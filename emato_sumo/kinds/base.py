@@ -38,7 +38,6 @@ class RoadContext:
 
     network: Path
     slope: SlopeLookup
-    length_m: float
     geometry: RoadGeometry | None = None
 
 
@@ -163,7 +162,7 @@ def road_context(scenario: Scenario, road_kind: str) -> RoadContext:
         net = network.cached_network(road_kind, road.load(scenario.slope))
     lane = network.lane_slope_profile(net, network.reference_lane_id(road_kind))
     geometry = network.road_geometry(road_kind, road.load(scenario.slope)) if road_kind == "three_lane" else None
-    return RoadContext(net, lane.slope_rad_held, lane.length_m, geometry)
+    return RoadContext(net, lane.slope_rad_held, geometry)
 
 
 def road_length_m(scenario: Scenario, road_kind: str) -> float:
