@@ -96,16 +96,17 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     return pd.concat(frames, ignore_index=True)
 
 
-def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_m: float | None = None,
-                vehicle: VehicleModel | None = None) -> dict[str, float]:
-    """Metrics of one ego's rows (one cycle, or several whose figures are pooled).
+def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m: float | None = None) -> dict[str, float]:
+    """Metrics of one ego's rows (one cycle, or several whose figures are pooled), an ego of
+    ``vehicle``'s model (its fuel density turns SUMO's fuel mass into volume).
 
     Per cycle segment: distance and fuel between its first and last recorded sample; the
     duration likewise; sums over segments. Jerk statistics pool all samples. With
     ``d_min_m`` (car following) also the time to open a start gap below it and the jerk
-    statistics after it opened (NaN when a gap never opens). With ``vehicle`` also the fuel
-    at equal start and end speed (``fuel_ke_ml``, ``mpg_ke``; NaN without).
+    statistics after it opened (NaN when a gap never opens). ``fuel_ke_ml``, ``mpg_ke``: the
+    fuel at equal start and end speed.
     """
+    fuel_density_gpl = vehicle.sumo.fuel_density_gpl
     distance = fuel = duration = sumo_g = speed_change = 0.0
     open_s, opened_jerk = (0.0 if d_min_m is not None else float("nan")), []
     for _, segment in rows.groupby("cycle", sort=False):
@@ -120,8 +121,7 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_
         fuel += float(segment["fuel_ml"].iloc[-1] - segment["fuel_ml"].iloc[0])
         duration += float(segment["time_s"].iloc[-1] - segment["time_s"].iloc[0])
         sumo_g += float(segment["sumo_fuel_mgps"].sum()) * dt_s / 1000.0  # every step (the last row has none)
-        if vehicle is not None:
-            speed_change += float(vehicle.speed_change_fuel_ml(segment["v_mps"].iloc[0], segment["v_mps"].iloc[-1]))
+        speed_change += float(vehicle.speed_change_fuel_ml(segment["v_mps"].iloc[0], segment["v_mps"].iloc[-1]))
     jerk = rows["jerk_mps3"].dropna().to_numpy()
     opened = np.concatenate(opened_jerk) if opened_jerk and not np.isnan(open_s) else np.array([])
     opened_sq = float(np.mean(opened**2)) if len(opened) else float("nan")
@@ -132,8 +132,8 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_
         "distance_m": distance,
         "fuel_ml": fuel,
         "mpg": mpg(distance, fuel),
-        "fuel_ke_ml": fuel - speed_change if vehicle is not None else float("nan"),
-        "mpg_ke": mpg(distance, fuel - speed_change) if vehicle is not None else float("nan"),
+        "fuel_ke_ml": fuel - speed_change,
+        "mpg_ke": mpg(distance, fuel - speed_change),
         "l_per_100km": 100.0 * fuel / distance if distance > 0 else float("nan"),
         "avg_speed_mps": distance / duration if duration > 0 else float("nan"),
         "mean_sq_jerk": float(np.mean(jerk**2)),

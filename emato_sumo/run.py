@@ -48,8 +48,7 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
             "run_id": run.run_id, "scenario": scenario_name, "kind": scenario.kind, "vehicle": model.name,
             "slope": Path(scenario.slope).stem, "algorithm": scenario.algorithm,
             "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none", "vehicle_id": vid,
-            **ego_summary(ego_rows, scenario.dt_s, model.sumo.fuel_density_gpl, scenario.acc.d_min_m if scenario.kind == "acc" else None,
-                          model),
+            **ego_summary(ego_rows, model, scenario.dt_s, scenario.acc.d_min_m if scenario.kind == "acc" else None),
             "collisions": result.collisions.get(vid, 0), "sumo_only_collisions": result.sumo_only_collisions.get(vid, 0), "wall_s": wall,
         })
     summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))

@@ -77,7 +77,7 @@ def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     slope = lambda s: np.zeros(np.shape(s))  # noqa: E731
     first = timeseries_frame(observations(np.full(11, 10.0)), [ego], truck, slope, "A")
     second = timeseries_frame(observations(np.full(21, 20.0), s0=500.0), [ego], truck, slope, "B")
-    summary = ego_summary(pd.concat([first, second], ignore_index=True), DT, 835.0, vehicle=truck)
+    summary = ego_summary(pd.concat([first, second], ignore_index=True), truck, DT)
     # First to last sample per cycle: every step, the final state recorded.
     assert summary["distance_m"] == pytest.approx(10 * 10.0 * DT + 20 * 20.0 * DT)
     assert summary["duration_s"] == pytest.approx((10 + 20) * DT)
@@ -87,7 +87,8 @@ def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     assert summary["fuel_ke_ml"] == pytest.approx(fuel) and summary["mpg_ke"] == pytest.approx(summary["mpg"])  # constant speeds
     assert summary["mean_sq_jerk"] == 0.0 and summary["n_fallbacks"] == 4 and summary["overlap_steps"] == 2
     assert summary["min_gap_m"] == 40.0 - 20 and summary["n_solves"] == 30
-    # SUMO's 500 mg/s over every step, in mL of diesel at 835 g/L.
+    # SUMO's 500 mg/s over every step, in mL of diesel at 835 g/L (the truck's).
+    assert truck.sumo.fuel_density_gpl == 835.0
     assert summary["sumo_fuel_g"] == pytest.approx(500.0 * (10 + 20) * DT / 1000.0)
     assert summary["sumo_fuel_ml"] == pytest.approx(summary["sumo_fuel_g"] / 835.0 * 1000.0)
     assert set(summary) <= set(SUMMARY_COLUMNS)
