@@ -123,7 +123,7 @@ class Record:
 def acc_loop(vehicle, variant: str, weights: str, method: str, steps: int, record: Record) -> None:
     planner = EmatoAcc(vehicle, Variant(variant), AccSettings(), preset(weights, vehicle.name), Horizon(50, DT), SolverSettings(method=method))
     slope = road.named("rolling").slope_rad
-    ego, a_prev = EgoState(47.5, 15.0, 0.0), None
+    ego, a_prev = EgoState(47.5, 15.0, 0.0), 0.0
     for step in range(steps):
         leader = constant_acceleration_prediction(*leader_state(step * DT), planner.horizon.n + 1, DT)
         inst = planner.instance(ego, leader, slope)
@@ -131,7 +131,7 @@ def acc_loop(vehicle, variant: str, weights: str, method: str, steps: int, recor
         cpu = time.thread_time()
         plan = planner.plan(ego, leader, slope)
         record.add(plan, 1e3 * (time.thread_time() - cpu), planner.emato.nlp, inst, warm, method)
-        ego, a_prev, _ = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
+        ego, a_prev = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
 
 
 def frenet_loop(vehicle, weights: str, method: str, steps: int, record: Record) -> None:
@@ -139,7 +139,7 @@ def frenet_loop(vehicle, weights: str, method: str, steps: int, record: Record) 
     n = 51
     planner = EmatoPlanner(vehicle, Variant.FRENET, n, DT, SolverSettings(method=method))
     slope = road.named("rolling").slope_rad
-    ego, a_prev = EgoState(100.0, 17.0, 0.0), None
+    ego, a_prev = EgoState(100.0, 17.0, 0.0), 0.0
     for _ in range(steps):
         end = (ego.s_m + 95.0, 70 / 3.6, 0.0)
         s, v, a, j = sample_polynomial(quintic(ego.s_m, ego.v_mps, ego.a_mps2, *end, (n - 1) * DT), n, DT)
@@ -149,7 +149,7 @@ def frenet_loop(vehicle, weights: str, method: str, steps: int, record: Record) 
         cpu = time.thread_time()
         plan = planner.plan(inst, lambda ego=ego, ref=reference, inst=inst: bounded_rollout(vehicle, ego, ref.a_mps2, inst.slope_rad, DT))
         record.add(plan, 1e3 * (time.thread_time() - cpu), planner.nlp, inst, warm, method)
-        ego, a_prev, _ = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
+        ego, a_prev = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
 
 
 def png_loop(vehicle, weights: str, method: str, segments: int, record: Record) -> None:

@@ -96,7 +96,7 @@ class PlannedEgo:
         ego = EgoState(world.position[self.vehicle_id], world.speed[self.vehicle_id], self._accel)
         leader = predict_ahead(world, self.leader_id, self.horizon.n + 1) if self.leader_id else None
         plan = self.planner.plan(ego, leader, self.slope)
-        state, self._applied, _ = execute_first_step(ego, plan, self._applied, self.vehicle.limits.jerk_max_mps3, world.dt_s)
+        state, self._applied = execute_first_step(ego, plan, self._applied, self.vehicle.limits.jerk_max_mps3, world.dt_s)
         self._accel = state.a_mps2
         world.session.command_speed(self.vehicle_id, state.v_mps)
         world.publish(self.vehicle_id, plan)

@@ -181,23 +181,16 @@ def shifted(vehicle: VehicleModel, plan: Plan, slope_rad: np.ndarray, **bookkeep
     return plan_from_motion(vehicle, plan.dt_s, s, v, a, jerk, slope_rad, **bookkeeping)
 
 
-def execute_first_step(
-    state: EgoState, plan: Plan, a_applied_prev: float | None, jerk_max: float, dt_s: float
-) -> tuple[EgoState, float, float]:
+def execute_first_step(state: EgoState, plan: Plan, a_applied_prev: float, jerk_max: float, dt_s: float) -> tuple[EgoState, float]:
     """Apply a plan's first step to the vehicle (decision 3).
 
-    ``a_applied = clip(A0, a_prev +- jerk_max dt)`` (no clip on the first step), and no
-    stronger than stopping within the step (``a_applied >= -v / dt``, so ``v' >= 0`` and the
-    position matches SUMO's ballistic update), then ``s' = s + v dt + a_applied dt^2 / 2``,
-    ``v' = v + a_applied dt`` and ``a' = a_applied + J0 dt`` (the plan's own jerk
-    integration). Returns the next state,
-    the applied acceleration [m/s^2] and the realised jerk ``(a_applied - a_prev) / dt``
-    [m/s^3] (0 on the first step).
+    ``a_applied = clip(A0, a_prev +- jerk_max dt)`` (on the first step ``a_prev`` is the start
+    acceleration), and no stronger than stopping within the step (``a_applied >= -v / dt``,
+    so ``v' >= 0`` and the position matches SUMO's ballistic update), then ``s' = s + v dt +
+    a_applied dt^2 / 2``, ``v' = v + a_applied dt`` and ``a' = a_applied + J0 dt`` (the plan's
+    own jerk integration). Returns the next state and the applied acceleration [m/s^2].
     """
-    a_applied = float(plan.a_mps2[0])
-    if a_applied_prev is not None:
-        a_applied = min(max(a_applied, a_applied_prev - jerk_max * dt_s), a_applied_prev + jerk_max * dt_s)
+    a_applied = min(max(float(plan.a_mps2[0]), a_applied_prev - jerk_max * dt_s), a_applied_prev + jerk_max * dt_s)
     a_applied = max(a_applied, -state.v_mps / dt_s)
     s_next, v_next, a_next = transition(state.s_m, state.v_mps, a_applied, float(plan.jerk_mps3[0]), dt_s)
-    jerk = 0.0 if a_applied_prev is None else (a_applied - a_applied_prev) / dt_s
-    return EgoState(s_next, max(0.0, v_next), a_next), a_applied, jerk
+    return EgoState(s_next, max(0.0, v_next), a_next), a_applied

@@ -63,13 +63,13 @@ def acc_loop(settings: SolverSettings) -> Callable[[], None]:
     truck = vehicles.load("truck")
     planner = EmatoAcc(truck, Variant.R, AccSettings(), PRESETS["jerk"], Horizon(50, DT), settings)
     slope = road.named("rolling").slope_rad
-    state = {"ego": EgoState(48.0, 15.0, 0.0), "step": 0}
+    state = {"ego": EgoState(48.0, 15.0, 0.0), "applied": 0.0, "step": 0}
 
     def step() -> None:
         t = state["step"] * DT
         leader = constant_acceleration_prediction(100.0 + 15.0 * t + 20 * np.sin(t / 3), 15.0 + 6.7 * np.cos(t / 3), -2.2 * np.sin(t / 3), 51, DT)
         plan = planner.plan(state["ego"], leader, slope)
-        state["ego"] = execute_first_step(state["ego"], plan, None, truck.limits.jerk_max_mps3, DT)[0]
+        state["ego"], state["applied"] = execute_first_step(state["ego"], plan, state["applied"], truck.limits.jerk_max_mps3, DT)
         state["step"] += 1
 
     step()  # the first (cold) solve and the setup happen before the interrupt

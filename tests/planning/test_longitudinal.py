@@ -56,6 +56,6 @@ def test_limit_violation_names_the_largest_excess(truck, field: str, value: floa
 
 def test_a_step_never_brakes_past_standstill(truck) -> None:
     plan = plan_from_motion(truck, DT, np.zeros(3), np.array([0.2, 0.0, 0.0]), np.full(3, -3.0), np.zeros(3), np.zeros(3))
-    state, applied, _ = execute_first_step(EgoState(0.0, 0.2, -3.0), plan, -3.0, 5.0, DT)
+    state, applied = execute_first_step(EgoState(0.0, 0.2, -3.0), plan, -3.0, 5.0, DT)
     assert applied == pytest.approx(-2.0) and state.v_mps == 0.0  # -v/dt, not -3
     assert state.s_m == pytest.approx(0.2 * DT - 0.5 * 2.0 * DT**2)

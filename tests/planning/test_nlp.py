@@ -43,12 +43,12 @@ def acc_instance(planner: EmatoAcc, ego: EgoState, step: int) -> NlpInstance:
 
 def run_loop(planner, vehicle, steps: int):
     """Closed loop behind the leader; yields (ego, leader prediction, plan) per step."""
-    ego, a_prev = EgoState(48.0, 15.0, 0.0), None
+    ego, a_prev = EgoState(48.0, 15.0, 0.0), 0.0
     for step in range(steps):
         leader = constant_acceleration_prediction(*leader_at(step), N + 1, DT)
         plan = planner.plan(ego, leader, SLOPE)
         yield ego, leader, plan
-        ego, a_prev, _ = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
+        ego, a_prev = execute_first_step(ego, plan, a_prev, vehicle.limits.jerk_max_mps3, DT)
 
 
 def assert_dynamics_exact(plan, tol: float = 1e-8) -> None:
@@ -63,7 +63,7 @@ def test_acc_plans_match_ipopt_respect_bounds_and_integrate_exactly(truck, algor
     planner = EmatoAcc(truck, Variant(algorithm), AccSettings(), WEIGHTS, HORIZON)
     nlp = planner.emato.nlp
     gaps, compared = [], 0
-    ego, a_prev = EgoState(48.0, 15.0, 0.0), None
+    ego, a_prev = EgoState(48.0, 15.0, 0.0), 0.0
     for step in range(40):
         leader = constant_acceleration_prediction(*leader_at(step), N + 1, DT)
         inst = planner.instance(ego, leader, SLOPE)
@@ -78,7 +78,7 @@ def test_acc_plans_match_ipopt_respect_bounds_and_integrate_exactly(truck, algor
                 gaps.append(abs(nlp.last_outcome.objective - reference.objective) / abs(reference.objective))
                 assert nlp.last_outcome.active_bounds(1e-5) == reference.active_bounds(1e-5)
                 compared += 1
-        ego, a_prev, _ = execute_first_step(ego, plan, a_prev, truck.limits.jerk_max_mps3, DT)
+        ego, a_prev = execute_first_step(ego, plan, a_prev, truck.limits.jerk_max_mps3, DT)
     assert compared >= 3 and max(gaps) < 1e-6
 
 
@@ -136,7 +136,7 @@ def test_warm_started_resolves_take_fewer_iterations_than_cold_ones(truck) -> No
     outcome, _ = warm_nlp.solve(first)
     assert outcome.success
     plan = warm_nlp.to_plan(outcome, 0.0, "sqp")
-    ego, _, _ = execute_first_step(ego, plan, None, truck.limits.jerk_max_mps3, DT)
+    ego, _ = execute_first_step(ego, plan, ego.a_mps2, truck.limits.jerk_max_mps3, DT)  # the first step: against the start acceleration
     second = acc_instance(planner, ego, 1)
     warm, _ = warm_nlp.solve(second)
     cold, _ = NlpSolver(problem).solve(second)
@@ -200,12 +200,12 @@ def test_shifted_plan_keeps_the_bounds_and_the_samples(truck) -> None:
 
 def test_execute_first_step_clips_the_acceleration_jump_and_integrates(truck) -> None:
     plan = bounded_rollout(truck, EgoState(0.0, 10.0, 1.5), np.full(5, 1.5), np.zeros(5), DT)
-    state, applied, jerk = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, a_applied_prev=0.0, jerk_max=5.0, dt_s=DT)
-    assert applied == pytest.approx(0.5) and jerk == pytest.approx(5.0)
+    state, applied = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, a_applied_prev=0.0, jerk_max=5.0, dt_s=DT)
+    assert applied == pytest.approx(0.5)  # the jump from 0 to 1.5 m/s^2 held to jerk_max dt
     assert state.s_m == pytest.approx(10.0 * DT + 0.5 * 0.5 * DT**2)
     assert state.v_mps == pytest.approx(10.0 + 0.5 * DT)
-    first, applied, jerk = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, None, 5.0, DT)
-    assert applied == 1.5 and jerk == 0.0
+    _, applied = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, 1.2, 5.0, DT)
+    assert applied == 1.5  # within jerk_max dt of the previous acceleration: as planned
 
 
 def test_safe_speed_stops_the_ego_the_standstill_gap_behind_the_leader(truck) -> None:
@@ -226,13 +226,13 @@ def test_acc_fallback_brakes_for_a_stopping_leader_and_keeps_the_standstill_gap(
     down to it), so nearly every plan is a fallback; at 27 m/s, 110 m behind a leader braking
     from 12 m/s to a stop, they must stop the ego d_min behind."""
     planner = EmatoAcc(sedan, Variant("EMATO-B"), AccSettings(), WEIGHTS, HORIZON)
-    ego, a_prev, leader_s, leader_v, gaps, fallbacks = EgoState(0.0, 27.0, 0.0), None, 110.0, 12.0, [], 0
+    ego, a_prev, leader_s, leader_v, gaps, fallbacks = EgoState(0.0, 27.0, 0.0), 0.0, 110.0, 12.0, [], 0
     for _ in range(100):
         leader_a = -1.39 if leader_v > 0 else 0.0
         plan = planner.plan(ego, constant_acceleration_prediction(leader_s, leader_v, leader_a, N + 1, DT), lambda s: np.zeros_like(s))
         assert limit_violation(plan, sedan.limits) <= 1e-9
         fallbacks += plan.fallback
-        ego, a_prev, _ = execute_first_step(ego, plan, a_prev, sedan.limits.jerk_max_mps3, DT)
+        ego, a_prev = execute_first_step(ego, plan, a_prev, sedan.limits.jerk_max_mps3, DT)
         next_v = max(leader_v + leader_a * DT, 0.0)
         leader_s, leader_v = leader_s + 0.5 * (leader_v + next_v) * DT, next_v
         gaps.append(leader_s - ego.s_m)

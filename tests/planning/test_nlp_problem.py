@@ -54,13 +54,14 @@ def test_egos_on_a_shared_problem_keep_their_own_warm_starts(truck) -> None:
     def drive(egos_driven: list[int], steps: int) -> dict[int, list[float]]:
         planners = {i: planner() for i in egos_driven}
         egos = {i: [EgoState(48.0, 15.0, 0.0), EgoState(40.0, 16.0, 0.2)][i] for i in egos_driven}
+        applied = {i: egos[i].a_mps2 for i in egos_driven}
         accels: dict[int, list[float]] = {i: [] for i in egos_driven}
         for step in range(steps):
             for i in egos_driven:
                 plan = planners[i].plan(egos[i], leader(step, 10.0 * i), SLOPE)
                 assert not plan.fallback
                 accels[i].append(float(plan.a_mps2[1]))
-                egos[i] = execute_first_step(egos[i], plan, None, truck.limits.jerk_max_mps3, DT)[0]
+                egos[i], applied[i] = execute_first_step(egos[i], plan, applied[i], truck.limits.jerk_max_mps3, DT)
         assert planners[egos_driven[0]].emato.nlp.problem is planners[egos_driven[-1]].emato.nlp.problem
         return accels
 

@@ -81,11 +81,11 @@ def test_executed_fuel_of_a_plan_equals_its_planned_fuel(truck) -> None:
     """Executing an EMATO PnG plan step by step (decision 3) costs what the plan's own model
     says: the truck's idle clamp never binds and traction and brake never overlap."""
     plan = EmatoPng(truck, SEGMENT, PRESETS["png"], DT).plan_segment(START, FLAT)
-    state, applied, rates = START, None, []
+    state, applied, rates = START, START.a_mps2, []
     for k in range(plan.n - 1):
         rest = plan.tail(k)
         rates.append(truck.executed_fuel_rate(state.v_mps, float(rest.a_mps2[0]), 0.0))
-        state, applied, _ = execute_first_step(state, rest, applied, truck.limits.jerk_max_mps3, DT)
+        state, applied = execute_first_step(state, rest, applied, truck.limits.jerk_max_mps3, DT)
     assert state.s_m == pytest.approx(plan.s_m[-1], abs=1e-9) and state.v_mps == pytest.approx(plan.v_mps[-1], abs=1e-9)
     executed = float(np.sum(rates)) * DT
     assert executed == pytest.approx(planned_fuel_ml(truck, plan), rel=1e-4)

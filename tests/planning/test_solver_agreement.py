@@ -55,7 +55,7 @@ def check(nlp: NlpSolver, inst: NlpInstance, warm: dict | None, step: int, weigh
 def test_acc_variants_agree_with_ipopt(truck, variant: str, weights: str) -> None:
     planner = EmatoAcc(truck, Variant(variant), AccSettings(), preset(weights, "truck"), Horizon(50, DT))
     nlp, compared = planner.emato.nlp, []
-    ego, applied = EgoState(47.0, 15.0, 0.0), None
+    ego, applied = EgoState(47.0, 15.0, 0.0), 0.0
     for step in range(STEPS):
         t = step * DT
         leader = constant_acceleration_prediction(100.0 + 15.0 * t + 7.5 * np.sin(t / 3), 15.0 + 2.5 * np.cos(t / 3), -2.5 / 3 * np.sin(t / 3), 51, DT)
@@ -66,7 +66,7 @@ def test_acc_variants_agree_with_ipopt(truck, variant: str, weights: str) -> Non
         if step:
             assert plan.status.startswith("sqp"), "warm solves are the fast solver's"
         check(nlp, inst, warm, step, weights, compared)
-        ego, applied, _ = execute_first_step(ego, plan, applied, truck.limits.jerk_max_mps3, DT)
+        ego, applied = execute_first_step(ego, plan, applied, truck.limits.jerk_max_mps3, DT)
     gaps, same = zip(*compared)
     assert len(compared) >= 4 and max(gaps) <= 1e-6 and all(same)
 
@@ -75,7 +75,7 @@ def test_acc_variants_agree_with_ipopt(truck, variant: str, weights: str) -> Non
 def test_the_frenet_bvp_agrees_with_ipopt(truck, weights: str) -> None:
     n = 51
     planner = EmatoPlanner(truck, Variant.FRENET, n, DT)
-    compared, ego, applied = [], EgoState(100.0, 17.0, 0.0), None
+    compared, ego, applied = [], EgoState(100.0, 17.0, 0.0), 0.0
     for step in range(STEPS):
         end = (ego.s_m + 95.0, 70 / 3.6, 0.0)
         s, v, a, j = sample_polynomial(quintic(ego.s_m, ego.v_mps, ego.a_mps2, *end, (n - 1) * DT), n, DT)
@@ -85,6 +85,6 @@ def test_the_frenet_bvp_agrees_with_ipopt(truck, weights: str) -> None:
         plan = planner.plan(inst, lambda ego=ego, ref=reference: bounded_rollout(truck, ego, ref.a_mps2, inst.slope_rad, DT))
         assert not plan.fallback
         check(planner.nlp, inst, warm, step, weights, compared)
-        ego, applied, _ = execute_first_step(ego, plan, applied, truck.limits.jerk_max_mps3, DT)
+        ego, applied = execute_first_step(ego, plan, applied, truck.limits.jerk_max_mps3, DT)
     gaps, same = zip(*compared)
     assert len(compared) >= 4 and max(gaps) <= 1e-6 and all(same)

@@ -43,13 +43,13 @@ def test_the_jerk_weights_open_the_hwfet_start_gap_without_a_fallback(opening_de
     planner = EmatoAcc(truck, Variant.R, settings, PRESETS["jerk"], Horizon(50, DT))
     steps = 100
     s, v, a = hwfet_like_start(steps)
-    ego, applied, out_of_reach = EgoState(s[0] - 14.25, v[0], a[0]), None, 0
+    ego, applied, out_of_reach = EgoState(s[0] - 14.25, v[0], a[0]), float(a[0]), 0
     for k in range(steps):
         plan = planner.plan(ego, constant_acceleration_prediction(s[k], v[k], a[k], 51, DT), lambda x: np.zeros_like(x))
         assert not plan.fallback, f"step {k}: {plan.status}"
         assert limit_violation(plan, truck.limits) <= 1e-6
         out_of_reach += "end out of reach" in plan.status
-        ego, applied, _ = execute_first_step(ego, plan, applied, truck.limits.jerk_max_mps3, DT)
+        ego, applied = execute_first_step(ego, plan, applied, truck.limits.jerk_max_mps3, DT)
     if opening_decel_mps2 is None:
         assert out_of_reach > 10, "the instances that used to be infeasible are met"
     else:
