@@ -259,9 +259,6 @@ def _problems(exc: ValidationError, model: Any) -> dict[tuple[Any, ...], str]:
     whole_value: set[tuple[Any, ...]] = set()  # union keys reported with the value given there
     for error in exc.errors():
         loc = tuple(error["loc"])
-        if model is None:
-            found.setdefault(loc, _describe(error, None, None))
-            continue
         path, node, union_at = schema_location(model, loc, unknown_last=error["type"] in _UNKNOWN_KEY)
         cause = error.get("ctx", {}).get("error")
         if isinstance(cause, KeyedValueError):
@@ -283,11 +280,10 @@ def _problems(exc: ValidationError, model: Any) -> dict[tuple[Any, ...], str]:
             if not any(other[: len(path)] == path and len(other) > len(path) for other in found)}
 
 
-def validation_error(exc: ValidationError, source: object, prefix: str = "", model: Any = None) -> InputError:
+def validation_error(exc: ValidationError, source: object, model: Any) -> InputError:
     """Turn a pydantic ``ValidationError`` of ``model`` into an :class:`InputError` naming
     every bad key once, with what is allowed there."""
-    lines = {".".join(p for p in (prefix, key_path(path)) if p) or "<top level>": message
-             for path, message in _problems(exc, model).items()}
+    lines = {key_path(path) or "<top level>": message for path, message in _problems(exc, model).items()}
     if len(lines) == 1:
         (key, message), = lines.items()
         return InputError(message, source=source, key=key)
@@ -303,9 +299,9 @@ def nested_validation_error(exc: ValidationError, prefix: tuple[Any, ...]) -> Va
     ])
 
 
-def parse(model: type[ModelT], data: Any, source: object, prefix: str = "") -> ModelT:
+def parse(model: type[ModelT], data: Any, source: object) -> ModelT:
     """Validate ``data`` into ``model``; raise :class:`InputError` naming ``source`` and keys."""
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise validation_error(exc, source, prefix, model) from None
+        raise validation_error(exc, source, model) from None

@@ -459,7 +459,7 @@ def _validate(data: dict[str, Any], source: Path, context: str = "", runnable: b
         if runnable:
             KINDS[scenario.kind].check(scenario)
     except ValidationError as exc:
-        raise _in_run(validation_error(exc, source, model=Scenario), source, context) from None
+        raise _in_run(validation_error(exc, source, Scenario), source, context) from None
     except InputError as exc:
         raise _in_run(exc, source, context) from None
     return scenario

@@ -50,9 +50,9 @@ def test_validation_errors_name_the_key(data: dict, key: str, fragment: str) -> 
 
 def test_several_errors_are_listed_one_per_line() -> None:
     with pytest.raises(InputError) as caught:
-        parse(Outer, {"inner": {"rate": 0}, "low": "x"}, source="f.yaml", prefix="block")
+        parse(Outer, {"inner": {"rate": 0}, "low": "x"}, source="f.yaml")
     text = str(caught.value)
-    assert "block.inner.rate:" in text and "block.low:" in text and caught.value.key is None
+    assert "\n  inner.rate:" in text and "\n  low:" in text and caught.value.key is None
 
 
 def test_read_yaml_refuses_what_is_not_a_mapping(tmp_path: Path) -> None:

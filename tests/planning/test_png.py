@@ -21,6 +21,11 @@ FLAT = lambda s: np.zeros_like(np.asarray(s, dtype=float))  # noqa: E731
 START = EgoState(0.0, 20.0, 0.0)
 
 
+def with_jerk_bound(vehicle, jerk_max_mps3: float):
+    """``vehicle`` with another jerk bound."""
+    return vehicle.model_copy(update={"limits": vehicle.limits.model_copy(update={"jerk_max_mps3": jerk_max_mps3})})
+
+
 def test_cruise_plan_is_constant_speed(truck) -> None:
     plan = cruise_plan(truck, SEGMENT, DT, START, FLAT)
     assert plan.n == 76  # 7.5 s of 0.1 s steps, both ends
@@ -39,7 +44,7 @@ def test_energy_quintic_is_the_least_fuel_jerk_feasible_candidate(truck) -> None
     limit = 0.5
     feasible = [p for p in candidates if np.max(np.abs(p.jerk_mps3)) <= limit]
     assert 0 < len(feasible) < len(candidates)
-    best = energy_quintic(truck, SEGMENT, DT, START, FLAT, jerk_max=limit)
+    best = energy_quintic(with_jerk_bound(truck, limit), SEGMENT, DT, START, FLAT)
     fuels = [fuel_ml(truck, p, np.zeros(p.n)) for p in feasible]
     assert fuel_ml(truck, best, np.zeros(best.n)) == pytest.approx(min(fuels))
     assert np.max(np.abs(best.jerk_mps3)) <= limit
@@ -47,7 +52,7 @@ def test_energy_quintic_is_the_least_fuel_jerk_feasible_candidate(truck) -> None
 
 def test_no_feasible_candidate_is_a_clear_error(truck) -> None:
     with pytest.raises(ValueError, match="no jerk-feasible"):
-        energy_quintic(truck, SEGMENT, DT, EgoState(0.0, 5.0, 0.0), FLAT, jerk_max=0.01)
+        energy_quintic(with_jerk_bound(truck, 0.01), SEGMENT, DT, EgoState(0.0, 5.0, 0.0), FLAT)
 
 
 def test_emato_png_beats_cruise_control_on_the_same_segment(truck) -> None:
