@@ -132,7 +132,8 @@ def _run(args: argparse.Namespace) -> int:
     from emato_sumo.console import print_results
     from emato_sumo.outputs import results_dir
     from emato_sumo.progress import SweepProgress
-    from emato_sumo.sweep import load_study, run_sweep
+    from emato_sumo.study import load_study
+    from emato_sumo.sweep import run_sweep
 
     files = load_study(args.scenario, args.overrides)
     if args.gui:

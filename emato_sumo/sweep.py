@@ -15,8 +15,8 @@ libsumo is one simulation per process, so runs execute in separate processes (a 
 runs one run at a time) or, with one job, one after another in this process.
 
 A *study file* lists scenario files (``studies: [png_900m.yaml, {file: frenet_3lane.yaml,
-set: [output.traffic=true]}, ...]``, relative to the study file); :func:`load_study`
-(:mod:`emato_sumo.study`) loads them all and :func:`run_sweep` runs their runs in one pool.
+set: [output.traffic=true]}, ...]``, relative to the study file); :func:`emato_sumo.study.load_study`
+loads them all and :func:`run_sweep` runs their runs in one pool.
 """
 
 from __future__ import annotations
@@ -46,7 +46,6 @@ from emato_sumo.io import remove_partials, remove_stale_scratch, scratch_dir, wr
 from emato_sumo.outputs import ERROR_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE, check_output_folders, results_root
 from emato_sumo.run import execute
 from emato_sumo.scenario import Run, ScenarioFile
-from emato_sumo.study import load_study  # noqa: F401 (emato_sumo.sweep.load_study, as documented)
 
 log = logging.getLogger(__name__)
 

@@ -83,7 +83,6 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
     out = Path(out) if out is not None else results_dir / REPORT_FOLDER
     selection = _parse_selection(select)
     results = load_results(results_dir)
-    results = results[~results["run_dir"].astype(str).str.startswith(str(out.resolve()))] if out.exists() else results
     report = Report(out)
     report.tables = all_tables(results)
     out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,8 @@ import pytest
 from emato_sumo.__main__ import main
 from emato_sumo.analysis import load_results, load_timeseries
 from emato_sumo.results import SUMMARY_COLUMNS, mpg
-from emato_sumo.sweep import load_study, run_sweep
+from emato_sumo.study import load_study
+from emato_sumo.sweep import run_sweep
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
