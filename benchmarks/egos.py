@@ -47,7 +47,7 @@ def timed_run(kind: str, egos: int, time_s: float) -> dict:
     path, overrides = KINDS_RUN[kind]
     loaded = scenario_file.load(path, [*overrides(egos), f"stop.time_s={time_s:g}"])
     scenario = loaded.runs[0].scenario
-    setup = RunSetup(scenario, scenario.vehicle_model, road_context(scenario, KINDS[scenario.kind].road))
+    setup = RunSetup(scenario, scenario.vehicle_model, road_context(scenario, KINDS[scenario.kind]))
     started = time.perf_counter()
     result = KINDS[scenario.kind].simulate(setup, None)
     wall = time.perf_counter() - started

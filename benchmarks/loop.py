@@ -41,7 +41,7 @@ WARM_UP_STEPS = 50
 def _setup(algorithm: str, steps: int) -> RunSetup:
     loaded = scenario_file.load(SCENARIO, [f"algorithm={algorithm}", f"stop.time_s={steps / 10:g}"])
     scenario = loaded.runs[0].scenario
-    return RunSetup(scenario, scenario.vehicle_model, road_context(scenario, KINDS[scenario.kind].road))
+    return RunSetup(scenario, scenario.vehicle_model, road_context(scenario, KINDS[scenario.kind]))
 
 
 def timed_run(algorithm: str, steps: int) -> dict:

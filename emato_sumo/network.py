@@ -33,7 +33,7 @@ from emato_sumo.geometry import RoadGeometry, paper_highway_line, straight_line
 
 log = logging.getLogger(__name__)
 
-ROAD_KINDS = ("single_lane", "three_lane")
+ROAD_NAMES = ("single_lane", "three_lane")
 SINGLE_LANE_LENGTH_M = 25_000.0
 LANE_WIDTH_M = 4.0
 SHAPE_SPACING_M = 5.0
@@ -44,34 +44,34 @@ NETWORK_DIR = Path(__file__).resolve().parents[1] / "networks"
 _LANE_OFFSETS_M = {"single_lane": (0.0,), "three_lane": (-LANE_WIDTH_M, 0.0, LANE_WIDTH_M)}
 
 
-def road_geometry(kind: str, profile: road.SlopeProfile) -> RoadGeometry:
-    """The geometry of road ``kind`` (``ROAD_KINDS``) with slope ``profile``."""
-    if kind == "single_lane":
-        line = straight_line(float(profile.horizontal_m(road_length_m(kind, profile))))
-    elif kind == "three_lane":
+def road_geometry(road_name: str, profile: road.SlopeProfile) -> RoadGeometry:
+    """The geometry of road ``road_name`` (``ROAD_NAMES``) with slope ``profile``."""
+    if road_name == "single_lane":
+        line = straight_line(float(profile.horizontal_m(road_length_m(road_name, profile))))
+    elif road_name == "three_lane":
         line = paper_highway_line()
     else:
-        raise ValueError(f"unknown road kind {kind!r}: allowed {', '.join(ROAD_KINDS)}")
-    return RoadGeometry(kind, line, profile, _LANE_OFFSETS_M[kind], LANE_WIDTH_M)
+        raise ValueError(f"unknown road {road_name!r}: allowed {', '.join(ROAD_NAMES)}")
+    return RoadGeometry(road_name, line, profile, _LANE_OFFSETS_M[road_name], LANE_WIDTH_M)
 
 
-def road_length_m(kind: str, profile: road.SlopeProfile) -> float:
-    """Length [m] of road ``kind`` with slope ``profile`` along its reference line's surface:
-    ``road_geometry(kind, profile).length_m``, computed for the straight single-lane road
+def road_length_m(road_name: str, profile: road.SlopeProfile) -> float:
+    """Length [m] of road ``road_name`` with slope ``profile`` along its reference line's surface:
+    ``road_geometry(road_name, profile).length_m``, computed for the straight single-lane road
     without building its geometry (whose splines need scipy, which validation does without)."""
-    if kind == "single_lane":
+    if road_name == "single_lane":
         return min(SINGLE_LANE_LENGTH_M, profile.length_m)
-    return road_geometry(kind, profile).length_m
+    return road_geometry(road_name, profile).length_m
 
 
-def network_path(kind: str, profile_name: str, directory: Path = NETWORK_DIR) -> Path:
-    """Path of the standard network ``<kind>_<profile>.net.xml`` in ``directory``."""
-    return Path(directory) / f"{kind}_{profile_name}.net.xml"
+def network_path(road_name: str, profile_name: str, directory: Path = NETWORK_DIR) -> Path:
+    """Path of the standard network ``<road_name>_<profile>.net.xml`` in ``directory``."""
+    return Path(directory) / f"{road_name}_{profile_name}.net.xml"
 
 
-def reference_lane_id(kind: str) -> str:
-    """SUMO id of the lane of road ``kind`` that lies on the reference line (``d = 0``)."""
-    return f"{EDGE_ID}_{_LANE_OFFSETS_M[kind].index(0.0)}"
+def reference_lane_id(road_name: str) -> str:
+    """SUMO id of the lane of road ``road_name`` that lies on the reference line (``d = 0``)."""
+    return f"{EDGE_ID}_{_LANE_OFFSETS_M[road_name].index(0.0)}"
 
 
 def _shape_samples(geometry: RoadGeometry, spacing_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -141,20 +141,20 @@ def build_network(geometry: RoadGeometry, out_path: Path, spacing_m: float = SHA
     return out_path
 
 
-def cached_network(kind: str, profile: road.SlopeProfile) -> Path:
-    """The network of road ``kind`` with a user profile, built once into the cache folder
+def cached_network(road_name: str, profile: road.SlopeProfile) -> Path:
+    """The network of road ``road_name`` with a user profile, built once into the cache folder
     (``$EMATO_CACHE``, default ``~/.cache/emato_sumo``), keyed by the profile's samples."""
     grid = np.arange(0.0, profile.length_m, 1.0)
-    key = hashlib.sha256(np.round(profile.slope_rad(grid), 12).tobytes() + kind.encode()).hexdigest()[:16]
-    path = cache_dir("networks") / f"{kind}_{profile.name}_{key}.net.xml"
-    return path if path.is_file() else build_network(road_geometry(kind, profile), path)
+    key = hashlib.sha256(np.round(profile.slope_rad(grid), 12).tobytes() + road_name.encode()).hexdigest()[:16]
+    path = cache_dir("networks") / f"{road_name}_{profile.name}_{key}.net.xml"
+    return path if path.is_file() else build_network(road_geometry(road_name, profile), path)
 
 
 def build_standard_networks(directory: Path = NETWORK_DIR) -> list[Path]:
-    """Build ``<kind>_<profile>.net.xml`` for every road kind and named profile."""
+    """Build ``<road_name>_<profile>.net.xml`` for every road and named profile."""
     return [
-        build_network(road_geometry(kind, road.named(name)), network_path(kind, name, directory))
-        for kind in ROAD_KINDS
+        build_network(road_geometry(road_name, road.named(name)), network_path(road_name, name, directory))
+        for road_name in ROAD_NAMES
         for name in road.PROFILE_NAMES
     ]
 

@@ -37,18 +37,19 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     kind = KINDS[scenario.kind]
     model = scenario.vehicle_model
     run_dir = outputs.run_dir(out_root, scenario_name, run.run_id)
-    setup = RunSetup(scenario, model, road_context(scenario, kind.road), gui, run_dir)
+    setup = RunSetup(scenario, model, road_context(scenario, kind), gui, run_dir)
     with announcements():  # e.g. compiling the NLP: shown without -v
         result = kind.simulate(setup, progress)
     timeseries = result.timeseries.assign(run_id=run.run_id)
     wall = time.perf_counter() - started
+    gap_opening = kind.gap_opening_m(scenario) if kind.gap_opening_m is not None else None
     rows = []
     for vid, ego_rows in timeseries[timeseries["role"] == "ego"].groupby("vehicle_id", sort=False):
         rows.append({
             "run_id": run.run_id, "scenario": scenario_name, "kind": scenario.kind, "vehicle": model.name,
             "slope": Path(scenario.slope).stem, "algorithm": scenario.algorithm,
             "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none", "vehicle_id": vid,
-            **ego_summary(ego_rows, model, scenario.dt_s, scenario.acc.d_min_m if scenario.kind == "acc" else None),
+            **ego_summary(ego_rows, model, scenario.dt_s, gap_opening),
             "collisions": result.collisions.get(vid, 0), "sumo_only_collisions": result.sumo_only_collisions.get(vid, 0), "wall_s": wall,
         })
     summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))

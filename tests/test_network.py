@@ -14,7 +14,7 @@ import pytest
 
 from emato_sumo import network, road
 
-NETWORKS = [(kind, name) for kind in network.ROAD_KINDS for name in road.PROFILE_NAMES]
+NETWORKS = [(kind, name) for kind in network.ROAD_NAMES for name in road.PROFILE_NAMES]
 SLOPE_TOL_RAD = 1e-3
 
 
@@ -109,7 +109,7 @@ def test_single_lane_length(name):
     np.testing.assert_allclose(shape[:, 1], 0.0, atol=1e-4)  # straight along x
 
 
-@pytest.mark.parametrize("kind", network.ROAD_KINDS)
+@pytest.mark.parametrize("kind", network.ROAD_NAMES)
 def test_road_length_is_the_geometrys_without_building_it(kind):
     for profile in (road.named("steep"), road.TabulatedProfile(name="short", length_m=9_000.0, s_table_m=np.array([0.0, 9_000.0]),
                                                                theta_table_rad=np.array([0.0, 0.05]))):

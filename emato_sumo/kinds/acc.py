@@ -219,4 +219,5 @@ KIND = Kind(
     expected_steps=expected_steps,
     check=check,
     adapt_defaults=adapt_defaults,
+    gap_opening_m=lambda scenario: scenario.acc.d_min_m,
 )

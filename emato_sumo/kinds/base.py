@@ -128,6 +128,10 @@ class Kind:
     (PnG plans whole segments), computed from the block's ``derived_horizon_keys``;
     ``adapt_defaults(data)``, when given, returns the scenario mapping with the defaults that
     depend on other keys filled in (``acc``: the window and start gap of a user's cycle).
+    ``road`` names the road it runs on (:data:`~emato_sumo.network.ROAD_NAMES`);
+    ``needs_geometry``: its planners work in that road's geometry (the highway's Frenet
+    frame), which the run then builds; ``gap_opening_m(scenario)``, when given, is the gap [m]
+    the egos open a shorter start gap to (the summary's ``gap_open_s`` and the jerk after it).
     ``simulate(setup, progress)`` runs it; ``expected_steps(scenario)`` is the number of steps
     when known in advance (progress bars); ``check(scenario)`` raises
     :class:`~emato_sumo.errors.InputError` on what cannot run.
@@ -148,29 +152,33 @@ class Kind:
     derived_horizon_s: Callable[[Any, float], float] | None = None
     derived_horizon_keys: tuple[str, ...] = ()  # the keys of the kind's block the derived horizon follows from
     adapt_defaults: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+    needs_geometry: bool = False
+    gap_opening_m: Callable[[Scenario], float] | None = None
 
 
-def road_context(scenario: Scenario, road_kind: str) -> RoadContext:
-    """The network of a run (standard, custom, or built for a CSV profile) and its slope look-up."""
+def road_context(scenario: Scenario, kind: Kind) -> RoadContext:
+    """The network of a run of ``kind`` (standard, custom, or built for a CSV profile), its
+    slope look-up and, when the kind needs it, the road's geometry."""
+    road_name = kind.road
     if scenario.network is not None:
         net = Path(scenario.network)
     elif scenario.slope in road.PROFILE_NAMES:
-        net = network.network_path(road_kind, scenario.slope)
+        net = network.network_path(road_name, scenario.slope)
         if not net.is_file():
-            net = network.build_network(network.road_geometry(road_kind, road.named(scenario.slope)), net)
+            net = network.build_network(network.road_geometry(road_name, road.named(scenario.slope)), net)
     else:
-        net = network.cached_network(road_kind, road.load(scenario.slope))
-    lane = network.lane_slope_profile(net, network.reference_lane_id(road_kind))
-    geometry = network.road_geometry(road_kind, road.load(scenario.slope)) if road_kind == "three_lane" else None
+        net = network.cached_network(road_name, road.load(scenario.slope))
+    lane = network.lane_slope_profile(net, network.reference_lane_id(road_name))
+    geometry = network.road_geometry(road_name, road.load(scenario.slope)) if kind.needs_geometry else None
     return RoadContext(net, lane.slope_rad_held, geometry)
 
 
-def road_length_m(scenario: Scenario, road_kind: str) -> float:
+def road_length_m(scenario: Scenario, road_name: str) -> float:
     """Length [m] of the run's road, without building a network: a custom network's
-    reference lane, else the standard road of ``road_kind`` for the scenario's slope."""
+    reference lane, else the standard road of ``road_name`` for the scenario's slope."""
     if scenario.network is not None:
-        return network.lane_slope_profile(scenario.network, network.reference_lane_id(road_kind)).length_m
-    return network.road_length_m(road_kind, road.load(scenario.slope))
+        return network.lane_slope_profile(scenario.network, network.reference_lane_id(road_name)).length_m
+    return network.road_length_m(road_name, road.load(scenario.slope))
 
 
 def check_desired_speed(scenario: Scenario, section: str) -> None:

@@ -237,4 +237,5 @@ KIND = Kind(
     expected_steps=expected_steps,
     check=check,
     custom_network=False,
+    needs_geometry=True,
 )
