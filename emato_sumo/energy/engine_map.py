@@ -51,7 +51,7 @@ class EngineMap:
         return float(self.fuel_mlps[0, 0])
 
 
-def read_engine_map(path: str | Path, density_g_per_l: float) -> EngineMap:
+def read_engine_map(path: str | Path, density_gpl: float) -> EngineMap:
     """Read an engine-map CSV (see the module doc); errors name the file and the column."""
     path = Path(path)
     try:
@@ -87,7 +87,7 @@ def read_engine_map(path: str | Path, density_g_per_l: float) -> EngineMap:
         raise InputError("fuel values must be non-negative", source=str(path), key=fuel_column)
     power_kw = (speeds[:, None] * RAD_PER_S_PER_RPM) * torques[None, :] / 1000.0
     grams_per_s = {"fuel_mlps": None, "fuel_gps": grid, "fuel_kgph": grid / 3.6, "bsfc_g_per_kwh": grid * power_kw / 3600.0}[fuel_column]
-    rate = grid if grams_per_s is None else fuel_volume_ml(grams_per_s, density_g_per_l)
+    rate = grid if grams_per_s is None else fuel_volume_ml(grams_per_s, density_gpl)
     return EngineMap(speeds, torques, rate)
 
 

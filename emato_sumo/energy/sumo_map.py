@@ -121,7 +121,7 @@ class FuelSamples:
         return float(self.rate_mlps[at_rest][0])
 
 
-def emissions_map(emission_class: str, density_g_per_l: float, grid: Grid = Grid()) -> FuelSamples:
+def emissions_map(emission_class: str, density_gpl: float, grid: Grid = Grid()) -> FuelSamples:
     """Run ``emissionsMap`` for ``emission_class`` and return its fuel rates in mL/s."""
     import sumolib
 
@@ -140,4 +140,4 @@ def emissions_map(emission_class: str, density_g_per_l: float, grid: Grid = Grid
     if fuel.empty:
         raise InputError(f"emission class {emission_class!r} reports no fuel consumption", key="--emission-class")
     return FuelSamples(fuel["v"].to_numpy(float), fuel["a"].to_numpy(float), np.radians(fuel["slope"].to_numpy(float)),
-                       fuel["value"].to_numpy(float) / density_g_per_l)  # mg/s over g/L = mg/mL: mL/s
+                       fuel["value"].to_numpy(float) / density_gpl)  # mg/s over g/L = mg/mL: mL/s

@@ -66,10 +66,12 @@ def planned_fuel_ml(vehicle: VehicleModel, plan: Plan, steps: int | None = None)
     return float(np.sum(vehicle.fuel_rate(plan.v_mps[:k], plan.a_traction_mps2[:k])) * plan.dt_s)
 
 
-def limit_violation(plan: Plan, limits: Limits, accel_bounds: tuple[float, float] | None = None, jerk_max: float | None = None) -> float:
-    """Largest violation of the vehicle bounds by ``plan`` (0 when every bound holds)."""
-    a_low, a_high = accel_bounds or limits.a_mps2
-    j_max = limits.jerk_max_mps3 if jerk_max is None else jerk_max
+def limit_violation(plan: Plan, limits: Limits, accel_bounds_mps2: tuple[float, float] | None = None,
+                    jerk_max_mps3: float | None = None) -> float:
+    """Largest violation of the vehicle bounds by ``plan`` (0 when every bound holds);
+    ``accel_bounds_mps2`` and ``jerk_max_mps3`` replace the vehicle's acceleration and jerk bounds."""
+    a_low, a_high = accel_bounds_mps2 or limits.a_mps2
+    j_max = limits.jerk_max_mps3 if jerk_max_mps3 is None else jerk_max_mps3
     parts = [
         limits.v_mps[0] - plan.v_mps, plan.v_mps - limits.v_mps[1],
         a_low - plan.a_mps2, plan.a_mps2 - a_high,
@@ -121,17 +123,15 @@ def bounded_rollout(
     a_reference_mps2: np.ndarray,
     slope_rad: np.ndarray,
     dt_s: float,
-    accel_bounds: tuple[float, float] | None = None,
-    jerk_max: float | None = None,
     following: SafeFollowing | None = None,
     **bookkeeping: object,
 ) -> Plan:
     """Follow a reference acceleration (one value per sample) as closely as the bounds allow.
 
     Sample 0 keeps the start acceleration. Each further acceleration moves toward the
-    reference by at most ``jerk_max dt`` and stays inside the apparent-acceleration bounds,
-    the traction and brake bounds (through the resistance at the sample's speed and slope)
-    and a speed envelope: the acceleration is small enough to be ramped to zero at the jerk
+    reference by at most ``j_max dt`` (the vehicle's jerk bound) and stays inside the vehicle's
+    apparent-acceleration bounds, the traction and brake bounds (through the resistance at the
+    sample's speed and slope) and a speed envelope: the acceleration is small enough to be ramped to zero at the jerk
     limit before the speed leaves ``[v_min, v_max]`` (``|a| dt + a^2 / (2 j_max)`` within the
     speed margin). Where the jerk limit and a physical bound still conflict (a start that
     is already too fast or too slow), the physical bound wins. With ``following`` the speed
@@ -141,8 +141,8 @@ def bounded_rollout(
     usable.
     """
     limits = vehicle.limits
-    a_low, a_high = accel_bounds or limits.a_mps2
-    j_max = limits.jerk_max_mps3 if jerk_max is None else jerk_max
+    a_low, a_high = limits.a_mps2
+    j_max = limits.jerk_max_mps3
     v_min, v_max = limits.v_mps
     n = len(a_reference_mps2)
     s, v, a = np.empty(n), np.empty(n), np.empty(n)
@@ -162,11 +162,11 @@ def bounded_rollout(
     return plan_from_motion(vehicle, dt_s, s, v, a, jerk, slope_rad, **bookkeeping)
 
 
-def _envelope(margin_mps: float, jerk_max: float, dt_s: float) -> float:
+def _envelope(margin_mps: float, jerk_max_mps3: float, dt_s: float) -> float:
     """Largest acceleration a >= 0 with ``a dt + a^2 / (2 j_max) <= margin``: enough room to
     ramp it to zero at the jerk limit within a speed margin [m/s]."""
     margin = max(margin_mps, 0.0)
-    return jerk_max * (-dt_s + float(np.sqrt(dt_s * dt_s + 2.0 * margin / jerk_max)))
+    return jerk_max_mps3 * (-dt_s + float(np.sqrt(dt_s * dt_s + 2.0 * margin / jerk_max_mps3)))
 
 
 def shifted(vehicle: VehicleModel, plan: Plan, slope_rad: np.ndarray, **bookkeeping: object) -> Plan:
@@ -181,16 +181,16 @@ def shifted(vehicle: VehicleModel, plan: Plan, slope_rad: np.ndarray, **bookkeep
     return plan_from_motion(vehicle, plan.dt_s, s, v, a, jerk, slope_rad, **bookkeeping)
 
 
-def execute_first_step(state: EgoState, plan: Plan, a_applied_prev: float, jerk_max: float, dt_s: float) -> tuple[EgoState, float]:
+def execute_first_step(state: EgoState, plan: Plan, a_applied_prev: float, jerk_max_mps3: float, dt_s: float) -> tuple[EgoState, float]:
     """Apply a plan's first step to the vehicle (decision 3).
 
-    ``a_applied = clip(A0, a_prev +- jerk_max dt)`` (on the first step ``a_prev`` is the start
+    ``a_applied = clip(A0, a_prev +- jerk_max_mps3 dt)`` (on the first step ``a_prev`` is the start
     acceleration), and no stronger than stopping within the step (``a_applied >= -v / dt``,
     so ``v' >= 0`` and the position matches SUMO's ballistic update), then ``s' = s + v dt +
     a_applied dt^2 / 2``, ``v' = v + a_applied dt`` and ``a' = a_applied + J0 dt`` (the plan's
     own jerk integration). Returns the next state and the applied acceleration [m/s^2].
     """
-    a_applied = min(max(float(plan.a_mps2[0]), a_applied_prev - jerk_max * dt_s), a_applied_prev + jerk_max * dt_s)
+    a_applied = min(max(float(plan.a_mps2[0]), a_applied_prev - jerk_max_mps3 * dt_s), a_applied_prev + jerk_max_mps3 * dt_s)
     a_applied = max(a_applied, -state.v_mps / dt_s)
     s_next, v_next, a_next = transition(state.s_m, state.v_mps, a_applied, float(plan.jerk_mps3[0]), dt_s)
     return EgoState(s_next, max(0.0, v_next), a_next), a_applied

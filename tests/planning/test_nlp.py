@@ -156,12 +156,12 @@ def test_an_infeasible_instance_falls_back_within_bounds(truck) -> None:
     assert plan.fallback and "fallback" in plan.status
     # Within the speed and acceleration bounds (the roll-out ramps the braking off faster than
     # the jerk limit allows: the physical bound wins from such a start).
-    assert limit_violation(plan, truck.limits, jerk_max=np.inf) <= 1e-9
+    assert limit_violation(plan, truck.limits, jerk_max_mps3=np.inf) <= 1e-9
     # The next failure shifts the previous (fallback) plan.
     later = planner.plan(NlpInstance(start=EgoState(0.01, 0.04, -3.0), slope_rad=theta, weights=WEIGHTS, end_s_m=1.0, end_v_mps=0.0, end_a_mps2=0.0), reference)
     assert later.fallback and "previous plan shifted" in later.status
     np.testing.assert_allclose(later.s_m[:-1], plan.s_m[1:])
-    assert limit_violation(later, truck.limits, jerk_max=np.inf) <= 1e-9
+    assert limit_violation(later, truck.limits, jerk_max_mps3=np.inf) <= 1e-9
 
 
 @pytest.mark.parametrize("variant", [Variant.B, Variant.R])
@@ -200,7 +200,7 @@ def test_shifted_plan_keeps_the_bounds_and_the_samples(truck) -> None:
 
 def test_execute_first_step_clips_the_acceleration_jump_and_integrates(truck) -> None:
     plan = bounded_rollout(truck, EgoState(0.0, 10.0, 1.5), np.full(5, 1.5), np.zeros(5), DT)
-    state, applied = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, a_applied_prev=0.0, jerk_max=5.0, dt_s=DT)
+    state, applied = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, a_applied_prev=0.0, jerk_max_mps3=5.0, dt_s=DT)
     assert applied == pytest.approx(0.5)  # the jump from 0 to 1.5 m/s^2 held to jerk_max dt
     assert state.s_m == pytest.approx(10.0 * DT + 0.5 * 0.5 * DT**2)
     assert state.v_mps == pytest.approx(10.0 + 0.5 * DT)

@@ -60,7 +60,7 @@ def test_emato_png_beats_cruise_control_on_the_same_segment(truck) -> None:
     plan = planner.plan_segment(START, FLAT)
     assert not plan.fallback
     assert plan.s_m[-1] == pytest.approx(150.0, abs=1e-6) and plan.v_mps[-1] == pytest.approx(20.0, abs=1e-6)
-    assert limit_violation(plan, truck.limits, accel_bounds=(-5.0, 5.0), jerk_max=2.0) <= 1e-6
+    assert limit_violation(plan, truck.limits, accel_bounds_mps2=(-5.0, 5.0), jerk_max_mps3=2.0) <= 1e-6
     cruise = cruise_plan(truck, SEGMENT, DT, START, FLAT)
     emato_fuel, cruise_fuel = (fuel_ml(truck, p, np.zeros(p.n)) for p in (plan, cruise))
     assert emato_fuel < cruise_fuel  # same time, same distance, less fuel
