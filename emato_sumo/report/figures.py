@@ -176,7 +176,7 @@ def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
     overview.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="k", lw=1))
     times = np.linspace(t0, t1, SNAPSHOTS)
     colours = plt.cm.viridis(np.linspace(0, 0.9, SNAPSHOTS))
-    scenario = vehicles.load(str(run["scenario.vehicle"].iloc[0]))
+    ego_model = vehicles.load(str(run["scenario.vehicle"].iloc[0]))
     traffic_length, traffic_width = float(run["traffic.vehicle_length_m"].iloc[0]), float(run["traffic.vehicle_width_m"].iloc[0])
     for vid, path in window.groupby("vehicle_id", observed=True, sort=False):
         if not ((path["x_m"].between(x0, x1)) & (path["y_m"].between(y0, y1))).any():
@@ -186,7 +186,7 @@ def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
         heading = np.arctan2(np.gradient(path["y_m"].to_numpy()), np.gradient(path["x_m"].to_numpy()))
         for t, colour in zip(times, colours):
             i = int(np.argmin(np.abs(path["time_s"].to_numpy() - t)))
-            length, width = (scenario.sumo.length_m, scenario.sumo.width_m) if is_ego else (traffic_length, traffic_width)
+            length, width = (ego_model.sumo.length_m, ego_model.sumo.width_m) if is_ego else (traffic_length, traffic_width)
             zoom.add_patch(plt.Polygon(body_corners((path["x_m"].iloc[i], path["y_m"].iloc[i]), heading[i], length, width),
                                        facecolor=colour, edgecolor="C3" if is_ego else "k", lw=1.2 if is_ego else 0.5, alpha=0.85))
     zoom.set_xlim(x0, x1)
