@@ -108,7 +108,8 @@ def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insert
     """The highway traffic: one vType per lane (its speed), vehicles evenly spaced."""
     driven_by_sumo = traffic.model == "sumo"
     types = [VehicleType(f"traffic{lane.lane}", traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
-                         lane.speed_kmh / KMH_PER_MPS if driven_by_sumo else network.SPEED_LIMIT_MPS, sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0)
+                         lane.speed_kmh / KMH_PER_MPS if driven_by_sumo else network.SPEED_LIMIT_MPS,
+                         sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0)
              for lane in traffic.lanes]
     insertions = [Insertion(vehicle_id, f"traffic{lane.lane}", s_m, lane.speed_kmh / KMH_PER_MPS, lane.lane)
                   for vehicle_id, lane, s_m, _ in _traffic_starts(traffic)]
