@@ -1,7 +1,8 @@
 """Command line: ``python -m emato_sumo SCENARIO.yaml`` and its subcommands.
 
 Exit codes: 0 success, 1 failure while running (some run failed), 2 invalid input
-(scenario, vehicle, cycle or profile file, command-line option, environment), 130 interrupted (Ctrl-C).
+(scenario, vehicle, cycle or profile file, command-line option, environment; nothing was
+written), 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -10,16 +11,19 @@ import argparse
 import filecmp
 import logging
 import sys
-import tempfile
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from emato_sumo import __version__
 from emato_sumo.errors import InputError
 
+if TYPE_CHECKING:
+    from emato_sumo.sweep import SweepResult
+
 EXIT_FAILURE = 1
 EXIT_INPUT = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
-SUBCOMMANDS = ("run", "validate", "networks", "fit", "report", "png-potential")
 
 
 def _add_verbose(parser: argparse.ArgumentParser, default: object = False) -> None:
@@ -95,9 +99,22 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--select", action="append", default=[], metavar="COLUMN=VALUE",
                         help="choose the runs of the time-series figures (repeatable), e.g. --select vehicle=truck --select cycle=HWFET")
     potential_command.add_parser(commands)
-    for subparser in (run, validate, build, commands.choices["fit"], report, commands.choices["png-potential"]):
-        _add_verbose(subparser, default=argparse.SUPPRESS)
+    for subparser in _parsers(parser):
+        if subparser is not parser and not _subcommands(subparser):  # every command (networks: its actions)
+            _add_verbose(subparser, default=argparse.SUPPRESS)
     return parser
+
+
+def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """The subcommands of ``parser`` by name (none for a command without them)."""
+    return next((dict(a.choices) for a in parser._actions if isinstance(a, argparse._SubParsersAction)), {})
+
+
+def _parsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParser]:
+    """``parser`` and every subcommand's parser below it."""
+    yield parser
+    for subparser in _subcommands(parser).values():
+        yield from _parsers(subparser)
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -115,7 +132,8 @@ def _run(args: argparse.Namespace) -> int:
     from emato_sumo.console import print_results
     from emato_sumo.outputs import results_dir
     from emato_sumo.progress import SweepProgress
-    from emato_sumo.sweep import load_study, run_sweep
+    from emato_sumo.study import load_study
+    from emato_sumo.sweep import run_sweep
 
     files = load_study(args.scenario, args.overrides)
     if args.gui:
@@ -131,9 +149,15 @@ def _run(args: argparse.Namespace) -> int:
     for failure in result.failures:
         where = "input error" if failure.input_error else f"traceback in {failure.error_file}"
         print(f"failed: {failure.scenario_name}/{failure.run_id}: {failure.message} ({where})", file=sys.stderr)
+    return exit_status(result)
+
+
+def exit_status(result: SweepResult) -> int:
+    """0 when every run finished; 2 when runs met input errors and none wrote results in this
+    call (nothing is written); else 1 (a run failed while others finished or failed otherwise)."""
     if not result.failures:
         return 0
-    return EXIT_INPUT if all(f.input_error for f in result.failures) else EXIT_FAILURE
+    return EXIT_INPUT if not result.executed and all(f.input_error for f in result.failures) else EXIT_FAILURE
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -146,17 +170,15 @@ def _report(args: argparse.Namespace) -> int:
 
 def _networks(args: argparse.Namespace) -> int:
     from emato_sumo import network
-    from emato_sumo.io import unwritable_reason
+    from emato_sumo.io import require_writable, scratch_dir
 
     target = args.out or network.NETWORK_DIR
-    reason = unwritable_reason(target) if not args.check else ""
-    if reason:
-        raise InputError(reason, source=f"--out {target}")
     if not args.check:
+        require_writable(target, source=f"--out {target}")
         for path in network.build_standard_networks(target):
             print(path)
         return 0
-    with tempfile.TemporaryDirectory() as scratch:
+    with scratch_dir("networks-check") as scratch:
         built = network.build_standard_networks(Path(scratch))
         different = [p.name for p in built if not (target / p.name).is_file() or not filecmp.cmp(p, target / p.name, shallow=False)]
     for name in different:
@@ -177,9 +199,15 @@ def _png_potential(args: argparse.Namespace) -> int:
     return potential_command.run(args)
 
 
-def _first_positional(argv: list[str]) -> int | None:
-    """Index of the first argument that is neither an option nor an option's value."""
-    takes_value = {"--set", "--out", "--jobs", "--executor", "--scheduler", "--select"}
+HANDLERS = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit, "report": _report, "png-potential": _png_potential}
+SUBCOMMANDS = tuple(HANDLERS)  # the parser's commands, in its order
+
+
+def _first_positional(argv: list[str], parser: argparse.ArgumentParser) -> int | None:
+    """Index of the first argument that is neither an option nor an option's value (an option
+    of any of ``parser``'s commands that takes one)."""
+    takes_value = {option for command in _parsers(parser) for action in command._actions if action.nargs != 0
+                   for option in action.option_strings}
     skip = False
     for index, arg in enumerate(argv):
         if skip:
@@ -194,19 +222,17 @@ def _first_positional(argv: list[str]) -> int | None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    position = _first_positional(argv)
+    parser = build_parser()
+    position = _first_positional(argv, parser)
     if position is not None and argv[position] not in SUBCOMMANDS:
         argv.insert(position, "run")
-    parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    handlers = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit, "report": _report,
-                "png-potential": _png_potential}
     if args.command is None:
         parser.print_help()
         return EXIT_INPUT
     try:
-        return handlers[args.command](args)
+        return HANDLERS[args.command](args)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT

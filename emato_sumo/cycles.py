@@ -51,8 +51,9 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo.io import atomic_path, cache_dir
+from emato_sumo.io import atomic_path, cache_dir, names_a_file
 from emato_sumo.errors import InputError
+from emato_sumo.vehicles import KMH_PER_MPS
 
 logger = logging.getLogger(__name__)
 
@@ -98,7 +99,7 @@ CYCLES_ENV = "EMATO_CYCLES"
 # mph -> m/s with the reference implementation's mile of 1609.34 m (the exact international
 # mile is 1609.344 m); kept so that the paper's window distances are reproduced exactly.
 MPH_TO_MPS = 1609.34 / 3600.0
-KMH_TO_MPS = 1.0 / 3.6
+KMH_TO_MPS = 1.0 / KMH_PER_MPS
 
 _MAT_KEY = "cyc_mph"
 _SAMPLE_CYCLES = frozenset({"INDIA_HWY", "INDIA_URBAN"})
@@ -589,11 +590,20 @@ def read_csv(path: str | os.PathLike[str]) -> DriveCycle:
 # --------------------------------------------------------------------------------------------
 
 
+def is_cycle_file(name_or_path: str | os.PathLike[str]) -> bool:
+    """Whether ``name_or_path`` is the path of a cycle file (a :class:`~pathlib.Path`, or text
+    that :func:`~emato_sumo.io.names_a_file`), not one of :data:`CYCLE_NAMES`."""
+    if isinstance(name_or_path, os.PathLike):
+        return True
+    text = str(name_or_path)
+    return text.strip().upper() not in CYCLE_NAMES and names_a_file(text)
+
+
 def paper_cycle(name_or_path: str) -> str | None:
     """The paper cycle a cycle name (``HWFET``) or file (``.../CYC_HWFET.mat``, by its stem)
     stands for, or None for any other cycle."""
     text = str(name_or_path)
-    return _paper_name(Path(text).stem if Path(text).suffix.lower() in (".mat", ".csv") else text)
+    return _paper_name(Path(text).stem if is_cycle_file(text) else text)
 
 
 def _paper_name(name: str) -> str | None:
@@ -656,8 +666,8 @@ def load(name_or_path: str | os.PathLike[str],
          cycles_dir: str | os.PathLike[str] | None = None) -> DriveCycle:
     """Load a drive cycle by paper name or by file path.
 
-    A :class:`~pathlib.Path`, a string ending in ``.mat`` or ``.csv``, or a string naming an
-    existing file is read directly (:func:`read_mat` / :func:`read_csv` by suffix; the cycle
+    A file (:func:`is_cycle_file`: a :class:`~pathlib.Path`, or a string with a suffix or a
+    folder) is read directly (:func:`read_mat` / :func:`read_csv` by suffix; the cycle
     is named after the file stem). Any other string is a cycle name resolved with
     :func:`cycle_file` (the cycle is then named with its canonical upper-case name).
     Speeds are returned in m/s, times in s.
@@ -668,10 +678,7 @@ def load(name_or_path: str | os.PathLike[str],
         As :func:`cycle_file`, :func:`read_mat` and :func:`read_csv`; also for a file whose
         suffix is neither ``.mat`` nor ``.csv``.
     """
-    is_path = isinstance(name_or_path, os.PathLike) or (
-        Path(name_or_path).suffix.lower() in (".mat", ".csv") or Path(name_or_path).is_file()
-    )
-    if is_path:
+    if is_cycle_file(name_or_path):
         path = Path(name_or_path).expanduser()
         suffix = path.suffix.lower()
         if suffix == ".mat":

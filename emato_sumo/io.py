@@ -33,6 +33,12 @@ SCRATCH_PREFIX = "emato_sumo_"
 _SCRATCH_NAME = re.compile(rf"^{SCRATCH_PREFIX}(\d+)_")
 
 
+def names_a_file(text: str) -> bool:
+    """Whether a value that is a name or a file path (a vehicle, slope profile, drive cycle) is
+    a path, by its form alone: it has a suffix (``car.yaml``) or a folder (``data/car``)."""
+    return Path(text).suffix != "" or "/" in text or os.sep in text
+
+
 def partial_path(path: Path) -> Path:
     """The temporary name ``path`` is written under before the rename."""
     return path.with_name(f".{path.name}.{os.getpid()}{PARTIAL_SUFFIX}")
@@ -56,6 +62,13 @@ def write_text_atomic(text: str, path: str | os.PathLike[str]) -> Path:
     """Write ``text`` to ``path`` atomically; returns the path."""
     with atomic_path(path) as partial:
         partial.write_text(text)
+    return Path(path)
+
+
+def write_bytes_atomic(content: bytes, path: str | os.PathLike[str]) -> Path:
+    """Write ``content`` to ``path`` atomically; returns the path."""
+    with atomic_path(path) as partial:
+        partial.write_bytes(content)
     return Path(path)
 
 
@@ -99,6 +112,16 @@ def unwritable_reason(folder: str | os.PathLike[str]) -> str:
         return f"cannot write into {existing}: {exc.strerror}"
     os.rmdir(probe)
     return ""
+
+
+def require_writable(folder: str | os.PathLike[str], source: object = None, key: str | None = None, context: str = "") -> Path:
+    """``folder`` if files can be written into it (:func:`unwritable_reason`), else an
+    :class:`~emato_sumo.errors.InputError` naming ``source`` and ``key`` (the message starts
+    with ``context``, when given)."""
+    reason = unwritable_reason(folder)
+    if reason:
+        raise InputError(f"{context}: {reason}" if context else reason, source=source, key=key)
+    return Path(folder)
 
 
 def cache_dir(name: str) -> Path:

@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from emato_sumo.planning.types import SlopeLookup
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.vehicles import VehicleModel, fuel_volume_ml
 
 if TYPE_CHECKING:
     from emato_sumo.cosim.controllers import Controller
@@ -57,15 +57,17 @@ def mpg(distance_m: float, fuel_ml: float) -> float:
 
 
 def timeseries_frame(observed: Observations, controllers: Sequence[Controller], vehicle: VehicleModel, slope: SlopeLookup,
-                     cycle: str, run_id: str = "") -> pd.DataFrame:
+                     cycle: str) -> pd.DataFrame:
     """The output contract's rows (:data:`TIMESERIES_COLUMNS`) from the loop's observations,
-    with the shared physics.
+    with the shared physics (``run_id`` left empty: the run fills it in).
 
     Acceleration = SUMO's realised speed change over the step; jerk = its change (the first
     row's against the start acceleration of a vehicle the loop drives, 0 for one SUMO drives);
     fuel rate at the start of the step by the vehicle's executed-motion accounting
     (``a_t = max(0, a + a_r)`` and the idle clamp, or the fuel cut of fitted SUMO classes);
-    ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2). The last row
+    ``fuel_ml`` = fuel used before the row's time (forward Euler, decision 2). Traffic rows
+    (``role`` traffic, not of ``vehicle``'s model) leave the traction, brake, resistance and
+    fuel columns empty. The last row
     of a vehicle is its state after the last step: the columns of a step are empty there.
     """
     frames = []
@@ -78,12 +80,14 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
         a = (data["v_next_mps"].to_numpy() - v) / dt
         a_before = c.initial_accel if c.takes_control else a[0]  # SUMO-driven: its acceleration before is unknown
         theta = slope(data["s_m"].to_numpy())
-        a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
-        own_model = c.role != "traffic"  # traffic is not of `vehicle`'s model: no fuel of the planner's model
-        rate = vehicle.executed_fuel_rate(v, a, theta) if own_model else np.full(len(v), np.nan)
-        fuel = np.concatenate(([0.0], np.cumsum(rate[:-1] * dt))) if own_model else rate
+        if c.role != "traffic":
+            a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)
+            rate = vehicle.executed_fuel_rate(v, a, theta)
+            fuel = np.concatenate(([0.0], np.cumsum(rate[:-1] * dt)))
+        else:  # traffic is not of `vehicle`'s model: none of its road load, forces or fuel
+            a_t = a_b = a_r = rate = fuel = np.full(len(v), np.nan)
         data = data.assign(
-            run_id=run_id, cycle=cycle, time_s=np.round(data["time_s"], 9), vehicle_id=c.vehicle_id, role=c.role,
+            run_id="", cycle=cycle, time_s=np.round(data["time_s"], 9), vehicle_id=c.vehicle_id, role=c.role,
             algorithm=c.algorithm, a_mps2=a, jerk_mps3=np.diff(a, prepend=a_before) / dt, a_traction_mps2=a_t,
             a_brake_mps2=a_b, a_resist_mps2=a_r, slope_rad=theta, fuel_rate_mlps=rate,
             fuel_ml=fuel,
@@ -92,16 +96,17 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     return pd.concat(frames, ignore_index=True)
 
 
-def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_m: float | None = None,
-                vehicle: VehicleModel | None = None) -> dict[str, float]:
-    """Metrics of one ego's rows (one cycle, or several whose figures are pooled).
+def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m: float | None = None) -> dict[str, float]:
+    """Metrics of one ego's rows (one cycle, or several whose figures are pooled), an ego of
+    ``vehicle``'s model (its fuel density turns SUMO's fuel mass into volume).
 
     Per cycle segment: distance and fuel between its first and last recorded sample; the
     duration likewise; sums over segments. Jerk statistics pool all samples. With
     ``d_min_m`` (car following) also the time to open a start gap below it and the jerk
-    statistics after it opened (NaN when a gap never opens). With ``vehicle`` also the fuel
-    at equal start and end speed (``fuel_ke_ml``, ``mpg_ke``; NaN without).
+    statistics after it opened (NaN when a gap never opens). ``fuel_ke_ml``, ``mpg_ke``: the
+    fuel at equal start and end speed.
     """
+    fuel_density_gpl = vehicle.sumo.fuel_density_gpl
     distance = fuel = duration = sumo_g = speed_change = 0.0
     open_s, opened_jerk = (0.0 if d_min_m is not None else float("nan")), []
     for _, segment in rows.groupby("cycle", sort=False):
@@ -116,20 +121,19 @@ def ego_summary(rows: pd.DataFrame, dt_s: float, fuel_density_gpl: float, d_min_
         fuel += float(segment["fuel_ml"].iloc[-1] - segment["fuel_ml"].iloc[0])
         duration += float(segment["time_s"].iloc[-1] - segment["time_s"].iloc[0])
         sumo_g += float(segment["sumo_fuel_mgps"].sum()) * dt_s / 1000.0  # every step (the last row has none)
-        if vehicle is not None:
-            speed_change += float(vehicle.speed_change_fuel_ml(segment["v_mps"].iloc[0], segment["v_mps"].iloc[-1]))
+        speed_change += float(vehicle.speed_change_fuel_ml(segment["v_mps"].iloc[0], segment["v_mps"].iloc[-1]))
     jerk = rows["jerk_mps3"].dropna().to_numpy()
     opened = np.concatenate(opened_jerk) if opened_jerk and not np.isnan(open_s) else np.array([])
     opened_sq = float(np.mean(opened**2)) if len(opened) else float("nan")
     solve = rows["solve_ms"].dropna().to_numpy()
-    sumo_ml = sumo_g / fuel_density_gpl * 1000.0
+    sumo_ml = fuel_volume_ml(sumo_g, fuel_density_gpl)
     return {
         "duration_s": duration,
         "distance_m": distance,
         "fuel_ml": fuel,
         "mpg": mpg(distance, fuel),
-        "fuel_ke_ml": fuel - speed_change if vehicle is not None else float("nan"),
-        "mpg_ke": mpg(distance, fuel - speed_change) if vehicle is not None else float("nan"),
+        "fuel_ke_ml": fuel - speed_change,
+        "mpg_ke": mpg(distance, fuel - speed_change),
         "l_per_100km": 100.0 * fuel / distance if distance > 0 else float("nan"),
         "avg_speed_mps": distance / duration if duration > 0 else float("nan"),
         "mean_sq_jerk": float(np.mean(jerk**2)),

@@ -14,16 +14,15 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
+from emato_sumo import outputs
 from emato_sumo.announcements import announcements
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.io import copy_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
+from emato_sumo.outputs import NETWORK_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
 from emato_sumo.results import SUMMARY_COLUMNS, ego_summary
-from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run
-
-NETWORK_FILE = "network.net.xml"  # the run folder's copy of the SUMO network the run used
 
 
 def expected_steps(run: Run) -> int | None:
@@ -37,20 +36,20 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     started = time.perf_counter()
     kind = KINDS[scenario.kind]
     model = scenario.vehicle_model
-    run_dir = out_root / scenario_name / run.run_id
-    setup = RunSetup(scenario, model, road_context(scenario, kind.road), gui, run_dir)
+    run_dir = outputs.run_dir(out_root, scenario_name, run.run_id)
+    setup = RunSetup(scenario, model, road_context(scenario, kind), gui, run_dir)
     with announcements():  # e.g. compiling the NLP: shown without -v
         result = kind.simulate(setup, progress)
     timeseries = result.timeseries.assign(run_id=run.run_id)
     wall = time.perf_counter() - started
+    gap_opening = kind.gap_opening_m(scenario) if kind.gap_opening_m is not None else None
     rows = []
     for vid, ego_rows in timeseries[timeseries["role"] == "ego"].groupby("vehicle_id", sort=False):
         rows.append({
             "run_id": run.run_id, "scenario": scenario_name, "kind": scenario.kind, "vehicle": model.name,
             "slope": Path(scenario.slope).stem, "algorithm": scenario.algorithm,
             "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none", "vehicle_id": vid,
-            **ego_summary(ego_rows, scenario.dt_s, model.sumo.fuel_density_gpl, scenario.acc.d_min_m if scenario.kind == "acc" else None,
-                          model),
+            **ego_summary(ego_rows, model, scenario.dt_s, gap_opening),
             "collisions": result.collisions.get(vid, 0), "sumo_only_collisions": result.sumo_only_collisions.get(vid, 0), "wall_s": wall,
         })
     summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
@@ -58,10 +57,10 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
         summary[key] = value if not isinstance(value, (dict, list)) else yaml.safe_dump(value, default_flow_style=True).strip()
     resolved = scenario.resolved() | {"run": {"run_id": run.run_id, "sweep_values": run.sweep_values, "sumo_version": result.sumo_version,
                                               "emission_class": model.sumo.emission_class, "network": str(setup.road.network),
-                                              "seed": setup.seed, "scenario_hash": scenario_hash(scenario)}}
-    write_text_atomic(yaml.safe_dump(resolved, sort_keys=False), run_dir / "scenario.yaml")
+                                              "seed": setup.seed, "scenario_hash": run.scenario_hash}}
+    write_text_atomic(yaml.safe_dump(resolved, sort_keys=False), run_dir / SCENARIO_FILE)
     copy_atomic(setup.road.network, run_dir / NETWORK_FILE)
     if scenario.output.timeseries:
-        write_csv_atomic(timeseries, run_dir / "timeseries.csv")
-    write_csv_atomic(summary, run_dir / "summary.csv")
+        write_csv_atomic(timeseries, run_dir / TIMESERIES_FILE)
+    write_csv_atomic(summary, run_dir / SUMMARY_FILE)
     return summary

@@ -24,6 +24,7 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional
 
@@ -44,7 +45,7 @@ from emato_sumo.planning.types import Horizon
 from emato_sumo.planning.weights import PRESETS as WEIGHT_PRESETS
 from emato_sumo.planning.weights import WEIGHT_NAMES, ObjectiveWeights
 from emato_sumo.planning.weights import preset as weight_preset
-from emato_sumo.run_ids import check_distinct_runs, check_distinct_values, run_id
+from emato_sumo.run_ids import check_distinct_runs, check_distinct_values, run_id, scenario_hash
 from emato_sumo.vehicles import VehicleModel
 
 DEFAULT_VEHICLE = "truck"
@@ -88,6 +89,15 @@ class Stop(StrictModel):
 
     time_s: Optional[float] = Field(default=None, gt=0, le=1e6, description="simulated time [s]")
     distance_m: Optional[float] = Field(default=None, gt=0, le=1e6, description="distance along the road [m]")
+
+    def steps(self, dt_s: float) -> int | None:
+        """Steps of ``dt_s`` [s] in ``time_s`` (``None`` without a time limit)."""
+        return None if self.time_s is None else int(round(self.time_s / dt_s))
+
+    def steps_within(self, steps: int, dt_s: float) -> int:
+        """``steps``, or fewer when ``time_s`` ends the run first."""
+        limit = self.steps(dt_s)
+        return steps if limit is None else min(steps, limit)
 
 
 class Output(StrictModel):
@@ -276,6 +286,12 @@ class Run:
     sweep_values: dict[str, Any]
     scenario: Scenario
 
+    @cached_property
+    def scenario_hash(self) -> str:
+        """:func:`~emato_sumo.run_ids.scenario_hash` of the run's scenario, computed once
+        (it reads every file the scenario names; a worker receives it with the run)."""
+        return scenario_hash(self.scenario)
+
 
 @dataclass(frozen=True)
 class ScenarioFile:
@@ -392,15 +408,12 @@ def _resolve_relative(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
             return str((base_dir / value).resolve())
         return value
 
-    def looks_like_file(value: str) -> bool:
-        return Path(value).suffix != "" or "/" in value
-
     out = dict(data)
     for key, is_path in (
-        ("vehicle", lambda v: v not in vehicles.PRESETS and looks_like_file(v)),
-        ("slope", lambda v: v not in road.PROFILE_NAMES and looks_like_file(v)),
-        ("network", looks_like_file),
-        ("cycle", lambda v: v.upper() not in cycles.CYCLE_NAMES and looks_like_file(v)),
+        ("vehicle", vehicles.is_vehicle_file),
+        ("slope", road.is_profile_file),
+        ("network", lambda value: True),  # always a file
+        ("cycle", cycles.is_cycle_file),
     ):
         if key in out:
             value = out[key]
@@ -416,7 +429,7 @@ def _check_references(scenario: Scenario, source: Path) -> None:
     except InputError as exc:
         raise InputError(exc.reason if exc.source is None else str(exc), source=source, key="slope") from None
     for name in scenario.cycle_names:
-        if name.upper() not in cycles.CYCLE_NAMES and not Path(name).is_file():
+        if cycles.is_cycle_file(name) and not Path(name).is_file():
             raise InputError(f"drive cycle file {name} not found", source=source, key="cycle")
     if scenario.network is not None:
         if not Path(scenario.network).is_file():
@@ -446,7 +459,7 @@ def _validate(data: dict[str, Any], source: Path, context: str = "", runnable: b
         if runnable:
             KINDS[scenario.kind].check(scenario)
     except ValidationError as exc:
-        raise _in_run(validation_error(exc, source, model=Scenario), source, context) from None
+        raise _in_run(validation_error(exc, source, Scenario), source, context) from None
     except InputError as exc:
         raise _in_run(exc, source, context) from None
     return scenario

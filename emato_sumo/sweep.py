@@ -15,8 +15,8 @@ libsumo is one simulation per process, so runs execute in separate processes (a 
 runs one run at a time) or, with one job, one after another in this process.
 
 A *study file* lists scenario files (``studies: [png_900m.yaml, {file: frenet_3lane.yaml,
-set: [output.traffic=true]}, ...]``, relative to the study file); :func:`load_study`
-(:mod:`emato_sumo.study`) loads them all and :func:`run_sweep` runs their runs in one pool.
+set: [output.traffic=true]}, ...]``, relative to the study file); :func:`emato_sumo.study.load_study`
+loads them all and :func:`run_sweep` runs their runs in one pool.
 """
 
 from __future__ import annotations
@@ -39,21 +39,16 @@ from typing import Any, Literal
 import pandas as pd
 import yaml
 
+from emato_sumo import outputs
 from emato_sumo.cosim.loop import Progress
 from emato_sumo.errors import InputError
-from emato_sumo.io import atomic_path, remove_partials, remove_stale_scratch, scratch_dir, write_csv_atomic, write_text_atomic
-from emato_sumo.outputs import check_output_folders, results_root
+from emato_sumo.io import remove_partials, remove_stale_scratch, scratch_dir, write_bytes_atomic, write_csv_atomic, write_text_atomic
+from emato_sumo.outputs import ERROR_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE, check_output_folders, results_root
 from emato_sumo.run import execute
-from emato_sumo.run_ids import scenario_hash
 from emato_sumo.scenario import Run, ScenarioFile
-from emato_sumo.study import load_study  # noqa: F401 (emato_sumo.sweep.load_study, as documented)
 
 log = logging.getLogger(__name__)
 
-SCENARIO_FILE = "scenario.yaml"
-TIMESERIES_FILE = "timeseries.csv"
-SUMMARY_FILE = "summary.csv"
-ERROR_FILE = "error.txt"
 Executor = Literal["local", "dask"]
 
 _SUMO_LOCK = threading.Lock()  # one simulation at a time per process (a Dask worker may run tasks in threads)
@@ -89,7 +84,7 @@ def execute_task(run: Run, scenario_name: str, gui: bool = False, progress: Prog
             return RunOutcome(scenario_name, run.run_id, input_error=str(exc))
         except Exception:
             return RunOutcome(scenario_name, run.run_id, error=traceback.format_exc())
-        folder = Path(scratch) / scenario_name / run.run_id
+        folder = outputs.run_dir(scratch, scenario_name, run.run_id)
         return RunOutcome(scenario_name, run.run_id, files={p.name: p.read_bytes() for p in sorted(folder.iterdir())})
 
 
@@ -98,12 +93,11 @@ def execute_task(run: Run, scenario_name: str, gui: bool = False, progress: Prog
 
 @dataclass(frozen=True)
 class PlannedRun:
-    """A run of a sweep, where its results go and the hash its finished folder must record."""
+    """A run of a sweep and where its results go."""
 
     scenario_file: ScenarioFile
     run: Run
     root: Path
-    digest: str
 
     @property
     def name(self) -> str:
@@ -112,7 +106,8 @@ class PlannedRun:
 
     @property
     def run_dir(self) -> Path:
-        return self.root / self.name / self.run.run_id
+        """The run's results folder."""
+        return outputs.run_dir(self.root, self.name, self.run.run_id)
 
     @property
     def label(self) -> str:
@@ -179,11 +174,12 @@ class SweepListener:
 
 def plan(files: Sequence[ScenarioFile], out_root: str | Path | None = None) -> list[PlannedRun]:
     """Every run of ``files`` with its results folder (``out_root``, default each file's ``output.dir``)."""
-    return [PlannedRun(f, run, results_root(f, out_root), scenario_hash(run.scenario)) for f in files for run in f.runs]
+    return [PlannedRun(f, run, results_root(f, out_root)) for f in files for run in f.runs]
 
 
 def is_finished(item: PlannedRun) -> bool:
-    """Whether the run's folder holds a ``summary.csv`` written for the same resolved scenario."""
+    """Whether the run's folder holds a ``summary.csv`` written for the same resolved scenario
+    (its ``scenario.yaml`` records the run's :attr:`~emato_sumo.scenario.Run.scenario_hash`)."""
     summary, resolved = item.run_dir / SUMMARY_FILE, item.run_dir / SCENARIO_FILE
     if not (summary.is_file() and resolved.is_file()):
         return False
@@ -191,7 +187,7 @@ def is_finished(item: PlannedRun) -> bool:
         recorded = yaml.safe_load(resolved.read_text())["run"]["scenario_hash"]
     except (yaml.YAMLError, KeyError, TypeError):
         return False
-    return recorded == item.digest
+    return recorded == item.run.scenario_hash
 
 
 # -- executors ---------------------------------------------------------------------------------
@@ -305,11 +301,6 @@ def _terminate_as_interrupt() -> Iterator[None]:
 # -- installing results ------------------------------------------------------------------------
 
 
-def _write_bytes_atomic(content: bytes, path: Path) -> None:
-    with atomic_path(path) as partial:
-        partial.write_bytes(content)
-
-
 def _last_line(text: str) -> str:
     lines = [line for line in text.strip().splitlines() if line.strip()]
     return lines[-1] if lines else "unknown error"
@@ -326,11 +317,11 @@ def _install(item: PlannedRun, outcome: RunOutcome) -> tuple[pd.DataFrame | None
         return None, RunFailure(item.name, item.run.run_id, _last_line(outcome.error), path)
     for name, content in outcome.files.items():
         if name != SUMMARY_FILE:
-            _write_bytes_atomic(content, run_dir / name)
+            write_bytes_atomic(content, run_dir / name)
     for stale in (TIMESERIES_FILE, ERROR_FILE):
         if stale not in outcome.files:
             (run_dir / stale).unlink(missing_ok=True)
-    _write_bytes_atomic(outcome.files[SUMMARY_FILE], run_dir / SUMMARY_FILE)
+    write_bytes_atomic(outcome.files[SUMMARY_FILE], run_dir / SUMMARY_FILE)
     return pd.read_csv(bytes_io.BytesIO(outcome.files[SUMMARY_FILE])), None
 
 
@@ -343,7 +334,7 @@ def _write_sweep_summaries(files: Sequence[ScenarioFile], items: Sequence[Planne
         own = [item for item in items if item.scenario_file is scenario_file]
         frames = [summaries[item.label] for item in own if item.label in summaries]
         if frames:
-            write_csv_atomic(pd.concat(frames, ignore_index=True), own[0].root / scenario_file.base.name / SUMMARY_FILE)
+            write_csv_atomic(pd.concat(frames, ignore_index=True), outputs.scenario_dir(own[0].root, scenario_file.base.name) / SUMMARY_FILE)
 
 
 def default_jobs() -> int:
@@ -382,7 +373,7 @@ def run_sweep(
     for loaded in files:
         check_output_folders(loaded, out_root)
     items = plan(files, out_root)
-    for folder in {item.root / item.name for item in items}:
+    for folder in {outputs.scenario_dir(item.root, item.name) for item in items}:
         if folder.is_dir():
             remove_partials(folder)
     remove_stale_scratch()

@@ -29,9 +29,18 @@ from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from emato_sumo.config import StrictModel, nested_validation_error, parse, read_yaml
 from emato_sumo.errors import InputError
+from emato_sumo.io import names_a_file
 
 PRESET_DIR = Path(__file__).parent / "data" / "vehicles"
 PRESETS = ("sedan", "truck")
+KMH_PER_MPS = 3.6  # speed [km/h] = speed [m/s] * KMH_PER_MPS
+ML_PER_L = 1000.0
+
+
+def fuel_volume_ml(mass_g: Any, density_gpl: float) -> Any:
+    """Volume [mL] of fuel of mass ``mass_g`` [g] at density ``density_gpl`` [g/L] (also per
+    second: g/s -> mL/s)."""
+    return mass_g / density_gpl * ML_PER_L
 
 
 def math_module(*values: Any) -> ModuleType:
@@ -110,7 +119,7 @@ class FuelPolynomial(StrictModel):
     )
 
 
-MAX_SPEED_MPS = 60.0  # the vType speed of externally driven vehicles (kinds.base.UNBOUNDED_SPEED_MPS)
+MAX_SPEED_MPS = 60.0  # the highest speed bound of a vehicle file; the vType speed of externally driven vehicles
 MAX_ACCELERATION_MPS2 = 20.0
 
 
@@ -277,14 +286,19 @@ def _load_file(path: Path) -> VehicleModel:
     return _parse_file(path, path.stat().st_mtime_ns)
 
 
+def is_vehicle_file(name_or_path: str | Path) -> bool:
+    """Whether ``name_or_path`` is the path of a vehicle file (:func:`~emato_sumo.io.names_a_file`), not a preset."""
+    text = str(name_or_path)
+    return text not in PRESETS and names_a_file(text)
+
+
 def load(name_or_path: str | Path) -> VehicleModel:
     """Load a vehicle model by preset name (``sedan``, ``truck``) or from a YAML file."""
     text = str(name_or_path)
     if text in PRESETS:
         return _load_file(PRESET_DIR / f"{text}.yaml")
-    path = Path(text)
-    if path.suffix.lower() in (".yaml", ".yml") or path.exists():
-        return _load_file(path.resolve())
+    if is_vehicle_file(text):
+        return _load_file(Path(text).resolve())
     raise InputError(
         f"unknown vehicle {text!r}: use a preset ({', '.join(PRESETS)}) or the path of a vehicle YAML file",
         key="vehicle",
@@ -300,6 +314,8 @@ __all__ = [
     "SumoType",
     "VehicleModel",
     "fmax",
+    "fuel_volume_ml",
+    "is_vehicle_file",
     "load",
     "math_module",
     "transition",

@@ -41,7 +41,7 @@ def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> Non
     truck = vehicles.load("truck")
     v = np.array([10.0, 10.5, 11.5, 12.0, 12.0, 11.0, 10.0, 10.0])
     ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel=4.0)
-    frame = timeseries_frame(observations(v), [ego], truck, lambda s: np.full(np.shape(s), 0.02), "HWFET", run_id="r1")
+    frame = timeseries_frame(observations(v), [ego], truck, lambda s: np.full(np.shape(s), 0.02), "HWFET")
     assert tuple(frame.columns) == TIMESERIES_COLUMNS and len(frame) == 8  # 7 steps and the final state
     steps = frame.iloc[:-1]
     np.testing.assert_allclose(steps["a_mps2"], np.diff(v) / DT)
@@ -52,7 +52,23 @@ def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> Non
     np.testing.assert_allclose(steps["fuel_rate_mlps"], rate, rtol=1e-12)
     final = frame.iloc[-1]
     assert final["v_mps"] == v[-1] and np.isnan(final["a_mps2"]) and np.isnan(final["fuel_rate_mlps"])
-    assert (frame["run_id"] == "r1").all() and (frame["cycle"] == "HWFET").all()
+    assert (frame["cycle"] == "HWFET").all()
+
+
+def test_traffic_rows_carry_kinematics_but_nothing_of_the_ego_model() -> None:
+    truck = vehicles.load("truck")
+    v = np.array([10.0, 10.5, 11.5, 12.0])
+    car = SimpleNamespace(vehicle_id="lane0.0", role="traffic", algorithm="traffic", takes_control=False, initial_accel=0.0)
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-FM", takes_control=True, initial_accel=0.0)
+    observed = observations(v)
+    observed.records["lane0.0"] = observed.records["ego"]
+    frame = timeseries_frame(observed, [ego, car], truck, lambda s: np.full(np.shape(s), 0.02), "none")
+    traffic, own = frame[frame["role"] == "traffic"], frame[frame["role"] == "ego"]
+    np.testing.assert_allclose(traffic["a_mps2"].iloc[:-1], np.diff(v) / DT)
+    for column in ("a_traction_mps2", "a_brake_mps2", "a_resist_mps2", "fuel_rate_mlps", "fuel_ml"):
+        assert traffic[column].isna().all(), column
+        assert own[column].iloc[:-1].notna().all(), column
+    assert (traffic["slope_rad"] == 0.02).all()
 
 
 def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
@@ -61,7 +77,7 @@ def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     slope = lambda s: np.zeros(np.shape(s))  # noqa: E731
     first = timeseries_frame(observations(np.full(11, 10.0)), [ego], truck, slope, "A")
     second = timeseries_frame(observations(np.full(21, 20.0), s0=500.0), [ego], truck, slope, "B")
-    summary = ego_summary(pd.concat([first, second], ignore_index=True), DT, 835.0, vehicle=truck)
+    summary = ego_summary(pd.concat([first, second], ignore_index=True), truck, DT)
     # First to last sample per cycle: every step, the final state recorded.
     assert summary["distance_m"] == pytest.approx(10 * 10.0 * DT + 20 * 20.0 * DT)
     assert summary["duration_s"] == pytest.approx((10 + 20) * DT)
@@ -71,7 +87,8 @@ def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     assert summary["fuel_ke_ml"] == pytest.approx(fuel) and summary["mpg_ke"] == pytest.approx(summary["mpg"])  # constant speeds
     assert summary["mean_sq_jerk"] == 0.0 and summary["n_fallbacks"] == 4 and summary["overlap_steps"] == 2
     assert summary["min_gap_m"] == 40.0 - 20 and summary["n_solves"] == 30
-    # SUMO's 500 mg/s over every step, in mL of diesel at 835 g/L.
+    # SUMO's 500 mg/s over every step, in mL of diesel at 835 g/L (the truck's).
+    assert truck.sumo.fuel_density_gpl == 835.0
     assert summary["sumo_fuel_g"] == pytest.approx(500.0 * (10 + 20) * DT / 1000.0)
     assert summary["sumo_fuel_ml"] == pytest.approx(summary["sumo_fuel_g"] / 835.0 * 1000.0)
     assert set(summary) <= set(SUMMARY_COLUMNS)

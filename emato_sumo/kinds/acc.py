@@ -84,10 +84,16 @@ def initial_gap_m(scenario: Scenario, leader: cycles.LeaderProfile) -> float:
 
 def leader_profile(scenario: Scenario, cycle_name: str) -> cycles.LeaderProfile:
     """The leader's motion over the scenario's window of ``cycle_name``, on the step grid."""
-    return _window(scenario, cycles.load(cycle_name).resample(scenario.dt_s))
+    return _window(scenario, _whole_cycle(scenario, cycle_name))
+
+
+def _whole_cycle(scenario: Scenario, cycle_name: str) -> cycles.LeaderProfile:
+    """The leader's motion over the whole of ``cycle_name``, on the step grid."""
+    return cycles.load(cycle_name).resample(scenario.dt_s)
 
 
 def _window(scenario: Scenario, profile: cycles.LeaderProfile) -> cycles.LeaderProfile:
+    """The scenario's window of ``profile``."""
     if scenario.window == "paper":
         return profile.paper_window()
     if scenario.window == "full":
@@ -114,7 +120,7 @@ def sumo_driven_type(model: VehicleModel, settings: AccSettings, car_following: 
 
 def _steps(scenario: Scenario, leader: cycles.LeaderProfile) -> int:
     """Steps of the run behind ``leader``: its whole window, or up to ``stop.time_s``."""
-    return leader.n_steps if scenario.stop.time_s is None else min(leader.n_steps, int(round(scenario.stop.time_s / scenario.dt_s)))
+    return scenario.stop.steps_within(leader.n_steps, scenario.dt_s)
 
 
 def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
@@ -144,21 +150,12 @@ def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """Every cycle of the scenario, one SUMO co-simulation each; the rows of all of them."""
-    import pandas as pd  # pandas (0.5 s of imports) only where a run needs it, not to validate
-
-    from emato_sumo.results import timeseries_frame
-
-    frames, collisions, sumo_only, version = [], {}, {}, ""
+    parts = []
     for name in setup.scenario.cycle_names:
         leader = leader_profile(setup.scenario, name)
         simulation = _simulation(setup, leader)
-        result = co_simulate(simulation, progress)
-        frames.append(timeseries_frame(result.observations, simulation.controllers, setup.vehicle, setup.road.slope, leader.name))
-        for counts, found in ((collisions, result.collisions), (sumo_only, result.sumo_only_collisions)):
-            for vid, count in found.items():
-                counts[vid] = counts.get(vid, 0) + count
-        version = result.sumo_version
-    return KindResult(pd.concat(frames, ignore_index=True), collisions, version, sumo_only)
+        parts.append(KindResult.of(setup, simulation, co_simulate(simulation, progress), leader.name))
+    return KindResult.combined(parts)
 
 
 def check(scenario: Scenario) -> None:
@@ -179,8 +176,8 @@ def check(scenario: Scenario) -> None:
         if scenario.acc.initial_gap_m == "paper" and paper is None:
             raise InputError(f"'paper' is the reference's start gap of the paper's cycles; for cycle {name} set a gap in metres "
                              "or 'target' (the ACC spacing at the leader's start speed)", key="acc.initial_gap_m")
-        try:
-            profile = cycles.load(name).resample(scenario.dt_s)
+        try:  # leader_profile, its errors blamed on the key that causes them
+            profile = _whole_cycle(scenario, name)
         except InputError as exc:
             raise InputError(str(exc), key="cycle") from None
         try:
@@ -222,4 +219,5 @@ KIND = Kind(
     expected_steps=expected_steps,
     check=check,
     adapt_defaults=adapt_defaults,
+    gap_opening_m=lambda scenario: scenario.acc.d_min_m,
 )

@@ -10,17 +10,18 @@ adding a kind is one module and one entry in :data:`emato_sumo.kinds.KINDS`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from emato_sumo import network, road
-from emato_sumo.cosim.loop import Progress
+from emato_sumo.cosim.loop import Progress, Simulation, SimulationResult
 from emato_sumo.cosim.session import VehicleType
+from emato_sumo.errors import InputError
 from emato_sumo.geometry import RoadGeometry
 from emato_sumo.planning.types import Horizon, SlopeLookup
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.vehicles import MAX_SPEED_MPS, VehicleModel
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -28,7 +29,6 @@ if TYPE_CHECKING:
     from emato_sumo.scenario import Scenario
 
 DEFAULT_SEED = 42  # SUMO's random seed where the scenario sets none (no random draws without traffic models)
-UNBOUNDED_SPEED_MPS = 60.0  # vType maximum of externally driven vehicles (speed mode 0 ignores it)
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,6 @@ class RoadContext:
 
     network: Path
     slope: SlopeLookup
-    length_m: float
     geometry: RoadGeometry | None = None
 
 
@@ -84,6 +83,27 @@ class KindResult:
     sumo_version: str
     sumo_only_collisions: dict[str, int] = field(default_factory=dict)
 
+    @classmethod
+    def of(cls, setup: RunSetup, simulation: Simulation, result: SimulationResult, cycle: str = "none") -> KindResult:
+        """The rows (labelled ``cycle``) and collisions of one co-simulation of the run."""
+        from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
+
+        frame = timeseries_frame(result.observations, simulation.controllers, setup.vehicle, setup.road.slope, cycle)
+        return cls(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
+
+    @classmethod
+    def combined(cls, parts: Sequence[KindResult]) -> KindResult:
+        """The rows of all ``parts`` (one co-simulation each) in order, their collisions summed per vehicle."""
+        import pandas as pd
+
+        collisions: dict[str, int] = {}
+        sumo_only: dict[str, int] = {}
+        for part in parts:
+            for counts, found in ((collisions, part.collisions), (sumo_only, part.sumo_only_collisions)):
+                for vid, count in found.items():
+                    counts[vid] = counts.get(vid, 0) + count
+        return cls(pd.concat([part.timeseries for part in parts], ignore_index=True), collisions, parts[-1].sumo_version, sumo_only)
+
 
 @dataclass(frozen=True)
 class Algorithm:
@@ -108,6 +128,10 @@ class Kind:
     (PnG plans whole segments), computed from the block's ``derived_horizon_keys``;
     ``adapt_defaults(data)``, when given, returns the scenario mapping with the defaults that
     depend on other keys filled in (``acc``: the window and start gap of a user's cycle).
+    ``road`` names the road it runs on (:data:`~emato_sumo.network.ROAD_NAMES`);
+    ``needs_geometry``: its planners work in that road's geometry (the highway's Frenet
+    frame), which the run then builds; ``gap_opening_m(scenario)``, when given, is the gap [m]
+    the egos open a shorter start gap to (the summary's ``gap_open_s`` and the jerk after it).
     ``simulate(setup, progress)`` runs it; ``expected_steps(scenario)`` is the number of steps
     when known in advance (progress bars); ``check(scenario)`` raises
     :class:`~emato_sumo.errors.InputError` on what cannot run.
@@ -128,32 +152,46 @@ class Kind:
     derived_horizon_s: Callable[[Any, float], float] | None = None
     derived_horizon_keys: tuple[str, ...] = ()  # the keys of the kind's block the derived horizon follows from
     adapt_defaults: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+    needs_geometry: bool = False
+    gap_opening_m: Callable[[Scenario], float] | None = None
 
 
-def road_context(scenario: Scenario, road_kind: str) -> RoadContext:
-    """The network of a run (standard, custom, or built for a CSV profile) and its slope look-up."""
+def road_context(scenario: Scenario, kind: Kind) -> RoadContext:
+    """The network of a run of ``kind`` (standard, custom, or built for a CSV profile), its
+    slope look-up and, when the kind needs it, the road's geometry."""
+    road_name = kind.road
     if scenario.network is not None:
         net = Path(scenario.network)
     elif scenario.slope in road.PROFILE_NAMES:
-        net = network.network_path(road_kind, scenario.slope)
+        net = network.network_path(road_name, scenario.slope)
         if not net.is_file():
-            net = network.build_network(network.road_geometry(road_kind, road.named(scenario.slope)), net)
+            net = network.build_network(network.road_geometry(road_name, road.named(scenario.slope)), net)
     else:
-        net = network.cached_network(road_kind, road.load(scenario.slope))
-    lane = network.lane_slope_profile(net, network.reference_lane_id(road_kind))
-    geometry = network.road_geometry(road_kind, road.load(scenario.slope)) if road_kind == "three_lane" else None
-    return RoadContext(net, lane.slope_rad_held, lane.length_m, geometry)
+        net = network.cached_network(road_name, road.load(scenario.slope))
+    lane = network.lane_slope_profile(net, network.reference_lane_id(road_name))
+    geometry = network.road_geometry(road_name, road.load(scenario.slope)) if kind.needs_geometry else None
+    return RoadContext(net, lane.slope_rad_held, geometry)
 
 
-def road_length_m(scenario: Scenario, road_kind: str) -> float:
+def road_length_m(scenario: Scenario, road_name: str) -> float:
     """Length [m] of the run's road, without building a network: a custom network's
-    reference lane, else the standard road of ``road_kind`` for the scenario's slope."""
+    reference lane, else the standard road of ``road_name`` for the scenario's slope."""
     if scenario.network is not None:
-        return network.lane_slope_profile(scenario.network, network.reference_lane_id(road_kind)).length_m
-    return network.road_length_m(road_kind, road.load(scenario.slope))
+        return network.lane_slope_profile(scenario.network, network.reference_lane_id(road_name)).length_m
+    return network.road_length_m(road_name, road.load(scenario.slope))
+
+
+def check_desired_speed(scenario: Scenario, section: str) -> None:
+    """Raise :class:`InputError` unless the ``v_desired_mps`` of block ``section`` lies within
+    the speed bounds of the scenario's vehicle (``limits.v_mps``)."""
+    v_desired = getattr(scenario, section).v_desired_mps
+    low, high = scenario.vehicle_model.limits.v_mps
+    if not low <= v_desired <= high:
+        raise InputError(f"{v_desired:g} m/s is outside the speed bounds of vehicle {scenario.vehicle_model.name}, "
+                         f"[{low:g}, {high:g}] m/s (its limits.v_mps): choose a speed within them", key=f"{section}.v_desired_mps")
 
 
 def vehicle_type(model: VehicleModel, type_id: str) -> VehicleType:
     """The SUMO vType of an externally driven vehicle of ``model`` (speed mode 0: SUMO's
-    limits do not apply)."""
-    return VehicleType(type_id, model.sumo.length_m, model.sumo.width_m, model.sumo.emission_class, UNBOUNDED_SPEED_MPS)
+    limits do not apply; its maximum speed is the highest any vehicle file allows)."""
+    return VehicleType(type_id, model.sumo.length_m, model.sumo.width_m, model.sumo.emission_class, MAX_SPEED_MPS)

@@ -8,6 +8,7 @@ with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMA
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 import math
 from typing import Annotated, Literal, TYPE_CHECKING
@@ -22,10 +23,11 @@ from emato_sumo.cosim.highway import FrenetEgo
 from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.kinds.base import DEFAULT_SEED, Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.vehicles import KMH_PER_MPS
 
 if TYPE_CHECKING:
     from emato_sumo.scenario import Scenario
@@ -51,7 +53,7 @@ class TrafficLane(StrictModel):
     """A lane of evenly spaced traffic vehicles."""
 
     lane: int = Field(ge=0, le=2, description="lane index: 0 (right), 1 (middle), 2 (left)")
-    speed_kmh: float = Field(gt=0, le=network.SPEED_LIMIT_MPS * 3.6, description="speed [km/h], at most the road's limit")
+    speed_kmh: float = Field(gt=0, le=network.SPEED_LIMIT_MPS * KMH_PER_MPS, description="speed [km/h], at most the road's limit")
     first_s_m: float = Field(ge=0, le=10_000, description="front bumper of the first vehicle along the road [m]")
     spacing_m: float = Field(gt=0, le=10_000, description="distance between consecutive vehicles, front to front [m]: at least "
                              "vehicle_length_m + 2.5 m")
@@ -69,7 +71,7 @@ class Traffic(StrictModel):
     """The ``traffic:`` block: constant speed in lane (the paper) or SUMO's own models."""
 
     model: Literal["constant", "sumo"] = Field(default="constant", description="constant (speed mode 0, no lane changes, the paper) | sumo (Krauss + LC2013)")
-    seed: int = Field(default=42, ge=0, le=2**31 - 1, description="SUMO's random seed")
+    seed: int = Field(default=DEFAULT_SEED, ge=0, le=2**31 - 1, description="SUMO's random seed")
     vehicle_length_m: float = Field(default=4.5, gt=0, le=30, description="length of every traffic vehicle [m]")
     vehicle_width_m: float = Field(default=2.0, gt=0, le=4, description="width of every traffic vehicle [m]")
     lanes: tuple[TrafficLane, ...] = Field(default=PAPER_TRAFFIC, description="the lanes of traffic (default: the paper's 72 vehicles)")
@@ -93,22 +95,24 @@ ALGORITHMS = {
 }
 
 
-def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insertion]]:
-    """The highway traffic: one vType per lane (its speed), vehicles evenly spaced.
-
-    A vehicle's ``first_s_m + i spacing_m`` is its front bumper's lane position (at least
-    its length, so it starts on the road).
-    """
-    driven_by_sumo = traffic.model == "sumo"
-    types, insertions = [], []
-    for lane in traffic.lanes:
-        speed = lane.speed_kmh / 3.6
-        type_id = f"traffic{lane.lane}"
-        types.append(VehicleType(type_id, traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
-                                 speed if driven_by_sumo else network.SPEED_LIMIT_MPS, sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0))
+def _traffic_starts(traffic: Traffic) -> Iterator[tuple[str, TrafficLane, float, int]]:
+    """Every traffic vehicle: its id, its ``traffic.lanes`` entry, its start (the front bumper's
+    lane position ``first_s_m + i spacing_m`` [m], at least its length so that it starts on the
+    road) and the entry's index."""
+    for index, lane in enumerate(traffic.lanes):
         for i in range(lane.count):
-            position = max(lane.first_s_m + i * lane.spacing_m, traffic.vehicle_length_m)
-            insertions.append(Insertion(f"lane{lane.lane}.{i}", type_id, position, speed, lane.lane))
+            yield f"lane{lane.lane}.{i}", lane, max(lane.first_s_m + i * lane.spacing_m, traffic.vehicle_length_m), index
+
+
+def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insertion]]:
+    """The highway traffic: one vType per lane (its speed), vehicles evenly spaced."""
+    driven_by_sumo = traffic.model == "sumo"
+    types = [VehicleType(f"traffic{lane.lane}", traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
+                         lane.speed_kmh / KMH_PER_MPS if driven_by_sumo else network.SPEED_LIMIT_MPS,
+                         sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0)
+             for lane in traffic.lanes]
+    insertions = [Insertion(vehicle_id, f"traffic{lane.lane}", s_m, lane.speed_kmh / KMH_PER_MPS, lane.lane)
+                  for vehicle_id, lane, s_m, _ in _traffic_starts(traffic)]
     return types, insertions
 
 
@@ -121,8 +125,6 @@ def ego_starts(scenario: Scenario) -> dict[str, float]:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """Traffic and egos on the highway until every ego has driven ``stop.distance_m``."""
-    from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
-
     scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
     settings, traffic = scenario.frenet, scenario.traffic
     types, insertions = traffic_insertions(traffic)
@@ -137,7 +139,8 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     if scenario.output.traffic:
         controllers += [RecordedTraffic(v.vehicle_id) for v in insertions if v.vehicle_id not in starts]
     distance = scenario.stop.distance_m
-    steps = int(round(scenario.stop.time_s / scenario.dt_s)) if scenario.stop.time_s is not None else MAX_STEPS_FACTOR * expected_steps(scenario)
+    by_time = scenario.stop.steps(scenario.dt_s)
+    steps = by_time if by_time is not None else MAX_STEPS_FACTOR * expected_steps(scenario)
 
     def stop(world, k: int) -> bool:
         return distance is not None and all(world.position[v] - s0 >= distance for v, s0 in starts.items())
@@ -154,18 +157,14 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     simulation = Simulation(setup.road.network, (network.EDGE_ID,), tuple(types), tuple(insertions), tuple(controllers), steps,
                             scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry,
                             sumo_outputs=setup.sumo_outputs())
-    result = co_simulate(simulation, progress)
-    frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
-    return KindResult(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
+    return KindResult.of(setup, simulation, co_simulate(simulation, progress))
 
 
 def _start_positions(scenario: Scenario) -> dict[int, list[tuple[float, float, str, str]]]:
     """Per lane, every vehicle's start: (front bumper s [m], length [m], its id, the key that places it)."""
     traffic, lanes = scenario.traffic, {}
-    for index, lane in enumerate(traffic.lanes):
-        for i in range(lane.count):
-            position = max(lane.first_s_m + i * lane.spacing_m, traffic.vehicle_length_m)
-            lanes.setdefault(lane.lane, []).append((position, traffic.vehicle_length_m, f"lane{lane.lane}.{i}", f"traffic.lanes[{index}]"))
+    for vehicle_id, lane, s_m, index in _traffic_starts(traffic):
+        lanes.setdefault(lane.lane, []).append((s_m, traffic.vehicle_length_m, vehicle_id, f"traffic.lanes[{index}]"))
     for ego_id, s0 in ego_starts(scenario).items():
         lanes.setdefault(scenario.frenet.start_lane, []).append((s0, scenario.vehicle_model.sumo.length_m, ego_id, "frenet"))
     return lanes
@@ -192,18 +191,23 @@ def _check_start_gaps(scenario: Scenario) -> None:
 
 
 def check(scenario: Scenario) -> None:
-    """Vehicles start on the highway without overlapping; the egos' drive (and the planner's look
+    """The run ends (a distance or a time); the desired speed is one the vehicle can drive;
+    vehicles start on the highway without overlapping; the egos' drive (and the planner's look
     ahead) stays on it."""
+    stop = scenario.stop
+    if stop.time_s is None and stop.distance_m is None:
+        raise InputError("a frenet run ends after stop.distance_m along the road or after stop.time_s: set one (e.g. "
+                         "stop: {distance_m: 2200})", key="stop")
+    check_desired_speed(scenario, "frenet")
     settings = scenario.frenet
     last_start = max(ego_starts(scenario).values())
     length = road_length_m(scenario, KIND.road)
-    for i, lane in enumerate(scenario.traffic.lanes):
-        last = lane.first_s_m + max(lane.count - 1, 0) * lane.spacing_m
-        if lane.count and last > length:
-            raise InputError(f"the last of the {lane.count} vehicles would start at {last:.0f} m, beyond the {length:.0f} m highway",
-                             key=f"traffic.lanes[{i}]")
+    last = {index: (lane, s_m) for _, lane, s_m, index in _traffic_starts(scenario.traffic)}  # each entry's last vehicle
+    for index, (lane, s_m) in last.items():
+        if s_m > length:
+            raise InputError(f"the last of the {lane.count} vehicles would start at {s_m:.0f} m, beyond the {length:.0f} m highway",
+                             key=f"traffic.lanes[{index}]")
     _check_start_gaps(scenario)
-    stop = scenario.stop
     by_time = math.inf if stop.time_s is None else settings.v_desired_mps * stop.time_s
     drive = min(by_time, stop.distance_m if stop.distance_m is not None else math.inf)
     reach = last_start + drive + REACH_MARGIN_M
@@ -216,10 +220,10 @@ def check(scenario: Scenario) -> None:
 
 def expected_steps(scenario: Scenario) -> int:
     """Steps to drive the distance at the desired speed, or up to the time limit if that comes first."""
-    steps = [int(round(scenario.stop.time_s / scenario.dt_s))] if scenario.stop.time_s is not None else []
-    if scenario.stop.distance_m is not None:
-        steps.append(int(np.ceil(scenario.stop.distance_m / scenario.frenet.v_desired_mps / scenario.dt_s)))
-    return min(steps)
+    stop, dt = scenario.stop, scenario.dt_s
+    if stop.distance_m is None:
+        return stop.steps(dt)
+    return stop.steps_within(int(np.ceil(stop.distance_m / scenario.frenet.v_desired_mps / dt)), dt)
 
 
 KIND = Kind(
@@ -234,4 +238,5 @@ KIND = Kind(
     expected_steps=expected_steps,
     check=check,
     custom_network=False,
+    needs_geometry=True,
 )

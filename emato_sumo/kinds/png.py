@@ -16,7 +16,7 @@ from emato_sumo.cosim.controllers import PlannedEgo
 from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
 from emato_sumo.planning.png import EmatoPng, SegmentedPlanner, cruise_plan, energy_quintic, segment_horizon
 from emato_sumo.planning.settings import PngSettings
 
@@ -47,11 +47,9 @@ def _max_steps(scenario: Scenario) -> int:
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     """One ego from ``START_M`` until it has travelled ``stop.distance_m`` (or ``stop.time_s`` has passed)."""
-    from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
-
     scenario, model = setup.scenario, setup.vehicle
     distance = scenario.stop.distance_m
-    steps = _max_steps(scenario) if scenario.stop.time_s is None else min(_max_steps(scenario), int(round(scenario.stop.time_s / scenario.dt_s)))
+    steps = scenario.stop.steps_within(_max_steps(scenario), scenario.dt_s)
     ego = PlannedEgo("ego", scenario.algorithm, model, ALGORITHMS[scenario.algorithm].planner(setup), setup.horizon,
                      setup.road.slope, None)
     simulation = Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "ego"),),
@@ -59,15 +57,15 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
                             scenario.dt_s, setup.seed, setup.gui,
                             stop=lambda world, k: world.position["ego"] - START_M >= distance - 1e-6,
                             sumo_outputs=setup.sumo_outputs())
-    result = co_simulate(simulation, progress)
-    frame = timeseries_frame(result.observations, simulation.controllers, model, setup.road.slope, "none")
-    return KindResult(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
+    return KindResult.of(setup, simulation, co_simulate(simulation, progress))
 
 
 def check(scenario: Scenario) -> None:
-    """A distance to drive, on the road; Quintic-E's end times are not too many."""
+    """A distance to drive, on the road; a cruise speed the vehicle can drive; Quintic-E's end
+    times are not too many."""
     if scenario.stop.distance_m is None:
         raise InputError("a png run drives a fixed distance: set stop.distance_m (e.g. 900)", key="stop.distance_m")
+    check_desired_speed(scenario, "png")
     settings = scenario.png
     end_times = (settings.duration_factors[1] - settings.duration_factors[0]) * settings.cruise_duration_s / settings.duration_step_s
     if end_times > MAX_END_TIMES:
@@ -84,7 +82,7 @@ def check(scenario: Scenario) -> None:
 def expected_steps(scenario: Scenario) -> int:
     """Steps at the desired speed over the distance (or the time limit, when shorter)."""
     steps = int(round(scenario.stop.distance_m / scenario.png.v_desired_mps / scenario.dt_s))
-    return steps if scenario.stop.time_s is None else min(steps, int(round(scenario.stop.time_s / scenario.dt_s)))
+    return scenario.stop.steps_within(steps, scenario.dt_s)
 
 
 KIND = Kind(

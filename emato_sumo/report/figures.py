@@ -22,6 +22,8 @@ import pandas as pd  # noqa: E402
 
 from emato_sumo import network, road, vehicles  # noqa: E402
 from emato_sumo.analysis import load_timeseries, select  # noqa: E402
+from emato_sumo.geometry import body_corners  # noqa: E402
+from emato_sumo.outputs import TIMESERIES_FILE  # noqa: E402
 from emato_sumo.report.tables import ROW_KEYS, Table, row_keys  # noqa: E402
 
 PAPER_CASE = {"vehicle": "truck", "slope": "rolling", "cycle": "HWFET"}  # the paper's case study, where present
@@ -61,7 +63,7 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 def timeseries_figure(results: pd.DataFrame, kind: str, selection: dict[str, str], out: Path) -> Path | None:
     """Speed, jerk and cumulative fuel of the chosen runs; ``None`` without timeseries."""
     runs = choose_runs(results, kind, selection)
-    runs = runs[[(Path(d) / "timeseries.csv").is_file() for d in runs["run_dir"]]]
+    runs = runs[[(Path(d) / TIMESERIES_FILE).is_file() for d in runs["run_dir"]]]
     if runs.empty:
         return None
     rows = load_timeseries(runs, columns=("time_s", "vehicle_id", "role", "algorithm", "cycle", "v_mps", "jerk_mps3", "fuel_ml"))
@@ -143,15 +145,6 @@ def elevation_figure(results: pd.DataFrame, out: Path) -> Path:
     return _save(fig, out / "elevation.png")
 
 
-def _body(x: np.ndarray, y: np.ndarray, heading: float, length: float, width: float) -> np.ndarray:
-    """Corners of a vehicle body with its front bumper's centre at ``(x, y)``."""
-    c, s = np.cos(heading), np.sin(heading)
-    forward, left = np.array([c, s]), np.array([-s, c])
-    front = np.array([x, y])
-    return np.array([front + left * width / 2, front - left * width / 2, front - forward * length - left * width / 2,
-                     front - forward * length + left * width / 2])
-
-
 def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
     """One highway run with its traffic in x-y: the whole road, and a close-up around the
     ego's first lane change with the vehicles drawn at a few instants."""
@@ -183,7 +176,7 @@ def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
     overview.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="k", lw=1))
     times = np.linspace(t0, t1, SNAPSHOTS)
     colours = plt.cm.viridis(np.linspace(0, 0.9, SNAPSHOTS))
-    scenario = vehicles.load(str(run["scenario.vehicle"].iloc[0]))
+    ego_model = vehicles.load(str(run["scenario.vehicle"].iloc[0]))
     traffic_length, traffic_width = float(run["traffic.vehicle_length_m"].iloc[0]), float(run["traffic.vehicle_width_m"].iloc[0])
     for vid, path in window.groupby("vehicle_id", observed=True, sort=False):
         if not ((path["x_m"].between(x0, x1)) & (path["y_m"].between(y0, y1))).any():
@@ -193,8 +186,8 @@ def highway_figure(results: pd.DataFrame, out: Path) -> Path | None:
         heading = np.arctan2(np.gradient(path["y_m"].to_numpy()), np.gradient(path["x_m"].to_numpy()))
         for t, colour in zip(times, colours):
             i = int(np.argmin(np.abs(path["time_s"].to_numpy() - t)))
-            length, width = (scenario.sumo.length_m, scenario.sumo.width_m) if is_ego else (traffic_length, traffic_width)
-            zoom.add_patch(plt.Polygon(_body(path["x_m"].iloc[i], path["y_m"].iloc[i], heading[i], length, width),
+            length, width = (ego_model.sumo.length_m, ego_model.sumo.width_m) if is_ego else (traffic_length, traffic_width)
+            zoom.add_patch(plt.Polygon(body_corners((path["x_m"].iloc[i], path["y_m"].iloc[i]), heading[i], length, width),
                                        facecolor=colour, edgecolor="C3" if is_ego else "k", lw=1.2 if is_ego else 0.5, alpha=0.85))
     zoom.set_xlim(x0, x1)
     zoom.set_ylim(y0, y1)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emato_sumo import vehicles
 from emato_sumo.planning.longitudinal import (
     execute_first_step,
     fuel_ml,
@@ -17,11 +16,6 @@ from emato_sumo.planning.polynomials import quintic
 from emato_sumo.planning.types import EgoState
 
 DT = 0.1
-
-
-@pytest.fixture(scope="module")
-def truck() -> vehicles.VehicleModel:
-    return vehicles.load("truck")
 
 
 def test_a_plan_from_motion_keeps_the_force_balance(truck) -> None:
@@ -62,6 +56,6 @@ def test_limit_violation_names_the_largest_excess(truck, field: str, value: floa
 
 def test_a_step_never_brakes_past_standstill(truck) -> None:
     plan = plan_from_motion(truck, DT, np.zeros(3), np.array([0.2, 0.0, 0.0]), np.full(3, -3.0), np.zeros(3), np.zeros(3))
-    state, applied, _ = execute_first_step(EgoState(0.0, 0.2, -3.0), plan, -3.0, 5.0, DT)
+    state, applied = execute_first_step(EgoState(0.0, 0.2, -3.0), plan, -3.0, 5.0, DT)
     assert applied == pytest.approx(-2.0) and state.v_mps == 0.0  # -v/dt, not -3
     assert state.s_m == pytest.approx(0.2 * DT - 0.5 * 2.0 * DT**2)

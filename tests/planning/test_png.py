@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from emato_sumo import vehicles
 from emato_sumo.planning.longitudinal import (
     execute_first_step,
     fuel_ml,
@@ -22,9 +21,9 @@ FLAT = lambda s: np.zeros_like(np.asarray(s, dtype=float))  # noqa: E731
 START = EgoState(0.0, 20.0, 0.0)
 
 
-@pytest.fixture(scope="module")
-def truck():
-    return vehicles.load("truck")
+def with_jerk_bound(vehicle, jerk_max_mps3: float):
+    """``vehicle`` with another jerk bound."""
+    return vehicle.model_copy(update={"limits": vehicle.limits.model_copy(update={"jerk_max_mps3": jerk_max_mps3})})
 
 
 def test_cruise_plan_is_constant_speed(truck) -> None:
@@ -45,7 +44,7 @@ def test_energy_quintic_is_the_least_fuel_jerk_feasible_candidate(truck) -> None
     limit = 0.5
     feasible = [p for p in candidates if np.max(np.abs(p.jerk_mps3)) <= limit]
     assert 0 < len(feasible) < len(candidates)
-    best = energy_quintic(truck, SEGMENT, DT, START, FLAT, jerk_max=limit)
+    best = energy_quintic(with_jerk_bound(truck, limit), SEGMENT, DT, START, FLAT)
     fuels = [fuel_ml(truck, p, np.zeros(p.n)) for p in feasible]
     assert fuel_ml(truck, best, np.zeros(best.n)) == pytest.approx(min(fuels))
     assert np.max(np.abs(best.jerk_mps3)) <= limit
@@ -53,7 +52,7 @@ def test_energy_quintic_is_the_least_fuel_jerk_feasible_candidate(truck) -> None
 
 def test_no_feasible_candidate_is_a_clear_error(truck) -> None:
     with pytest.raises(ValueError, match="no jerk-feasible"):
-        energy_quintic(truck, SEGMENT, DT, EgoState(0.0, 5.0, 0.0), FLAT, jerk_max=0.01)
+        energy_quintic(with_jerk_bound(truck, 0.01), SEGMENT, DT, EgoState(0.0, 5.0, 0.0), FLAT)
 
 
 def test_emato_png_beats_cruise_control_on_the_same_segment(truck) -> None:
@@ -61,7 +60,7 @@ def test_emato_png_beats_cruise_control_on_the_same_segment(truck) -> None:
     plan = planner.plan_segment(START, FLAT)
     assert not plan.fallback
     assert plan.s_m[-1] == pytest.approx(150.0, abs=1e-6) and plan.v_mps[-1] == pytest.approx(20.0, abs=1e-6)
-    assert limit_violation(plan, truck.limits, accel_bounds=(-5.0, 5.0), jerk_max=2.0) <= 1e-6
+    assert limit_violation(plan, truck.limits, accel_bounds_mps2=(-5.0, 5.0), jerk_max_mps3=2.0) <= 1e-6
     cruise = cruise_plan(truck, SEGMENT, DT, START, FLAT)
     emato_fuel, cruise_fuel = (fuel_ml(truck, p, np.zeros(p.n)) for p in (plan, cruise))
     assert emato_fuel < cruise_fuel  # same time, same distance, less fuel
@@ -87,11 +86,11 @@ def test_executed_fuel_of_a_plan_equals_its_planned_fuel(truck) -> None:
     """Executing an EMATO PnG plan step by step (decision 3) costs what the plan's own model
     says: the truck's idle clamp never binds and traction and brake never overlap."""
     plan = EmatoPng(truck, SEGMENT, PRESETS["png"], DT).plan_segment(START, FLAT)
-    state, applied, rates = START, None, []
+    state, applied, rates = START, START.a_mps2, []
     for k in range(plan.n - 1):
         rest = plan.tail(k)
         rates.append(truck.executed_fuel_rate(state.v_mps, float(rest.a_mps2[0]), 0.0))
-        state, applied, _ = execute_first_step(state, rest, applied, truck.limits.jerk_max_mps3, DT)
+        state, applied = execute_first_step(state, rest, applied, truck.limits.jerk_max_mps3, DT)
     assert state.s_m == pytest.approx(plan.s_m[-1], abs=1e-9) and state.v_mps == pytest.approx(plan.v_mps[-1], abs=1e-9)
     executed = float(np.sum(rates)) * DT
     assert executed == pytest.approx(planned_fuel_ml(truck, plan), rel=1e-4)
