@@ -269,11 +269,11 @@ class NlpProblem:
     solver settings: the symbolic NLP, its (compiled) functions and the solvers. Immutable
     and shared: get it from :func:`nlp_problem`, solve it through :class:`NlpSolver`.
 
-    ``accel_bounds`` and ``jerk_max`` replace the vehicle's bounds of ``A`` and ``|J|``.
+    ``accel_bounds_mps2`` and ``jerk_max_mps3`` replace the vehicle's bounds of ``A`` and ``|J|``.
     """
 
     def __init__(self, vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, settings: SolverSettings,
-                 accel_bounds: tuple[float, float], jerk_max: float):
+                 accel_bounds_mps2: tuple[float, float], jerk_max_mps3: float):
         for method in (settings.method, settings.cold_method):
             if method not in SOLVER_METHODS:
                 raise ValueError(f"unknown NLP solver {method!r}: allowed {', '.join(SOLVER_METHODS)}")
@@ -281,11 +281,10 @@ class NlpProblem:
             raise ValueError("the horizon needs at least three samples")
         started = time.perf_counter()
         self.vehicle, self.variant, self.n, self.dt_s, self.settings = vehicle, Variant(variant), n, dt_s, settings
-        self.accel_bounds, self.jerk_max = accel_bounds, jerk_max
         self.layout = StageLayout(n, self.variant.has_gap, self.variant.end_values if self.variant.elastic_end else ())
         limits = vehicle.limits
-        low = {"s": -np.inf, "v": limits.v_mps[0], "a": accel_bounds[0], "j": -jerk_max, "u": limits.a_traction_mps2[0], "b": limits.a_brake_mps2[0], "f": -np.inf, "slack": 0.0}
-        high = {"s": np.inf, "v": limits.v_mps[1], "a": accel_bounds[1], "j": jerk_max, "u": limits.a_traction_mps2[1], "b": limits.a_brake_mps2[1], "f": np.inf, "slack": np.inf}
+        low = {"s": -np.inf, "v": limits.v_mps[0], "a": accel_bounds_mps2[0], "j": -jerk_max_mps3, "u": limits.a_traction_mps2[0], "b": limits.a_brake_mps2[0], "f": -np.inf, "slack": 0.0}
+        high = {"s": np.inf, "v": limits.v_mps[1], "a": accel_bounds_mps2[1], "j": jerk_max_mps3, "u": limits.a_traction_mps2[1], "b": limits.a_brake_mps2[1], "f": np.inf, "slack": np.inf}
         self.stage_low = tuple(low[f] for f in self.layout.fields)
         self.stage_high = tuple(high[f] for f in self.layout.fields)
         self.nlp, self.lbg, self.ubg = self._build()
@@ -453,12 +452,12 @@ _PROBLEMS: dict[tuple, NlpProblem] = {}
 
 
 def nlp_problem(vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, settings: SolverSettings,
-                accel_bounds: tuple[float, float] | None = None, jerk_max: float | None = None) -> NlpProblem:
+                accel_bounds_mps2: tuple[float, float] | None = None, jerk_max_mps3: float | None = None) -> NlpProblem:
     """The problem of this key, built on first use and shared by every later caller in the
-    process (``accel_bounds`` and ``jerk_max`` default to the vehicle's)."""
+    process (``accel_bounds_mps2`` and ``jerk_max_mps3`` default to the vehicle's)."""
     limits = vehicle.limits
-    bounds = tuple(float(b) for b in (accel_bounds or limits.a_mps2))
-    key = (vehicle, Variant(variant), int(n), float(dt_s), settings, bounds, float(limits.jerk_max_mps3 if jerk_max is None else jerk_max))
+    bounds = tuple(float(b) for b in (accel_bounds_mps2 or limits.a_mps2))
+    key = (vehicle, Variant(variant), int(n), float(dt_s), settings, bounds, float(limits.jerk_max_mps3 if jerk_max_mps3 is None else jerk_max_mps3))
     if key not in _PROBLEMS:
         _PROBLEMS[key] = NlpProblem(*key)
     return _PROBLEMS[key]

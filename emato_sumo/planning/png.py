@@ -91,8 +91,8 @@ class EmatoPng:
                  solver: SolverSettings = SolverSettings()):
         self.vehicle, self.settings, self.weights, self.dt_s = vehicle, settings, weights, dt_s
         horizon = segment_horizon(settings, dt_s)
-        self.emato = EmatoPlanner(vehicle, Variant.PNG, horizon.n, dt_s, solver, jerk_max=settings.emato_jerk_max_mps3,
-                                  accel_bounds=settings.emato_accel_bounds_mps2)
+        self.emato = EmatoPlanner(vehicle, Variant.PNG, horizon.n, dt_s, solver, jerk_max_mps3=settings.emato_jerk_max_mps3,
+                                  accel_bounds_mps2=settings.emato_accel_bounds_mps2)
 
     def plan_segment(self, start: EgoState, slope: SlopeLookup) -> Plan:
         """The segment's EMATO plan from ``start`` (the slope at the CC reference positions)."""

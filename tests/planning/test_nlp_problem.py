@@ -34,12 +34,12 @@ SLOPE = road.named("rolling").slope_rad
 def test_planners_with_the_same_key_share_one_problem(truck) -> None:
     first = EmatoPlanner(truck, Variant.R, 50, DT)
     second = EmatoPlanner(vehicles.load("truck"), Variant.R, 50, DT, SolverSettings())  # equal, not the same objects
-    explicit = EmatoPlanner(truck, Variant.R, 50, DT, accel_bounds=truck.limits.a_mps2, jerk_max=truck.limits.jerk_max_mps3)
+    explicit = EmatoPlanner(truck, Variant.R, 50, DT, accel_bounds_mps2=truck.limits.a_mps2, jerk_max_mps3=truck.limits.jerk_max_mps3)
     assert first.nlp.problem is second.nlp.problem is explicit.nlp.problem
     assert first.nlp is not second.nlp, "each ego has its own solver state"
     for other in (EmatoPlanner(truck, Variant.R, 40, DT), EmatoPlanner(truck, Variant.B, 50, DT),
                   EmatoPlanner(truck, Variant.R, 50, DT, SolverSettings(gap_penalty=2e4)),
-                  EmatoPlanner(truck, Variant.R, 50, DT, jerk_max=2.0)):
+                  EmatoPlanner(truck, Variant.R, 50, DT, jerk_max_mps3=2.0)):
         assert other.nlp.problem is not first.nlp.problem
 
 
