@@ -78,7 +78,7 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
         data = pd.DataFrame.from_records(observed.records[c.vehicle_id])
         v = data["v_mps"].to_numpy()
         a = (data["v_next_mps"].to_numpy() - v) / dt
-        a_before = c.initial_accel if c.takes_control else a[0]  # SUMO-driven: its acceleration before is unknown
+        a_before = c.initial_accel_mps2 if c.takes_control else a[0]  # SUMO-driven: its acceleration before is unknown
         theta = slope(data["s_m"].to_numpy())
         if c.role != "traffic":
             a_t, a_b, a_r = vehicle.traction_brake(v, a, theta)

@@ -40,7 +40,7 @@ def observations(v: np.ndarray, s0: float = 10.0) -> Observations:
 def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> None:
     truck = vehicles.load("truck")
     v = np.array([10.0, 10.5, 11.5, 12.0, 12.0, 11.0, 10.0, 10.0])
-    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel=4.0)
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel_mps2=4.0)
     frame = timeseries_frame(observations(v), [ego], truck, lambda s: np.full(np.shape(s), 0.02), "HWFET")
     assert tuple(frame.columns) == TIMESERIES_COLUMNS and len(frame) == 8  # 7 steps and the final state
     steps = frame.iloc[:-1]
@@ -58,8 +58,8 @@ def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> Non
 def test_traffic_rows_carry_kinematics_but_nothing_of_the_ego_model() -> None:
     truck = vehicles.load("truck")
     v = np.array([10.0, 10.5, 11.5, 12.0])
-    car = SimpleNamespace(vehicle_id="lane0.0", role="traffic", algorithm="traffic", takes_control=False, initial_accel=0.0)
-    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-FM", takes_control=True, initial_accel=0.0)
+    car = SimpleNamespace(vehicle_id="lane0.0", role="traffic", algorithm="traffic", takes_control=False, initial_accel_mps2=0.0)
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-FM", takes_control=True, initial_accel_mps2=0.0)
     observed = observations(v)
     observed.records["lane0.0"] = observed.records["ego"]
     frame = timeseries_frame(observed, [ego, car], truck, lambda s: np.full(np.shape(s), 0.02), "none")
@@ -73,7 +73,7 @@ def test_traffic_rows_carry_kinematics_but_nothing_of_the_ego_model() -> None:
 
 def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     truck = vehicles.load("truck")
-    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel=0.0)
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel_mps2=0.0)
     slope = lambda s: np.zeros(np.shape(s))  # noqa: E731
     first = timeseries_frame(observations(np.full(11, 10.0)), [ego], truck, slope, "A")
     second = timeseries_frame(observations(np.full(21, 20.0), s0=500.0), [ego], truck, slope, "B")

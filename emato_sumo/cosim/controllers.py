@@ -44,7 +44,7 @@ class Controller(Protocol):
 
     ``role`` is the timeseries' role (``ego``, ``leader``); ``leader_id`` the vehicle whose
     gap is recorded (``None``: none, or the controller reports it in its :class:`StepInfo`);
-    ``initial_accel`` the acceleration [m/s^2] at the start; ``takes_control``: SUMO hands the
+    ``initial_accel_mps2`` the acceleration [m/s^2] at the start; ``takes_control``: SUMO hands the
     vehicle over (speed mode 0, no lane changes of its own) before the first step.
     """
 
@@ -52,7 +52,7 @@ class Controller(Protocol):
     role: str
     algorithm: str
     leader_id: str | None
-    initial_accel: float
+    initial_accel_mps2: float
     takes_control: bool
 
     def act(self, world: World, k: int) -> StepInfo | None:
@@ -70,7 +70,7 @@ class CycleLeader:
     def __init__(self, vehicle_id: str, profile: LeaderProfile):
         self.vehicle_id, self.profile = vehicle_id, profile
         self.algorithm = f"cycle:{profile.name}"
-        self.initial_accel = float(profile.a_mps2[0])
+        self.initial_accel_mps2 = float(profile.a_mps2[0])
 
     def act(self, world: World, k: int) -> None:
         world.session.command_speed(self.vehicle_id, float(self.profile.v_mps[k + 1]))
@@ -85,12 +85,12 @@ class PlannedEgo:
     takes_control = True
 
     def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, planner: LongitudinalPlanner, horizon: Horizon,
-                 slope: SlopeLookup, leader_id: str | None, initial_accel: float = 0.0):
+                 slope: SlopeLookup, leader_id: str | None, initial_accel_mps2: float = 0.0):
         self.vehicle_id, self.algorithm, self.vehicle, self.planner = vehicle_id, algorithm, vehicle, planner
         self.horizon, self.slope, self.leader_id = horizon, slope, leader_id
-        self.initial_accel = initial_accel
-        self._accel = initial_accel  # the plan-integrated acceleration state (decision 3)
-        self._applied = initial_accel  # the first step is clipped against the start acceleration too
+        self.initial_accel_mps2 = initial_accel_mps2
+        self._accel = initial_accel_mps2  # the plan-integrated acceleration state (decision 3)
+        self._applied = initial_accel_mps2  # the first step is clipped against the start acceleration too
 
     def act(self, world: World, k: int) -> StepInfo:
         ego = EgoState(world.position[self.vehicle_id], world.speed[self.vehicle_id], self._accel)
@@ -112,7 +112,7 @@ class RecordedTraffic:
     algorithm = "traffic"
     takes_control = False
     leader_id = None
-    initial_accel = 0.0
+    initial_accel_mps2 = 0.0
 
     def __init__(self, vehicle_id: str):
         self.vehicle_id = vehicle_id
@@ -126,7 +126,7 @@ class SumoDrivenEgo:
 
     role = "ego"
     takes_control = False
-    initial_accel = 0.0
+    initial_accel_mps2 = 0.0
 
     def __init__(self, vehicle_id: str, algorithm: str, leader_id: str | None):
         self.vehicle_id, self.algorithm, self.leader_id = vehicle_id, algorithm, leader_id

@@ -35,7 +35,7 @@ class FrenetEgo:
                  start: FrenetState):
         self.vehicle_id, self.algorithm, self.vehicle, self.policy, self.road = vehicle_id, algorithm, vehicle, policy, road
         self.state = start
-        self.initial_accel = start.s_ddot_mps2
+        self.initial_accel_mps2 = start.s_ddot_mps2
 
     def act(self, world: World, k: int) -> StepInfo:
         session, candidates = world.session, self.policy.candidates

@@ -100,7 +100,7 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
              stop: Callable[[World, int], bool] | None = None, progress: Progress | None = None,
              road: RoadGeometry | None = None) -> Observations:
     """Run up to ``steps`` steps (or until ``stop(world, k)``) and return the observations."""
-    world = World(session, dt_s, {c.vehicle_id: c.initial_accel for c in controllers}, road)
+    world = World(session, dt_s, {c.vehicle_id: c.initial_accel_mps2 for c in controllers}, road)
     observed = Observations(dt_s)
     k = -1
     for k in range(steps):

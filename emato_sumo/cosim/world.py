@@ -21,9 +21,9 @@ class World:
     SUMO's front-bumper position onto the road's reference line.
     """
 
-    def __init__(self, session: SumoSession, dt_s: float, initial_accel: dict[str, float], road: RoadGeometry | None = None):
+    def __init__(self, session: SumoSession, dt_s: float, initial_accel_mps2: dict[str, float], road: RoadGeometry | None = None):
         self.session, self.dt_s, self.road = session, dt_s, road
-        self.accel = dict(initial_accel)  # realised over the last step [m/s^2]
+        self.accel = dict(initial_accel_mps2)  # realised over the last step [m/s^2]
         self.speed: dict[str, float] = {}
         self.position: dict[str, float] = {}
         self.lateral: dict[str, float] = {}
@@ -32,7 +32,7 @@ class World:
         self.sumo_fuel_mgps: dict[str, float] = {}  # SUMO's fuel consumption over the last step
         self._published: dict[str, object] = {}  # the plans of the previous step
         self._publishing: dict[str, object] = {}  # the plans of this step
-        self._ids = list(initial_accel)
+        self._ids = list(initial_accel_mps2)
         for vid in self._ids:
             session.track(vid)
         self._observe()

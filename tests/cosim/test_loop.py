@@ -19,7 +19,7 @@ DT = 0.1
 class Follower:
     """Holds a constant speed behind the leader; reports a made-up solve time."""
 
-    role, algorithm, takes_control, initial_accel = "ego", "test", True, 0.0
+    role, algorithm, takes_control, initial_accel_mps2 = "ego", "test", True, 0.0
 
     def __init__(self, vehicle_id: str, leader_id: str, speed_mps: float):
         self.vehicle_id, self.leader_id, self.speed = vehicle_id, leader_id, speed_mps
