@@ -38,13 +38,13 @@ class FrenetEgo:
         self.initial_accel_mps2 = start.s_ddot_mps2
 
     def act(self, world: World, k: int) -> StepInfo:
-        session, candidates = world.session, self.policy.candidates
+        session, planner = world.session, self.policy.planner
         neighbours = session.neighbours(self.vehicle_id)
         centres = neighbour_centres(neighbours)
-        traffic = forecast_neighbours(world, neighbours, centres, self.road, candidates.slope, candidates.horizon)
+        traffic = forecast_neighbours(world, neighbours, centres, self.road, planner.slope, planner.horizon)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory
-        world.publish(self.vehicle_id, PlannedPath(nxt, self.vehicle.sumo.length_m, self.road, candidates.horizon))
+        world.publish(self.vehicle_id, PlannedPath(nxt, self.vehicle.sumo.length_m, self.road, planner.horizon))
         self.state = nxt.state(1)
         lane = int(self.road.lane_index(self.state.d_m))
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)

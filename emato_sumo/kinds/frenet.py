@@ -80,8 +80,8 @@ class Traffic(StrictModel):
 def _policy(cost: str, emato: bool):
     def build(setup: RunSetup) -> HighwayPolicy:
         scenario = setup.scenario
-        candidates = QuinticFrenetPlanner(setup.vehicle, setup.road.geometry, setup.road.slope, cost, scenario.frenet, setup.horizon)
-        return HighwayPolicy(candidates, EmatoFrenet(candidates, scenario.weights, scenario.solver) if emato else None)
+        planner = QuinticFrenetPlanner(setup.vehicle, setup.road.geometry, setup.road.slope, cost, scenario.frenet, setup.horizon)
+        return HighwayPolicy(planner, EmatoFrenet(planner, scenario.weights, scenario.solver) if emato else None)
     return build
 
 

@@ -67,7 +67,7 @@ class HighwayStep:
 
 
 def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np.ndarray, accel_mps2: np.ndarray,
-           candidates: QuinticFrenetPlanner) -> FrenetTrajectory:
+           planner: QuinticFrenetPlanner) -> FrenetTrajectory:
     """Candidate ``index`` re-timed to the path length, speed and acceleration profile
     ``L(t), V(t), A(t)`` (on the candidate's time grid)."""
     cands = choice.candidates
@@ -75,9 +75,9 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
     tau = np.interp(length_m, l_c, t)
     s, s1, s2, _ = Polynomial(cands.s_poly.coefficients[index]).states(tau)
     d, d1, d2, _ = Polynomial(cands.d_poly.coefficients[index]).states(tau)
-    on_road = np.clip(s, 0.0, candidates.road.length_m)
-    x, y, kappa = candidates.road.plane_frame(on_road, d)
-    v_c = path_speed(candidates.slope(on_road), kappa, s1, d, d1)
+    on_road = np.clip(s, 0.0, planner.road.length_m)
+    x, y, kappa = planner.road.plane_frame(on_road, d)
+    v_c = path_speed(planner.slope(on_road), kappa, s1, d, d1)
     a_c = np.interp(tau, t, cands.a_mps2[index])
     moving = v_c > _STOPPED_MPS
     safe_v = np.where(moving, v_c, 1.0)
@@ -91,11 +91,11 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
 class EmatoFrenet:
     """The Frenet BVP of one ego: re-times chosen candidates (decision 15)."""
 
-    def __init__(self, candidates: QuinticFrenetPlanner, weights: ObjectiveWeights, solver: SolverSettings = SolverSettings()):
-        self.candidates = candidates
+    def __init__(self, planner: QuinticFrenetPlanner, weights: ObjectiveWeights, solver: SolverSettings = SolverSettings()):
+        self.planner = planner
         self.weights = weights
-        horizon = candidates.horizon
-        self.nlp = NlpSolver(nlp_problem(candidates.vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver))
+        horizon = planner.horizon
+        self.nlp = NlpSolver(nlp_problem(planner.vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver))
 
     def retime_choice(self, choice: FrenetChoice) -> HighwayStep:
         """Re-time the chosen candidate; the candidate itself (a fallback) when that is unsafe or fails."""
@@ -113,9 +113,9 @@ class EmatoFrenet:
         common = dict(solve_ms=solve_ms, iterations=outcome.iterations, generate_ms=choice.generate_ms)
         if plan is None:
             return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
-        retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.candidates)
+        retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.planner)
         xi = float(np.hypot(retimed.x_m - quintic.x_m, retimed.y_m - quintic.y_m).max())
-        vehicle, config = self.candidates.vehicle, self.candidates.config
+        vehicle, config = self.planner.vehicle, self.planner.config
         margin, footprint = clearance_to_traffic(retimed.x_m[None], retimed.y_m[None], retimed.heading_rad[None],
                                                  retimed.s[None], retimed.d[None], choice.traffic, vehicle.sumo.length_m,
                                                  vehicle.sumo.width_m, config)
@@ -133,14 +133,14 @@ class EmatoFrenet:
 class HighwayPolicy:
     """One ego's highway planner: QF-V/M/E, optionally followed by EMATO re-timing."""
 
-    def __init__(self, candidates: QuinticFrenetPlanner, emato: EmatoFrenet | None = None):
-        self.candidates, self.emato = candidates, emato
+    def __init__(self, planner: QuinticFrenetPlanner, emato: EmatoFrenet | None = None):
+        self.planner, self.emato = planner, emato
         self.previous: FrenetTrajectory | None = None
         self.infeasible_steps = 0
 
     def plan(self, state: FrenetState, traffic: TrafficForecast) -> HighwayStep:
         """The trajectory to execute from ``state``; its sample 1 is the next state."""
-        choice = self.candidates.choose(state, traffic)
+        choice = self.planner.choose(state, traffic)
         if choice.index is None:
             self.infeasible_steps += 1
             trajectory, which = self._fallback(choice)
@@ -149,7 +149,7 @@ class HighwayPolicy:
                                generate_ms=choice.generate_ms)
         self.infeasible_steps = 0
         if self.emato is None:
-            step = HighwayStep(candidate_trajectory(choice.candidates, choice.index), f"{self.candidates.cost}: ok", False,
+            step = HighwayStep(candidate_trajectory(choice.candidates, choice.index), f"{self.planner.cost}: ok", False,
                                generate_ms=choice.generate_ms)
         else:
             step = self.emato.retime_choice(choice)
@@ -165,10 +165,10 @@ class HighwayPolicy:
         if self.previous is None or self.previous.n <= 2:
             return candidate, "least infeasible"
         tail = self.previous.tail(1)
-        vehicle = self.candidates.vehicle
+        vehicle = self.planner.vehicle
         margin, footprint = clearance_to_traffic(tail.x_m[None], tail.y_m[None], tail.heading_rad[None], tail.s[None], tail.d[None],
                                                  choice.traffic.head(tail.n), vehicle.sumo.length_m, vehicle.sumo.width_m,
-                                                 self.candidates.config)
+                                                 self.planner.config)
         candidate_footprint = bool(cands.checks["footprint"][i])
         if footprint[0] and (not candidate_footprint or margin[0] >= cands.clearance_m[i]):
             return tail, "previous trajectory"

@@ -258,7 +258,7 @@ def test_a_previous_trajectory_that_now_runs_into_traffic_gives_way_to_the_least
     boxed = cars(config, *[(102.0 + 6.0, d, 5.0) for d in (-4.0, -2.0, 0.0, 2.0, 4.0)])
     second = policy.plan(first.trajectory.state(1), boxed)
     assert second.fallback and "no feasible candidate" in second.status and "least infeasible" in second.status
-    choice = policy.candidates.choose(first.trajectory.state(1), boxed)
+    choice = policy.planner.choose(first.trajectory.state(1), boxed)
     cands = choice.candidates
     assert cands.size == choice.generated  # none feasible: every candidate was evaluated, for the ranking
     drivable = cands.checks["jerk"] & cands.checks["curvature"] & cands.checks["bounds"]
