@@ -225,17 +225,17 @@ class EndGrid:
     acc: bool  # from the ACC set
 
 
-def end_grids(state: FrenetState, config: FrenetSettings, horizon: Horizon, leader: TrafficForecast | None) -> tuple[EndGrid, ...]:
+def end_grids(state: FrenetState, settings: FrenetSettings, horizon: Horizon, leader: TrafficForecast | None) -> tuple[EndGrid, ...]:
     """The end states of every candidate: the speed-keeping grid, then the ACC set behind ``leader``."""
-    offsets = longitudinal_offsets_m(config, horizon)
-    grids = [EndGrid(state.s_m + offsets, np.full(offsets.shape, config.v_desired_mps), np.asarray(config.lateral_offsets_m, dtype=float), False)]
+    offsets = longitudinal_offsets_m(settings, horizon)
+    grids = [EndGrid(state.s_m + offsets, np.full(offsets.shape, settings.v_desired_mps), np.asarray(settings.lateral_offsets_m, dtype=float), False)]
     if leader is not None and leader.size:
         s_l, d_l, v_l = float(leader.s_m[0, -1]), float(leader.d_m[0, -1]), float(leader.v_mps[0])
-        nominal = s_l - config.acc_d_min_m - config.acc_time_headway_s * v_l
-        acc_s = np.arange(nominal - ACC_CANDIDATE_SPAN_M, s_l - config.acc_d_min_m, ACC_CANDIDATE_STEP_M)
-        if config.acc_min_gap_m is not None:  # closer following, for when the gap is already short
-            closest = s_l - 0.5 * float(leader.length_m[0]) - config.acc_min_gap_m
-            acc_s = np.concatenate([acc_s, np.arange(s_l - config.acc_d_min_m, closest, ACC_CLOSE_STEP_M)])
+        nominal = s_l - settings.acc_d_min_m - settings.acc_time_headway_s * v_l
+        acc_s = np.arange(nominal - ACC_CANDIDATE_SPAN_M, s_l - settings.acc_d_min_m, ACC_CANDIDATE_STEP_M)
+        if settings.acc_min_gap_m is not None:  # closer following, for when the gap is already short
+            closest = s_l - 0.5 * float(leader.length_m[0]) - settings.acc_min_gap_m
+            acc_s = np.concatenate([acc_s, np.arange(s_l - settings.acc_d_min_m, closest, ACC_CLOSE_STEP_M)])
         grids.append(EndGrid(acc_s, np.full(acc_s.shape, v_l), np.array([d_l]), True))
     return tuple(grids)
 
@@ -258,13 +258,13 @@ class GridQuintics:
         """Number of candidates."""
         return len(self.grid.s_m) * len(self.grid.d_m)
 
-    def motion_plausible(self, config: FrenetSettings, vehicle: VehicleModel) -> np.ndarray:
+    def motion_plausible(self, settings: FrenetSettings, vehicle: VehicleModel) -> np.ndarray:
         """(candidates,) bool: may pass :func:`check`'s jerk, jerk-sum and ``s' >= 0`` tests
         (the same sums, with a relative margin so that rounding never drops one that passes)."""
         jerk2 = self.s[3][:, None, :] ** 2 + self.d[3][None, :, :] ** 2  # (positions, offsets, samples)
         ok = jerk2.max(axis=-1) <= 2.0 * vehicle.limits.jerk_max_mps3**2 * (1.0 + PREFILTER_MARGIN)
-        if config.jerk_sum_limit is not None:
-            ok &= jerk2.sum(axis=-1) < config.jerk_sum_limit * (1.0 + PREFILTER_MARGIN)
+        if settings.jerk_sum_limit is not None:
+            ok &= jerk2.sum(axis=-1) < settings.jerk_sum_limit * (1.0 + PREFILTER_MARGIN)
         ok &= (self.s[1].min(axis=-1) >= -PREFILTER_MARGIN)[:, None]
         return ok.ravel()
 
@@ -278,10 +278,10 @@ class GridQuintics:
                 self.s[:, i_s], self.d[:, i_d])
 
 
-def candidate_quintics(state: FrenetState, config: FrenetSettings, horizon: Horizon, leader: TrafficForecast | None) -> tuple[GridQuintics, ...]:
+def candidate_quintics(state: FrenetState, settings: FrenetSettings, horizon: Horizon, leader: TrafficForecast | None) -> tuple[GridQuintics, ...]:
     """The quintics of every candidate from ``state``, per end grid (:func:`end_grids`): every
     grid's ``s(t)`` and ``d(t)`` solved and sampled together."""
-    grids = end_grids(state, config, horizon, leader)
+    grids = end_grids(state, settings, horizon, leader)
     n_s, n_d = sum(len(g.s_m) for g in grids), sum(len(g.d_m) for g in grids)
     start = [np.concatenate((np.full(n_s, a), np.full(n_d, b))) for a, b in
              ((state.s_m, state.d_m), (state.s_dot_mps, state.d_dot_mps), (state.s_ddot_mps2, state.d_ddot_mps2))]
@@ -320,10 +320,10 @@ def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, 
                       heading, curvature, theta, v, a, l_m, rate)
 
 
-def cared_traffic(state: FrenetState, traffic: TrafficForecast, config: FrenetSettings) -> TrafficForecast:
+def cared_traffic(state: FrenetState, traffic: TrafficForecast, settings: FrenetSettings) -> TrafficForecast:
     """The vehicles within ``look_behind_m`` behind and ``look_ahead_m`` ahead of the ego now."""
     ahead = traffic.s_m[:, 0] - state.s_m
-    return traffic.subset((ahead > -config.look_behind_m) & (ahead < config.look_ahead_m))
+    return traffic.subset((ahead > -settings.look_behind_m) & (ahead < settings.look_ahead_m))
 
 
 def leading_vehicle(state: FrenetState, traffic: TrafficForecast, ego_length_m: float) -> TrafficForecast | None:
@@ -341,7 +341,7 @@ def leading_vehicle(state: FrenetState, traffic: TrafficForecast, ego_length_m: 
 
 def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: np.ndarray, d: np.ndarray,
                          traffic: TrafficForecast, ego_length_m: float, ego_width_m: float,
-                         config: FrenetSettings) -> tuple[np.ndarray, np.ndarray]:
+                         settings: FrenetSettings) -> tuple[np.ndarray, np.ndarray]:
     """Collision and footprint tests of trajectories (rows) against ``traffic`` at the same times.
 
     ``x, y, heading`` are the ego's front-bumper path, ``s, d`` its Frenet front position,
@@ -364,11 +364,11 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     dy *= dy
     dx += dy
     closest = np.sqrt(dx.min(axis=2))  # (trajectories, vehicles)
-    required = np.minimum(config.safety_radius_m, present - CLOSER_TOLERANCE_M)
+    required = np.minimum(settings.safety_radius_m, present - CLOSER_TOLERANCE_M)
     margin = (closest - required).min(axis=1)
     # Footprint, only for the pairs whose centres come near enough for the bodies to touch
     # (plane distance >= the Frenet separation shrunk by at most (1 - kappa |d|) on this road).
-    length_sum = 0.5 * (ego_length_m + traffic.length_m) + config.min_gap_m
+    length_sum = 0.5 * (ego_length_m + traffic.length_m) + settings.min_gap_m
     width_sum = 0.5 * (ego_width_m + traffic.width_m)
     row, vehicle = np.nonzero(closest < FOOTPRINT_REACH_FACTOR * np.hypot(length_sum, width_sum)[None, :])
     lateral_overlap = np.abs(d[row] - traffic.d_m[vehicle]) < width_sum[vehicle, None]
@@ -378,31 +378,31 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     return margin, footprint
 
 
-def check(cands: Candidates, traffic: TrafficForecast, config: FrenetSettings, vehicle: VehicleModel) -> None:
+def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings, vehicle: VehicleModel) -> None:
     """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc)."""
     limits = vehicle.limits
     s_jerk, d_jerk = cands.s[3], cands.d[3]
     jerk2 = s_jerk**2 + d_jerk**2
     jerk_max = limits.jerk_max_mps3
     cands.checks["jerk"] = jerk2.max(axis=1) <= 2.0 * jerk_max**2
-    if config.jerk_sum_limit is not None:
-        cands.checks["jerk_sum"] = jerk2.sum(axis=1) < config.jerk_sum_limit
-    cands.checks["curvature"] = np.abs(cands.curvature_per_m).max(axis=1) <= config.max_curvature_per_m
+    if settings.jerk_sum_limit is not None:
+        cands.checks["jerk_sum"] = jerk2.sum(axis=1) < settings.jerk_sum_limit
+    cands.checks["curvature"] = np.abs(cands.curvature_per_m).max(axis=1) <= settings.max_curvature_per_m
     cands.checks["bounds"] = (
         (cands.s[1].min(axis=1) >= 0.0)
         & (cands.v_mps.min(axis=1) >= limits.v_mps[0]) & (cands.v_mps.max(axis=1) <= limits.v_mps[1])
         & (cands.a_mps2.min(axis=1) >= limits.a_mps2[0]) & (cands.a_mps2.max(axis=1) <= limits.a_mps2[1])
     )
     margin, footprint = clearance_to_traffic(cands.x_m, cands.y_m, cands.heading_rad, cands.s[0], cands.d[0], traffic,
-                                             vehicle.sumo.length_m, vehicle.sumo.width_m, config)
+                                             vehicle.sumo.length_m, vehicle.sumo.width_m, settings)
     cands.checks["collision"] = margin >= -1e-9
     cands.checks["footprint"] = footprint
     cands.clearance_m = margin
 
 
-def score(cands: Candidates, config: FrenetSettings, dt_s: float) -> None:
+def score(cands: Candidates, settings: FrenetSettings, dt_s: float) -> None:
     """Fill ``cands.costs`` with the QF-V, QF-M and QF-E costs."""
-    r_v = ((cands.s[1] - config.v_desired_mps) ** 2).sum(axis=1)
+    r_v = ((cands.s[1] - settings.v_desired_mps) ** 2).sum(axis=1)
     r_jerk = (cands.s[3] ** 2 + cands.d[3] ** 2).sum(axis=1)
     fuel = (cands.fuel_rate_mlps[:, :-1] * dt_s).sum(axis=1)
     r_fe = fuel / np.maximum(cands.s[0][:, -1] - cands.s[0][:, 0], 1e-9)
@@ -423,22 +423,22 @@ class FrenetChoice:
 class QuinticFrenetPlanner:
     """QF-V / QF-M / QF-E: generate, check and rank the candidates of one step."""
 
-    def __init__(self, vehicle: VehicleModel, road: RoadGeometry, slope: SlopeLookup, cost: str, config: FrenetSettings,
+    def __init__(self, vehicle: VehicleModel, road: RoadGeometry, slope: SlopeLookup, cost: str, settings: FrenetSettings,
                  horizon: Horizon):
         if cost not in COSTS:
             raise ValueError(f"unknown Frenet cost {cost!r}: allowed {', '.join(COSTS)}")
-        self.vehicle, self.road, self.slope, self.cost, self.config, self.horizon = vehicle, road, slope, cost, config, horizon
+        self.vehicle, self.road, self.slope, self.cost, self.settings, self.horizon = vehicle, road, slope, cost, settings, horizon
 
     def evaluate(self, state: FrenetState, traffic: TrafficForecast) -> Candidates:
         """Every candidate from ``state``, checked against ``traffic`` (as given: the planner
         itself checks against :func:`cared_traffic`) and scored."""
         leader = leading_vehicle(state, traffic, self.vehicle.sumo.length_m)
-        return self._checked(candidate_quintics(state, self.config, self.horizon, leader), None, traffic)
+        return self._checked(candidate_quintics(state, self.settings, self.horizon, leader), None, traffic)
 
     def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast) -> Candidates:
         cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
-        check(cands, traffic, self.config, self.vehicle)
-        score(cands, self.config, self.horizon.dt_s)
+        check(cands, traffic, self.settings, self.vehicle)
+        score(cands, self.settings, self.horizon.dt_s)
         return cands
 
     def choose(self, state: FrenetState, traffic: TrafficForecast) -> FrenetChoice:
@@ -452,11 +452,11 @@ class QuinticFrenetPlanner:
         evaluating every candidate.
         """
         started = time.perf_counter()
-        cared = cared_traffic(state, traffic, self.config)
+        cared = cared_traffic(state, traffic, self.settings)
         leader = leading_vehicle(state, cared, self.vehicle.sumo.length_m)
-        quintics = candidate_quintics(state, self.config, self.horizon, leader)
+        quintics = candidate_quintics(state, self.settings, self.horizon, leader)
         generated = sum(q.size for q in quintics)
-        keep = np.concatenate([q.motion_plausible(self.config, self.vehicle) for q in quintics])
+        keep = np.concatenate([q.motion_plausible(self.settings, self.vehicle) for q in quintics])
         cands = self._checked(quintics, keep, cared)
         if not cands.feasible.any() and cands.size < generated:
             cands = self._checked(quintics, None, cared)

@@ -115,10 +115,10 @@ class EmatoFrenet:
             return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
         retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.planner)
         xi = float(np.hypot(retimed.x_m - quintic.x_m, retimed.y_m - quintic.y_m).max())
-        vehicle, config = self.planner.vehicle, self.planner.config
+        vehicle, settings = self.planner.vehicle, self.planner.settings
         margin, footprint = clearance_to_traffic(retimed.x_m[None], retimed.y_m[None], retimed.heading_rad[None],
                                                  retimed.s[None], retimed.d[None], choice.traffic, vehicle.sumo.length_m,
-                                                 vehicle.sumo.width_m, config)
+                                                 vehicle.sumo.width_m, settings)
         reasons = []
         if margin[0] < -1e-9:
             reasons.append(f"re-timed waypoints {-margin[0]:.2f} m inside the safety distance")
@@ -168,7 +168,7 @@ class HighwayPolicy:
         vehicle = self.planner.vehicle
         margin, footprint = clearance_to_traffic(tail.x_m[None], tail.y_m[None], tail.heading_rad[None], tail.s[None], tail.d[None],
                                                  choice.traffic.head(tail.n), vehicle.sumo.length_m, vehicle.sumo.width_m,
-                                                 self.planner.config)
+                                                 self.planner.settings)
         candidate_footprint = bool(cands.checks["footprint"][i])
         if footprint[0] and (not candidate_footprint or margin[0] >= cands.clearance_m[i]):
             return tail, "previous trajectory"
