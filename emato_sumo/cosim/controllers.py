@@ -25,8 +25,8 @@ class StepInfo(NamedTuple):
     """What a planned ego's controller reports for one step (NaN / empty where it does not apply)."""
 
     solve_ms: float = float("nan")  # wall time of the planning call [ms]
-    iterations: int = 0  # solver iterations
-    status: str = ""  # the solver that produced the plan, or the fallback used
+    solver_iterations: int = 0
+    solver_status: str = ""  # the solver that produced the plan, or the fallback used
     fallback: bool = False
     planned_s_m: float = float("nan")  # where the plan puts the vehicle after the step
     planned_d_m: float = 0.0
@@ -101,7 +101,7 @@ class PlannedEgo:
         world.session.command_speed(self.vehicle_id, state.v_mps)
         world.publish(self.vehicle_id, plan)
         slack = float("nan") if plan.gap_slack_m is None else float(np.max(plan.gap_slack_m))
-        return StepInfo(solve_ms=plan.solve_ms, iterations=plan.iterations, status=plan.status, fallback=plan.fallback,
+        return StepInfo(solve_ms=plan.solve_ms, solver_iterations=plan.iterations, solver_status=plan.status, fallback=plan.fallback,
                         planned_s_m=state.s_m, gap_slack_m=slack)
 
 

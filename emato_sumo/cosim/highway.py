@@ -52,9 +52,9 @@ class FrenetEgo:
         x, y, _ = world.xyz[self.vehicle_id]
         front = (x, y, session.heading_rad(self.vehicle_id))  # the ego now, before the move takes effect
         closest, gap, leader = self._surroundings(world, front, neighbours, centres, traffic)
-        return StepInfo(solve_ms=step.solve_ms, iterations=step.iterations, status=step.status, fallback=step.fallback,
+        return StepInfo(solve_ms=step.solve_ms, solver_iterations=step.iterations, solver_status=step.status, fallback=step.fallback,
                         planned_s_m=self.state.s_m, planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap, leader_id=leader,
-                        overlap=self._overlaps(front, neighbours), plan_ms=step.generate_ms, xi_m=step.xi_m)
+                        overlap=self._overlaps(front, neighbours), plan_ms=step.plan_ms, xi_m=step.xi_m)
 
     def _overlaps(self, front: tuple[float, float, float], neighbours: list[Neighbour]) -> bool:
         """Whether the ego's body (front bumper ``(x, y, heading)``) overlaps any neighbour's

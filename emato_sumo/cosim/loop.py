@@ -120,7 +120,7 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
             record = before[vid]
             record.update(v_next_mps=world.speed[vid], sumo_fuel_mgps=world.sumo_fuel_mgps[vid], gap_m=gap,
                           leader_id=leader_id or "", closest_m=info.closest_m, overlap=info.overlap, plan_ms=info.plan_ms,
-                          solve_ms=info.solve_ms, solver_iterations=info.iterations, solver_status=info.status,
+                          solve_ms=info.solve_ms, solver_iterations=info.solver_iterations, solver_status=info.solver_status,
                           fallback=info.fallback, plan_error_m=plan_error, xi_m=info.xi_m, gap_slack_m=info.gap_slack_m)
             observed.add(vid, record)
         if progress is not None:

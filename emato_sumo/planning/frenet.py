@@ -416,7 +416,7 @@ class FrenetChoice:
     candidates: Candidates  # the candidates evaluated (see QuinticFrenetPlanner.choose)
     index: int | None
     traffic: TrafficForecast  # the cared vehicles the candidates were checked against
-    generate_ms: float = float("nan")
+    plan_ms: float = float("nan")  # time spent generating and checking the candidates [ms]
     generated: int = 0  # candidates generated, evaluated or not
 
 

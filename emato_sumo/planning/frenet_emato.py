@@ -62,7 +62,7 @@ class HighwayStep:
     fallback: bool
     solve_ms: float = float("nan")
     iterations: int = 0
-    generate_ms: float = float("nan")
+    plan_ms: float = float("nan")  # time spent generating and checking the candidates [ms]
     xi_m: float = float("nan")
 
 
@@ -110,7 +110,7 @@ class EmatoFrenet:
             end_s_m=origin + float(cands.l_m[i, -1]), end_v_mps=float(cands.v_mps[i, -1]), end_a_mps2=float(cands.a_mps2[i, -1]),
         )
         plan, outcome, solve_ms = self.nlp.timed_solve(inst)
-        common = dict(solve_ms=solve_ms, iterations=outcome.iterations, generate_ms=choice.generate_ms)
+        common = dict(solve_ms=solve_ms, iterations=outcome.iterations, plan_ms=choice.plan_ms)
         if plan is None:
             return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
         retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.planner)
@@ -146,11 +146,11 @@ class HighwayPolicy:
             trajectory, which = self._fallback(choice)
             self.previous = trajectory
             return HighwayStep(trajectory, f"no feasible candidate ({self.infeasible_steps} steps): {which}", True,
-                               generate_ms=choice.generate_ms)
+                               plan_ms=choice.plan_ms)
         self.infeasible_steps = 0
         if self.emato is None:
             step = HighwayStep(candidate_trajectory(choice.candidates, choice.index), f"{self.planner.cost}: ok", False,
-                               generate_ms=choice.generate_ms)
+                               plan_ms=choice.plan_ms)
         else:
             step = self.emato.retime_choice(choice)
         self.previous = step.trajectory

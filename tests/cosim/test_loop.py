@@ -26,7 +26,7 @@ class Follower:
 
     def act(self, world, k: int) -> StepInfo:
         world.session.command_speed(self.vehicle_id, self.speed)
-        return StepInfo(solve_ms=float(k), planned_s_m=world.position[self.vehicle_id] + self.speed * DT, status="steady")
+        return StepInfo(solve_ms=float(k), planned_s_m=world.position[self.vehicle_id] + self.speed * DT, solver_status="steady")
 
 
 def leader_profile() -> cycles.LeaderProfile:

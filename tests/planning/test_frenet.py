@@ -242,7 +242,7 @@ def test_with_no_feasible_candidate_the_policy_continues_the_previous_trajectory
         choice = choose(state, traffic)
         for name in choice.candidates.checks:
             choice.candidates.checks[name][:] = False
-        return FrenetChoice(choice.candidates, None, choice.traffic, choice.generate_ms)
+        return FrenetChoice(choice.candidates, None, choice.traffic, choice.plan_ms)
 
     planner.choose = nothing_feasible
     second = policy.plan(first.trajectory.state(1), cars(config))
