@@ -337,7 +337,7 @@ class NlpProblem:
         leader = p[2 * n : 3 * n] if self.variant.has_gap else None
         w_v, w_a, w_b, w_j, w_f, rho, gap_min, gap_max = (p[self.scalars_offset + i] for i in range(N_SCALARS))
         s0 = p[self.scalars_offset + N_SCALARS]
-        end_bounds = self._end_bounds(p)
+        end_bounds = self.end_bounds(p)
         rows, lbg, ubg = [], [], []
         for k in range(n):
             stage = {}  # row name -> (expression, low, high)
@@ -373,10 +373,11 @@ class NlpProblem:
         nlp = {"x": x, "p": p, "f": objective, "g": ca.vertcat(*rows)}
         return nlp, ca.DM(lbg), ca.DM(ubg)
 
-    def _end_bounds(self, p: ca.SX) -> dict[str, tuple[ca.SX, ca.SX]]:
-        """``target -> (low, high)`` of the end values from the parameters, moved inside the
-        variable's own bounds (a leader's acceleration of 2 + 1e-15 m/s^2 as an end target
-        asks for 2 m/s^2, one above the ego's top speed for its top speed)."""
+    def end_bounds(self, p: ca.SX | ca.DM) -> dict[str, tuple[ca.SX | ca.DM, ca.SX | ca.DM]]:
+        """``target -> (low, high)`` of the end values from the parameters (symbolic, or the
+        numbers of a parameter vector), moved inside the variable's own bounds (a leader's
+        acceleration of 2 + 1e-15 m/s^2 as an end target asks for 2 m/s^2, one above the ego's
+        top speed for its top speed)."""
         q = p[self.n_parameters - N_BOUNDS :]
         bounds = {}
         for i, target in enumerate(("s", "v", "a")):
@@ -427,7 +428,7 @@ class NlpProblem:
         for i, field in enumerate(("s", "v") + (() if self.variant is Variant.V else ("a",))):
             row = layout.fields.index(field)
             lbx[row, 0] = ubx[row, 0] = q[i]
-        end_bounds = self._end_bounds(p)
+        end_bounds = self.end_bounds(p)
         for target in () if self.variant.elastic_end else self.variant.end_values:
             row = layout.fields.index(target)
             lbx[row, n - 1], ubx[row, n - 1] = end_bounds[target]
@@ -692,7 +693,8 @@ class NlpSolver:
     def objective_of(self, inst: NlpInstance, plan: Plan) -> float:
         """The objective of ``inst`` at ``plan`` (``n`` samples), in the NLP's own terms: its
         S, V, A, J, U, B, the fuel-rate sum of its V and U and, with a gap, the least slack
-        that makes it feasible. Compares any plan (a quintic, a cruise) with a solution."""
+        that makes it feasible, and for an elastic end (EMATO-B, EMATO-R) the end slack and
+        offset of its end values. Compares any plan (a quintic, a cruise) with a solution."""
         problem = self.problem
         if plan.n != problem.n:
             raise ValueError(f"the plan has {plan.n} samples, the problem {problem.n}")
@@ -702,7 +704,14 @@ class NlpSolver:
         if problem.variant.has_gap:
             gap = inst.leader_s_m - plan.s_m
             columns["slack"] = np.maximum.reduce([np.zeros(problem.n), inst.gap_min_m - gap, gap - min(inst.gap_max_m, 1e9)])
-        x = np.column_stack([columns[f] for f in problem.layout.fields]).ravel()
+        layout = problem.layout
+        ends = []
+        windows = problem.end_bounds(ca.DM(self._p))
+        for target in layout.ends:  # the end slack and the offset in the (clipped) window that make the end row hold
+            low, high = (float(bound) for bound in windows[target])
+            end = columns[target][-1]
+            ends += [max(0.0, low - end), min(max(end - low, 0.0), high - low)]
+        x = np.concatenate((np.column_stack([columns[f] for f in layout.fields]).ravel(), ends))
         return float(problem.objective_function(x, self._p))
 
     def solve_reference(self, inst: NlpInstance, warm: dict | None) -> SolveOutcome:

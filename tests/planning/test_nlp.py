@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -179,6 +181,28 @@ def test_an_end_target_out_of_reach_is_missed_by_the_least_it_must(truck, varian
     x = planner.nlp.last_outcome.x
     assert x[layout.end_slack("s")] == pytest.approx(300.0 - plan.s_m[-1], abs=1e-6)
     assert plan.s_m[-1] > 15.0 * 4.9 + 10.0, "it accelerates toward the target"
+
+
+@pytest.mark.parametrize("variant", [Variant.B, Variant.R])
+def test_objective_of_an_elastic_end_plan_prices_its_end_slack(truck, variant: Variant) -> None:
+    """objective_of rebuilds the end slack and offset of EMATO-B and -R: at the solver's plan it
+    is the solver's objective, target in reach or not, and moving the end position target 1 m
+    further costs the slack penalty per metre exactly where the plan falls short of the target
+    (EMATO-R inside its window: nothing)."""
+    acc = EmatoAcc(truck, variant, AccSettings(), WEIGHTS, HORIZON)
+    reachable = acc_instance(acc, EgoState(48.0, 15.0, 0.0), 0)
+    unreachable = NlpInstance(start=EgoState(0.0, 15.0, 0.0), slope_rad=np.zeros(N), weights=WEIGHTS, end_s_m=300.0, end_v_mps=15.0,
+                              end_a_mps2=0.0, leader_s_m=np.linspace(400.0, 500.0, N), gap_min_m=30.0, gap_max_m=500.0)
+    penalty = SolverSettings().gap_penalty
+    for inst, short_of_target in ((reachable, variant is Variant.B), (unreachable, True)):
+        planner = EmatoPlanner(truck, variant, N, DT)
+        plan = planner.plan(inst, lambda: pytest.fail("no fallback expected"))
+        assert not plan.fallback
+        objective = planner.nlp.objective_of(inst, plan)
+        # The cold (IPOPT) solve leaves every slack about 2.5e-11 above zero (interior point), priced 1e4 each.
+        assert objective == pytest.approx(plan.objective, rel=1e-8, abs=(N + 3) * 2.5e-11 * penalty)
+        further = planner.nlp.objective_of(replace(inst, end_s_m=inst.end_s_m + 1.0), plan)
+        assert further - objective == (pytest.approx(penalty, rel=1e-8) if short_of_target else pytest.approx(0.0, abs=1e-6))
 
 
 def test_bounded_rollout_respects_every_bound_even_for_a_wild_reference(truck) -> None:
