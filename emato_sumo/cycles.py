@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import hashlib
 import logging
 import math
 import os
@@ -51,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo.io import atomic_path, cache_dir, names_a_file
+from emato_sumo.io import atomic_path, cache_dir, file_sha256, names_a_file
 from emato_sumo.errors import InputError
 from emato_sumo.vehicles import KMH_PER_MPS
 
@@ -426,8 +425,7 @@ def _cached_mat_array(path: Path) -> np.ndarray:
     """The ``cyc_mph`` array of a ``.mat`` file, from the cache when this exact file was read
     before (keyed by a hash of its bytes): reading it needs scipy.io, a quarter of a second
     of imports that a run with a cached cycle does without."""
-    content = path.read_bytes()
-    cached = cache_dir("cycles") / f"{path.stem}_{hashlib.sha256(content).hexdigest()[:20]}.npy"
+    cached = cache_dir("cycles") / f"{path.stem}_{file_sha256(path)[:20]}.npy"
     if cached.is_file():
         return np.load(cached)
     arr = _read_mat_array(path)

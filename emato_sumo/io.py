@@ -5,13 +5,14 @@ the process id keeps concurrent writers apart) and renamed into place, so a kill
 never leaves a half-written file under the final name. Generated files reused across runs
 (compiled NLP libraries, networks of custom slope profiles, converted drive cycles) live in
 the cache folder ``$EMATO_CACHE`` (default ``~/.cache/emato_sumo``). Temporary folders
-(SUMO's route files, a run's results before they are handed over) are scratch folders named
-after the process that made them, so that the folders of a killed process can be found and
-removed (:func:`remove_stale_scratch`).
+(SUMO's route files, a run's results before they are handed over, the C code of an NLP being
+compiled) are scratch folders named after the process that made them, so that the folders of
+a killed process can be found and removed (:func:`remove_stale_scratch`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 import shutil
@@ -136,6 +137,15 @@ def _writable_cache_root(root: str) -> Path:
     if reason:
         raise InputError(f"the cache folder {root}: {reason} (set {CACHE_ENV} to a folder that can be written)", source=CACHE_ENV)
     return Path(root)
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """SHA-256 of a file's content (hex), read in blocks of a megabyte."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def scratch_dir(purpose: str) -> tempfile.TemporaryDirectory:

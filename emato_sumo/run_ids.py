@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from emato_sumo.errors import InputError
+from emato_sumo.io import file_sha256
 
 if TYPE_CHECKING:
     from emato_sumo.scenario import Scenario
@@ -112,10 +113,6 @@ def check_distinct_runs(runs: Sequence[tuple[dict[str, Any], dict[str, Any]]], s
         first_with[text] = values
 
 
-def _file_digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def scenario_hash(scenario: Scenario) -> str:
     """SHA-256 of what a run computes: the fully resolved scenario (less ``output.dir``,
     which says only where the results go, and ``solver.compiled``, since compiled and
@@ -133,5 +130,5 @@ def scenario_hash(scenario: Scenario) -> str:
         value = resolved.get(key)
         for name in value if isinstance(value, list) else [value]:
             if isinstance(name, str) and Path(name).is_file():
-                files[name] = _file_digest(Path(name))
+                files[name] = file_sha256(name)
     return hashlib.sha256(canonical({"scenario": resolved, "files": files}).encode()).hexdigest()

@@ -102,3 +102,13 @@ def test_sumo_tools_work_in_scratch_folders_a_sweep_can_remove(tmp_path: Path, m
         assert len(names) == 1 and io._SCRATCH_NAME.match(names[0]).group(1) == str(os.getpid()), names
     assert {names[0].split("_")[3] for names in during} == {"netconvert", "emissions-map", "classes"}
     assert not list((tmp_path / "tmp").iterdir())
+
+
+def test_a_files_sha256_is_that_of_its_bytes_across_read_blocks(tmp_path: Path) -> None:
+    import hashlib
+
+    content = bytes(range(256)) * (5 * 4096 + 17)  # 5.3 MB: several blocks of a megabyte and a part
+    path = tmp_path / "data.bin"
+    path.write_bytes(content)
+    assert io.file_sha256(path) == hashlib.sha256(content).hexdigest()
+    assert io.file_sha256(str(path)) == io.file_sha256(path)

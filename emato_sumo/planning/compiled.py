@@ -20,13 +20,12 @@ import logging
 import os
 import shutil
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 
 import casadi as ca
 
-from emato_sumo.io import atomic_path, cache_dir
+from emato_sumo.io import atomic_path, cache_dir, file_sha256, scratch_dir
 
 log = logging.getLogger(__name__)
 
@@ -66,15 +65,6 @@ def library_key(functions: list[ca.Function]) -> str:
     return digest.hexdigest()[:20]
 
 
-def file_sha256(path: Path) -> str:
-    """SHA-256 of a file's content (hex)."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def hash_record(library: Path) -> Path:
     """The file recording the SHA-256 of ``library``."""
     return library.with_name(library.name + HASH_SUFFIX)
@@ -97,7 +87,7 @@ def _library(functions: list[ca.Function], description: str) -> Path | None:
     if target.exists():
         log.warning("%s does not match its recorded SHA-256: compiling it again", target)
     started = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="emato_cg_") as work:
+    with scratch_dir("compile") as work:
         source = Path(work) / "nlp.c"
         generator = ca.CodeGenerator(source.name, {"with_header": False})
         for function in functions:

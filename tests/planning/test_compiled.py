@@ -11,7 +11,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from emato_sumo.planning.compiled import compiled_functions, file_sha256, hash_record, is_intact, library_dir, library_key
+from emato_sumo.io import file_sha256
+from emato_sumo.planning.compiled import compiled_functions, hash_record, is_intact, library_dir, library_key
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
 
@@ -77,3 +78,28 @@ def test_library_key_follows_the_functions() -> None:
     assert library_key([function(2.0)]) == library_key([function(2.0)]), "rebuilt, the same functions hit the cache"
     assert library_key([function(2.0)]) != library_key([function(3.0)])
     assert library_key([function(2.0), function(3.0)]) != library_key([function(3.0), function(2.0)])
+
+
+def test_the_c_code_is_compiled_in_a_scratch_folder_a_sweep_can_remove(cache, monkeypatch) -> None:
+    """The generated C sits in an ``emato_sumo_<pid>_compile_*`` folder while gcc runs (found
+    by :func:`io.remove_stale_scratch` when the process is killed), removed after."""
+    import subprocess
+    import tempfile
+
+    from emato_sumo import io
+
+    scratch = cache / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    during = []
+    real_run = subprocess.run
+
+    def run_and_look(*args, **kwargs):  # the real compiler runs; we only note the folders beside it
+        during.append(sorted(p.name for p in scratch.iterdir()))
+        return real_run(*args, **kwargs)
+
+    monkeypatch.setattr(subprocess, "run", run_and_look)
+    compiled_functions([function(5.0)], "the test function")
+    assert len(during) == 1 and len(during[0]) == 1, during
+    assert io._SCRATCH_NAME.match(during[0][0]).group(1) == str(os.getpid()) and during[0][0].split("_")[3] == "compile"
+    assert not list(scratch.iterdir())
