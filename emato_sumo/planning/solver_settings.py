@@ -34,8 +34,9 @@ class SolverSettings:
     """How the EMATO NLPs are solved.
 
     ``method``: ``sqp`` (the fast full-step SQP, warm-started every step) or ``ipopt``;
-    ``cold_method`` makes an ego's first solve (no warm start yet) and the solve after a
-    failure; a failed fast solve is redone by IPOPT.
+    ``cold_method`` makes a solve without a warm start (an ego's first; after a failure the
+    shifted primal is kept as the warm start, so the next solve is made by ``method``); a
+    failed fast solve is redone by IPOPT.
     """
 
     method: Annotated[SolverMethod, Field(description="sqp (fast, warm-started) or ipopt")] = "sqp"
