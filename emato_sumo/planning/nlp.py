@@ -79,8 +79,8 @@ import numpy as np
 from emato_sumo.planning.buffered import BoundFunction
 from emato_sumo.planning.compiled import compiled_functions
 from emato_sumo.planning.newton_sqp import NewtonSqp, SqpFunctions, relative_violation
-from emato_sumo.planning.solver_settings import SOLVER_METHODS, SolverSettings
-from emato_sumo.planning.types import EgoState, Plan
+from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.planning.types import EgoState, Horizon, Plan
 from emato_sumo.planning.weights import ObjectiveWeights
 from emato_sumo.vehicles import VehicleModel, transition
 
@@ -274,11 +274,7 @@ class NlpProblem:
 
     def __init__(self, vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, settings: SolverSettings,
                  accel_bounds_mps2: tuple[float, float], jerk_max_mps3: float):
-        for method in (settings.method, settings.cold_method):
-            if method not in SOLVER_METHODS:
-                raise ValueError(f"unknown NLP solver {method!r}: allowed {', '.join(SOLVER_METHODS)}")
-        if n < 3:
-            raise ValueError("the horizon needs at least three samples")
+        Horizon(n, dt_s)  # checks the horizon (the settings check themselves)
         started = time.perf_counter()
         self.vehicle, self.variant, self.n, self.dt_s, self.settings = vehicle, Variant(variant), n, dt_s, settings
         self.layout = StageLayout(n, self.variant.has_gap, self.variant.end_values if self.variant.elastic_end else ())

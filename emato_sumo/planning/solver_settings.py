@@ -54,3 +54,10 @@ class SolverSettings:
     gap_penalty: Annotated[float, Field(gt=0, allow_inf_nan=False, description="exact L1 penalty per metre of gap violation and sample")] = 1e4
     feasibility_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False, description="largest relative bound violation of an accepted solution")] = 1e-6
     compiled: Annotated[bool, Field(description="compile the NLP functions to C (default: on unless EMATO_COMPILE=0)")] = field(default_factory=compile_by_default)
+
+    def __post_init__(self) -> None:
+        # A scenario's values are checked against the annotations when it is read; settings
+        # made in Python are not, and an unknown method would otherwise run IPOPT silently.
+        for method in (self.method, self.cold_method):
+            if method not in SOLVER_METHODS:
+                raise ValueError(f"unknown NLP solver {method!r}: allowed {', '.join(SOLVER_METHODS)}")

@@ -288,9 +288,11 @@ def test_missing_instance_data_is_a_clear_error(truck, variant: Variant) -> None
             nlp.solve(inst)
 
 
-def test_unknown_solver_is_rejected(truck) -> None:
+def test_unknown_solver_and_short_horizon_are_rejected(truck) -> None:
     with pytest.raises(ValueError, match="allowed sqp, ipopt"):
-        nlp_problem(truck, Variant.R, N, DT, SolverSettings(method="snopt"))
+        SolverSettings(method="snopt")
+    with pytest.raises(ValueError, match="at least 3 samples"):
+        nlp_problem(truck, Variant.R, 2, DT, SolverSettings())
 
 
 @pytest.mark.slow
