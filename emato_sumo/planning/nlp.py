@@ -465,26 +465,34 @@ def problems_built() -> int:
     return len(_PROBLEMS)
 
 
-class _IpoptCall:
-    """IPOPT behind the warm-start preparation and the check, on one solver state's buffers."""
+class _SolverCall:
+    """A solver behind the warm-start preparation ``prepare`` (:meth:`NlpProblem._helpers`,
+    bound to one solver state's buffers) and the check; subclasses evaluate them."""
 
-    def __init__(self, problem: NlpProblem, solver: ca.Function, parameters: np.ndarray):
-        self._prepare = BoundFunction(problem.prepare, {4: parameters})
-        x0, lam_x0, lam_g0, lbx, ubx = self._prepare.outputs
-        lbg, ubg = (np.asarray(bound, dtype=float).ravel() for bound in (problem.lbg, problem.ubg))
-        # Inputs x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0.
-        self._solver = BoundFunction(solver, dict(enumerate((x0, parameters, lbx, ubx, lbg, ubg, lam_x0, lam_g0))))
-        x, f, g, lam_x, lam_g, _ = self._solver.outputs
-        self._violation = BoundFunction(problem.violation, dict(enumerate((x, g, lbx, ubx))))
+    def __init__(self, prepare: BoundFunction):
+        self._prepare = prepare
         self._use_duals = True
-        self.results = (x, lam_x, lam_g, lbx, ubx, f, self._violation.outputs[0])
-        self.start = x0  # the prepared start point of the last evaluation
 
     def set_start(self, x: np.ndarray, lam_x: np.ndarray | float, lam_g: np.ndarray | float, shift: bool, use_duals: bool) -> None:
         """The start point: primal and dual values, shifted one stage or not, duals used or not."""
         for array, value in zip(self._prepare.inputs[:4], (x, lam_x, lam_g, float(shift)), strict=True):
             array[:] = value
         self._use_duals = use_duals
+
+
+class _IpoptCall(_SolverCall):
+    """IPOPT behind the warm-start preparation and the check, on one solver state's buffers."""
+
+    def __init__(self, problem: NlpProblem, solver: ca.Function, parameters: np.ndarray):
+        super().__init__(BoundFunction(problem.prepare, {4: parameters}))
+        x0, lam_x0, lam_g0, lbx, ubx = self._prepare.outputs
+        lbg, ubg = (np.asarray(bound, dtype=float).ravel() for bound in (problem.lbg, problem.ubg))
+        # Inputs x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0.
+        self._solver = BoundFunction(solver, dict(enumerate((x0, parameters, lbx, ubx, lbg, ubg, lam_x0, lam_g0))))
+        x, f, g, lam_x, lam_g, _ = self._solver.outputs
+        self._violation = BoundFunction(problem.violation, dict(enumerate((x, g, lbx, ubx))))
+        self.results = (x, lam_x, lam_g, lbx, ubx, f, self._violation.outputs[0])
+        self.start = x0  # the prepared start point of the last evaluation
 
     def evaluate(self) -> tuple[np.ndarray, ...]:
         """Prepare, solve, check: ``(x, lam_x, lam_g, lbx, ubx, f, violation)``, buffers
@@ -501,7 +509,7 @@ class _IpoptCall:
         return self._solver.stats()
 
 
-class _SqpCall:
+class _SqpCall(_SolverCall):
     """:class:`NewtonSqp` behind the same preparation and check as :class:`_IpoptCall`."""
 
     def __init__(self, problem: NlpProblem, parameters: np.ndarray):
@@ -510,17 +518,10 @@ class _SqpCall:
         newton = self.newton
         # The preparation writes the start point and bounds straight into the SQP's buffers.
         starts = (newton.x, newton.lam_x, newton.lam_g, newton.lbx, newton.ubx)
-        self._prepare = BoundFunction(problem.prepare, {4: parameters}, dict(enumerate(starts)))
-        self._use_duals = True
+        super().__init__(BoundFunction(problem.prepare, {4: parameters}, dict(enumerate(starts))))
         self._objective, self._violation = np.zeros(1), np.zeros(1)
         self._stats: dict = {}
         self.start = np.zeros(newton.x.size)  # the prepared start point of the last evaluation
-
-    def set_start(self, x: np.ndarray, lam_x: np.ndarray | float, lam_g: np.ndarray | float, shift: bool, use_duals: bool) -> None:
-        """The start point: primal and dual values, shifted one stage or not, duals used or not."""
-        for array, value in zip(self._prepare.inputs[:4], (x, lam_x, lam_g, float(shift)), strict=True):
-            array[:] = value
-        self._use_duals = use_duals
 
     def evaluate(self) -> tuple[np.ndarray, ...]:
         """Prepare, iterate, check; the outputs are buffers, overwritten by the next call."""
