@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from emato_sumo import vehicles
+from emato_sumo.cosim.controllers import RECORDED, StepInfo
 from emato_sumo.cosim.loop import FINAL_RECORD, Observations
 from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS, ego_summary, mpg, timeseries_frame
 
@@ -19,6 +20,14 @@ def test_mpg_is_the_paper_conversion() -> None:
     assert mpg(1609.344, 3785.41178) == pytest.approx(1.0)
     assert mpg(16377.83, 2000.0) == pytest.approx(16377.83 / 2000.0 * 3785.41178 / 1609.344)
     assert np.isnan(mpg(100.0, 0.0))
+
+
+def test_a_steps_reported_fields_are_the_timeseries_columns_of_their_names() -> None:
+    assert set(RECORDED) <= set(TIMESERIES_COLUMNS) and set(RECORDED) <= set(StepInfo._fields)
+    info = StepInfo(solve_ms=2.5, solver_iterations=3, solver_status="sqp: ok", plan_ms=1.5)
+    assert info.record() == dict(closest_m=info.closest_m, overlap=False, plan_ms=1.5, solve_ms=2.5, solver_iterations=3,
+                                 solver_status="sqp: ok", fallback=False, xi_m=info.xi_m, gap_slack_m=info.gap_slack_m)
+    assert set(FINAL_RECORD) == set(RECORDED) | {"v_next_mps", "sumo_fuel_mgps", "plan_error_m"}
 
 
 def observations(v: np.ndarray, s0: float = 10.0) -> Observations:

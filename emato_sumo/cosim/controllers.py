@@ -22,7 +22,12 @@ from emato_sumo.vehicles import VehicleModel
 
 
 class StepInfo(NamedTuple):
-    """What a planned ego's controller reports for one step (NaN / empty where it does not apply)."""
+    """What a planned ego's controller reports for one step (NaN / empty where it does not apply).
+
+    The fields of :data:`RECORDED` are the timeseries columns of the same name
+    (:meth:`record`); the planned position gives the column ``plan_error_m``, and a gap and a
+    leader reported here replace those the loop measures.
+    """
 
     solve_ms: float = float("nan")  # wall time of the planning call [ms]
     solver_iterations: int = 0
@@ -37,6 +42,14 @@ class StepInfo(NamedTuple):
     plan_ms: float = float("nan")  # time spent generating and checking candidates [ms]
     xi_m: float = float("nan")  # EMATO-F: largest shift of the re-timed waypoints [m] (a diagnostic)
     gap_slack_m: float = float("nan")  # largest gap slack of the plan [m]: how far it goes below its gap floor
+
+    def record(self) -> dict[str, object]:
+        """The timeseries columns this step fills as reported (:data:`RECORDED`, column -> value)."""
+        return {name: getattr(self, name) for name in RECORDED}
+
+
+RECORDED = ("closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations", "solver_status", "fallback", "xi_m", "gap_slack_m")
+"""The :class:`StepInfo` fields recorded as they are, each the timeseries column of its name."""
 
 
 class Controller(Protocol):

@@ -118,10 +118,8 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
             leader_id = c.leader_id if info.leader_id is None else info.leader_id
             plan_error = np.hypot(world.position[vid] - info.planned_s_m, world.lateral[vid] - info.planned_d_m)
             record = before[vid]
-            record.update(v_next_mps=world.speed[vid], sumo_fuel_mgps=world.sumo_fuel_mgps[vid], gap_m=gap,
-                          leader_id=leader_id or "", closest_m=info.closest_m, overlap=info.overlap, plan_ms=info.plan_ms,
-                          solve_ms=info.solve_ms, solver_iterations=info.solver_iterations, solver_status=info.solver_status,
-                          fallback=info.fallback, plan_error_m=plan_error, xi_m=info.xi_m, gap_slack_m=info.gap_slack_m)
+            record.update(info.record(), v_next_mps=world.speed[vid], sumo_fuel_mgps=world.sumo_fuel_mgps[vid], gap_m=gap,
+                          leader_id=leader_id or "", plan_error_m=plan_error)
             observed.add(vid, record)
         if progress is not None:
             progress(k)
@@ -139,9 +137,7 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
 
 # The last record of every vehicle: its state after the last step, where no step starts (so
 # the distance and the fuel between the first and the last record cover every step).
-FINAL_RECORD = dict(v_next_mps=np.nan, sumo_fuel_mgps=np.nan, closest_m=np.nan, overlap=False, plan_ms=np.nan, solve_ms=np.nan,
-                    solver_iterations=0, solver_status="", fallback=False, plan_error_m=np.nan, xi_m=np.nan,
-                    gap_slack_m=np.nan)
+FINAL_RECORD = StepInfo().record() | dict(v_next_mps=np.nan, sumo_fuel_mgps=np.nan, plan_error_m=np.nan)
 
 
 def _states(world: World, controllers: Sequence[Controller], time_s: float) -> dict[str, dict]:
