@@ -55,8 +55,8 @@ RECORDED = ("closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations", 
 class Controller(Protocol):
     """One vehicle the loop drives and records.
 
-    ``role`` is the timeseries' role (``ego``, ``leader``); ``leader_id`` the vehicle whose
-    gap is recorded (``None``: none, or the controller reports it in its :class:`StepInfo`);
+    ``role`` is the timeseries' role (``ego``, ``leader``, ``traffic``); ``leader_id`` the vehicle
+    whose gap is recorded (``None``: none, or the controller reports it in its :class:`StepInfo`);
     ``initial_accel_mps2`` the acceleration [m/s^2] at the start; ``takes_control``: SUMO hands the
     vehicle over (speed mode 0, no lane changes of its own) before the first step.
     """
@@ -118,31 +118,16 @@ class PlannedEgo:
                         planned_s_m=state.s_m, gap_slack_m=slack)
 
 
-class RecordedTraffic:
-    """A traffic vehicle that is only recorded (SUMO, or the speed commanded at the start, drives it)."""
+class ObservedVehicle:
+    """A vehicle SUMO drives that is only recorded: an ego of SUMO's own car-following model
+    (role ``ego``, scored the same way as the planned ones) or a traffic vehicle (role
+    ``traffic``, driven by SUMO or the speed commanded at the start)."""
 
-    role = "traffic"
-    algorithm = "traffic"
-    takes_control = False
-    leader_id = None
-    initial_accel_mps2 = 0.0
-
-    def __init__(self, vehicle_id: str):
-        self.vehicle_id = vehicle_id
-
-    def act(self, world: World, k: int) -> None:
-        return None
-
-
-class SumoDrivenEgo:
-    """An ego driven by SUMO's own car-following model (recorded and scored the same way)."""
-
-    role = "ego"
     takes_control = False
     initial_accel_mps2 = 0.0
 
-    def __init__(self, vehicle_id: str, algorithm: str, leader_id: str | None):
-        self.vehicle_id, self.algorithm, self.leader_id = vehicle_id, algorithm, leader_id
+    def __init__(self, vehicle_id: str, role: str, algorithm: str, leader_id: str | None = None):
+        self.vehicle_id, self.role, self.algorithm, self.leader_id = vehicle_id, role, algorithm, leader_id
 
     def act(self, world: World, k: int) -> None:
         return None

@@ -14,7 +14,7 @@ import numpy as np
 from pydantic import Field
 
 from emato_sumo import cycles, network
-from emato_sumo.cosim.controllers import CycleLeader, PlannedEgo, SumoDrivenEgo
+from emato_sumo.cosim.controllers import CycleLeader, ObservedVehicle, PlannedEgo
 from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, VehicleType
 from emato_sumo.errors import InputError
@@ -139,7 +139,7 @@ def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
         ego_id = f"ego{i}" if settings.platoon_size > 1 else "ego"
         insertions.append(Insertion(ego_id, "ego", float(leader.s_m[0]) + offset - (i + 1) * gap, start_speed))
         if algorithm.planner is None:
-            controllers.append(SumoDrivenEgo(ego_id, scenario.algorithm, ahead))
+            controllers.append(ObservedVehicle(ego_id, "ego", scenario.algorithm, ahead))
         else:
             controllers.append(PlannedEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), setup.horizon,
                                           setup.road.slope, ahead, initial_accel_mps2=float(leader.a_mps2[0])))

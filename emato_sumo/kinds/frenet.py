@@ -18,7 +18,7 @@ from pydantic import Field
 
 from emato_sumo import network
 from emato_sumo.config import StrictModel
-from emato_sumo.cosim.controllers import RecordedTraffic
+from emato_sumo.cosim.controllers import ObservedVehicle
 from emato_sumo.cosim.highway import FrenetEgo
 from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
@@ -137,7 +137,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
         policy = ALGORITHMS[scenario.algorithm].planner(setup)
         controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, policy, geometry, FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset)))
     if scenario.output.traffic:
-        controllers += [RecordedTraffic(v.vehicle_id) for v in insertions if v.vehicle_id not in starts]
+        controllers += [ObservedVehicle(v.vehicle_id, "traffic", "traffic") for v in insertions if v.vehicle_id not in starts]
     distance = scenario.stop.distance_m
     by_time = scenario.stop.steps(scenario.dt_s)
     steps = by_time if by_time is not None else MAX_STEPS_FACTOR * expected_steps(scenario)
