@@ -16,7 +16,7 @@ import yaml
 
 from emato_sumo import outputs
 from emato_sumo.announcements import announcements
-from emato_sumo.cosim.loop import Progress
+from emato_sumo.callbacks import Progress
 from emato_sumo.io import copy_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context

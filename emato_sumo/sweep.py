@@ -40,7 +40,7 @@ import pandas as pd
 import yaml
 
 from emato_sumo import outputs
-from emato_sumo.cosim.loop import Progress
+from emato_sumo.callbacks import Progress
 from emato_sumo.errors import InputError
 from emato_sumo.io import remove_partials, remove_stale_scratch, scratch_dir, write_bytes_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.outputs import ERROR_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE, check_output_folders, results_root

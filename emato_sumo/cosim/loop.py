@@ -16,13 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from emato_sumo.callbacks import Progress
 from emato_sumo.cosim.controllers import Controller, StepInfo
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.cosim.world import World
 from emato_sumo.geometry import RoadGeometry
 from emato_sumo.io import atomic_path
-
-Progress = Callable[[int], None]
 
 
 @dataclass(frozen=True)

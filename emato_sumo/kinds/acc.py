@@ -14,8 +14,9 @@ import numpy as np
 from pydantic import Field
 
 from emato_sumo import cycles, network
+from emato_sumo.callbacks import Progress
 from emato_sumo.cosim.controllers import CycleLeader, ObservedVehicle, PlannedEgo
-from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
+from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, VehicleType
 from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type

@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from emato_sumo import network, road
-from emato_sumo.cosim.loop import Progress, Simulation, SimulationResult
+from emato_sumo.callbacks import Progress
+from emato_sumo.cosim.loop import Simulation, SimulationResult
 from emato_sumo.cosim.session import VehicleType
 from emato_sumo.errors import InputError
 from emato_sumo.geometry import RoadGeometry

@@ -17,10 +17,11 @@ import numpy as np
 from pydantic import Field
 
 from emato_sumo import network
+from emato_sumo.callbacks import Progress
 from emato_sumo.config import StrictModel
 from emato_sumo.cosim.controllers import ObservedVehicle
 from emato_sumo.cosim.highway import FrenetEgo
-from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
+from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import DEFAULT_SEED, Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type

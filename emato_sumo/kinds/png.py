@@ -12,8 +12,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from emato_sumo import network
+from emato_sumo.callbacks import Progress
 from emato_sumo.cosim.controllers import PlannedEgo
-from emato_sumo.cosim.loop import Progress, Simulation, co_simulate
+from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
