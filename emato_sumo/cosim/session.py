@@ -157,10 +157,13 @@ class SumoSession:
         insertions: list[Insertion],
         dt_s: float,
         gui: bool = False,
-        seed: int = 42,
+        *,
+        seed: int,
         outputs: Mapping[str, Path] | None = None,
     ):
-        """``outputs`` maps names of :data:`SUMO_OUTPUTS` to the files SUMO writes them to."""
+        """``seed`` is SUMO's random seed (the scenario's, see
+        :data:`~emato_sumo.kinds.base.DEFAULT_SEED`); ``outputs`` maps names of
+        :data:`SUMO_OUTPUTS` to the files SUMO writes them to."""
         import sumolib
 
         self.dt_s = dt_s

@@ -78,13 +78,15 @@ def test_sumo_reports_a_collision_for_a_lane_change_where_its_lane_positions_are
     they agree, it does not.
     """
     from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
+    from emato_sumo.kinds.base import DEFAULT_SEED
 
     net = network.network_path("three_lane", "rolling")
     types = [VehicleType("ego", 7.5, 2.4, "HBEFA4/RT_le7.5t_Euro-VI_A-C", 60.0), VehicleType("car", 4.5, 2.0, "HBEFA4/PC_petrol_Euro-4", 60.0)]
     reported = {}
     for s0 in (1230.0, 300.0):
         speed = 15.0
-        with SumoSession(net, (network.EDGE_ID,), types, [Insertion("car", "car", s0 + 7.5, speed, 1), Insertion("ego", "ego", s0, speed, 1)], 0.1) as session:
+        with SumoSession(net, (network.EDGE_ID,), types, [Insertion("car", "car", s0 + 7.5, speed, 1), Insertion("ego", "ego", s0, speed, 1)], 0.1,
+                         seed=DEFAULT_SEED) as session:
             for vid in ("car", "ego"):
                 session.take_control(vid)
                 session.command_speed(vid, speed)

@@ -13,7 +13,7 @@ from emato_sumo import network, road, scenario, vehicles
 from emato_sumo.cosim.prediction import PlannedPath, predict_ahead, shifted_plan
 from emato_sumo.cosim.session import Insertion, SumoSession
 from emato_sumo.cosim.world import World
-from emato_sumo.kinds.base import vehicle_type
+from emato_sumo.kinds.base import DEFAULT_SEED, vehicle_type
 from emato_sumo.planning.frenet import FrenetTrajectory
 from emato_sumo.planning.types import Horizon, Plan
 from emato_sumo.sweep import run_sweep
@@ -110,7 +110,7 @@ def test_a_published_plan_is_what_the_others_predict_from_the_next_step_on() -> 
     truck = vehicles.load("truck")
     insertions = (Insertion("a", "ego", 200.0, 10.0), Insertion("b", "ego", 150.0, 10.0))
     with SumoSession(network.network_path("single_lane", "flat"), (network.EDGE_ID,), [vehicle_type(truck, "ego")], list(insertions),
-                     DT) as session:
+                     DT, seed=DEFAULT_SEED) as session:
         world = World(session, DT, {"a": 0.0, "b": 0.0})
         made = plan(world.position["a"], 10.0, -0.5, 50)
         world.publish("a", made)

@@ -8,6 +8,7 @@ import pytest
 
 from emato_sumo import network
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
+from emato_sumo.kinds.base import DEFAULT_SEED
 
 pytestmark = pytest.mark.sumo
 
@@ -16,7 +17,7 @@ CAR = VehicleType("car", 4.5, 1.8, "HBEFA4/PC_petrol_Euro-4", 60.0)
 
 
 def session(*insertions: Insertion) -> SumoSession:
-    return SumoSession(NET, (network.EDGE_ID,), [CAR], list(insertions), 0.1)
+    return SumoSession(NET, (network.EDGE_ID,), [CAR], list(insertions), 0.1, seed=DEFAULT_SEED)
 
 
 def test_a_controlled_vehicle_drives_the_commanded_speed_with_the_ballistic_update() -> None:
