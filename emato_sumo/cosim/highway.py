@@ -39,7 +39,7 @@ class FrenetEgo:
 
     def act(self, world: World, k: int) -> StepInfo:
         session, planner = world.session, self.policy.planner
-        neighbours = session.neighbours(self.vehicle_id)
+        neighbours = world.neighbours(self.vehicle_id)
         centres = neighbour_centres(neighbours)
         traffic = forecast_neighbours(world, neighbours, centres, self.road, planner.slope, planner.horizon)
         step = self.policy.plan(self.state, traffic)
@@ -50,7 +50,7 @@ class FrenetEgo:
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)
         session.command_speed(self.vehicle_id, float(nxt.v_mps[1]))
         x, y, _ = world.xyz[self.vehicle_id]
-        front = (x, y, session.heading_rad(self.vehicle_id))  # the ego now, before the move takes effect
+        front = (x, y, world.heading[self.vehicle_id])  # the ego now, before the move takes effect
         closest, gap, leader = self._surroundings(world, front, neighbours, centres, traffic)
         return StepInfo(solve_ms=step.solve_ms, solver_iterations=step.iterations, solver_status=step.status, fallback=step.fallback,
                         planned_s_m=self.state.s_m, planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap, leader_id=leader,

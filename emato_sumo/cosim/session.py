@@ -40,6 +40,7 @@ class VehicleReading(NamedTuple):
 
     speed_mps: float
     xyz_m: tuple[float, float, float]  # front-bumper position
+    heading_rad: float  # direction of travel [rad, counter-clockwise from +x]
     lane_position_m: float  # front bumper along its lane
     lane_index: int  # 0 = rightmost
     fuel_mgps: float  # SUMO's fuel consumption over the step (HBEFA/PHEM model of the vType)
@@ -305,10 +306,10 @@ class SumoSession:
     # -- observation --------------------------------------------------------------------------
 
     def track(self, vehicle_id: str) -> None:
-        """From now on, :meth:`reading` reports the vehicle (one SUMO call instead of five)."""
+        """From now on, :meth:`reading` reports the vehicle (one SUMO call instead of six)."""
         constants = self._sumo.constants
-        self._sumo.vehicle.subscribe(vehicle_id, [constants.VAR_SPEED, constants.VAR_POSITION3D, constants.VAR_LANEPOSITION,
-                                                  constants.VAR_LANE_INDEX, constants.VAR_FUELCONSUMPTION])
+        self._sumo.vehicle.subscribe(vehicle_id, [constants.VAR_SPEED, constants.VAR_POSITION3D, constants.VAR_ANGLE,
+                                                  constants.VAR_LANEPOSITION, constants.VAR_LANE_INDEX, constants.VAR_FUELCONSUMPTION])
 
     def reading(self, vehicle_id: str) -> VehicleReading | None:
         """The tracked vehicle as of the last step (see :meth:`track`); ``None`` once it has
@@ -317,16 +318,8 @@ class SumoSession:
         if not values:
             return None
         constants = self._sumo.constants
-        return VehicleReading(values[constants.VAR_SPEED], values[constants.VAR_POSITION3D], values[constants.VAR_LANEPOSITION],
-                              values[constants.VAR_LANE_INDEX], values[constants.VAR_FUELCONSUMPTION])
-
-    def position_3d(self, vehicle_id: str) -> tuple[float, float, float]:
-        """Front-bumper position ``(x, y, z)`` [m]."""
-        return self._sumo.vehicle.getPosition3D(vehicle_id)
-
-    def heading_rad(self, vehicle_id: str) -> float:
-        """Direction of travel [rad, counter-clockwise from +x]."""
-        return _heading_rad(self._sumo.vehicle.getAngle(vehicle_id))
+        return VehicleReading(values[constants.VAR_SPEED], values[constants.VAR_POSITION3D], _heading_rad(values[constants.VAR_ANGLE]),
+                              values[constants.VAR_LANEPOSITION], values[constants.VAR_LANE_INDEX], values[constants.VAR_FUELCONSUMPTION])
 
     def sumo_version(self) -> str:
         """SUMO's version string."""

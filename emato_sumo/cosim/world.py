@@ -1,15 +1,16 @@
 """SUMO's current state as the controllers see it, refreshed after every step.
 
 This module and :mod:`emato_sumo.cosim.session` are the only places that read SUMO's state;
-controllers and predictions read the :class:`World`. The world also carries the plans the
-egos publish for each other (see :mod:`emato_sumo.cosim.prediction`).
+controllers and predictions read the :class:`World` (a highway ego's neighbours too, through
+:meth:`World.neighbours`) and send their commands to ``world.session``. The world also
+carries the plans the egos publish for each other (see :mod:`emato_sumo.cosim.prediction`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from emato_sumo.cosim.session import SumoSession
+from emato_sumo.cosim.session import Neighbour, SumoSession
 from emato_sumo.geometry import RoadGeometry
 
 
@@ -28,6 +29,7 @@ class World:
         self.position: dict[str, float] = {}
         self.lateral: dict[str, float] = {}
         self.xyz: dict[str, tuple[float, float, float]] = {}  # front-bumper position [m]
+        self.heading: dict[str, float] = {}  # direction of travel [rad, counter-clockwise from +x]
         self.lane_index: dict[str, int] = {}
         self.sumo_fuel_mgps: dict[str, float] = {}  # SUMO's fuel consumption over the last step
         self._published: dict[str, object] = {}  # the plans of the previous step
@@ -42,10 +44,11 @@ class World:
             reading = self.session.reading(vid)
             if reading is None:  # it left the road (recorded traffic): no longer observed
                 self._ids.remove(vid)
-                for values in (self.speed, self.position, self.lateral, self.xyz, self.lane_index, self.sumo_fuel_mgps):
+                for values in (self.speed, self.position, self.lateral, self.xyz, self.heading, self.lane_index, self.sumo_fuel_mgps):
                     values.pop(vid, None)
                 continue
-            self.speed[vid], self.xyz[vid], self.lane_index[vid] = reading.speed_mps, reading.xyz_m, reading.lane_index
+            self.speed[vid], self.xyz[vid], self.heading[vid] = reading.speed_mps, reading.xyz_m, reading.heading_rad
+            self.lane_index[vid] = reading.lane_index
             self.sumo_fuel_mgps[vid] = reading.fuel_mgps
             if self.road is None:
                 self.position[vid], self.lateral[vid] = reading.lane_position_m, 0.0
@@ -64,6 +67,11 @@ class World:
         for vid, speed in self.speed.items():
             self.accel[vid] = (speed - previous[vid]) / self.dt_s
         self._published, self._publishing = self._publishing, {}
+
+    def neighbours(self, vehicle_id: str) -> list[Neighbour]:
+        """The vehicles around ``vehicle_id`` as of the last step (those its
+        :meth:`~emato_sumo.cosim.session.SumoSession.watch_neighbours` covers)."""
+        return self.session.neighbours(vehicle_id)
 
     def publish(self, vehicle_id: str, plan: object) -> None:
         """``vehicle_id``'s plan made this step, for the others to predict it from the next step on."""

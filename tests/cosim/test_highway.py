@@ -89,6 +89,7 @@ def test_sumo_reports_a_collision_for_a_lane_change_where_its_lane_positions_are
                          seed=DEFAULT_SEED) as session:
             for vid in ("car", "ego"):
                 session.take_control(vid)
+                session.track(vid)
                 session.command_speed(vid, speed)
             for k in range(1, 41):
                 s, d = s0 + speed * 0.1 * k, min(3.0, 0.1 * k)
@@ -96,7 +97,7 @@ def test_sumo_reports_a_collision_for_a_lane_change_where_its_lane_positions_are
                 ahead_x, ahead_y, _ = geometry.frenet_to_global(s + 0.5, d)
                 session.move_to("ego", float(x), float(y), float(np.arctan2(ahead_y - y, ahead_x - x)), int(geometry.lane_index(d)))
                 session.step()
-                fronts = np.array([session.position_3d(vid)[:2] for vid in ("car", "ego")])
+                fronts = np.array([session.reading(vid).xyz_m[:2] for vid in ("car", "ego")])
                 car_s, ego_s = geometry.global_to_frenet(fronts[:, 0], fronts[:, 1])[0]
                 assert car_s - 4.5 - ego_s == pytest.approx(3.0, abs=0.05)  # the true bumper gap
             reported[s0] = (session.collisions.get("ego", 0), session.sumo_only_collisions.get("ego", 0))

@@ -34,8 +34,8 @@ def test_a_controlled_vehicle_drives_the_commanded_speed_with_the_ballistic_upda
             reading = sim.reading("a")
             assert reading.speed_mps == pytest.approx(target, abs=1e-9)
             assert reading.lane_position_m == pytest.approx(position, abs=1e-6)
-        assert reading.lane_index == 0 and reading.fuel_mgps > 0
-        x, y, z = sim.position_3d("a")
+        assert reading.lane_index == 0 and reading.fuel_mgps > 0 and reading.heading_rad == pytest.approx(0.0, abs=1e-9)  # along +x
+        x, y, z = reading.xyz_m
         assert (x, y) == pytest.approx((position, 0.0), abs=1e-3) and z == pytest.approx(100.0, abs=1e-3)
 
 
