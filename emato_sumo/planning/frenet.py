@@ -441,6 +441,14 @@ class QuinticFrenetPlanner:
         score(cands, self.settings, self.horizon.dt_s)
         return cands
 
+    def clearance(self, trajectory: FrenetTrajectory, traffic: TrafficForecast) -> tuple[float, bool]:
+        """The collision margin [m] of one trajectory against ``traffic`` (at the same times)
+        and whether it passes the footprint test: :func:`clearance_to_traffic` of the ego's body."""
+        margin, footprint = clearance_to_traffic(trajectory.x_m[None], trajectory.y_m[None], trajectory.heading_rad[None],
+                                                 trajectory.s[None], trajectory.d[None], traffic, self.vehicle.sumo.length_m,
+                                                 self.vehicle.sumo.width_m, self.settings)
+        return float(margin[0]), bool(footprint[0])
+
     def choose(self, state: FrenetState, traffic: TrafficForecast) -> FrenetChoice:
         """The cheapest feasible candidate from ``state`` against ``traffic`` (predicted on the
         candidates' time grid).

@@ -39,7 +39,6 @@ from emato_sumo.planning.frenet import (
     QuinticFrenetPlanner,
     TrafficForecast,
     candidate_trajectory,
-    clearance_to_traffic,
     path_speed,
 )
 from emato_sumo.planning.nlp import NlpInstance, NlpSolver, Variant, nlp_problem
@@ -115,14 +114,11 @@ class EmatoFrenet:
             return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
         retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.planner)
         xi = float(np.hypot(retimed.x_m - quintic.x_m, retimed.y_m - quintic.y_m).max())
-        vehicle, settings = self.planner.vehicle, self.planner.settings
-        margin, footprint = clearance_to_traffic(retimed.x_m[None], retimed.y_m[None], retimed.heading_rad[None],
-                                                 retimed.s[None], retimed.d[None], choice.traffic, vehicle.sumo.length_m,
-                                                 vehicle.sumo.width_m, settings)
+        margin, footprint = self.planner.clearance(retimed, choice.traffic)
         reasons = []
-        if margin[0] < -1e-9:
-            reasons.append(f"re-timed waypoints {-margin[0]:.2f} m inside the safety distance")
-        if not footprint[0]:
+        if margin < -1e-9:
+            reasons.append(f"re-timed waypoints {-margin:.2f} m inside the safety distance")
+        if not footprint:
             reasons.append("re-timed footprint overlap")
         if reasons:
             log.info("EMATO-F: executing the quintic: %s", "; ".join(reasons))
@@ -165,12 +161,9 @@ class HighwayPolicy:
         if self.previous is None or self.previous.n <= 2:
             return candidate, "least infeasible"
         tail = self.previous.tail(1)
-        vehicle = self.planner.vehicle
-        margin, footprint = clearance_to_traffic(tail.x_m[None], tail.y_m[None], tail.heading_rad[None], tail.s[None], tail.d[None],
-                                                 choice.traffic.head(tail.n), vehicle.sumo.length_m, vehicle.sumo.width_m,
-                                                 self.planner.settings)
+        margin, footprint = self.planner.clearance(tail, choice.traffic.head(tail.n))
         candidate_footprint = bool(cands.checks["footprint"][i])
-        if footprint[0] and (not candidate_footprint or margin[0] >= cands.clearance_m[i]):
+        if footprint and (not candidate_footprint or margin >= cands.clearance_m[i]):
             return tail, "previous trajectory"
         return candidate, "least infeasible"
 
