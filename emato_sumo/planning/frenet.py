@@ -175,7 +175,7 @@ class Candidates:
     a_mps2: np.ndarray  # path acceleration
     l_m: np.ndarray  # path length from the start
     fuel_rate_mlps: np.ndarray
-    costs: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,): QF-V, QF-M, QF-E and fuel_ml over the horizon
+    costs: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,): QF-V, QF-M, QF-E
     checks: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,) bool, True = passes
     clearance_m: np.ndarray | None = None  # (candidates,) collision margin to traffic [m], see clearance_to_traffic
 
@@ -406,7 +406,7 @@ def score(cands: Candidates, settings: FrenetSettings, dt_s: float) -> None:
     r_jerk = (cands.s[3] ** 2 + cands.d[3] ** 2).sum(axis=1)
     fuel = (cands.fuel_rate_mlps[:, :-1] * dt_s).sum(axis=1)
     r_fe = fuel / np.maximum(cands.s[0][:, -1] - cands.s[0][:, 0], 1e-9)
-    cands.costs = {"QF-V": r_v, "QF-M": 1e-3 * r_jerk + r_v + 100.0 * r_fe, "QF-E": r_fe, "fuel_ml": fuel}
+    cands.costs = {"QF-V": r_v, "QF-M": 1e-3 * r_jerk + r_v + 100.0 * r_fe, "QF-E": r_fe}
 
 
 @dataclass(frozen=True)
