@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -125,6 +126,20 @@ def cumulative_trapezoid(rate: np.ndarray, dt_s: float) -> np.ndarray:
     return np.concatenate([np.zeros(rate.shape[:-1] + (1,)), np.cumsum(steps, axis=-1)], axis=-1)
 
 
+@lru_cache(maxsize=8)
+def _coarse_to_fine(n: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The once-a-second times of :func:`lane_keeping_forecast`'s path-speed factor over ``n``
+    samples of ``dt_s`` and the (n, coarse) matrix interpolating them linearly onto the samples
+    (cached: the same horizon every step; read-only)."""
+    horizon = (n - 1) * dt_s
+    coarse = np.linspace(0.0, horizon, max(2, int(np.ceil(horizon)) + 1))
+    tau = np.arange(n) * dt_s
+    to_fine = np.stack([np.interp(tau, coarse, unit) for unit in np.eye(len(coarse))], axis=1)
+    for array in (coarse, to_fine):
+        array.flags.writeable = False
+    return coarse, to_fine
+
+
 def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray, speed_mps: np.ndarray,
                           length_m: np.ndarray, width_m: np.ndarray, road: RoadGeometry, slope: SlopeLookup, n: int,
                           dt_s: float) -> TrafficForecast:
@@ -137,13 +152,10 @@ def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray
     second along the constant-``s'`` first guess.
     """
     s0, d, v = (np.asarray(a, dtype=float).reshape(-1) for a in (s_m, d_m, speed_mps))
-    horizon = (n - 1) * dt_s
-    coarse = np.linspace(0.0, horizon, max(2, int(np.ceil(horizon)) + 1))
+    coarse, to_fine = _coarse_to_fine(n, float(dt_s))
     guess = np.clip(s0[:, None] + v[:, None] * coarse[None, :], 0.0, road.length_m)
     _, _, kappa = road.plane_frame(guess, d[:, None])
     factor = path_speed(slope(guess), kappa, 1.0, d[:, None], 0.0)
-    tau = np.arange(n) * dt_s
-    to_fine = np.stack([np.interp(tau, coarse, unit) for unit in np.eye(len(coarse))], axis=1)  # (n, coarse)
     rate = v[:, None] / (factor @ to_fine.T)
     s = s0[:, None] + cumulative_trapezoid(rate, dt_s)
     return TrafficForecast.on_road(ids, s, np.repeat(d[:, None], n, axis=1), np.asarray(length_m, dtype=float).reshape(-1),
