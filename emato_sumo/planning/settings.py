@@ -139,7 +139,7 @@ class FrenetSettings:
     acc_time_headway_s: Annotated[float, Field(ge=0, le=10, description="ACC candidates' time headway [s]")] = 1.5
     acc_min_gap_m: Annotated[float | None, Field(gt=0, le=1000, description="ACC candidates down to this bumper gap [m]; null: the reference's set only")] = 5.0
     safety_radius_m: Annotated[float, Field(gt=0, le=100, description="centre-to-centre distance kept at equal times [m]")] = 5.0
-    min_gap_m: Annotated[float, Field(ge=0, le=100, description="bumper gap kept where the bodies overlap laterally [m]")] = 1.0
+    min_gap_m: Annotated[float, Field(ge=0, le=100, description="footprint test threshold: the bumper gap a candidate keeps where the bodies overlap laterally [m]")] = 1.0
     max_curvature_per_m: Annotated[float, Field(gt=0, le=10, description="largest path curvature [1/m]")] = 0.1
     jerk_sum_limit: Annotated[float | None, Field(gt=0, description="the reference's hidden rule on the summed squared jerks [m^2/s^6]; null: off")] = 1000.0
     look_ahead_m: Annotated[float, Field(gt=0, le=1000, description="vehicles this far ahead are considered [m]")] = 100.0
