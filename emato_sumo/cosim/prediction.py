@@ -71,7 +71,7 @@ class PlannedPath:
         if missing > 0:
             steps = np.arange(1, missing + 1)
             values = [np.concatenate((v, v[-1] + (v[-1] - v[-2] if len(v) > 1 else 0.0) * steps)) for v in values]
-        return (*(v[: self.horizon.n] for v in values), float(path.s_dot[1]))
+        return (*(v[: self.horizon.n] for v in values), float(path.s_dot_mps[1]))
 
 
 def neighbour_centres(neighbours: list[Neighbour]) -> tuple[np.ndarray, np.ndarray]:

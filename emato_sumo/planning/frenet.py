@@ -457,7 +457,7 @@ class QuinticFrenetPlanner:
         """The collision margin [m] of one trajectory against ``traffic`` (at the same times)
         and whether it passes the footprint test: :func:`clearance_to_traffic` of the ego's body."""
         margin, footprint = clearance_to_traffic(trajectory.x_m[None], trajectory.y_m[None], trajectory.heading_rad[None],
-                                                 trajectory.s[None], trajectory.d[None], traffic, self.vehicle.sumo.length_m,
+                                                 trajectory.s_m[None], trajectory.d_m[None], traffic, self.vehicle.sumo.length_m,
                                                  self.vehicle.sumo.width_m, self.settings)
         return float(margin[0]), bool(footprint[0])
 
@@ -487,16 +487,17 @@ class QuinticFrenetPlanner:
 
 @dataclass(frozen=True)
 class FrenetTrajectory:
-    """A motion to execute, sampled on ``t_s``: Frenet front-bumper states, the plane path
-    (``x_m``, ``y_m``, ``heading_rad``) and the path speed and acceleration."""
+    """A motion to execute, sampled on ``t_s``: Frenet front-bumper states (named as in
+    :class:`FrenetState`), the plane path (``x_m``, ``y_m``, ``heading_rad``) and the path speed
+    and acceleration."""
 
     t_s: np.ndarray
-    s: np.ndarray
-    s_dot: np.ndarray
-    s_ddot: np.ndarray
-    d: np.ndarray
-    d_dot: np.ndarray
-    d_ddot: np.ndarray
+    s_m: np.ndarray
+    s_dot_mps: np.ndarray
+    s_ddot_mps2: np.ndarray
+    d_m: np.ndarray
+    d_dot_mps: np.ndarray
+    d_ddot_mps2: np.ndarray
     x_m: np.ndarray
     y_m: np.ndarray
     heading_rad: np.ndarray
@@ -510,8 +511,8 @@ class FrenetTrajectory:
 
     def state(self, k: int) -> FrenetState:
         """The Frenet state at sample ``k``."""
-        return FrenetState(float(self.s[k]), float(self.s_dot[k]), float(self.s_ddot[k]), float(self.d[k]),
-                           float(self.d_dot[k]), float(self.d_ddot[k]))
+        return FrenetState(float(self.s_m[k]), float(self.s_dot_mps[k]), float(self.s_ddot_mps2[k]), float(self.d_m[k]),
+                           float(self.d_dot_mps[k]), float(self.d_ddot_mps2[k]))
 
     def tail(self, k: int) -> FrenetTrajectory:
         """The trajectory from sample ``k`` on (times restart at 0)."""

@@ -193,12 +193,12 @@ def test_emato_retimes_along_the_same_path_and_ends_at_the_candidate_end(truck, 
     i = choice.index
     s_fine, d_fine = choice.candidates.s_poly.evaluate(t_fine)[i], choice.candidates.d_poly.evaluate(t_fine)[i]
     assert np.all(np.diff(s_fine) > 0)
-    np.testing.assert_allclose(np.interp(trajectory.s, s_fine, d_fine), trajectory.d, atol=1e-6)
+    np.testing.assert_allclose(np.interp(trajectory.s_m, s_fine, d_fine), trajectory.d_m, atol=1e-6)
     # Same start and end state; the re-timed path speed is the NLP's.
-    for name in ("s", "d", "s_dot", "d_dot"):
+    for name in ("s_m", "d_m", "s_dot_mps", "d_dot_mps"):
         assert getattr(trajectory, name)[0] == pytest.approx(getattr(quintic, name)[0], abs=1e-6)
         assert getattr(trajectory, name)[-1] == pytest.approx(getattr(quintic, name)[-1], abs=5e-3)
-    recomputed = path_speed(0.0, 0.0, trajectory.s_dot, trajectory.d, trajectory.d_dot)
+    recomputed = path_speed(0.0, 0.0, trajectory.s_dot_mps, trajectory.d_m, trajectory.d_dot_mps)
     np.testing.assert_allclose(recomputed, trajectory.v_mps, atol=2e-3)
     assert step.xi_m > 0.0 and step.solve_ms > 0.0
 
@@ -223,10 +223,10 @@ def test_emato_executes_the_quintic_when_the_retimed_motion_fails_the_recheck(tr
     retimed = emato.retime_choice(choice).trajectory
     # A car standing where the re-timed motion puts the ego after 3 s (front bumper 3.75 m
     # ahead of the centre of the truck's 7.5 m body).
-    blocking = cars(config, (float(retimed.s[30]) - 3.75, float(retimed.d[30]), 0.0))
+    blocking = cars(config, (float(retimed.s_m[30]) - 3.75, float(retimed.d_m[30]), 0.0))
     step = emato.retime_choice(replace(choice, traffic=blocking))
     assert step.fallback and "inside the safety distance" in step.status
-    np.testing.assert_array_equal(step.trajectory.s, choice.candidates.s[0][choice.index])
+    np.testing.assert_array_equal(step.trajectory.s_m, choice.candidates.s[0][choice.index])
 
 
 def test_with_no_feasible_candidate_the_policy_continues_the_previous_trajectory_while_it_is_safe(truck, straight):
@@ -247,7 +247,7 @@ def test_with_no_feasible_candidate_the_policy_continues_the_previous_trajectory
     planner.choose = nothing_feasible
     second = policy.plan(first.trajectory.state(1), cars(config))
     assert second.fallback and "no feasible candidate" in second.status and "previous trajectory" in second.status
-    np.testing.assert_allclose(second.trajectory.s, first.trajectory.s[1:])
+    np.testing.assert_allclose(second.trajectory.s_m, first.trajectory.s_m[1:])
 
 
 def test_a_previous_trajectory_that_now_runs_into_traffic_gives_way_to_the_least_infeasible_candidate(truck, straight):
@@ -263,7 +263,7 @@ def test_a_previous_trajectory_that_now_runs_into_traffic_gives_way_to_the_least
     assert cands.size == choice.generated  # none feasible: every candidate was evaluated, for the ranking
     drivable = cands.checks["jerk"] & cands.checks["curvature"] & cands.checks["bounds"]
     best = np.flatnonzero(drivable & cands.checks["footprint"]) if (drivable & cands.checks["footprint"]).any() else np.flatnonzero(drivable)
-    chosen = int(np.flatnonzero(np.all(cands.s[0] == second.trajectory.s, axis=1))[0])
+    chosen = int(np.flatnonzero(np.all(cands.s[0] == second.trajectory.s_m, axis=1))[0])
     assert chosen in best and cands.clearance_m[chosen] == cands.clearance_m[best].max()
 
 
