@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from emato_sumo import vehicles
+from emato_sumo.cosim.controllers import RECORDED, StepInfo
 from emato_sumo.cosim.loop import FINAL_RECORD, Observations
 from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS, ego_summary, mpg, timeseries_frame
 
@@ -19,6 +20,14 @@ def test_mpg_is_the_paper_conversion() -> None:
     assert mpg(1609.344, 3785.41178) == pytest.approx(1.0)
     assert mpg(16377.83, 2000.0) == pytest.approx(16377.83 / 2000.0 * 3785.41178 / 1609.344)
     assert np.isnan(mpg(100.0, 0.0))
+
+
+def test_a_steps_reported_fields_are_the_timeseries_columns_of_their_names() -> None:
+    assert set(RECORDED) <= set(TIMESERIES_COLUMNS) and set(RECORDED) <= set(StepInfo._fields)
+    info = StepInfo(solve_ms=2.5, solver_iterations=3, solver_status="sqp: ok", plan_ms=1.5)
+    assert info.record() == dict(closest_m=info.closest_m, overlap=False, plan_ms=1.5, solve_ms=2.5, solver_iterations=3,
+                                 solver_status="sqp: ok", fallback=False, xi_m=info.xi_m, gap_slack_m=info.gap_slack_m)
+    assert set(FINAL_RECORD) == set(RECORDED) | {"v_next_mps", "sumo_fuel_mgps", "plan_error_m"}
 
 
 def observations(v: np.ndarray, s0: float = 10.0) -> Observations:
@@ -40,7 +49,7 @@ def observations(v: np.ndarray, s0: float = 10.0) -> Observations:
 def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> None:
     truck = vehicles.load("truck")
     v = np.array([10.0, 10.5, 11.5, 12.0, 12.0, 11.0, 10.0, 10.0])
-    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel=4.0)
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel_mps2=4.0)
     frame = timeseries_frame(observations(v), [ego], truck, lambda s: np.full(np.shape(s), 0.02), "HWFET")
     assert tuple(frame.columns) == TIMESERIES_COLUMNS and len(frame) == 8  # 7 steps and the final state
     steps = frame.iloc[:-1]
@@ -58,8 +67,8 @@ def test_timeseries_rows_follow_the_contract_and_integrate_fuel(tmp_path) -> Non
 def test_traffic_rows_carry_kinematics_but_nothing_of_the_ego_model() -> None:
     truck = vehicles.load("truck")
     v = np.array([10.0, 10.5, 11.5, 12.0])
-    car = SimpleNamespace(vehicle_id="lane0.0", role="traffic", algorithm="traffic", takes_control=False, initial_accel=0.0)
-    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-FM", takes_control=True, initial_accel=0.0)
+    car = SimpleNamespace(vehicle_id="lane0.0", role="traffic", algorithm="traffic", takes_control=False, initial_accel_mps2=0.0)
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-FM", takes_control=True, initial_accel_mps2=0.0)
     observed = observations(v)
     observed.records["lane0.0"] = observed.records["ego"]
     frame = timeseries_frame(observed, [ego, car], truck, lambda s: np.full(np.shape(s), 0.02), "none")
@@ -73,7 +82,7 @@ def test_traffic_rows_carry_kinematics_but_nothing_of_the_ego_model() -> None:
 
 def test_the_summary_pools_cycles_and_counts_what_happened() -> None:
     truck = vehicles.load("truck")
-    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel=0.0)
+    ego = SimpleNamespace(vehicle_id="ego", role="ego", algorithm="EMATO-R", takes_control=True, initial_accel_mps2=0.0)
     slope = lambda s: np.zeros(np.shape(s))  # noqa: E731
     first = timeseries_frame(observations(np.full(11, 10.0)), [ego], truck, slope, "A")
     second = timeseries_frame(observations(np.full(21, 20.0), s0=500.0), [ego], truck, slope, "B")

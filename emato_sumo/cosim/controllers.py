@@ -22,11 +22,16 @@ from emato_sumo.vehicles import VehicleModel
 
 
 class StepInfo(NamedTuple):
-    """What a planned ego's controller reports for one step (NaN / empty where it does not apply)."""
+    """What a planned ego's controller reports for one step (NaN / empty where it does not apply).
+
+    The fields of :data:`RECORDED` are the timeseries columns of the same name
+    (:meth:`record`); the planned position gives the column ``plan_error_m``, and a gap and a
+    leader reported here replace those the loop measures.
+    """
 
     solve_ms: float = float("nan")  # wall time of the planning call [ms]
-    iterations: int = 0  # solver iterations
-    status: str = ""  # the solver that produced the plan, or the fallback used
+    solver_iterations: int = 0
+    solver_status: str = ""  # the solver that produced the plan, or the fallback used
     fallback: bool = False
     planned_s_m: float = float("nan")  # where the plan puts the vehicle after the step
     planned_d_m: float = 0.0
@@ -38,13 +43,21 @@ class StepInfo(NamedTuple):
     xi_m: float = float("nan")  # EMATO-F: largest shift of the re-timed waypoints [m] (a diagnostic)
     gap_slack_m: float = float("nan")  # largest gap slack of the plan [m]: how far it goes below its gap floor
 
+    def record(self) -> dict[str, object]:
+        """The timeseries columns this step fills as reported (:data:`RECORDED`, column -> value)."""
+        return {name: getattr(self, name) for name in RECORDED}
+
+
+RECORDED = ("closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations", "solver_status", "fallback", "xi_m", "gap_slack_m")
+"""The :class:`StepInfo` fields recorded as they are, each the timeseries column of its name."""
+
 
 class Controller(Protocol):
     """One vehicle the loop drives and records.
 
-    ``role`` is the timeseries' role (``ego``, ``leader``); ``leader_id`` the vehicle whose
-    gap is recorded (``None``: none, or the controller reports it in its :class:`StepInfo`);
-    ``initial_accel`` the acceleration [m/s^2] at the start; ``takes_control``: SUMO hands the
+    ``role`` is the timeseries' role (``ego``, ``leader``, ``traffic``); ``leader_id`` the vehicle
+    whose gap is recorded (``None``: none, or the controller reports it in its :class:`StepInfo`);
+    ``initial_accel_mps2`` the acceleration [m/s^2] at the start; ``takes_control``: SUMO hands the
     vehicle over (speed mode 0, no lane changes of its own) before the first step.
     """
 
@@ -52,7 +65,7 @@ class Controller(Protocol):
     role: str
     algorithm: str
     leader_id: str | None
-    initial_accel: float
+    initial_accel_mps2: float
     takes_control: bool
 
     def act(self, world: World, k: int) -> StepInfo | None:
@@ -70,7 +83,7 @@ class CycleLeader:
     def __init__(self, vehicle_id: str, profile: LeaderProfile):
         self.vehicle_id, self.profile = vehicle_id, profile
         self.algorithm = f"cycle:{profile.name}"
-        self.initial_accel = float(profile.a_mps2[0])
+        self.initial_accel_mps2 = float(profile.a_mps2[0])
 
     def act(self, world: World, k: int) -> None:
         world.session.command_speed(self.vehicle_id, float(self.profile.v_mps[k + 1]))
@@ -85,12 +98,12 @@ class PlannedEgo:
     takes_control = True
 
     def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, planner: LongitudinalPlanner, horizon: Horizon,
-                 slope: SlopeLookup, leader_id: str | None, initial_accel: float = 0.0):
+                 slope: SlopeLookup, leader_id: str | None, initial_accel_mps2: float = 0.0):
         self.vehicle_id, self.algorithm, self.vehicle, self.planner = vehicle_id, algorithm, vehicle, planner
         self.horizon, self.slope, self.leader_id = horizon, slope, leader_id
-        self.initial_accel = initial_accel
-        self._accel = initial_accel  # the plan-integrated acceleration state (decision 3)
-        self._applied = initial_accel  # the first step is clipped against the start acceleration too
+        self.initial_accel_mps2 = initial_accel_mps2
+        self._accel = initial_accel_mps2  # the plan-integrated acceleration state (decision 3)
+        self._applied = initial_accel_mps2  # the first step is clipped against the start acceleration too
 
     def act(self, world: World, k: int) -> StepInfo:
         ego = EgoState(world.position[self.vehicle_id], world.speed[self.vehicle_id], self._accel)
@@ -101,35 +114,20 @@ class PlannedEgo:
         world.session.command_speed(self.vehicle_id, state.v_mps)
         world.publish(self.vehicle_id, plan)
         slack = float("nan") if plan.gap_slack_m is None else float(np.max(plan.gap_slack_m))
-        return StepInfo(solve_ms=plan.solve_ms, iterations=plan.iterations, status=plan.status, fallback=plan.fallback,
+        return StepInfo(solve_ms=plan.solve_ms, solver_iterations=plan.iterations, solver_status=plan.status, fallback=plan.fallback,
                         planned_s_m=state.s_m, gap_slack_m=slack)
 
 
-class RecordedTraffic:
-    """A traffic vehicle that is only recorded (SUMO, or the speed commanded at the start, drives it)."""
+class ObservedVehicle:
+    """A vehicle SUMO drives that is only recorded: an ego of SUMO's own car-following model
+    (role ``ego``, scored the same way as the planned ones) or a traffic vehicle (role
+    ``traffic``, driven by SUMO or the speed commanded at the start)."""
 
-    role = "traffic"
-    algorithm = "traffic"
     takes_control = False
-    leader_id = None
-    initial_accel = 0.0
+    initial_accel_mps2 = 0.0
 
-    def __init__(self, vehicle_id: str):
-        self.vehicle_id = vehicle_id
-
-    def act(self, world: World, k: int) -> None:
-        return None
-
-
-class SumoDrivenEgo:
-    """An ego driven by SUMO's own car-following model (recorded and scored the same way)."""
-
-    role = "ego"
-    takes_control = False
-    initial_accel = 0.0
-
-    def __init__(self, vehicle_id: str, algorithm: str, leader_id: str | None):
-        self.vehicle_id, self.algorithm, self.leader_id = vehicle_id, algorithm, leader_id
+    def __init__(self, vehicle_id: str, role: str, algorithm: str, leader_id: str | None = None):
+        self.vehicle_id, self.role, self.algorithm, self.leader_id = vehicle_id, role, algorithm, leader_id
 
     def act(self, world: World, k: int) -> None:
         return None

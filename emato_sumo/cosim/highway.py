@@ -35,26 +35,26 @@ class FrenetEgo:
                  start: FrenetState):
         self.vehicle_id, self.algorithm, self.vehicle, self.policy, self.road = vehicle_id, algorithm, vehicle, policy, road
         self.state = start
-        self.initial_accel = start.s_ddot_mps2
+        self.initial_accel_mps2 = start.s_ddot_mps2
 
     def act(self, world: World, k: int) -> StepInfo:
-        session, candidates = world.session, self.policy.candidates
-        neighbours = session.neighbours(self.vehicle_id)
+        session, planner = world.session, self.policy.planner
+        neighbours = world.neighbours(self.vehicle_id)
         centres = neighbour_centres(neighbours)
-        traffic = forecast_neighbours(world, neighbours, centres, self.road, candidates.slope, candidates.horizon)
+        traffic = forecast_neighbours(world, neighbours, centres, self.road, planner.slope, planner.horizon)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory
-        world.publish(self.vehicle_id, PlannedPath(nxt, self.vehicle.sumo.length_m, self.road, candidates.horizon))
+        world.publish(self.vehicle_id, PlannedPath(nxt, self.vehicle.sumo.length_m, self.road, planner.horizon))
         self.state = nxt.state(1)
         lane = int(self.road.lane_index(self.state.d_m))
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)
         session.command_speed(self.vehicle_id, float(nxt.v_mps[1]))
         x, y, _ = world.xyz[self.vehicle_id]
-        front = (x, y, session.heading_rad(self.vehicle_id))  # the ego now, before the move takes effect
+        front = (x, y, world.heading[self.vehicle_id])  # the ego now, before the move takes effect
         closest, gap, leader = self._surroundings(world, front, neighbours, centres, traffic)
-        return StepInfo(solve_ms=step.solve_ms, iterations=step.iterations, status=step.status, fallback=step.fallback,
+        return StepInfo(solve_ms=step.solve_ms, solver_iterations=step.iterations, solver_status=step.status, fallback=step.fallback,
                         planned_s_m=self.state.s_m, planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap, leader_id=leader,
-                        overlap=self._overlaps(front, neighbours), plan_ms=step.generate_ms, xi_m=step.xi_m)
+                        overlap=self._overlaps(front, neighbours), plan_ms=step.plan_ms, xi_m=step.xi_m)
 
     def _overlaps(self, front: tuple[float, float, float], neighbours: list[Neighbour]) -> bool:
         """Whether the ego's body (front bumper ``(x, y, heading)``) overlaps any neighbour's

@@ -16,13 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from emato_sumo.callbacks import Progress
 from emato_sumo.cosim.controllers import Controller, StepInfo
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.cosim.world import World
 from emato_sumo.geometry import RoadGeometry
 from emato_sumo.io import atomic_path
-
-Progress = Callable[[int], None]
 
 
 @dataclass(frozen=True)
@@ -100,7 +99,7 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
              stop: Callable[[World, int], bool] | None = None, progress: Progress | None = None,
              road: RoadGeometry | None = None) -> Observations:
     """Run up to ``steps`` steps (or until ``stop(world, k)``) and return the observations."""
-    world = World(session, dt_s, {c.vehicle_id: c.initial_accel for c in controllers}, road)
+    world = World(session, dt_s, {c.vehicle_id: c.initial_accel_mps2 for c in controllers}, road)
     observed = Observations(dt_s)
     k = -1
     for k in range(steps):
@@ -118,10 +117,8 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
             leader_id = c.leader_id if info.leader_id is None else info.leader_id
             plan_error = np.hypot(world.position[vid] - info.planned_s_m, world.lateral[vid] - info.planned_d_m)
             record = before[vid]
-            record.update(v_next_mps=world.speed[vid], sumo_fuel_mgps=world.sumo_fuel_mgps[vid], gap_m=gap,
-                          leader_id=leader_id or "", closest_m=info.closest_m, overlap=info.overlap, plan_ms=info.plan_ms,
-                          solve_ms=info.solve_ms, solver_iterations=info.iterations, solver_status=info.status,
-                          fallback=info.fallback, plan_error_m=plan_error, xi_m=info.xi_m, gap_slack_m=info.gap_slack_m)
+            record.update(info.record(), v_next_mps=world.speed[vid], sumo_fuel_mgps=world.sumo_fuel_mgps[vid], gap_m=gap,
+                          leader_id=leader_id or "", plan_error_m=plan_error)
             observed.add(vid, record)
         if progress is not None:
             progress(k)
@@ -139,9 +136,7 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
 
 # The last record of every vehicle: its state after the last step, where no step starts (so
 # the distance and the fuel between the first and the last record cover every step).
-FINAL_RECORD = dict(v_next_mps=np.nan, sumo_fuel_mgps=np.nan, closest_m=np.nan, overlap=False, plan_ms=np.nan, solve_ms=np.nan,
-                    solver_iterations=0, solver_status="", fallback=False, plan_error_m=np.nan, xi_m=np.nan,
-                    gap_slack_m=np.nan)
+FINAL_RECORD = StepInfo().record() | dict(v_next_mps=np.nan, sumo_fuel_mgps=np.nan, plan_error_m=np.nan)
 
 
 def _states(world: World, controllers: Sequence[Controller], time_s: float) -> dict[str, dict]:

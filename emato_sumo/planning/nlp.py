@@ -79,8 +79,8 @@ import numpy as np
 from emato_sumo.planning.buffered import BoundFunction
 from emato_sumo.planning.compiled import compiled_functions
 from emato_sumo.planning.newton_sqp import NewtonSqp, SqpFunctions, relative_violation
-from emato_sumo.planning.solver_settings import SOLVER_METHODS, SolverSettings
-from emato_sumo.planning.types import EgoState, Plan
+from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.planning.types import EgoState, Horizon, Plan
 from emato_sumo.planning.weights import ObjectiveWeights
 from emato_sumo.vehicles import VehicleModel, transition
 
@@ -269,23 +269,18 @@ class NlpProblem:
     solver settings: the symbolic NLP, its (compiled) functions and the solvers. Immutable
     and shared: get it from :func:`nlp_problem`, solve it through :class:`NlpSolver`.
 
-    ``accel_bounds`` and ``jerk_max`` replace the vehicle's bounds of ``A`` and ``|J|``.
+    ``accel_bounds_mps2`` and ``jerk_max_mps3`` replace the vehicle's bounds of ``A`` and ``|J|``.
     """
 
     def __init__(self, vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, settings: SolverSettings,
-                 accel_bounds: tuple[float, float], jerk_max: float):
-        for method in (settings.method, settings.cold_method):
-            if method not in SOLVER_METHODS:
-                raise ValueError(f"unknown NLP solver {method!r}: allowed {', '.join(SOLVER_METHODS)}")
-        if n < 3:
-            raise ValueError("the horizon needs at least three samples")
+                 accel_bounds_mps2: tuple[float, float], jerk_max_mps3: float):
+        Horizon(n, dt_s)  # checks the horizon (the settings check themselves)
         started = time.perf_counter()
         self.vehicle, self.variant, self.n, self.dt_s, self.settings = vehicle, Variant(variant), n, dt_s, settings
-        self.accel_bounds, self.jerk_max = accel_bounds, jerk_max
         self.layout = StageLayout(n, self.variant.has_gap, self.variant.end_values if self.variant.elastic_end else ())
         limits = vehicle.limits
-        low = {"s": -np.inf, "v": limits.v_mps[0], "a": accel_bounds[0], "j": -jerk_max, "u": limits.a_traction_mps2[0], "b": limits.a_brake_mps2[0], "f": -np.inf, "slack": 0.0}
-        high = {"s": np.inf, "v": limits.v_mps[1], "a": accel_bounds[1], "j": jerk_max, "u": limits.a_traction_mps2[1], "b": limits.a_brake_mps2[1], "f": np.inf, "slack": np.inf}
+        low = {"s": -np.inf, "v": limits.v_mps[0], "a": accel_bounds_mps2[0], "j": -jerk_max_mps3, "u": limits.a_traction_mps2[0], "b": limits.a_brake_mps2[0], "f": -np.inf, "slack": 0.0}
+        high = {"s": np.inf, "v": limits.v_mps[1], "a": accel_bounds_mps2[1], "j": jerk_max_mps3, "u": limits.a_traction_mps2[1], "b": limits.a_brake_mps2[1], "f": np.inf, "slack": np.inf}
         self.stage_low = tuple(low[f] for f in self.layout.fields)
         self.stage_high = tuple(high[f] for f in self.layout.fields)
         self.nlp, self.lbg, self.ubg = self._build()
@@ -338,7 +333,7 @@ class NlpProblem:
         leader = p[2 * n : 3 * n] if self.variant.has_gap else None
         w_v, w_a, w_b, w_j, w_f, rho, gap_min, gap_max = (p[self.scalars_offset + i] for i in range(N_SCALARS))
         s0 = p[self.scalars_offset + N_SCALARS]
-        end_bounds = self._end_bounds(p)
+        end_bounds = self.end_bounds(p)
         rows, lbg, ubg = [], [], []
         for k in range(n):
             stage = {}  # row name -> (expression, low, high)
@@ -374,10 +369,11 @@ class NlpProblem:
         nlp = {"x": x, "p": p, "f": objective, "g": ca.vertcat(*rows)}
         return nlp, ca.DM(lbg), ca.DM(ubg)
 
-    def _end_bounds(self, p: ca.SX) -> dict[str, tuple[ca.SX, ca.SX]]:
-        """``target -> (low, high)`` of the end values from the parameters, moved inside the
-        variable's own bounds (a leader's acceleration of 2 + 1e-15 m/s^2 as an end target
-        asks for 2 m/s^2, one above the ego's top speed for its top speed)."""
+    def end_bounds(self, p: ca.SX | ca.DM) -> dict[str, tuple[ca.SX | ca.DM, ca.SX | ca.DM]]:
+        """``target -> (low, high)`` of the end values from the parameters (symbolic, or the
+        numbers of a parameter vector), moved inside the variable's own bounds (a leader's
+        acceleration of 2 + 1e-15 m/s^2 as an end target asks for 2 m/s^2, one above the ego's
+        top speed for its top speed)."""
         q = p[self.n_parameters - N_BOUNDS :]
         bounds = {}
         for i, target in enumerate(("s", "v", "a")):
@@ -428,7 +424,7 @@ class NlpProblem:
         for i, field in enumerate(("s", "v") + (() if self.variant is Variant.V else ("a",))):
             row = layout.fields.index(field)
             lbx[row, 0] = ubx[row, 0] = q[i]
-        end_bounds = self._end_bounds(p)
+        end_bounds = self.end_bounds(p)
         for target in () if self.variant.elastic_end else self.variant.end_values:
             row = layout.fields.index(target)
             lbx[row, n - 1], ubx[row, n - 1] = end_bounds[target]
@@ -453,12 +449,12 @@ _PROBLEMS: dict[tuple, NlpProblem] = {}
 
 
 def nlp_problem(vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, settings: SolverSettings,
-                accel_bounds: tuple[float, float] | None = None, jerk_max: float | None = None) -> NlpProblem:
+                accel_bounds_mps2: tuple[float, float] | None = None, jerk_max_mps3: float | None = None) -> NlpProblem:
     """The problem of this key, built on first use and shared by every later caller in the
-    process (``accel_bounds`` and ``jerk_max`` default to the vehicle's)."""
+    process (``accel_bounds_mps2`` and ``jerk_max_mps3`` default to the vehicle's)."""
     limits = vehicle.limits
-    bounds = tuple(float(b) for b in (accel_bounds or limits.a_mps2))
-    key = (vehicle, Variant(variant), int(n), float(dt_s), settings, bounds, float(limits.jerk_max_mps3 if jerk_max is None else jerk_max))
+    bounds = tuple(float(b) for b in (accel_bounds_mps2 or limits.a_mps2))
+    key = (vehicle, Variant(variant), int(n), float(dt_s), settings, bounds, float(limits.jerk_max_mps3 if jerk_max_mps3 is None else jerk_max_mps3))
     if key not in _PROBLEMS:
         _PROBLEMS[key] = NlpProblem(*key)
     return _PROBLEMS[key]
@@ -469,26 +465,34 @@ def problems_built() -> int:
     return len(_PROBLEMS)
 
 
-class _IpoptCall:
-    """IPOPT behind the warm-start preparation and the check, on one solver state's buffers."""
+class _SolverCall:
+    """A solver behind the warm-start preparation ``prepare`` (:meth:`NlpProblem._helpers`,
+    bound to one solver state's buffers) and the check; subclasses evaluate them."""
 
-    def __init__(self, problem: NlpProblem, solver: ca.Function, parameters: np.ndarray):
-        self._prepare = BoundFunction(problem.prepare, {4: parameters})
-        x0, lam_x0, lam_g0, lbx, ubx = self._prepare.outputs
-        lbg, ubg = (np.asarray(bound, dtype=float).ravel() for bound in (problem.lbg, problem.ubg))
-        # Inputs x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0.
-        self._solver = BoundFunction(solver, dict(enumerate((x0, parameters, lbx, ubx, lbg, ubg, lam_x0, lam_g0))))
-        x, f, g, lam_x, lam_g, _ = self._solver.outputs
-        self._violation = BoundFunction(problem.violation, dict(enumerate((x, g, lbx, ubx))))
+    def __init__(self, prepare: BoundFunction):
+        self._prepare = prepare
         self._use_duals = True
-        self.results = (x, lam_x, lam_g, lbx, ubx, f, self._violation.outputs[0])
-        self.start = x0  # the prepared start point of the last evaluation
 
     def set_start(self, x: np.ndarray, lam_x: np.ndarray | float, lam_g: np.ndarray | float, shift: bool, use_duals: bool) -> None:
         """The start point: primal and dual values, shifted one stage or not, duals used or not."""
         for array, value in zip(self._prepare.inputs[:4], (x, lam_x, lam_g, float(shift)), strict=True):
             array[:] = value
         self._use_duals = use_duals
+
+
+class _IpoptCall(_SolverCall):
+    """IPOPT behind the warm-start preparation and the check, on one solver state's buffers."""
+
+    def __init__(self, problem: NlpProblem, solver: ca.Function, parameters: np.ndarray):
+        super().__init__(BoundFunction(problem.prepare, {4: parameters}))
+        x0, lam_x0, lam_g0, lbx, ubx = self._prepare.outputs
+        lbg, ubg = (np.asarray(bound, dtype=float).ravel() for bound in (problem.lbg, problem.ubg))
+        # Inputs x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0.
+        self._solver = BoundFunction(solver, dict(enumerate((x0, parameters, lbx, ubx, lbg, ubg, lam_x0, lam_g0))))
+        x, f, g, lam_x, lam_g, _ = self._solver.outputs
+        self._violation = BoundFunction(problem.violation, dict(enumerate((x, g, lbx, ubx))))
+        self.results = (x, lam_x, lam_g, lbx, ubx, f, self._violation.outputs[0])
+        self.start = x0  # the prepared start point of the last evaluation
 
     def evaluate(self) -> tuple[np.ndarray, ...]:
         """Prepare, solve, check: ``(x, lam_x, lam_g, lbx, ubx, f, violation)``, buffers
@@ -505,7 +509,7 @@ class _IpoptCall:
         return self._solver.stats()
 
 
-class _SqpCall:
+class _SqpCall(_SolverCall):
     """:class:`NewtonSqp` behind the same preparation and check as :class:`_IpoptCall`."""
 
     def __init__(self, problem: NlpProblem, parameters: np.ndarray):
@@ -514,17 +518,10 @@ class _SqpCall:
         newton = self.newton
         # The preparation writes the start point and bounds straight into the SQP's buffers.
         starts = (newton.x, newton.lam_x, newton.lam_g, newton.lbx, newton.ubx)
-        self._prepare = BoundFunction(problem.prepare, {4: parameters}, dict(enumerate(starts)))
-        self._use_duals = True
+        super().__init__(BoundFunction(problem.prepare, {4: parameters}, dict(enumerate(starts))))
         self._objective, self._violation = np.zeros(1), np.zeros(1)
         self._stats: dict = {}
         self.start = np.zeros(newton.x.size)  # the prepared start point of the last evaluation
-
-    def set_start(self, x: np.ndarray, lam_x: np.ndarray | float, lam_g: np.ndarray | float, shift: bool, use_duals: bool) -> None:
-        """The start point: primal and dual values, shifted one stage or not, duals used or not."""
-        for array, value in zip(self._prepare.inputs[:4], (x, lam_x, lam_g, float(shift)), strict=True):
-            array[:] = value
-        self._use_duals = use_duals
 
     def evaluate(self) -> tuple[np.ndarray, ...]:
         """Prepare, iterate, check; the outputs are buffers, overwritten by the next call."""
@@ -693,7 +690,8 @@ class NlpSolver:
     def objective_of(self, inst: NlpInstance, plan: Plan) -> float:
         """The objective of ``inst`` at ``plan`` (``n`` samples), in the NLP's own terms: its
         S, V, A, J, U, B, the fuel-rate sum of its V and U and, with a gap, the least slack
-        that makes it feasible. Compares any plan (a quintic, a cruise) with a solution."""
+        that makes it feasible, and for an elastic end (EMATO-B, EMATO-R) the end slack and
+        offset of its end values. Compares any plan (a quintic, a cruise) with a solution."""
         problem = self.problem
         if plan.n != problem.n:
             raise ValueError(f"the plan has {plan.n} samples, the problem {problem.n}")
@@ -703,7 +701,14 @@ class NlpSolver:
         if problem.variant.has_gap:
             gap = inst.leader_s_m - plan.s_m
             columns["slack"] = np.maximum.reduce([np.zeros(problem.n), inst.gap_min_m - gap, gap - min(inst.gap_max_m, 1e9)])
-        x = np.column_stack([columns[f] for f in problem.layout.fields]).ravel()
+        layout = problem.layout
+        ends = []
+        windows = problem.end_bounds(ca.DM(self._p))
+        for target in layout.ends:  # the end slack and the offset in the (clipped) window that make the end row hold
+            low, high = (float(bound) for bound in windows[target])
+            end = columns[target][-1]
+            ends += [max(0.0, low - end), min(max(end - low, 0.0), high - low)]
+        x = np.concatenate((np.column_stack([columns[f] for f in layout.fields]).ravel(), ends))
         return float(problem.objective_function(x, self._p))
 
     def solve_reference(self, inst: NlpInstance, warm: dict | None) -> SolveOutcome:

@@ -34,8 +34,9 @@ class SolverSettings:
     """How the EMATO NLPs are solved.
 
     ``method``: ``sqp`` (the fast full-step SQP, warm-started every step) or ``ipopt``;
-    ``cold_method`` makes an ego's first solve (no warm start yet) and the solve after a
-    failure; a failed fast solve is redone by IPOPT.
+    ``cold_method`` makes a solve without a warm start (an ego's first; after a failure the
+    shifted primal is kept as the warm start, so the next solve is made by ``method``); a
+    failed fast solve is redone by IPOPT.
     """
 
     method: Annotated[SolverMethod, Field(description="sqp (fast, warm-started) or ipopt")] = "sqp"
@@ -53,3 +54,10 @@ class SolverSettings:
     gap_penalty: Annotated[float, Field(gt=0, allow_inf_nan=False, description="exact L1 penalty per metre of gap violation and sample")] = 1e4
     feasibility_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False, description="largest relative bound violation of an accepted solution")] = 1e-6
     compiled: Annotated[bool, Field(description="compile the NLP functions to C (default: on unless EMATO_COMPILE=0)")] = field(default_factory=compile_by_default)
+
+    def __post_init__(self) -> None:
+        # A scenario's values are checked against the annotations when it is read; settings
+        # made in Python are not, and an unknown method would otherwise run IPOPT silently.
+        for method in (self.method, self.cold_method):
+            if method not in SOLVER_METHODS:
+                raise ValueError(f"unknown NLP solver {method!r}: allowed {', '.join(SOLVER_METHODS)}")

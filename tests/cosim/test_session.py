@@ -8,6 +8,7 @@ import pytest
 
 from emato_sumo import network
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
+from emato_sumo.kinds.base import DEFAULT_SEED
 
 pytestmark = pytest.mark.sumo
 
@@ -16,7 +17,7 @@ CAR = VehicleType("car", 4.5, 1.8, "HBEFA4/PC_petrol_Euro-4", 60.0)
 
 
 def session(*insertions: Insertion) -> SumoSession:
-    return SumoSession(NET, (network.EDGE_ID,), [CAR], list(insertions), 0.1)
+    return SumoSession(NET, (network.EDGE_ID,), [CAR], list(insertions), 0.1, seed=DEFAULT_SEED)
 
 
 def test_a_controlled_vehicle_drives_the_commanded_speed_with_the_ballistic_update() -> None:
@@ -33,8 +34,8 @@ def test_a_controlled_vehicle_drives_the_commanded_speed_with_the_ballistic_upda
             reading = sim.reading("a")
             assert reading.speed_mps == pytest.approx(target, abs=1e-9)
             assert reading.lane_position_m == pytest.approx(position, abs=1e-6)
-        assert reading.lane_index == 0 and reading.fuel_mgps > 0
-        x, y, z = sim.position_3d("a")
+        assert reading.lane_index == 0 and reading.fuel_mgps > 0 and reading.heading_rad == pytest.approx(0.0, abs=1e-9)  # along +x
+        x, y, z = reading.xyz_m
         assert (x, y) == pytest.approx((position, 0.0), abs=1e-3) and z == pytest.approx(100.0, abs=1e-3)
 
 
