@@ -55,11 +55,12 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path: Path, wave
     sweep.wait()
     partial = pd.read_csv(summary)
     assert 1 <= len(partial) < 4  # a correct partial table: the finished runs only
-    for run_id in partial["run_id"]:
-        assert (killed / "sw" / run_id / SUMMARY_FILE).is_file()
+    # a run folder can be complete before the sweep's table is rewritten after it
+    finished = {p.parent.name for p in (killed / "sw").glob(f"*/{SUMMARY_FILE}")}
+    assert set(partial["run_id"]) <= finished and len(finished) < 4
     resumed = subprocess.run(command(path, killed, "--jobs", "2"), env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert resumed.returncode == 0, resumed.stderr
-    assert f"skipped {len(partial)} finished run(s)" in resumed.stderr
+    assert f"skipped {len(finished)} finished run(s)" in resumed.stderr
     assert not [p for p in scratch.iterdir() if p.name.startswith(SCRATCH_PREFIX)]  # the killed workers' folders removed
     assert not list(killed.rglob("*.partial"))
     whole = run_sweep(scenario.load(path), tmp_path / "whole", jobs=1).raise_failures()
