@@ -10,17 +10,22 @@ no code generation. Whether to compile at all is the solver settings' ``compiled
 
 Libraries are written readable by their owner only, and the SHA-256 of each is recorded
 beside it (``<library>.sha256``); a library whose file no longer matches its record (changed,
-truncated, or written by something else) is not loaded but compiled again.
+truncated, or written by something else) is not loaded but compiled again. Processes that
+need the same missing library at once (the workers of a sweep on a fresh machine) take turns
+on a lock file beside it: one compiles, the others wait and load its result.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import logging
 import os
 import shutil
 import subprocess
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import casadi as ca
@@ -34,6 +39,7 @@ COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
 OWNER_ONLY = 0o600  # file mode of libraries and their records
 OWNER_ONLY_DIR = 0o700
 HASH_SUFFIX = ".sha256"
+LOCK_SUFFIX = ".lock"
 COMPILE_S_PER_KB = 0.015  # gcc -O2 here: the EMATO-R problem, 1 190 kB of C, in 16-18 s
 
 
@@ -84,8 +90,32 @@ def _library(functions: list[ca.Function], description: str) -> Path | None:
     target = library_dir() / f"nlp_{library_key(functions)}.so"
     if is_intact(target):
         return target
-    if target.exists():
-        log.warning("%s does not match its recorded SHA-256: compiling it again", target)
+    with _compile_lock(target, description):
+        if is_intact(target):  # compiled by another process while this one waited
+            return target
+        if target.exists():
+            log.warning("%s does not match its recorded SHA-256: compiling it again", target)
+        return _compile(functions, description, target)
+
+
+@contextmanager
+def _compile_lock(target: Path, description: str) -> Iterator[None]:
+    """Hold the exclusive lock of ``target`` (a file beside it; released when the process
+    ends, however it ends), waiting for another process that holds it."""
+    with open(target.with_name(target.name + LOCK_SUFFIX), "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            log.info("another process is compiling %s: waiting for it", description)
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _compile(functions: list[ca.Function], description: str, target: Path) -> Path | None:
+    """Generate and compile ``functions`` into ``target``; ``None`` when the compiler fails."""
     started = time.perf_counter()
     with scratch_dir("compile") as work:
         source = Path(work) / "nlp.c"

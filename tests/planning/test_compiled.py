@@ -103,3 +103,45 @@ def test_the_c_code_is_compiled_in_a_scratch_folder_a_sweep_can_remove(cache, mo
     assert len(during) == 1 and len(during[0]) == 1, during
     assert io._SCRATCH_NAME.match(during[0][0]).group(1) == str(os.getpid()) and during[0][0].split("_")[3] == "compile"
     assert not list(scratch.iterdir())
+
+
+def test_two_that_need_the_same_library_at_once_compile_it_once(cache, monkeypatch, caplog) -> None:
+    """The second caller waits on the lock while the first compiles, then loads its library
+    (threads here: each call opens the lock file anew, so they exclude each other as processes do)."""
+    import threading
+
+    from emato_sumo.planning import compiled
+
+    entered, waiting = threading.Event(), threading.Event()
+    real_compile = compiled._compile
+
+    def compile_once_the_other_waits(*args):
+        entered.set()
+        assert waiting.wait(10), "the second caller never waited"
+        return real_compile(*args)
+
+    class NoteWaiting(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if "waiting for it" in record.getMessage():
+                waiting.set()
+
+    monkeypatch.setattr(compiled, "_compile", compile_once_the_other_waits)
+    note = NoteWaiting()
+    compiled.log.addHandler(note)
+    results: dict[str, list] = {}
+    first = threading.Thread(target=lambda: results.update(first=compiled_functions([function(7.0)], "the test function")))
+    second = threading.Thread(target=lambda: results.update(second=compiled_functions([function(7.0)], "the test function")))
+    try:
+        with caplog.at_level(logging.INFO, logger="emato_sumo.planning.compiled"):
+            first.start()
+            assert entered.wait(30)
+            second.start()
+            first.join(60)
+            second.join(60)
+    finally:
+        compiled.log.removeHandler(note)
+    messages = [r.getMessage() for r in caplog.records]
+    assert sum(m.startswith("compiling the test function") for m in messages) == 1, messages
+    assert sum(m.startswith("another process is compiling the test function") for m in messages) == 1, messages
+    x = np.array([0.5, 0.1, -0.4])
+    assert float(results["first"][0](x)) == float(results["second"][0](x)) == pytest.approx(float(function(7.0)(x)), rel=1e-15)
