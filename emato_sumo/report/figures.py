@@ -122,9 +122,10 @@ def bars_figure(metrics: Table, kind: str, out: Path) -> Path:
                 ax.set_title(f"{vehicle}")
             if row == len(BAR_METRICS) - 1:
                 ax.set_xlabel("road slope profile")
-    axes[0][0].legend(fontsize=8, ncol=2)
+    handles, labels = axes[0][0].get_legend_handles_labels()  # one legend above the panels: none hides a bar
+    fig.legend(handles, labels, loc="upper center", ncol=len(algorithms), fontsize=8, bbox_to_anchor=(0.5, 0.955), frameon=False)
     fig.suptitle(f"{frame['scenario'].iloc[0]} ({kind}): per algorithm, slope and vehicle")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     return _save(fig, out / f"bars_{kind}.png")
 
 
