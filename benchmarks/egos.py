@@ -53,9 +53,9 @@ def timed_run(kind: str, egos: int, time_s: float) -> dict:
     wall = time.perf_counter() - started
     rows = result.timeseries[result.timeseries["role"] == "ego"]
     ego_ids = rows["vehicle_id"].unique()
-    steps = len(rows) // len(ego_ids)
+    steps = len(rows) // len(ego_ids) - 1  # each ego's last row is its final state, after the last step
     return {"kind": kind, "egos": len(ego_ids), "steps": steps, "wall_s": round(wall, 3),
-            "ms_per_ego_step": round(1e3 * wall / len(rows), 4), "real_time_factor": round(steps * scenario.dt_s / wall, 3),
+            "ms_per_ego_step": round(1e3 * wall / (steps * len(ego_ids)), 4), "real_time_factor": round(steps * scenario.dt_s / wall, 3),
             "solve_ms_median": round(float(rows["solve_ms"].median()), 4), "fallbacks": int(rows["fallback"].sum()),
             "collisions": int(sum(result.collisions.get(v, 0) for v in ego_ids)), "overlap_steps": int(rows["overlap"].sum())}
 

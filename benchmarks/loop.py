@@ -52,7 +52,7 @@ def timed_run(algorithm: str, steps: int) -> dict:
     wall = time.perf_counter() - started
     ego = result.timeseries[result.timeseries["role"] == "ego"]
     solve = ego["solve_ms"].to_numpy()
-    n = len(ego)
+    n = len(ego) - 1  # the last row is the final state, after the last step
     per_step_ms = 1e3 * wall / n
     return {"algorithm": algorithm, "steps": n, "wall_s": round(wall, 3), "per_step_ms": round(per_step_ms, 4),
             "solve_ms_mean": round(float(np.nanmean(solve)), 4), "solve_ms_median": round(float(np.nanmedian(solve)), 4),

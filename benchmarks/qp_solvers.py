@@ -99,7 +99,6 @@ class RecordedQp:
 class Family:
     """The recorded QPs of one case and the problem they come from."""
 
-    name: str
     problem: NlpProblem
     qps: list[RecordedQp] = field(default_factory=list)
 
@@ -135,7 +134,7 @@ def record_family(case: str, vehicle, steps: int) -> Family:
             frenet_loop(vehicle, weights, "sqp", steps, Record(0))
         else:
             acc_loop(vehicle, variant, weights, "sqp", steps, Record(0))
-    return Family(case, problems[0], qps)
+    return Family(problems[0], qps)
 
 
 def dense(sparsity: ca.Sparsity, nonzeros: np.ndarray) -> np.ndarray:

@@ -150,12 +150,13 @@ def load_timeseries(path: str | Path | pd.DataFrame, columns: Iterable[str] | No
     row_filters = {k: v for k, v in filters.items() if k not in run_filters}
     runs = select(results, **run_filters).drop_duplicates(RUN_DIR_COLUMN)
     labels = list(dict.fromkeys([*RUN_LABELS, *results.attrs.get(SWEEP_KEYS_ATTR, [])]))
+    wanted = None if columns is None else set(columns) | set(row_filters) | {"run_id"}
     frames = []
     for _, run in runs.iterrows():
         file = Path(run[RUN_DIR_COLUMN]) / TIMESERIES_FILE
         if not file.is_file():
             continue
-        rows = pd.read_csv(file, usecols=None if columns is None else lambda c: c in set(columns) | set(row_filters) | {"run_id"})
+        rows = pd.read_csv(file, usecols=None if wanted is None else wanted.__contains__)
         rows = select(rows, **row_filters) if row_filters else rows
         for label in labels:
             if label not in rows.columns:

@@ -110,6 +110,12 @@ def json_schema(model: Any) -> dict[str, Any]:
     return TypeAdapter(model).json_schema()
 
 
+def schema_root(model: Any) -> SchemaNode:
+    """The root node of ``model``'s JSON schema."""
+    schema = json_schema(model)
+    return SchemaNode(schema, schema.get("$defs", {}))
+
+
 class SchemaNode:
     """A node of a JSON schema with its ``$defs`` at hand."""
 
@@ -209,7 +215,7 @@ def schema_location(model: Any, loc: tuple[Any, ...], unknown_last: bool = False
     branches (``float``, ``literal['paper']``, ``function-after[...]``), the schema node there
     (``None`` at an unknown key, the last part of ``loc`` when ``unknown_last``) and, when the
     location passes a union's branch label, the length of the path up to that union."""
-    node: SchemaNode | None = SchemaNode(json_schema(model), json_schema(model).get("$defs", {}))
+    node: SchemaNode | None = schema_root(model)
     path: list[Any] = []
     union_at = None
     for index, part in enumerate(loc):

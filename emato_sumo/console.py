@@ -122,7 +122,8 @@ def label_keys(summary: pd.DataFrame, sweep_keys: Sequence[str]) -> list[str]:
 
 def applicable(summary: pd.DataFrame, columns: Sequence[Column]) -> list[Column]:
     """The columns with at least one value (no column of only missing values)."""
-    return [c for c in columns if c.key in summary.columns and any(c.cell(row) != MISSING for row in summary.to_dict("records"))]
+    rows = summary.to_dict("records")
+    return [c for c in columns if c.key in summary.columns and any(c.cell(row) != MISSING for row in rows)]
 
 
 def table(summary: pd.DataFrame, sweep_keys: Sequence[str] = (), width: int = TABLE_WIDTH) -> str:
@@ -149,8 +150,8 @@ def table(summary: pd.DataFrame, sweep_keys: Sequence[str] = (), width: int = TA
 def wide_table(summary: pd.DataFrame) -> str:
     """Every summary column under its CSV name (``--wide``)."""
     columns = [Column(key, key, "", _WIDE_FORMATS.get(key, ""), 0) for key in summary.columns]
-    formatted = pd.DataFrame({c.key: [c.cell(row) if c.number_format else _label(row[c.key]) for row in summary.to_dict("records")]
-                              for c in columns})
+    rows = summary.to_dict("records")
+    formatted = pd.DataFrame({c.key: [c.cell(row) if c.number_format else _label(row[c.key]) for row in rows] for c in columns})
     return formatted.to_string(index=False)
 
 

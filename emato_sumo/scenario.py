@@ -34,7 +34,7 @@ from pydantic import with_config
 
 from emato_sumo import cycles, network, road, vehicles
 from emato_sumo.energy import sumo_map
-from emato_sumo.config import NO_DEFAULT, KeyedValueError, SchemaNode, StrictModel, json_schema, key_path, load_yaml_text
+from emato_sumo.config import NO_DEFAULT, KeyedValueError, SchemaNode, StrictModel, json_schema, key_path, load_yaml_text, schema_root
 from emato_sumo.config import nested_validation_error, read_yaml, validation_error
 from emato_sumo.cosim.session import SUMO_OUTPUTS
 from emato_sumo.errors import InputError
@@ -328,10 +328,6 @@ def _split_key(key: str, source: str) -> list[str | int]:
     return parts
 
 
-def _schema_root() -> SchemaNode:
-    return SchemaNode(json_schema(Scenario), json_schema(Scenario).get("$defs", {}))
-
-
 def set_path(data: dict[str, Any], key: str, value: Any, source: str) -> dict[str, Any]:
     """A copy of ``data`` with the dotted ``key`` (``a.b[2].c``) set to ``value``.
 
@@ -350,7 +346,7 @@ def set_path(data: dict[str, Any], key: str, value: Any, source: str) -> dict[st
         return {**data, "sweep": {**sweep, key.split(".", 1)[1]: value}}
     out = dict(data)
     node: Any = out
-    schema: SchemaNode | None = _schema_root()
+    schema: SchemaNode | None = schema_root(Scenario)
     for depth, part in enumerate(parts[:-1]):
         where = key_path(tuple(parts[: depth + 1]))
         schema = schema.child(part) if schema is not None else None
@@ -388,7 +384,7 @@ def _child(node: Any, part: str | int, where: str, source: str) -> Any:
 def _check_sweep_key(key: str, source: Path) -> None:
     """A sweep key names a scenario key (any depth) other than ``name`` and ``sweep``."""
     parts = _split_key(key, str(source))
-    node = _schema_root()
+    node = schema_root(Scenario)
     for depth, part in enumerate(parts):
         child = node.child(part) if not (depth == 0 and part in ("name", "sweep")) else None
         if child is None:

@@ -25,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from emato_sumo.config import NO_DEFAULT, SchemaNode, json_schema
+from emato_sumo.config import NO_DEFAULT, SchemaNode, json_schema, schema_root
 
 DOCS_DIR = Path(__file__).resolve().parents[1] / "docs"
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -128,18 +128,13 @@ def _blocks(block: SchemaNode, path: str, level: int, keys: Iterable[str] | None
     return lines
 
 
-def _root(model: Any) -> SchemaNode:
-    schema = json_schema(model)
-    return SchemaNode(schema, schema.get("$defs", {}))
-
-
 def scenarios_markdown() -> str:
     """``docs/scenarios.md``: every scenario key, the shared ones and each kind's."""
     from emato_sumo.kinds import KINDS
     from emato_sumo.planning.weights import PRESETS, WEIGHT_NAMES
     from emato_sumo.scenario import DEFAULT_VEHICLE, Scenario, ScenarioBase
 
-    root = _root(Scenario)
+    root = schema_root(Scenario)
     per_kind = {key for kind in KINDS.values() for key in (kind.name, *kind.extra_sections, *kind.top_level)}
     shared = [key for key in ScenarioBase.model_fields if key not in per_kind]
     set_by_kind = "the kind's (below)"
@@ -185,7 +180,7 @@ def vehicles_markdown() -> str:
     """``docs/vehicles.md``: every field of a vehicle file."""
     from emato_sumo.vehicles import PRESETS, VehicleModel
 
-    root = _root(VehicleModel)
+    root = schema_root(VehicleModel)
     lines = [HEADER, "# Vehicle files: every field", "",
              "A vehicle file is a YAML mapping of the fields below; name it in a scenario as `vehicle: path/to/file.yaml`. "
              f"The shipped presets ({', '.join(f'`{p}`' for p in PRESETS)}) are files of this format in "
@@ -218,7 +213,7 @@ def _ranges(model: type, skip: tuple[str, ...]) -> list[tuple[str, str]]:
                 text = text.replace(long, short)
             found.append((path, text.replace(" or null", ", or null")))
 
-    walk(_root(model), "")
+    walk(schema_root(model), "")
     return found
 
 

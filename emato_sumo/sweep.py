@@ -22,7 +22,6 @@ loads them all and :func:`run_sweep` runs their runs in one pool.
 from __future__ import annotations
 
 import io as bytes_io
-import logging
 import multiprocessing
 import os
 import signal
@@ -47,7 +46,6 @@ from emato_sumo.outputs import ERROR_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERI
 from emato_sumo.run import execute
 from emato_sumo.scenario import Run, ScenarioFile
 
-log = logging.getLogger(__name__)
 
 Executor = Literal["local", "dask"]
 
@@ -62,8 +60,6 @@ class RunOutcome:
     """What a worker returns for one run: the run folder's files (name -> content), or the
     traceback of the exception it raised, or an input error's message."""
 
-    scenario_name: str
-    run_id: str
     files: dict[str, bytes] = field(default_factory=dict)
     error: str | None = None
     input_error: str | None = None
@@ -81,11 +77,11 @@ def execute_task(run: Run, scenario_name: str, gui: bool = False, progress: Prog
         try:
             execute(run, scenario_name, Path(scratch), gui, progress)
         except InputError as exc:
-            return RunOutcome(scenario_name, run.run_id, input_error=str(exc))
+            return RunOutcome(input_error=str(exc))
         except Exception:
-            return RunOutcome(scenario_name, run.run_id, error=traceback.format_exc())
+            return RunOutcome(error=traceback.format_exc())
         folder = outputs.run_dir(scratch, scenario_name, run.run_id)
-        return RunOutcome(scenario_name, run.run_id, files={p.name: p.read_bytes() for p in sorted(folder.iterdir())})
+        return RunOutcome(files={p.name: p.read_bytes() for p in sorted(folder.iterdir())})
 
 
 # -- the plan ----------------------------------------------------------------------------------
@@ -222,12 +218,12 @@ def _init_worker(stop: Any, pids: Any) -> None:
 def _pool_task(run: Run, scenario_name: str) -> RunOutcome:
     """A run in a pool worker: skipped once the sweep stops; SIGINT interrupts it."""
     if _worker_stop.is_set():
-        return RunOutcome(scenario_name, run.run_id, interrupted=True)
+        return RunOutcome(interrupted=True)
     signal.signal(signal.SIGINT, _interrupt_once)
     try:
         return execute_task(run, scenario_name)
     except KeyboardInterrupt:
-        return RunOutcome(scenario_name, run.run_id, interrupted=True)
+        return RunOutcome(interrupted=True)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -243,7 +239,7 @@ def _process_pool(items: Sequence[PlannedRun], jobs: int) -> Iterator[tuple[Plan
             try:
                 yield item, future.result()
             except Exception as exc:  # the worker process died (BrokenProcessPool)
-                yield item, RunOutcome(item.name, item.run.run_id, error=f"the worker process running it died: {exc!r}\n")
+                yield item, RunOutcome(error=f"the worker process running it died: {exc!r}\n")
     except BaseException:
         stop.set()
         while not pids.empty():
@@ -275,7 +271,7 @@ def _dask(items: Sequence[PlannedRun], scheduler: str) -> Iterator[tuple[Planned
                 try:
                     yield item, future.result()
                 except Exception as exc:  # e.g. KilledWorker: the task's workers died
-                    yield item, RunOutcome(item.name, item.run.run_id, error=f"the Dask task failed: {exc!r}\n")
+                    yield item, RunOutcome(error=f"the Dask task failed: {exc!r}\n")
         except BaseException:
             client.cancel(list(futures))
             raise
@@ -325,16 +321,19 @@ def _install(item: PlannedRun, outcome: RunOutcome) -> tuple[pd.DataFrame | None
     return pd.read_csv(bytes_io.BytesIO(outcome.files[SUMMARY_FILE])), None
 
 
-def _write_sweep_summaries(files: Sequence[ScenarioFile], items: Sequence[PlannedRun], summaries: dict[str, pd.DataFrame],
-                           names: set[str]) -> None:
-    """Rewrite ``<root>/<scenario>/summary.csv`` of the sweeps named ``names`` (multi-run files only)."""
-    for scenario_file in files:
-        if scenario_file.base.name not in names or len(scenario_file.runs) < 2:
-            continue
-        own = [item for item in items if item.scenario_file is scenario_file]
-        frames = [summaries[item.label] for item in own if item.label in summaries]
-        if frames:
-            write_csv_atomic(pd.concat(frames, ignore_index=True), outputs.scenario_dir(own[0].root, scenario_file.base.name) / SUMMARY_FILE)
+def _finished(items: Sequence[PlannedRun], summaries: dict[str, pd.DataFrame]) -> list[pd.DataFrame]:
+    """The summaries of the finished ones of ``items``, in their order."""
+    return [summaries[item.label] for item in items if item.label in summaries]
+
+
+def _write_sweep_summary(scenario_file: ScenarioFile, items: Sequence[PlannedRun], summaries: dict[str, pd.DataFrame]) -> None:
+    """Rewrite ``<root>/<scenario>/summary.csv`` of ``scenario_file`` from its finished runs (multi-run files only)."""
+    if len(scenario_file.runs) < 2:
+        return
+    own = [item for item in items if item.scenario_file is scenario_file]
+    frames = _finished(own, summaries)
+    if frames:
+        write_csv_atomic(pd.concat(frames, ignore_index=True), outputs.scenario_dir(own[0].root, own[0].name) / SUMMARY_FILE)
 
 
 def default_jobs() -> int:
@@ -403,12 +402,12 @@ def run_sweep(
                 if summary is not None:
                     summaries[item.label] = summary
                     executed.append(item.label)
-                    _write_sweep_summaries(files, items, summaries, {item.name})
+                    _write_sweep_summary(item.scenario_file, items, summaries)
                 else:
                     failures.append(failure)
                 listener.finished(item, summary, failure)
     finally:
         listener.close()
-    frames = [summaries[item.label] for item in items if item.label in summaries]
+    frames = _finished(items, summaries)
     summary = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
     return SweepResult(summary, tuple(failures), tuple(item.label for item in skipped), tuple(executed))

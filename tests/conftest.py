@@ -56,3 +56,16 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "cycles" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(scope="session")
+def wave_cycle(tmp_path_factory) -> Path:
+    """A short synthetic drive cycle (no cycle files needed), ``wave.csv``: 80 s at 1 Hz,
+    12 m/s, up to 18 m/s, down to 8 m/s, back to 14 m/s."""
+    import numpy as np
+    import pandas as pd
+
+    t = np.arange(0, 81)
+    path = tmp_path_factory.mktemp("cycle") / "wave.csv"
+    pd.DataFrame({"time_s": t, "speed_mps": np.interp(t, [0, 10, 25, 40, 55, 65, 80], [12, 12, 18, 18, 8, 14, 14])}).to_csv(path, index=False)
+    return path

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import re
 import shlex
 from pathlib import Path
@@ -11,7 +10,8 @@ import pytest
 from pydantic import BaseModel
 
 from emato_sumo import schema_docs
-from emato_sumo.__main__ import SUBCOMMANDS, _first_positional, build_parser
+from emato_sumo.config import schema_root
+from emato_sumo.__main__ import SUBCOMMANDS, _first_positional, _subcommands, build_parser
 from emato_sumo.kinds import KINDS
 from emato_sumo.planning.solver_settings import SolverSettings
 from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
@@ -66,7 +66,7 @@ def test_a_key_without_a_description_is_refused_by_name() -> None:
         speed_mps: float = 1.0
 
     with pytest.raises(ValueError, match="block.speed_mps: no description"):
-        schema_docs._blocks(schema_docs._root(Block), "block.", 2)
+        schema_docs._blocks(schema_root(Block), "block.", 2)
 
 
 def test_the_readme_names_every_output_column() -> None:
@@ -102,12 +102,6 @@ def readme_commands() -> list[str]:
     return commands
 
 
-def subparser(parser: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
-    """The subcommand ``name`` of ``parser``."""
-    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    return commands.choices[name]
-
-
 def test_the_readme_commands_exist() -> None:
     commands = readme_commands()
     assert len(commands) >= 8
@@ -118,9 +112,9 @@ def test_the_readme_commands_exist() -> None:
             assert module == "emato_sumo.schema_docs" and argv == []
             continue
         if any(mark in " ".join(argv) for mark in ("[", "(", "|")):  # a synopsis: its options must exist
-            subcommand = subparser(parser, argv[0] if argv[0] in SUBCOMMANDS else "run")
+            subcommand = _subcommands(parser)[argv[0] if argv[0] in SUBCOMMANDS else "run"]
             if argv[0] == "networks":
-                subcommand = subparser(subcommand, "build")
+                subcommand = _subcommands(subcommand)["build"]
             for option in re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", " ".join(argv)):
                 assert option in subcommand._option_string_actions, f"{command}: {option}"
             continue

@@ -145,13 +145,21 @@ def _check_options(args: argparse.Namespace) -> None:
                    if value is None]
         if missing:
             raise InputError(f"an engine-map fit needs {', '.join(missing)}", key=missing[0])
-        grids = (args.v_grid or DEFAULT_ENGINE_MAP_V_MPS, args.a_grid or DEFAULT_ENGINE_MAP_A_MPS2)
-    else:
-        default = sumo_map.Grid()
-        grids = (args.v_grid or default.v_mps, args.a_grid or default.a_mps2, args.slope_grid or default.slope_deg)
-    if _points(*grids) > sumo_map.MAX_GRID_POINTS:
-        raise InputError(f"the grid has {_points(*grids)} points; at most {sumo_map.MAX_GRID_POINTS}: coarsen the steps",
+    points = _points(*_grids(args))
+    if points > sumo_map.MAX_GRID_POINTS:
+        raise InputError(f"the grid has {points} points; at most {sumo_map.MAX_GRID_POINTS}: coarsen the steps",
                          key="--v-grid/--a-grid/--slope-grid")
+
+
+def _grids(args: argparse.Namespace) -> tuple[tuple[float, float, float], ...]:
+    """The fit's grids ``(min, max, step)``, the options' or the defaults: speed, acceleration
+    and (for an emission class) slope."""
+    from emato_sumo.energy import sumo_map
+
+    if not args.emission_class:
+        return args.v_grid or DEFAULT_ENGINE_MAP_V_MPS, args.a_grid or DEFAULT_ENGINE_MAP_A_MPS2
+    default = sumo_map.Grid()
+    return args.v_grid or default.v_mps, args.a_grid or default.a_mps2, args.slope_grid or default.slope_deg
 
 
 def run(args: argparse.Namespace) -> int:
@@ -170,8 +178,7 @@ def run(args: argparse.Namespace) -> int:
     resistance = physical.road_load()
     gear = engine = None
     if args.emission_class:
-        default = sumo_map.Grid()
-        grid = sumo_map.Grid(args.v_grid or default.v_mps, args.a_grid or default.a_mps2, args.slope_grid or default.slope_deg)
+        grid = sumo_map.Grid(*_grids(args))
         samples = sumo_map.emissions_map(args.emission_class, density, grid)
         v = samples.v_mps
         a_t = samples.a_mps2 + resistance.acceleration(v, samples.slope_rad)
@@ -181,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         engine = engine_map.read_engine_map(args.engine_map, density)
         driveline = engine_map.Driveline(tuple(args.gear_ratios), args.final_drive, args.wheel_radius_m, args.efficiency, args.mass_kg)
-        v_axis, a_axis = _axis(*(args.v_grid or DEFAULT_ENGINE_MAP_V_MPS)), _axis(*(args.a_grid or DEFAULT_ENGINE_MAP_A_MPS2))
+        v_axis, a_axis = (_axis(*grid) for grid in _grids(args))
         v, a_t = (grid.ravel() for grid in np.meshgrid(v_axis, a_axis))
         gear, rate = engine_map.eco_gear(engine, driveline, v, a_t)
         served = gear >= 0

@@ -142,8 +142,7 @@ class PeriodicCycle:
         v = mean_speed + amplitude * np.sin(omega * k * self.dt_s)
         a = np.roll(v, -1) - v
         a /= self.dt_s
-        demand = a + self.vehicle.resistance(v, self.slope_rad)
-        u = np.maximum(demand, 0.0)
+        u, _, _ = self.vehicle.traction_brake(v, a, self.slope_rad)
         r = np.asarray(self.vehicle.executed_fuel_rate(v, a, self.slope_rad), dtype=float)
         return np.concatenate([v, a, u, r])
 

@@ -64,13 +64,19 @@ def emission_classes() -> frozenset[str]:
     return frozenset(names)
 
 
+def _complaint(done: subprocess.CompletedProcess, default: str) -> str:
+    """The first line a finished SUMO tool wrote to stderr (else stdout), or ``default``."""
+    lines = (done.stderr or done.stdout).strip().splitlines()
+    return lines[0] if lines else default
+
+
 @lru_cache(maxsize=64)
 def _sumo_accepts(emission_class: str) -> str:
     """SUMO's complaint about ``emission_class`` ("" when emissionsMap evaluates it)."""
     with scratch_dir("emissions-map") as folder:
         done = subprocess.run([_emissions_map_binary(), "-e", emission_class, "-o", str(Path(folder) / "map.csv"), *_ONE_POINT],
                               capture_output=True, text=True)
-    return "" if done.returncode == 0 else ((done.stderr or done.stdout).strip().splitlines() or ["rejected"])[0]
+    return "" if done.returncode == 0 else _complaint(done, "rejected")
 
 
 def check_emission_class(emission_class: str) -> None:
@@ -123,15 +129,12 @@ class FuelSamples:
 
 def emissions_map(emission_class: str, density_gpl: float, grid: Grid = Grid()) -> FuelSamples:
     """Run ``emissionsMap`` for ``emission_class`` and return its fuel rates in mL/s."""
-    import sumolib
-
     with scratch_dir("emissions-map") as folder:
         out = Path(folder) / "map.csv"
-        command = [sumolib.checkBinary("emissionsMap"), "-e", emission_class, "-o", str(out), *grid.options()]
+        command = [_emissions_map_binary(), "-e", emission_class, "-o", str(out), *grid.options()]
         done = subprocess.run(command, capture_output=True, text=True)
         if done.returncode != 0 or not out.is_file():
-            message = (done.stderr or done.stdout).strip().splitlines()
-            raise InputError(f"SUMO's emissionsMap rejected emission class {emission_class!r}: {message[0] if message else 'no output'}",
+            raise InputError(f"SUMO's emissionsMap rejected emission class {emission_class!r}: {_complaint(done, 'no output')}",
                              key="--emission-class")
         import pandas as pd  # only to fit: the emission-class check of every scenario needs no pandas
 

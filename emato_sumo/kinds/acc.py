@@ -75,11 +75,11 @@ def adapt_defaults(data: dict[str, Any]) -> dict[str, Any]:
 
 def initial_gap_m(scenario: Scenario, leader: cycles.LeaderProfile) -> float:
     """The ego's start gap behind ``leader`` (front to front) [m]."""
-    gap, settings = scenario.acc.initial_gap_m, scenario.acc
+    gap = scenario.acc.initial_gap_m
     if gap == "paper":
         return cycles.PAPER_INITIAL_GAPS_M[cycles.paper_cycle(leader.name)]
     if gap == "target":
-        return settings.d_min_m + settings.time_headway_s * float(leader.v_mps[0])
+        return float(scenario.acc.spacing_m(float(leader.v_mps[0])))
     return float(gap)
 
 

@@ -60,6 +60,11 @@ class TrafficLane(StrictModel):
                              "vehicle_length_m + 2.5 m")
     count: int = Field(ge=0, le=1000, description="vehicles in the lane")
 
+    @property
+    def speed_mps(self) -> float:
+        """The lane's speed [m/s]."""
+        return self.speed_kmh / KMH_PER_MPS
+
 
 PAPER_TRAFFIC = (
     TrafficLane(lane=0, speed_kmh=50.0, first_s_m=0.0, spacing_m=70.0, count=26),
@@ -109,10 +114,10 @@ def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insert
     """The highway traffic: one vType per lane (its speed), vehicles evenly spaced."""
     driven_by_sumo = traffic.model == "sumo"
     types = [VehicleType(f"traffic{lane.lane}", traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
-                         lane.speed_kmh / KMH_PER_MPS if driven_by_sumo else network.SPEED_LIMIT_MPS,
+                         lane.speed_mps if driven_by_sumo else network.SPEED_LIMIT_MPS,
                          sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0)
              for lane in traffic.lanes]
-    insertions = [Insertion(vehicle_id, f"traffic{lane.lane}", s_m, lane.speed_kmh / KMH_PER_MPS, lane.lane)
+    insertions = [Insertion(vehicle_id, f"traffic{lane.lane}", s_m, lane.speed_mps, lane.lane)
                   for vehicle_id, lane, s_m, _ in _traffic_starts(traffic)]
     return types, insertions
 

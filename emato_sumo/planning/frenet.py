@@ -44,15 +44,15 @@ over the horizon per metre of ``s`` [mL/m]. QF-V: ``r_v``; QF-M: ``0.001 r_jerk 
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
 from emato_sumo.geometry import RoadGeometry, body_centre
 from emato_sumo.planning.settings import FrenetSettings
-from emato_sumo.planning.types import Horizon, SlopeLookup
+from emato_sumo.planning.types import Horizon, SlopeLookup, sample_times
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.vehicles import VehicleModel
 
@@ -126,14 +126,14 @@ def cumulative_trapezoid(rate: np.ndarray, dt_s: float) -> np.ndarray:
     return np.concatenate([np.zeros(rate.shape[:-1] + (1,)), np.cumsum(steps, axis=-1)], axis=-1)
 
 
-@lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=8)
 def _coarse_to_fine(n: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The once-a-second times of :func:`lane_keeping_forecast`'s path-speed factor over ``n``
     samples of ``dt_s`` and the (n, coarse) matrix interpolating them linearly onto the samples
     (cached: the same horizon every step; read-only)."""
     horizon = (n - 1) * dt_s
     coarse = np.linspace(0.0, horizon, max(2, int(np.ceil(horizon)) + 1))
-    tau = np.arange(n) * dt_s
+    tau = sample_times(n, dt_s)
     to_fine = np.stack([np.interp(tau, coarse, unit) for unit in np.eye(len(coarse))], axis=1)
     for array in (coarse, to_fine):
         array.flags.writeable = False
@@ -274,11 +274,8 @@ class GridQuintics:
         """(candidates,) bool: may pass :func:`check`'s jerk, jerk-sum and ``s' >= 0`` tests
         (the same sums, with a relative margin so that rounding never drops one that passes)."""
         jerk2 = self.s[3][:, None, :] ** 2 + self.d[3][None, :, :] ** 2  # (positions, offsets, samples)
-        ok = jerk2.max(axis=-1) <= 2.0 * vehicle.limits.jerk_max_mps3**2 * (1.0 + PREFILTER_MARGIN)
-        if settings.jerk_sum_limit is not None:
-            ok &= jerk2.sum(axis=-1) < settings.jerk_sum_limit * (1.0 + PREFILTER_MARGIN)
-        ok &= (self.s[1].min(axis=-1) >= -PREFILTER_MARGIN)[:, None]
-        return ok.ravel()
+        tests = motion_tests(jerk2, self.s[1].min(axis=-1)[:, None], settings, vehicle, PREFILTER_MARGIN)
+        return functools.reduce(np.logical_and, tests.values()).ravel()
 
     def rows(self, keep: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """The candidates where ``keep`` is true (all for ``None``), one row each: ``s`` and ``d``
@@ -390,18 +387,29 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     return margin, footprint
 
 
+def motion_tests(jerk2: np.ndarray, s_dot_min_mps: np.ndarray, settings: FrenetSettings, vehicle: VehicleModel,
+                 margin: float = 0.0) -> dict[str, np.ndarray]:
+    """The tests of a candidate's motion alone, from its squared jerks (s and d jerk squared
+    and summed, shape (..., samples) [m^2/s^6]) and its smallest ``s'`` [m/s]: ``jerk`` (the
+    largest within twice the vehicle's squared bound), ``jerk_sum`` (their sum below
+    ``jerk_sum_limit``, when set) and ``forward`` (``s' >= 0``), each relaxed by the relative
+    ``margin`` (the pre-test's, :meth:`GridQuintics.motion_plausible`)."""
+    tests = {"jerk": jerk2.max(axis=-1) <= 2.0 * vehicle.limits.jerk_max_mps3**2 * (1.0 + margin)}
+    if settings.jerk_sum_limit is not None:
+        tests["jerk_sum"] = jerk2.sum(axis=-1) < settings.jerk_sum_limit * (1.0 + margin)
+    tests["forward"] = s_dot_min_mps >= -margin
+    return tests
+
+
 def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings, vehicle: VehicleModel) -> None:
     """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc)."""
     limits = vehicle.limits
-    s_jerk, d_jerk = cands.s[3], cands.d[3]
-    jerk2 = s_jerk**2 + d_jerk**2
-    jerk_max = limits.jerk_max_mps3
-    cands.checks["jerk"] = jerk2.max(axis=1) <= 2.0 * jerk_max**2
-    if settings.jerk_sum_limit is not None:
-        cands.checks["jerk_sum"] = jerk2.sum(axis=1) < settings.jerk_sum_limit
+    motion = motion_tests(cands.s[3] ** 2 + cands.d[3] ** 2, cands.s[1].min(axis=1), settings, vehicle)
+    forward = motion.pop("forward")
+    cands.checks.update(motion)  # jerk, jerk_sum
     cands.checks["curvature"] = np.abs(cands.curvature_per_m).max(axis=1) <= settings.max_curvature_per_m
     cands.checks["bounds"] = (
-        (cands.s[1].min(axis=1) >= 0.0)
+        forward
         & (cands.v_mps.min(axis=1) >= limits.v_mps[0]) & (cands.v_mps.max(axis=1) <= limits.v_mps[1])
         & (cands.a_mps2.min(axis=1) >= limits.a_mps2[0]) & (cands.a_mps2.max(axis=1) <= limits.a_mps2[1])
     )

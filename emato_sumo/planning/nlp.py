@@ -80,7 +80,7 @@ from emato_sumo.planning.buffered import BoundFunction
 from emato_sumo.planning.compiled import compiled_functions
 from emato_sumo.planning.newton_sqp import NewtonSqp, SqpFunctions, relative_violation
 from emato_sumo.planning.solver_settings import SolverSettings
-from emato_sumo.planning.types import EgoState, Horizon, Plan
+from emato_sumo.planning.types import EgoState, Horizon, Plan, sample_times
 from emato_sumo.planning.weights import ObjectiveWeights
 from emato_sumo.vehicles import VehicleModel, transition
 
@@ -630,7 +630,7 @@ class NlpSolver:
         """A cold-start guess: the start speed held over the horizon."""
         problem, layout = self.problem, self.problem.layout
         x = np.zeros(layout.n_variables)
-        tau = np.arange(problem.n) * problem.dt_s
+        tau = sample_times(problem.n, problem.dt_s)
         v0 = np.full(problem.n, max(inst.start.v_mps, 0.0))
         x[layout.variable("s")] = inst.start.s_m + v0 * tau
         x[layout.variable("v")] = v0

@@ -13,6 +13,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from emato_sumo.planning.types import sample_times
+
 ArrayLike = float | np.ndarray
 
 
@@ -30,7 +32,7 @@ def _basis(t: np.ndarray, order: int, terms: int = 6) -> np.ndarray:
 def _grid_basis(n: int, dt_s: float, terms: int) -> np.ndarray:
     """(terms, 4 n) matrix of the value and first three derivatives of ``t^i`` on the grid
     ``t_k = k dt_s`` (cached: the planners sample the same horizon every step; read-only)."""
-    t = np.arange(n) * dt_s
+    t = sample_times(n, dt_s)
     basis = np.concatenate([_basis(t, order, terms) for order in range(4)], axis=1)
     basis.flags.writeable = False
     return basis

@@ -54,10 +54,14 @@ class AccSettings:
     opening_jerk_mps3: Annotated[float, Field(gt=0, le=100, description="jerk that reaches it [m/s^3] (at most the vehicle's "
                                               "bound; 2.5 = ISO 15622's bound on an ACC's automatic jerk)")] = 2.5
 
+    def spacing_m(self, leader_v_mps: float | np.ndarray) -> float | np.ndarray:
+        """The ACC spacing behind a leader at ``leader_v_mps`` [m]: ``T_h v_l + d_min``."""
+        return self.time_headway_s * leader_v_mps + self.d_min_m
+
     def target(self, leader: Prediction, k: int) -> tuple[float, float, float]:
-        """ACC end state ``(s, v, a)`` at leader sample ``k``: ``s_l - (T_h v_l + d_min)``, ``v_l``, ``a_l``."""
+        """ACC end state ``(s, v, a)`` at leader sample ``k``: ``s_l`` less the spacing (:meth:`spacing_m`), ``v_l``, ``a_l``."""
         return (
-            float(leader.s_m[k] - (self.time_headway_s * leader.v_mps[k] + self.d_min_m)),
+            float(leader.s_m[k] - self.spacing_m(leader.v_mps[k])),
             float(leader.v_mps[k]),
             float(leader.a_mps2[k]),
         )

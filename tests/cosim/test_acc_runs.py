@@ -18,20 +18,10 @@ pytestmark = pytest.mark.sumo
 DT = 0.1
 
 
-@pytest.fixture(scope="module")
-def cycle_csv(tmp_path_factory) -> Path:
-    """An 80 s cycle at 1 Hz: 12 m/s, up to 18 m/s, down to 8 m/s, back to 14 m/s."""
-    t = np.arange(0, 81)
-    v = np.interp(t, [0, 10, 25, 40, 55, 65, 80], [12, 12, 18, 18, 8, 14, 14])
-    path = tmp_path_factory.mktemp("cycle") / "wave.csv"
-    pd.DataFrame({"time_s": t, "speed_mps": v}).to_csv(path, index=False)
-    return path
-
-
-def run_acc(tmp_path: Path, cycle_csv: Path, algorithm: str, **extra: str) -> tuple[pd.DataFrame, pd.DataFrame, Path]:
+def run_acc(tmp_path: Path, wave_cycle: Path, algorithm: str, **extra: str) -> tuple[pd.DataFrame, pd.DataFrame, Path]:
     keys = {"acc": "{initial_gap_m: 40}", **extra}  # extra keys replace the defaults (a key given twice is an error)
     text = (
-        f"kind: acc\nvehicle: truck\nslope: rolling\ncycle: {cycle_csv}\nwindow: full\nalgorithm: {algorithm}\n"
+        f"kind: acc\nvehicle: truck\nslope: rolling\ncycle: {wave_cycle}\nwindow: full\nalgorithm: {algorithm}\n"
         + "".join(f"{k}: {v}\n" for k, v in keys.items())
     )
     path = tmp_path / "short.yaml"
@@ -43,8 +33,8 @@ def run_acc(tmp_path: Path, cycle_csv: Path, algorithm: str, **extra: str) -> tu
 
 
 @pytest.fixture(scope="module")
-def emato_r_run(tmp_path_factory, cycle_csv):
-    return run_acc(tmp_path_factory.mktemp("emato_r"), cycle_csv, "EMATO-R")
+def emato_r_run(tmp_path_factory, wave_cycle):
+    return run_acc(tmp_path_factory.mktemp("emato_r"), wave_cycle, "EMATO-R")
 
 
 def test_output_contract_columns_and_files(emato_r_run) -> None:
@@ -59,10 +49,10 @@ def test_output_contract_columns_and_files(emato_r_run) -> None:
     assert summary["duration_s"].iloc[0] == pytest.approx(steps * DT)
 
 
-def test_the_leader_follows_the_cycle_exactly(emato_r_run, cycle_csv) -> None:
+def test_the_leader_follows_the_cycle_exactly(emato_r_run, wave_cycle) -> None:
     timeseries, _, _ = emato_r_run
     leader = timeseries[timeseries["vehicle_id"] == "leader"]
-    profile = cycles.load(cycle_csv).resample(DT)
+    profile = cycles.load(wave_cycle).resample(DT)
     np.testing.assert_allclose(leader["v_mps"].to_numpy(), profile.v_mps[: len(leader)], atol=1e-9)
 
 
@@ -100,8 +90,8 @@ def test_bounds_fuel_bookkeeping_and_gap(emato_r_run) -> None:
 
 
 @pytest.mark.parametrize("algorithm", ["Quintic", "SUMO-IDM"])
-def test_baselines_run_and_are_scored_the_same_way(tmp_path, cycle_csv, algorithm: str) -> None:
-    timeseries, summary, _ = run_acc(tmp_path, cycle_csv, algorithm, **{"stop": "{time_s: 30}"})
+def test_baselines_run_and_are_scored_the_same_way(tmp_path, wave_cycle, algorithm: str) -> None:
+    timeseries, summary, _ = run_acc(tmp_path, wave_cycle, algorithm, **{"stop": "{time_s: 30}"})
     ego = timeseries[timeseries["vehicle_id"] == "ego"]
     assert len(ego) == 301 and summary["collisions"].iloc[0] == 0
     assert summary["fuel_ml"].iloc[0] > 0 and summary["distance_m"].iloc[0] > 300
@@ -109,11 +99,11 @@ def test_baselines_run_and_are_scored_the_same_way(tmp_path, cycle_csv, algorith
         assert summary["n_solves"].iloc[0] == 0 and ego["plan_error_m"].isna().all()
 
 
-def test_a_start_below_the_minimum_gap_opens_it_within_the_jerk_bound(tmp_path, cycle_csv) -> None:
+def test_a_start_below_the_minimum_gap_opens_it_within_the_jerk_bound(tmp_path, wave_cycle) -> None:
     """The HWFET start (14.25 m behind the leader): the gap opens to d_min = 30 m by a
     comfortable deceleration, not an emergency stop; the summary reports the jerk over the
     whole run and after the opening."""
-    timeseries, summary, _ = run_acc(tmp_path, cycle_csv, "EMATO-R", **{"stop": "{time_s: 20}", "acc": "{initial_gap_m: 14.25}"})
+    timeseries, summary, _ = run_acc(tmp_path, wave_cycle, "EMATO-R", **{"stop": "{time_s: 20}", "acc": "{initial_gap_m: 14.25}"})
     ego = timeseries[timeseries["vehicle_id"] == "ego"]
     truck = vehicles.load("truck")
     row = summary.iloc[0]
@@ -130,8 +120,8 @@ def test_a_start_below_the_minimum_gap_opens_it_within_the_jerk_bound(tmp_path, 
     assert np.mean(jerk[:50] ** 2) < 1.0  # before: 5.8 m^2/s^6 (the emergency stop)
 
 
-def test_a_platoon_has_one_summary_row_per_ego(tmp_path, cycle_csv) -> None:
-    timeseries, summary, _ = run_acc(tmp_path, cycle_csv, "EMATO-R", **{"stop": "{time_s: 20}", "acc": "{initial_gap_m: 40, platoon_size: 2}"})
+def test_a_platoon_has_one_summary_row_per_ego(tmp_path, wave_cycle) -> None:
+    timeseries, summary, _ = run_acc(tmp_path, wave_cycle, "EMATO-R", **{"stop": "{time_s: 20}", "acc": "{initial_gap_m: 40, platoon_size: 2}"})
     assert list(summary["vehicle_id"]) == ["ego0", "ego1"]
     second = timeseries[timeseries["vehicle_id"] == "ego1"]
     assert (second["leader_id"] == "ego0").all() and summary["collisions"].sum() == 0

@@ -174,7 +174,7 @@ def test_fuel_cut_accounting_continues_the_polynomial_to_a_floor_of_zero():
 
 @pytest.mark.sumo
 @pytest.mark.slow
-def test_planning_with_a_fitted_class_and_scoring_with_sumo_agree(tmp_path: Path):
+def test_planning_with_a_fitted_class_and_scoring_with_sumo_agree(tmp_path: Path, wave_cycle: Path):
     """Issue item: the planner model's fuel and SUMO's fuel of the same trajectory agree."""
     from emato_sumo import scenario
     from emato_sumo.sweep import run_sweep
@@ -183,11 +183,8 @@ def test_planning_with_a_fitted_class_and_scoring_with_sumo_agree(tmp_path: Path
     assert main(["fit", "--emission-class", "HBEFA4/RT_le7.5t_Euro-VI_A-C", *TRUCK_ROAD_LOAD, "--length-m", "7.5", "--width-m", "2.4",
                  "-o", str(vehicle)]) == 0
     assert vehicles.load(vehicle).fuel.braking == "fuel_cut"
-    t = np.arange(0, 81)
-    cycle = tmp_path / "wave.csv"
-    pd.DataFrame({"time_s": t, "speed_mps": np.interp(t, [0, 10, 25, 40, 55, 65, 80], [12, 12, 18, 18, 8, 14, 14])}).to_csv(cycle, index=False)
     path = tmp_path / "fitted_acc.yaml"
-    path.write_text(f"kind: acc\nvehicle: {vehicle}\nslope: rolling\ncycle: {cycle}\nwindow: full\nalgorithm: EMATO-R\nacc: {{initial_gap_m: 40}}\n")
+    path.write_text(f"kind: acc\nvehicle: {vehicle}\nslope: rolling\ncycle: {wave_cycle}\nwindow: full\nalgorithm: EMATO-R\nacc: {{initial_gap_m: 40}}\n")
     summary = run_sweep(scenario.load(path), tmp_path / "results", jobs=1).raise_failures().summary
     row = summary.iloc[0]
     assert row["fuel_ml"] == pytest.approx(row["sumo_fuel_ml"], rel=5e-3)

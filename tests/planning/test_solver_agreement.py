@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emato_sumo import road, vehicles
+from emato_sumo import road
 from emato_sumo.planning.acc import EmatoAcc
 from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import bounded_rollout, execute_first_step, plan_from_motion, sample_polynomial
@@ -21,11 +21,6 @@ DT = 0.1
 STEPS = 25
 COMPARE_EVERY = 5
 SLOPE = road.named("rolling").slope_rad
-
-
-@pytest.fixture(scope="module")
-def truck() -> vehicles.VehicleModel:
-    return vehicles.load("truck")
 
 
 def unpriced_split(weights_name: str, nlp: NlpSolver) -> set[int]:
