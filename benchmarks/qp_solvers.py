@@ -9,10 +9,12 @@ is warm-started from. (The hook wraps :class:`~emato_sumo.planning.newton_sqp.Ne
 active-set step for the duration of the loop; the SQP itself runs unchanged.) Each recorded QP
 is then solved by each of these (one pass over the family's QPs per solver, in the loop's order):
 
-``current``    what the SQP does now: the compiled active-set step on the marked set, up to
-               ``ACTIVE_SET_UPDATES`` updates, ``qrqp`` when those fail (in the SQP the first
-               step is fused into the iteration's compiled call; here it is a call of its own);
-``as_step``    one compiled active-set step alone (one sparse QR; ``accepted`` share shown);
+``current``    what the SQP does now: the active-set step on the marked set (the ``L D L'``
+               step in C, :mod:`~emato_sumo.planning.kkt_step`), up to ``ACTIVE_SET_UPDATES``
+               updates, ``qrqp`` when those fail;
+``as_step``    one such step alone (one ``L D L'`` factorisation; ``accepted`` share shown);
+``qr_step``    one step of its CasADi twin instead, compiled (one sparse QR; what the SQP used
+               before, and still uses without a C compiler);
 ``qrqp``       CasADi's active-set solver, warm-started from the multipliers (the fallback);
 ``qrqp_call``  the same through a plain CasADi call, as the plugins below are called: the
                difference to ``qrqp`` is that call's overhead (about 0.1 ms);
@@ -75,6 +77,8 @@ from solver import Record, acc_loop, frenet_loop  # noqa: E402 - the sibling ben
 from emato_sumo import vehicles  # noqa: E402
 from emato_sumo.planning import newton_sqp  # noqa: E402
 from emato_sumo.planning.buffered import BoundFunction  # noqa: E402
+from emato_sumo.planning.compiled import compiled_functions  # noqa: E402
+from emato_sumo.planning.kkt_step import KktStep, kkt_library  # noqa: E402
 from emato_sumo.planning.nlp import NlpProblem, NlpSolver, StageLayout  # noqa: E402
 
 CASES = ("EMATO-R/acc_2024", "EMATO-R/efficiency", "FRENET/frenet_2024")
@@ -310,12 +314,18 @@ def last_line(exc: Exception) -> str:
 
 
 def sqp_contenders(family: Family) -> list[Contender]:
-    """``current``, ``as_step`` and ``qrqp``: the SQP's own QP machinery on the recorded QPs."""
+    """``current``, ``as_step``, ``qr_step`` and ``qrqp``: the SQP's own QP machinery on the
+    recorded QPs."""
     functions = family.problem.sqp
     nx, na = family.qps[0].lam_x.size, family.qps[0].lam_a.size
     marks = (np.zeros(nx), np.zeros(na))
     data = [np.zeros(functions.step.nnz_in(i)) for i in range(7)]
-    step = BoundFunction(functions.step, dict(enumerate((*data, *marks))))
+    library = kkt_library()
+    if library is None:
+        raise SystemExit("qp_solvers.py needs a C compiler (the SQP's LDL' step)")
+    step = KktStep(library, functions.kkt, (*data, *marks))
+    (qr_function,) = compiled_functions([functions.step], "the QR step of the SQP")
+    qr_step = BoundFunction(qr_function, dict(enumerate((*data, *marks))))
     lam_x0, lam_a0 = np.zeros(nx), np.zeros(na)
     qrqp = BoundFunction(functions.qp, dict(enumerate((*data, np.zeros(nx), lam_x0, lam_a0))))
 
@@ -343,22 +353,26 @@ def sqp_contenders(family: Family) -> list[Contender]:
         contenders[0].times_us.append(1e6 * (time.perf_counter() - start))
         return d.copy(), True
 
-    def one_step(i: int) -> tuple[np.ndarray, bool]:
-        load(i)
-        start = time.perf_counter()
-        accepted, d = step()[:2]
-        contenders[1].times_us.append(1e6 * (time.perf_counter() - start))
-        contenders[1].accepted += bool(accepted[0])
-        return d.copy(), bool(accepted[0])
+    def one_step(contender: Contender, implementation: Callable[[], list[np.ndarray]]) -> Callable[[int], tuple[np.ndarray, bool]]:
+        def solve(i: int) -> tuple[np.ndarray, bool]:
+            load(i)
+            start = time.perf_counter()
+            accepted, d = implementation()[:2]
+            contender.times_us.append(1e6 * (time.perf_counter() - start))
+            contender.accepted += bool(accepted[0])
+            return d.copy(), bool(accepted[0])
+        contender.solve = solve
+        return contender
 
     def qrqp_solve(i: int) -> tuple[np.ndarray, bool]:
         load(i)
         start = time.perf_counter()
         d = qrqp()[0]
-        contenders[2].times_us.append(1e6 * (time.perf_counter() - start))
+        contenders[-1].times_us.append(1e6 * (time.perf_counter() - start))
         return d.copy(), bool(qrqp.stats()["success"])
 
-    contenders = [Contender("current", current), Contender("as_step", one_step), Contender("qrqp", qrqp_solve)]
+    contenders = [Contender("current", current), one_step(Contender("as_step", None), step),
+                  one_step(Contender("qr_step", None), qr_step), Contender("qrqp", qrqp_solve)]
     return contenders
 
 
@@ -462,7 +476,7 @@ def measure(family: Family, plugins: tuple[str, ...] = DEFAULT_PLUGINS) -> dict:
             row["iterations_median"] = float(np.median(c.iterations))
         if c.error:
             row["first_error"] = c.error
-        if c.name == "as_step":
+        if c.name in ("as_step", "qr_step"):
             row["accepted_share"] = round(c.accepted / len(family.qps), 3)
             row["failed"] = None  # a rejected active set is not a failure: the updates follow
         rows[c.name] = row
@@ -480,7 +494,7 @@ def main() -> int:
     parser.add_argument("--case", action="append", default=None, metavar="VARIANT/PRESET",
                         help=f"instance family (repeatable; default {', '.join(CASES)})")
     parser.add_argument("--plugin", action="append", default=None, choices=PLUGINS,
-                        help="time these plugins (repeatable; default all but fatrop; current, as_step and qrqp always run)")
+                        help="time these plugins (repeatable; default all but fatrop; current, as_step, qr_step and qrqp always run)")
     args = parser.parse_args()
     steps = args.steps or (40 if args.quick else 150)
     vehicle = vehicles.load(args.vehicle)

@@ -25,12 +25,12 @@ sign are released. ``qrqp`` needs two factorisations of that system even when th
 is right (one to take the step, one to confirm convergence); this needs one. Like ``qrqp``,
 it takes the QP to be convex on the active set (the conditions checked are first-order ones).
 
-(Measured and dropped: a symmetric form of the system, with an augmented-Lagrangian term so
-that no pivot vanishes, factorised by a straight-line ``L D L'`` in stage order. The factor
-is accurate to 1e-12 and costs 28 us against about 120 us for this QR, but assembling it
-from the QP's matrices costs more than it saves, and the generated code, 4 MB of C, takes a
-minute to compile; the whole SQP solve was about 1.9 times slower. CasADi's own sparse
-``ldl`` solver returns wrong results on these matrices.)
+The SQP takes this step from its twin :mod:`emato_sumo.planning.kkt_step` (the same
+verdicts and marks from a sparse ``L D L'`` in C, 3.4 times faster) wherever a C compiler is
+at hand; this one is the reference the twin is tested against and the step without a
+compiler. (Measured and dropped: a straight-line ``L D L'`` generated as CasADi expressions,
+whose 4 MB of C took a minute to compile and whose assembly cost more than the factorisation
+saved; CasADi's own sparse ``ldl`` solver, which returns wrong results on these matrices.)
 """
 
 from __future__ import annotations

@@ -6,7 +6,9 @@ compiler and loaded from a shared library, they evaluate several times faster th
 virtual machine. The library is cached in the folder :func:`library_dir` (under
 ``$EMATO_CACHE``, default ``~/.cache/emato_sumo``), keyed by a hash of the functions'
 serialisation, so each distinct problem is compiled once per machine and a cached one costs
-no code generation. Whether to compile at all is the solver settings' ``compiled``.
+no code generation. Whether to compile at all is the solver settings' ``compiled``. The
+package's own C sources (the SQP's ``L D L'`` step, :mod:`emato_sumo.planning.kkt_step`) are
+compiled into the same cache by :func:`compiled_source`, keyed by a hash of their text.
 
 Libraries are written readable by their owner only, and the SHA-256 of each is recorded
 beside it (``<library>.sha256``); a library whose file no longer matches its record (changed,
@@ -24,7 +26,7 @@ import os
 import shutil
 import subprocess
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -57,8 +59,19 @@ def compiled_functions(functions: list[ca.Function], description: str) -> list[c
     if shutil.which(COMPILER) is None:
         log.warning("no C compiler (%s) on the PATH: %s runs uncompiled (several times slower)", COMPILER, description)
         return functions
-    library = _library(functions, description)
+    library = cached_library(f"nlp_{library_key(functions)}", lambda folder: _generated_source(functions, folder), description)
     return functions if library is None else [ca.external(f.name(), str(library)) for f in functions]
+
+
+def compiled_source(source: Path, description: str) -> Path | None:
+    """The cached library of the C file ``source`` (compiled on first use; keyed by a hash of
+    its text and the compiler flags), ``None`` when no C compiler is on the PATH or compiling
+    fails."""
+    if shutil.which(COMPILER) is None:
+        log.warning("no C compiler (%s) on the PATH: %s is not available", COMPILER, description)
+        return None
+    key = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
+    return cached_library(f"{source.stem}_{key}", lambda folder: Path(shutil.copy(source, folder)), description)
 
 
 def library_key(functions: list[ca.Function]) -> str:
@@ -84,10 +97,10 @@ def is_intact(library: Path) -> bool:
     return record.read_text().strip() == file_sha256(library)
 
 
-def _library(functions: list[ca.Function], description: str) -> Path | None:
-    """The cached shared library of ``functions``, generated and compiled when missing or
-    not intact; ``None`` when the compiler fails."""
-    target = library_dir() / f"nlp_{library_key(functions)}.so"
+def cached_library(stem: str, write_source: Callable[[Path], Path], description: str) -> Path | None:
+    """The cached shared library ``<stem>.so``, compiled from the C file ``write_source(folder)``
+    writes into a scratch folder when missing or not intact; ``None`` when the compiler fails."""
+    target = library_dir() / f"{stem}.so"
     if is_intact(target):
         return target
     with _compile_lock(target, description):
@@ -95,7 +108,7 @@ def _library(functions: list[ca.Function], description: str) -> Path | None:
             return target
         if target.exists():
             log.warning("%s does not match its recorded SHA-256: compiling it again", target)
-        return _compile(functions, description, target)
+        return _compile(write_source, description, target)
 
 
 @contextmanager
@@ -114,15 +127,20 @@ def _compile_lock(target: Path, description: str) -> Iterator[None]:
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
-def _compile(functions: list[ca.Function], description: str, target: Path) -> Path | None:
-    """Generate and compile ``functions`` into ``target``; ``None`` when the compiler fails."""
+def _generated_source(functions: list[ca.Function], folder: Path) -> Path:
+    """The C code of ``functions``, generated into ``folder``."""
+    generator = ca.CodeGenerator("nlp.c", {"with_header": False})
+    for function in functions:
+        generator.add(function)
+    generator.generate(f"{folder}{os.sep}")  # the prefix: the folder the C file goes to
+    return folder / "nlp.c"
+
+
+def _compile(write_source: Callable[[Path], Path], description: str, target: Path) -> Path | None:
+    """Compile the C file ``write_source`` writes into ``target``; ``None`` when the compiler fails."""
     started = time.perf_counter()
     with scratch_dir("compile") as work:
-        source = Path(work) / "nlp.c"
-        generator = ca.CodeGenerator(source.name, {"with_header": False})
-        for function in functions:
-            generator.add(function)
-        generator.generate(f"{work}{os.sep}")  # the prefix: the folder the C file goes to
+        source = write_source(Path(work))
         size_kb = source.stat().st_size / 1024
         log.info("compiling %s (%.0f kB of C, about %.0f s on first use) into %s",
                  description, size_kb, COMPILE_S_PER_KB * size_kb, target.parent)
@@ -131,7 +149,7 @@ def _compile(functions: list[ca.Function], description: str, target: Path) -> Pa
                 subprocess.run([COMPILER, *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True, check=True)
                 os.chmod(partial, OWNER_ONLY)
         except subprocess.CalledProcessError as exc:
-            log.warning("compiling %s failed, using it uncompiled: %s", description, exc.stderr.strip()[:500])
+            log.warning("compiling %s failed: %s", description, exc.stderr.strip()[:500])
             return None
     with atomic_path(hash_record(target)) as partial:
         partial.write_text(file_sha256(target) + "\n")

@@ -11,19 +11,20 @@ and the gradient of the Lagrangian is below ``tol`` (infinity norm). These are t
 CasADi's ``sqpmethod`` with an exact Hessian and no line search.
 
 How the QP is solved (:mod:`emato_sumo.planning.active_set_step`): on the active set the
-current multipliers mark, with one sparse QR solve; when that set is not the QP's (the step
-leaves a bound or a multiplier has the wrong sign), on the set a primal-dual active-set update
-gives, at most ``ACTIVE_SET_UPDATES`` times; only then does CasADi's active-set solver
-``qrqp`` solve it. One compiled function (``iterate``) evaluates everything an iteration
-needs at the current point (convergence measures, the QP's matrices) and the step on the
-marked active set, skipping the step when the point has converged; an update is one more
-call of the step alone. Measured on the closed-loop benchmark (EMATO-R, acc_2024, 500 steps):
+current multipliers mark, with one solve of its KKT system; when that set is not the QP's (the
+step leaves a bound or a multiplier has the wrong sign), on the set a primal-dual active-set
+update gives, at most ``ACTIVE_SET_UPDATES`` times; only then does CasADi's active-set solver
+``qrqp`` solve it. Each iteration is one compiled call (``point``: the convergence measures and
+the QP's matrices at the current point) and one step per active set tried: the sparse
+``L D L'`` step in C (:mod:`emato_sumo.planning.kkt_step`) where a C compiler is at hand, else
+CasADi's QR step. Measured on the closed-loop benchmark (EMATO-R, acc_2024, 500 steps):
 84 % of the solves need no update, qrqp solves a QP in 3 of the 500 (before, when a rejected
 prediction went straight to qrqp, in 139: qrqp's warm solves cost 0.3 ms at the median and
 10 ms at the 99th percentile); with the ``jerk`` and ``general`` weights, whose active sets
 change nearly every step, the solve median fell from 6-10 ms to 0.3-0.5 ms. Where the updates
-overshoot (the ``efficiency`` weights: every step some QP ends with more held constraints than
-variables), qrqp still solves about one QP per step.
+overshoot (the ``efficiency`` weights, whose QPs are nearly linear programs: on a wrong active
+set the step runs far along directions only the Tikhonov term prices, and the next update
+holds nearly every bound), qrqp still solves about two QPs in three steps.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import numpy as np
 
 from emato_sumo.planning.active_set_step import active_set_step
 from emato_sumo.planning.buffered import BoundFunction
+from emato_sumo.planning.kkt_step import KktPattern, KktStep, kkt_library
 
 ACTIVE_SET_UPDATES = 4  # primal-dual active-set updates of one QP before qrqp solves it
 
@@ -81,23 +83,23 @@ def qp_options(max_iter: int) -> dict:
 class SqpFunctions:
     """The functions the SQP evaluates for one NLP, shared by every :class:`NewtonSqp` of it.
 
-    ``iterate(x, p, lam_x, lam_g, lbx, ubx) -> (infeasibility, stationarity, f, g, h, grad, a,
-    lba, uba, lbd, ubd, accepted, d, lam_a_step, lam_x_step, next_lam_x, next_lam_a)``: the
-    convergence measures at the point, the QP's matrices and step bounds (as the QP solver
-    reads them) and the step on the active set the multipliers mark (zeros when the point has
-    converged to ``tolerance``); ``step``: that step on any marked set
-    (:func:`~emato_sumo.planning.active_set_step.active_set_step`); ``qp``: ``qrqp``.
+    ``point(x, p, lam_x, lam_g, lbx, ubx) -> (infeasibility, stationarity, f, g, h, grad, a,
+    lba, uba, lbd, ubd)``: the convergence measures at the point and the QP's matrices and
+    step bounds (as the QP solver reads them); ``step``: the step on a marked active set
+    (:func:`~emato_sumo.planning.active_set_step.active_set_step`), ``kkt``: the pattern of its
+    ``L D L'`` twin (:mod:`emato_sumo.planning.kkt_step`); ``qp``: ``qrqp``.
     """
 
-    iterate: ca.Function
+    point: ca.Function
     step: ca.Function
+    kkt: KktPattern
     qp: ca.Function
     tolerance: float
 
     @classmethod
     def symbolic(cls, name: str, nlp: dict, lbg: ca.DM, ubg: ca.DM, qp_max_iter: int, tolerance: float) -> SqpFunctions:
         """The functions of the NLP ``{x, p, f, g}`` with constraint bounds ``lbg``, ``ubg``
-        (uncompiled: :attr:`iterate` and :attr:`step` can be compiled and replaced)."""
+        (uncompiled: :attr:`point` can be compiled and replaced)."""
         x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
         lam_x, lam_g = ca.SX.sym("lam_x", x.numel()), ca.SX.sym("lam_g", g.numel())
         lbx, ubx = ca.SX.sym("lbx", x.numel()), ca.SX.sym("ubx", x.numel())
@@ -109,15 +111,8 @@ class SqpFunctions:
         point = ca.Function(f"{name}_point", [x, p, lam_x, lam_g, lbx, ubx],
                             [infeasibility, stationarity, f, g, hessian, gradient, jacobian, lbg - g, ubg - g, lbx - x, ubx - x])
         step = active_set_step(f"{name}_step", hessian.sparsity(), jacobian.sparsity())
-        skip = ca.Function(f"{name}_no_step", step.mx_in(), [ca.MX.zeros(step.sparsity_out(i)) for i in range(step.n_out())])
-        maybe_step = ca.Function.if_else(f"{name}_maybe_step", skip, step)
-        inputs = point.mx_in()
-        at_point = point(*inputs)
-        converged = ca.logic_and(at_point[0] <= tolerance, at_point[1] <= tolerance)
-        stepped = maybe_step(converged, *at_point[4:], inputs[2], inputs[3])
-        iterate = ca.Function(f"{name}_iterate", inputs, [*at_point, *stepped])
         qp = ca.conic(f"{name}_qp", "qrqp", {"h": hessian.sparsity(), "a": jacobian.sparsity()}, qp_options(qp_max_iter))
-        return cls(iterate, step, qp, tolerance)
+        return cls(point, step, KktPattern.of(hessian.sparsity(), jacobian.sparsity()), qp, tolerance)
 
 
 class NewtonSqp:
@@ -131,14 +126,17 @@ class NewtonSqp:
 
     def __init__(self, functions: SqpFunctions, parameters: np.ndarray, max_iter: int):
         self.max_iter, self.tolerance = max_iter, functions.tolerance
-        self._iterate = BoundFunction(functions.iterate, {1: parameters})
-        self.x, _, self.lam_x, self.lam_g, self.lbx, self.ubx = self._iterate.inputs
-        self._measures = self._iterate.outputs[:3]
-        self.g, h, grad, a, lba, uba, lbd, ubd = self._iterate.outputs[3:11]
-        self._predicted = self._iterate.outputs[11:]  # accepted, d, lam_a_step, lam_x_step, next marks
+        self._point = BoundFunction(functions.point, {1: parameters})
+        self.x, _, self.lam_x, self.lam_g, self.lbx, self.ubx = self._point.inputs
+        self._measures = self._point.outputs[:3]
+        self.g, h, grad, a, lba, uba, lbd, ubd = self._point.outputs[3:]
         matrices = (h, grad, a, lba, uba, lbd, ubd)
         self._marks = (np.zeros(self.x.size), np.zeros(self.g.size))
-        self._step = BoundFunction(functions.step, dict(enumerate((*matrices, *self._marks))))
+        library = kkt_library()
+        if library is None:
+            self._step = BoundFunction(functions.step, dict(enumerate((*matrices, *self._marks))))
+        else:
+            self._step = KktStep(library, functions.kkt, (*matrices, *self._marks))
         # QP inputs h, g, a, lba, uba, lbx, ubx, x0 (the step starts at 0), lam_x0, lam_a0.
         self._qp = BoundFunction(functions.qp, dict(enumerate((*matrices, np.zeros(self.x.size), self.lam_x, self.lam_g))))
 
@@ -150,7 +148,7 @@ class NewtonSqp:
         costs its full iteration cap.)"""
         iterations = updates = qp_solves = failed_in_a_row = 0
         while True:
-            self._iterate()
+            self._point()
             infeasibility, stationarity, objective = (float(m[0]) for m in self._measures)
             converged = infeasibility <= self.tolerance and stationarity <= self.tolerance
             if converged or iterations == self.max_iter or not np.isfinite(infeasibility + stationarity):
@@ -170,15 +168,15 @@ class NewtonSqp:
             iterations += 1
 
     def _active_set_step(self) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, int]:
-        """The QP's step and multipliers ``(d, lam_g, lam_x)`` on the marked active set or on
-        one of at most ``ACTIVE_SET_UPDATES`` updates of it (``d`` is ``None`` when none is
-        the QP's), and the number of updates made."""
-        accepted, d, lam_a, lam_x, next_x, next_a = self._predicted
+        """The QP's step and multipliers ``(d, lam_g, lam_x)`` on the active set the current
+        multipliers mark or on one of at most ``ACTIVE_SET_UPDATES`` updates of it (``d`` is
+        ``None`` when none is the QP's), and the number of updates made."""
+        self._marks[0][:], self._marks[1][:] = self.lam_x, self.lam_g
         for tries in range(ACTIVE_SET_UPDATES + 1):
+            accepted, d, lam_a, lam_x, next_x, next_a = self._step()
             if accepted[0]:
                 return d, lam_a, lam_x, tries
             if tries == ACTIVE_SET_UPDATES or not (np.isfinite(d).all()):
                 break
             self._marks[0][:], self._marks[1][:] = next_x, next_a
-            accepted, d, lam_a, lam_x, next_x, next_a = self._step()
         return None, lam_a, lam_x, tries

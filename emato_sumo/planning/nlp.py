@@ -289,11 +289,11 @@ class NlpProblem:
         if "sqp" in (settings.method, settings.cold_method):
             sqp = SqpFunctions.symbolic(f"emato_{self.variant.name.lower()}", self.nlp, self.lbg, self.ubg, settings.qp_max_iter,
                                         settings.sqp_tolerance)
-            functions += [sqp.iterate, sqp.step]
+            functions.append(sqp.point)
         if settings.compiled:
             functions = compiled_functions(functions, self.description)
         self.prepare, self.violation = functions[:2]
-        self.sqp = None if sqp is None else replace(sqp, iterate=functions[2], step=functions[3])
+        self.sqp = None if sqp is None else replace(sqp, point=functions[2])
         self.ipopt = _make_ipopt("emato_ipopt", self.nlp, settings.ipopt_tolerance, settings.ipopt_max_iter)
         log.debug("built %s in %.2f s", self.description, time.perf_counter() - started)
 

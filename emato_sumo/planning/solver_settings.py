@@ -7,7 +7,10 @@ Compilation: with ``compiled`` true the NLP's functions are compiled to C once p
 loaded from a cached library (:mod:`emato_sumo.planning.compiled`; several times faster, same
 results). Its default is the machine-wide ``EMATO_COMPILE`` environment variable (``0``: off,
 anything else or unset: on), read by :func:`compile_by_default` and nowhere else; the test
-suite sets ``EMATO_COMPILE=0``.
+suite sets ``EMATO_COMPILE=0``. The SQP's active-set step is C of the package's own
+(:mod:`emato_sumo.planning.kkt_step`), compiled once per machine wherever a C compiler is at
+hand, whatever ``compiled`` says (it takes gcc about a second); without a compiler the SQP
+takes CasADi's QR step instead (same verdicts, 3.4 times slower).
 """
 
 from __future__ import annotations

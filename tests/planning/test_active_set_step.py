@@ -1,4 +1,5 @@
-"""The QP step on a predicted active set against qrqp on small QPs with known active sets."""
+"""The QP step on a predicted active set against qrqp on small QPs with known active sets, for
+both implementations: CasADi's QR step and its ``L D L'`` twin in C."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import numpy as np
 import pytest
 
 from emato_sumo.planning.active_set_step import active_set_step
+from emato_sumo.planning.kkt_step import KktPattern, KktStep, kkt_library
 from emato_sumo.planning.newton_sqp import qp_options
 
 INF = np.inf
@@ -31,14 +33,33 @@ def qrqp_solution(qp: dict) -> dict:
     return {k: np.asarray(r[k]).ravel() for k in ("x", "lam_a", "lam_x")}
 
 
-def step(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> dict:
+OUTPUTS = ("accepted", "d", "lam_a_step", "lam_x_step", "next_lam_x", "next_lam_a")
+
+
+def qr_step(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> dict:
     f = active_set_step("test_step", ca.DM(qp["h"]).sparsity(), ca.DM(qp["a"]).sparsity())
     r = f(h=qp["h"], q=qp["q"], a=qp["a"], lba=qp["lba"], uba=qp["uba"], lbd=qp["lbx"], ubd=qp["ubx"], lam_x=lam_x, lam_a=lam_a)
     return {k: np.asarray(v).ravel() for k, v in r.items()}
 
 
+def ldl_step(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> dict:
+    h, a = ca.DM(qp["h"]), ca.DM(qp["a"])
+    inputs = (np.array(h.nonzeros()), qp["q"], np.array(a.nonzeros()), qp["lba"], qp["uba"], qp["lbx"], qp["ubx"], lam_x, lam_a)
+    step = KktStep(kkt_library(), KktPattern.of(h.sparsity(), a.sparsity()), tuple(np.array(v, dtype=float) for v in inputs))
+    return {k: v.copy() for k, v in zip(OUTPUTS, step(), strict=True)}
+
+
+needs_compiler = pytest.mark.skipif(kkt_library() is None, reason="the LDL' step needs a C compiler")
+
+
+@pytest.fixture(params=[qr_step, pytest.param(ldl_step, marks=needs_compiler)], ids=["qr", "ldl"])
+def step(request):
+    """The step of each implementation: ``step(qp, lam_x, lam_a) -> {output: array}``."""
+    return request.param
+
+
 @pytest.mark.parametrize("seed", range(8))
-def test_the_solution_active_set_gives_qrqps_solution(seed: int) -> None:
+def test_the_solution_active_set_gives_qrqps_solution(step, seed: int) -> None:
     qp = random_qp(seed)
     reference = qrqp_solution(qp)
     # Only the multipliers' signs matter: the step recomputes their values.
@@ -52,7 +73,7 @@ def test_the_solution_active_set_gives_qrqps_solution(seed: int) -> None:
     assert np.all(result["lam_a_step"][inactive] == 0), "multipliers off the active set are exact zeros"
 
 
-def test_a_missing_active_bound_is_rejected() -> None:
+def test_a_missing_active_bound_is_rejected(step) -> None:
     qp = random_qp(0)
     qp["lbx"][3:], qp["ubx"][3:] = -0.1, 0.1  # tight boxes: variables 3..5 sit on a bound
     reference = qrqp_solution(qp)
@@ -62,7 +83,7 @@ def test_a_missing_active_bound_is_rejected() -> None:
     assert step(qp, lam_x, np.sign(reference["lam_a"]))["accepted"][0] == 0
 
 
-def test_a_multiplier_of_the_wrong_sign_is_rejected() -> None:
+def test_a_multiplier_of_the_wrong_sign_is_rejected(step) -> None:
     qp = random_qp(1)
     qp["lbx"][3:], qp["ubx"][3:] = -0.1, 0.1
     reference = qrqp_solution(qp)
@@ -72,7 +93,7 @@ def test_a_multiplier_of_the_wrong_sign_is_rejected() -> None:
     assert step(qp, lam_x, np.sign(reference["lam_a"]))["accepted"][0] == 0
 
 
-def test_holding_an_infinite_bound_is_rejected_not_returned_as_nan() -> None:
+def test_holding_an_infinite_bound_is_rejected_not_returned_as_nan(step) -> None:
     qp = random_qp(2)
     reference = qrqp_solution(qp)
     lam_a = np.sign(reference["lam_a"])
@@ -81,7 +102,7 @@ def test_holding_an_infinite_bound_is_rejected_not_returned_as_nan() -> None:
     assert result["accepted"][0] == 0
 
 
-def updated_until_accepted(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray, updates: int = 4) -> tuple[dict, int]:
+def updated_until_accepted(step, qp: dict, lam_x: np.ndarray, lam_a: np.ndarray, updates: int = 4) -> tuple[dict, int]:
     """The step after at most ``updates`` active-set updates, and how many were made."""
     for made in range(updates + 1):
         result = step(qp, lam_x, lam_a)
@@ -91,7 +112,7 @@ def updated_until_accepted(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray, updat
     return result, updates
 
 
-def test_the_updates_reach_the_solution_from_a_wrong_active_set() -> None:
+def test_the_updates_reach_the_solution_from_a_wrong_active_set(step) -> None:
     qp = random_qp(0)
     qp["lbx"][3:], qp["ubx"][3:] = -0.1, 0.1  # tight boxes: variables 3..5 sit on a bound
     reference = qrqp_solution(qp)
@@ -101,13 +122,13 @@ def test_the_updates_reach_the_solution_from_a_wrong_active_set() -> None:
     first = step(qp, lam_x, lam_a)
     assert first["accepted"][0] == 0
     assert first["next_lam_x"][dropped] == np.sign(reference["lam_x"][dropped]), "the violated bound is held on its side"
-    result, updates = updated_until_accepted(qp, lam_x, lam_a)
+    result, updates = updated_until_accepted(step, qp, lam_x, lam_a)
     assert result["accepted"][0] == 1 and 1 <= updates <= 3
     np.testing.assert_allclose(result["d"], reference["x"], atol=1e-10)
     np.testing.assert_allclose(result["lam_x_step"], reference["lam_x"], atol=1e-9)
 
 
-def test_a_wrong_sign_multiplier_is_released_by_the_update() -> None:
+def test_a_wrong_sign_multiplier_is_released_by_the_update(step) -> None:
     qp = random_qp(3)
     reference = qrqp_solution(qp)
     lam_x, lam_a = np.sign(reference["lam_x"]), np.sign(reference["lam_a"])
@@ -115,12 +136,12 @@ def test_a_wrong_sign_multiplier_is_released_by_the_update() -> None:
     lam_x[inactive[0]] = 1.0  # hold an upper bound the solution is not on
     first = step(qp, lam_x, lam_a)
     assert first["accepted"][0] == 0 and first["next_lam_x"][inactive[0]] == 0.0, "released"
-    result, updates = updated_until_accepted(qp, lam_x, lam_a)
+    result, updates = updated_until_accepted(step, qp, lam_x, lam_a)
     assert result["accepted"][0] == 1 and 1 <= updates <= 3
     np.testing.assert_allclose(result["d"], reference["x"], atol=1e-10)
 
 
-def test_a_row_whose_variables_are_all_held_does_not_make_the_system_singular() -> None:
+def test_a_row_whose_variables_are_all_held_does_not_make_the_system_singular(step) -> None:
     """min |d - 1|^2 over d0, d1 in [0, 0.5] with the row d0 + d1 = 1: at the solution both
     bounds hold and so would the row, which the bounds already fix."""
     qp = {"h": 2.0 * np.eye(2), "q": np.array([-2.0, -2.0]), "a": np.array([[1.0, 1.0]]),

@@ -80,14 +80,15 @@ def acc_loop(settings: SolverSettings) -> Callable[[], None]:
 @pytest.mark.parametrize("method", ["ipopt", "sqp"])
 def test_an_interrupt_stops_a_closed_loop_of_solves(method: str) -> None:
     """Landing in IPOPT (a SystemError caused by the interrupt) or anywhere in the SQP (qrqp,
-    the compiled or virtual-machine functions), the interrupt ends the loop at once."""
+    the compiled or virtual-machine functions, the LDL' step in C), the interrupt ends the loop
+    at once."""
     settings = SolverSettings(method=method, cold_method=method)
-    landed_in_casadi = 0
-    for _ in range(3):
+    landed_in_compiled = 0
+    for _ in range(5):
         interrupt = interrupt_during(acc_loop(settings), 0.4)
         assert interrupt is not None, "the interrupt was swallowed: the loop went on"
-        landed_in_casadi += innermost_file(interrupt) == "buffered.py"
-    assert landed_in_casadi >= 1, "at least one interrupt landed inside a CasADi evaluation"
+        landed_in_compiled += innermost_file(interrupt) in ("buffered.py", "kkt_step.py")
+    assert landed_in_compiled >= 1, "at least one interrupt landed inside a compiled evaluation (CasADi's or the LDL' step)"
 
 
 def innermost_file(exc: BaseException) -> str:
