@@ -9,9 +9,10 @@ is warm-started from. (The hook wraps :class:`~emato_sumo.planning.newton_sqp.Ne
 active-set step for the duration of the loop; the SQP itself runs unchanged.) Each recorded QP
 is then solved by each of these (one pass over the family's QPs per solver, in the loop's order):
 
-``current``    what the SQP does now: the active-set step on the marked set (the ``L D L'``
-               step in C, :mod:`~emato_sumo.planning.kkt_step`), up to ``ACTIVE_SET_UPDATES``
-               updates, ``qrqp`` when those fail;
+``current``    what the SQP does now: the active-set steps from the marked set (the ``L D L'``
+               step in C, :mod:`~emato_sumo.planning.kkt_step`: up to ``ACTIVE_SET_UPDATES``
+               primal-dual updates, then up to ``HOMOTOPY_STEPS`` homotopy steps), ``qrqp``
+               when those do not find the solution;
 ``as_step``    one such step alone (one ``L D L'`` factorisation; ``accepted`` share shown);
 ``qr_step``    one step of its CasADi twin instead, compiled (one sparse QR; what the SQP used
                before, and still uses without a C compiler);
@@ -339,19 +340,13 @@ def sqp_contenders(family: Family) -> list[Contender]:
     def current(i: int) -> tuple[np.ndarray, bool]:
         load(i)
         start = time.perf_counter()
-        accepted, d, _, _, next_x, next_a = step()
-        for tries in range(newton_sqp.ACTIVE_SET_UPDATES + 1):
-            if accepted[0]:
-                break
-            if tries == newton_sqp.ACTIVE_SET_UPDATES or not np.isfinite(d).all():
-                d = qrqp()[0]
-                ok = bool(qrqp.stats()["success"])
-                contenders[0].times_us.append(1e6 * (time.perf_counter() - start))
-                return d.copy(), ok
-            marks[0][:], marks[1][:] = next_x, next_a
-            accepted, d, _, _, next_x, next_a = step()
+        (accepted, d, *_), _ = step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS)
+        ok = bool(accepted[0])
+        if not ok:
+            d = qrqp()[0]
+            ok = bool(qrqp.stats()["success"])
         contenders[0].times_us.append(1e6 * (time.perf_counter() - start))
-        return d.copy(), True
+        return d.copy(), ok
 
     def one_step(contender: Contender, implementation: Callable[[], list[np.ndarray]]) -> Callable[[int], tuple[np.ndarray, bool]]:
         def solve(i: int) -> tuple[np.ndarray, bool]:

@@ -12,6 +12,9 @@
    (against the unregularised matrix) is the judge: a factorisation that went wrong (a tiny
    pivot) fails it and the step is not accepted.
 
+   kkt_step takes the step on the caller's marked set; kkt_solve solves the whole QP from it by
+   a primal-dual homotopy of such steps (see there).
+
    One context per solver user holds the pattern (read-only arrays owned by the caller), the
    caller's buffers (read and written in place) and the workspace. */
 
@@ -40,8 +43,10 @@ typedef struct {
     const double *h, *q, *a, *lba, *uba, *lbd, *ubd, *lam_x, *lam_a;
     double *accepted, *d, *lam_a_step, *lam_x_step, *next_x, *next_a;
     /* symbolic factorisation and workspace */
-    int *parent, *lnz, *lp, *flag, *pattern, *li, *kept, *live;
+    int *parent, *lnz, *lp, *flag, *pattern, *li, *kept, *live, *row_free;
     double *kx, *reg, *lx, *dg, *y, *rhs, *rhs_full, *rhs_moved, *z, *corr, *side, *bound, *ad;
+    /* the homotopy (kkt_solve): its point (step, A step, multipliers) and marks */
+    double *at_d, *at_ad, *at_lam_x, *at_lam_a, *marks_x, *marks_a;
 } Kkt;
 
 static void *alloc(size_t count, size_t size, int *ok) {
@@ -52,8 +57,9 @@ static void *alloc(size_t count, size_t size, int *ok) {
 
 void kkt_free(Kkt *c) {
     if (!c) return;
-    int *ints[] = {c->parent, c->lnz, c->lp, c->flag, c->pattern, c->li, c->kept, c->live};
-    double *doubles[] = {c->kx, c->reg, c->lx, c->dg, c->y, c->rhs, c->rhs_full, c->rhs_moved, c->z, c->corr, c->side, c->bound, c->ad};
+    int *ints[] = {c->parent, c->lnz, c->lp, c->flag, c->pattern, c->li, c->kept, c->live, c->row_free};
+    double *doubles[] = {c->kx, c->reg, c->lx, c->dg, c->y, c->rhs, c->rhs_full, c->rhs_moved, c->z, c->corr, c->side, c->bound, c->ad,
+                         c->at_d, c->at_ad, c->at_lam_x, c->at_lam_a, c->marks_x, c->marks_a};
     for (size_t i = 0; i < sizeof ints / sizeof *ints; i++) free(ints[i]);
     for (size_t i = 0; i < sizeof doubles / sizeof *doubles; i++) free(doubles[i]);
     free(c);
@@ -82,7 +88,10 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
     c->rhs = alloc(n, sizeof(double), &ok); c->rhs_full = alloc(n, sizeof(double), &ok); c->z = alloc(n, sizeof(double), &ok);
     c->rhs_moved = alloc(n, sizeof(double), &ok); c->corr = alloc(n, sizeof(double), &ok);
     c->side = alloc(n, sizeof(double), &ok); c->bound = alloc(n, sizeof(double), &ok);
-    c->ad = alloc(na, sizeof(double), &ok);
+    c->ad = alloc(na, sizeof(double), &ok); c->row_free = alloc(na, sizeof(int), &ok);
+    c->at_d = alloc(nx, sizeof(double), &ok); c->at_ad = alloc(na, sizeof(double), &ok);
+    c->at_lam_x = alloc(nx, sizeof(double), &ok); c->at_lam_a = alloc(na, sizeof(double), &ok);
+    c->marks_x = alloc(nx, sizeof(double), &ok); c->marks_a = alloc(na, sizeof(double), &ok);
     if (!ok) { kkt_free(c); return NULL; }
     /* Symbolic LDL': elimination tree and column counts of L (the pattern is fixed). */
     for (int k = 0; k < n; k++) {
@@ -196,19 +205,22 @@ static double next_mark(double step_lam, double wrong, double below, double abov
     return wrong > dual_tol ? 0.0 : step_lam;
 }
 
-void kkt_step(Kkt *c) {
+/* The step on the active set the marks mark_x, mark_a give: d, lam_a_step, lam_x_step, ad =
+   A d, the next marks and the verdict (1: the QP's solution). Leaves kept, side and bound of
+   that set, and row_free (rows with a free variable). */
+static int step_on_set(Kkt *c, const double *mark_x, const double *mark_a) {
     int nx = c->nx, na = c->na, n = c->n;
     int *kept = c->kept; /* unpermuted: variable free / constraint held */
     double *side = c->side, *bound = c->bound, rhs_norm = 0.0;
     /* Active sets: variables, then rows (a row all of whose variables are held is released). */
-    for (int i = 0; i < nx; i++) kept[i] = !held(c->lam_x[i], c->lbd[i], c->ubd[i], &side[i], &bound[i]);
+    for (int i = 0; i < nx; i++) kept[i] = !held(mark_x[i], c->lbd[i], c->ubd[i], &side[i], &bound[i]);
     for (int j = 0; j < na; j++) c->ad[j] = 0.0; /* sum |a| over free variables */
     for (int i = 0; i < nx; i++)
         if (kept[i])
             for (int p = c->a_col[i]; p < c->a_col[i + 1]; p++) c->ad[c->a_row[p]] += fabs(c->a[p]);
     for (int j = 0; j < na; j++) {
-        int has_free = c->ad[j] > 0.0;
-        kept[nx + j] = held(has_free ? c->lam_a[j] : 0.0, has_free ? c->lba[j] : -INFINITY, has_free ? c->uba[j] : INFINITY,
+        int has_free = c->row_free[j] = c->ad[j] > 0.0;
+        kept[nx + j] = held(has_free ? mark_a[j] : 0.0, has_free ? c->lba[j] : -INFINITY, has_free ? c->uba[j] : INFINITY,
                             &side[nx + j], &bound[nx + j]);
     }
     /* Right-hand side of the identity-row form (unpermuted; its norm scales the residual test),
@@ -296,5 +308,95 @@ void kkt_step(Kkt *c) {
         total += c->lam_a_step[j];
         c->next_a[j] = next_mark(c->lam_a_step[j], wrong, below, above, c->primal_tol, c->dual_tol);
     }
-    c->accepted[0] = isfinite(total) && primal <= c->primal_tol && dual <= c->dual_tol && resid <= c->residual_tol * (1.0 + rhs_norm);
+    return isfinite(total) && primal <= c->primal_tol && dual <= c->dual_tol && resid <= c->residual_tol * (1.0 + rhs_norm);
+}
+
+/* The step on the active set the caller's marks (lam_x, lam_a) give. */
+void kkt_step(Kkt *c) {
+    c->accepted[0] = step_on_set(c, c->lam_x, c->lam_a);
+}
+
+/* The first point of the segment from (from) to (to) at which a value that holds its bound
+   [low, high] at the start stops holding it, as a share of the segment (1 when it keeps it or
+   did not hold it at the start); side: -1 the lower bound, +1 the upper. */
+static double primal_block(double from, double to, double low, double high, double tol, int *side) {
+    if (to < low - tol && from >= low - tol) { *side = -1; return (low - from) / (to - from); }
+    if (to > high + tol && from <= high + tol) { *side = 1; return (high - from) / (to - from); }
+    return 1.0;
+}
+
+/* The share of the segment at which a multiplier of the right sign for its side (strictly)
+   crosses zero (1 when it does not). */
+static double dual_block(double from, double to, double side, double tol) {
+    if (side * from > tol && side * to < -tol) return from / (from - to);
+    return 1.0;
+}
+
+/* The QP's solution from the current iterate (d = 0, the multipliers lam_x, lam_a, the active
+   set they mark): the step on that set and at most max_updates primal-dual updates of it (as
+   step_on_set's next marks give them), then a primal-dual homotopy from the iterate. Each
+   homotopy step solves on the current set and moves along the segment from the current point
+   to that solution until a free value reaches a bound it held (that bound joins the set) or a
+   held multiplier of the right sign reaches zero (its bound or row leaves the set), one change
+   per step; where nothing blocks and the end point is not the QP's solution (a bound or row
+   violated already at the start, a multiplier of the wrong sign from the start), the
+   primal-dual update follows. At most max_steps homotopy steps. The outputs are those of
+   kkt_step for the last set; accepted = 1 when it is the QP's solution. Returns the steps on
+   sets taken. */
+int kkt_solve(Kkt *c, int max_updates, int max_steps) {
+    int nx = c->nx, na = c->na, taken = 0;
+    double ptol = c->primal_tol, dtol = c->dual_tol;
+    double *at_d = c->at_d, *at_ad = c->at_ad, *at_lx = c->at_lam_x, *at_la = c->at_lam_a, *mx = c->marks_x, *ma = c->marks_a;
+    memcpy(mx, c->lam_x, nx * sizeof(double));
+    memcpy(ma, c->lam_a, na * sizeof(double));
+    for (int updates = 0; updates <= max_updates; updates++) {
+        taken++;
+        if (step_on_set(c, mx, ma)) { c->accepted[0] = 1.0; return taken; }
+        int finite = 1;
+        for (int i = 0; i < nx; i++) finite &= isfinite(c->d[i]);
+        if (!finite) break;
+        memcpy(mx, c->next_x, nx * sizeof(double));
+        memcpy(ma, c->next_a, na * sizeof(double));
+    }
+    memset(at_d, 0, nx * sizeof(double));
+    memset(at_ad, 0, na * sizeof(double));
+    memcpy(at_lx, c->lam_x, nx * sizeof(double)); memcpy(mx, c->lam_x, nx * sizeof(double));
+    memcpy(at_la, c->lam_a, na * sizeof(double)); memcpy(ma, c->lam_a, na * sizeof(double));
+    for (int steps = 1; steps <= max_steps; steps++) {
+        taken++;
+        if (step_on_set(c, mx, ma)) { c->accepted[0] = 1.0; return taken; }
+        double sigma = 1.0;
+        int block = -1, block_side = 0, s = 0;
+        for (int i = 0; i < nx; i++) {
+            double share = c->kept[i] ? primal_block(at_d[i], c->d[i], c->lbd[i], c->ubd[i], ptol, &s)
+                                      : dual_block(at_lx[i], c->lam_x_step[i], c->side[i], dtol);
+            if (!isfinite(c->d[i])) { c->accepted[0] = 0.0; return taken; }
+            if (share < sigma) { sigma = share; block = i; block_side = c->kept[i] ? s : 0; }
+        }
+        for (int j = 0; j < na; j++) {
+            double share = 1.0;
+            if (c->kept[nx + j]) share = dual_block(at_la[j], c->lam_a_step[j], c->side[nx + j], dtol);
+            else if (c->row_free[j]) share = primal_block(at_ad[j], c->ad[j], c->lba[j], c->uba[j], ptol, &s);
+            if (share < sigma) { sigma = share; block = nx + j; block_side = c->kept[nx + j] ? 0 : s; }
+        }
+        if (sigma < 0.0) sigma = 0.0;
+        for (int i = 0; i < nx; i++) {
+            at_d[i] += sigma * (c->d[i] - at_d[i]);
+            at_lx[i] += sigma * (c->lam_x_step[i] - at_lx[i]);
+        }
+        for (int j = 0; j < na; j++) {
+            at_ad[j] += sigma * (c->ad[j] - at_ad[j]);
+            at_la[j] += sigma * (c->lam_a_step[j] - at_la[j]);
+        }
+        if (block < 0) { /* nothing blocked: the primal-dual update */
+            memcpy(mx, c->next_x, nx * sizeof(double));
+            memcpy(ma, c->next_a, na * sizeof(double));
+        } else if (block < nx) { /* block_side 0: a held bound released, else a bound joins */
+            mx[block] = block_side; at_lx[block] = 0.0;
+        } else {
+            ma[block - nx] = block_side; at_la[block - nx] = 0.0;
+        }
+    }
+    c->accepted[0] = 0.0;
+    return taken;
 }

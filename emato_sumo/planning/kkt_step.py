@@ -11,8 +11,25 @@ an approximate-minimum-degree order found once per problem (:class:`KktPattern`)
 against the unregularised matrix (at most ``REFINEMENTS`` times) until its residual is far
 below the acceptance test's. A factorisation that loses accuracy (a pivot near zero: the
 matrix is indefinite) fails the residual test and the step is not accepted, as a wrong active
-set is not. Measured on the EMATO-R problem (truck, N = 50, 750 unknowns): the step takes
-XX us against about 127 us for the QR step compiled by CasADi.
+set is not. Measured by ``benchmarks/qp_solvers.py --quick`` (the closed-loop QPs of
+EMATO-R with the ``acc_2024`` weights, truck, N = 50: 402 variables, 348 rows; medians of one
+run): 38 us per step against 130 us for CasADi's QR step compiled, the steps within 7e-13
+(relative) of qrqp's; ``L`` holds 1 877 non-zeros against 1 893 in the upper triangle of the
+KKT matrix, so the factorisation is cheap and most of the time goes to the assembly, one or
+two refinement steps and the checks.
+
+:meth:`KktStep.solve` solves a whole QP from the marked set (``kkt_solve`` in the C file):
+the step on it and a few primal-dual updates of it, as the CasADi path takes them, then, when
+those do not find the solution, a primal-dual homotopy from the current point (a zero step,
+the current multipliers): each step solves on the current set and moves along the segment to
+that solution until a free value reaches a bound it kept (the bound joins the set) or a held
+multiplier of the right sign reaches zero (it leaves), one change per step, as an active-set
+method does; where nothing blocks and the end point is still not the solution (bounds
+violated, or multipliers of the wrong sign, already at the start of the segment), the
+primal-dual update follows. The updates find the solution in one or two changes where the
+active set moves by a few bounds at once (the ``jerk`` and ``general`` weights); on nearly
+linear QPs (the fuel-only weights) they overshoot, and the homotopy solves those in a few
+changes.
 
 The C file is compiled once per machine into the cache of
 :mod:`~emato_sumo.planning.compiled`; without a C compiler :func:`kkt_library` is ``None``
@@ -106,6 +123,8 @@ def kkt_library() -> ctypes.CDLL | None:
                                 + [ctypes.c_void_p] * 15)
     library.kkt_step.restype = None
     library.kkt_step.argtypes = [ctypes.c_void_p]
+    library.kkt_solve.restype = ctypes.c_int
+    library.kkt_solve.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int]
     library.kkt_free.restype = None
     library.kkt_free.argtypes = [ctypes.c_void_p]
     return library
@@ -133,7 +152,7 @@ class KktStep:
                                   RESIDUAL_TOLERANCE, REFINEMENTS, *(a.ctypes.data for a in (*inputs, *self.outputs)))
         if not context:
             raise MemoryError("the LDL' step could not allocate its workspace")
-        self._step = library.kkt_step
+        self._step, self._solve = library.kkt_step, library.kkt_solve
         self._context = context
         weakref.finalize(self, library.kkt_free, context)
 
@@ -141,3 +160,11 @@ class KktStep:
         """Take the step on the marked active set; the outputs are the buffers."""
         self._step(self._context)
         return self.outputs
+
+    def solve(self, max_updates: int, max_steps: int) -> tuple[list[np.ndarray], int]:
+        """The QP's solution from the marks, read as the current multipliers: the step on the
+        marked set, at most ``max_updates`` primal-dual updates of it, then at most
+        ``max_steps`` steps of the homotopy (see the module docstring). Returns the outputs
+        (``accepted`` = 1 when the solution was found) and the steps on sets taken."""
+        steps = self._solve(self._context, max_updates, max_steps)
+        return self.outputs, steps

@@ -1,4 +1,4 @@
-"""Full-step SQP with the exact Hessian: one QP step per iteration, one compiled call per iteration.
+"""Full-step SQP with the exact Hessian: one QP step per iteration.
 
 Iteration ``k`` linearises the constraints and takes the Hessian of the Lagrangian
 ``f + lam_g' g`` at ``(x_k, lam_g_k)``, solves
@@ -10,21 +10,28 @@ multipliers. The loop stops when the point is feasible to ``tol`` (:func:`relati
 and the gradient of the Lagrangian is below ``tol`` (infinity norm). These are the iterates of
 CasADi's ``sqpmethod`` with an exact Hessian and no line search.
 
-How the QP is solved (:mod:`emato_sumo.planning.active_set_step`): on the active set the
-current multipliers mark, with one solve of its KKT system; when that set is not the QP's (the
-step leaves a bound or a multiplier has the wrong sign), on the set a primal-dual active-set
-update gives, at most ``ACTIVE_SET_UPDATES`` times; only then does CasADi's active-set solver
-``qrqp`` solve it. Each iteration is one compiled call (``point``: the convergence measures and
-the QP's matrices at the current point) and one step per active set tried: the sparse
-``L D L'`` step in C (:mod:`emato_sumo.planning.kkt_step`) where a C compiler is at hand, else
-CasADi's QR step. Measured on the closed-loop benchmark (EMATO-R, acc_2024, 500 steps):
-84 % of the solves need no update, qrqp solves a QP in 3 of the 500 (before, when a rejected
-prediction went straight to qrqp, in 139: qrqp's warm solves cost 0.3 ms at the median and
-10 ms at the 99th percentile); with the ``jerk`` and ``general`` weights, whose active sets
-change nearly every step, the solve median fell from 6-10 ms to 0.3-0.5 ms. Where the updates
-overshoot (the ``efficiency`` weights, whose QPs are nearly linear programs: on a wrong active
-set the step runs far along directions only the Tikhonov term prices, and the next update
-holds nearly every bound), qrqp still solves about two QPs in three steps.
+How the QP is solved (:mod:`emato_sumo.planning.active_set_step`): first on the active set
+the current multipliers mark, with one solve of its KKT system; when that set is not the QP's
+(the step leaves a bound or a multiplier has the wrong sign), on the set a primal-dual update
+gives, at most ``ACTIVE_SET_UPDATES`` times; then, where a C compiler is at hand, by a
+homotopy of such steps from the current iterate (one change per step, at the first bound or
+multiplier sign the way to the set's solution meets, at most ``HOMOTOPY_STEPS`` steps); only
+when those do not find the solution does CasADi's active-set solver ``qrqp`` solve it. The
+steps are the sparse ``L D L'`` steps in C (:mod:`emato_sumo.planning.kkt_step`), or without a
+compiler CasADi's QR steps (:class:`UpdatedStep`). Each iteration is one compiled call
+(``point``: the convergence measures and the QP's matrices at the current point) and the QP's
+steps.
+
+Measured on the closed loops of ``benchmarks/solver.py`` (truck, 200 steps per case; steps on
+sets per solve, iterations included): with the ``acc_2024`` weights EMATO-R takes 1.57 on
+average, with the ``jerk`` and ``general`` weights, whose active sets move by a few bounds
+every step, 1.8-1.9. With the fuel-only ``efficiency`` weights the QPs are nearly linear
+programs: on a wrong active set the step runs far along directions only the Tikhonov term
+prices and the updates then hold nearly every bound; before the homotopy qrqp (0.75-1.2 ms a
+QP) was needed in about two of three EMATO-R solves, now in none (5.7 steps per solve). The
+homotopy alone (no updates first) took 9-15 steps per solve with the ``jerk`` and ``general``
+weights and left about a quarter of their QPs to qrqp. EMATO-B with the ``efficiency`` weights
+still needs qrqp in 17 of 200 solves (6 then rescued by IPOPT).
 """
 
 from __future__ import annotations
@@ -38,7 +45,8 @@ from emato_sumo.planning.active_set_step import active_set_step
 from emato_sumo.planning.buffered import BoundFunction
 from emato_sumo.planning.kkt_step import KktPattern, KktStep, kkt_library
 
-ACTIVE_SET_UPDATES = 4  # primal-dual active-set updates of one QP before qrqp solves it
+ACTIVE_SET_UPDATES = 4  # primal-dual updates of one QP's marked active set, then the homotopy (or, without it, qrqp)
+HOMOTOPY_STEPS = 25  # steps of one QP's homotopy (the LDL' step in C) before qrqp solves it
 
 
 def relative_violation(x: ca.SX, g: ca.SX, lbx: ca.SX, ubx: ca.SX, lbg: ca.DM, ubg: ca.DM) -> ca.SX:
@@ -134,7 +142,7 @@ class NewtonSqp:
         self._marks = (np.zeros(self.x.size), np.zeros(self.g.size))
         library = kkt_library()
         if library is None:
-            self._step = BoundFunction(functions.step, dict(enumerate((*matrices, *self._marks))))
+            self._step = UpdatedStep(BoundFunction(functions.step, dict(enumerate((*matrices, *self._marks)))), self._marks)
         else:
             self._step = KktStep(library, functions.kkt, (*matrices, *self._marks))
         # QP inputs h, g, a, lba, uba, lbx, ubx, x0 (the step starts at 0), lam_x0, lam_a0.
@@ -168,15 +176,28 @@ class NewtonSqp:
             iterations += 1
 
     def _active_set_step(self) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, int]:
-        """The QP's step and multipliers ``(d, lam_g, lam_x)`` on the active set the current
-        multipliers mark or on one of at most ``ACTIVE_SET_UPDATES`` updates of it (``d`` is
-        ``None`` when none is the QP's), and the number of updates made."""
+        """The QP's step and multipliers ``(d, lam_g, lam_x)`` from the active set the current
+        multipliers mark (``d`` is ``None`` when the active-set steps did not find the QP's
+        solution), and the number of active-set changes made."""
         self._marks[0][:], self._marks[1][:] = self.lam_x, self.lam_g
-        for tries in range(ACTIVE_SET_UPDATES + 1):
-            accepted, d, lam_a, lam_x, next_x, next_a = self._step()
-            if accepted[0]:
-                return d, lam_a, lam_x, tries
-            if tries == ACTIVE_SET_UPDATES or not (np.isfinite(d).all()):
-                break
-            self._marks[0][:], self._marks[1][:] = next_x, next_a
-        return None, lam_a, lam_x, tries
+        (accepted, d, lam_a, lam_x, _, _), steps = self._step.solve(ACTIVE_SET_UPDATES, HOMOTOPY_STEPS)
+        return (d if accepted[0] else None), lam_a, lam_x, steps - 1
+
+
+class UpdatedStep:
+    """The QP by CasADi's step (:func:`~emato_sumo.planning.active_set_step.active_set_step`,
+    the path without a C compiler) on the marked active set and primal-dual updates of it:
+    :meth:`solve` has the interface of :meth:`~emato_sumo.planning.kkt_step.KktStep.solve`,
+    without the homotopy."""
+
+    def __init__(self, step: BoundFunction, marks: tuple[np.ndarray, np.ndarray]):
+        self._step, self._marks = step, marks
+
+    def solve(self, max_updates: int, max_steps: int) -> tuple[list[np.ndarray], int]:
+        """The outputs of the last step (``accepted`` = 1: the QP's solution) and the steps
+        taken: at most ``max_updates`` updates (``max_steps``, the homotopy's, is not used)."""
+        outputs, steps = self._step(), 1
+        while not outputs[0][0] and steps <= max_updates and np.isfinite(outputs[1]).all():
+            self._marks[0][:], self._marks[1][:] = outputs[4], outputs[5]  # the next marks
+            outputs, steps = self._step(), steps + 1
+        return outputs, steps

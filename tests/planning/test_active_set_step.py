@@ -150,3 +150,53 @@ def test_a_row_whose_variables_are_all_held_does_not_make_the_system_singular(st
     assert result["accepted"][0] == 1
     np.testing.assert_allclose(result["d"], [0.5, 0.5], atol=1e-12)
     assert result["lam_a_step"][0] == 0.0 and np.all(result["lam_x_step"] > 0), "the bounds carry the multipliers"
+
+
+def ldl_homotopy(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> tuple[dict, int]:
+    """The QP by the homotopy of the LDL' step alone (no updates first) from these multipliers:
+    outputs and steps taken."""
+    h, a = ca.DM(qp["h"]), ca.DM(qp["a"])
+    inputs = (np.array(h.nonzeros()), qp["q"], np.array(a.nonzeros()), qp["lba"], qp["uba"], qp["lbx"], qp["ubx"], lam_x, lam_a)
+    step = KktStep(kkt_library(), KktPattern.of(h.sparsity(), a.sparsity()), tuple(np.array(v, dtype=float) for v in inputs))
+    outputs, steps = step.solve(0, 25)
+    return {k: v.copy() for k, v in zip(OUTPUTS, outputs, strict=True)}, steps
+
+
+def nearly_linear_qp(seed: int) -> dict:
+    """min 1e-4 |d|^2 / 2 + q'd over 12 variables in [-1, 1] with two rows: a vertex solution,
+    as the QPs of the fuel-only weights, on which primal-dual updates overshoot."""
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(2, 12))
+    return {"h": 1e-4 * np.eye(12), "q": rng.normal(size=12), "a": a, "lba": np.array([-1.0, -INF]), "uba": np.array([1.0, 0.5]),
+            "lbx": -np.ones(12), "ubx": np.ones(12)}
+
+
+def ipopt_solution(qp: dict) -> np.ndarray:
+    """The QP's solution by IPOPT at a tight tolerance (qrqp fails some of these from a cold start)."""
+    d = ca.SX.sym("d", qp["q"].size)
+    problem = {"x": d, "f": 0.5 * ca.bilin(ca.DM(qp["h"]), d, d) + ca.dot(ca.DM(qp["q"]), d), "g": ca.mtimes(ca.DM(qp["a"]), d)}
+    solver = ca.nlpsol("reference", "ipopt", problem, {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12})
+    result = solver(lbx=qp["lbx"], ubx=qp["ubx"], lbg=qp["lba"], ubg=qp["uba"])
+    assert solver.stats()["success"]
+    return np.asarray(result["x"]).ravel()
+
+
+@needs_compiler
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("make", [random_qp, nearly_linear_qp], ids=["convex", "nearly_linear"])
+def test_the_homotopy_reaches_the_solution_from_nothing_held(make, seed: int) -> None:
+    qp = make(seed)
+    if make is random_qp:
+        qp["lbx"][3:], qp["ubx"][3:] = -0.1, 0.1  # tight boxes: several bounds hold at the solution
+    result, steps = ldl_homotopy(qp, np.zeros(qp["q"].size), np.zeros(qp["lba"].size))
+    assert result["accepted"][0] == 1 and steps <= 25
+    np.testing.assert_allclose(result["d"], ipopt_solution(qp), atol=1e-6)
+
+
+@needs_compiler
+def test_the_homotopy_takes_one_step_from_the_solutions_active_set() -> None:
+    qp = random_qp(5)
+    reference = qrqp_solution(qp)
+    result, steps = ldl_homotopy(qp, reference["lam_x"], reference["lam_a"])
+    assert result["accepted"][0] == 1 and steps == 1
+    np.testing.assert_allclose(result["d"], reference["x"], atol=1e-10)

@@ -1,4 +1,5 @@
-"""The full-step SQP loop on small NLPs with known solutions."""
+"""The full-step SQP loop on small NLPs with known solutions, with each QP path: the ``L D L'``
+step and its homotopy in C, and CasADi's QR step with its primal-dual updates."""
 
 from __future__ import annotations
 
@@ -6,8 +7,24 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from emato_sumo.planning import newton_sqp
+from emato_sumo.planning import kkt_step, newton_sqp
 from emato_sumo.planning.newton_sqp import NewtonSqp, SqpFunctions
+
+
+@pytest.fixture(autouse=True, params=["ldl", "qr"])
+def qp_path(request, monkeypatch) -> str:
+    """Every test with each QP path (``qr``: as without a C compiler)."""
+    if request.param == "qr":
+        monkeypatch.setattr(newton_sqp, "kkt_library", lambda: None)
+    elif kkt_step.kkt_library() is None:
+        pytest.skip("the LDL' step needs a C compiler")
+    return request.param
+
+
+def no_active_set_changes(monkeypatch) -> None:
+    """Only the step on the marked active set: no updates, no homotopy steps."""
+    monkeypatch.setattr(newton_sqp, "ACTIVE_SET_UPDATES", 0)
+    monkeypatch.setattr(newton_sqp, "HOMOTOPY_STEPS", 0)
 
 
 def hyperbola_nlp() -> tuple[dict, ca.DM, ca.DM]:
@@ -72,7 +89,7 @@ def test_a_warm_start_on_the_same_active_set_needs_no_active_set_qp() -> None:
     assert sqp.lam_g[0] == 0.0, "released: an exact zero"
 
 
-def test_a_cold_start_finds_the_active_constraint_by_updates() -> None:
+def test_a_cold_start_finds_the_active_constraint_by_active_set_changes() -> None:
     sqp, parameters = solver()
     parameters[0] = 0.5
     sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0  # multipliers zero: nothing marked
@@ -81,8 +98,8 @@ def test_a_cold_start_finds_the_active_constraint_by_updates() -> None:
     np.testing.assert_allclose(sqp.x, [1.0, 1.0], atol=1e-9)
 
 
-def test_qrqp_solves_the_qp_when_the_updates_do_not(monkeypatch) -> None:
-    monkeypatch.setattr(newton_sqp, "ACTIVE_SET_UPDATES", 0)
+def test_qrqp_solves_the_qp_when_the_active_set_steps_do_not(monkeypatch) -> None:
+    no_active_set_changes(monkeypatch)
     sqp, parameters = solver()
     parameters[0] = 0.5
     sqp.x[:], sqp.lbx[:], sqp.ubx[:] = (2.0, 0.8), -10.0, 10.0
@@ -92,7 +109,7 @@ def test_qrqp_solves_the_qp_when_the_updates_do_not(monkeypatch) -> None:
 
 
 def test_two_failed_qps_in_a_row_end_the_solve(monkeypatch) -> None:
-    monkeypatch.setattr(newton_sqp, "ACTIVE_SET_UPDATES", 0)
+    no_active_set_changes(monkeypatch)
     nlp, lbg, ubg = hyperbola_nlp()
     parameters = np.array([0.5])
     # No qrqp iteration at all: every QP fails, and its start (a zero step) is taken once.
