@@ -26,11 +26,12 @@ is right (one to take the step, one to confirm convergence); this needs one. Lik
 it takes the QP to be convex on the active set (the conditions checked are first-order ones).
 
 The SQP takes this step from its twin :mod:`emato_sumo.planning.kkt_step` (the same
-verdicts and marks from a sparse ``L D L'`` in C, 3.4 times faster) wherever a C compiler is
-at hand; this one is the reference the twin is tested against and the step without a
-compiler. (Measured and dropped: a straight-line ``L D L'`` generated as CasADi expressions,
-whose 4 MB of C took a minute to compile and whose assembly cost more than the factorisation
-saved; CasADi's own sparse ``ldl`` solver, which returns wrong results on these matrices.)
+verdicts and marks from a sparse ``L D L'`` in C, about three times faster) wherever a C
+compiler is at hand; this one is the reference the twin is tested against and the step
+without a compiler. (Measured and dropped: a straight-line ``L D L'`` generated as CasADi
+expressions, whose 4 MB of C took a minute to compile and whose assembly cost more than the
+factorisation saved; CasADi's own sparse ``ldl`` solver, which returns wrong results on these
+matrices.)
 """
 
 from __future__ import annotations

@@ -11,12 +11,12 @@ an approximate-minimum-degree order found once per problem (:class:`KktPattern`)
 against the unregularised matrix (at most ``REFINEMENTS`` times) until its residual is far
 below the acceptance test's. A factorisation that loses accuracy (a pivot near zero: the
 matrix is indefinite) fails the residual test and the step is not accepted, as a wrong active
-set is not. Measured by ``benchmarks/qp_solvers.py --quick`` (the closed-loop QPs of
-EMATO-R with the ``acc_2024`` weights, truck, N = 50: 402 variables, 348 rows; medians of one
-run): 38 us per step against 130 us for CasADi's QR step compiled, the steps within 7e-13
-(relative) of qrqp's; ``L`` holds 1 877 non-zeros against 1 893 in the upper triangle of the
-KKT matrix, so the factorisation is cheap and most of the time goes to the assembly, one or
-two refinement steps and the checks.
+set is not. Measured by ``benchmarks/qp_solvers.py`` (the closed-loop QPs of EMATO-R with
+the ``acc_2024`` weights, truck, N = 50: 402 variables, 348 rows, 249 QPs; medians of one
+run): 44 us per step against 128 us for CasADi's QR step compiled (2.9-3.0 times as fast on
+all three families of QPs), the steps within 5e-12 (relative) of qrqp's; ``L`` holds 1 877
+non-zeros against 1 893 in the upper triangle of the KKT matrix, so the factorisation is cheap
+and most of the time goes to the assembly, one or two refinement steps and the checks.
 
 :meth:`KktStep.solve` solves a whole QP from the marked set (``kkt_solve`` in the C file):
 the step on it and a few primal-dual updates of it, as the CasADi path takes them, then, when

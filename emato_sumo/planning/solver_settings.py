@@ -10,7 +10,7 @@ anything else or unset: on), read by :func:`compile_by_default` and nowhere else
 suite sets ``EMATO_COMPILE=0``. The SQP's active-set step is C of the package's own
 (:mod:`emato_sumo.planning.kkt_step`), compiled once per machine wherever a C compiler is at
 hand, whatever ``compiled`` says (it takes gcc about a second); without a compiler the SQP
-takes CasADi's QR step instead (same verdicts, 3.4 times slower).
+takes CasADi's QR step instead (same verdicts, about three times slower).
 """
 
 from __future__ import annotations
