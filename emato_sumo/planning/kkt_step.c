@@ -45,8 +45,8 @@ typedef struct {
     /* symbolic factorisation and workspace */
     int *parent, *lnz, *lp, *flag, *pattern, *li, *kept, *live, *row_free;
     double *kx, *reg, *lx, *dg, *y, *rhs, *rhs_full, *rhs_moved, *z, *corr, *side, *bound, *ad;
-    /* the homotopy (kkt_solve): its point (step, A step, multipliers) and marks */
-    double *at_d, *at_ad, *at_lam_x, *at_lam_a, *marks_x, *marks_a;
+    /* kkt_solve: the homotopy's point (step, A step, multipliers), the updates' and the homotopy's marks */
+    double *at_d, *at_ad, *at_lam_x, *at_lam_a, *marks_x, *marks_a, *homotopy_x, *homotopy_a;
 } Kkt;
 
 static void *alloc(size_t count, size_t size, int *ok) {
@@ -59,7 +59,7 @@ void kkt_free(Kkt *c) {
     if (!c) return;
     int *ints[] = {c->parent, c->lnz, c->lp, c->flag, c->pattern, c->li, c->kept, c->live, c->row_free};
     double *doubles[] = {c->kx, c->reg, c->lx, c->dg, c->y, c->rhs, c->rhs_full, c->rhs_moved, c->z, c->corr, c->side, c->bound, c->ad,
-                         c->at_d, c->at_ad, c->at_lam_x, c->at_lam_a, c->marks_x, c->marks_a};
+                         c->at_d, c->at_ad, c->at_lam_x, c->at_lam_a, c->marks_x, c->marks_a, c->homotopy_x, c->homotopy_a};
     for (size_t i = 0; i < sizeof ints / sizeof *ints; i++) free(ints[i]);
     for (size_t i = 0; i < sizeof doubles / sizeof *doubles; i++) free(doubles[i]);
     free(c);
@@ -92,6 +92,7 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
     c->at_d = alloc(nx, sizeof(double), &ok); c->at_ad = alloc(na, sizeof(double), &ok);
     c->at_lam_x = alloc(nx, sizeof(double), &ok); c->at_lam_a = alloc(na, sizeof(double), &ok);
     c->marks_x = alloc(nx, sizeof(double), &ok); c->marks_a = alloc(na, sizeof(double), &ok);
+    c->homotopy_x = alloc(nx, sizeof(double), &ok); c->homotopy_a = alloc(na, sizeof(double), &ok);
     if (!ok) { kkt_free(c); return NULL; }
     /* Symbolic LDL': elimination tree and column counts of L (the pattern is fixed). */
     for (int k = 0; k < n; k++) {
@@ -332,6 +333,48 @@ static double dual_block(double from, double to, double side, double tol) {
     return 1.0;
 }
 
+/* One homotopy move from the point at_* toward the solution step_on_set just gave for the set
+   the marks mx, ma give, and the change of those marks (see kkt_solve). */
+static void homotopy_move(Kkt *c, double *mx, double *ma) {
+    int nx = c->nx, na = c->na, block = -1, block_side = 0, s = 0;
+    double ptol = c->primal_tol, dtol = c->dual_tol, sigma = 1.0;
+    double *at_d = c->at_d, *at_ad = c->at_ad, *at_lx = c->at_lam_x, *at_la = c->at_lam_a;
+    for (int i = 0; i < nx; i++) {
+        double share = c->kept[i] ? primal_block(at_d[i], c->d[i], c->lbd[i], c->ubd[i], ptol, &s)
+                                  : dual_block(at_lx[i], c->lam_x_step[i], c->side[i], dtol);
+        if (share < sigma) { sigma = share; block = i; block_side = c->kept[i] ? s : 0; }
+    }
+    for (int j = 0; j < na; j++) {
+        double share = 1.0;
+        if (c->kept[nx + j]) share = dual_block(at_la[j], c->lam_a_step[j], c->side[nx + j], dtol);
+        else if (c->row_free[j]) share = primal_block(at_ad[j], c->ad[j], c->lba[j], c->uba[j], ptol, &s);
+        if (share < sigma) { sigma = share; block = nx + j; block_side = c->kept[nx + j] ? 0 : s; }
+    }
+    if (sigma < 0.0) sigma = 0.0;
+    for (int i = 0; i < nx; i++) {
+        at_d[i] += sigma * (c->d[i] - at_d[i]);
+        at_lx[i] += sigma * (c->lam_x_step[i] - at_lx[i]);
+    }
+    for (int j = 0; j < na; j++) {
+        at_ad[j] += sigma * (c->ad[j] - at_ad[j]);
+        at_la[j] += sigma * (c->lam_a_step[j] - at_la[j]);
+    }
+    if (block < 0) { /* nothing blocked: the primal-dual update */
+        memcpy(mx, c->next_x, nx * sizeof(double));
+        memcpy(ma, c->next_a, na * sizeof(double));
+    } else if (block < nx) { /* block_side 0: a held bound released, else a bound joins */
+        mx[block] = block_side; at_lx[block] = 0.0;
+    } else {
+        ma[block - nx] = block_side; at_la[block - nx] = 0.0;
+    }
+}
+
+static int step_is_finite(const Kkt *c) {
+    for (int i = 0; i < c->nx; i++)
+        if (!isfinite(c->d[i])) return 0;
+    return 1;
+}
+
 /* The QP's solution from the current iterate (d = 0, the multipliers lam_x, lam_a, the active
    set they mark): the step on that set and at most max_updates primal-dual updates of it (as
    step_on_set's next marks give them), then a primal-dual homotopy from the iterate. Each
@@ -340,63 +383,37 @@ static double dual_block(double from, double to, double side, double tol) {
    held multiplier of the right sign reaches zero (its bound or row leaves the set), one change
    per step; where nothing blocks and the end point is not the QP's solution (a bound or row
    violated already at the start, a multiplier of the wrong sign from the start), the
-   primal-dual update follows. At most max_steps homotopy steps. The outputs are those of
+   primal-dual update follows. At most max_steps homotopy steps; the first is the step on the
+   iterate's set the updates start from too. The outputs are those of
    kkt_step for the last set; accepted = 1 when it is the QP's solution. Returns the steps on
    sets taken. */
 int kkt_solve(Kkt *c, int max_updates, int max_steps) {
-    int nx = c->nx, na = c->na, taken = 0;
-    double ptol = c->primal_tol, dtol = c->dual_tol;
-    double *at_d = c->at_d, *at_ad = c->at_ad, *at_lx = c->at_lam_x, *at_la = c->at_lam_a, *mx = c->marks_x, *ma = c->marks_a;
-    memcpy(mx, c->lam_x, nx * sizeof(double));
-    memcpy(ma, c->lam_a, na * sizeof(double));
-    for (int updates = 0; updates <= max_updates; updates++) {
+    int nx = c->nx, na = c->na, taken = 1;
+    double *mx = c->marks_x, *ma = c->marks_a, *hx = c->homotopy_x, *ha = c->homotopy_a;
+    c->accepted[0] = 0.0;
+    if (step_on_set(c, c->lam_x, c->lam_a)) { c->accepted[0] = 1.0; return taken; }
+    if (!step_is_finite(c)) return taken;
+    /* The first step is both the updates' and the homotopy's: the homotopy's first move is
+       made now, from the iterate, and kept for when the updates fail. */
+    memset(c->at_d, 0, nx * sizeof(double));
+    memset(c->at_ad, 0, na * sizeof(double));
+    memcpy(c->at_lam_x, c->lam_x, nx * sizeof(double)); memcpy(hx, c->lam_x, nx * sizeof(double));
+    memcpy(c->at_lam_a, c->lam_a, na * sizeof(double)); memcpy(ha, c->lam_a, na * sizeof(double));
+    homotopy_move(c, hx, ha);
+    memcpy(mx, c->next_x, nx * sizeof(double));
+    memcpy(ma, c->next_a, na * sizeof(double));
+    for (int updates = 1; updates <= max_updates; updates++) {
         taken++;
         if (step_on_set(c, mx, ma)) { c->accepted[0] = 1.0; return taken; }
-        int finite = 1;
-        for (int i = 0; i < nx; i++) finite &= isfinite(c->d[i]);
-        if (!finite) break;
+        if (!step_is_finite(c)) break;
         memcpy(mx, c->next_x, nx * sizeof(double));
         memcpy(ma, c->next_a, na * sizeof(double));
     }
-    memset(at_d, 0, nx * sizeof(double));
-    memset(at_ad, 0, na * sizeof(double));
-    memcpy(at_lx, c->lam_x, nx * sizeof(double)); memcpy(mx, c->lam_x, nx * sizeof(double));
-    memcpy(at_la, c->lam_a, na * sizeof(double)); memcpy(ma, c->lam_a, na * sizeof(double));
-    for (int steps = 1; steps <= max_steps; steps++) {
+    for (int steps = 2; steps <= max_steps; steps++) {
         taken++;
-        if (step_on_set(c, mx, ma)) { c->accepted[0] = 1.0; return taken; }
-        double sigma = 1.0;
-        int block = -1, block_side = 0, s = 0;
-        for (int i = 0; i < nx; i++) {
-            double share = c->kept[i] ? primal_block(at_d[i], c->d[i], c->lbd[i], c->ubd[i], ptol, &s)
-                                      : dual_block(at_lx[i], c->lam_x_step[i], c->side[i], dtol);
-            if (!isfinite(c->d[i])) { c->accepted[0] = 0.0; return taken; }
-            if (share < sigma) { sigma = share; block = i; block_side = c->kept[i] ? s : 0; }
-        }
-        for (int j = 0; j < na; j++) {
-            double share = 1.0;
-            if (c->kept[nx + j]) share = dual_block(at_la[j], c->lam_a_step[j], c->side[nx + j], dtol);
-            else if (c->row_free[j]) share = primal_block(at_ad[j], c->ad[j], c->lba[j], c->uba[j], ptol, &s);
-            if (share < sigma) { sigma = share; block = nx + j; block_side = c->kept[nx + j] ? 0 : s; }
-        }
-        if (sigma < 0.0) sigma = 0.0;
-        for (int i = 0; i < nx; i++) {
-            at_d[i] += sigma * (c->d[i] - at_d[i]);
-            at_lx[i] += sigma * (c->lam_x_step[i] - at_lx[i]);
-        }
-        for (int j = 0; j < na; j++) {
-            at_ad[j] += sigma * (c->ad[j] - at_ad[j]);
-            at_la[j] += sigma * (c->lam_a_step[j] - at_la[j]);
-        }
-        if (block < 0) { /* nothing blocked: the primal-dual update */
-            memcpy(mx, c->next_x, nx * sizeof(double));
-            memcpy(ma, c->next_a, na * sizeof(double));
-        } else if (block < nx) { /* block_side 0: a held bound released, else a bound joins */
-            mx[block] = block_side; at_lx[block] = 0.0;
-        } else {
-            ma[block - nx] = block_side; at_la[block - nx] = 0.0;
-        }
+        if (step_on_set(c, hx, ha)) { c->accepted[0] = 1.0; return taken; }
+        if (!step_is_finite(c)) return taken;
+        homotopy_move(c, hx, ha);
     }
-    c->accepted[0] = 0.0;
     return taken;
 }

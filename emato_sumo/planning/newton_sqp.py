@@ -28,10 +28,10 @@ average, with the ``jerk`` and ``general`` weights, whose active sets move by a 
 every step, 1.8-1.9. With the fuel-only ``efficiency`` weights the QPs are nearly linear
 programs: on a wrong active set the step runs far along directions only the Tikhonov term
 prices and the updates then hold nearly every bound; before the homotopy qrqp (0.75-1.2 ms a
-QP) was needed in about two of three EMATO-R solves, now in none (5.7 steps per solve). The
+QP) was needed in about two of three EMATO-R solves, now in none (5.0 steps per solve). The
 homotopy alone (no updates first) took 9-15 steps per solve with the ``jerk`` and ``general``
 weights and left about a quarter of their QPs to qrqp. EMATO-B with the ``efficiency`` weights
-still needs qrqp in 17 of 200 solves (6 then rescued by IPOPT).
+still needs qrqp in 17 of 200 solves (6 then rescued by IPOPT; 11.9 steps per solve).
 """
 
 from __future__ import annotations
