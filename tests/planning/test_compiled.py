@@ -1,4 +1,4 @@
-"""Compiled NLP libraries: cached owner-only, loaded only when their recorded hash matches."""
+"""Compiled NLP libraries and C sources: cached owner-only, loaded only when their recorded hash matches."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from emato_sumo.io import file_sha256
-from emato_sumo.planning.compiled import compiled_functions, hash_record, is_intact, library_dir, library_key
+from emato_sumo.planning.compiled import compiled_functions, compiled_source, hash_record, is_intact, library_dir, library_key
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
 
@@ -145,3 +145,29 @@ def test_two_that_need_the_same_library_at_once_compile_it_once(cache, monkeypat
     assert sum(m.startswith("another process is compiling the test function") for m in messages) == 1, messages
     x = np.array([0.5, 0.1, -0.4])
     assert float(results["first"][0](x)) == float(results["second"][0](x)) == pytest.approx(float(function(7.0)(x)), rel=1e-15)
+
+
+def test_a_c_source_is_compiled_once_into_the_cache_and_a_changed_one_again(cache, tmp_path, caplog) -> None:
+    import ctypes
+
+    source = tmp_path / "twice.c"
+    source.write_text("double twice(double x) { return 2.0 * x; }\n")
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.compiled"):
+        first = compiled_source(source, "the test source")
+        again = compiled_source(source, "the test source")
+    assert first == again and first.parent == cache / "nlp" and first.name.startswith("twice_") and is_intact(first)
+    assert sum(r.getMessage().startswith("compiling the test source") for r in caplog.records) == 1, "compiled once"
+    twice = ctypes.CDLL(str(first)).twice
+    twice.restype, twice.argtypes = ctypes.c_double, [ctypes.c_double]
+    assert twice(1.25) == 2.5
+    source.write_text("double twice(double x) { return x + x; }\n")
+    assert compiled_source(source, "the test source") != first, "a changed source is another library"
+
+
+def test_without_a_compiler_a_c_source_has_no_library(cache, tmp_path, monkeypatch, caplog) -> None:
+    source = tmp_path / "twice.c"
+    source.write_text("double twice(double x) { return 2.0 * x; }\n")
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.compiled"):
+        assert compiled_source(source, "the test source") is None
+    assert any("no C compiler" in r.getMessage() and "the test source" in r.getMessage() for r in caplog.records)
