@@ -333,6 +333,12 @@ static double dual_block(double from, double to, double side, double tol) {
     return 1.0;
 }
 
+/* The marks mx, ma := the next marks of the last step_on_set (the primal-dual update). */
+static void take_next_marks(const Kkt *c, double *mx, double *ma) {
+    memcpy(mx, c->next_x, c->nx * sizeof(double));
+    memcpy(ma, c->next_a, c->na * sizeof(double));
+}
+
 /* One homotopy move from the point at_* toward the solution step_on_set just gave for the set
    the marks mx, ma give, and the change of those marks (see kkt_solve). */
 static void homotopy_move(Kkt *c, double *mx, double *ma) {
@@ -360,8 +366,7 @@ static void homotopy_move(Kkt *c, double *mx, double *ma) {
         at_la[j] += sigma * (c->lam_a_step[j] - at_la[j]);
     }
     if (block < 0) { /* nothing blocked: the primal-dual update */
-        memcpy(mx, c->next_x, nx * sizeof(double));
-        memcpy(ma, c->next_a, na * sizeof(double));
+        take_next_marks(c, mx, ma);
     } else if (block < nx) { /* block_side 0: a held bound released, else a bound joins */
         mx[block] = block_side; at_lx[block] = 0.0;
     } else {
@@ -400,14 +405,12 @@ int kkt_solve(Kkt *c, int max_updates, int max_steps) {
     memcpy(c->at_lam_x, c->lam_x, nx * sizeof(double)); memcpy(hx, c->lam_x, nx * sizeof(double));
     memcpy(c->at_lam_a, c->lam_a, na * sizeof(double)); memcpy(ha, c->lam_a, na * sizeof(double));
     homotopy_move(c, hx, ha);
-    memcpy(mx, c->next_x, nx * sizeof(double));
-    memcpy(ma, c->next_a, na * sizeof(double));
+    take_next_marks(c, mx, ma);
     for (int updates = 1; updates <= max_updates; updates++) {
         taken++;
         if (step_on_set(c, mx, ma)) { c->accepted[0] = 1.0; return taken; }
         if (!step_is_finite(c)) break;
-        memcpy(mx, c->next_x, nx * sizeof(double));
-        memcpy(ma, c->next_a, na * sizeof(double));
+        take_next_marks(c, mx, ma);
     }
     for (int steps = 2; steps <= max_steps; steps++) {
         taken++;

@@ -54,8 +54,8 @@ N, dt, bounds, solver settings) by :func:`nlp_problem` and shared by every ego a
 multipliers, the SQP's statistics).
 
 Solvers (:class:`~emato_sumo.planning.solver_settings.SolverSettings`): ``sqp`` (full-step
-SQP with the exact Hessian, the QP solved on the warm start's active set and its updates, with
-CasADi's ``qrqp`` when those fail, primal and dual warm starts, compiled functions:
+SQP with the exact Hessian, the QP solved from the warm start's active set by its updates and
+a homotopy, with CasADi's ``qrqp`` when those fail, primal and dual warm starts, compiled functions:
 :mod:`emato_sumo.planning.newton_sqp`; the default) and ``ipopt``. The first (cold) solve,
 and any solve the fast solver fails, is made by IPOPT. Warm starts: the previous solution
 shifted by one stage (a receding horizon), or moved to a new start (:meth:`NlpSolver.restart`:

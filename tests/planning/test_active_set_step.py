@@ -42,11 +42,15 @@ def qr_step(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> dict:
     return {k: np.asarray(v).ravel() for k, v in r.items()}
 
 
-def ldl_step(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> dict:
+def ldl_kkt(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> KktStep:
+    """The LDL' step on the QP ``qp`` with these marks (its own copies of the data)."""
     h, a = ca.DM(qp["h"]), ca.DM(qp["a"])
     inputs = (np.array(h.nonzeros()), qp["q"], np.array(a.nonzeros()), qp["lba"], qp["uba"], qp["lbx"], qp["ubx"], lam_x, lam_a)
-    step = KktStep(kkt_library(), KktPattern.of(h.sparsity(), a.sparsity()), tuple(np.array(v, dtype=float) for v in inputs))
-    return {k: v.copy() for k, v in zip(OUTPUTS, step(), strict=True)}
+    return KktStep(kkt_library(), KktPattern.of(h.sparsity(), a.sparsity()), tuple(np.array(v, dtype=float) for v in inputs))
+
+
+def ldl_step(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> dict:
+    return {k: v.copy() for k, v in zip(OUTPUTS, ldl_kkt(qp, lam_x, lam_a)(), strict=True)}
 
 
 needs_compiler = pytest.mark.skipif(kkt_library() is None, reason="the LDL' step needs a C compiler")
@@ -155,10 +159,7 @@ def test_a_row_whose_variables_are_all_held_does_not_make_the_system_singular(st
 def ldl_homotopy(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> tuple[dict, int]:
     """The QP by the homotopy of the LDL' step alone (no updates first) from these multipliers:
     outputs and steps taken."""
-    h, a = ca.DM(qp["h"]), ca.DM(qp["a"])
-    inputs = (np.array(h.nonzeros()), qp["q"], np.array(a.nonzeros()), qp["lba"], qp["uba"], qp["lbx"], qp["ubx"], lam_x, lam_a)
-    step = KktStep(kkt_library(), KktPattern.of(h.sparsity(), a.sparsity()), tuple(np.array(v, dtype=float) for v in inputs))
-    outputs, steps = step.solve(0, 25)
+    outputs, steps = ldl_kkt(qp, lam_x, lam_a).solve(0, 25)
     return {k: v.copy() for k, v in zip(OUTPUTS, outputs, strict=True)}, steps
 
 
