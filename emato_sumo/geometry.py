@@ -25,13 +25,14 @@ if TYPE_CHECKING:  # scipy is imported where it is used: 0.2 s that car-followin
     from scipy.spatial import cKDTree
 
 from emato_sumo.road import SlopeProfile
+from emato_sumo.uniform_table import UniformTable
 
 # The paper's curved highway (docs/method.md section 3.4): waypoints of the 2-D cubic spline.
 HIGHWAY_WAYPOINTS_X = (0.0, 350.0, 700.0, 1300.0, 1700.0, 2500.0, 2900.0)
 HIGHWAY_WAYPOINTS_Y = (0.0, 500.0, 150.0, 65.0, 0.0, -500.0, 0.0)
 
 _TABLE_STEP_M = 0.5  # arc-length table used to invert h(t) and to seed projections
-_NEWTON_ITERATIONS = 4
+_TABLE_NEWTON_ITERATIONS = 3  # projection steps on the interpolated frame before the exact one
 _FRAME_TABLE_STEP_M = 0.25
 
 
@@ -101,21 +102,16 @@ class ReferenceLine:
         return px - d_m * ty, py + d_m * tx
 
     @cached_property
-    def _frame_table(self) -> tuple[float, np.ndarray]:
+    def _frame_table(self) -> UniformTable:
         n = max(2, int(np.ceil(self.length_m / _FRAME_TABLE_STEP_M)) + 1)
         h = np.linspace(0.0, self.length_m, n)
-        return h[1] - h[0], np.stack(self.frame(h))  # (5, n): x, y, tx, ty, curvature
+        return UniformTable(h[1] - h[0], np.stack(self.frame(h)))  # rows: x, y, tx, ty, curvature
 
     def frame_interpolated(self, h_m: np.ndarray) -> tuple[np.ndarray, ...]:
         """:meth:`frame` linearly interpolated from a table every ``_FRAME_TABLE_STEP_M``:
         about ten times faster on many points; positions within ``step^2 kappa / 8`` (0.1 mm
         on the paper's highway), the unit tangent renormalised."""
-        step, table = self._frame_table
-        position = np.clip(np.asarray(h_m, dtype=float) / step, 0.0, table.shape[1] - 1.000001)
-        i = position.astype(np.intp)
-        w = position - i
-        low = table[:, i]
-        x, y, tx, ty, kappa = low + w * (table[:, i + 1] - low)
+        x, y, tx, ty, kappa = self._frame_table(h_m)
         norm = np.hypot(tx, ty)
         return x, y, tx / norm, ty / norm, kappa
 
@@ -130,20 +126,23 @@ class ReferenceLine:
     def to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """Project plane points onto the line: ``(h, d)`` [m] of the closest point.
 
-        Seeds from the nearest table point, then Newton steps on ``(q - P(h)) . T(h) = 0``.
-        Valid for points closer to the line than its smallest radius of curvature.
+        Seeds from the nearest table point, then Newton steps on ``(q - P(h)) . T(h) = 0``:
+        on the interpolated frame (:meth:`frame_interpolated`, a third of the cost), which
+        bring ``h`` within its 0.1 mm, then one on the exact frame, which squares that error;
+        ``d`` is the offset from that last frame (off by ``d (kappa dh)^2 / 2`` for its ``dh``,
+        1e-12 m on the paper's highway). Valid for points closer to the line than its
+        smallest radius of curvature.
         """
         x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
         tree, table_h = self._seed_tree
         _, index = tree.query(np.column_stack([x.ravel(), y.ravel()]))
         h = table_h[index].reshape(x.shape)
-        for _ in range(_NEWTON_ITERATIONS):
-            px, py, tx, ty, kappa = self.frame(h)
+        for frame in (self.frame_interpolated,) * _TABLE_NEWTON_ITERATIONS + (self.frame,):
+            px, py, tx, ty, kappa = frame(h)
             along = (x - px) * tx + (y - py) * ty
             across = -(x - px) * ty + (y - py) * tx
             h = np.clip(h + along / (1.0 - kappa * across), 0.0, self.length_m)
-        px, py, tx, ty, _ = self.frame(h)
-        return h, -(x - px) * ty + (y - py) * tx
+        return h, across
 
 
 def straight_line(length_m: float, name: str = "straight") -> ReferenceLine:

@@ -28,6 +28,7 @@ import numpy as np
 
 from emato_sumo.errors import InputError
 from emato_sumo.io import names_a_file
+from emato_sumo.uniform_table import UniformTable
 
 PROFILE_NAMES = ("flat", "rolling", "steep", "rolling_fig")
 START_ELEVATION_M = 100.0
@@ -57,7 +58,9 @@ class SlopeProfile:
     name: str
     length_m: float
     start_elevation_m: float = START_ELEVATION_M
-    _table: tuple[np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
+    _elevation: UniformTable = field(init=False, repr=False, compare=False)
+    _horizontal: UniformTable = field(init=False, repr=False, compare=False)
+    _run_table: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)  # (x, s) samples, to invert x(s)
 
     def __post_init__(self) -> None:
         n = max(2, int(math.ceil(self.length_m / INTEGRATION_STEP_M)) + 1)
@@ -66,7 +69,9 @@ class SlopeProfile:
         ds = np.diff(grid)
         rise = np.concatenate(([0.0], np.cumsum(0.5 * (np.sin(theta[1:]) + np.sin(theta[:-1])) * ds)))
         run = np.concatenate(([0.0], np.cumsum(0.5 * (np.cos(theta[1:]) + np.cos(theta[:-1])) * ds)))
-        object.__setattr__(self, "_table", (grid, self.start_elevation_m + rise, run))
+        object.__setattr__(self, "_elevation", UniformTable(grid[1] - grid[0], self.start_elevation_m + rise))
+        object.__setattr__(self, "_horizontal", UniformTable(grid[1] - grid[0], run))
+        object.__setattr__(self, "_run_table", (run, grid))
 
     def slope_rad(self, s_m: np.ndarray | float) -> np.ndarray:
         """Slope angle [rad] at road distance ``s_m`` [m]."""
@@ -83,20 +88,18 @@ class SlopeProfile:
         """Elevation ``z(s)`` [m] = start elevation + integral of sin(theta)."""
         s = np.asarray(s_m, dtype=float)
         self._check_domain(s)
-        grid, z, _ = self._table
-        return np.interp(s, grid, z)
+        return self._elevation(s)
 
     def horizontal_m(self, s_m: np.ndarray | float) -> np.ndarray:
         """Horizontal progress ``x(s)`` [m] = integral of cos(theta)."""
         s = np.asarray(s_m, dtype=float)
         self._check_domain(s)
-        grid, _, x = self._table
-        return np.interp(s, grid, x)
+        return self._horizontal(s)
 
     def distance_at_horizontal_m(self, x_m: np.ndarray | float) -> np.ndarray:
         """Road distance ``s`` [m] whose horizontal progress is ``x_m`` [m] (inverse of :meth:`horizontal_m`)."""
         x = np.asarray(x_m, dtype=float)
-        grid, _, run = self._table
+        run, grid = self._run_table
         if x.size and (x.min() < -1e-9 or x.max() > run[-1] + 1e-9):
             raise ValueError(
                 f"slope profile {self.name!r} covers horizontal progress [0, {run[-1]:g}] m; "

@@ -102,6 +102,15 @@ def test_frenet_round_trip(rolling_highway):
     np.testing.assert_allclose(left, d, atol=1e-9)
 
 
+def test_projection_onto_the_reference_line_is_exact(line):
+    # Newton on the interpolated frame, then on the exact one: h and d to rounding.
+    rng = np.random.default_rng(11)
+    h, d = rng.uniform(0.0, line.length_m, 5000), rng.uniform(-12.0, 12.0, 5000)
+    h_back, d_back = line.to_frenet(*line.to_global(h, d))
+    assert np.abs(h_back - h).max() < 1e-9
+    assert np.abs(d_back - d).max() < 1e-9
+
+
 def test_frenet_s_is_3d_arc_length(rolling_highway):
     g = rolling_highway
     assert g.length_m > g.line.length_m + 2.0  # the hills add ~2.9 m of surface length

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from typing import NamedTuple, Protocol
 
-import numpy as np
-
 from emato_sumo.cosim.prediction import predict_ahead
 from emato_sumo.cosim.world import World
 from emato_sumo.cycles import LeaderProfile
@@ -113,7 +111,7 @@ class PlannedEgo:
         self._accel = state.a_mps2
         world.session.command_speed(self.vehicle_id, state.v_mps)
         world.publish(self.vehicle_id, plan)
-        slack = float("nan") if plan.gap_slack_m is None else float(np.max(plan.gap_slack_m))
+        slack = float("nan") if plan.gap_slack_m is None else float(plan.gap_slack_m.max())
         return StepInfo(solve_ms=plan.solve_ms, solver_iterations=plan.iterations, solver_status=plan.status, fallback=plan.fallback,
                         planned_s_m=state.s_m, gap_slack_m=slack)
 

@@ -9,6 +9,7 @@ the output contract's rows in :func:`emato_sumo.results.timeseries_frame`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -115,7 +116,7 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
             info = infos[vid] or StepInfo()
             gap = world_gap(before, c.leader_id, vid) if info.gap_m is None else info.gap_m
             leader_id = c.leader_id if info.leader_id is None else info.leader_id
-            plan_error = np.hypot(world.position[vid] - info.planned_s_m, world.lateral[vid] - info.planned_d_m)
+            plan_error = math.hypot(world.position[vid] - info.planned_s_m, world.lateral[vid] - info.planned_d_m)
             record = before[vid]
             record.update(info.record(), v_next_mps=world.speed[vid], sumo_fuel_mgps=world.sumo_fuel_mgps[vid], gap_m=gap,
                           leader_id=leader_id or "", plan_error_m=plan_error)

@@ -8,6 +8,7 @@ of shape ``(n_polynomials, n_times)`` (or ``(n_times,)`` for scalars).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -18,22 +19,26 @@ from emato_sumo.planning.types import sample_times
 ArrayLike = float | np.ndarray
 
 
-def _basis(t: np.ndarray, order: int, terms: int = 6) -> np.ndarray:
-    """(terms, m) matrix: row ``i`` is derivative ``order`` (0-3) of ``t^i`` at times ``t``."""
-    powers = np.arange(terms)
-    factor = np.ones_like(powers, dtype=float)
-    for k in range(order):
-        factor = factor * np.maximum(powers - k, 0)
-    exponent = np.maximum(powers - order, 0)
-    return factor[:, None] * np.asarray(t, dtype=float)[None, :] ** exponent[:, None]
+@lru_cache(maxsize=4)
+def _derivative_factors(terms: int) -> tuple[np.ndarray, np.ndarray]:
+    """(4, terms) factors and exponents: derivative ``order`` (0-3) of ``t^i`` is
+    ``factor[order, i] * t^exponent[order, i]`` (``i! / (i - order)!``, zero for ``i < order``)."""
+    factor = np.array([[math.perm(i, order) for i in range(terms)] for order in range(4)], dtype=float)
+    exponent = np.maximum(np.arange(terms)[None, :] - np.arange(4)[:, None], 0)
+    return factor, exponent
+
+
+def _bases(t: np.ndarray, terms: int = 6) -> np.ndarray:
+    """(4, terms, m) array: row ``i`` of block ``order`` is derivative ``order`` of ``t^i`` at times ``t``."""
+    factor, exponent = _derivative_factors(terms)
+    return factor[:, :, None] * np.asarray(t, dtype=float)[None, None, :] ** exponent[:, :, None]
 
 
 @lru_cache(maxsize=16)
 def _grid_basis(n: int, dt_s: float, terms: int) -> np.ndarray:
     """(terms, 4 n) matrix of the value and first three derivatives of ``t^i`` on the grid
     ``t_k = k dt_s`` (cached: the planners sample the same horizon every step; read-only)."""
-    t = sample_times(n, dt_s)
-    basis = np.concatenate([_basis(t, order, terms) for order in range(4)], axis=1)
+    basis = np.concatenate(_bases(sample_times(n, dt_s), terms), axis=1)
     basis.flags.writeable = False
     return basis
 
@@ -48,11 +53,15 @@ class Polynomial:
         """Value (order 0) or derivative (orders 1-3) at times ``t_s`` [s]."""
         if order not in (0, 1, 2, 3):
             raise ValueError("order must be 0, 1, 2 or 3")
-        return self.coefficients @ _basis(np.atleast_1d(t_s), order, self.coefficients.shape[-1])
+        return self.states(t_s)[order]
 
     def states(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Position, velocity, acceleration and jerk at times ``t_s``."""
-        return tuple(self.evaluate(t_s, k) for k in range(4))  # type: ignore[return-value]
+        """Position, velocity, acceleration and jerk at times ``t_s`` (one product with the
+        bases of all four)."""
+        t = np.atleast_1d(t_s)
+        lead, terms = self.coefficients.shape[:-1], self.coefficients.shape[-1]
+        values = self.coefficients.reshape(-1, terms) @ _bases(t, terms)  # (4, polynomials, times)
+        return tuple(values.reshape((4, *lead, len(t))))  # type: ignore[return-value]
 
     def states_on_grid(self, n: int, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration and jerk at ``t_k = k dt_s``, ``k = 0 .. n-1``

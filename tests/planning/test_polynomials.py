@@ -27,6 +27,20 @@ def test_quintic_is_vectorised_over_candidates() -> None:
     np.testing.assert_allclose(np.gradient(s[1], t)[5:-5], v[1][5:-5], atol=1e-2)
 
 
+def test_states_are_the_derivatives_for_any_number_of_leading_axes() -> None:
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 5.0, 51)
+    for ends in (rng.uniform(50, 150), rng.uniform(50, 150, 7), rng.uniform(50, 150, (2, 3))):
+        poly = quintic(0.0, 20.0, 0.5, ends, 18.0, -0.2, 5.0)
+        states = poly.states(t)
+        for order, state in enumerate(states):
+            reference = np.array([np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c, order))
+                                  for c in poly.coefficients.reshape(-1, 6)]).reshape(np.shape(ends) + t.shape)
+            np.testing.assert_allclose(state, reference, rtol=0, atol=1e-10)
+            np.testing.assert_array_equal(poly.evaluate(t, order), state)
+        np.testing.assert_allclose(np.stack(poly.states_on_grid(51, 0.1)), np.stack(states), rtol=0, atol=1e-10)
+
+
 def test_constant_speed_quintic_is_linear() -> None:
     poly = quintic(0.0, 20.0, 0.0, 150.0, 20.0, 0.0, 7.5)
     t = np.linspace(0, 7.5, 76)
