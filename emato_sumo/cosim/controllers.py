@@ -27,7 +27,7 @@ class StepInfo(NamedTuple):
     leader reported here replace those the loop measures.
     """
 
-    solve_ms: float = float("nan")  # wall time of the planning call [ms]
+    solve_ms: float = float("nan")  # wall time of the plan's solve [ms] (see Plan.solve_ms)
     solver_iterations: int = 0
     solver_status: str = ""  # the solver that produced the plan, or the fallback used
     fallback: bool = False

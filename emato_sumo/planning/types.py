@@ -91,8 +91,9 @@ class Plan:
 
     ``status`` is the solver's return status (or the name of the fallback used);
     ``fallback`` is true when the plan did not come from a successful solve of the
-    planner's own problem; ``solve_ms`` is the wall time of the planning call (NaN for the
-    continuation of an earlier plan).
+    planner's own problem; ``solve_ms`` is the wall time [ms] of the solve: the NLP's, every
+    solver tried included, for EMATO (not the instance built before it); the whole planning
+    call for the planners without an NLP (NaN for the continuation of an earlier plan).
     """
 
     dt_s: float
