@@ -78,7 +78,7 @@ class SlopeProfile:
         raise NotImplementedError
 
     def _check_domain(self, s: np.ndarray) -> None:
-        if s.size and (s.min() < -1e-9 or s.max() > self.length_m + 1e-9):
+        if s.size and not (s.min() >= -1e-9 and s.max() <= self.length_m + 1e-9):  # NaN fails too
             raise ValueError(
                 f"slope profile {self.name!r} is defined on [0, {self.length_m:g}] m; "
                 f"asked for s in [{s.min():g}, {s.max():g}] m"

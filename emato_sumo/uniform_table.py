@@ -31,7 +31,8 @@ class UniformTable:
         return self.step * (self._values.shape[-1] - 1)
 
     def __call__(self, x: np.ndarray | float) -> np.ndarray:
-        """The rows at ``x``: shape ``rows + x.shape`` (``x.shape`` for a one-row table)."""
+        """The rows at ``x`` (finite: a NaN has no interval, an ``IndexError``): shape
+        ``rows + x.shape`` (``x.shape`` for a one-row table)."""
         intervals = self._rises.shape[-1]
         position = np.clip(np.asarray(x, dtype=float) / self.step, 0.0, intervals)
         index = np.minimum(position.astype(np.intp), intervals - 1)

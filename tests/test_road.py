@@ -120,6 +120,8 @@ def test_domain_is_checked(profiles):
         profiles["rolling"].elevation_m(-1.0)
     with pytest.raises(ValueError, match="defined on"):
         profiles["rolling"].horizontal_m(50_001.0)
+    with pytest.raises(ValueError, match=r"'rolling' is defined on .* asked for s in \[nan, nan\]"):
+        profiles["rolling"].horizontal_m(np.array([np.nan]))  # not a position: no interval of the table holds it
 
 
 # ---------------------------------------------------------------------------------------
