@@ -19,16 +19,12 @@ class UniformTable:
 
     def __init__(self, step: float, values: np.ndarray):
         values = np.asarray(values, dtype=float)
-        if values.shape[-1] < 2 or not step > 0.0:
-            raise ValueError(f"a uniform table needs at least 2 samples and a positive step; got {values.shape[-1]} samples, step {step!r}")
+        samples = values.shape[-1] if values.ndim else 0
+        if samples < 2 or not step > 0.0:
+            raise ValueError(f"a uniform table needs at least 2 samples and a positive step; got {samples} samples, step {step!r}")
         self.step = float(step)
         self._values = values
         self._rises = np.diff(values, axis=-1)  # change over each interval
-
-    @property
-    def last_x(self) -> float:
-        """The grid's last point ``(n - 1) step``."""
-        return self.step * (self._values.shape[-1] - 1)
 
     def __call__(self, x: np.ndarray | float) -> np.ndarray:
         """The rows at ``x`` (finite: a NaN has no interval, an ``IndexError``): shape

@@ -14,7 +14,6 @@ def test_one_row_matches_np_interp_inside_at_the_samples_and_beyond_the_ends() -
     x = np.concatenate([rng.uniform(-5.0, 55.0, 5000), grid, [0.0, 50.0, -1e-12, 50.0 + 1e-12]])
     np.testing.assert_allclose(table(x), np.interp(x, grid, values), rtol=0, atol=1e-12)
     np.testing.assert_array_equal(table(grid), values)  # the samples themselves, exactly
-    assert table.last_x == 50.0
 
 
 def test_rows_are_interpolated_together_and_keep_the_query_shape() -> None:
@@ -32,5 +31,7 @@ def test_rows_are_interpolated_together_and_keep_the_query_shape() -> None:
 def test_bad_tables_are_errors() -> None:
     with pytest.raises(ValueError, match="at least 2 samples"):
         UniformTable(1.0, np.array([1.0]))
+    with pytest.raises(ValueError, match="got 0 samples"):
+        UniformTable(1.0, 3.0)
     with pytest.raises(ValueError, match="positive step"):
         UniformTable(0.0, np.array([1.0, 2.0]))
