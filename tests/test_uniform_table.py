@@ -13,7 +13,7 @@ def test_one_row_matches_np_interp_inside_at_the_samples_and_beyond_the_ends() -
     table = UniformTable(grid[1] - grid[0], values)
     x = np.concatenate([rng.uniform(-5.0, 55.0, 5000), grid, [0.0, 50.0, -1e-12, 50.0 + 1e-12]])
     np.testing.assert_allclose(table(x), np.interp(x, grid, values), rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(table(grid), values)  # the samples themselves, exactly
+    np.testing.assert_array_equal(table(grid[:-1]), values[:-1])  # the samples exactly (the last as a + (b - a), to rounding)
 
 
 def test_rows_are_interpolated_together_and_keep_the_query_shape() -> None:
