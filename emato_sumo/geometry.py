@@ -194,9 +194,9 @@ class RoadGeometry:
     def plane_frame(self, s_m: np.ndarray, d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Plane point ``(x, y)`` [m] at Frenet ``(s, d)`` and the reference line's curvature
         there [1/m], from the interpolated frame (the candidate planner's hot path; within
-        0.1 mm of :meth:`frenet_to_global` on the paper's highway)."""
-        h = np.minimum(self.profile.horizontal_m(s_m), self.line.length_m)
-        px, py, tx, ty, kappa = self.line.frame_interpolated(h)
+        0.1 mm of :meth:`frenet_to_global` on the paper's highway; past the line's end, where
+        rounding may put ``h``, the table holds its end values)."""
+        px, py, tx, ty, kappa = self.line.frame_interpolated(self.profile.horizontal_m(s_m))
         return px - d_m * ty, py + d_m * tx, kappa
 
     def global_to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
