@@ -139,19 +139,19 @@ class StageLayout:
     the target window ``[low, high]`` (:meth:`end_slack`), and its offset in the window
     (:meth:`end_offset`, within ``[0, high - low]``); after the stage rows one row per end
     target (:meth:`end_row`: ``X + slack - offset = low``). The problem builder and the
-    warm-start shift both use this layout.
+    warm-start shift both use this layout; its sizes are computed once (every solve reads them).
     """
 
     n: int
     has_gap: bool
     ends: tuple[str, ...] = ()
 
-    @property
+    @cached_property
     def fields(self) -> tuple[str, ...]:
         """Variables of a stage, in order."""
         return FIELDS + (GAP_FIELDS if self.has_gap else ())
 
-    @property
+    @cached_property
     def nx(self) -> int:
         """Variables per stage."""
         return len(self.fields)
@@ -166,12 +166,12 @@ class StageLayout:
         start = 0 if k == 0 else first + (k - 1) * (first + len(TRANSITION_ROWS))
         return range(start, start + len(self.row_names(k)))
 
-    @property
+    @cached_property
     def n_stage_rows(self) -> int:
         """Rows of all stages (the end rows follow them)."""
         return self.rows(self.n - 1).stop
 
-    @property
+    @cached_property
     def n_rows(self) -> int:
         """Length of ``g``."""
         return self.n_stage_rows + len(self.ends)
@@ -180,12 +180,12 @@ class StageLayout:
         """Row ``X + slack - offset = low`` of end target ``target``."""
         return self.n_stage_rows + self.ends.index(target)
 
-    @property
+    @cached_property
     def n_stage_variables(self) -> int:
         """Variables of all stages (the end slacks follow them)."""
         return self.n * self.nx
 
-    @property
+    @cached_property
     def n_variables(self) -> int:
         """Length of ``x``."""
         return self.n_stage_variables + 2 * len(self.ends)
@@ -312,12 +312,12 @@ class NlpProblem:
         """The objective ``f(x, p)`` (built on first use; :meth:`NlpSolver.objective_of`)."""
         return ca.Function("emato_objective", [self.nlp["x"], self.nlp["p"]], [self.nlp["f"]])
 
-    @property
+    @cached_property
     def n_parameters(self) -> int:
         """Length of the parameter vector: slope, speed reference, [leader,] scalars, bounds."""
         return self.n * (3 if self.variant.has_gap else 2) + N_SCALARS + N_BOUNDS
 
-    @property
+    @cached_property
     def scalars_offset(self) -> int:
         """Where the ``N_SCALARS`` scalars start in the parameter vector (the ``N_BOUNDS``
         start and end bounds follow them)."""
@@ -598,7 +598,7 @@ class NlpSolver:
         problem, n, p = self.problem, self.problem.n, self._p
         p[0:n] = inst.slope_rad
         p[n : 2 * n] = 0.0 if inst.v_ref_mps is None else inst.v_ref_mps
-        if problem.variant.has_gap:
+        if problem.layout.has_gap:
             if inst.leader_s_m is None:
                 raise ValueError(f"{problem.variant.value} needs the predicted leader positions")
             p[2 * n : 3 * n] = inst.leader_s_m
