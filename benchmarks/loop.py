@@ -11,7 +11,12 @@ Per run it prints the per-step wall time (wall / steps), the mean and median sol
 the run (``solve_ms``: the planner's solve, the NLP solve for EMATO-R and the quintic for
 Quintic) and, for EMATO-R, their ratio ``per-step wall / mean solve`` (issue 16, target 2:
 at most 1.5) and the time outside the solve per step; the medians over the repetitions and
-the load average before and after. ``--profile PREFIX`` instead writes a cProfile of one run
+the load average before and after. SUMO's own step (``SumoSession.step``, wrapped by this
+script: about 0.3 us per step added) is timed too: its mean, and its median over the first
+and over the last tenth of the run's steps, which shows how it grows with the distance
+driven (SUMO looks positions up by walking the lane's shape points from its start);
+``python_ms`` is what is left of a step, the loop, the prediction and the planner's glue.
+``--steps 7380`` runs the scenario's whole window (12 s to 750 s), as a study does. ``--profile PREFIX`` instead writes a cProfile of one run
 of each algorithm to ``PREFIX-EMATO-R.prof`` and ``PREFIX-Quintic.prof`` (read them with
 ``python -m pstats``).
 
@@ -26,12 +31,15 @@ import json
 import os
 import statistics
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from emato_sumo import scenario as scenario_file
 from emato_sumo.kinds import KINDS
+from emato_sumo.cosim.session import SumoSession
 from emato_sumo.kinds.base import RunSetup, road_context
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "acc_hwfet.yaml"
@@ -44,20 +52,44 @@ def _setup(algorithm: str, steps: int) -> RunSetup:
     return RunSetup(scenario, scenario.vehicle_model, road_context(scenario, KINDS[scenario.kind]))
 
 
+@contextmanager
+def sumo_step_times() -> Iterator[list[float]]:
+    """The wall time [ms] of every SUMO step taken inside the block."""
+    times: list[float] = []
+    step = SumoSession.step
+
+    def timed(session: SumoSession) -> None:
+        started = time.perf_counter()
+        step(session)
+        times.append(1e3 * (time.perf_counter() - started))
+
+    SumoSession.step = timed
+    try:
+        yield times
+    finally:
+        SumoSession.step = step
+
+
 def timed_run(algorithm: str, steps: int) -> dict:
-    """One run of ``steps`` steps: wall time per step and the solve-time figures."""
+    """One run of ``steps`` steps: wall time per step, the solve-time and the SUMO-step figures."""
     setup = _setup(algorithm, steps)
-    started = time.perf_counter()
-    result = KINDS["acc"].simulate(setup, None)
-    wall = time.perf_counter() - started
+    with sumo_step_times() as sumo:
+        started = time.perf_counter()
+        result = KINDS["acc"].simulate(setup, None)
+        wall = time.perf_counter() - started
     ego = result.timeseries[result.timeseries["role"] == "ego"]
     solve = ego["solve_ms"].to_numpy()
     n = len(ego) - 1  # the last row is the final state, after the last step
-    per_step_ms = 1e3 * wall / n
+    per_step_ms, solve_mean = 1e3 * wall / n, float(np.nanmean(solve))
+    sumo_ms, tenth = np.array(sumo), max(1, n // 10)
     return {"algorithm": algorithm, "steps": n, "wall_s": round(wall, 3), "per_step_ms": round(per_step_ms, 4),
-            "solve_ms_mean": round(float(np.nanmean(solve)), 4), "solve_ms_median": round(float(np.nanmedian(solve)), 4),
-            "outside_solve_ms": round(per_step_ms - float(np.nanmean(solve)), 4),
-            "ratio_wall_to_mean_solve": round(per_step_ms / float(np.nanmean(solve)), 3),
+            "solve_ms_mean": round(solve_mean, 4), "solve_ms_median": round(float(np.nanmedian(solve)), 4),
+            "outside_solve_ms": round(per_step_ms - solve_mean, 4),
+            "ratio_wall_to_mean_solve": round(per_step_ms / solve_mean, 3),
+            "sumo_step_ms_mean": round(float(sumo_ms.mean()), 4),
+            "sumo_step_ms_first_tenth": round(float(np.median(sumo_ms[:tenth])), 4),
+            "sumo_step_ms_last_tenth": round(float(np.median(sumo_ms[-tenth:])), 4),
+            "python_ms": round(per_step_ms - solve_mean - float(sumo_ms.mean()), 4),
             "fallbacks": int(ego["fallback"].sum())}
 
 
@@ -82,8 +114,9 @@ def main() -> None:
     medians = {}
     for algorithm in ("EMATO-R", "Quintic"):
         mine = [r for r in runs if r["algorithm"] == algorithm]
-        medians[algorithm] = {key: statistics.median(r[key] for r in mine)
-                              for key in ("per_step_ms", "solve_ms_mean", "solve_ms_median", "outside_solve_ms", "ratio_wall_to_mean_solve")}
+        medians[algorithm] = {key: round(statistics.median(r[key] for r in mine), 4)
+                              for key in ("per_step_ms", "solve_ms_mean", "solve_ms_median", "outside_solve_ms", "ratio_wall_to_mean_solve",
+                                          "sumo_step_ms_mean", "sumo_step_ms_first_tenth", "sumo_step_ms_last_tenth", "python_ms")}
     print(json.dumps({"scenario": str(SCENARIO), "steps": args.steps, "repeat": args.repeat, "load_average_before": load_before,
                       "load_average_after": os.getloadavg(), "medians": medians, "runs": runs}, indent=2))
 

@@ -13,16 +13,22 @@ thread's CPU time of the whole planning call, which a busy machine does not infl
 wall-time p95 is far above the CPU-time one, the tail is the machine's, not the solver's.
 
 Optimality: a second pass of the fast solver's (deterministic) loop solves every
-``--compare-every``-th instance also by IPOPT at a tight tolerance from the same warm start: ``obj_rel_gap_max`` is
-the largest relative objective difference and ``active_set_mismatches`` the number of
-compared steps whose active bound sets differ (the reference solves would disturb the timed
-ones, hence the second pass). ``rescues`` counts solves the fast solver failed and IPOPT
+``--compare-every``-th instance the fast solver solved itself (not the rescued ones) also by
+IPOPT at a tight tolerance from the same warm start (the reference solves would disturb the
+timed ones, hence the second pass). The relative objective difference of a step is
+``(fast - IPOPT) / max(1, |IPOPT|)``: ``obj_rel_gap_max`` is its largest magnitude,
+``obj_rel_excess_max`` its largest value (how much worse than IPOPT the fast solver ever
+was; negative when it was always better), ``lower_optimum_steps`` the steps where the fast
+solver's objective is below IPOPT's by more than 1e-6 (another, better local optimum of a
+non-convex problem: both are KKT points, see docs/reproduce.md) and
+``active_set_mismatches`` the compared steps whose active bound sets differ. ``rescues`` counts solves the fast solver failed and IPOPT
 made, ``end_out_of_reach`` plans whose end target was out of reach (the elastic end slack
 used: a genuinely infeasible target, not a failure), ``fallbacks`` steps with no solution.
 
 Per case: ``speedup`` = IPOPT median / fast median (same run), ``p95_over_median`` of the fast
 solver. ``targets`` checks the project's goals (issue 16 item 1): speedup >= 40, p95 <= 3
-medians, objective gap <= 1e-6, no fallbacks.
+medians, objective gap <= 1e-6 (``obj_gap_ok``: the same optimum as IPOPT; ``obj_excess_ok``:
+none worse than IPOPT's by more than that), no fallbacks.
 
     python benchmarks/solver.py                  # table
     python benchmarks/solver.py --json           # one JSON object
@@ -80,7 +86,7 @@ class Record:
         self.ms: list[float] = []
         self.cpu_ms: list[float] = []
         self.iters: list[int] = []
-        self.gaps: list[float] = []
+        self.gaps: list[float] = []  # (fast - reference) / max(1, |reference|): > 0 where the fast solver is worse
         self.mismatches = self.fallbacks = self.rescues = self.out_of_reach = 0
 
     def add(self, plan: Plan, cpu_ms: float, nlp: "NlpSolver", inst: NlpInstance, warm: dict | None, method: str) -> None:
@@ -93,11 +99,12 @@ class Record:
         self.out_of_reach += "end out of reach" in plan.status
         self.rescues += method != "ipopt" and warm is not None and plan.status.startswith("ipopt")
         step = len(self.ms) - 1
-        if self.compare_every and step % self.compare_every == 0 and not plan.fallback and warm is not None:
+        solved_here = not plan.fallback and plan.status.startswith(method)  # not a rescue, not a fallback
+        if self.compare_every and step % self.compare_every == 0 and solved_here and warm is not None:
             reference = nlp.solve_reference(inst, warm)
             if reference.success:
                 outcome = nlp.last_outcome
-                self.gaps.append(abs(outcome.objective - reference.objective) / max(1.0, abs(reference.objective)))
+                self.gaps.append((outcome.objective - reference.objective) / max(1.0, abs(reference.objective)))
                 self.mismatches += outcome.active_bounds(1e-5) != reference.active_bounds(1e-5)
 
     def summary(self) -> dict[str, float]:
@@ -115,7 +122,9 @@ class Record:
             "fallbacks": self.fallbacks,
             "rescues": self.rescues,
             "end_out_of_reach": self.out_of_reach,
-            "obj_rel_gap_max": float(max(self.gaps)) if self.gaps else None,
+            "obj_rel_gap_max": float(max(abs(g) for g in self.gaps)) if self.gaps else None,
+            "obj_rel_excess_max": float(max(self.gaps)) if self.gaps else None,
+            "lower_optimum_steps": sum(g < -TARGETS["obj_rel_gap_max"] for g in self.gaps) if self.gaps else None,
             "active_set_mismatches": self.mismatches,
         }
 
@@ -178,7 +187,7 @@ def run_case(vehicle, variant: str, weights: str, method: str, steps: int, segme
     result = loop(Record(0))
     if compare_every and variant != "PNG" and method != "ipopt":
         checked = loop(Record(compare_every))
-        result.update(obj_rel_gap_max=checked["obj_rel_gap_max"], active_set_mismatches=checked["active_set_mismatches"])
+        result.update({key: checked[key] for key in ("obj_rel_gap_max", "obj_rel_excess_max", "lower_optimum_steps", "active_set_mismatches")})
     return result
 
 
@@ -189,10 +198,14 @@ def targets_met(results: dict[str, dict]) -> dict[str, object]:
     p95 = max(r["p95_over_median"] for r in results.values())
     gaps = [f["obj_rel_gap_max"] for f in fast if f["obj_rel_gap_max"] is not None]
     gap = max(gaps) if gaps else None
+    excesses = [f["obj_rel_excess_max"] for f in fast if f["obj_rel_excess_max"] is not None]
+    excess = max(excesses) if excesses else None
     fallbacks = sum(f["fallbacks"] for f in fast)
     return {"speedup_min": speedup, "speedup_ok": speedup >= TARGETS["speedup_min"],
             "p95_over_median_max": p95, "p95_ok": p95 <= TARGETS["p95_over_median_max"],
             "obj_rel_gap_max": gap, "obj_gap_ok": gap is not None and gap <= TARGETS["obj_rel_gap_max"],
+            "obj_rel_excess_max": excess, "obj_excess_ok": excess is not None and excess <= TARGETS["obj_rel_gap_max"],
+            "lower_optimum_steps": sum(f["lower_optimum_steps"] or 0 for f in fast),
             "fallbacks": fallbacks, "fallbacks_ok": fallbacks == TARGETS["fallbacks"]}
 
 
@@ -245,13 +258,14 @@ def print_table(report: dict) -> None:
     print(f"vehicle {report['vehicle']}, {report['steps']} steps, load {report['load_average_before']} -> "
           f"{report['load_average_after']}, {report['wall_s']} s")
     print(f"{'case':22} {'sqp med':>8} {'p95':>7} {'p95/med':>7} {'cpu':>5} {'ipopt med':>9} {'speedup':>7} {'iters':>5} "
-          f"{'fallb':>5} {'rescue':>6} {'reach':>5} {'obj gap':>8} {'AS':>3}")
+          f"{'fallb':>5} {'rescue':>6} {'reach':>5} {'obj gap':>8} {'excess':>8} {'lower':>5} {'AS':>3}")
     for case, r in report["results"].items():
         fast, ipopt = r["sqp"], r["ipopt"]
-        gap = "-" if fast["obj_rel_gap_max"] is None else f"{fast['obj_rel_gap_max']:.1e}"
+        gap, excess = ("-" if fast[key] is None else f"{fast[key]:.1e}" for key in ("obj_rel_gap_max", "obj_rel_excess_max"))
+        lower = "-" if fast["lower_optimum_steps"] is None else str(fast["lower_optimum_steps"])
         print(f"{case:22} {fast['median_ms']:8.3f} {fast['p95_ms']:7.3f} {r['p95_over_median']:7.2f} {r['cpu_p95_over_median']:5.2f} {ipopt['median_ms']:9.3f} "
               f"{r['speedup']:7.1f} {fast['iters_median']:5.1f} {fast['fallbacks']:5d} {fast['rescues']:6d} "
-              f"{fast['end_out_of_reach']:5d} {gap:>8} {fast['active_set_mismatches']:3d}")
+              f"{fast['end_out_of_reach']:5d} {gap:>8} {excess:>8} {lower:>5} {fast['active_set_mismatches']:3d}")
     print("targets:", json.dumps(report["targets"]))
 
 
