@@ -12,13 +12,13 @@ the run (``solve_ms``: the planner's solve, the NLP solve for EMATO-R and the qu
 Quintic) and, for EMATO-R, their ratio ``per-step wall / mean solve`` (issue 16, target 2:
 at most 1.5) and the time outside the solve per step; the medians over the repetitions and
 the load average before and after. SUMO's own step (``SumoSession.step``, wrapped by this
-script: about 0.3 us per step added) is timed too: its mean, and its median over the first
+script: under a microsecond per step added) is timed too: its mean, and its median over the first
 and over the last tenth of the run's steps, which shows how it grows with the distance
 driven (SUMO looks positions up by walking the lane's shape points from its start);
 ``python_ms`` is what is left of a step, the loop, the prediction and the planner's glue.
-``--steps 7380`` runs the scenario's whole window (12 s to 750 s), as a study does. ``--profile PREFIX`` instead writes a cProfile of one run
-of each algorithm to ``PREFIX-EMATO-R.prof`` and ``PREFIX-Quintic.prof`` (read them with
-``python -m pstats``).
+``--steps 7380`` runs the scenario's whole window (12 s to 750 s), as a study does.
+``--profile PREFIX`` instead writes a cProfile of one run of each algorithm to
+``PREFIX-EMATO-R.prof`` and ``PREFIX-Quintic.prof`` (read them with ``python -m pstats``).
 
 Prints one JSON object.
 """
@@ -38,8 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from emato_sumo import scenario as scenario_file
-from emato_sumo.kinds import KINDS
 from emato_sumo.cosim.session import SumoSession
+from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "acc_hwfet.yaml"

@@ -21,9 +21,10 @@ timed ones, hence the second pass). The relative objective difference of a step 
 was; negative when it was always better), ``lower_optimum_steps`` the steps where the fast
 solver's objective is below IPOPT's by more than 1e-6 (another, better local optimum of a
 non-convex problem: both are KKT points, see docs/reproduce.md) and
-``active_set_mismatches`` the compared steps whose active bound sets differ. ``rescues`` counts solves the fast solver failed and IPOPT
-made, ``end_out_of_reach`` plans whose end target was out of reach (the elastic end slack
-used: a genuinely infeasible target, not a failure), ``fallbacks`` steps with no solution.
+``active_set_mismatches`` the compared steps whose active bound sets differ. ``rescues``
+counts solves the fast solver failed and IPOPT made, ``end_out_of_reach`` plans whose end
+target was out of reach (the elastic end slack used: a genuinely infeasible target, not a
+failure), ``fallbacks`` steps with no solution.
 
 Per case: ``speedup`` = IPOPT median / fast median (same run), ``p95_over_median`` of the fast
 solver. ``targets`` checks the project's goals (issue 16 item 1): speedup >= 40, p95 <= 3
