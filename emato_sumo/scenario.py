@@ -34,7 +34,7 @@ from pydantic import with_config
 
 from emato_sumo import cycles, network, road, vehicles
 from emato_sumo.energy import sumo_map
-from emato_sumo.config import NO_DEFAULT, KeyedValueError, SchemaNode, StrictModel, json_schema, key_path, load_yaml_text, schema_root
+from emato_sumo.config import NO_DEFAULT, KeyedValueError, SchemaNode, StrictModel, key_path, load_yaml_text, schema_root
 from emato_sumo.config import nested_validation_error, read_yaml, validation_error
 from emato_sumo.cosim.session import SUMO_OUTPUTS
 from emato_sumo.errors import InputError

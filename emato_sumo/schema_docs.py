@@ -25,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from emato_sumo.config import NO_DEFAULT, SchemaNode, json_schema, schema_root
+from emato_sumo.config import NO_DEFAULT, SchemaNode, schema_root
 
 DOCS_DIR = Path(__file__).resolve().parents[1] / "docs"
 README = Path(__file__).resolve().parents[1] / "README.md"
