@@ -30,9 +30,9 @@ import statistics
 import time
 from pathlib import Path
 
-from emato_sumo import scenario as scenario_file
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
+from emato_sumo.study import scenario as scenario_file
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 KINDS_RUN = {

@@ -24,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo import network, road, vehicles
 from emato_sumo.kinds.frenet import PAPER_TRAFFIC
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner, candidate_trajectory, lane_keeping_forecast
 from emato_sumo.planning.settings import FrenetSettings
 from emato_sumo.planning.types import Horizon
+from emato_sumo.world import network, road, vehicles
 
 ROOT = Path(__file__).resolve().parents[1]
 

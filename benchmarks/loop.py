@@ -37,10 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo import scenario as scenario_file
 from emato_sumo.cosim.session import SumoSession
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
+from emato_sumo.study import scenario as scenario_file
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "acc_hwfet.yaml"
 WARM_UP_STEPS = 50

@@ -5,12 +5,12 @@ Measures, does not integrate. For each instance family (``--case``, default EMAT
 of ``benchmarks/solver.py`` runs with the fast solver for ``--steps`` steps, and every QP an
 SQP iteration solves is recorded as the solver saw it: ``H`` (the exact Hessian of the
 Lagrangian), ``q``, ``A``, the step bounds ``lba, uba, lbd, ubd`` and the multipliers the step
-is warm-started from. (The hook wraps :class:`~emato_sumo.planning.newton_sqp.NewtonSqp`'s
+is warm-started from. (The hook wraps :class:`~emato_sumo.planning.solver.newton_sqp.NewtonSqp`'s
 active-set step for the duration of the loop; the SQP itself runs unchanged.) Each recorded QP
 is then solved by each of these (one pass over the family's QPs per solver, in the loop's order):
 
 ``current``    what the SQP does now: the active-set steps from the marked set (the ``L D L'``
-               step in C, :mod:`~emato_sumo.planning.kkt_step`: up to ``ACTIVE_SET_UPDATES``
+               step in C, :mod:`~emato_sumo.planning.solver.kkt_step`: up to ``ACTIVE_SET_UPDATES``
                primal-dual updates, then up to ``HOMOTOPY_STEPS`` homotopy steps), ``qrqp``
                when those do not find the solution;
 ``as_step``    one such step alone (one ``L D L'`` factorisation; ``accepted`` share shown);
@@ -41,7 +41,7 @@ is then solved by each of these (one pass over the family's QPs per solver, in t
                interface ignores them: an interior point method starts afresh).
 
 The SQP's own machinery is called through the numpy-buffer binding the SQP uses
-(:class:`~emato_sumo.planning.buffered.BoundFunction`), the plugins through a plain call (see
+(:class:`~emato_sumo.planning.solver.buffered.BoundFunction`), the plugins through a plain call (see
 :func:`conic_contender`); both timed with ``perf_counter`` around the call. Columns: ``max
 err`` the largest ``|d - d_qrqp|``, relative to ``max(1, |d_qrqp|_inf)``, over the QPs where
 qrqp's step is a valid reference (qrqp reported success and its step keeps every bound to
@@ -75,12 +75,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from solver import Record, acc_loop, frenet_loop  # noqa: E402 - the sibling benchmark's closed loops
 
-from emato_sumo import vehicles  # noqa: E402
-from emato_sumo.planning import newton_sqp  # noqa: E402
-from emato_sumo.planning.buffered import BoundFunction  # noqa: E402
-from emato_sumo.planning.compiled import compiled_functions  # noqa: E402
-from emato_sumo.planning.kkt_step import KktStep, kkt_library  # noqa: E402
-from emato_sumo.planning.nlp import NlpProblem, NlpSolver, StageLayout  # noqa: E402
+from emato_sumo.planning.solver import newton_sqp  # noqa: E402
+from emato_sumo.planning.solver.buffered import BoundFunction  # noqa: E402
+from emato_sumo.planning.solver.compiled import compiled_functions  # noqa: E402
+from emato_sumo.planning.solver.kkt_step import KktStep, kkt_library  # noqa: E402
+from emato_sumo.planning.solver.nlp import NlpProblem, NlpSolver, StageLayout  # noqa: E402
+from emato_sumo.world import vehicles  # noqa: E402
 
 CASES = ("EMATO-R/acc_2024", "EMATO-R/efficiency", "FRENET/frenet_2024")
 ERROR_TOLERANCE = 1e-6  # relative step difference counted as a wrong solution

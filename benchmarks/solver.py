@@ -47,20 +47,20 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from emato_sumo import road, vehicles
 from emato_sumo.planning.acc import EmatoAcc
 from emato_sumo.planning.emato import EmatoPlanner
 from emato_sumo.planning.longitudinal import bounded_rollout, execute_first_step, plan_from_motion, sample_polynomial
-from emato_sumo.planning.nlp import NlpInstance, Variant
 from emato_sumo.planning.png import EmatoPng
 from emato_sumo.planning.polynomials import quintic
 from emato_sumo.planning.settings import AccSettings, PngSettings
-from emato_sumo.planning.solver_settings import SOLVER_METHODS, SolverSettings
+from emato_sumo.planning.solver.nlp import NlpInstance, Variant
+from emato_sumo.planning.solver.solver_settings import SOLVER_METHODS, SolverSettings
 from emato_sumo.planning.types import EgoState, Horizon, Plan, constant_acceleration_prediction
 from emato_sumo.planning.weights import preset
+from emato_sumo.world import road, vehicles
 
 if TYPE_CHECKING:
-    from emato_sumo.planning.nlp import NlpSolver
+    from emato_sumo.planning.solver.nlp import NlpSolver
 
 DT = 0.1
 ACC_PRESETS = ("holistic", "acc_2024", "jerk", "general", "efficiency")

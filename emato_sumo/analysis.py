@@ -22,7 +22,8 @@ import pandas as pd
 import yaml
 
 from emato_sumo.errors import InputError
-from emato_sumo.outputs import SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
+from emato_sumo.study.outputs import SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
+
 RUN_RECORD_KEYS = ("sumo_version", "emission_class", "network", "seed", "scenario_hash")
 RUN_DIR_COLUMN = "run_dir"
 RUN_LABELS = ("scenario", "kind", "vehicle", "slope")  # attached to timeseries rows, with the sweep keys

@@ -20,9 +20,9 @@ from typing import Any
 
 import pandas as pd
 
-from emato_sumo import scenario as scenarios
-from emato_sumo.outputs import results_dir
-from emato_sumo.scenario import ScenarioFile
+from emato_sumo.study import scenario as scenarios
+from emato_sumo.study.outputs import results_dir
+from emato_sumo.study.scenario import ScenarioFile
 
 OVERRIDES_SOURCE = "overrides"  # how errors name a bad entry of ``overrides``
 
@@ -72,10 +72,10 @@ def run_scenario(source: str | Path | Mapping[str, Any] | ScenarioFile, override
     time in worker processes (a script that uses it must call ``run_scenario`` under ``if
     __name__ == "__main__":``). ``progress`` shows the sweep's progress on stderr (log lines
     when stderr is not a terminal); ``gui`` shows the runs in sumo-gui. A run that fails raises
-    :class:`~emato_sumo.sweep.SweepFailed` after the others have finished.
+    :class:`~emato_sumo.study.sweep.SweepFailed` after the others have finished.
     """
-    from emato_sumo.progress import SweepProgress
-    from emato_sumo.sweep import run_sweep
+    from emato_sumo.study.progress import SweepProgress
+    from emato_sumo.study.sweep import run_sweep
 
     loaded = source if isinstance(source, ScenarioFile) else load_scenario(source, overrides)
     result = run_sweep(loaded, out, jobs=jobs, force=force, gui=gui, listener=SweepProgress() if progress else None)

@@ -29,16 +29,16 @@ if not os.environ.get("EMATO_CYCLES", "").strip() and (_SHARED_CYCLES / "CYC_HWF
 
 @pytest.fixture(scope="session")
 def truck():
-    """The truck preset (emato_sumo/data/vehicles/truck.yaml)."""
-    from emato_sumo import vehicles
+    """The truck preset (emato_sumo/world/data/vehicles/truck.yaml)."""
+    from emato_sumo.world import vehicles
 
     return vehicles.load("truck")
 
 
 @pytest.fixture(scope="session")
 def sedan():
-    """The sedan preset (emato_sumo/data/vehicles/sedan.yaml)."""
-    from emato_sumo import vehicles
+    """The sedan preset (emato_sumo/world/data/vehicles/sedan.yaml)."""
+    from emato_sumo.world import vehicles
 
     return vehicles.load("sedan")
 

@@ -12,9 +12,9 @@ import pytest
 import yaml
 
 import emato_sumo
-from emato_sumo.__main__ import main
+from emato_sumo.cli.main import main
 from emato_sumo.errors import InputError
-from emato_sumo.outputs import NETWORK_FILE
+from emato_sumo.study.outputs import NETWORK_FILE
 
 ROOT = Path(__file__).resolve().parents[1]
 PNG_300M = {"kind": "png", "vehicle": "sedan", "stop": {"distance_m": 300}, "sweep": {"algorithm": ["CC", "Quintic-E"]}}

@@ -9,21 +9,21 @@ from pathlib import Path
 import pytest
 from pydantic import BaseModel
 
-from emato_sumo import schema_docs
-from emato_sumo.config import schema_root
-from emato_sumo.__main__ import SUBCOMMANDS, _first_positional, _subcommands, build_parser
+from emato_sumo.cli import schema_docs
+from emato_sumo.cli.main import SUBCOMMANDS, _first_positional, _subcommands, build_parser
+from emato_sumo.core.config import schema_root
 from emato_sumo.kinds import KINDS
-from emato_sumo.planning.solver_settings import SolverSettings
-from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
-from emato_sumo.scenario import Output
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
+from emato_sumo.planning.solver.solver_settings import SolverSettings
+from emato_sumo.study.scenario import Output
+from emato_sumo.world.vehicles import VehicleModel
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 
 
 def test_the_generated_references_are_up_to_date(tmp_path: Path) -> None:
-    assert schema_docs.main(["--check"]) == 0, "regenerate with: python -m emato_sumo.schema_docs"
+    assert schema_docs.main(["--check"]) == 0, "regenerate with: python -m emato_sumo.cli.schema_docs"
     stale = tmp_path / "README.md"
     stale.write_text(README.replace("`horizon_s` (0, 60]", "`horizon_s` (0, 99]"))
     assert schema_docs.main(["--check", "--out", str(ROOT / "docs"), "--readme", str(stale)]) == 1
@@ -109,7 +109,7 @@ def test_the_readme_commands_exist() -> None:
     for command in commands:
         module, *argv = shlex.split(command, comments=True)[2:]
         if module != "emato_sumo":
-            assert module == "emato_sumo.schema_docs" and argv == []
+            assert module == "emato_sumo.cli.schema_docs" and argv == []
             continue
         if any(mark in " ".join(argv) for mark in ("[", "(", "|")):  # a synopsis: its options must exist
             subcommand = _subcommands(parser)[argv[0] if argv[0] in SUBCOMMANDS else "run"]

@@ -13,10 +13,10 @@ from typing import NamedTuple, Protocol
 
 from emato_sumo.cosim.prediction import predict_ahead
 from emato_sumo.cosim.world import World
-from emato_sumo.cycles import LeaderProfile
 from emato_sumo.planning.longitudinal import execute_first_step
 from emato_sumo.planning.types import EgoState, Horizon, LongitudinalPlanner, SlopeLookup
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.world.cycles import LeaderProfile
+from emato_sumo.world.vehicles import VehicleModel
 
 
 class StepInfo(NamedTuple):

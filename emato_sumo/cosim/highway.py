@@ -18,10 +18,10 @@ from emato_sumo.cosim.controllers import StepInfo
 from emato_sumo.cosim.prediction import PlannedPath, forecast_neighbours, neighbour_centres
 from emato_sumo.cosim.session import Neighbour
 from emato_sumo.cosim.world import World
-from emato_sumo.geometry import RoadGeometry, body_centre, boxes_overlap
 from emato_sumo.planning.frenet import FrenetState, TrafficForecast
 from emato_sumo.planning.frenet_emato import HighwayPolicy
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.world.geometry import RoadGeometry, body_centre, boxes_overlap
+from emato_sumo.world.vehicles import VehicleModel
 
 
 class FrenetEgo:

@@ -4,7 +4,7 @@ One loop serves every kind. :func:`co_simulate` starts SUMO with a :class:`Simul
 vehicles, hands the externally driven ones to their controllers and runs :func:`simulate`:
 every step it records each controlled vehicle's state, lets every controller act
 (:mod:`emato_sumo.cosim.controllers`), steps SUMO and observes again. The raw records become
-the output contract's rows in :func:`emato_sumo.results.timeseries_frame`.
+the output contract's rows in :func:`emato_sumo.metrics.records.timeseries_frame`.
 """
 
 from __future__ import annotations
@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo.callbacks import Progress
+from emato_sumo.core.callbacks import Progress
+from emato_sumo.core.io import atomic_path
 from emato_sumo.cosim.controllers import Controller, StepInfo
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.cosim.world import World
-from emato_sumo.geometry import RoadGeometry
-from emato_sumo.io import atomic_path
+from emato_sumo.world.geometry import RoadGeometry
 
 
 @dataclass(frozen=True)

@@ -25,9 +25,9 @@ import numpy as np
 
 from emato_sumo.cosim.session import Neighbour
 from emato_sumo.cosim.world import World
-from emato_sumo.geometry import RoadGeometry, body_centre
 from emato_sumo.planning.frenet import FrenetTrajectory, TrafficForecast, lane_keeping_forecast
 from emato_sumo.planning.types import Horizon, Plan, Prediction, SlopeLookup, constant_acceleration_prediction
+from emato_sumo.world.geometry import RoadGeometry, body_centre
 
 
 def shifted_plan(plan: Plan, n: int) -> Prediction:

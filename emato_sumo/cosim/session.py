@@ -23,9 +23,9 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from emato_sumo.core.io import scratch_dir
 from emato_sumo.errors import InputError
-from emato_sumo.geometry import boxes_overlap
-from emato_sumo.io import scratch_dir
+from emato_sumo.world.geometry import boxes_overlap
 
 log = logging.getLogger(__name__)
 

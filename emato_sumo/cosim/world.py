@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from emato_sumo.cosim.session import Neighbour, SumoSession
-from emato_sumo.geometry import RoadGeometry
+from emato_sumo.world.geometry import RoadGeometry
 
 
 class World:

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo.config import parse
+from emato_sumo.core.config import parse
+from emato_sumo.core.io import require_writable
 from emato_sumo.energy.vehicle_file import (
     FUEL_DENSITY_GPL,
     checked_vehicle_path,
@@ -25,8 +26,7 @@ from emato_sumo.energy.vehicle_file import (
     write_vehicle,
 )
 from emato_sumo.errors import InputError
-from emato_sumo.io import require_writable
-from emato_sumo.vehicles import Limits, Physical, SumoType
+from emato_sumo.world.vehicles import Limits, Physical, SumoType
 
 DEFAULT_ENGINE_MAP_V_MPS = (1.0, 36.0, 0.5)
 DEFAULT_ENGINE_MAP_A_MPS2 = (0.05, 3.0, 0.05)

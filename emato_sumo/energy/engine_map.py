@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from emato_sumo.errors import InputError
-from emato_sumo.vehicles import fuel_volume_ml
+from emato_sumo.world.vehicles import fuel_volume_ml
 
 RAD_PER_S_PER_RPM = 2.0 * np.pi / 60.0
 FUEL_COLUMNS = ("fuel_mlps", "fuel_gps", "fuel_kgph", "bsfc_g_per_kwh")

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from emato_sumo.core.io import atomic_path
 from emato_sumo.energy.engine_map import EngineMap
 from emato_sumo.energy.polynomial import FuelFit
-from emato_sumo.io import atomic_path
 
 
 def plot_fit(path: Path, v_mps: np.ndarray, a_traction_mps2: np.ndarray, rate_mlps: np.ndarray, fuel_fit: FuelFit,

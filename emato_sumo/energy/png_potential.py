@@ -36,8 +36,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from emato_sumo.io import atomic_path
-from emato_sumo.vehicles import VehicleModel, transition
+from emato_sumo.core.io import atomic_path
+from emato_sumo.world.vehicles import VehicleModel, transition
 
 DEFAULT_PERIODS_S = (2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0)
 ENVELOPE_STEP_MPS = 0.01

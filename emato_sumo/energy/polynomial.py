@@ -1,6 +1,6 @@
 """Least-squares fit of the fuel polynomial and the paper's accuracy metric.
 
-The model (the one of :class:`emato_sumo.vehicles.VehicleModel`) is linear in its eight
+The model (the one of :class:`emato_sumo.world.vehicles.VehicleModel`) is linear in its eight
 coefficients, ``f(v, a_t) = o0 + o1 v + o2 v^2 + o3 v^3 + o4 v^4 + (c0 + c1 v + c2 v^2) a_t``
 [mL/s], so the fit is one linear least-squares problem over the sampled points of the
 traction region.

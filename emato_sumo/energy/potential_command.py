@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from emato_sumo import road, vehicles
+from emato_sumo.core.io import require_writable
 from emato_sumo.energy.command import parse_finite, parse_triple
 from emato_sumo.energy.png_potential import DEFAULT_PERIODS_S, plot_potential, png_potential
 from emato_sumo.errors import InputError
-from emato_sumo.io import require_writable
+from emato_sumo.world import road, vehicles
 
 DEFAULT_LOWEST_SPEED_MPS = 5.0
 DESCRIPTION = """\

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from emato_sumo.core.io import cache_dir, scratch_dir, write_text_atomic
 from emato_sumo.errors import InputError
-from emato_sumo.io import cache_dir, scratch_dir, write_text_atomic
 
 _ONE_POINT = ["--v-min", "0", "--v-max", "0", "--v-step", "1", "--a-min", "0", "--a-max", "0", "--a-step", "1",
               "--s-min", "0", "--s-max", "0", "--s-step", "1"]

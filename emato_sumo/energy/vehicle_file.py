@@ -6,10 +6,10 @@ from pathlib import Path
 
 import yaml
 
+from emato_sumo.core.io import write_text_atomic
 from emato_sumo.energy.polynomial import FuelFit
 from emato_sumo.errors import InputError
-from emato_sumo.io import write_text_atomic
-from emato_sumo.vehicles import (
+from emato_sumo.world.vehicles import (
     FitReport,
     FuelPolynomial,
     Limits,

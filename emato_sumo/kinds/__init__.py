@@ -1,4 +1,6 @@
-"""The scenario kinds (registry): ``acc``, ``png`` and ``frenet``; see :mod:`emato_sumo.kinds.base`."""
+"""The scenario kinds (registry): ``acc``, ``png`` and ``frenet``, each turning a scenario into a
+co-simulation (see :mod:`emato_sumo.kinds.base`). Imports cosim, planning, metrics, world and core.
+"""
 
 from __future__ import annotations
 

@@ -8,25 +8,25 @@ algorithm (or driven by SUMO's IDM / ACC model, scored the same way).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal, TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field
 
-from emato_sumo import cycles, network
-from emato_sumo.callbacks import Progress
+from emato_sumo.core.callbacks import Progress
 from emato_sumo.cosim.controllers import CycleLeader, ObservedVehicle, PlannedEgo
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, VehicleType
 from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
 from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
-from emato_sumo.planning.nlp import Variant
 from emato_sumo.planning.settings import AccSettings
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.planning.solver.nlp import Variant
+from emato_sumo.world import cycles, network
+from emato_sumo.world.vehicles import VehicleModel
 
 if TYPE_CHECKING:
-    from emato_sumo.scenario import Scenario
+    from emato_sumo.study.scenario import Scenario
 
 
 @dataclass(frozen=True)

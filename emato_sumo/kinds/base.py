@@ -15,19 +15,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from emato_sumo import network, road
-from emato_sumo.callbacks import Progress
+from emato_sumo.core.callbacks import Progress
 from emato_sumo.cosim.loop import Simulation, SimulationResult
 from emato_sumo.cosim.session import VehicleType
 from emato_sumo.errors import InputError
-from emato_sumo.geometry import RoadGeometry
 from emato_sumo.planning.types import Horizon, SlopeLookup
-from emato_sumo.vehicles import MAX_SPEED_MPS, VehicleModel
+from emato_sumo.world import network, road
+from emato_sumo.world.geometry import RoadGeometry
+from emato_sumo.world.vehicles import MAX_SPEED_MPS, VehicleModel
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from emato_sumo.scenario import Scenario
+    from emato_sumo.study.scenario import Scenario
 
 DEFAULT_SEED = 42  # SUMO's random seed where the scenario sets none (no random draws without traffic models)
 
@@ -87,7 +87,7 @@ class KindResult:
     @classmethod
     def of(cls, setup: RunSetup, simulation: Simulation, result: SimulationResult, cycle: str = "none") -> KindResult:
         """The rows (labelled ``cycle``) and collisions of one co-simulation of the run."""
-        from emato_sumo.results import timeseries_frame  # pandas, only where a run needs it
+        from emato_sumo.metrics.records import timeseries_frame  # pandas, only where a run needs it
 
         frame = timeseries_frame(result.observations, simulation.controllers, setup.vehicle, setup.road.slope, cycle)
         return cls(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
@@ -129,7 +129,7 @@ class Kind:
     (PnG plans whole segments), computed from the block's ``derived_horizon_keys``;
     ``adapt_defaults(data)``, when given, returns the scenario mapping with the defaults that
     depend on other keys filled in (``acc``: the window and start gap of a user's cycle).
-    ``road`` names the road it runs on (:data:`~emato_sumo.network.ROAD_NAMES`);
+    ``road`` names the road it runs on (:data:`~emato_sumo.world.network.ROAD_NAMES`);
     ``needs_geometry``: its planners work in that road's geometry (the highway's Frenet
     frame), which the run then builds; ``gap_opening_m(scenario)``, when given, is the gap [m]
     the egos open a shorter start gap to (the summary's ``gap_open_s`` and the jerk after it).

@@ -8,30 +8,39 @@ with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMA
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
-import math
-from typing import Annotated, Literal, TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated, Literal
 
 import numpy as np
 from pydantic import Field
 
-from emato_sumo import network
-from emato_sumo.callbacks import Progress
-from emato_sumo.config import StrictModel
+from emato_sumo.core.callbacks import Progress
+from emato_sumo.core.config import StrictModel
 from emato_sumo.cosim.controllers import ObservedVehicle
 from emato_sumo.cosim.highway import FrenetEgo
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import DEFAULT_SEED, Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
+from emato_sumo.kinds.base import (
+    DEFAULT_SEED,
+    Algorithm,
+    Kind,
+    KindResult,
+    RunSetup,
+    check_desired_speed,
+    road_length_m,
+    vehicle_type,
+)
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
-from emato_sumo.vehicles import KMH_PER_MPS
+from emato_sumo.world import network
+from emato_sumo.world.vehicles import KMH_PER_MPS
 
 if TYPE_CHECKING:
-    from emato_sumo.scenario import Scenario
+    from emato_sumo.study.scenario import Scenario
 
 MAX_STEPS_FACTOR = 4  # a run with a distance to drive stops after this many times its nominal duration
 REACH_MARGIN_M = 150.0  # candidates end up to v_d T + 50 m ahead of the ego

@@ -11,8 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from emato_sumo import network
-from emato_sumo.callbacks import Progress
+from emato_sumo.core.callbacks import Progress
 from emato_sumo.cosim.controllers import PlannedEgo
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
@@ -20,9 +19,10 @@ from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
 from emato_sumo.planning.png import EmatoPng, SegmentedPlanner, cruise_plan, energy_quintic, segment_horizon
 from emato_sumo.planning.settings import PngSettings
+from emato_sumo.world import network
 
 if TYPE_CHECKING:
-    from emato_sumo.scenario import Scenario
+    from emato_sumo.study.scenario import Scenario
 
 START_M = 100.0  # the ego's start on the road (front bumper) [m]
 MAX_END_TIMES = 2000  # Quintic-E's candidate end times per segment (the paper's setting: 45)

@@ -24,13 +24,13 @@ from emato_sumo.planning.longitudinal import (
     plan_from_motion,
     sample_polynomial,
 )
-from emato_sumo.planning.nlp import NlpInstance, Variant
 from emato_sumo.planning.polynomials import quintic
 from emato_sumo.planning.settings import AccSettings
-from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.planning.solver.nlp import NlpInstance, Variant
+from emato_sumo.planning.solver.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState, Horizon, Plan, Prediction, SlopeLookup
 from emato_sumo.planning.weights import ObjectiveWeights
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.world.vehicles import VehicleModel
 
 ACC_VARIANTS = (Variant.B, Variant.R, Variant.V)
 

@@ -16,10 +16,10 @@ from collections.abc import Callable
 import numpy as np
 
 from emato_sumo.planning.longitudinal import shifted
-from emato_sumo.planning.nlp import NlpInstance, NlpSolver, Variant, nlp_problem
-from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.planning.solver.nlp import NlpInstance, NlpSolver, Variant, nlp_problem
+from emato_sumo.planning.solver.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState, Plan
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.world.vehicles import VehicleModel
 
 log = logging.getLogger(__name__)
 

@@ -50,11 +50,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from emato_sumo.geometry import RoadGeometry, body_centre
+from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.planning.settings import FrenetSettings
 from emato_sumo.planning.types import Horizon, SlopeLookup, sample_times
-from emato_sumo.planning.polynomials import Polynomial, quintic
-from emato_sumo.vehicles import VehicleModel
+from emato_sumo.world.geometry import RoadGeometry, body_centre
+from emato_sumo.world.vehicles import VehicleModel
 
 COSTS = ("QF-V", "QF-M", "QF-E")
 ACC_CANDIDATE_SPAN_M = 5.0  # the ACC set starts this far before its nominal target

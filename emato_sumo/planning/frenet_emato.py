@@ -1,7 +1,7 @@
 """EMATO on the highway (EMATO-FV/FM/FE, decision 15) and the per-step highway policy.
 
 EMATO keeps the geometric path of the chosen quintic candidate and re-times it: the Frenet
-BVP of :mod:`emato_sumo.planning.nlp` plans the path length ``L(t)`` with the start and end
+BVP of :mod:`emato_sumo.planning.solver.nlp` plans the path length ``L(t)`` with the start and end
 ``(l, v, a)`` of the candidate fixed, over the candidate's slope. The re-timed motion is the
 candidate evaluated at warped times ``tau(t)``, where ``l_c(tau) = L(t)``: positions stay on
 the candidate's path (homotopic), and with ``r = dtau/dt = V / v_c(tau)`` and
@@ -41,9 +41,9 @@ from emato_sumo.planning.frenet import (
     candidate_trajectory,
     path_speed,
 )
-from emato_sumo.planning.nlp import NlpInstance, NlpSolver, Variant, nlp_problem
 from emato_sumo.planning.polynomials import Polynomial
-from emato_sumo.planning.solver_settings import SolverSettings
+from emato_sumo.planning.solver.nlp import NlpInstance, NlpSolver, Variant, nlp_problem
+from emato_sumo.planning.solver.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState
 from emato_sumo.planning.weights import ObjectiveWeights
 

@@ -1,6 +1,6 @@
 """Longitudinal motion as plans: sampling polynomials, bookkeeping, bounds, fallbacks.
 
-Everything here uses the one physics definition of :mod:`emato_sumo.vehicles`: the
+Everything here uses the one physics definition of :mod:`emato_sumo.world.vehicles`: the
 resistance, the traction/brake split and the fuel model.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 
 from emato_sumo.planning.polynomials import Polynomial
 from emato_sumo.planning.types import EgoState, Plan, Prediction
-from emato_sumo.vehicles import Limits, VehicleModel, transition
+from emato_sumo.world.vehicles import Limits, VehicleModel, transition
 
 BOUND_TOLERANCE = 1e-6
 

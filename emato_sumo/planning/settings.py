@@ -9,13 +9,13 @@ scenario file is checked against. Every number must be finite.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from pydantic import AfterValidator, ConfigDict, Field, with_config
-from typing import Annotated
 
 from emato_sumo.planning.types import EgoState, Prediction
-from emato_sumo.vehicles import KMH_PER_MPS, transition
+from emato_sumo.world.vehicles import KMH_PER_MPS, transition
 
 SETTINGS_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
 

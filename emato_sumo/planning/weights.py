@@ -10,9 +10,9 @@ are those of decisions 9, 11, 12 and 15: ``holistic`` (the ablation and the pape
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Annotated
 
 from pydantic import Field
-from typing import Annotated
 
 Weight = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 

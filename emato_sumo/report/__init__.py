@@ -1,4 +1,5 @@
 """``python -m emato_sumo report RESULTS_DIR``: the paper's tables and figures of a results folder.
+Imports analysis, study's output names, kinds, metrics and world.
 
 :func:`write_report` loads every finished run below the folder, writes each table the runs
 allow as ``<name>.csv`` and ``<name>.md`` (see :mod:`emato_sumo.report.tables`), the figures
@@ -15,8 +16,8 @@ from pathlib import Path
 import pandas as pd
 
 from emato_sumo.analysis import load_results
+from emato_sumo.core.io import write_csv_atomic, write_text_atomic
 from emato_sumo.errors import InputError
-from emato_sumo.io import write_csv_atomic, write_text_atomic
 from emato_sumo.report import figures
 from emato_sumo.report.tables import ACC_BASELINE, ACC_EMATO, FRENET_PAIRS, PNG_ALGORITHMS, Table, all_tables
 

@@ -20,11 +20,11 @@ import matplotlib.pyplot as plt  # noqa: E402  (after choosing the file-only bac
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from emato_sumo import network, road, vehicles  # noqa: E402
 from emato_sumo.analysis import load_timeseries, select  # noqa: E402
-from emato_sumo.geometry import body_corners  # noqa: E402
-from emato_sumo.outputs import TIMESERIES_FILE  # noqa: E402
 from emato_sumo.report.tables import ROW_KEYS, Table, row_keys  # noqa: E402
+from emato_sumo.study.outputs import TIMESERIES_FILE  # noqa: E402
+from emato_sumo.world import network, road, vehicles  # noqa: E402
+from emato_sumo.world.geometry import body_corners  # noqa: E402
 
 PAPER_CASE = {"vehicle": "truck", "slope": "rolling", "cycle": "HWFET"}  # the paper's case study, where present
 PREFERRED_HIGHWAY_ALGORITHMS = ("EMATO-FM", "EMATO-FE", "EMATO-FV")

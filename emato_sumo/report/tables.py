@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from emato_sumo.kinds import KINDS
-from emato_sumo.results import mpg
+from emato_sumo.metrics.records import mpg
 
 ACC_BASELINE = "Quintic"  # the paper's baselines
 PNG_BASELINE = "CC"

@@ -8,10 +8,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emato_sumo import cycles, scenario, vehicles
-from emato_sumo.__main__ import main
-from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
-from emato_sumo.sweep import run_sweep
+from emato_sumo.cli.main import main
+from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
+from emato_sumo.study import scenario
+from emato_sumo.study.sweep import run_sweep
+from emato_sumo.world import cycles, vehicles
 
 pytestmark = pytest.mark.sumo
 

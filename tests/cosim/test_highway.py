@@ -8,9 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emato_sumo import network, road, scenario
-from emato_sumo.results import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
-from emato_sumo.sweep import run_sweep
+from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
+from emato_sumo.study import scenario
+from emato_sumo.study.sweep import run_sweep
+from emato_sumo.world import network, road
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 

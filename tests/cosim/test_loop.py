@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emato_sumo import cycles, network, vehicles
 from emato_sumo.cosim.controllers import CycleLeader, StepInfo
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.kinds.base import vehicle_type
+from emato_sumo.world import cycles, network, vehicles
 
 pytestmark = pytest.mark.sumo
 

@@ -9,14 +9,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emato_sumo import network, road, scenario, vehicles
 from emato_sumo.cosim.prediction import PlannedPath, predict_ahead, shifted_plan
 from emato_sumo.cosim.session import Insertion, SumoSession
 from emato_sumo.cosim.world import World
 from emato_sumo.kinds.base import DEFAULT_SEED, vehicle_type
 from emato_sumo.planning.frenet import FrenetTrajectory
 from emato_sumo.planning.types import Horizon, Plan
-from emato_sumo.sweep import run_sweep
+from emato_sumo.study import scenario
+from emato_sumo.study.sweep import run_sweep
+from emato_sumo.world import network, road, vehicles
 
 DT = 0.1
 

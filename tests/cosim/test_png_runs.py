@@ -6,14 +6,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emato_sumo import scenario, vehicles
-from emato_sumo.planning.longitudinal import planned_fuel_ml
 from emato_sumo.kinds.png import START_M
+from emato_sumo.planning.longitudinal import planned_fuel_ml
 from emato_sumo.planning.png import EmatoPng
 from emato_sumo.planning.settings import PngSettings
 from emato_sumo.planning.types import EgoState
 from emato_sumo.planning.weights import PRESETS
-from emato_sumo.sweep import run_sweep
+from emato_sumo.study import scenario
+from emato_sumo.study.sweep import run_sweep
+from emato_sumo.world import vehicles
 
 pytestmark = pytest.mark.sumo
 

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from emato_sumo import network
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.kinds.base import DEFAULT_SEED
+from emato_sumo.world import network
 
 pytestmark = pytest.mark.sumo
 

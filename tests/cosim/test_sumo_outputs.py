@@ -10,10 +10,10 @@ import pytest
 import sumolib
 import yaml
 
-from emato_sumo import scenario
-from emato_sumo.io import cache_dir
-from emato_sumo.outputs import NETWORK_FILE
-from emato_sumo.sweep import run_sweep
+from emato_sumo.core.io import cache_dir
+from emato_sumo.study import scenario
+from emato_sumo.study.outputs import NETWORK_FILE
+from emato_sumo.study.sweep import run_sweep
 
 pytestmark = pytest.mark.sumo
 

@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emato_sumo import vehicles
-from emato_sumo.__main__ import EXIT_INPUT, main
+from emato_sumo.cli.main import EXIT_INPUT, main
 from emato_sumo.energy import engine_map, polynomial, sumo_map
 from emato_sumo.errors import InputError
+from emato_sumo.world import vehicles
 
 TRUCK_ROAD_LOAD = ["--mass-kg", "4800", "--frontal-area-m2", "2.5", "--cd", "0.6", "--rolling-coeff", "0.006"]
 # A Willans-line diesel: fuel power = (engine power + friction c_f w) / e, heating value 43 kJ/g,
@@ -83,7 +83,7 @@ def test_fit_command_writes_a_vehicle_file_every_scenario_accepts(tmp_path: Path
     assert model.sumo.emission_class == "HBEFA4/RT_le7.5t_Euro-VI_A-C" and model.sumo.fuel == "diesel"
     assert model.sumo.fuel_density_gpl == 835.0
     assert model.road_load.k1_per_m == pytest.approx(0.5 * 0.6 * 1.184 * 2.5 / 4800)
-    from emato_sumo import scenario
+    from emato_sumo.study import scenario
 
     loaded = scenario.load(_scenario(tmp_path, out))
     assert loaded.base.vehicle == str(out)
@@ -176,8 +176,8 @@ def test_fuel_cut_accounting_continues_the_polynomial_to_a_floor_of_zero():
 @pytest.mark.slow
 def test_planning_with_a_fitted_class_and_scoring_with_sumo_agree(tmp_path: Path, wave_cycle: Path):
     """Issue item: the planner model's fuel and SUMO's fuel of the same trajectory agree."""
-    from emato_sumo import scenario
-    from emato_sumo.sweep import run_sweep
+    from emato_sumo.study import scenario
+    from emato_sumo.study.sweep import run_sweep
 
     vehicle = tmp_path / "rigid_truck.yaml"
     assert main(["fit", "--emission-class", "HBEFA4/RT_le7.5t_Euro-VI_A-C", *TRUCK_ROAD_LOAD, "--length-m", "7.5", "--width-m", "2.4",

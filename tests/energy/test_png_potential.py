@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emato_sumo.__main__ import EXIT_INPUT, main
+from emato_sumo.cli.main import EXIT_INPUT, main
 from emato_sumo.energy.png_potential import (
     PeriodicCycle,
     continuous_bound_pct,

@@ -7,7 +7,7 @@ import pytest
 
 from emato_sumo.planning.emato import EmatoPlanner, predicted_positions
 from emato_sumo.planning.longitudinal import bounded_rollout, limit_violation
-from emato_sumo.planning.nlp import NlpInstance, Variant
+from emato_sumo.planning.solver.nlp import NlpInstance, Variant
 from emato_sumo.planning.types import EgoState
 from emato_sumo.planning.weights import PRESETS
 
@@ -84,9 +84,9 @@ def test_predicted_positions_shift_the_previous_plan_or_hold_the_speed(truck) ->
 def test_a_restart_warm_starts_the_next_png_segment_from_the_last_solution(truck) -> None:
     """Each PnG segment is the same problem from a new start: the second one starts from the
     first one's solution moved to its start, and the fast solver takes it in a few iterations."""
-    from emato_sumo import road
     from emato_sumo.planning.png import EmatoPng
     from emato_sumo.planning.settings import PngSettings
+    from emato_sumo.world import road
 
     flat = road.named("flat").slope_rad
     planner = EmatoPng(truck, PngSettings(v_desired_mps=20.0, segment_m=150.0), PRESETS["png"], DT)

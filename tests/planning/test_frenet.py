@@ -7,7 +7,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from emato_sumo import geometry, network, road, vehicles
 from emato_sumo.kinds.frenet import PAPER_TRAFFIC
 from emato_sumo.planning.frenet import (
     FrenetChoice,
@@ -21,10 +20,11 @@ from emato_sumo.planning.frenet import (
 )
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.longitudinal import plan_from_motion, planned_fuel_ml
-from emato_sumo.planning.nlp import NlpInstance
 from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.planning.solver.nlp import NlpInstance
 from emato_sumo.planning.types import EgoState, Horizon
 from emato_sumo.planning.weights import PRESETS
+from emato_sumo.world import geometry, network, road, vehicles
 
 V_D = 70.0 / 3.6
 HOLISTIC = PRESETS["holistic"]

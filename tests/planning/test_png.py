@@ -9,9 +9,9 @@ from emato_sumo.planning.longitudinal import (
     limit_violation,
     planned_fuel_ml,
 )
-from emato_sumo.planning.nlp import NlpInstance
 from emato_sumo.planning.png import EmatoPng, cruise_plan, energy_quintic, quintic_candidates
 from emato_sumo.planning.settings import PngSettings
+from emato_sumo.planning.solver.nlp import NlpInstance
 from emato_sumo.planning.types import EgoState
 from emato_sumo.planning.weights import PRESETS
 

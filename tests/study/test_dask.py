@@ -8,9 +8,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from emato_sumo import scenario
-from emato_sumo.outputs import SUMMARY_FILE
-from emato_sumo.sweep import run_sweep
+from emato_sumo.study import scenario
+from emato_sumo.study.outputs import SUMMARY_FILE
+from emato_sumo.study.sweep import run_sweep
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 distributed = pytest.importorskip("distributed")

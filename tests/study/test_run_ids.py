@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from emato_sumo import scenario
 from emato_sumo.errors import InputError
-from emato_sumo.run_ids import HASH_SEPARATOR, run_id, scenario_hash, value_label
-from emato_sumo.study import load_study
+from emato_sumo.study import scenario
+from emato_sumo.study.run_ids import HASH_SEPARATOR, run_id, scenario_hash, value_label
+from emato_sumo.study.studies import load_study
 
 
 @pytest.mark.parametrize("value, label", [

@@ -13,11 +13,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from emato_sumo import scenario
-from emato_sumo.__main__ import EXIT_FAILURE, EXIT_INTERRUPTED, main
-from emato_sumo.io import SCRATCH_PREFIX
-from emato_sumo.outputs import ERROR_FILE, SUMMARY_FILE
-from emato_sumo.sweep import run_sweep
+from emato_sumo.cli.main import EXIT_FAILURE, EXIT_INTERRUPTED, main
+from emato_sumo.core.io import SCRATCH_PREFIX
+from emato_sumo.study import scenario
+from emato_sumo.study.outputs import ERROR_FILE, SUMMARY_FILE
+from emato_sumo.study.sweep import run_sweep
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 

@@ -1,0 +1,3 @@
+"""The base every layer stands on: atomic files and the cache folder, validated YAML, the
+progress protocol and the announced log lines. Imports nothing of emato_sumo but errors.
+"""

@@ -1,0 +1,158 @@
+"""Compiled NLP functions, cached on disk.
+
+CasADi can emit C code for the functions a solver evaluates (objective, constraints and
+their derivatives, the warm-start and check helpers). Compiled once with the system C
+compiler and loaded from a shared library, they evaluate several times faster than CasADi's
+virtual machine. The library is cached in the folder :func:`library_dir` (under
+``$EMATO_CACHE``, default ``~/.cache/emato_sumo``), keyed by a hash of the functions'
+serialisation, so each distinct problem is compiled once per machine and a cached one costs
+no code generation. Whether to compile at all is the solver settings' ``compiled``. The
+package's own C sources (the SQP's ``L D L'`` step, :mod:`emato_sumo.planning.solver.kkt_step`) are
+compiled into the same cache by :func:`compiled_source`, keyed by a hash of their text.
+
+Libraries are written readable by their owner only, and the SHA-256 of each is recorded
+beside it (``<library>.sha256``); a library whose file no longer matches its record (changed,
+truncated, or written by something else) is not loaded but compiled again. Processes that
+need the same missing library at once (the workers of a sweep on a fresh machine) take turns
+on a lock file beside it: one compiles, the others wait and load its result.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import casadi as ca
+
+from emato_sumo.core.io import atomic_path, cache_dir, file_sha256, scratch_dir
+
+log = logging.getLogger(__name__)
+
+COMPILER = "gcc"
+COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
+OWNER_ONLY = 0o600  # file mode of libraries and their records
+OWNER_ONLY_DIR = 0o700
+HASH_SUFFIX = ".sha256"
+LOCK_SUFFIX = ".lock"
+COMPILE_S_PER_KB = 0.015  # gcc -O2 here: the EMATO-R problem, 1 190 kB of C, in 16-18 s
+
+
+def library_dir() -> Path:
+    """Folder of the compiled libraries (created owner-only)."""
+    folder = cache_dir("nlp")
+    folder.mkdir(mode=OWNER_ONLY_DIR, parents=True, exist_ok=True)
+    return folder
+
+
+def compiled_functions(functions: list[ca.Function], description: str) -> list[ca.Function]:
+    """``functions`` compiled into one cached library and loaded from it, or unchanged when no
+    C compiler is on the PATH or compiling fails; ``description`` names them in the log
+    (e.g. ``"the EMATO-R problem for truck, N = 50"``)."""
+    if shutil.which(COMPILER) is None:
+        log.warning("no C compiler (%s) on the PATH: %s runs uncompiled (several times slower)", COMPILER, description)
+        return functions
+    library = cached_library(f"nlp_{library_key(functions)}", lambda folder: _generated_source(functions, folder), description)
+    return functions if library is None else [ca.external(f.name(), str(library)) for f in functions]
+
+
+def compiled_source(source: Path, description: str) -> Path | None:
+    """The cached library of the C file ``source`` (compiled on first use; keyed by a hash of
+    its text and the compiler flags), ``None`` when no C compiler is on the PATH or compiling
+    fails."""
+    if shutil.which(COMPILER) is None:
+        log.warning("no C compiler (%s) on the PATH: %s is not available", COMPILER, description)
+        return None
+    key = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
+    return cached_library(f"{source.stem}_{key}", lambda folder: Path(shutil.copy(source, folder)), description)
+
+
+def library_key(functions: list[ca.Function]) -> str:
+    """Cache key of the library of ``functions``: a hash of their serialisation (which
+    determines the generated C), the compiler flags and CasADi's version (its code generator)."""
+    digest = hashlib.sha256()
+    for function in functions:
+        digest.update(function.serialize().encode())
+    digest.update((" ".join(COMPILER_FLAGS) + ca.__version__).encode())
+    return digest.hexdigest()[:20]
+
+
+def hash_record(library: Path) -> Path:
+    """The file recording the SHA-256 of ``library``."""
+    return library.with_name(library.name + HASH_SUFFIX)
+
+
+def is_intact(library: Path) -> bool:
+    """True when ``library`` exists and matches its recorded SHA-256."""
+    record = hash_record(library)
+    if not (library.is_file() and record.is_file()):
+        return False
+    return record.read_text().strip() == file_sha256(library)
+
+
+def cached_library(stem: str, write_source: Callable[[Path], Path], description: str) -> Path | None:
+    """The cached shared library ``<stem>.so``, compiled from the C file ``write_source(folder)``
+    writes into a scratch folder when missing or not intact; ``None`` when the compiler fails."""
+    target = library_dir() / f"{stem}.so"
+    if is_intact(target):
+        return target
+    with _compile_lock(target, description):
+        if is_intact(target):  # compiled by another process while this one waited
+            return target
+        if target.exists():
+            log.warning("%s does not match its recorded SHA-256: compiling it again", target)
+        return _compile(write_source, description, target)
+
+
+@contextmanager
+def _compile_lock(target: Path, description: str) -> Iterator[None]:
+    """Hold the exclusive lock of ``target`` (a file beside it; released when the process
+    ends, however it ends), waiting for another process that holds it."""
+    with open(target.with_name(target.name + LOCK_SUFFIX), "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            log.info("another process is compiling %s: waiting for it", description)
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _generated_source(functions: list[ca.Function], folder: Path) -> Path:
+    """The C code of ``functions``, generated into ``folder``."""
+    generator = ca.CodeGenerator("nlp.c", {"with_header": False})
+    for function in functions:
+        generator.add(function)
+    generator.generate(f"{folder}{os.sep}")  # the prefix: the folder the C file goes to
+    return folder / "nlp.c"
+
+
+def _compile(write_source: Callable[[Path], Path], description: str, target: Path) -> Path | None:
+    """Compile the C file ``write_source`` writes into ``target``; ``None`` when the compiler fails."""
+    started = time.perf_counter()
+    with scratch_dir("compile") as work:
+        source = write_source(Path(work))
+        size_kb = source.stat().st_size / 1024
+        log.info("compiling %s (%.0f kB of C, about %.0f s on first use) into %s",
+                 description, size_kb, COMPILE_S_PER_KB * size_kb, target.parent)
+        try:
+            with atomic_path(target) as partial:
+                subprocess.run([COMPILER, *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True, check=True)
+                os.chmod(partial, OWNER_ONLY)
+        except subprocess.CalledProcessError as exc:
+            log.warning("compiling %s failed: %s", description, exc.stderr.strip()[:500])
+            return None
+    with atomic_path(hash_record(target)) as partial:
+        partial.write_text(file_sha256(target) + "\n")
+        os.chmod(partial, OWNER_ONLY)
+    log.info("compiled %s in %.1f s", description, time.perf_counter() - started)
+    return target

@@ -1,0 +1,66 @@
+"""Running scenarios: one run = its kind's SUMO co-simulation(s), then the run's folder.
+
+``results/<scenario>/<run_id>/`` receives ``scenario.yaml`` (the fully resolved scenario
+plus SUMO version, emission class, network and seed), ``network.net.xml`` (the network the
+run used), ``timeseries.csv``, ``summary.csv`` and SUMO's own outputs (``output.sumo``);
+a sweep (:mod:`emato_sumo.study.sweep`) also writes ``results/<scenario>/summary.csv`` with every run's rows.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pandas as pd
+import yaml
+
+from emato_sumo.core.announcements import announcements
+from emato_sumo.core.callbacks import Progress
+from emato_sumo.core.io import copy_atomic, write_csv_atomic, write_text_atomic
+from emato_sumo.kinds import KINDS
+from emato_sumo.kinds.base import RunSetup, road_context
+from emato_sumo.metrics.records import SUMMARY_COLUMNS, ego_summary
+from emato_sumo.study import outputs
+from emato_sumo.study.outputs import NETWORK_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
+from emato_sumo.study.scenario import Run
+
+
+def expected_steps(run: Run) -> int | None:
+    """Steps a run will take (for progress bars), when known in advance (nominal for the highway)."""
+    return KINDS[run.scenario.kind].expected_steps(run.scenario)
+
+
+def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, progress: Progress | None = None) -> pd.DataFrame:
+    """Run one scenario run, write its folder and return its summary rows."""
+    scenario = run.scenario
+    started = time.perf_counter()
+    kind = KINDS[scenario.kind]
+    model = scenario.vehicle_model
+    run_dir = outputs.run_dir(out_root, scenario_name, run.run_id)
+    setup = RunSetup(scenario, model, road_context(scenario, kind), gui, run_dir)
+    with announcements():  # e.g. compiling the NLP: shown without -v
+        result = kind.simulate(setup, progress)
+    timeseries = result.timeseries.assign(run_id=run.run_id)
+    wall = time.perf_counter() - started
+    gap_opening = kind.gap_opening_m(scenario) if kind.gap_opening_m is not None else None
+    rows = []
+    for vid, ego_rows in timeseries[timeseries["role"] == "ego"].groupby("vehicle_id", sort=False):
+        rows.append({
+            "run_id": run.run_id, "scenario": scenario_name, "kind": scenario.kind, "vehicle": model.name,
+            "slope": Path(scenario.slope).stem, "algorithm": scenario.algorithm,
+            "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none", "vehicle_id": vid,
+            **ego_summary(ego_rows, model, scenario.dt_s, gap_opening),
+            "collisions": result.collisions.get(vid, 0), "sumo_only_collisions": result.sumo_only_collisions.get(vid, 0), "wall_s": wall,
+        })
+    summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
+    for key, value in run.sweep_values.items():
+        summary[key] = value if not isinstance(value, (dict, list)) else yaml.safe_dump(value, default_flow_style=True).strip()
+    resolved = scenario.resolved() | {"run": {"run_id": run.run_id, "sweep_values": run.sweep_values, "sumo_version": result.sumo_version,
+                                              "emission_class": model.sumo.emission_class, "network": str(setup.road.network),
+                                              "seed": setup.seed, "scenario_hash": run.scenario_hash}}
+    write_text_atomic(yaml.safe_dump(resolved, sort_keys=False), run_dir / SCENARIO_FILE)
+    copy_atomic(setup.road.network, run_dir / NETWORK_FILE)
+    if scenario.output.timeseries:
+        write_csv_atomic(timeseries, run_dir / TIMESERIES_FILE)
+    write_csv_atomic(summary, run_dir / SUMMARY_FILE)
+    return summary

@@ -1,0 +1,248 @@
+"""Road geometry: horizontal reference lines, lane layouts and the Frenet <-> global maps.
+
+A :class:`ReferenceLine` is a plane curve parametrised by its TRUE horizontal arc length
+``h`` [m] (docs/method.md, decision 5; the reference implementation used the chord-length
+spline parameter instead). A :class:`RoadGeometry` adds a slope profile and lanes: the
+Frenet coordinate ``s`` [m] is the distance along the road surface of the reference line
+(3-D arc length, equal to SUMO's lane position on the lane that lies on the reference
+line), ``d`` [m] the lateral offset, positive to the left. The point at ``(s, d)`` is
+
+    (x, y) = P(h(s)) + d * n(h(s)),   z = z(s),   h(s) = integral_0^s cos(theta) ds,
+
+with ``n`` the left unit normal of the reference line; the road is flat across its width.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # scipy is imported where it is used: 0.2 s that car-following runs never need
+    from scipy.interpolate import CubicSpline
+    from scipy.spatial import cKDTree
+
+from emato_sumo.world.road import SlopeProfile
+from emato_sumo.world.uniform_table import UniformTable
+
+# The paper's curved highway (docs/method.md section 3.4): waypoints of the 2-D cubic spline.
+HIGHWAY_WAYPOINTS_X = (0.0, 350.0, 700.0, 1300.0, 1700.0, 2500.0, 2900.0)
+HIGHWAY_WAYPOINTS_Y = (0.0, 500.0, 150.0, 65.0, 0.0, -500.0, 0.0)
+
+_TABLE_STEP_M = 0.5  # arc-length table used to invert h(t) and to seed projections
+_TABLE_NEWTON_ITERATIONS = 3  # projection steps on the interpolated frame before the exact one
+_FRAME_TABLE_STEP_M = 0.25
+
+
+@dataclass(frozen=True)
+class ReferenceLine:
+    """A plane curve ``P(t)`` (two cubic splines of a parameter ``t``) re-parametrised by arc length.
+
+    Use :func:`straight_line` or :func:`spline_through` to build one.
+    """
+
+    name: str
+    spline_x: CubicSpline = field(repr=False)
+    spline_y: CubicSpline = field(repr=False)
+    t_end: float
+
+    @cached_property
+    def _arc_table(self) -> tuple[np.ndarray, np.ndarray, CubicSpline]:
+        # Arc length h(t) by 5-point Gauss-Legendre on a fine t grid, then t(h) as a spline.
+        n = max(2, int(np.ceil(self.t_end / _TABLE_STEP_M)) + 1)
+        t = np.linspace(0.0, self.t_end, n)
+        nodes, weights = np.polynomial.legendre.leggauss(5)
+        mid, half = 0.5 * (t[1:] + t[:-1]), 0.5 * np.diff(t)
+        tq = mid[:, None] + half[:, None] * nodes[None, :]
+        speed = np.hypot(self.spline_x(tq, 1), self.spline_y(tq, 1))
+        h = np.concatenate(([0.0], np.cumsum((speed * weights).sum(axis=1) * half)))
+        from scipy.interpolate import CubicSpline
+
+        return t, h, CubicSpline(h, t)
+
+    @property
+    def length_m(self) -> float:
+        """Horizontal arc length of the whole line [m]."""
+        return float(self._arc_table[1][-1])
+
+    def _t(self, h_m: np.ndarray | float) -> np.ndarray:
+        h = np.asarray(h_m, dtype=float)
+        if h.size and (h.min() < -1e-6 or h.max() > self.length_m + 1e-6):
+            raise ValueError(f"reference line {self.name!r} spans h in [0, {self.length_m:.3f}] m; asked for [{h.min():.3f}, {h.max():.3f}]")
+        return self._arc_table[2](h)
+
+    def point(self, h_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Plane coordinates ``(x, y)`` [m] at arc length ``h_m`` [m]."""
+        t = self._t(h_m)
+        return self.spline_x(t), self.spline_y(t)
+
+    def heading_rad(self, h_m: np.ndarray | float) -> np.ndarray:
+        """Direction of travel [rad, counter-clockwise from +x] at arc length ``h_m``."""
+        t = self._t(h_m)
+        return np.arctan2(self.spline_y(t, 1), self.spline_x(t, 1))
+
+    def frame(self, h_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Point ``(x, y)`` [m], unit tangent ``(tx, ty)`` and signed curvature [1/m, positive
+        turning left] at arc length ``h_m`` [m], from one evaluation of the parameter."""
+        t = self._t(h_m)
+        dx, dy = self.spline_x(t, 1), self.spline_y(t, 1)
+        ddx, ddy = self.spline_x(t, 2), self.spline_y(t, 2)
+        norm = np.hypot(dx, dy)
+        return self.spline_x(t), self.spline_y(t), dx / norm, dy / norm, (dx * ddy - dy * ddx) / norm**3
+
+    def curvature_per_m(self, h_m: np.ndarray | float) -> np.ndarray:
+        """Signed curvature [1/m] (positive turning left) at arc length ``h_m``."""
+        return self.frame(h_m)[4]
+
+    def to_global(self, h_m: np.ndarray | float, d_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, y)`` [m] of the point at arc length ``h_m`` and left offset ``d_m``."""
+        px, py, tx, ty, _ = self.frame(h_m)
+        return px - d_m * ty, py + d_m * tx
+
+    @cached_property
+    def _frame_table(self) -> UniformTable:
+        n = max(2, int(np.ceil(self.length_m / _FRAME_TABLE_STEP_M)) + 1)
+        h = np.linspace(0.0, self.length_m, n)
+        return UniformTable(h[1] - h[0], np.stack(self.frame(h)))  # rows: x, y, tx, ty, curvature
+
+    def frame_interpolated(self, h_m: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`frame` linearly interpolated from a table every ``_FRAME_TABLE_STEP_M``:
+        about ten times faster on many points; positions within ``step^2 kappa / 8`` (0.1 mm
+        on the paper's highway), the unit tangent renormalised."""
+        x, y, tx, ty, kappa = self._frame_table(h_m)
+        norm = np.hypot(tx, ty)
+        return x, y, tx / norm, ty / norm, kappa
+
+    @cached_property
+    def _seed_tree(self) -> tuple[cKDTree, np.ndarray]:
+        h = np.linspace(0.0, self.length_m, max(2, int(np.ceil(self.length_m / _TABLE_STEP_M)) + 1))
+        x, y = self.point(h)
+        from scipy.spatial import cKDTree
+
+        return cKDTree(np.column_stack([x, y])), h
+
+    def to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Project plane points onto the line: ``(h, d)`` [m] of the closest point.
+
+        Seeds from the nearest table point, then Newton steps on ``(q - P(h)) . T(h) = 0``:
+        on the interpolated frame (:meth:`frame_interpolated`, a third of the cost), which
+        bring ``h`` within its 0.1 mm, then one on the exact frame, which squares that error;
+        ``d`` is the offset from that last frame (off by ``d (kappa dh)^2 / 2`` for its ``dh``,
+        1e-12 m on the paper's highway). Valid for points closer to the line than its
+        smallest radius of curvature.
+        """
+        x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
+        tree, table_h = self._seed_tree
+        _, index = tree.query(np.column_stack([x.ravel(), y.ravel()]))
+        h = table_h[index].reshape(x.shape)
+        for frame in (self.frame_interpolated,) * _TABLE_NEWTON_ITERATIONS + (self.frame,):
+            px, py, tx, ty, kappa = frame(h)
+            along = (x - px) * tx + (y - py) * ty
+            across = -(x - px) * ty + (y - py) * tx
+            h = np.clip(h + along / (1.0 - kappa * across), 0.0, self.length_m)
+        return h, across
+
+
+def straight_line(length_m: float, name: str = "straight") -> ReferenceLine:
+    """The x axis from 0 to ``length_m`` [m]."""
+    t = np.array([0.0, length_m])
+    from scipy.interpolate import CubicSpline
+
+    return ReferenceLine(name, CubicSpline(t, t), CubicSpline(t, np.zeros(2)), float(length_m))
+
+
+def spline_through(x_m: tuple[float, ...], y_m: tuple[float, ...], name: str) -> ReferenceLine:
+    """Natural cubic splines ``x(t)``, ``y(t)`` through waypoints, ``t`` = cumulative chord length."""
+    x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
+    t = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))))
+    from scipy.interpolate import CubicSpline
+
+    return ReferenceLine(name, CubicSpline(t, x, bc_type="natural"), CubicSpline(t, y, bc_type="natural"), float(t[-1]))
+
+
+def paper_highway_line() -> ReferenceLine:
+    """The curved reference line of the paper's Frenet study (docs/method.md section 3.4)."""
+    return spline_through(HIGHWAY_WAYPOINTS_X, HIGHWAY_WAYPOINTS_Y, name="paper_highway")
+
+
+@dataclass(frozen=True)
+class RoadGeometry:
+    """A road: reference line, slope profile and lanes (lane ``i`` centred at ``lane_offsets_m[i]``).
+
+    Lanes are numbered from the right as in SUMO; the reference line is ``d = 0``.
+    """
+
+    name: str
+    line: ReferenceLine
+    profile: SlopeProfile
+    lane_offsets_m: tuple[float, ...]
+    lane_width_m: float
+
+    @cached_property
+    def length_m(self) -> float:
+        """Length of the road along the reference line's surface (3-D arc length) [m]."""
+        return float(self.profile.distance_at_horizontal_m(self.line.length_m))
+
+    def frenet_to_global(self, s_m: np.ndarray | float, d_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x, y, z)`` [m] of the road point at Frenet ``(s, d)`` [m]."""
+        h = np.minimum(self.profile.horizontal_m(s_m), self.line.length_m)
+        x, y = self.line.to_global(h, d_m)
+        return x, y, self.profile.elevation_m(s_m)
+
+    def plane_frame(self, s_m: np.ndarray, d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Plane point ``(x, y)`` [m] at Frenet ``(s, d)`` and the reference line's curvature
+        there [1/m], from the interpolated frame (the candidate planner's hot path; within
+        0.1 mm of :meth:`frenet_to_global` on the paper's highway; past the line's end, where
+        rounding may put ``h``, the table holds its end values)."""
+        px, py, tx, ty, kappa = self.line.frame_interpolated(self.profile.horizontal_m(s_m))
+        return px - d_m * ty, py + d_m * tx, kappa
+
+    def global_to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Frenet ``(s, d)`` [m] of plane point ``(x, y)`` (its elevation is implied by ``s``)."""
+        h, d = self.line.to_frenet(x_m, y_m)
+        return self.profile.distance_at_horizontal_m(h), d
+
+    def lane_index(self, d_m: np.ndarray | float) -> np.ndarray:
+        """Index of the lane whose centre is closest to lateral offset ``d_m``."""
+        offsets = np.asarray(self.lane_offsets_m)
+        return np.abs(np.asarray(d_m, dtype=float)[..., None] - offsets).argmin(axis=-1)
+
+
+def body_centre(x_m: np.ndarray | float, y_m: np.ndarray | float, heading_rad: np.ndarray | float,
+                length_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Centre of vehicle bodies from their front-bumper points ``(x, y)`` [m], heading [rad] and length [m]."""
+    half = 0.5 * np.asarray(length_m, dtype=float)
+    return np.asarray(x_m) - half * np.cos(heading_rad), np.asarray(y_m) - half * np.sin(heading_rad)
+
+
+def body_corners(front: np.ndarray, heading: np.ndarray | float, length: np.ndarray | float, width: np.ndarray | float) -> np.ndarray:
+    """Corners [m] of vehicle bodies: each the rectangle behind its front-bumper point
+    ``front`` (``(x, y)``, shape (..., 2)) along its heading [rad, counter-clockwise from +x],
+    ``length`` [m] long and ``width`` [m] wide; shape (..., 4, 2): front left, front right,
+    rear right, rear left."""
+    front, heading = np.asarray(front, dtype=float), np.asarray(heading, dtype=float)
+    length, width = np.asarray(length, dtype=float), np.asarray(width, dtype=float)
+    along = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * (0.5 * length)[..., None]
+    across = np.stack([-np.sin(heading), np.cos(heading)], axis=-1) * (0.5 * width)[..., None]
+    centre = front - along
+    return np.stack([centre + along + across, centre + along - across, centre - along - across, centre - along + across], axis=-2)
+
+
+def boxes_overlap(front_a: tuple[float, float], heading_a: float, length_a: float, width_a: float,
+                  front_b: np.ndarray, heading_b: np.ndarray, length_b: np.ndarray, width_b: np.ndarray) -> np.ndarray:
+    """Whether vehicle body A overlaps each body B (separating-axis test on oriented rectangles,
+    the bodies of :func:`body_corners`); ``front_b`` has shape (k, 2), the other B arguments
+    shape (k,)."""
+    front_b = np.atleast_2d(np.asarray(front_b, dtype=float))
+    k = len(front_b)
+    a = np.broadcast_to(body_corners(front_a, heading_a, length_a, width_a), (k, 4, 2))
+    b = body_corners(front_b, heading_b, length_b, width_b)
+    overlap = np.ones(k, dtype=bool)
+    for box in (a, b):
+        for edge in (box[:, 1] - box[:, 0], box[:, 3] - box[:, 0]):
+            axis = edge / np.linalg.norm(edge, axis=-1, keepdims=True)
+            pa, pb = np.einsum("kcd,kd->kc", a, axis), np.einsum("kcd,kd->kc", b, axis)
+            overlap &= (pa.max(axis=1) > pb.min(axis=1)) & (pb.max(axis=1) > pa.min(axis=1))
+    return overlap

@@ -1,0 +1,114 @@
+"""The console table: its width on the shipped scenarios, its columns and formats, the notes under it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from emato_sumo.cli import console
+from emato_sumo.cli.main import main
+from emato_sumo.core.config import read_yaml
+from emato_sumo.metrics.records import SUMMARY_COLUMNS
+from emato_sumo.study import scenario
+from emato_sumo.study.studies import STUDY_KEY
+from emato_sumo.study.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED = sorted(p.stem for p in (ROOT / "scenarios").glob("*.yaml") if STUDY_KEY not in read_yaml(p))  # study files list these
+HEADER = ["distance", "time", "fuel", "fuel", "mpg", "speed", "RMS", "jerk", "gap", "collisions", "fallbacks"]
+UNITS = ["m", "s", "mL", "SUMO", "mL", "m/s", "m/s^3", "min", "m"]
+
+
+def short_run(name: str, out: Path) -> tuple[pd.DataFrame, scenario.ScenarioFile]:
+    """A shipped scenario, every run of its sweep, cut to 0.3 s (one cycle for the seven-cycle study)."""
+    overrides = ["stop.time_s=0.3", "output.timeseries=false"] + (["cycle=HWFET"] if name == "acc_combined" else [])
+    loaded = scenario.load(ROOT / "scenarios" / f"{name}.yaml", overrides)
+    return run_sweep(loaded, out, jobs=1).raise_failures().summary, loaded
+
+
+@pytest.fixture(scope="module")
+def png_summary(tmp_path_factory) -> pd.DataFrame:
+    """Two real 150 m cruise runs (no leader: no gap)."""
+    path = tmp_path_factory.mktemp("png") / "cruise.yaml"
+    path.write_text("kind: png\nvehicle: sedan\nstop: {distance_m: 150}\nsweep: {algorithm: [CC, Quintic-E]}\n")
+    return run_sweep(scenario.load(path), path.parent / "results", jobs=1).raise_failures().summary
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+@pytest.mark.cycles
+@pytest.mark.parametrize("name", SHIPPED)
+def test_the_table_of_every_shipped_scenario_fits_100_columns(tmp_path: Path, name: str) -> None:
+    summary, loaded = short_run(name, tmp_path)
+    text = console.table(summary, list(loaded.base.sweep))
+    lines = text.splitlines()
+    assert max(map(len, lines)) <= console.TABLE_WIDTH, text
+    header = next(i for i, line in enumerate(lines) if line.split()[-2:] == ["collisions", "fallbacks"])
+    has_gap = name != "png_900m"  # cruising alone: no leader, no gap
+    expected = HEADER if has_gap else [h for h in HEADER if h != "gap"]
+    assert lines[header].split()[-len(expected):] == expected
+    assert lines[header + 1].split() == (UNITS if has_gap else UNITS[:-2])
+    rows = lines[header + 2:]
+    assert "nan" not in text.lower()
+    for run in loaded.runs:  # every run's labels are shown: in its row, a heading or the line above the table
+        for value in run.sweep_values.values():
+            assert str(value) in text
+    data_rows = [line for line in rows if "=" not in line]
+    assert len(data_rows) == len(summary)
+    assert all(len(row.split()) == len(data_rows[0].split()) for row in data_rows)
+
+
+@pytest.mark.sumo
+def test_columns_that_do_not_apply_are_left_out_and_each_has_one_format(png_summary: pd.DataFrame) -> None:
+    lines = console.table(png_summary).splitlines()
+    assert lines[0].split() == ["algorithm", "distance", "time", "fuel", "fuel", "mpg", "speed", "RMS", "jerk", "collisions", "fallbacks"]
+    cc = lines[2].split()
+    row = png_summary.iloc[0]
+    assert cc == ["CC", f"{row.distance_m:.1f}", f"{row.duration_s:.1f}", f"{row.fuel_ml:.1f}", f"{row.sumo_fuel_ml:.1f}",
+                  f"{row.mpg:.2f}", f"{row.avg_speed_mps:.2f}", f"{row.rms_jerk:.3f}", "0", "0"]
+    assert max(map(len, lines)) <= console.TABLE_WIDTH
+
+
+@pytest.mark.sumo
+def test_no_mpg_without_distance(png_summary: pd.DataFrame) -> None:
+    standing = png_summary.assign(distance_m=[2e-10, 150.0], mpg=[3e-9, 40.0])
+    rows = [line.split() for line in console.table(standing).splitlines()[2:]]
+    assert rows[0][5] == console.MISSING and rows[1][5] == "40.00"
+    assert "mpg" not in console.table(standing.iloc[:1]).splitlines()[0]  # a column with no value at all is left out
+
+
+@pytest.mark.sumo
+def test_notes_explain_collisions_and_many_fallbacks(png_summary: pd.DataFrame) -> None:
+    dt = {run_id: 0.1 for run_id in png_summary["run_id"]}
+    assert console.notes(png_summary, ["algorithm"], dt) == []
+    highway = png_summary.assign(kind="frenet", collisions=[3, 0], overlap_steps=[0, 0], n_fallbacks=[0, 30])
+    notes = console.notes(highway, ["algorithm"], dt)
+    assert len(notes) == 2 and all(len(line) <= console.TABLE_WIDTH for note in notes for line in note.splitlines())
+    text = " ".join(" ".join(note.split()) for note in notes)
+    steps = png_summary["duration_s"].iloc[1] / 0.1
+    assert "collisions (CC: 3) are SUMO's reports" in text and "every report is SUMO's alone" in text
+    assert f"fallbacks (Quintic-E: 30 of {steps:.0f} steps, {3000 / steps:.1f} %)" in text
+    overlapping = highway.assign(overlap_steps=[4, 0])
+    assert "the bodies really overlapped in 4 steps" in " ".join(console.notes(overlapping, ["algorithm"], dt)[0].split())
+    many = pd.concat([highway.assign(run_id=highway["run_id"] + f"-{i}") for i in range(2)], ignore_index=True)
+    many = many.assign(collisions=[3, 0, 5, 0], n_fallbacks=[30, 30, 60, 60])
+    grouped = " ".join(" ".join(note.split()) for note in console.notes(many, ["algorithm"], dict.fromkeys(many["run_id"], 0.1)))
+    assert f"Quintic-E: 2 runs, {3000 / steps:.1f} to {6000 / steps:.1f} % of their steps)" in grouped and "fallbacks (CC: 2 runs, " in grouped
+    assert "collisions (CC: 3; CC: 5)" in grouped  # up to three runs are named one by one
+    following = highway.assign(kind="acc", n_fallbacks=0)
+    assert "fell below the leader's length" in " ".join(" ".join(console.notes(following, ["algorithm"], dt)).split())
+
+
+@pytest.mark.sumo
+def test_wide_shows_every_summary_column_under_its_csv_name(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "cruise.yaml"
+    path.write_text("kind: png\nstop: {distance_m: 100}\nalgorithm: CC\n")
+    assert main([str(path), "--out", str(tmp_path), "--wide"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].split() == list(SUMMARY_COLUMNS)
+    assert out.splitlines()[-1] == f"results: {tmp_path / 'cruise'}/"
+    assert main([str(path), "--out", str(tmp_path)]) == 0
+    default = capsys.readouterr().out.splitlines()
+    assert default[0].split()[:3] == ["algorithm", "distance", "time"] and max(map(len, default[:-1])) <= console.TABLE_WIDTH

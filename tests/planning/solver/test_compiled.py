@@ -1,0 +1,180 @@
+"""Compiled NLP libraries and C sources: cached owner-only, loaded only when their recorded hash matches."""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import stat
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from emato_sumo.core.io import file_sha256
+from emato_sumo.planning.solver.compiled import (
+    compiled_functions,
+    compiled_source,
+    hash_record,
+    is_intact,
+    library_dir,
+    library_key,
+)
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
+
+
+def function(scale: float) -> ca.Function:
+    x = ca.SX.sym("x", 3)
+    return ca.Function("f", [x], [scale * ca.sumsqr(x) + ca.sin(x[0])])
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("EMATO_CACHE", str(tmp_path))
+    return tmp_path
+
+
+def test_a_compiled_library_is_owner_only_records_its_hash_and_evaluates_the_same(cache, caplog) -> None:
+    plain = function(2.0)
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+        (compiled,) = compiled_functions([plain], "the test function")
+    library = library_dir() / f"nlp_{library_key([plain])}.so"
+    assert library.parent == cache / "nlp"
+    for path in (library, hash_record(library)):
+        assert stat.S_IMODE(path.stat().st_mode) == 0o600, f"{path.name} is readable by its owner only"
+    assert stat.S_IMODE(library.parent.stat().st_mode) == 0o700
+    assert hash_record(library).read_text().strip() == file_sha256(library) and is_intact(library)
+    x = np.array([0.3, -1.2, 2.0])
+    assert float(compiled(x)) == pytest.approx(float(plain(x)), rel=1e-15)
+    messages = [r.getMessage() for r in caplog.records]
+    assert any(m.startswith("compiling the test function") and str(cache / "nlp") in m for m in messages), messages
+    assert any(m.startswith("compiled the test function in") for m in messages), messages
+
+
+def test_a_cached_library_is_loaded_without_compiling(cache, caplog) -> None:
+    compiled_functions([function(2.0)], "the test function")
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+        compiled_functions([function(2.0)], "the test function")
+    assert not any("compil" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize("tampered", ["library", "record", "no record"])
+def test_a_library_that_does_not_match_its_hash_is_compiled_again(cache, caplog, tampered: str) -> None:
+    plain = function(3.0)
+    compiled_functions([plain], "the test function")
+    library = library_dir() / f"nlp_{library_key([plain])}.so"
+    original = library.read_bytes()
+    if tampered == "library":  # a new file under the name (the loaded one stays mapped intact)
+        replacement = library.with_suffix(".new")
+        replacement.write_bytes(original[:-64] + b"\0" * 64)
+        os.replace(replacement, library)
+    elif tampered == "record":
+        hash_record(library).write_text("0" * 64 + "\n")
+    else:
+        hash_record(library).unlink()
+    assert not is_intact(library)
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+        (compiled,) = compiled_functions([plain], "the test function")
+    assert any(r.getMessage().startswith("compiling the test function") for r in caplog.records), "rebuilt"
+    assert is_intact(library) and hash_record(library).read_text().strip() == file_sha256(library)
+    assert float(compiled(np.ones(3))) == pytest.approx(float(plain(np.ones(3))), rel=1e-15)
+
+
+def test_library_key_follows_the_functions() -> None:
+    assert library_key([function(2.0)]) == library_key([function(2.0)]), "rebuilt, the same functions hit the cache"
+    assert library_key([function(2.0)]) != library_key([function(3.0)])
+    assert library_key([function(2.0), function(3.0)]) != library_key([function(3.0), function(2.0)])
+
+
+def test_the_c_code_is_compiled_in_a_scratch_folder_a_sweep_can_remove(cache, monkeypatch) -> None:
+    """The generated C sits in an ``emato_sumo_<pid>_compile_*`` folder while gcc runs (found
+    by :func:`io.remove_stale_scratch` when the process is killed), removed after."""
+    import subprocess
+    import tempfile
+
+    from emato_sumo.core import io
+
+    scratch = cache / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    during = []
+    real_run = subprocess.run
+
+    def run_and_look(*args, **kwargs):  # the real compiler runs; we only note the folders beside it
+        during.append(sorted(p.name for p in scratch.iterdir()))
+        return real_run(*args, **kwargs)
+
+    monkeypatch.setattr(subprocess, "run", run_and_look)
+    compiled_functions([function(5.0)], "the test function")
+    assert len(during) == 1 and len(during[0]) == 1, during
+    assert io._SCRATCH_NAME.match(during[0][0]).group(1) == str(os.getpid()) and during[0][0].split("_")[3] == "compile"
+    assert not list(scratch.iterdir())
+
+
+def test_two_that_need_the_same_library_at_once_compile_it_once(cache, monkeypatch, caplog) -> None:
+    """The second caller waits on the lock while the first compiles, then loads its library
+    (threads here: each call opens the lock file anew, so they exclude each other as processes do)."""
+    import threading
+
+    from emato_sumo.planning.solver import compiled
+
+    entered, waiting = threading.Event(), threading.Event()
+    real_compile = compiled._compile
+
+    def compile_once_the_other_waits(*args):
+        entered.set()
+        assert waiting.wait(10), "the second caller never waited"
+        return real_compile(*args)
+
+    class NoteWaiting(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if "waiting for it" in record.getMessage():
+                waiting.set()
+
+    monkeypatch.setattr(compiled, "_compile", compile_once_the_other_waits)
+    note = NoteWaiting()
+    compiled.log.addHandler(note)
+    results: dict[str, list] = {}
+    first = threading.Thread(target=lambda: results.update(first=compiled_functions([function(7.0)], "the test function")))
+    second = threading.Thread(target=lambda: results.update(second=compiled_functions([function(7.0)], "the test function")))
+    try:
+        with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+            first.start()
+            assert entered.wait(30)
+            second.start()
+            first.join(60)
+            second.join(60)
+    finally:
+        compiled.log.removeHandler(note)
+    messages = [r.getMessage() for r in caplog.records]
+    assert sum(m.startswith("compiling the test function") for m in messages) == 1, messages
+    assert sum(m.startswith("another process is compiling the test function") for m in messages) == 1, messages
+    x = np.array([0.5, 0.1, -0.4])
+    assert float(results["first"][0](x)) == float(results["second"][0](x)) == pytest.approx(float(function(7.0)(x)), rel=1e-15)
+
+
+def test_a_c_source_is_compiled_once_into_the_cache_and_a_changed_one_again(cache, tmp_path, caplog) -> None:
+    import ctypes
+
+    source = tmp_path / "twice.c"
+    source.write_text("double twice(double x) { return 2.0 * x; }\n")
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+        first = compiled_source(source, "the test source")
+        again = compiled_source(source, "the test source")
+    assert first == again and first.parent == cache / "nlp" and first.name.startswith("twice_") and is_intact(first)
+    assert sum(r.getMessage().startswith("compiling the test source") for r in caplog.records) == 1, "compiled once"
+    twice = ctypes.CDLL(str(first)).twice
+    twice.restype, twice.argtypes = ctypes.c_double, [ctypes.c_double]
+    assert twice(1.25) == 2.5
+    source.write_text("double twice(double x) { return x + x; }\n")
+    assert compiled_source(source, "the test source") != first, "a changed source is another library"
+
+
+def test_without_a_compiler_a_c_source_has_no_library(cache, tmp_path, monkeypatch, caplog) -> None:
+    source = tmp_path / "twice.c"
+    source.write_text("double twice(double x) { return 2.0 * x; }\n")
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
+        assert compiled_source(source, "the test source") is None
+    assert any("no C compiler" in r.getMessage() and "the test source" in r.getMessage() for r in caplog.records)
