@@ -4,9 +4,11 @@ Compiling an NLP problem takes ~15 s; the tests solve the same problems uncompil
 (identical results): EMATO_COMPILE=0 is the machine-wide default of SolverSettings.compiled,
 which tests/planning/test_nlp.py::test_compiled_functions_give_the_same_solution overrides.
 
-The paper's drive cycles are test data outside the project: ``EMATO_CYCLES`` names their
-folder (default: ``../shared/cycles`` beside the checkout, when it exists). Tests marked
-``cycles`` need them and are skipped, saying why, when they are absent.
+The paper's drive cycles ship with the package (emato_sumo/world/data/cycles): the tests
+run on them. ``EMATO_CYCLES`` (a folder that replaces them) is removed from the environment
+here, so that a developer's setting cannot change what the tests load; the tests of that
+override set it themselves. The ADVISOR ``.mat`` files the packaged cycles were converted
+from are found beside the checkout (``../shared/cycles``, the fixture ``advisor_cycles``).
 """
 
 import os
@@ -22,9 +24,7 @@ os.environ.setdefault("EMATO_COMPILE", "0")
 # the tests of interrupts send real SIGINTs.
 signal.signal(signal.SIGINT, signal.default_int_handler)
 
-_SHARED_CYCLES = Path(__file__).resolve().parents[2] / "shared" / "cycles"
-if not os.environ.get("EMATO_CYCLES", "").strip() and (_SHARED_CYCLES / "CYC_HWFET.mat").is_file():
-    os.environ["EMATO_CYCLES"] = str(_SHARED_CYCLES)
+os.environ.pop("EMATO_CYCLES", None)
 
 
 @pytest.fixture(scope="session")
@@ -43,19 +43,14 @@ def sedan():
     return vehicles.load("sedan")
 
 
-def cycles_folder() -> Path | None:
-    """The folder of the paper's drive cycles, or ``None`` when it is not available."""
-    folder = Path(os.environ.get("EMATO_CYCLES", "").strip() or _SHARED_CYCLES)
-    return folder if (folder / "CYC_HWFET.mat").is_file() else None
-
-
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    if cycles_folder() is not None:
-        return
-    skip = pytest.mark.skip(reason="drive cycles not found: set EMATO_CYCLES to the folder holding the ADVISOR CYC_*.mat files")
-    for item in items:
-        if "cycles" in item.keywords:
-            item.add_marker(skip)
+@pytest.fixture(scope="session")
+def advisor_cycles() -> Path:
+    """The folder of the ADVISOR ``CYC_*.mat`` files beside the checkout, ``../shared/cycles``;
+    the test is skipped where it is absent (a clone on its own)."""
+    folder = Path(__file__).resolve().parents[2] / "shared" / "cycles"
+    if not (folder / "CYC_HWFET.mat").is_file():
+        pytest.skip(f"the ADVISOR .mat files are not beside the checkout (looked at {folder})")
+    return folder
 
 
 @pytest.fixture(scope="session")

@@ -77,7 +77,6 @@ def test_load_scenario_resolves_a_mapping_with_its_overrides() -> None:
 
 @pytest.mark.sumo
 @pytest.mark.slow
-@pytest.mark.cycles
 @pytest.mark.parametrize("example", sorted(p.name for p in (ROOT / "examples").glob("*.py")))
 def test_the_examples_run(tmp_path: Path, example: str) -> None:
     """Each script in examples/ runs from a folder holding the project's scenarios (as from the

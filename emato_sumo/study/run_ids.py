@@ -119,7 +119,7 @@ def scenario_hash(scenario: Scenario) -> str:
     uncompiled NLP functions give identical results) and the content of every file it names
     by path (vehicle, slope profile, cycles, network), so that editing such a file reruns its runs.
 
-    Named presets (the packaged vehicles, the cycles found through ``$EMATO_CYCLES``) and
+    Named presets (the packaged vehicles; the paper's cycles by name, packaged or from ``$EMATO_CYCLES``) and
     the package's code are not part of it.
     """
     resolved = scenario.resolved()

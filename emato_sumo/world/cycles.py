@@ -30,10 +30,13 @@ window (:data:`PAPER_WINDOWS_S`); the combined distance and duration are the sum
 (:func:`load_paper_windows`, :func:`total_distance_m`, :func:`total_duration_s`).
 
 Locating the cycle files
-    :func:`cycle_file` and :func:`load` resolve a cycle name (e.g. ``"HWFET"``) to
-    ``CYC_<NAME>.mat`` (``CYC_<NAME>_SAMPLE.mat`` for the two Indian cycles) in a folder given
-    explicitly or named by the environment variable ``EMATO_CYCLES``
-    (:data:`CYCLES_ENV`). The ADVISOR files are not shipped with this package.
+    :func:`cycle_file` and :func:`load` resolve a cycle name (e.g. ``"HWFET"``) to a file in
+    a folder given explicitly, else in the folder named by the environment variable
+    ``EMATO_CYCLES`` (:data:`CYCLES_ENV`), else in the packaged folder :data:`PACKAGED_DIR`,
+    which holds the seven cycles as ``<NAME>.csv`` (``time_s,speed_mps``: the ADVISOR
+    samples, converted bit for bit by ``tools/convert_cycles.py``; origin and licence in its
+    ``PROVENANCE.md``). A folder may hold ADVISOR ``.mat`` or CSV files under either naming
+    scheme (:func:`cycle_file_names`).
 """
 
 from __future__ import annotations
@@ -93,7 +96,10 @@ MAX_DURATION_S = 100_000.0
 """The longest drive cycle read (27.8 h; the paper's last 1 000 to 2 000 s)."""
 
 CYCLES_ENV = "EMATO_CYCLES"
-"""Environment variable naming the folder that holds the ADVISOR ``CYC_*.mat`` files."""
+"""Environment variable naming a folder of cycle files that replaces the packaged cycles."""
+
+PACKAGED_DIR = Path(__file__).parent / "data" / "cycles"
+"""The packaged cycles: ``<NAME>.csv`` with columns ``time_s`` [s] and ``speed_mps`` [m/s]."""
 
 # mph -> m/s with the reference implementation's mile of 1609.34 m (the exact international
 # mile is 1609.344 m); kept so that the paper's window distances are reproduced exactly.
@@ -619,18 +625,25 @@ def _file_stem(name: str) -> str:
     return f"CYC_{name}_SAMPLE" if name in _SAMPLE_CYCLES else f"CYC_{name}"
 
 
-def cycle_file(name: str, cycles_dir: str | os.PathLike[str] | None = None) -> Path:
-    """The ADVISOR file of a paper cycle: ``<dir>/CYC_<NAME>.mat``.
+def cycle_file_names(name: str) -> tuple[str, ...]:
+    """The file names a folder may hold a paper cycle under, in the order they are looked for:
+    the ADVISOR stem (``CYC_<NAME>``, ``CYC_<NAME>_SAMPLE`` for the two Indian cycles) as
+    ``.mat`` then ``.csv``, then the package's ``<NAME>.csv`` then ``<NAME>.mat``."""
+    stem = _file_stem(name)
+    return (f"{stem}.mat", f"{stem}.csv", f"{name}.csv", f"{name}.mat")
 
-    ``name`` is one of :data:`CYCLE_NAMES` (case-insensitive); INDIA_HWY and INDIA_URBAN map
-    to ``CYC_<NAME>_SAMPLE.mat``. The folder is ``cycles_dir`` or, when that is None, the
-    environment variable ``EMATO_CYCLES``.
+
+def cycle_file(name: str, cycles_dir: str | os.PathLike[str] | None = None) -> Path:
+    """The file of a paper cycle: the first of :func:`cycle_file_names` in its folder.
+
+    ``name`` is one of :data:`CYCLE_NAMES` (case-insensitive). The folder is ``cycles_dir``;
+    when that is None, the folder the environment variable ``EMATO_CYCLES`` names; when that
+    is unset or empty, the packaged cycles :data:`PACKAGED_DIR`.
 
     Raises
     ------
     InputError
-        If the name is unknown, no folder is given and EMATO_CYCLES is unset, or the file does
-        not exist.
+        If the name is unknown or the folder holds no file of the cycle.
     """
     upper = name.strip().upper()
     if upper not in CYCLE_NAMES:
@@ -640,24 +653,38 @@ def cycle_file(name: str, cycles_dir: str | os.PathLike[str] | None = None) -> P
             source="drive cycle",
             key=name,
         )
-    env_dir = cycles_dir is None
-    if cycles_dir is None:
-        env = os.environ.get(CYCLES_ENV, "").strip()
-        if not env:
-            raise InputError(
-                f"the paper's cycle {upper} is read from the folder the environment variable {CYCLES_ENV} names, "
-                f"and {CYCLES_ENV} is not set: point it at the folder holding the ADVISOR CYC_*.mat files, or give "
-                "the path of a cycle file"
-            )
-        cycles_dir = env
-    path = Path(cycles_dir).expanduser() / f"{_file_stem(upper)}.mat"
-    if not path.is_file():
-        where = f"{CYCLES_ENV}={cycles_dir}" if env_dir else str(cycles_dir)
+    if cycles_dir is not None:
+        folder, where, hint = Path(cycles_dir).expanduser(), str(cycles_dir), ""
+    elif env := os.environ.get(CYCLES_ENV, "").strip():
+        folder, where = Path(env).expanduser(), f"{CYCLES_ENV}={env}"
+        hint = f"; unset {CYCLES_ENV} to use the packaged cycles"
+    else:
+        folder, where, hint = PACKAGED_DIR, "the packaged cycles", ""
+    names = cycle_file_names(upper)
+    for file_name in names:
+        if (folder / file_name).is_file():
+            return folder / file_name
+    raise InputError(
+        f"the paper's cycle {upper} is not in {where} (looked in {folder} for {', '.join(names)}); "
+        f"the folder must hold ADVISOR .mat files (variable cyc_mph) or CSV files under one of these names{hint}"
+    )
+
+
+def _read_file(path: Path) -> DriveCycle:
+    """A cycle file read by its suffix: :func:`read_mat` or :func:`read_csv`."""
+    suffix = path.suffix.lower()
+    if suffix == ".mat":
+        cycle = read_mat(path)
+    elif suffix == ".csv":
+        cycle = read_csv(path)
+    else:
         raise InputError(
-            f"the paper's cycle {upper} is not in {where} (looked for {path}); the folder must hold the "
-            "ADVISOR CYC_*.mat files"
+            f"unsupported drive cycle file type {path.suffix!r}; use a .mat (ADVISOR "
+            "cyc_mph) or .csv file",
+            source=path,
         )
-    return path
+    logger.debug("loaded drive cycle %s from %s (%d samples)", cycle.name, path, len(cycle.time_s))
+    return cycle
 
 
 def load(name_or_path: str | os.PathLike[str],
@@ -677,26 +704,9 @@ def load(name_or_path: str | os.PathLike[str],
         suffix is neither ``.mat`` nor ``.csv``.
     """
     if is_cycle_file(name_or_path):
-        path = Path(name_or_path).expanduser()
-        suffix = path.suffix.lower()
-        if suffix == ".mat":
-            cycle = read_mat(path)
-        elif suffix == ".csv":
-            cycle = read_csv(path)
-        else:
-            raise InputError(
-                f"unsupported drive cycle file type {path.suffix!r}; use a .mat (ADVISOR "
-                "cyc_mph) or .csv file",
-                source=path,
-            )
-        logger.debug("loaded drive cycle %s from %s (%d samples)", cycle.name, path,
-                     len(cycle.time_s))
-        return cycle
+        return _read_file(Path(name_or_path).expanduser())
     path = cycle_file(str(name_or_path), cycles_dir)
-    cycle = dataclasses.replace(read_mat(path), name=str(name_or_path).strip().upper())
-    logger.debug("loaded drive cycle %s from %s (%d samples)", cycle.name, path,
-                 len(cycle.time_s))
-    return cycle
+    return dataclasses.replace(_read_file(path), name=str(name_or_path).strip().upper())
 
 
 def load_paper_windows(names: Sequence[str] = CYCLE_NAMES,

@@ -220,7 +220,8 @@ CASES: dict[str, Case] = {
                                   argv=(*FIT, "--emission-class", "HBEFA4/PC_petrol_Euro-4", "--plot", "{tmp}/file/fit.png")),
     "networks out is a file": Case("--out", "is a file, not a folder", files={"file": "x"}, argv=("networks", "build", "--out", "{tmp}/file")),
     # -- the environment ------------------------------------------------------------------------------------------------
-    "EMATO_CYCLES unset": Case("cycle", "EMATO_CYCLES is not set", "kind: acc\ncycle: HWFET\n", env={"EMATO_CYCLES": None}),
+    "EMATO_CYCLES bad file": Case("cycle", "HWFET.csv: column speed: cannot determine the speed unit", "kind: acc\ncycle: HWFET\n",
+                                  {"cycles/HWFET.csv": "time_s,speed\n0,1\n1,2\n"}, env={"EMATO_CYCLES": "{tmp}/cycles"}),
     "EMATO_CYCLES empty folder": Case("cycle", "is not in EMATO_CYCLES=", "kind: acc\ncycle: EUDC\n", {"cycles/x": ""}, env={"EMATO_CYCLES": "{tmp}/cycles"}),
     "EMATO_CACHE a file": Case("EMATO_CACHE", "is a file, not a folder", PNG, {"cachefile": "x"}, env={"EMATO_CACHE": "{tmp}/cachefile"}),
 }
@@ -294,7 +295,6 @@ def test_a_read_only_output_folder_is_refused_before_the_run(tmp_path: Path, cap
     assert not any(out.iterdir())
 
 
-@pytest.mark.cycles
 def test_a_paper_cycle_window_beyond_the_cycle_is_refused_by_validate(capsys: pytest.CaptureFixture[str]) -> None:
     assert exit_code(["validate", str(SCENARIOS / "acc_hwfet.yaml"), "--set", "window=[10, 800]"]) == EXIT_INPUT
     err = capsys.readouterr().err

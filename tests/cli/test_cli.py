@@ -33,7 +33,6 @@ def main_exit(argv: list[str]) -> int:
         return int(exc.code or 0)
 
 
-@pytest.mark.cycles
 def test_validate_prints_the_fully_resolved_scenario(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["validate", str(ROOT / "scenarios" / "acc_hwfet.yaml"), "--set", "horizon_s=4"]) == 0
     out = capsys.readouterr().out

@@ -38,7 +38,6 @@ def png_summary(tmp_path_factory) -> pd.DataFrame:
 
 @pytest.mark.sumo
 @pytest.mark.slow
-@pytest.mark.cycles
 @pytest.mark.parametrize("name", SHIPPED)
 def test_the_table_of_every_shipped_scenario_fits_100_columns(tmp_path: Path, name: str) -> None:
     summary, loaded = short_run(name, tmp_path)

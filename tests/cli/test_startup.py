@@ -30,7 +30,6 @@ def imported_heavy(argv: list[str]) -> list[str]:
     return result.stdout.strip().splitlines()[-1].split()[1:]
 
 
-@pytest.mark.cycles
 def test_validate_imports_nothing_heavy() -> None:
     assert imported_heavy(["validate", "scenarios/acc_hwfet.yaml"]) == []
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -96,8 +95,6 @@ def test_the_scenario_hash_follows_values_and_file_contents_but_not_the_output_f
 
 
 def test_the_paper_study_file_lists_every_study_once() -> None:
-    if not os.environ.get("EMATO_CYCLES"):
-        pytest.skip("the paper's studies need the drive cycles: set EMATO_CYCLES")
     files = load_study(Path(__file__).resolve().parents[2] / "scenarios" / "paper_all.yaml")
     sizes = {f.base.name: len(f.runs) for f in files}
     assert sizes == {"png_900m": 3, "ablation_hwfet": 12, "acc_combined": 24, "paper_frenet": 36, "frenet_3lane": 2}

@@ -32,12 +32,7 @@ def error_of(path: Path, overrides: tuple[str, ...] = ()) -> InputError:
     return info.value
 
 
-def needs_cycles(path: Path) -> bool:
-    return yaml.safe_load(path.read_text())["kind"] == "acc"
-
-
-@pytest.mark.parametrize("path", [pytest.param(p, marks=[pytest.mark.cycles] if needs_cycles(p) else []) for p in SHIPPED],
-                         ids=[p.stem for p in SHIPPED])
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_scenarios_validate_and_round_trip(path: Path, tmp_path: Path) -> None:
     loaded = scenario.load(path)
     assert loaded.runs
@@ -47,7 +42,6 @@ def test_shipped_scenarios_validate_and_round_trip(path: Path, tmp_path: Path) -
     assert again.base.resolved() == resolved
 
 
-@pytest.mark.cycles
 def test_sweep_sizes_of_the_paper_studies() -> None:
     runs = {p.stem: len(scenario.load(p).runs) for p in SHIPPED}
     assert runs["acc_combined"] == 2 * 3 * 4
@@ -58,7 +52,6 @@ def test_sweep_sizes_of_the_paper_studies() -> None:
     assert runs["acc_hwfet"] == 1
 
 
-@pytest.mark.cycles
 def test_defaults_of_kind_acc(tmp_path: Path) -> None:
     acc = scenario.load(write(tmp_path, "kind: acc\n")).base
     assert (acc.vehicle, acc.slope, acc.algorithm, acc.cycle, acc.window) == ("truck", "flat", "EMATO-R", "HWFET", "paper")

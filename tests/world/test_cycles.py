@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ from emato_sumo.world import cycles
 from emato_sumo.world.cycles import (
     CYCLE_NAMES,
     CYCLES_ENV,
+    PACKAGED_DIR,
     PAPER_INITIAL_GAPS_M,
     PAPER_WINDOWS_S,
     DriveCycle,
@@ -277,14 +279,40 @@ def test_load_by_name_from_env(tmp_path, monkeypatch):
     assert len(load("INDIA_HWY", other).time_s) == 2
 
 
-def test_error_env_unset(monkeypatch):
-    monkeypatch.delenv(CYCLES_ENV, raising=False)
-    with pytest.raises(InputError) as exc:
-        cycle_file("HWFET")
-    msg = str(exc.value)
-    assert "EMATO_CYCLES" in msg and "CYC_*.mat" in msg and "path" in msg and "HWFET" in msg
-    with pytest.raises(InputError, match="EMATO_CYCLES"):
-        load("NYCC")
+def test_without_emato_cycles_the_packaged_csv_files_are_read(monkeypatch):
+    for unset in (None, "", "  "):  # unset, empty and blank all mean: the packaged cycles
+        if unset is None:
+            monkeypatch.delenv(CYCLES_ENV, raising=False)
+        else:
+            monkeypatch.setenv(CYCLES_ENV, unset)
+        for name in CYCLE_NAMES:
+            assert cycle_file(name.lower()) == PACKAGED_DIR / f"{name}.csv"
+    assert PACKAGED_DIR == Path(cycles.__file__).parent / "data" / "cycles"
+    nycc = load("nycc")
+    assert nycc.name == "NYCC" and len(nycc.time_s) == 599
+    assert (PACKAGED_DIR / "NYCC.csv").read_text().splitlines()[0] == "time_s,speed_mps"
+
+
+def test_a_folder_may_hold_either_naming_scheme_as_mat_or_csv(tmp_path, monkeypatch):
+    """EMATO_CYCLES (or an explicit folder) replaces the packaged cycles; each cycle is the
+    first of CYC_<NAME>[_SAMPLE].mat, .csv, <NAME>.csv, <NAME>.mat found there."""
+    assert cycles.cycle_file_names("INDIA_URBAN") == (
+        "CYC_INDIA_URBAN_SAMPLE.mat", "CYC_INDIA_URBAN_SAMPLE.csv", "INDIA_URBAN.csv", "INDIA_URBAN.mat")
+    monkeypatch.setenv(CYCLES_ENV, str(tmp_path))
+    write_mat(tmp_path / "HWFET.mat", [0, 1, 2], [0, 10, 0])
+    write_csv(tmp_path / "EUDC.csv", "time_s,speed_mps\n0,0\n1,4\n")
+    write_csv(tmp_path / "CYC_NYCC.csv", "time_s,speed_kmh\n0,0\n1,36\n")
+    write_mat(tmp_path / "CYC_INDIA_HWY_SAMPLE.mat", [0, 1], [0, 1])
+    assert load("hwfet").speed_mps[1] == 10 * MPH and load("hwfet").name == "HWFET"
+    assert load("EUDC").speed_mps[1] == 4.0
+    assert load("NYCC").speed_mps[1] == pytest.approx(10.0) and load("NYCC").name == "NYCC"
+    assert load("INDIA_HWY").speed_mps[1] == MPH
+    write_csv(tmp_path / "CYC_HWFET.mat.csv", "time_s,speed_mps\n0,0\n1,1\n")  # not a name looked for
+    write_csv(tmp_path / "CYC_HWFET.csv", "time_s,speed_mps\n0,0\n1,7\n")  # the ADVISOR stem comes first
+    assert cycle_file("HWFET") == tmp_path / "CYC_HWFET.csv" and load("HWFET").speed_mps[1] == 7.0
+    write_mat(tmp_path / "CYC_HWFET.mat", [0, 1], [0, 2])  # and .mat before .csv
+    assert cycle_file("HWFET") == tmp_path / "CYC_HWFET.mat" and load("HWFET").speed_mps[1] == 2 * MPH
+
 
 
 def test_error_unknown_name(tmp_path):
@@ -300,7 +328,14 @@ def test_error_missing_file(tmp_path, monkeypatch):
     monkeypatch.setenv(CYCLES_ENV, str(tmp_path))
     with pytest.raises(InputError) as exc:
         load("EUDC")
-    assert str(tmp_path / "CYC_EUDC.mat") in str(exc.value)
+    assert str(exc.value) == (
+        f"the paper's cycle EUDC is not in EMATO_CYCLES={tmp_path} (looked in {tmp_path} for CYC_EUDC.mat, "
+        "CYC_EUDC.csv, EUDC.csv, EUDC.mat); the folder must hold ADVISOR .mat files (variable cyc_mph) or CSV "
+        "files under one of these names; unset EMATO_CYCLES to use the packaged cycles")
+    with pytest.raises(InputError) as exc:
+        load("INDIA_HWY", tmp_path)  # an explicit folder: no word of the environment variable
+    assert f"is not in {tmp_path} (looked in {tmp_path} for CYC_INDIA_HWY_SAMPLE.mat," in str(exc.value)
+    assert "EMATO_CYCLES" not in str(exc.value)
     for reader in (read_mat, read_csv, load):
         missing = tmp_path / "nothing_here.csv"
         with pytest.raises(InputError) as exc:
@@ -465,18 +500,9 @@ PAPER_WINDOW_FIGURES = {
 
 
 @pytest.fixture(scope="module")
-def real_cycles_dir() -> Path:
-    env = os.environ.get(CYCLES_ENV, "").strip()
-    folder = Path(env) if env else Path(__file__).resolve().parents[3] / "shared" / "cycles"
-    if not (folder / "CYC_HWFET.mat").is_file():
-        pytest.skip(f"drive cycles not found: set EMATO_CYCLES to the folder holding the ADVISOR "
-                    f"CYC_*.mat files (looked at {folder})")
-    return folder
-
-
-@pytest.fixture(scope="module")
-def real_windows(real_cycles_dir) -> list[LeaderProfile]:
-    return load_paper_windows(cycles_dir=real_cycles_dir)
+def real_windows() -> list[LeaderProfile]:
+    """The paper's seven windows, from the packaged cycles."""
+    return load_paper_windows()
 
 
 def test_real_paper_windows(real_windows):
@@ -504,9 +530,10 @@ def test_real_leader_start_states(real_windows):
     assert start["NYCC"] == pytest.approx((111.57, 1.12), abs=0.005)
 
 
-def test_real_load_by_name_env(real_cycles_dir, monkeypatch):
-    monkeypatch.setenv(CYCLES_ENV, str(real_cycles_dir))
-    assert cycle_file("india_urban") == real_cycles_dir / "CYC_INDIA_URBAN_SAMPLE.mat"
+def test_real_load_by_name_env(advisor_cycles, monkeypatch):
+    """EMATO_CYCLES at the ADVISOR folder: its .mat files replace the packaged CSV files."""
+    monkeypatch.setenv(CYCLES_ENV, str(advisor_cycles))
+    assert cycle_file("india_urban") == advisor_cycles / "CYC_INDIA_URBAN_SAMPLE.mat"
     cyc = load("hwfet")
     assert cyc.name == "HWFET"
     assert len(cyc.time_s) == 766
@@ -514,3 +541,41 @@ def test_real_load_by_name_env(real_cycles_dir, monkeypatch):
     assert len(profile) == 7650 and profile.time_s[-1] == pytest.approx(764.9)
     indian = load("INDIA_HWY")
     assert indian.name == "INDIA_HWY" and len(indian.time_s) == 882
+
+
+@pytest.mark.parametrize("name", CYCLE_NAMES)
+def test_the_packaged_cycles_are_the_advisor_samples_bit_for_bit(advisor_cycles, name):
+    packaged, advisor = load(name), load(name, advisor_cycles)
+    assert cycle_file(name).suffix == ".csv" and cycle_file(name, advisor_cycles).suffix == ".mat"
+    assert np.array_equal(packaged.time_s, advisor.time_s)
+    assert np.array_equal(packaged.speed_mps, advisor.speed_mps)
+    ours, theirs = packaged.resample(), advisor.resample()
+    for field in ("time_s", "s_m", "v_mps", "a_mps2"):
+        assert np.array_equal(getattr(ours, field), getattr(theirs, field)), field
+    assert ours.paper_window().distance_m == theirs.paper_window().distance_m
+
+
+def test_the_conversion_script_reproduces_the_packaged_files(advisor_cycles):
+    """tools/convert_cycles.py --check: the packaged files are byte for byte what the
+    conversion of the .mat files writes, and load bit-identically."""
+    script = Path(__file__).resolve().parents[2] / "tools" / "convert_cycles.py"
+    done = subprocess.run([sys.executable, str(script), str(advisor_cycles), "--check"], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    lines = done.stdout.splitlines()
+    assert [line.split()[0] for line in lines] == list(CYCLE_NAMES)
+    assert all(line.endswith("bit-identical") for line in lines)
+    assert lines[0].split()[1:3] == ["766", "samples"]
+
+
+def test_the_provenance_file_names_every_cycle_and_quotes_advisors_licence():
+    text = (PACKAGED_DIR / "PROVENANCE.md").read_text(encoding="utf-8")
+    assert sorted(p.stem for p in PACKAGED_DIR.glob("*.csv")) == sorted(CYCLE_NAMES)
+    for name in CYCLE_NAMES:
+        stem = f"CYC_{name}_SAMPLE" if name.startswith("INDIA") else f"CYC_{name}"
+        assert f"| {name} | `{stem}.mat` |" in text, name
+    licence = text.split("```text\n")[1].split("```")[0]
+    assert licence.startswith("Copyright (C) 2002-2011 Alliance for Sustainable Energy, LLC, Inc.\nAll Rights Reserved.\n")
+    assert '"ADVISOR (R) Software," which is a registered trademark' in licence
+    assert licence.endswith("NEGLIGENCE  OR  OTHER  TORTIOUS  CLAIM  BASED  UPON  THE  ACCESS, USE OR\nPERFORMANCE OF THIS SOFTWARE.\n")
+    assert len(licence) == 1906  # the length of advisor/license.txt in the repository it is quoted from
+    assert "sateesh12/impact-of-uc-on-li-ion" in text and "advisor/license.txt" in text
