@@ -4,7 +4,8 @@ The default table fits :data:`TABLE_WIDTH` columns: the labels of each row (the 
 the algorithm, and the ego when a run has several) and the essential metrics of
 :data:`ESSENTIAL` (each with one fixed number format, a header word and a unit line; the
 README defines each). Metrics that do not apply to any row (all missing, e.g. ``min_gap_m``
-without a leader) are left out, and ``mpg`` is left blank for a run that drove no distance.
+without a leader) are left out, ``mpg`` is left blank for a run that drove no distance and
+the fallbacks for an ego SUMO drives (algorithm ``SUMO``, ``SUMO-IDM``...).
 When the labels make the table too wide, the leading ones become group headings above the
 rows they hold. ``wide=True`` prints every summary column under its CSV name instead.
 
@@ -21,6 +22,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pandas as pd
+
+from emato_sumo.kinds import KINDS
 
 if TYPE_CHECKING:
     from emato_sumo.study.scenario import ScenarioFile
@@ -51,6 +54,8 @@ class Column:
             return MISSING
         if self.key in ("mpg", "sumo_mpg") and not float(row.get("distance_m", 0.0)) >= MIN_MPG_DISTANCE_M:
             return MISSING
+        if self.key == "n_fallbacks" and not plans(row):
+            return MISSING
         return format(int(value), "d") if self.number_format == "d" else format(float(value), self.number_format)
 
 
@@ -75,6 +80,13 @@ _WIDE_FORMATS = {
     "solve_ms_p95": ".3f", "plan_ms_median": ".3f", "sumo_fuel_g": ".2f", "sumo_fuel_ml": ".2f", "sumo_mpg": ".2f",
     "fuel_density_gpl": ".1f", "wall_s": ".2f",
 }
+
+
+def plans(row: Mapping[str, object]) -> bool:
+    """Whether the ego of ``row`` is driven by a planner (not by SUMO's own driver, which has no fallbacks)."""
+    algorithms = KINDS[str(row["kind"])].algorithms if row.get("kind") in KINDS else {}
+    algorithm = algorithms.get(str(row.get("algorithm")))
+    return algorithm is None or algorithm.planner is not None
 
 
 def _label(value: object) -> str:

@@ -8,6 +8,7 @@ moves the ego to the plan's next state: ``moveToXY`` puts the front bumper exact
 planned point (lane index from the lateral offset) and the commanded speed is the planned
 path speed, so SUMO's position and speed are the plan's. Other egos are neighbours like any
 other vehicle, predicted from the path they published (see :mod:`emato_sumo.cosim.prediction`).
+A :class:`SumoDrivenEgo` is left to SUMO's own models and recorded the same way.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from emato_sumo.cosim.controllers import StepInfo
 from emato_sumo.cosim.prediction import PlannedPath, forecast_neighbours, neighbour_centres
 from emato_sumo.cosim.session import Neighbour
 from emato_sumo.cosim.world import World
-from emato_sumo.planning.frenet import FrenetState, TrafficForecast
+from emato_sumo.planning.frenet import FrenetState
 from emato_sumo.planning.frenet_emato import HighwayPolicy
 from emato_sumo.world.geometry import RoadGeometry, body_centre, boxes_overlap
 from emato_sumo.world.vehicles import VehicleModel
@@ -49,36 +50,72 @@ class FrenetEgo:
         lane = int(self.road.lane_index(self.state.d_m))
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)
         session.command_speed(self.vehicle_id, float(nxt.v_mps[1]))
-        x, y, _ = world.xyz[self.vehicle_id]
-        front = (x, y, world.heading[self.vehicle_id])  # the ego now, before the move takes effect
-        closest, gap, leader = self._surroundings(world, front, neighbours, centres, traffic)
+        front = _front(world, self.vehicle_id)  # the ego now, before the move takes effect
+        closest, gap, leader = _surroundings(world, self.vehicle_id, self.vehicle, front, neighbours, centres, traffic.s_m[:, 0])
         return StepInfo(solve_ms=step.solve_ms, solver_iterations=step.iterations, solver_status=step.status, fallback=step.fallback,
                         planned_s_m=self.state.s_m, planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap, leader_id=leader,
-                        overlap=self._overlaps(front, neighbours), plan_ms=step.plan_ms, xi_m=step.xi_m)
+                        overlap=_overlaps(self.vehicle, front, neighbours), plan_ms=step.plan_ms, xi_m=step.xi_m)
 
-    def _overlaps(self, front: tuple[float, float, float], neighbours: list[Neighbour]) -> bool:
-        """Whether the ego's body (front bumper ``(x, y, heading)``) overlaps any neighbour's
-        now (true geometry, not SUMO's lanes)."""
-        if not neighbours:
-            return False
-        hits = boxes_overlap(front[:2], front[2], self.vehicle.sumo.length_m, self.vehicle.sumo.width_m,
-                             np.array([(v.x_m, v.y_m) for v in neighbours]), np.array([v.heading_rad for v in neighbours]),
-                             np.array([v.length_m for v in neighbours]), np.array([v.width_m for v in neighbours]))
-        return bool(hits.any())
 
-    def _surroundings(self, world: World, front: tuple[float, float, float], neighbours: list[Neighbour],
-                      centres: tuple[np.ndarray, np.ndarray], traffic: TrafficForecast) -> tuple[float, float, str]:
-        """Centre distance to the nearest neighbour, bumper gap to the vehicle ahead in the ego's
-        lane and its id, now (NaN and "" when there is none)."""
+class SumoDrivenEgo:
+    """An ego on the highway that SUMO drives with its own car-following and lane-change
+    models (its lane-change mode stays SUMO's: it changes lanes by itself). Recorded like a
+    :class:`FrenetEgo`: its neighbours give the gap to the vehicle ahead in its lane, the
+    closest approach and the true-geometry overlap; ``s`` and ``d`` (lane index and lateral
+    offset) come from SUMO's position like every vehicle's on this road."""
+
+    role = "ego"
+    takes_control = False
+    leader_id = None  # reported each step, as a FrenetEgo's
+    initial_accel_mps2 = 0.0
+
+    def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, road: RoadGeometry):
+        self.vehicle_id, self.algorithm, self.vehicle, self.road = vehicle_id, algorithm, vehicle, road
+
+    def act(self, world: World, k: int) -> StepInfo:
+        neighbours = world.neighbours(self.vehicle_id)
         if not neighbours:
-            return float("nan"), float("nan"), ""
-        cx, cy = body_centre(*front, self.vehicle.sumo.length_m)
-        closest = float(np.hypot(centres[0] - cx, centres[1] - cy).min())
-        my_lane = world.lane_index[self.vehicle_id]
-        s_me = world.position[self.vehicle_id]
-        rear = traffic.s_m[:, 0] - 0.5 * traffic.length_m
-        ahead = [i for i, v in enumerate(neighbours) if v.lane == my_lane and rear[i] > s_me]
-        if not ahead:
-            return closest, float("nan"), ""
-        i = min(ahead, key=lambda j: rear[j])
-        return closest, float(rear[i] - s_me), neighbours[i].vehicle_id
+            return StepInfo()
+        front = _front(world, self.vehicle_id)
+        centres = neighbour_centres(neighbours)
+        s_centre, _ = self.road.global_to_frenet(*centres)
+        closest, gap, leader = _surroundings(world, self.vehicle_id, self.vehicle, front, neighbours, centres, np.asarray(s_centre))
+        return StepInfo(closest_m=closest, gap_m=gap, leader_id=leader, overlap=_overlaps(self.vehicle, front, neighbours))
+
+
+def _front(world: World, vehicle_id: str) -> tuple[float, float, float]:
+    """The vehicle's front bumper ``(x, y, heading)`` as of the last step."""
+    x, y, _ = world.xyz[vehicle_id]
+    return x, y, world.heading[vehicle_id]
+
+
+def _overlaps(vehicle: VehicleModel, front: tuple[float, float, float], neighbours: list[Neighbour]) -> bool:
+    """Whether the body of a ``vehicle`` with front bumper ``(x, y, heading)`` overlaps any
+    neighbour's now (true geometry, not SUMO's lanes)."""
+    if not neighbours:
+        return False
+    hits = boxes_overlap(front[:2], front[2], vehicle.sumo.length_m, vehicle.sumo.width_m,
+                         np.array([(v.x_m, v.y_m) for v in neighbours]), np.array([v.heading_rad for v in neighbours]),
+                         np.array([v.length_m for v in neighbours]), np.array([v.width_m for v in neighbours]))
+    return bool(hits.any())
+
+
+def _surroundings(world: World, vehicle_id: str, vehicle: VehicleModel, front: tuple[float, float, float], neighbours: list[Neighbour],
+                  centres: tuple[np.ndarray, np.ndarray], s_centre_m: np.ndarray) -> tuple[float, float, str]:
+    """Centre distance from the ego (front bumper ``front``) to the nearest neighbour, bumper
+    gap to the vehicle ahead in the ego's lane and its id, now (NaN and "" when there is
+    none); ``centres`` and ``s_centre_m`` are the neighbours' body centres in the plane and along
+    the road [m]."""
+    if not neighbours:
+        return float("nan"), float("nan"), ""
+    length = np.array([v.length_m for v in neighbours], dtype=float)
+    cx, cy = body_centre(*front, vehicle.sumo.length_m)
+    closest = float(np.hypot(centres[0] - cx, centres[1] - cy).min())
+    my_lane = world.lane_index[vehicle_id]
+    s_me = world.position[vehicle_id]
+    rear = s_centre_m - 0.5 * length
+    ahead = [i for i, v in enumerate(neighbours) if v.lane == my_lane and rear[i] > s_me]
+    if not ahead:
+        return closest, float("nan"), ""
+    i = min(ahead, key=lambda j: rear[j])
+    return closest, float(rear[i] - s_me), neighbours[i].vehicle_id

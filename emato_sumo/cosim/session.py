@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import NamedTuple
+from xml.etree import ElementTree
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -31,6 +32,8 @@ log = logging.getLogger(__name__)
 
 SPEED_MODE_EXTERNAL = 0  # bypass every SUMO speed check: the planner owns the speed
 LANE_CHANGE_MODE_NONE = 0
+SUBLANE_MODEL = "SL2015"  # the lane-change model that needs SUMO's sublane model
+LATERAL_RESOLUTION_M = 0.8  # the sublane width when a vType uses it (SUMO's documented example value)
 SUMO_OUTPUTS = {"fcd": "--fcd-output", "emission": "--emission-output", "collision": "--collision-output"}
 """SUMO's own output files a run can ask for (``output.sumo``), by name: the option that writes it."""
 
@@ -48,7 +51,9 @@ class VehicleReading(NamedTuple):
 
 @dataclass(frozen=True)
 class VehicleType:
-    """A SUMO vType. ``car_following`` is SUMO's model name (Krauss for externally driven)."""
+    """A SUMO vType. ``car_following`` and ``lane_change`` are SUMO's model names (Krauss and
+    LC2013, SUMO's defaults, for externally driven vehicles); ``sigma`` is Krauss's driver
+    imperfection (the other car-following models have none and ignore it)."""
 
     type_id: str
     length_m: float
@@ -61,6 +66,7 @@ class VehicleType:
     tau_s: float = 1.0
     min_gap_m: float = 0.0
     sigma: float = 0.0  # SUMO's driver imperfection (0: deterministic)
+    lane_change: str = "LC2013"
 
     def xml(self) -> str:
         """The ``<vType>`` element."""
@@ -69,7 +75,7 @@ class VehicleType:
             f'emissionClass={quoteattr(self.emission_class)} maxSpeed="{self.max_speed_mps:g}" '
             f'accel="{self.accel_mps2:g}" decel="{self.decel_mps2:g}" emergencyDecel="{max(self.decel_mps2, 9.0):g}" '
             f'carFollowModel={quoteattr(self.car_following)} tau="{self.tau_s:g}" minGap="{self.min_gap_m:g}" '
-            f'sigma="{self.sigma:g}" speedFactor="1" speedDev="0"/>'
+            f'sigma="{self.sigma:g}" laneChangeModel={quoteattr(self.lane_change)} speedFactor="1" speedDev="0"/>'
         )
 
 
@@ -189,6 +195,8 @@ class SumoSession:
             "--no-warnings", "true",
             "--duration-log.disable", "true",
         ]
+        if any(t.lane_change == SUBLANE_MODEL for t in types):
+            command += ["--lateral-resolution", f"{LATERAL_RESOLUTION_M:g}"]
         for name, path in (outputs or {}).items():
             command += [SUMO_OUTPUTS[name], str(path)]
         log.info("starting %s (%d vehicles to insert)", " ".join(command), len(insertions))
@@ -320,6 +328,19 @@ class SumoSession:
         constants = self._sumo.constants
         return VehicleReading(values[constants.VAR_SPEED], values[constants.VAR_POSITION3D], _heading_rad(values[constants.VAR_ANGLE]),
                               values[constants.VAR_LANEPOSITION], values[constants.VAR_LANE_INDEX], values[constants.VAR_FUELCONSUMPTION])
+
+    def vehicle_type(self, vehicle_id: str) -> VehicleType:
+        """The vType of ``vehicle_id`` as SUMO holds it: its values from the vehicletype getters
+        (``sigma`` is -1 for a car-following model without driver imperfection), the two model
+        names, which no getter reports, from SUMO's saved state."""
+        get = self._sumo.vehicletype
+        type_id = self._sumo.vehicle.getTypeID(vehicle_id)
+        state = Path(self._workdir.name) / "state.xml"
+        self._sumo.simulation.saveState(str(state))
+        element = ElementTree.parse(state).getroot().find(f"vType[@id={quoteattr(type_id)}]")
+        return VehicleType(type_id, get.getLength(type_id), get.getWidth(type_id), get.getEmissionClass(type_id), get.getMaxSpeed(type_id),
+                           get.getAccel(type_id), get.getDecel(type_id), element.get("carFollowModel", "Krauss"), get.getTau(type_id),
+                           get.getMinGap(type_id), get.getImperfection(type_id), element.get("laneChangeModel", "LC2013"))
 
     def sumo_version(self) -> str:
         """SUMO's version string."""

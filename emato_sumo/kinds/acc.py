@@ -2,7 +2,8 @@
 
 Each cycle of the scenario is simulated on its own (its window, its own start): the leader
 replays the cycle, ``platoon_size`` egos follow it in a row, each planned by the scenario's
-algorithm (or driven by SUMO's IDM / ACC model, scored the same way).
+algorithm (or driven by SUMO's own models, scored the same way: ``SUMO`` with the
+``sumo_driver`` block, ``SUMO-IDM`` / ``SUMO-ACC`` with the ACC spacing).
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ from pydantic import Field
 from emato_sumo.core.callbacks import Progress
 from emato_sumo.cosim.controllers import CycleLeader, ObservedVehicle, PlannedEgo
 from emato_sumo.cosim.loop import Simulation, co_simulate
-from emato_sumo.cosim.session import Insertion, VehicleType
+from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.kinds.base import DEFAULT_SEED, SUMO, Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.kinds.drivers import SUMO_ALGORITHM, acc_spacing_driver
 from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
 from emato_sumo.planning.settings import AccSettings
 from emato_sumo.planning.solver.nlp import Variant
@@ -47,14 +49,21 @@ def _emato(variant: Variant):
     return build
 
 
+def _acc_spacing(car_follow_model: str):
+    def driver(scenario: Scenario):
+        return acc_spacing_driver(car_follow_model, scenario.vehicle_model, scenario.acc)
+    return driver
+
+
 ALGORITHMS = {
     "Quintic": Algorithm("the paper's single quintic to the ACC target, replanned every step (jerk not bounded)",
                          lambda setup: QuinticAcc(setup.vehicle, setup.scenario.acc, setup.horizon)),
     "EMATO-B": Algorithm("EMATO NLP, end state = the ACC target", _emato(Variant.B)),
     "EMATO-R": Algorithm("EMATO NLP, end position within end_relax_m of the ACC target", _emato(Variant.R)),
     "EMATO-V": Algorithm("EMATO NLP, no end constraint, tracks the leader's speed, start acceleration free", _emato(Variant.V)),
-    "SUMO-IDM": Algorithm("SUMO's IDM car following with the ACC spacing (scored the same way)", car_following="IDM"),
-    "SUMO-ACC": Algorithm("SUMO's ACC car-following model with the ACC spacing (scored the same way)", car_following="ACC"),
+    SUMO_ALGORITHM: SUMO,
+    "SUMO-IDM": Algorithm("SUMO's IDM car following with the ACC spacing (scored the same way)", driver=_acc_spacing("IDM")),
+    "SUMO-ACC": Algorithm("SUMO's ACC car-following model with the ACC spacing (scored the same way)", driver=_acc_spacing("ACC")),
 }
 
 
@@ -109,16 +118,6 @@ def _start_offset_m(scenario: Scenario, model: VehicleModel, leader: cycles.Lead
     return max(0.0, scenario.acc.platoon_size * gap_m + model.sumo.length_m - float(leader.s_m[0]))
 
 
-def sumo_driven_type(model: VehicleModel, settings: AccSettings, car_following: str) -> VehicleType:
-    """The vType of an ego driven by SUMO's ``car_following`` model with the ACC spacing
-    (time gap ``tau`` = headway, ``minGap`` = d_min minus the leader's length) and the
-    vehicle's bounds."""
-    limits = model.limits
-    return VehicleType("ego", model.sumo.length_m, model.sumo.width_m, model.sumo.emission_class, limits.v_mps[1],
-                       accel_mps2=limits.a_mps2[1], decel_mps2=-limits.a_mps2[0], car_following=car_following,
-                       tau_s=settings.time_headway_s, min_gap_m=max(settings.d_min_m - model.sumo.length_m, 0.0))
-
-
 def _steps(scenario: Scenario, leader: cycles.LeaderProfile) -> int:
     """Steps of the run behind ``leader``: its whole window, or up to ``stop.time_s``."""
     return scenario.stop.steps_within(leader.n_steps, scenario.dt_s)
@@ -132,7 +131,7 @@ def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
     steps = _steps(scenario, leader)
     offset = _start_offset_m(scenario, model, leader, gap)
     start_speed = float(leader.v_mps[0])
-    ego_type = vehicle_type(model, "ego") if algorithm.planner else sumo_driven_type(model, settings, algorithm.car_following)
+    ego_type = algorithm.ego_type(setup, model.limits.v_mps[1])
     insertions = [Insertion("leader", "leader", float(leader.s_m[0]) + offset, start_speed)]
     controllers: list = [CycleLeader("leader", leader)]
     ahead = "leader"
@@ -215,7 +214,7 @@ KIND = Kind(
     section=AccScenario,
     algorithms=ALGORITHMS,
     defaults={"algorithm": "EMATO-R", "weights": "acc_2024", "slope": "flat", "stop": {}, "horizon_s": 4.9},
-    top_level={"cycle": "HWFET", "window": "paper"},
+    top_level={"cycle": "HWFET", "window": "paper", "seed": DEFAULT_SEED},
     simulate=simulate,
     expected_steps=expected_steps,
     check=check,

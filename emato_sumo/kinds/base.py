@@ -19,6 +19,7 @@ from emato_sumo.core.callbacks import Progress
 from emato_sumo.cosim.loop import Simulation, SimulationResult
 from emato_sumo.cosim.session import VehicleType
 from emato_sumo.errors import InputError
+from emato_sumo.kinds.drivers import SumoDriver, driver_type
 from emato_sumo.planning.types import Horizon, SlopeLookup
 from emato_sumo.world import network, road
 from emato_sumo.world.geometry import RoadGeometry
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
 
     from emato_sumo.study.scenario import Scenario
 
-DEFAULT_SEED = 42  # SUMO's random seed where the scenario sets none (no random draws without traffic models)
+DEFAULT_SEED = 42  # SUMO's random seed where the scenario sets none (no random draws without SUMO's drivers)
 
 
 @dataclass(frozen=True)
@@ -69,9 +70,9 @@ class RunSetup:
 
     @property
     def seed(self) -> int:
-        """SUMO's random seed: the traffic's, else :data:`DEFAULT_SEED`."""
-        traffic = getattr(self.scenario, "traffic", None)
-        return DEFAULT_SEED if traffic is None else traffic.seed
+        """SUMO's random seed: the traffic's on the highway, else the scenario's ``seed``."""
+        traffic = self.scenario.traffic
+        return self.scenario.seed if traffic is None else traffic.seed
 
 
 @dataclass(frozen=True)
@@ -110,11 +111,23 @@ class KindResult:
 class Algorithm:
     """An algorithm a user names in a scenario: a one-line summary and how its ego is driven:
     ``planner(setup)`` builds the planner, or, when ``planner`` is ``None``, SUMO drives the
-    ego with its car-following model ``car_following``."""
+    ego with the models of ``driver(scenario)``."""
 
     summary: str
     planner: Callable[[RunSetup], Any] | None = None
-    car_following: str | None = None
+    driver: Callable[[Scenario], SumoDriver] | None = None
+
+    def ego_type(self, setup: RunSetup, max_speed_mps: float) -> VehicleType:
+        """The vType of the egos: externally driven (:func:`vehicle_type`), or SUMO's driver
+        at most at ``max_speed_mps`` [m/s]."""
+        if self.planner is not None:
+            return vehicle_type(setup.vehicle, "ego")
+        return driver_type(setup.vehicle, self.driver(setup.scenario), "ego", max_speed_mps)
+
+
+SUMO = Algorithm("SUMO's own driver: the car-following and lane-change models of the sumo_driver block (scored the same way)",
+                 driver=lambda scenario: scenario.sumo_driver)
+"""Algorithm :data:`~emato_sumo.kinds.drivers.SUMO_ALGORITHM` of every kind."""
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,9 @@
 Traffic drives in its lanes (constant speed as in the paper, or SUMO's own models);
 ``frenet.egos`` egos start ``ego_spacing_m`` apart from ``start_s_m`` and drive until each has
 travelled ``stop.distance_m`` along the road (or ``stop.time_s`` has passed). Each ego plans
-with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMATO-FV/FM/FE).
+with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMATO-FV/FM/FE),
+or is driven by SUMO's own car-following and lane-change models (``SUMO``, the
+``sumo_driver`` block) at most at the desired speed.
 """
 
 from __future__ import annotations
@@ -19,20 +21,21 @@ from pydantic import Field
 from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.config import StrictModel
 from emato_sumo.cosim.controllers import ObservedVehicle
-from emato_sumo.cosim.highway import FrenetEgo
+from emato_sumo.cosim.highway import FrenetEgo, SumoDrivenEgo
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import (
     DEFAULT_SEED,
+    SUMO,
     Algorithm,
     Kind,
     KindResult,
     RunSetup,
     check_desired_speed,
     road_length_m,
-    vehicle_type,
 )
+from emato_sumo.kinds.drivers import SUMO_ALGORITHM
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
@@ -107,6 +110,7 @@ ALGORITHMS = {
     "EMATO-FV": Algorithm("QF-V's choice re-timed by the EMATO BVP along its path", _policy("QF-V", emato=True)),
     "EMATO-FM": Algorithm("QF-M's choice re-timed by the EMATO BVP along its path", _policy("QF-M", emato=True)),
     "EMATO-FE": Algorithm("QF-E's choice re-timed by the EMATO BVP along its path", _policy("QF-E", emato=True)),
+    SUMO_ALGORITHM: SUMO,
 }
 
 
@@ -143,14 +147,18 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
     settings, traffic = scenario.frenet, scenario.traffic
     types, insertions = traffic_insertions(traffic)
-    types.append(vehicle_type(model, "ego"))
+    algorithm = ALGORITHMS[scenario.algorithm]
+    types.append(algorithm.ego_type(setup, settings.v_desired_mps))
     starts = ego_starts(scenario)
     lane_offset = geometry.lane_offsets_m[settings.start_lane]
     controllers = []
     for ego_id, s0 in starts.items():
         insertions.append(Insertion(ego_id, "ego", s0, settings.v_desired_mps, settings.start_lane))
-        policy = ALGORITHMS[scenario.algorithm].planner(setup)
-        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, policy, geometry, FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset)))
+        if algorithm.planner is None:
+            controllers.append(SumoDrivenEgo(ego_id, scenario.algorithm, model, geometry))
+            continue
+        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), geometry,
+                                     FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset)))
     if scenario.output.traffic:
         controllers += [ObservedVehicle(v.vehicle_id, "traffic", "traffic") for v in insertions if v.vehicle_id not in starts]
     distance = scenario.stop.distance_m

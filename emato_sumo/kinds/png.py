@@ -1,7 +1,8 @@
 """Kind ``png``: cruise control and pulse-and-glide over a fixed distance (decision 12).
 
 One ego drives ``stop.distance_m`` on the single-lane road in segments of ``png.segment_m``,
-each planned once from the state reached at its start (CC, Quintic-E or EMATO).
+each planned once from the state reached at its start (CC, Quintic-E or EMATO), or driven by
+SUMO's own models at the desired speed (``SUMO``, the ``sumo_driver`` block).
 """
 
 from __future__ import annotations
@@ -12,11 +13,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from emato_sumo.core.callbacks import Progress
-from emato_sumo.cosim.controllers import PlannedEgo
+from emato_sumo.cosim.controllers import ObservedVehicle, PlannedEgo
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
+from emato_sumo.kinds.base import DEFAULT_SEED, SUMO, Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m
+from emato_sumo.kinds.drivers import SUMO_ALGORITHM
 from emato_sumo.planning.png import EmatoPng, SegmentedPlanner, cruise_plan, energy_quintic, segment_horizon
 from emato_sumo.planning.settings import PngSettings
 from emato_sumo.world import network
@@ -36,6 +38,7 @@ ALGORITHMS = {
     "EMATO": Algorithm("the EMATO BVP per segment on the CC reference (end position and speed fixed)",
                        lambda setup: SegmentedPlanner(EmatoPng(setup.vehicle, setup.scenario.png, setup.scenario.weights, setup.scenario.dt_s,
                                                         setup.scenario.solver).plan_segment)),
+    SUMO_ALGORITHM: SUMO,
 }
 
 
@@ -51,9 +54,12 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     scenario, model = setup.scenario, setup.vehicle
     distance = scenario.stop.distance_m
     steps = scenario.stop.steps_within(_max_steps(scenario), scenario.dt_s)
-    ego = PlannedEgo("ego", scenario.algorithm, model, ALGORITHMS[scenario.algorithm].planner(setup), setup.horizon,
-                     setup.road.slope, None)
-    simulation = Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "ego"),),
+    algorithm = ALGORITHMS[scenario.algorithm]
+    if algorithm.planner is None:
+        ego = ObservedVehicle("ego", "ego", scenario.algorithm)
+    else:
+        ego = PlannedEgo("ego", scenario.algorithm, model, algorithm.planner(setup), setup.horizon, setup.road.slope, None)
+    simulation = Simulation(setup.road.network, (network.EDGE_ID,), (algorithm.ego_type(setup, scenario.png.v_desired_mps),),
                             (Insertion("ego", "ego", START_M, scenario.png.v_desired_mps),), (ego,), steps,
                             scenario.dt_s, setup.seed, setup.gui,
                             stop=lambda world, k: world.position["ego"] - START_M >= distance - 1e-6,
@@ -98,4 +104,5 @@ KIND = Kind(
     check=check,
     derived_horizon_s=lambda settings, dt_s: segment_horizon(settings, dt_s).duration_s,
     derived_horizon_keys=("segment_m", "v_desired_mps"),
+    top_level={"seed": DEFAULT_SEED},
 )

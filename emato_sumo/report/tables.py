@@ -6,7 +6,8 @@ differ only in their drive cycle (a swept ``cycle``) and the egos of a run are p
 paper pools its cycles: total distance / total fuel for mpg, total distance / total duration
 for the average speed, the pooled mean of jerk^2 over every recorded sample for the jerk.
 Each metric can be computed with the planner's fuel model (``fuel_ml``) or SUMO's emission
-model (``sumo_fuel_ml``), which gives the cross-model table.
+model (``sumo_fuel_ml``), which gives the cross-model table. Runs of algorithm ``SUMO`` (SUMO's
+own driver) join every table's rows and mpg columns as a reference, without being asked for.
 """
 
 from __future__ import annotations
@@ -18,13 +19,14 @@ import numpy as np
 import pandas as pd
 
 from emato_sumo.kinds import KINDS
+from emato_sumo.kinds.drivers import SUMO_ALGORITHM
 from emato_sumo.metrics.records import mpg
 
 ACC_BASELINE = "Quintic"  # the paper's baselines
 PNG_BASELINE = "CC"
 ACC_EMATO = tuple(name for name in KINDS["acc"].algorithms if name.startswith("EMATO-"))
 FRENET_PAIRS = {name: name.replace("EMATO-F", "QF-", 1) for name in KINDS["frenet"].algorithms if name.startswith("EMATO-F")}
-PNG_ALGORITHMS = tuple(KINDS["png"].algorithms)
+PNG_ALGORITHMS = tuple(name for name in KINDS["png"].algorithms if name != SUMO_ALGORITHM)
 PNG_PAIRS = {name: PNG_BASELINE for name in PNG_ALGORITHMS if name != PNG_BASELINE}
 ROW_KEYS = ("vehicle", "slope")
 POOLED = ("cycle", "vehicle_id")  # summed over: a swept drive cycle, the egos of a run
@@ -90,8 +92,8 @@ def _lacking(totals: pd.DataFrame, keys: Sequence[str], compared: str, expected:
 
 def _comparison(results: pd.DataFrame, kind: str, algorithms: Sequence[str], fuel: str) -> tuple[pd.DataFrame, list[str]]:
     """Pooled totals per row and algorithm of the ``kind`` scenarios that hold at least two of
-    ``algorithms``, and the row keys (the union over those scenarios)."""
-    runs = results[(results["kind"] == kind) & results["algorithm"].isin(algorithms)]
+    ``algorithms`` and the reference ``SUMO``, and the row keys (the union over those scenarios)."""
+    runs = results[(results["kind"] == kind) & results["algorithm"].isin((*algorithms, SUMO_ALGORITHM))]
     keep = [s for s, g in runs.groupby("scenario", observed=True) if g["algorithm"].nunique() >= 2]
     runs = runs[runs["scenario"].isin(keep)]
     if runs.empty:
@@ -110,7 +112,7 @@ def _comparison(results: pd.DataFrame, kind: str, algorithms: Sequence[str], fue
 
 def _improvements(totals: pd.DataFrame, keys: Sequence[str], pairs: dict[str, str]) -> pd.DataFrame:
     """Per row: the mpg of every algorithm and ``(mpg / mpg of its baseline - 1) * 100`` per pair."""
-    order = list(dict.fromkeys([*pairs.values(), *pairs]))
+    order = list(dict.fromkeys([*pairs.values(), *pairs, SUMO_ALGORITHM]))
     wide = totals.set_index([*keys, "algorithm"])["mpg"].unstack("algorithm")
     wide = wide[[a for a in order if a in wide.columns]]
     wide.columns = [f"mpg {a}" for a in wide.columns]

@@ -47,6 +47,7 @@ from emato_sumo.cosim.session import SUMO_OUTPUTS
 from emato_sumo.energy import sumo_map
 from emato_sumo.errors import InputError
 from emato_sumo.kinds import KINDS
+from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, check_driver, with_vehicle_bounds
 from emato_sumo.planning.settings import SETTINGS_CONFIG
 from emato_sumo.planning.solver.solver_settings import SolverSettings
 from emato_sumo.planning.types import Horizon
@@ -134,6 +135,10 @@ class ScenarioBase(StrictModel):
         default=None, description="acc: a drive cycle (name or .mat/.csv path) or a list of them")
     window: Optional[Literal["paper", "full"] | tuple[float, float]] = Field(
         default=None, description="acc: paper (the paper's window per cycle) | full | [start_s, end_s]")
+    seed: Optional[int] = Field(default=None, ge=0, le=2**31 - 1, description="acc, png: SUMO's random seed (the draws of SUMO's "
+                                "drivers, sumo_driver.sigma); frenet: traffic.seed")
+    sumo_driver: Optional[SumoDriver] = Field(default=None, description=f"SUMO's own driver, of algorithm {SUMO_ALGORITHM} (every kind): "
+                                              "its car-following and lane-change models and their parameters")
     horizon_s: float = Field(gt=0, le=MAX_HORIZON_S, description=f"planning horizon [s]: from the present to the plan's last sample, "
                              f"at most {MAX_HORIZON_STEPS} steps")
     dt_s: float = Field(default=0.1, ge=SUMO_TIME_RESOLUTION_S, le=1.0, description="simulation and planning step [s], whole milliseconds")
@@ -175,6 +180,11 @@ class ScenarioBase(StrictModel):
             vehicle_name = vehicles.load(data["vehicle"]).name
         except InputError as exc:
             raise KeyedValueError("vehicle", exc.reason if exc.source is None else str(exc)) from None
+        driver = data.get("sumo_driver")
+        if driver is None and data.get("algorithm") == SUMO_ALGORITHM:
+            driver = {}
+        if isinstance(driver, dict):
+            data["sumo_driver"] = with_vehicle_bounds(driver, vehicles.load(data["vehicle"]))
         default_weights = kind.defaults["weights"]
         data["weights"] = resolve_weights(data.get("weights", default_weights), vehicle_name, default_weights)
         if kind.derived_horizon_s is not None:
@@ -186,14 +196,17 @@ class ScenarioBase(StrictModel):
         kind = KINDS[self.kind]
         if self.algorithm not in kind.algorithms:
             raise KeyedValueError("algorithm", f"{self.algorithm!r} is not an algorithm of kind {self.kind}: allowed {', '.join(kind.algorithms)}")
+        own = (kind.name, *kind.extra_sections, *kind.top_level)
         for other in KINDS.values():
-            if other is kind:
-                continue
             for key in (other.name, *other.extra_sections, *other.top_level):
-                if key not in (kind.name, *kind.extra_sections, *kind.top_level) and getattr(self, key) is not None:
-                    raise KeyedValueError(key, f"applies to kind {other.name} only; this scenario is kind {self.kind}")
+                if key not in own and getattr(self, key) is not None:
+                    having = [k.name for k in KINDS.values() if key in (k.name, *k.extra_sections, *k.top_level)]
+                    raise KeyedValueError(key, f"applies to kind{'s' if len(having) > 1 else ''} {', '.join(having)} only; this "
+                                          f"scenario is kind {self.kind}")
         if not _whole(self.dt_s / SUMO_TIME_RESOLUTION_S):
             raise KeyedValueError("dt_s", f"SUMO counts time in whole milliseconds: {self.dt_s:g} s is not a multiple of 0.001 s")
+        if self.sumo_driver is not None:
+            check_driver(self.sumo_driver, self.vehicle_model, self.dt_s)
         steps = self.horizon_s / self.dt_s
         if not _whole(steps) or round(steps) < 2:
             raise KeyedValueError("horizon_s", f"{self.horizon_s:g} s must be a multiple (at least 2) of dt_s = {self.dt_s:g} s")
@@ -235,7 +248,8 @@ class ScenarioBase(StrictModel):
     def resolved(self) -> dict[str, Any]:
         """Every value of the scenario, defaults included, as plain YAML-able data.
 
-        Blocks and keys that do not apply to the scenario's kind (all ``None``) are left out.
+        Blocks and keys that do not apply to the scenario's kind (all ``None``) are left out, and
+        so is ``sumo_driver`` when no vehicle of the scenario is SUMO's driver.
         """
         data = self.model_dump(mode="json")
         return {key: value for key, value in data.items() if value is not None or key not in _KIND_SPECIFIC}
@@ -284,7 +298,7 @@ Scenario = create_model("Scenario", __base__=ScenarioBase, __module__=__name__, 
     ":class:`ScenarioBase` and each kind's blocks (``acc``, ``png``, ``frenet``, ``traffic``)."), **_kind_blocks())
 
 _KIND_SPECIFIC = tuple(Scenario.model_fields.keys() - ScenarioBase.model_fields.keys()) + tuple(
-    key for kind in KINDS.values() for key in kind.top_level)
+    key for kind in KINDS.values() for key in kind.top_level) + ("sumo_driver",)  # keys left out of resolved() while None
 
 
 @dataclass(frozen=True)
