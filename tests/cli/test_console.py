@@ -112,3 +112,15 @@ def test_wide_shows_every_summary_column_under_its_csv_name(tmp_path: Path, caps
     assert main([str(path), "--out", str(tmp_path)]) == 0
     default = capsys.readouterr().out.splitlines()
     assert default[0].split()[:3] == ["algorithm", "distance", "time"] and max(map(len, default[:-1])) <= console.TABLE_WIDTH
+
+
+@pytest.mark.sumo
+def test_an_ego_sumo_drives_has_no_fallbacks_to_show(tmp_path: Path) -> None:
+    path = tmp_path / "reference.yaml"
+    path.write_text("kind: png\nvehicle: sedan\nstop: {distance_m: 150}\nsweep: {algorithm: [CC, SUMO]}\n")
+    summary = run_sweep(scenario.load(path), tmp_path / "results", jobs=1).raise_failures().summary
+    lines = console.table(summary).splitlines()
+    assert lines[0].split()[-1] == "fallbacks"
+    cc, sumo = (line.split() for line in lines[2:])
+    assert (cc[0], cc[-1]) == ("CC", "0") and (sumo[0], sumo[-1]) == ("SUMO", console.MISSING)
+    assert "fallbacks" not in console.table(summary.iloc[1:]).splitlines()[0]  # SUMO alone: the column does not apply

@@ -156,7 +156,7 @@ def test_relative_paths_resolve_against_the_scenario_file(tmp_path: Path) -> Non
         ("kind: acc\nalgoritm: EMATO-R\n", "algoritm", "unknown key"),
         ("kind: bus\n", "kind", "allowed acc, png, frenet"),
         ("vehicle: truck\n", "kind", "required key is missing"),
-        ("kind: acc\nalgorithm: QF-M\n", "algorithm", "allowed Quintic, EMATO-B, EMATO-R, EMATO-V, SUMO-IDM, SUMO-ACC"),
+        ("kind: acc\nalgorithm: QF-M\n", "algorithm", "allowed Quintic, EMATO-B, EMATO-R, EMATO-V, SUMO, SUMO-IDM, SUMO-ACC"),
         ("kind: acc\nacc: {d_min_m: -3}\n", "acc.d_min_m", "must be a finite number in (0, 1000] (got -3)"),
         ("kind: acc\nacc: {gap: 3}\n", "acc.gap", "unknown key"),
         ("kind: acc\nvehicle: bus\n", "vehicle", "use a preset (sedan, truck)"),
