@@ -36,7 +36,9 @@ SUMO_SIGMA = 0.5  # Krauss's default driver imperfection (SUMO's vType default)
 
 
 class SumoDriver(StrictModel):
-    """The ``sumo_driver:`` block: SUMO's models and their parameters for a SUMO-driven vehicle."""
+    """The ``sumo_driver:`` block: SUMO's models and their parameters for a SUMO-driven vehicle.
+    Written out for algorithm SUMO; the defaults are SUMO's own vType defaults except the
+    acceleration bounds, which are the vehicle's (docs/method.md, section 6.2)."""
 
     car_follow_model: Literal[CAR_FOLLOW_MODELS] = Field(  # type: ignore[valid-type]
         default="Krauss", description=f"SUMO's car-following model: {' | '.join(CAR_FOLLOW_MODELS)} (SUMO's default: Krauss)")
@@ -100,8 +102,8 @@ def driver_type(vehicle: VehicleModel, driver: SumoDriver, type_id: str, max_spe
     ``driver``'s models, at most at ``max_speed_mps`` [m/s]."""
     bounds = with_vehicle_bounds({"accel_mps2": driver.accel_mps2, "decel_mps2": driver.decel_mps2}, vehicle)
     return VehicleType(type_id, vehicle.sumo.length_m, vehicle.sumo.width_m, vehicle.sumo.emission_class, max_speed_mps,
-                       accel_mps2=bounds["accel_mps2"], decel_mps2=bounds["decel_mps2"], car_following=driver.car_follow_model, tau_s=driver.tau_s, min_gap_m=driver.min_gap_m,
-                       sigma=driver.sigma or 0.0, lane_change=driver.lane_change_model)
+                       accel_mps2=bounds["accel_mps2"], decel_mps2=bounds["decel_mps2"], car_following=driver.car_follow_model,
+                       tau_s=driver.tau_s, min_gap_m=driver.min_gap_m, sigma=driver.sigma or 0.0, lane_change=driver.lane_change_model)
 
 
 def acc_spacing_driver(car_follow_model: str, vehicle: VehicleModel, settings: AccSettings) -> SumoDriver:

@@ -80,6 +80,18 @@ def test_pulse_and_glide_by_sumo_drives_the_distance(tmp_path: Path, sedan) -> N
     assert ts["v_mps"].max() <= 20.0 + 1e-9  # at most the desired speed (png.v_desired_mps)
 
 
+def test_a_perfect_krauss_driver_on_the_empty_road_is_cruise_control(tmp_path: Path) -> None:
+    """Krauss without imperfection (sigma 0) starting at the desired speed holds it, as CC does:
+    the same speeds every step, the same fuel under both models."""
+    text = "kind: png\nvehicle: truck\nslope: rolling\nstop: {distance_m: 300}\nsumo_driver: {sigma: 0}\nalgorithm: "
+    sumo, sumo_summary, _ = run(tmp_path, text + "SUMO\n", "sumo")
+    cc, cc_summary, _ = run(tmp_path, text + "CC\n", "cc")
+    np.testing.assert_allclose(sumo["v_mps"], cc["v_mps"], atol=1e-9)
+    np.testing.assert_allclose(sumo["s_m"], cc["s_m"], atol=1e-6)
+    for column in ("fuel_ml", "sumo_fuel_g", "distance_m"):
+        assert sumo_summary[column].iloc[0] == pytest.approx(cc_summary[column].iloc[0], rel=1e-9), column
+
+
 def test_highway_ego_changes_lanes_by_sumos_model(tmp_path: Path, sedan) -> None:
     ts, summary, _ = run(tmp_path, "kind: frenet\nvehicle: sedan\nslope: rolling\nalgorithm: SUMO\nstop: {distance_m: 400}\n" + OVERTAKE)
     row = summary.iloc[0]
