@@ -99,11 +99,19 @@ def check_driver(driver: SumoDriver, vehicle: VehicleModel, dt_s: float) -> None
 
 def driver_type(vehicle: VehicleModel, driver: SumoDriver, type_id: str, max_speed_mps: float) -> VehicleType:
     """The vType of a vehicle of ``vehicle``'s shape and emission class that SUMO drives with
-    ``driver``'s models, at most at ``max_speed_mps`` [m/s]."""
+    ``driver``'s models (the bounds it leaves out: the vehicle's), at most at ``max_speed_mps`` [m/s]."""
     bounds = with_vehicle_bounds({"accel_mps2": driver.accel_mps2, "decel_mps2": driver.decel_mps2}, vehicle)
-    return VehicleType(type_id, vehicle.sumo.length_m, vehicle.sumo.width_m, vehicle.sumo.emission_class, max_speed_mps,
-                       accel_mps2=bounds["accel_mps2"], decel_mps2=bounds["decel_mps2"], car_following=driver.car_follow_model,
-                       tau_s=driver.tau_s, min_gap_m=driver.min_gap_m, sigma=driver.sigma or 0.0, lane_change=driver.lane_change_model)
+    return body_type(driver.model_copy(update=bounds), type_id, vehicle.sumo.length_m, vehicle.sumo.width_m,
+                     vehicle.sumo.emission_class, max_speed_mps)
+
+
+def body_type(driver: SumoDriver, type_id: str, length_m: float, width_m: float, emission_class: str,
+              max_speed_mps: float) -> VehicleType:
+    """The vType of a body ``length_m`` x ``width_m`` [m] of ``emission_class`` that SUMO drives
+    with ``driver`` (its acceleration bounds given), at most at ``max_speed_mps`` [m/s]."""
+    return VehicleType(type_id, length_m, width_m, emission_class, max_speed_mps, accel_mps2=driver.accel_mps2,
+                       decel_mps2=driver.decel_mps2, car_following=driver.car_follow_model, tau_s=driver.tau_s,
+                       min_gap_m=driver.min_gap_m, sigma=driver.sigma or 0.0, lane_change=driver.lane_change_model)
 
 
 def acc_spacing_driver(car_follow_model: str, vehicle: VehicleModel, settings: AccSettings) -> SumoDriver:

@@ -35,7 +35,7 @@ from emato_sumo.kinds.base import (
     check_desired_speed,
     road_length_m,
 )
-from emato_sumo.kinds.drivers import SUMO_ALGORITHM
+from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, body_type
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
@@ -48,7 +48,10 @@ if TYPE_CHECKING:
 MAX_STEPS_FACTOR = 4  # a run with a distance to drive stops after this many times its nominal duration
 REACH_MARGIN_M = 150.0  # candidates end up to v_d T + 50 m ahead of the ego
 TRAFFIC_EMISSION_CLASS = "HBEFA4/PC_petrol_Euro-4"
-TRAFFIC_SIGMA = 0.5  # SUMO's default driver imperfection, for traffic driven by SUMO's models
+TRAFFIC_DRIVER = SumoDriver(car_follow_model="Krauss", tau_s=1.0, accel_mps2=3.0, decel_mps2=5.0, sigma=0.5, min_gap_m=0.0,
+                            lane_change_model="LC2013")
+"""The driver of ``traffic.model: sumo`` (Krauss with SUMO's default imperfection, LC2013); with
+``constant`` the same without imperfection, its speed then commanded."""
 MIN_START_GAP_M = 2.5  # bumper gap between vehicles at the start (SUMO's default minGap)
 
 
@@ -126,9 +129,9 @@ def _traffic_starts(traffic: Traffic) -> Iterator[tuple[str, TrafficLane, float,
 def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insertion]]:
     """The highway traffic: one vType per lane (its speed), vehicles evenly spaced."""
     driven_by_sumo = traffic.model == "sumo"
-    types = [VehicleType(f"traffic{lane.lane}", traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
-                         lane.speed_mps if driven_by_sumo else network.SPEED_LIMIT_MPS,
-                         sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0)
+    driver = TRAFFIC_DRIVER if driven_by_sumo else TRAFFIC_DRIVER.model_copy(update={"sigma": 0.0})
+    types = [body_type(driver, f"traffic{lane.lane}", traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
+                       lane.speed_mps if driven_by_sumo else network.SPEED_LIMIT_MPS)
              for lane in traffic.lanes]
     insertions = [Insertion(vehicle_id, f"traffic{lane.lane}", s_m, lane.speed_mps, lane.lane)
                   for vehicle_id, lane, s_m, _ in _traffic_starts(traffic)]
