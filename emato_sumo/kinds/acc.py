@@ -19,7 +19,7 @@ from emato_sumo.cosim.controllers import CycleLeader, ObservedVehicle, PlannedEg
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import DEFAULT_SEED, SUMO, Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
+from emato_sumo.kinds.base import SUMO, Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM, acc_spacing_driver
 from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
 from emato_sumo.planning.settings import AccSettings
@@ -214,7 +214,7 @@ KIND = Kind(
     section=AccScenario,
     algorithms=ALGORITHMS,
     defaults={"algorithm": "EMATO-R", "weights": "acc_2024", "slope": "flat", "stop": {}, "horizon_s": 4.9},
-    top_level={"cycle": "HWFET", "window": "paper", "seed": DEFAULT_SEED},
+    top_level={"cycle": "HWFET", "window": "paper"},
     simulate=simulate,
     expected_steps=expected_steps,
     check=check,

@@ -70,9 +70,11 @@ class RunSetup:
 
     @property
     def seed(self) -> int:
-        """SUMO's random seed: the traffic's on the highway, else the scenario's ``seed``."""
-        traffic = self.scenario.traffic
-        return self.scenario.seed if traffic is None else traffic.seed
+        """SUMO's random seed: the traffic's on the highway, else the scenario's ``seed`` or
+        :data:`DEFAULT_SEED`."""
+        if self.scenario.traffic is not None:
+            return self.scenario.traffic.seed
+        return DEFAULT_SEED if self.scenario.seed is None else self.scenario.seed
 
 
 @dataclass(frozen=True)

@@ -221,6 +221,9 @@ def check(scenario: Scenario) -> None:
     vehicles start on the highway without overlapping; the egos' drive (and the planner's look
     ahead) stays on it."""
     stop = scenario.stop
+    if scenario.seed is not None:
+        raise InputError(f"on the highway SUMO's random seed is traffic.seed: set traffic: {{seed: {scenario.seed}}} instead",
+                         key="seed")
     if stop.time_s is None and stop.distance_m is None:
         raise InputError("a frenet run ends after stop.distance_m along the road or after stop.time_s: set one (e.g. "
                          "stop: {distance_m: 2200})", key="stop")

@@ -17,7 +17,7 @@ from emato_sumo.cosim.controllers import ObservedVehicle, PlannedEgo
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import DEFAULT_SEED, SUMO, Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m
+from emato_sumo.kinds.base import SUMO, Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM
 from emato_sumo.planning.png import EmatoPng, SegmentedPlanner, cruise_plan, energy_quintic, segment_horizon
 from emato_sumo.planning.settings import PngSettings
@@ -104,5 +104,4 @@ KIND = Kind(
     check=check,
     derived_horizon_s=lambda settings, dt_s: segment_horizon(settings, dt_s).duration_s,
     derived_horizon_keys=("segment_m", "v_desired_mps"),
-    top_level={"seed": DEFAULT_SEED},
 )

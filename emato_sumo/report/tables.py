@@ -7,7 +7,8 @@ paper pools its cycles: total distance / total fuel for mpg, total distance / to
 for the average speed, the pooled mean of jerk^2 over every recorded sample for the jerk.
 Each metric can be computed with the planner's fuel model (``fuel_ml``) or SUMO's emission
 model (``sumo_fuel_ml``), which gives the cross-model table. Runs of algorithm ``SUMO`` (SUMO's
-own driver) join every table's rows and mpg columns as a reference, without being asked for.
+own driver) join the ACC, Frenet and PnG tables' rows and mpg columns as a reference, without
+being asked for (no table lacks them, no improvement is computed against them).
 """
 
 from __future__ import annotations

@@ -136,7 +136,7 @@ class ScenarioBase(StrictModel):
     window: Optional[Literal["paper", "full"] | tuple[float, float]] = Field(
         default=None, description="acc: paper (the paper's window per cycle) | full | [start_s, end_s]")
     seed: Optional[int] = Field(default=None, ge=0, le=2**31 - 1, description="acc, png: SUMO's random seed (the draws of SUMO's "
-                                "drivers, sumo_driver.sigma); frenet: traffic.seed")
+                                "drivers, sumo_driver.sigma; null: 42, recorded in the run's record); frenet: traffic.seed")
     sumo_driver: Optional[SumoDriver] = Field(default=None, description=f"SUMO's own driver, of algorithm {SUMO_ALGORITHM} (every kind): "
                                               "its car-following and lane-change models and their parameters")
     horizon_s: float = Field(gt=0, le=MAX_HORIZON_S, description=f"planning horizon [s]: from the present to the plan's last sample, "
@@ -196,13 +196,12 @@ class ScenarioBase(StrictModel):
         kind = KINDS[self.kind]
         if self.algorithm not in kind.algorithms:
             raise KeyedValueError("algorithm", f"{self.algorithm!r} is not an algorithm of kind {self.kind}: allowed {', '.join(kind.algorithms)}")
-        own = (kind.name, *kind.extra_sections, *kind.top_level)
         for other in KINDS.values():
+            if other is kind:
+                continue
             for key in (other.name, *other.extra_sections, *other.top_level):
-                if key not in own and getattr(self, key) is not None:
-                    having = [k.name for k in KINDS.values() if key in (k.name, *k.extra_sections, *k.top_level)]
-                    raise KeyedValueError(key, f"applies to kind{'s' if len(having) > 1 else ''} {', '.join(having)} only; this "
-                                          f"scenario is kind {self.kind}")
+                if key not in (kind.name, *kind.extra_sections, *kind.top_level) and getattr(self, key) is not None:
+                    raise KeyedValueError(key, f"applies to kind {other.name} only; this scenario is kind {self.kind}")
         if not _whole(self.dt_s / SUMO_TIME_RESOLUTION_S):
             raise KeyedValueError("dt_s", f"SUMO counts time in whole milliseconds: {self.dt_s:g} s is not a multiple of 0.001 s")
         if self.sumo_driver is not None:
@@ -249,7 +248,9 @@ class ScenarioBase(StrictModel):
         """Every value of the scenario, defaults included, as plain YAML-able data.
 
         Blocks and keys that do not apply to the scenario's kind (all ``None``) are left out, and
-        so is ``sumo_driver`` when no vehicle of the scenario is SUMO's driver.
+        so are ``sumo_driver`` when no vehicle of the scenario is SUMO's driver and ``seed`` when
+        not given (the run's record holds the seed it ran with), so that runs made before these
+        keys existed keep their scenario hash.
         """
         data = self.model_dump(mode="json")
         return {key: value for key, value in data.items() if value is not None or key not in _KIND_SPECIFIC}
@@ -298,7 +299,7 @@ Scenario = create_model("Scenario", __base__=ScenarioBase, __module__=__name__, 
     ":class:`ScenarioBase` and each kind's blocks (``acc``, ``png``, ``frenet``, ``traffic``)."), **_kind_blocks())
 
 _KIND_SPECIFIC = tuple(Scenario.model_fields.keys() - ScenarioBase.model_fields.keys()) + tuple(
-    key for kind in KINDS.values() for key in kind.top_level) + ("sumo_driver",)  # keys left out of resolved() while None
+    key for kind in KINDS.values() for key in kind.top_level) + ("seed", "sumo_driver")  # keys left out of resolved() while None
 
 
 @dataclass(frozen=True)

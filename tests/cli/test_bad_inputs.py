@@ -105,7 +105,7 @@ CASES: dict[str, Case] = {
     "traffic count 1e6": Case("traffic.lanes[0].count", "[0, 1000] (got 1000000)", FRENET + f"traffic: {{lanes: {lanes((0, 10, 10, 1000000))}}}\n"),
     "traffic seed": Case("traffic.seed", "[0, 2147483647]", FRENET + "traffic: {seed: -1}\n"),
     "seed negative": Case("seed", "[0, 2147483647]", ACC + "seed: -1\n"),
-    "seed on the highway": Case("seed", "applies to kinds acc, png only", FRENET + "seed: 3\n"),
+    "seed on the highway": Case("seed", "on the highway SUMO's random seed is traffic.seed: set traffic: {seed: 3} instead", FRENET + "seed: 3\n"),
     # -- SUMO's driver (algorithm SUMO) ----------------------------------------------------------------------------------
     "driver model unknown": Case("sumo_driver.car_follow_model", "must be 'Krauss' or 'IDM' or 'EIDM' or 'ACC' or 'CACC' (got 'Human')",
                                  ACC + "algorithm: SUMO\nsumo_driver: {car_follow_model: Human}\n"),

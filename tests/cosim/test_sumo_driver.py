@@ -66,7 +66,7 @@ def test_car_following_by_sumo_is_scored_like_every_ego(tmp_path: Path, wave_cyc
     # The defaults are written out: SUMO's (Krauss, LC2013, tau 1 s, minGap 2.5 m, sigma 0.5), the truck's bounds.
     assert resolved["sumo_driver"] == {"car_follow_model": "Krauss", "tau_s": 1.0, "accel_mps2": 2.0, "decel_mps2": 3.0, "sigma": 0.5,
                                        "min_gap_m": 2.5, "lane_change_model": "LC2013"}
-    assert resolved["seed"] == 42 and resolved["run"]["seed"] == 42
+    assert "seed" not in resolved and resolved["run"]["seed"] == 42  # SUMO's seed when none is given
     # SUMO's driver keeps its bounds (Krauss's emergency braking aside, which this run does not need).
     assert ego["a_mps2"].dropna().between(-3.0 - 1e-9, 2.0 + 1e-9).all() and ego["gap_m"].min() > 7.5
 
@@ -119,7 +119,8 @@ def test_sumo_idm_is_the_sumo_driver_with_the_acc_spacing(tmp_path: Path, wave_c
 
 def test_the_same_seed_repeats_the_run_and_another_differs(tmp_path: Path, wave_cycle: Path) -> None:
     driver = "sumo_driver: {sigma: 0.5}\n"
-    first, _, _ = run(tmp_path / "a", acc_text(wave_cycle, driver, "seed: 7\n"))
+    first, _, resolved = run(tmp_path / "a", acc_text(wave_cycle, driver, "seed: 7\n"))
+    assert resolved["seed"] == resolved["run"]["seed"] == 7
     again, _, _ = run(tmp_path / "b", acc_text(wave_cycle, driver, "seed: 7\n"))
     other, _, _ = run(tmp_path / "c", acc_text(wave_cycle, driver, "seed: 8\n"))
     ego = [frame.loc[frame["vehicle_id"] == "ego", "s_m"].to_numpy() for frame in (first, again, other)]
