@@ -32,7 +32,8 @@ log = logging.getLogger(__name__)
 
 SPEED_MODE_EXTERNAL = 0  # bypass every SUMO speed check: the planner owns the speed
 LANE_CHANGE_MODE_NONE = 0
-SUBLANE_MODEL = "SL2015"  # the lane-change model that needs SUMO's sublane model
+DEFAULT_LANE_CHANGE = "LC2013"  # SUMO's lane-change model without the sublane model
+SUBLANE_MODEL = "SL2015"  # the lane-change model that needs SUMO's sublane model (and SUMO's default with it)
 LATERAL_RESOLUTION_M = 0.8  # the sublane width when a vType uses it (SUMO's documented example value)
 SUMO_OUTPUTS = {"fcd": "--fcd-output", "emission": "--emission-output", "collision": "--collision-output"}
 """SUMO's own output files a run can ask for (``output.sumo``), by name: the option that writes it."""
@@ -53,7 +54,9 @@ class VehicleReading(NamedTuple):
 class VehicleType:
     """A SUMO vType. ``car_following`` and ``lane_change`` are SUMO's model names (Krauss and
     LC2013, SUMO's defaults, for externally driven vehicles); ``sigma`` is Krauss's driver
-    imperfection (the other car-following models have none and ignore it)."""
+    imperfection (the other car-following models have none and ignore it). LC2013 is left to
+    SUMO's default, which is SL2015 once a vType switches on the sublane model (LC2013 cannot
+    run there)."""
 
     type_id: str
     length_m: float
@@ -66,7 +69,7 @@ class VehicleType:
     tau_s: float = 1.0
     min_gap_m: float = 0.0
     sigma: float = 0.0  # SUMO's driver imperfection (0: deterministic)
-    lane_change: str = "LC2013"
+    lane_change: str = DEFAULT_LANE_CHANGE
 
     def xml(self) -> str:
         """The ``<vType>`` element."""
@@ -75,8 +78,12 @@ class VehicleType:
             f'emissionClass={quoteattr(self.emission_class)} maxSpeed="{self.max_speed_mps:g}" '
             f'accel="{self.accel_mps2:g}" decel="{self.decel_mps2:g}" emergencyDecel="{max(self.decel_mps2, 9.0):g}" '
             f'carFollowModel={quoteattr(self.car_following)} tau="{self.tau_s:g}" minGap="{self.min_gap_m:g}" '
-            f'sigma="{self.sigma:g}" laneChangeModel={quoteattr(self.lane_change)} speedFactor="1" speedDev="0"/>'
+            f'sigma="{self.sigma:g}" {self._lane_change_xml()}speedFactor="1" speedDev="0"/>'
         )
+
+
+    def _lane_change_xml(self) -> str:
+        return "" if self.lane_change == DEFAULT_LANE_CHANGE else f"laneChangeModel={quoteattr(self.lane_change)} "
 
 
 @dataclass(frozen=True)
@@ -340,7 +347,7 @@ class SumoSession:
         element = ElementTree.parse(state).getroot().find(f"vType[@id={quoteattr(type_id)}]")
         return VehicleType(type_id, get.getLength(type_id), get.getWidth(type_id), get.getEmissionClass(type_id), get.getMaxSpeed(type_id),
                            get.getAccel(type_id), get.getDecel(type_id), element.get("carFollowModel", "Krauss"), get.getTau(type_id),
-                           get.getMinGap(type_id), get.getImperfection(type_id), element.get("laneChangeModel", "LC2013"))
+                           get.getMinGap(type_id), get.getImperfection(type_id), element.get("laneChangeModel", DEFAULT_LANE_CHANGE))
 
     def sumo_version(self) -> str:
         """SUMO's version string."""

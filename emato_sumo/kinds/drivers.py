@@ -52,8 +52,9 @@ class SumoDriver(StrictModel):
                                    f"{SUMO_SIGMA:g}, SUMO's); the other models have none: leave it out")
     min_gap_m: float = Field(default=2.5, ge=0, le=1000, description="bumper gap kept at a standstill [m] (SUMO's default: 2.5)")
     lane_change_model: Literal[LANE_CHANGE_MODELS] = Field(  # type: ignore[valid-type]
-        default="LC2013", description="SUMO's lane-change model on the highway: LC2013 (SUMO's default) | SL2015 (switches on SUMO's "
-        "sublane model, lateral resolution 0.8 m, for the whole simulation)")
+        default="LC2013", description="SUMO's lane-change model on the highway: LC2013 (SUMO's default; instantaneous) | SL2015 "
+        "(switches on SUMO's sublane model, lateral resolution 0.8 m, for the whole simulation: every SUMO-driven vehicle then "
+        "changes lanes by SL2015, moving sideways)")
 
     @model_validator(mode="before")
     @classmethod

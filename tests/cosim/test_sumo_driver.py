@@ -92,11 +92,15 @@ def test_a_perfect_krauss_driver_on_the_empty_road_is_cruise_control(tmp_path: P
         assert sumo_summary[column].iloc[0] == pytest.approx(cc_summary[column].iloc[0], rel=1e-9), column
 
 
-def test_highway_ego_changes_lanes_by_sumos_model(tmp_path: Path, sedan) -> None:
-    ts, summary, _ = run(tmp_path, "kind: frenet\nvehicle: sedan\nslope: rolling\nalgorithm: SUMO\nstop: {distance_m: 400}\n" + OVERTAKE)
+@pytest.mark.parametrize("lane_change", ["LC2013", "SL2015"])
+def test_highway_ego_changes_lanes_by_sumos_model(tmp_path: Path, sedan, lane_change: str) -> None:
+    ts, summary, _ = run(tmp_path, "kind: frenet\nvehicle: sedan\nslope: rolling\nalgorithm: SUMO\nstop: {distance_m: 400}\n"
+                         f"sumo_driver: {{lane_change_model: {lane_change}}}\n" + OVERTAKE)
     row = summary.iloc[0]
     ego = ts[ts["role"] == "ego"]
-    # Behind a 30 km/h car LC2013 overtakes (lane-change mode left at SUMO's): the records follow the lanes.
+    # Behind a 30 km/h car SUMO's model overtakes (lane-change mode left at SUMO's): the records follow the lanes,
+    # in one step (LC2013) or moving sideways at SUMO's default 1 m/s (SL2015, the sublane model).
+    assert np.abs(np.diff(ego["d_m"])).max() > 3.0 if lane_change == "LC2013" else np.abs(np.diff(ego["d_m"])).max() < 0.15
     assert row["lane_changes"] >= 1 and set(ego["lane_index"]) > {1}
     geometry = network.road_geometry("three_lane", road.named("rolling"))
     np.testing.assert_array_equal(ego["lane_index"], geometry.lane_index(ego["d_m"]))
