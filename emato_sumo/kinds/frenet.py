@@ -3,7 +3,9 @@
 Traffic drives in its lanes (constant speed as in the paper, or SUMO's own models);
 ``frenet.egos`` egos start ``ego_spacing_m`` apart from ``start_s_m`` and drive until each has
 travelled ``stop.distance_m`` along the road (or ``stop.time_s`` has passed). Each ego plans
-with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMATO-FV/FM/FE).
+with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMATO-FV/FM/FE),
+or is driven by SUMO's own car-following and lane-change models (``SUMO``, the
+``sumo_driver`` block) at most at the desired speed.
 """
 
 from __future__ import annotations
@@ -19,20 +21,21 @@ from pydantic import Field
 from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.config import StrictModel
 from emato_sumo.cosim.controllers import ObservedVehicle
-from emato_sumo.cosim.highway import FrenetEgo
+from emato_sumo.cosim.highway import FrenetEgo, SumoDrivenEgo
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import (
     DEFAULT_SEED,
+    SUMO,
     Algorithm,
     Kind,
     KindResult,
     RunSetup,
     check_desired_speed,
     road_length_m,
-    vehicle_type,
 )
+from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, body_type
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetSettings
@@ -45,7 +48,10 @@ if TYPE_CHECKING:
 MAX_STEPS_FACTOR = 4  # a run with a distance to drive stops after this many times its nominal duration
 REACH_MARGIN_M = 150.0  # candidates end up to v_d T + 50 m ahead of the ego
 TRAFFIC_EMISSION_CLASS = "HBEFA4/PC_petrol_Euro-4"
-TRAFFIC_SIGMA = 0.5  # SUMO's default driver imperfection, for traffic driven by SUMO's models
+TRAFFIC_DRIVER = SumoDriver(car_follow_model="Krauss", tau_s=1.0, accel_mps2=3.0, decel_mps2=5.0, sigma=0.5, min_gap_m=0.0,
+                            lane_change_model="LC2013")
+"""The driver of ``traffic.model: sumo`` (Krauss with SUMO's default imperfection, LC2013); with
+``constant`` the same without imperfection, its speed then commanded."""
 MIN_START_GAP_M = 2.5  # bumper gap between vehicles at the start (SUMO's default minGap)
 
 
@@ -107,6 +113,7 @@ ALGORITHMS = {
     "EMATO-FV": Algorithm("QF-V's choice re-timed by the EMATO BVP along its path", _policy("QF-V", emato=True)),
     "EMATO-FM": Algorithm("QF-M's choice re-timed by the EMATO BVP along its path", _policy("QF-M", emato=True)),
     "EMATO-FE": Algorithm("QF-E's choice re-timed by the EMATO BVP along its path", _policy("QF-E", emato=True)),
+    SUMO_ALGORITHM: SUMO,
 }
 
 
@@ -122,9 +129,9 @@ def _traffic_starts(traffic: Traffic) -> Iterator[tuple[str, TrafficLane, float,
 def traffic_insertions(traffic: Traffic) -> tuple[list[VehicleType], list[Insertion]]:
     """The highway traffic: one vType per lane (its speed), vehicles evenly spaced."""
     driven_by_sumo = traffic.model == "sumo"
-    types = [VehicleType(f"traffic{lane.lane}", traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
-                         lane.speed_mps if driven_by_sumo else network.SPEED_LIMIT_MPS,
-                         sigma=TRAFFIC_SIGMA if driven_by_sumo else 0.0)
+    driver = TRAFFIC_DRIVER if driven_by_sumo else TRAFFIC_DRIVER.model_copy(update={"sigma": 0.0})
+    types = [body_type(driver, f"traffic{lane.lane}", traffic.vehicle_length_m, traffic.vehicle_width_m, TRAFFIC_EMISSION_CLASS,
+                       lane.speed_mps if driven_by_sumo else network.SPEED_LIMIT_MPS)
              for lane in traffic.lanes]
     insertions = [Insertion(vehicle_id, f"traffic{lane.lane}", s_m, lane.speed_mps, lane.lane)
                   for vehicle_id, lane, s_m, _ in _traffic_starts(traffic)]
@@ -143,14 +150,18 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
     settings, traffic = scenario.frenet, scenario.traffic
     types, insertions = traffic_insertions(traffic)
-    types.append(vehicle_type(model, "ego"))
+    algorithm = ALGORITHMS[scenario.algorithm]
+    types.append(algorithm.ego_type(setup, settings.v_desired_mps))
     starts = ego_starts(scenario)
     lane_offset = geometry.lane_offsets_m[settings.start_lane]
     controllers = []
     for ego_id, s0 in starts.items():
         insertions.append(Insertion(ego_id, "ego", s0, settings.v_desired_mps, settings.start_lane))
-        policy = ALGORITHMS[scenario.algorithm].planner(setup)
-        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, policy, geometry, FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset)))
+        if algorithm.planner is None:
+            controllers.append(SumoDrivenEgo(ego_id, scenario.algorithm, model, geometry))
+            continue
+        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), geometry,
+                                     FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset)))
     if scenario.output.traffic:
         controllers += [ObservedVehicle(v.vehicle_id, "traffic", "traffic") for v in insertions if v.vehicle_id not in starts]
     distance = scenario.stop.distance_m
@@ -210,6 +221,9 @@ def check(scenario: Scenario) -> None:
     vehicles start on the highway without overlapping; the egos' drive (and the planner's look
     ahead) stays on it."""
     stop = scenario.stop
+    if scenario.seed is not None:
+        raise InputError(f"on the highway SUMO's random seed is traffic.seed: set traffic: {{seed: {scenario.seed}}} instead",
+                         key="seed")
     if stop.time_s is None and stop.distance_m is None:
         raise InputError("a frenet run ends after stop.distance_m along the road or after stop.time_s: set one (e.g. "
                          "stop: {distance_m: 2200})", key="stop")
