@@ -1,12 +1,18 @@
 """The paper's tables from a :func:`~emato_sumo.analysis.load_results` frame.
 
 Every table compares runs of one scenario (sweep) that differ only in the compared value
-(algorithm or weight set). Rows are vehicle x slope plus any other swept key; runs that
-differ only in their drive cycle (a swept ``cycle``) and the egos of a run are pooled as the
-paper pools its cycles: total distance / total fuel for mpg, total distance / total duration
-for the average speed, the pooled mean of jerk^2 over every recorded sample for the jerk.
-Each metric can be computed with the planner's fuel model (``fuel_ml``) or SUMO's emission
-model (``sumo_fuel_ml``), which gives the cross-model table.
+(algorithm or weight set); a comparison table needs a scenario holding a baseline and an
+algorithm paired with it (:func:`requirement`). Rows are vehicle x slope plus any other
+swept key; runs that differ only in their drive cycle (a swept ``cycle``) and the egos of a
+run are pooled as the paper pools its cycles: total distance / total fuel for mpg, total
+distance / total duration for the average speed, the pooled mean of jerk^2 over every
+recorded sample for the jerk. Within a row every compared value is pooled over the same
+cycles and egos: over those all of them have when some lack one (a missing or failed run),
+and the row is left out when they have none in common; the table's notes say which
+(:func:`common_units`). Each metric can be computed with the planner's fuel model
+(``fuel_ml``) or SUMO's emission model (``sumo_fuel_ml``), which gives the cross-model
+table. The highway (Frenet) tables compare on ``mpg_ke`` (equal start and end speed, the
+README's metric for highway runs) beside ``mpg``.
 """
 
 from __future__ import annotations
@@ -26,15 +32,18 @@ ACC_EMATO = tuple(name for name in KINDS["acc"].algorithms if name.startswith("E
 FRENET_PAIRS = {name: name.replace("EMATO-F", "QF-", 1) for name in KINDS["frenet"].algorithms if name.startswith("EMATO-F")}
 PNG_ALGORITHMS = tuple(KINDS["png"].algorithms)
 PNG_PAIRS = {name: PNG_BASELINE for name in PNG_ALGORITHMS if name != PNG_BASELINE}
+ACC_PAIRS = {name: ACC_BASELINE for name in ACC_EMATO}
+COMPARISONS = {"acc": ACC_PAIRS, "frenet": FRENET_PAIRS, "png": PNG_PAIRS}  # kind -> the pairs its tables compare
 ROW_KEYS = ("vehicle", "slope")
 POOLED = ("cycle", "vehicle_id")  # summed over: a swept drive cycle, the egos of a run
 FUEL_MODELS = {"planner": "fuel_ml", "sumo": "sumo_fuel_ml"}
+HIGHWAY_METRIC = "mpg_ke"  # the highway runs' fuel economy at equal start and end speed (README: compare highway runs on it)
 NOT_SWEPT = "-"  # a row key that another scenario of the same table sweeps
 
 
 @dataclass
 class Table:
-    """A finished table: its file stem, title, rows, and the runs it lacks."""
+    """A finished table: its file stem, title, rows, and the runs it lacks (no rows: why it was left out)."""
 
     name: str
     title: str
@@ -42,9 +51,23 @@ class Table:
     lacking: list[str] = field(default_factory=list)
 
 
+def _left_out(names: Sequence[str], notes: list[str]) -> list[Table]:
+    """Tables ``names`` without rows, carrying why they were left out (``notes``); none without notes."""
+    return [Table(name, "", pd.DataFrame(), notes) for name in names] if notes else []
+
+
 def _swept(runs: pd.DataFrame) -> list[str]:
     """The sweep keys whose values vary among ``runs``."""
     return [k for k in runs.attrs.get("sweep_keys", []) if k in runs.columns and runs[k].nunique(dropna=False) > 1]
+
+
+def requirement(kind: str, pairs: dict[str, str]) -> str:
+    """What a comparison of ``kind`` needs (the rule :func:`comparison` applies), in words."""
+    baselines = list(dict.fromkeys(pairs.values()))
+    if len(baselines) == 1:
+        return f"kind-{kind} runs of {baselines[0]} and at least one of {', '.join(pairs)} in one scenario"
+    named = [f"{baseline} and {algorithm}" for algorithm, baseline in pairs.items()]
+    return f"kind-{kind} runs of one of the pairs {', '.join(named[:-1])} or {named[-1]} in one scenario"
 
 
 def row_keys(runs: pd.DataFrame, compared: str) -> list[str]:
@@ -54,15 +77,17 @@ def row_keys(runs: pd.DataFrame, compared: str) -> list[str]:
 
 
 def pooled(runs: pd.DataFrame, keys: Sequence[str], fuel: str = "fuel_ml") -> pd.DataFrame:
-    """Totals per group of ``keys``: distance, duration, fuel (column ``fuel``), mpg, average
-    speed, pooled mean jerk^2 and RMS jerk [m/s^3] and the number of runs."""
+    """Totals per group of ``keys``: distance, duration, fuel (column ``fuel``), mpg, the fuel
+    and mpg at equal start and end speed (``fuel_ke_ml``, ``mpg_ke``: the planner's model),
+    average speed, pooled mean jerk^2 and RMS jerk [m/s^3] and the number of runs."""
     runs = runs.assign(_samples=runs["duration_s"] / runs["dt_s"])  # steps: the duration covers every step
     rows = []
     for key, group in runs.groupby(list(keys), observed=True, sort=False):
-        distance, duration, used = group["distance_m"].sum(), group["duration_s"].sum(), group[fuel].sum()
+        distance, duration, used, used_ke = (group[c].sum() for c in ("distance_m", "duration_s", fuel, "fuel_ke_ml"))
         mean_sq = float(np.average(group["mean_sq_jerk"], weights=group["_samples"]))
         rows.append({**dict(zip(keys, key if isinstance(key, tuple) else (key,))), "runs": group["run_id"].nunique(),
                      "distance_m": distance, "duration_s": duration, "fuel_ml": used, "mpg": mpg(distance, used),
+                     "fuel_ke_ml": used_ke, "mpg_ke": mpg(distance, used_ke),
                      "avg_speed_mps": distance / duration if duration > 0 else np.nan, "mean_sq_jerk": mean_sq,
                      "rms_jerk_mps3": np.sqrt(mean_sq)})
     return pd.DataFrame(rows)
@@ -88,65 +113,115 @@ def _lacking(totals: pd.DataFrame, keys: Sequence[str], compared: str, expected:
     return notes
 
 
-def _comparison(results: pd.DataFrame, kind: str, algorithms: Sequence[str], fuel: str) -> tuple[pd.DataFrame, list[str]]:
-    """Pooled totals per row and algorithm of the ``kind`` scenarios that hold at least two of
-    ``algorithms``, and the row keys (the union over those scenarios)."""
+def _units(runs: pd.DataFrame) -> pd.Series:
+    """Each row's pooled unit in words: its cycle and ego (``cycle=HWFET, ego=ego``), naming
+    only those of the two that vary among ``runs``."""
+    present = runs[list(POOLED)].astype(object).fillna(NOT_SWEPT).astype(str)
+    varying = [k for k in POOLED if present[k].nunique() > 1] or list(POOLED)
+    names = {"cycle": "cycle", "vehicle_id": "ego"}
+    return present[varying].apply(lambda row: ", ".join(f"{names[k]}={row[k]}" for k in varying), axis=1)
+
+
+def common_units(runs: pd.DataFrame, keys: Sequence[str], compared: str) -> tuple[pd.DataFrame, list[str]]:
+    """The rows of ``runs`` (one per ego and cycle of a run) whose cycle and ego every value of
+    ``compared`` in the same table row (``keys``) has, so that each is pooled over the same
+    ones, and a note per table row where that left rows out (naming what each value lacks), or
+    where nothing is common and the whole table row is left out."""
+    units = _units(runs)
+    kept, notes = [], []
+    for key, group in runs.groupby(list(keys), observed=True, sort=False):
+        unit = units[group.index]
+        have = {value: set(unit[group[compared] == value]) for value in dict.fromkeys(group[compared])}
+        every, common = set().union(*have.values()), set.intersection(*have.values())
+        if common == every:
+            kept.append(group)
+            continue
+        row = dict(zip(keys, key))
+        where = f"{row.get('scenario', '')}: {', '.join(f'{k}={v}' for k, v in row.items() if k != 'scenario')}"
+        lacks = "; ".join(f"{value} lacks {', '.join(u for u in dict.fromkeys(unit) if u not in own)}"
+                          for value, own in have.items() if own != every)
+        if common:
+            kept.append(group[unit.isin(common)])
+            shared = ", ".join(u for u in dict.fromkeys(unit) if u in common)
+            notes.append(f"{where} pooled over {shared} only, the ones every {compared} has ({lacks})")
+        else:
+            notes.append(f"{where} left out: no cycle and ego that every {compared} has ({lacks})")
+    return (pd.concat(kept) if kept else runs.iloc[:0]), notes
+
+
+def comparison(results: pd.DataFrame, kind: str, pairs: dict[str, str], fuel: str) -> tuple[pd.DataFrame, list[str], list[str]]:
+    """Pooled totals per row and algorithm of the ``kind`` scenarios that hold a baseline and
+    an algorithm paired with it in ``pairs`` (:func:`requirement`), the row keys (the union
+    over those scenarios) and the notes of :func:`common_units`."""
+    algorithms = list(dict.fromkeys([*pairs.values(), *pairs]))
     runs = results[(results["kind"] == kind) & results["algorithm"].isin(algorithms)]
-    keep = [s for s, g in runs.groupby("scenario", observed=True) if g["algorithm"].nunique() >= 2]
+    keep = [s for s, g in runs.groupby("scenario", observed=True) if any({a, b} <= set(g["algorithm"]) for a, b in pairs.items())]
     runs = runs[runs["scenario"].isin(keep)]
-    if runs.empty:
-        return pd.DataFrame(), []
-    frames, keys = [], {}
+    frames, keys, notes = [], {}, []
     for _, group in runs.groupby("scenario", observed=True, sort=False):
         group.attrs = results.attrs
         own = row_keys(group, "algorithm")
-        keys.update(dict.fromkeys(own))
-        frames.append(pooled(group, [*own, "algorithm"], fuel))
+        group, left_out = common_units(group, own, "algorithm")
+        notes += left_out
+        if not group.empty:
+            keys.update(dict.fromkeys(own))
+            frames.append(pooled(group, [*own, "algorithm"], fuel))
+    if not frames:
+        return pd.DataFrame(), [], notes
     totals = pd.concat(frames, ignore_index=True)
     for k in keys:
         totals[k] = totals[k].astype(object).fillna(NOT_SWEPT) if k in totals.columns else NOT_SWEPT
-    return totals, list(keys)
+    return totals, list(keys), notes
 
 
-def _improvements(totals: pd.DataFrame, keys: Sequence[str], pairs: dict[str, str]) -> pd.DataFrame:
-    """Per row: the mpg of every algorithm and ``(mpg / mpg of its baseline - 1) * 100`` per pair."""
+def _improvements(totals: pd.DataFrame, keys: Sequence[str], pairs: dict[str, str], metrics: Sequence[str] = ("mpg",)) -> pd.DataFrame:
+    """Per row and metric (``mpg``, ``mpg_ke``): the metric of every algorithm and
+    ``(metric / metric of its baseline - 1) * 100`` per pair, in column ``A vs B %`` (one
+    metric) or ``A vs B % (metric)`` (several)."""
     order = list(dict.fromkeys([*pairs.values(), *pairs]))
-    wide = totals.set_index([*keys, "algorithm"])["mpg"].unstack("algorithm")
-    wide = wide[[a for a in order if a in wide.columns]]
-    wide.columns = [f"mpg {a}" for a in wide.columns]
-    for algorithm, baseline in pairs.items():
-        if f"mpg {algorithm}" in wide and f"mpg {baseline}" in wide:
-            wide[f"{algorithm} vs {baseline} %"] = (wide[f"mpg {algorithm}"] / wide[f"mpg {baseline}"] - 1.0) * 100.0
+    frames = []
+    for metric in metrics:
+        wide = totals.set_index([*keys, "algorithm"])[metric].unstack("algorithm")
+        wide = wide[[a for a in order if a in wide.columns]]
+        wide.columns = [f"{metric} {a}" for a in wide.columns]
+        for algorithm, baseline in pairs.items():
+            if f"{metric} {algorithm}" in wide and f"{metric} {baseline}" in wide:
+                name = f"{algorithm} vs {baseline} %" + (f" ({metric})" if len(metrics) > 1 else "")
+                wide[name] = (wide[f"{metric} {algorithm}"] / wide[f"{metric} {baseline}"] - 1.0) * 100.0
+        frames.append(wide)
     rows = totals[keys].drop_duplicates()  # the rows in the order the runs came
-    return rows.merge(wide.reset_index(), on=keys, how="left").dropna(axis=1, how="all")
+    return rows.merge(pd.concat(frames, axis=1).reset_index(), on=keys, how="left").dropna(axis=1, how="all")
 
 
-def _metrics(totals: pd.DataFrame, keys: Sequence[str]) -> pd.DataFrame:
-    return totals[[*keys, "algorithm", "runs", "avg_speed_mps", "rms_jerk_mps3", "mpg", "fuel_ml", "distance_m", "duration_s"]]
+def _metrics(totals: pd.DataFrame, keys: Sequence[str], fuel_economy: Sequence[str] = ("mpg",)) -> pd.DataFrame:
+    return totals[[*keys, "algorithm", "runs", "avg_speed_mps", "rms_jerk_mps3", *fuel_economy, "fuel_ml", "distance_m", "duration_s"]]
 
 
 def acc_tables(results: pd.DataFrame) -> list[Table]:
     """Table III: mpg % of EMATO-B/R/V over Quintic per vehicle x slope, and each algorithm's
     average speed, RMS jerk and mpg (paper Fig. 6A-C)."""
-    totals, keys = _comparison(results, "acc", (ACC_BASELINE, *ACC_EMATO), "fuel_ml")
+    totals, keys, notes = comparison(results, "acc", ACC_PAIRS, "fuel_ml")
     if totals.empty:
-        return []
-    lacking = _lacking(totals, keys, "algorithm", (ACC_BASELINE, *ACC_EMATO))
+        return _left_out(("acc_improvement", "acc_metrics"), notes)
+    lacking = _lacking(totals, keys, "algorithm", (ACC_BASELINE, *ACC_EMATO)) + notes
     return [Table("acc_improvement", "ACC: mpg improvement of EMATO over Quintic (all cycles pooled)",
-                  _improvements(totals, keys, {a: ACC_BASELINE for a in ACC_EMATO}), lacking),
+                  _improvements(totals, keys, ACC_PAIRS), lacking),
             Table("acc_metrics", "ACC: average speed, RMS jerk and mpg per algorithm (all cycles pooled)", _metrics(totals, keys), lacking)]
 
 
 def frenet_tables(results: pd.DataFrame) -> list[Table]:
-    """Table V: mpg % of EMATO-FV/FM/FE over QF-V/M/E per vehicle x slope, and each
-    algorithm's average speed (along s), RMS jerk and mpg (paper Fig. 6D-F)."""
-    algorithms = (*FRENET_PAIRS.values(), *FRENET_PAIRS)
-    totals, keys = _comparison(results, "frenet", algorithms, "fuel_ml")
+    """Table V: the improvement of EMATO-FV/FM/FE over QF-V/M/E per vehicle x slope in
+    ``mpg_ke`` (equal start and end speed) and in ``mpg``, and each algorithm's average speed
+    (along s), RMS jerk, mpg_ke and mpg (paper Fig. 6D-F)."""
+    totals, keys, notes = comparison(results, "frenet", FRENET_PAIRS, "fuel_ml")
     if totals.empty:
-        return []
-    lacking = _lacking(totals, keys, "algorithm", algorithms)
-    return [Table("frenet_improvement", "Frenet: mpg improvement of EMATO-F over its quintic", _improvements(totals, keys, FRENET_PAIRS), lacking),
-            Table("frenet_metrics", "Frenet: average speed (along s), RMS jerk and mpg per algorithm", _metrics(totals, keys), lacking)]
+        return _left_out(("frenet_improvement", "frenet_metrics"), notes)
+    lacking = _lacking(totals, keys, "algorithm", (*FRENET_PAIRS.values(), *FRENET_PAIRS)) + notes
+    both = (HIGHWAY_METRIC, "mpg")
+    return [Table("frenet_improvement", f"Frenet: improvement of EMATO-F over its quintic in {HIGHWAY_METRIC} (at equal start and end "
+                  "speed, the metric to compare highway runs on) and in mpg", _improvements(totals, keys, FRENET_PAIRS, both), lacking),
+            Table("frenet_metrics", f"Frenet: average speed (along s), RMS jerk, {HIGHWAY_METRIC} and mpg per algorithm",
+                  _metrics(totals, keys, both), lacking)]
 
 
 def weight_set(results: pd.DataFrame) -> pd.Series:
@@ -167,43 +242,47 @@ def ablation_table(results: pd.DataFrame) -> list[Table]:
             continue
         runs["weight_set"] = weight_set(runs)
         keys = [k for k in row_keys(runs, "weights") if k != "vehicle"] + ["vehicle", "algorithm"]
+        weight_sets = list(dict.fromkeys(runs["weight_set"]))
+        runs, notes = common_units(runs, keys, "weight_set")
+        lacking += notes
+        if runs.empty:
+            continue
         totals = pooled(runs, ["weight_set", *keys])
         frames.append(totals)
-        lacking += _lacking(totals, [k for k in keys if k != "algorithm"], "weight_set", list(dict.fromkeys(runs["weight_set"])))
+        lacking += _lacking(totals, [k for k in keys if k != "algorithm"], "weight_set", weight_sets)
     if not frames:
-        return []
+        return _left_out(("ablation",), lacking)
     frame = pd.concat(frames, ignore_index=True)
     columns = ["scenario", "weight_set", "slope", "vehicle", "algorithm", "avg_speed_mps", "mean_sq_jerk", "mpg"]
-    extra = [c for c in frame.columns if c not in columns and c not in ("runs", "distance_m", "duration_s", "fuel_ml", "rms_jerk_mps3")]
+    extra = [c for c in frame.columns if c not in columns and c not in ("runs", "distance_m", "duration_s", "fuel_ml", "fuel_ke_ml", "mpg_ke",
+                                                                        "rms_jerk_mps3")]
     return [Table("ablation", "Ablation: average speed, mean jerk^2 and mpg per weight set", frame[columns[:3] + extra + columns[3:]], lacking)]
 
 
 def png_table(results: pd.DataFrame) -> list[Table]:
     """The PnG study: fuel and travel time of CC, Quintic-E and EMATO, and the saving over CC."""
-    totals, keys = _comparison(results, "png", PNG_ALGORITHMS, "fuel_ml")
+    totals, keys, notes = comparison(results, "png", PNG_PAIRS, "fuel_ml")
     if totals.empty:
-        return []
-    sumo, _ = _comparison(results, "png", PNG_ALGORITHMS, "sumo_fuel_ml")
+        return _left_out(("png",), notes)
+    sumo, _, _ = comparison(results, "png", PNG_PAIRS, "sumo_fuel_ml")
     totals["sumo_fuel_ml"] = sumo["fuel_ml"].to_numpy()
     baseline = totals[totals["algorithm"] == PNG_BASELINE].set_index(keys)["fuel_ml"]
     cc = totals.set_index(keys).index.map(baseline.get)
     totals["fuel_saving_vs_CC_pct"] = (1.0 - totals["fuel_ml"] / np.asarray(cc, dtype=float)) * 100.0
     frame = totals[[*keys, "algorithm", "fuel_ml", "duration_s", "distance_m", "mpg", "sumo_fuel_ml", "fuel_saving_vs_CC_pct"]]
     return [Table("png", "Pulse and glide: fuel and travel time", frame.rename(columns={"duration_s": "travel_time_s"}),
-                  _lacking(totals, keys, "algorithm", PNG_ALGORITHMS))]
+                  _lacking(totals, keys, "algorithm", PNG_ALGORITHMS) + notes)]
 
 
 def cross_model_table(results: pd.DataFrame) -> list[Table]:
     """Every improvement of the ACC, Frenet and PnG tables computed with the planner's fuel
     model and with SUMO's emission model of the same runs, side by side."""
-    studies = (("acc", (ACC_BASELINE, *ACC_EMATO), {a: ACC_BASELINE for a in ACC_EMATO}),
-               ("frenet", (*FRENET_PAIRS.values(), *FRENET_PAIRS), FRENET_PAIRS),
-               ("png", PNG_ALGORITHMS, PNG_PAIRS))
-    rows = []
-    for kind, algorithms, pairs in studies:
+    rows, lacking = [], []
+    for kind, pairs in COMPARISONS.items():
         by_model = {}
         for model, fuel in FUEL_MODELS.items():
-            totals, keys = _comparison(results, kind, algorithms, fuel)
+            totals, keys, notes = comparison(results, kind, pairs, fuel)
+            lacking += notes if model == "planner" else []
             if totals.empty:
                 break
             by_model[model] = totals.set_index([*keys, "algorithm"])["mpg"]
@@ -218,12 +297,12 @@ def cross_model_table(results: pd.DataFrame) -> list[Table]:
                         entry[f"{model}_mpg_improvement_pct"] = (mpgs[(*row, algorithm)] / mpgs[(*row, baseline)] - 1.0) * 100.0
                     rows.append(entry)
     if not rows:
-        return []
+        return _left_out(("cross_model",), lacking)
     frame = pd.DataFrame(rows)
     frame["difference_pct_points"] = frame["sumo_mpg_improvement_pct"] - frame["planner_mpg_improvement_pct"]
-    return [Table("cross_model", "Every improvement with the planner's fuel model and with SUMO's (HBEFA4) fuel", frame)]
+    return [Table("cross_model", "Every improvement with the planner's fuel model and with SUMO's (HBEFA4) fuel", frame, lacking)]
 
 
 def all_tables(results: pd.DataFrame) -> list[Table]:
-    """Every table the runs in ``results`` allow."""
+    """Every table the runs in ``results`` allow, and, without rows, those left out for a reason."""
     return [*acc_tables(results), *frenet_tables(results), *ablation_table(results), *png_table(results), *cross_model_table(results)]
