@@ -2,8 +2,8 @@
 
 * ``timeseries_<kind>.png``: speed, jerk and cumulative fuel over time, one line per
   algorithm, of the chosen runs (paper Figs. 3, 4C and 5);
-* ``bars_<kind>.png``: average speed, RMS jerk and mpg per algorithm x slope x vehicle
-  (paper Fig. 6);
+* ``bars_<kind>.png``: average speed, RMS jerk and mpg (highway: ``mpg_ke``, at equal start
+  and end speed) per algorithm x slope x vehicle (paper Fig. 6);
 * ``elevation.png``: the elevation profiles of the roads the runs drove (Fig. 4B);
 * ``highway_xy.png``: one highway run in x-y with its traffic (needs ``output.traffic``).
 """
@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from emato_sumo.analysis import load_timeseries, select  # noqa: E402
-from emato_sumo.report.tables import ROW_KEYS, Table, row_keys  # noqa: E402
+from emato_sumo.report.tables import HIGHWAY_METRIC, ROW_KEYS, Table, row_keys  # noqa: E402
 from emato_sumo.study.outputs import TIMESERIES_FILE  # noqa: E402
 from emato_sumo.world import network, road, vehicles  # noqa: E402
 from emato_sumo.world.geometry import body_corners  # noqa: E402
@@ -93,11 +93,13 @@ def timeseries_figure(results: pd.DataFrame, kind: str, selection: dict[str, str
 
 
 BAR_METRICS = (("avg_speed_mps", "average speed [m/s]"), ("rms_jerk_mps3", "RMS jerk [m/s³]"), ("mpg", "fuel economy [mpg]"))
+HIGHWAY_BAR_METRICS = (*BAR_METRICS[:2], (HIGHWAY_METRIC, "fuel economy at equal\nstart and end speed [mpg_ke]"))
 
 
 def bars_figure(metrics: Table, kind: str, out: Path) -> Path:
-    """Average speed, RMS jerk and mpg per algorithm (bars) x slope (groups) x vehicle (columns)
-    of the scenario with the most rows (the first value of any other swept key)."""
+    """Average speed, RMS jerk and mpg (``frenet``: mpg_ke) per algorithm (bars) x slope (groups)
+    x vehicle (columns) of the scenario with the most rows (the first value of any other swept key)."""
+    bar_metrics = HIGHWAY_BAR_METRICS if kind == "frenet" else BAR_METRICS
     frame = metrics.frame
     frame = frame[frame["scenario"] == frame["scenario"].value_counts(sort=True).index[0]]  # the scenario with the most rows
     for key in [c for c in frame.columns[: frame.columns.get_loc("algorithm")] if c not in ("scenario", *ROW_KEYS)]:
@@ -105,10 +107,10 @@ def bars_figure(metrics: Table, kind: str, out: Path) -> Path:
     vehicle_names = list(dict.fromkeys(frame["vehicle"]))
     slopes = list(dict.fromkeys(frame["slope"]))
     algorithms = list(dict.fromkeys(frame["algorithm"]))
-    fig, axes = plt.subplots(len(BAR_METRICS), len(vehicle_names), figsize=(4.2 * len(vehicle_names), 8), squeeze=False)
+    fig, axes = plt.subplots(len(bar_metrics), len(vehicle_names), figsize=(4.2 * len(vehicle_names), 8), squeeze=False)
     width = 0.8 / len(algorithms)
     for col, vehicle in enumerate(vehicle_names):
-        for row, (metric, label) in enumerate(BAR_METRICS):
+        for row, (metric, label) in enumerate(bar_metrics):
             ax = axes[row][col]
             for i, algorithm in enumerate(algorithms):
                 values = [frame[(frame["vehicle"] == vehicle) & (frame["slope"] == s) & (frame["algorithm"] == algorithm)][metric]
@@ -120,7 +122,7 @@ def bars_figure(metrics: Table, kind: str, out: Path) -> Path:
             ax.grid(axis="y", alpha=0.3)
             if row == 0:
                 ax.set_title(f"{vehicle}")
-            if row == len(BAR_METRICS) - 1:
+            if row == len(bar_metrics) - 1:
                 ax.set_xlabel("road slope profile")
     handles, labels = axes[0][0].get_legend_handles_labels()  # one legend above the panels: none hides a bar
     fig.legend(handles, labels, loc="upper center", ncol=len(algorithms), fontsize=8, bbox_to_anchor=(0.5, 0.955), frameon=False)
