@@ -12,13 +12,19 @@ compiled into the same cache by :func:`compiled_source`, keyed by a hash of thei
 
 Libraries are written readable by their owner only, and the SHA-256 of each is recorded
 beside it (``<library>.sha256``); a library whose file no longer matches its record (changed,
-truncated, or written by something else) is not loaded but compiled again. Processes that
+truncated, or written by something else) is not loaded but compiled again, and so is one that
+matches its record but does not load (a junk or foreign file recorded as it is). Processes that
 need the same missing library at once (the workers of a sweep on a fresh machine) take turns
-on a lock file beside it: one compiles, the others wait and load its result.
+on a lock file beside it: one compiles, the others wait and load its result. When the library
+cannot be compiled or loaded (no compiler, a compiler error, a cache folder that cannot be
+written, a rebuilt library that still does not load) a warning says so and the caller goes
+on without it: the NLP functions run uncompiled, the SQP takes CasADi's ``L D L'`` step.
 """
 
 from __future__ import annotations
 
+import _ctypes
+import ctypes
 import fcntl
 import hashlib
 import logging
@@ -26,13 +32,14 @@ import os
 import shutil
 import subprocess
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TypeVar
 
 import casadi as ca
 
-from emato_sumo.core.io import atomic_path, cache_dir, file_sha256, scratch_dir
+from emato_sumo.core.io import CACHE_ENV, atomic_path, cache_dir, file_sha256, scratch_dir
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +50,8 @@ OWNER_ONLY_DIR = 0o700
 HASH_SUFFIX = ".sha256"
 LOCK_SUFFIX = ".lock"
 COMPILE_S_PER_KB = 0.015  # gcc -O2 here: the EMATO-R problem, 1 190 kB of C, in 16-18 s
+UNCOMPILED = "runs uncompiled (several times slower)"  # what happens to NLP functions without their library
+Loaded = TypeVar("Loaded")
 
 
 def library_dir() -> Path:
@@ -57,21 +66,33 @@ def compiled_functions(functions: list[ca.Function], description: str) -> list[c
     C compiler is on the PATH or compiling fails; ``description`` names them in the log
     (e.g. ``"the EMATO-R problem for truck, N = 50"``)."""
     if shutil.which(COMPILER) is None:
-        log.warning("no C compiler (%s) on the PATH: %s runs uncompiled (several times slower)", COMPILER, description)
+        log.warning("no C compiler (%s) on the PATH: %s %s", COMPILER, description, UNCOMPILED)
         return functions
-    library = cached_library(f"nlp_{library_key(functions)}", lambda folder: _generated_source(functions, folder), description)
-    return functions if library is None else [ca.external(f.name(), str(library)) for f in functions]
+    loaded = cached_library(f"nlp_{library_key(functions)}", lambda folder: _generated_source(functions, folder), description,
+                            lambda library: [ca.external(f.name(), str(library)) for f in functions], UNCOMPILED)
+    return functions if loaded is None else loaded
 
 
-def compiled_source(source: Path, description: str) -> Path | None:
+def compiled_source(source: Path, description: str, symbols: Sequence[str] = ()) -> Path | None:
     """The cached library of the C file ``source`` (compiled on first use; keyed by a hash of
-    its text and the compiler flags), ``None`` when no C compiler is on the PATH or compiling
-    fails."""
+    its text and the compiler flags; it loads with :mod:`ctypes` and defines ``symbols``),
+    ``None`` when no C compiler is on the PATH, compiling fails or the library does not load."""
     if shutil.which(COMPILER) is None:
         log.warning("no C compiler (%s) on the PATH: %s is not available", COMPILER, description)
         return None
     key = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
-    return cached_library(f"{source.stem}_{key}", lambda folder: Path(shutil.copy(source, folder)), description)
+    return cached_library(f"{source.stem}_{key}", lambda folder: Path(shutil.copy(source, folder)), description,
+                          lambda library: _loads(library, symbols), "is not available")
+
+
+def _loads(library: Path, symbols: Sequence[str]) -> Path:
+    """``library``, once :mod:`ctypes` has loaded it and found ``symbols`` in it; :class:`OSError` when not."""
+    loaded = ctypes.CDLL(str(library))
+    missing = [name for name in symbols if not hasattr(loaded, name)]
+    if missing:
+        _ctypes.dlclose(loaded._handle)  # unmapped: a library rebuilt under the same path then loads anew
+        raise OSError(f"{library.name} defines no {', '.join(missing)}")
+    return library
 
 
 def library_key(functions: list[ca.Function]) -> str:
@@ -97,18 +118,48 @@ def is_intact(library: Path) -> bool:
     return record.read_text().strip() == file_sha256(library)
 
 
-def cached_library(stem: str, write_source: Callable[[Path], Path], description: str) -> Path | None:
-    """The cached shared library ``<stem>.so``, compiled from the C file ``write_source(folder)``
-    writes into a scratch folder when missing or not intact; ``None`` when the compiler fails."""
-    target = library_dir() / f"{stem}.so"
-    if is_intact(target):
-        return target
-    with _compile_lock(target, description):
-        if is_intact(target):  # compiled by another process while this one waited
-            return target
-        if target.exists():
-            log.warning("%s does not match its recorded SHA-256: compiling it again", target)
-        return _compile(write_source, description, target)
+def _load(load: Callable[[Path], Loaded], library: Path) -> tuple[Loaded | None, str]:
+    """``load(library)`` and ``""``, or ``None`` and the loader's message when it does not load."""
+    try:
+        return load(library), ""
+    except (OSError, RuntimeError) as exc:  # ctypes' dlopen error; CasADi's (a RuntimeError)
+        return None, " ".join(str(exc).split())[:300]
+
+
+def cached_library(stem: str, write_source: Callable[[Path], Path], description: str, load: Callable[[Path], Loaded],
+                   fallback: str) -> Loaded | None:
+    """``load`` of the cached shared library ``<stem>.so``, compiled from the C file
+    ``write_source(folder)`` writes into a scratch folder when it is missing, not intact or
+    does not load. ``None``, with a warning that ``description`` then ``fallback`` (e.g. "runs
+    uncompiled"), when it cannot be compiled, written to the cache or loaded."""
+    try:
+        target = library_dir() / f"{stem}.so"
+        unloadable = None  # the SHA-256 of a cached library that matches its record but does not load
+        if is_intact(target):
+            loaded, error = _load(load, target)
+            if not error:
+                return loaded
+            unloadable = file_sha256(target)
+            log.warning("%s matches its recorded SHA-256 but does not load (%s): compiling %s again", target, error, description)
+        with _compile_lock(target, description):
+            if is_intact(target) and file_sha256(target) != unloadable:  # compiled by another process while this one waited
+                loaded, error = _load(load, target)
+                if not error:
+                    return loaded
+            elif target.exists() and unloadable is None:
+                log.warning("%s does not match its recorded SHA-256: compiling it again", target)
+            if _compile(write_source, description, target) is None:
+                log.warning("%s %s", description, fallback)
+                return None
+    except OSError as exc:  # a cache folder, lock or scratch folder that cannot be written
+        log.warning("cannot write %s (%s): %s %s; make it writable or set %s to another folder",
+                    exc.filename or "the cache of compiled libraries", exc.strerror or exc, description, fallback, CACHE_ENV)
+        return None
+    loaded, error = _load(load, target)
+    if error:
+        log.warning("%s was compiled but does not load (%s): %s %s", target, error, description, fallback)
+        return None
+    return loaded
 
 
 @contextmanager

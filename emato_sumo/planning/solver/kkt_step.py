@@ -51,6 +51,7 @@ from emato_sumo.planning.solver.active_set_step import DUAL_TOLERANCE, PRIMAL_TO
 from emato_sumo.planning.solver.compiled import compiled_source
 
 SOURCE = Path(__file__).with_name("kkt_step.c")
+KKT_SYMBOLS = ("kkt_new", "kkt_step", "kkt_solve", "kkt_free")  # the functions of the compiled step
 REGULARIZATION = 1e-10  # of the diagonal before factorising, removed again by refinement
 REFINEMENTS = 5  # iterative refinement steps at most
 
@@ -113,8 +114,9 @@ class KktPattern:
 
 @cache
 def kkt_library() -> ctypes.CDLL | None:
-    """The compiled step (loaded once per process), ``None`` without a working C compiler."""
-    path = compiled_source(SOURCE, "the LDL' step of the SQP")
+    """The compiled step (loaded once per process), ``None`` without a working C compiler or a
+    library that loads (see :func:`~emato_sumo.planning.solver.compiled.cached_library`)."""
+    path = compiled_source(SOURCE, "the LDL' step of the SQP", KKT_SYMBOLS)
     if path is None:
         return None
     library = ctypes.CDLL(str(path))

@@ -6,6 +6,7 @@ import logging
 import os
 import shutil
 import stat
+from contextlib import contextmanager
 
 import casadi as ca
 import numpy as np
@@ -178,3 +179,112 @@ def test_without_a_compiler_a_c_source_has_no_library(cache, tmp_path, monkeypat
     with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
         assert compiled_source(source, "the test source") is None
     assert any("no C compiler" in r.getMessage() and "the test source" in r.getMessage() for r in caplog.records)
+
+
+TWICE = "double twice(double x) { return 2.0 * x; }\n"
+
+
+def foreign_library(tmp_path) -> bytes:
+    """A real shared library that defines neither ``f`` nor ``twice`` (gcc, in a scratch folder)."""
+    import subprocess
+
+    (tmp_path / "other.c").write_text("double other(double x) { return x - 1.0; }\n")
+    subprocess.run(["gcc", "-O2", "-fPIC", "-shared", str(tmp_path / "other.c"), "-o", str(tmp_path / "other.so")], check=True)
+    return (tmp_path / "other.so").read_bytes()
+
+
+def record_as_is(library, content: bytes) -> None:
+    """``content`` under ``library``'s name with a matching SHA-256 record (never loaded before)."""
+    library.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    library.write_bytes(content)
+    hash_record(library).write_text(file_sha256(library) + "\n")
+    assert is_intact(library)
+
+
+@pytest.mark.parametrize("content", ["junk", "foreign"])
+def test_a_library_that_matches_its_record_but_does_not_load_is_compiled_again(cache, tmp_path, caplog, content: str) -> None:
+    plain = function(4.0 if content == "junk" else 4.5)
+    library = library_dir() / f"nlp_{library_key([plain])}.so"
+    record_as_is(library, b"\x7fELF not a library\n" * 50 if content == "junk" else foreign_library(tmp_path))
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+        (compiled,) = compiled_functions([plain], "the test function")
+    messages = [r.getMessage() for r in caplog.records]
+    assert any(m.startswith(f"{library} matches its recorded SHA-256 but does not load (") and m.endswith("compiling the test function again")
+               for m in messages), messages
+    assert sum(m.startswith("compiling the test function") for m in messages) == 1, messages
+    assert is_intact(library) and isinstance(compiled, ca.Function)
+    x = np.array([0.3, -1.2, 2.0])
+    assert float(compiled(x)) == pytest.approx(float(plain(x)), rel=1e-15)
+
+
+@pytest.mark.parametrize("content", ["junk", "foreign"])
+def test_a_c_source_library_that_matches_its_record_but_does_not_load_is_compiled_again(cache, tmp_path, caplog, content: str) -> None:
+    import ctypes
+    import hashlib
+
+    from emato_sumo.planning.solver.compiled import COMPILER_FLAGS
+
+    source = tmp_path / f"twice_{content}.c"
+    source.write_text(TWICE)
+    key = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
+    library = library_dir() / f"{source.stem}_{key}.so"
+    record_as_is(library, b"junk" * 100 if content == "junk" else foreign_library(tmp_path))
+    with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
+        assert compiled_source(source, "the test source", ("twice",)) == library
+    assert any(r.getMessage().startswith(f"{library} matches its recorded SHA-256 but does not load (") for r in caplog.records)
+    twice = ctypes.CDLL(str(library)).twice
+    twice.restype, twice.argtypes = ctypes.c_double, [ctypes.c_double]
+    assert twice(1.25) == 2.5 and is_intact(library)
+
+
+def test_a_c_source_whose_library_never_loads_is_not_available(cache, tmp_path, caplog) -> None:
+    """It compiles (an undefined symbol is allowed in a shared library) but does not load, rebuilt or not."""
+    source = tmp_path / "unresolved.c"
+    source.write_text("extern double nowhere_to_be_found(double);\ndouble twice(double x) { return nowhere_to_be_found(x); }\n")
+    with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
+        assert compiled_source(source, "the test source", ("twice",)) is None
+    (warning,) = [r.getMessage() for r in caplog.records]
+    assert "was compiled but does not load (" in warning and "nowhere_to_be_found" in warning
+    assert warning.endswith("the test source is not available")
+
+
+@contextmanager
+def read_only(folder):
+    """``folder`` read-only while the block runs (as root: a read-only bind mount, the file
+    system's EROFS; otherwise mode 0500); the folder it is in stays writable."""
+    import subprocess
+
+    if os.geteuid() != 0:
+        folder.chmod(0o500)
+        try:
+            yield folder
+        finally:
+            folder.chmod(0o700)
+        return
+    if subprocess.run(["mount", "--bind", str(folder), str(folder)], capture_output=True).returncode != 0:
+        pytest.skip("cannot bind-mount a folder read-only here")
+    try:
+        subprocess.run(["mount", "-o", "remount,ro,bind", str(folder)], check=True, capture_output=True)
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], check=True)
+
+
+def test_a_read_only_library_folder_loads_what_it_holds_and_falls_back_for_the_rest(cache, tmp_path, caplog) -> None:
+    source = tmp_path / "twice.c"
+    source.write_text(TWICE)
+    cached = compiled_source(source, "the test source", ("twice",))
+    with read_only(library_dir()) as folder:
+        with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
+            assert compiled_source(source, "the test source", ("twice",)) == cached  # an intact library needs no writing
+            assert not caplog.records
+            plain = function(8.0)
+            assert compiled_functions([plain], "the test function") == [plain]
+            other = tmp_path / "thrice.c"
+            other.write_text("double thrice(double x) { return 3.0 * x; }\n")
+            assert compiled_source(other, "the other source") is None
+    first, second = (r.getMessage() for r in caplog.records)
+    assert first.startswith(f"cannot write {folder}/nlp_") and "the test function runs uncompiled (several times slower)" in first
+    assert first.endswith("make it writable or set EMATO_CACHE to another folder")
+    assert ("Read-only file system" if os.geteuid() == 0 else "Permission denied") in first
+    assert second.startswith(f"cannot write {folder}/thrice_") and "the other source is not available" in second
