@@ -8,23 +8,29 @@
 It runs exactly what ``python -m emato_sumo SCENARIO.yaml`` runs and writes the same folder
 (``<output.dir>/<name>/<run id>/``, see the README's "Results"); the summary is returned as
 a pandas DataFrame. Invalid input raises :class:`~emato_sumo.errors.InputError` (a
-``ValueError``) naming the source, the key and what is allowed, before anything runs.
+``ValueError``) naming the source, the key and what is allowed, before anything runs; so does
+an argument of the wrong type (``overrides`` that is not a mapping of dotted keys, ``jobs``
+that is not a whole number of at least 1), naming the parameter.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from numbers import Integral
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from emato_sumo.errors import InputError
 from emato_sumo.study import scenario as scenarios
 from emato_sumo.study.outputs import results_dir
 from emato_sumo.study.scenario import ScenarioFile
 
 OVERRIDES_SOURCE = "overrides"  # how errors name a bad entry of ``overrides``
+JOBS_SOURCE = "jobs"
+OVERRIDES_EXAMPLE = "{'stop.time_s': 30}"
 
 
 @dataclass(frozen=True)
@@ -52,13 +58,41 @@ class ScenarioResults:
         return self.path / run_id
 
 
+def _checked_overrides(overrides: object) -> Mapping[str, Any]:
+    """``overrides`` (``None`` or a mapping of dotted keys to values); :class:`InputError` naming
+    the parameter when it is of another type or a key is not a non-empty text."""
+    if overrides is None:
+        return {}
+    if isinstance(overrides, str):
+        raise InputError(f"expected a mapping of dotted keys to values such as {OVERRIDES_EXAMPLE}, got the text {overrides!r} "
+                         "(key=value texts are the command line's --set)", source=OVERRIDES_SOURCE)
+    if not isinstance(overrides, Mapping):
+        raise InputError(f"expected a mapping of dotted keys to values such as {OVERRIDES_EXAMPLE}, got a "
+                         f"{type(overrides).__name__} ({overrides!r:.80}; dict(...) makes a mapping of (key, value) pairs)",
+                         source=OVERRIDES_SOURCE)
+    for key in overrides:
+        if not isinstance(key, str) or not key.strip():
+            raise InputError(f"key {key!r} is not a dotted scenario key: keys are texts such as 'stop.time_s'", source=OVERRIDES_SOURCE)
+    return overrides
+
+
+def _checked_jobs(jobs: object) -> int:
+    """``jobs`` as an int; :class:`InputError` naming the parameter unless it is a whole number >= 1."""
+    if isinstance(jobs, bool) or not isinstance(jobs, Integral):
+        raise InputError(f"expected a whole number of runs at a time (1 or more), got {jobs!r} ({type(jobs).__name__})", source=JOBS_SOURCE)
+    if jobs < 1:
+        raise InputError(f"must be at least 1, got {jobs}", source=JOBS_SOURCE)
+    return int(jobs)
+
+
 def load_scenario(source: str | Path | Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> ScenarioFile:
     """Validate a scenario (a YAML file's path, or a mapping with a scenario file's content) with
     ``overrides`` (dotted key -> value, e.g. ``{"stop.time_s": 30, "acc.d_min_m": 25}``) and
     expand its sweep. In a mapping, relative file paths resolve against the current folder."""
+    overrides = _checked_overrides(overrides)
     if isinstance(source, Mapping):
-        return scenarios.load_mapping(source, overrides or {}, overrides_source=OVERRIDES_SOURCE)
-    return scenarios.load(source, overrides or {}, OVERRIDES_SOURCE)
+        return scenarios.load_mapping(source, overrides, overrides_source=OVERRIDES_SOURCE)
+    return scenarios.load(source, overrides, OVERRIDES_SOURCE)
 
 
 def run_scenario(source: str | Path | Mapping[str, Any] | ScenarioFile, overrides: Mapping[str, Any] | None = None,
@@ -77,6 +111,9 @@ def run_scenario(source: str | Path | Mapping[str, Any] | ScenarioFile, override
     from emato_sumo.study.progress import SweepProgress
     from emato_sumo.study.sweep import run_sweep
 
+    jobs = _checked_jobs(jobs)
+    if isinstance(source, ScenarioFile) and overrides:
+        raise InputError("a loaded scenario takes no overrides: pass them to load_scenario", source=OVERRIDES_SOURCE)
     loaded = source if isinstance(source, ScenarioFile) else load_scenario(source, overrides)
     result = run_sweep(loaded, out, jobs=jobs, force=force, gui=gui, listener=SweepProgress() if progress else None)
     return ScenarioResults(result.raise_failures().summary, results_dir(loaded, out))

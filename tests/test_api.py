@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -67,6 +68,31 @@ def test_invalid_input_raises_before_anything_is_written(tmp_path: Path) -> None
     with pytest.raises(InputError, match=r"^overrides: stop.time_s\[0\]: \[0\] indexes a list, but this is a mapping$"):
         emato_sumo.run_scenario(PNG_300M, overrides={"stop.time_s[0]": 1}, out=tmp_path)
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(("arguments", "message"), [
+    ({"overrides": [("stop.time_s", 5)]}, "overrides: expected a mapping of dotted keys to values such as {'stop.time_s': 30}, got a list"),
+    ({"overrides": {5: 5}}, "overrides: key 5 is not a dotted scenario key: keys are texts such as 'stop.time_s'"),
+    ({"overrides": "stop.time_s=5"}, "overrides: expected a mapping of dotted keys to values such as {'stop.time_s': 30}, "
+                                     "got the text 'stop.time_s=5'"),
+    ({"jobs": "2"}, "jobs: expected a whole number of runs at a time (1 or more), got '2' (str)"),
+    ({"jobs": 0}, "jobs: must be at least 1, got 0"),
+    ({"jobs": 1.5}, "jobs: expected a whole number of runs at a time (1 or more), got 1.5 (float)"),
+])
+def test_arguments_of_the_wrong_type_are_input_errors_naming_the_parameter(tmp_path: Path, arguments: dict, message: str) -> None:
+    with pytest.raises(InputError) as raised:
+        emato_sumo.run_scenario(PNG_300M, out=tmp_path, progress=False, **arguments)
+    assert str(raised.value).startswith(message) and "--set" not in message and "--jobs" not in str(raised.value)
+    if "overrides" in arguments:
+        with pytest.raises(InputError, match="^" + re.escape(message)):
+            emato_sumo.load_scenario(PNG_300M, arguments["overrides"])
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_loaded_scenario_takes_no_overrides(tmp_path: Path) -> None:
+    loaded = emato_sumo.load_scenario(PNG_300M)
+    with pytest.raises(InputError, match="^overrides: a loaded scenario takes no overrides: pass them to load_scenario$"):
+        emato_sumo.run_scenario(loaded, overrides={"stop.distance_m": 10}, out=tmp_path, progress=False)
 
 
 def test_load_scenario_resolves_a_mapping_with_its_overrides() -> None:
