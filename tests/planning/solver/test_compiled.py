@@ -261,7 +261,7 @@ def read_only(folder):
         finally:
             folder.chmod(0o700)
         return
-    if subprocess.run(["mount", "--bind", str(folder), str(folder)], capture_output=True).returncode != 0:
+    if subprocess.run(["mount", "--bind", str(folder), str(folder)], capture_output=True, check=False).returncode != 0:
         pytest.skip("cannot bind-mount a folder read-only here")
     try:
         subprocess.run(["mount", "-o", "remount,ro,bind", str(folder)], check=True, capture_output=True)
@@ -274,15 +274,14 @@ def test_a_read_only_library_folder_loads_what_it_holds_and_falls_back_for_the_r
     source = tmp_path / "twice.c"
     source.write_text(TWICE)
     cached = compiled_source(source, "the test source", ("twice",))
-    with read_only(library_dir()) as folder:
-        with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
-            assert compiled_source(source, "the test source", ("twice",)) == cached  # an intact library needs no writing
-            assert not caplog.records
-            plain = function(8.0)
-            assert compiled_functions([plain], "the test function") == [plain]
-            other = tmp_path / "thrice.c"
-            other.write_text("double thrice(double x) { return 3.0 * x; }\n")
-            assert compiled_source(other, "the other source") is None
+    with read_only(library_dir()) as folder, caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
+        assert compiled_source(source, "the test source", ("twice",)) == cached  # an intact library needs no writing
+        assert not caplog.records
+        plain = function(8.0)
+        assert compiled_functions([plain], "the test function") == [plain]
+        other = tmp_path / "thrice.c"
+        other.write_text("double thrice(double x) { return 3.0 * x; }\n")
+        assert compiled_source(other, "the other source") is None
     first, second = (r.getMessage() for r in caplog.records)
     assert first.startswith(f"cannot write {folder}/nlp_") and "the test function runs uncompiled (several times slower)" in first
     assert first.endswith("make it writable or set EMATO_CACHE to another folder")
