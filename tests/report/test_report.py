@@ -11,8 +11,6 @@ import pytest
 from emato_sumo.analysis import load_results, load_timeseries
 from emato_sumo.cli.main import main
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, mpg
-from emato_sumo.study.studies import load_study
-from emato_sumo.study.sweep import run_sweep
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
@@ -28,14 +26,8 @@ STUDIES = {
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory, wave_cycle) -> Path:
-    folder = tmp_path_factory.mktemp("study")
-    for name, text in STUDIES.items():
-        (folder / name).write_text(text.format(cycle=wave_cycle))
-    (folder / "all.yaml").write_text("studies: [" + ", ".join(STUDIES) + "]\n")
-    out = folder / "results"
-    run_sweep(load_study(folder / "all.yaml"), out, jobs=2).raise_failures()
-    return out
+def results(run_studies) -> Path:
+    return run_studies("study", STUDIES)
 
 
 def test_load_results_has_typed_scenario_and_sweep_columns(results: Path) -> None:

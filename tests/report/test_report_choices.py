@@ -14,8 +14,6 @@ from emato_sumo.cli.main import EXIT_INPUT, main
 from emato_sumo.metrics.records import mpg
 from emato_sumo.report import figures
 from emato_sumo.report.tables import frenet_tables
-from emato_sumo.study.studies import load_study
-from emato_sumo.study.sweep import run_sweep
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
@@ -27,14 +25,8 @@ STUDIES = {
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory, wave_cycle) -> Path:
-    folder = tmp_path_factory.mktemp("choices")
-    for name, text in STUDIES.items():
-        (folder / name).write_text(text.format(cycle=wave_cycle))
-    (folder / "all.yaml").write_text("studies: [" + ", ".join(STUDIES) + "]\n")
-    out = folder / "results"
-    run_sweep(load_study(folder / "all.yaml"), out, jobs=2).raise_failures()
-    return out
+def results(run_studies) -> Path:
+    return run_studies("choices", STUDIES)
 
 
 def test_a_table_left_out_names_what_it_needs(results: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
