@@ -300,7 +300,8 @@ def cross_model_table(results: pd.DataFrame) -> list[Table]:
         return _left_out(("cross_model",), lacking)
     frame = pd.DataFrame(rows)
     frame["difference_pct_points"] = frame["sumo_mpg_improvement_pct"] - frame["planner_mpg_improvement_pct"]
-    return [Table("cross_model", "Every improvement with the planner's fuel model and with SUMO's (HBEFA4) fuel", frame, lacking)]
+    return [Table("cross_model", "Every mpg improvement with the planner's fuel model and with SUMO's (HBEFA4) fuel "
+                  f"(in mpg: SUMO's fuel has no {HIGHWAY_METRIC}; the highway's {HIGHWAY_METRIC} is in frenet_improvement)", frame, lacking)]
 
 
 def all_tables(results: pd.DataFrame) -> list[Table]:
