@@ -193,6 +193,16 @@ def foreign_library(tmp_path) -> bytes:
     return (tmp_path / "other.so").read_bytes()
 
 
+def source_library(source):
+    """Where :func:`compiled_source` caches the library of ``source``."""
+    import hashlib
+
+    from emato_sumo.planning.solver.compiled import COMPILER_FLAGS
+
+    key = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
+    return library_dir() / f"{source.stem}_{key}.so"
+
+
 def record_as_is(library, content: bytes) -> None:
     """``content`` under ``library``'s name with a matching SHA-256 record (never loaded before)."""
     library.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
@@ -220,14 +230,10 @@ def test_a_library_that_matches_its_record_but_does_not_load_is_compiled_again(c
 @pytest.mark.parametrize("content", ["junk", "foreign"])
 def test_a_c_source_library_that_matches_its_record_but_does_not_load_is_compiled_again(cache, tmp_path, caplog, content: str) -> None:
     import ctypes
-    import hashlib
-
-    from emato_sumo.planning.solver.compiled import COMPILER_FLAGS
 
     source = tmp_path / f"twice_{content}.c"
     source.write_text(TWICE)
-    key = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
-    library = library_dir() / f"{source.stem}_{key}.so"
+    library = source_library(source)
     record_as_is(library, b"junk" * 100 if content == "junk" else foreign_library(tmp_path))
     with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
         assert compiled_source(source, "the test source", ("twice",)) == library
@@ -287,3 +293,25 @@ def test_a_read_only_library_folder_loads_what_it_holds_and_falls_back_for_the_r
     assert first.endswith("make it writable or set EMATO_CACHE to another folder")
     assert ("Read-only file system" if os.geteuid() == 0 else "Permission denied") in first
     assert second.startswith(f"cannot write {folder}/thrice_") and "the other source is not available" in second
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_an_emato_run_over_a_junk_cached_step_library_rebuilds_it_and_runs(cache, tmp_path, wave_cycle) -> None:
+    """A real EMATO-R run (its own process: the step library loads once per process) whose
+    cache holds a junk ``kkt_step`` library recorded as it is: rebuilt with a warning, the run
+    finishes."""
+    import subprocess
+    import sys
+
+    from emato_sumo.planning.solver.kkt_step import SOURCE
+
+    library = source_library(SOURCE)
+    record_as_is(library, b"junk" * 100)
+    (tmp_path / "acc.yaml").write_text(f"kind: acc\nvehicle: truck\ncycle: {wave_cycle}\nwindow: full\nalgorithm: EMATO-R\n"
+                                       "acc: {initial_gap_m: 40}\nstop: {time_s: 2}\n")
+    done = subprocess.run([sys.executable, "-m", "emato_sumo", str(tmp_path / "acc.yaml"), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, env={**os.environ, "EMATO_CACHE": str(cache)}, check=False)
+    assert done.returncode == 0, done.stderr
+    assert f"{library} matches its recorded SHA-256 but does not load (" in done.stderr
+    assert is_intact(library) and (tmp_path / "out" / "acc" / "single" / "summary.csv").is_file()
