@@ -14,8 +14,8 @@ pytestmark = pytest.mark.sumo
 
 STUDIES = {
     "acc_ref.yaml": "kind: acc\nvehicle: truck\nslope: flat\ncycle: {cycle}\nwindow: full\nacc: {{initial_gap_m: 40}}\nstop: {{time_s: 8}}\n"
-                    "sweep:\n  algorithm: [Quintic, SUMO]\n",
-    "png_ref.yaml": "kind: png\nvehicle: truck\nslope: flat\nstop: {{distance_m: 160}}\nsweep:\n  algorithm: [CC, SUMO]\n",
+                    "sweep:\n  algorithm: [Quintic, EMATO-R, SUMO]\n",
+    "png_ref.yaml": "kind: png\nvehicle: truck\nslope: flat\nstop: {{distance_m: 160}}\nsweep:\n  algorithm: [CC, Quintic-E, SUMO]\n",
 }
 
 
@@ -32,10 +32,10 @@ def tables(tmp_path_factory, wave_cycle):
 
 def test_the_sumo_driver_is_a_row_beside_the_baselines(tables) -> None:
     results, by_name = tables
-    for scenario, name, baseline in (("acc_ref", "acc_metrics", "Quintic"), ("png_ref", "png", "CC")):
+    for scenario, name, compared in (("acc_ref", "acc_metrics", ["Quintic", "EMATO-R"]), ("png_ref", "png", ["CC", "Quintic-E"])):
         runs = results[results["scenario"] == scenario].set_index("algorithm")
         frame = by_name[name].frame.set_index("algorithm")
-        assert list(frame.index) == [baseline, "SUMO"], name
+        assert list(frame.index) == [*compared, "SUMO"], name
         expected = mpg(runs.loc["SUMO", "distance_m"], runs.loc["SUMO", "fuel_ml"])
         assert frame.loc["SUMO", "mpg"] == pytest.approx(expected, rel=1e-12)
         assert not any("SUMO" in note for note in by_name[name].lacking)  # a reference: no table asks for it
@@ -44,4 +44,4 @@ def test_the_sumo_driver_is_a_row_beside_the_baselines(tables) -> None:
     assert improvement["mpg SUMO"] == pytest.approx(mpg(runs.loc["SUMO", "distance_m"], runs.loc["SUMO", "fuel_ml"]), rel=1e-12)
     png = by_name["png"].frame.set_index("algorithm")
     assert png.loc["SUMO", "fuel_saving_vs_CC_pct"] == pytest.approx((1 - png.loc["SUMO", "fuel_ml"] / png.loc["CC", "fuel_ml"]) * 100)
-    assert "cross_model" not in by_name  # it pairs algorithms with their baselines; SUMO has none
+    assert not any(column.startswith("SUMO vs") for column in by_name["cross_model"].frame.columns)  # SUMO has no baseline
