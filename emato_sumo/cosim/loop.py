@@ -23,13 +23,15 @@ from emato_sumo.cosim.controllers import Controller, StepInfo
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.cosim.world import World
 from emato_sumo.world.geometry import RoadGeometry
+from emato_sumo.world.network import EdgeChain
 
 
 @dataclass(frozen=True)
 class Simulation:
     """Everything one SUMO co-simulation needs.
 
-    ``edges`` is the route every vehicle takes; ``steps`` the most steps to run; ``stop(world,
+    ``edges`` is the route every vehicle takes (positions along it are the insertions' and
+    the world's ``s`` on a single-lane road); ``steps`` the most steps to run; ``stop(world,
     k)`` ends the run earlier; ``prepare(session)`` runs once after the insertion (watch
     neighbours, command traffic); ``road``: the multi-lane road geometry, when positions are
     Frenet coordinates (see :class:`~emato_sumo.cosim.world.World`); ``sumo_outputs``: SUMO's
@@ -37,7 +39,7 @@ class Simulation:
     """
 
     network: Path
-    edges: tuple[str, ...]
+    edges: EdgeChain
     vehicle_types: tuple[VehicleType, ...]
     insertions: tuple[Insertion, ...]
     controllers: tuple[Controller, ...]

@@ -26,6 +26,7 @@ import numpy as np
 from emato_sumo.core.io import scratch_dir
 from emato_sumo.errors import InputError
 from emato_sumo.world.geometry import boxes_overlap
+from emato_sumo.world.network import EdgeChain
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +42,7 @@ class VehicleReading(NamedTuple):
     speed_mps: float
     xyz_m: tuple[float, float, float]  # front-bumper position
     heading_rad: float  # direction of travel [rad, counter-clockwise from +x]
-    lane_position_m: float  # front bumper along its lane
+    position_m: float  # front bumper along the route: its edge's start plus its lane position
     lane_index: int  # 0 = rightmost
     fuel_mgps: float  # SUMO's fuel consumption over the step (HBEFA/PHEM model of the vType)
 
@@ -75,7 +76,7 @@ class VehicleType:
 
 @dataclass(frozen=True)
 class Insertion:
-    """A vehicle placed at the start: lane position [m], speed [m/s], lane index."""
+    """A vehicle placed at the start: position along the route [m], speed [m/s], lane index."""
 
     vehicle_id: str
     type_id: str
@@ -83,11 +84,13 @@ class Insertion:
     speed_mps: float
     lane: int = 0
 
-    def xml(self, route_id: str) -> str:
-        """The ``<vehicle>`` element (inserted at t = 0 without SUMO's safety checks)."""
+    def xml(self, route_id: str, edges: EdgeChain) -> str:
+        """The ``<vehicle>`` element on route ``route_id`` along ``edges`` (inserted at t = 0
+        on the edge its position lies on, without SUMO's safety checks)."""
+        edge_index, lane_position = edges.locate(self.position_m)
         return (
             f'<vehicle id={quoteattr(self.vehicle_id)} type={quoteattr(self.type_id)} route={quoteattr(route_id)} '
-            f'depart="0" departPos="{self.position_m:.6f}" departSpeed="{self.speed_mps:.6f}" '
+            f'depart="0" departEdge="{edge_index}" departPos="{lane_position:.6f}" departSpeed="{self.speed_mps:.6f}" '
             f'departLane="{self.lane}" insertionChecks="none"/>'
         )
 
@@ -153,7 +156,7 @@ class SumoSession:
     def __init__(
         self,
         network: Path,
-        edges: tuple[str, ...],
+        edges: EdgeChain,
         types: list[VehicleType],
         insertions: list[Insertion],
         dt_s: float,
@@ -162,17 +165,19 @@ class SumoSession:
         seed: int,
         outputs: Mapping[str, Path] | None = None,
     ):
-        """``seed`` is SUMO's random seed (the scenario's, see
+        """Every vehicle drives along ``edges`` (the route; positions along it are its edges'
+        starts plus the lane positions). ``seed`` is SUMO's random seed (the scenario's, see
         :data:`~emato_sumo.kinds.base.DEFAULT_SEED`); ``outputs`` maps names of
         :data:`SUMO_OUTPUTS` to the files SUMO writes them to."""
         import sumolib
 
-        self.dt_s = dt_s
+        self.dt_s, self.edges = dt_s, edges
         self._sumo = _sumo_module(gui)
         self._workdir = scratch_dir("sumo")
         routes = Path(self._workdir.name) / "run.rou.xml"
         route_id = "route"
-        body = [t.xml() for t in types] + [f'<route id="{route_id}" edges="{" ".join(edges)}"/>'] + [v.xml(route_id) for v in insertions]
+        body = ([t.xml() for t in types] + [f'<route id="{route_id}" edges="{" ".join(edges.edge_ids)}"/>']
+                + [v.xml(route_id, edges) for v in insertions])
         routes.write_text("<routes>\n    " + "\n    ".join(body) + "\n</routes>\n")
         command = [
             sumolib.checkBinary("sumo-gui" if gui else "sumo"),
@@ -209,10 +214,11 @@ class SumoSession:
         missing = sorted({v.vehicle_id for v in insertions} - present)
         if missing:
             return f"SUMO did not insert {missing}"
+        vehicle = self._sumo.vehicle
         for v in insertions:
-            placed = self._sumo.vehicle.getLanePosition(v.vehicle_id)
+            placed = self.edges.start_m(vehicle.getRoadID(v.vehicle_id)) + vehicle.getLanePosition(v.vehicle_id)
             if abs(placed - v.position_m) > 1e-3:
-                return f"SUMO placed {v.vehicle_id} at {placed:.3f} m instead of {v.position_m:.3f} m (beyond the lane?)"
+                return f"SUMO placed {v.vehicle_id} at {placed:.3f} m instead of {v.position_m:.3f} m (beyond the road?)"
         return ""
 
     # -- lifecycle ----------------------------------------------------------------------------
@@ -309,7 +315,8 @@ class SumoSession:
         """From now on, :meth:`reading` reports the vehicle (one SUMO call instead of six)."""
         constants = self._sumo.constants
         self._sumo.vehicle.subscribe(vehicle_id, [constants.VAR_SPEED, constants.VAR_POSITION3D, constants.VAR_ANGLE,
-                                                  constants.VAR_LANEPOSITION, constants.VAR_LANE_INDEX, constants.VAR_FUELCONSUMPTION])
+                                                  constants.VAR_ROAD_ID, constants.VAR_LANEPOSITION, constants.VAR_LANE_INDEX,
+                                                  constants.VAR_FUELCONSUMPTION])
 
     def reading(self, vehicle_id: str) -> VehicleReading | None:
         """The tracked vehicle as of the last step (see :meth:`track`); ``None`` once it has
@@ -318,8 +325,9 @@ class SumoSession:
         if not values:
             return None
         constants = self._sumo.constants
+        position = self.edges.start_m(values[constants.VAR_ROAD_ID]) + values[constants.VAR_LANEPOSITION]
         return VehicleReading(values[constants.VAR_SPEED], values[constants.VAR_POSITION3D], _heading_rad(values[constants.VAR_ANGLE]),
-                              values[constants.VAR_LANEPOSITION], values[constants.VAR_LANE_INDEX], values[constants.VAR_FUELCONSUMPTION])
+                              position, values[constants.VAR_LANE_INDEX], values[constants.VAR_FUELCONSUMPTION])
 
     def sumo_version(self) -> str:
         """SUMO's version string."""

@@ -17,9 +17,10 @@ from emato_sumo.world.geometry import RoadGeometry
 class World:
     """Positions, speeds and accelerations of the tracked vehicles, as of the last step.
 
-    On a single-lane road a vehicle's position ``s`` is its lane position; with a ``road``
-    geometry (the multi-lane highway) ``s`` and the lateral offset ``d`` come from projecting
-    SUMO's front-bumper position onto the road's reference line.
+    On a single-lane road a vehicle's position ``s`` is its position along the route (its
+    edge's start plus its lane position, see :class:`~emato_sumo.world.network.EdgeChain`);
+    with a ``road`` geometry (the multi-lane highway) ``s`` and the lateral offset ``d`` come
+    from projecting SUMO's front-bumper position onto the road's reference line.
     """
 
     def __init__(self, session: SumoSession, dt_s: float, initial_accel_mps2: dict[str, float], road: RoadGeometry | None = None):
@@ -51,7 +52,7 @@ class World:
             self.lane_index[vid] = reading.lane_index
             self.sumo_fuel_mgps[vid] = reading.fuel_mgps
             if self.road is None:
-                self.position[vid], self.lateral[vid] = reading.lane_position_m, 0.0
+                self.position[vid], self.lateral[vid] = reading.position_m, 0.0
         if self.road is None or not self._ids:
             return
         xy = np.array([self.xyz[vid][:2] for vid in self._ids])

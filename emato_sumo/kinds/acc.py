@@ -145,7 +145,7 @@ def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
             controllers.append(PlannedEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), setup.horizon,
                                           setup.road.slope, ahead, initial_accel_mps2=float(leader.a_mps2[0])))
         ahead = ego_id
-    return Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "leader"), ego_type), tuple(insertions),
+    return Simulation(setup.road.network, setup.road.edges, (vehicle_type(model, "leader"), ego_type), tuple(insertions),
                       tuple(controllers), steps, scenario.dt_s, setup.seed, setup.gui, sumo_outputs=setup.sumo_outputs(leader.name))
 
 

@@ -34,10 +34,12 @@ DEFAULT_SEED = 42  # SUMO's random seed where the scenario sets none (no random 
 
 @dataclass(frozen=True)
 class RoadContext:
-    """The network of a run, the slope read back from it (by lane position) and, on the
-    multi-lane highway, the road geometry the planner works in."""
+    """The network of a run, its edges along the reference lane (the vehicles' route), the
+    slope read back from it (by position along them) and, on the multi-lane highway, the road
+    geometry the planner works in."""
 
     network: Path
+    edges: network.EdgeChain
     slope: SlopeLookup
     geometry: RoadGeometry | None = None
 
@@ -169,9 +171,9 @@ def road_context(scenario: Scenario, kind: Kind) -> RoadContext:
             net = network.build_network(network.road_geometry(road_name, road.named(scenario.slope)), net)
     else:
         net = network.cached_network(road_name, road.load(scenario.slope))
-    lane = network.lane_slope_profile(net, network.reference_lane_id(road_name))
+    lane_id = network.reference_lane_id(road_name)
     geometry = network.road_geometry(road_name, road.load(scenario.slope)) if kind.needs_geometry else None
-    return RoadContext(net, lane.slope_rad_held, geometry)
+    return RoadContext(net, network.road_edges(net, lane_id), network.lane_slope_profile(net, lane_id).slope_rad_held, geometry)
 
 
 def road_length_m(scenario: Scenario, road_name: str) -> float:

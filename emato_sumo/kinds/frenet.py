@@ -169,7 +169,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
         for ego_id in starts:
             session.watch_neighbours(ego_id, settings.look_ahead_m, settings.look_behind_m)
 
-    simulation = Simulation(setup.road.network, (network.EDGE_ID,), tuple(types), tuple(insertions), tuple(controllers), steps,
+    simulation = Simulation(setup.road.network, setup.road.edges, tuple(types), tuple(insertions), tuple(controllers), steps,
                             scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry,
                             sumo_outputs=setup.sumo_outputs())
     return KindResult.of(setup, simulation, co_simulate(simulation, progress))

@@ -19,7 +19,6 @@ from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import Algorithm, Kind, KindResult, RunSetup, check_desired_speed, road_length_m, vehicle_type
 from emato_sumo.planning.png import EmatoPng, SegmentedPlanner, cruise_plan, energy_quintic, segment_horizon
 from emato_sumo.planning.settings import PngSettings
-from emato_sumo.world import network
 
 if TYPE_CHECKING:
     from emato_sumo.study.scenario import Scenario
@@ -53,7 +52,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     steps = scenario.stop.steps_within(_max_steps(scenario), scenario.dt_s)
     ego = PlannedEgo("ego", scenario.algorithm, model, ALGORITHMS[scenario.algorithm].planner(setup), setup.horizon,
                      setup.road.slope, None)
-    simulation = Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "ego"),),
+    simulation = Simulation(setup.road.network, setup.road.edges, (vehicle_type(model, "ego"),),
                             (Insertion("ego", "ego", START_M, scenario.png.v_desired_mps),), (ego,), steps,
                             scenario.dt_s, setup.seed, setup.gui,
                             stop=lambda world, k: world.position["ego"] - START_M >= distance - 1e-6,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from emato_sumo.cli.main import main
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
 from emato_sumo.study import scenario
 from emato_sumo.study.sweep import run_sweep
-from emato_sumo.world import cycles, vehicles
+from emato_sumo.world import cycles, network, road, vehicles
 
 pytestmark = pytest.mark.sumo
 
@@ -174,3 +175,33 @@ def test_a_sweep_writes_every_run_and_the_combined_summary(tmp_path) -> None:
     assert list(combined["algorithm"]) == ["CC", "Quintic-E"]
     for run_id in combined["run_id"]:
         assert {p.name for p in (root / run_id).iterdir()} == {"scenario.yaml", "network.net.xml", "timeseries.csv", "summary.csv"}
+
+
+def test_the_chained_road_gives_the_motion_and_fuel_of_one_edge(tmp_path, emato_r_run, wave_cycle) -> None:
+    """The committed single-lane road (1 km edges) and the same road built as one 25 km edge
+    give the same run (issue 28, target 4): positions to 1e-6 m, the planner's fuel and every
+    summary number to 1e-8. SUMO's own (HBEFA) fuel differs by up to 1.7e-7 per step and
+    1.7e-8 in total (measured): SUMO stretches each lane's shape to its length rounded to
+    0.1 mm, per edge instead of over 25 km, which moves its positions by up to 3.2e-5 m (x_m)
+    and the chord slope its fuel model sees."""
+    one_edge = network.build_network(network.road_geometry("single_lane", road.named("rolling")), tmp_path / "one.net.xml",
+                                     edge_length_m=math.inf)
+    assert network.road_edges(one_edge, "road_0").edge_ids == ("road",)
+    single, single_summary, _ = run_acc(tmp_path, wave_cycle, "EMATO-R", network=str(one_edge))
+    chained, chained_summary, _ = emato_r_run
+    second_edge = network.road_edges(network.network_path("single_lane", "rolling"), "road_0").starts_m[1]
+    for vehicle in ("leader", "ego"):
+        s = chained.loc[chained["vehicle_id"] == vehicle, "s_m"]
+        assert s.min() < second_edge < s.max()  # the run crosses from the first edge to the second
+    assert len(single) == len(chained)
+    for column, atol in {"s_m": 1e-6, "v_mps": 1e-9, "x_m": 1e-4, "z_m": 1e-5}.items():
+        np.testing.assert_allclose(chained[column], single[column], rtol=0, atol=atol, err_msg=column)
+    for column, rtol in {"fuel_ml": 1e-8, "slope_rad": 1e-8, "sumo_fuel_mgps": 1e-6}.items():
+        np.testing.assert_allclose(chained[column], single[column], rtol=rtol, atol=0, err_msg=column)
+    timing = ("wall_s", "solve_ms_median", "solve_ms_p95", "plan_ms_median")
+    sumo_fuel = ("sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg")
+    numbers = [c for c in single_summary.columns
+               if pd.api.types.is_float_dtype(single_summary[c]) and c not in timing + sumo_fuel]
+    assert {"distance_m", "fuel_ml", "mpg", "rms_jerk", "min_gap_m"} <= set(numbers)
+    np.testing.assert_allclose(chained_summary[numbers].to_numpy(), single_summary[numbers].to_numpy(), rtol=1e-8, atol=0)
+    np.testing.assert_allclose(chained_summary[list(sumo_fuel)].to_numpy(), single_summary[list(sumo_fuel)].to_numpy(), rtol=5e-8, atol=0)

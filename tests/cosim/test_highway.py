@@ -86,7 +86,7 @@ def test_sumo_reports_a_collision_for_a_lane_change_where_its_lane_positions_are
     reported = {}
     for s0 in (1230.0, 300.0):
         speed = 15.0
-        with SumoSession(net, (network.EDGE_ID,), types, [Insertion("car", "car", s0 + 7.5, speed, 1), Insertion("ego", "ego", s0, speed, 1)], 0.1,
+        with SumoSession(net, network.road_edges(net, "road_1"), types, [Insertion("car", "car", s0 + 7.5, speed, 1), Insertion("ego", "ego", s0, speed, 1)], 0.1,
                          seed=DEFAULT_SEED) as session:
             for vid in ("car", "ego"):
                 session.take_control(vid)

@@ -39,7 +39,8 @@ def test_the_loop_records_every_controlled_vehicle_before_each_step_and_stops_on
     profile = leader_profile()
     leader, ego = CycleLeader("leader", profile), Follower("ego", "leader", 8.0)
     insertions = (Insertion("leader", "leader", 100.0, float(profile.v_mps[0])), Insertion("ego", "ego", 60.0, 8.0))
-    simulation = Simulation(network.network_path("single_lane", "flat"), (network.EDGE_ID,),
+    net = network.network_path("single_lane", "flat")
+    simulation = Simulation(net, network.road_edges(net, "road_0"),
                             (vehicle_type(truck, "leader"), vehicle_type(truck, "ego")), insertions, (leader, ego),
                             steps=200, dt_s=DT, seed=42, stop=lambda world, k: world.position["ego"] >= 70.0)
     calls = []

@@ -110,7 +110,8 @@ def test_highway_egos_see_each_other_and_stay_clear(tmp_path: Path) -> None:
 def test_a_published_plan_is_what_the_others_predict_from_the_next_step_on() -> None:
     truck = vehicles.load("truck")
     insertions = (Insertion("a", "ego", 200.0, 10.0), Insertion("b", "ego", 150.0, 10.0))
-    with SumoSession(network.network_path("single_lane", "flat"), (network.EDGE_ID,), [vehicle_type(truck, "ego")], list(insertions),
+    net = network.network_path("single_lane", "flat")
+    with SumoSession(net, network.road_edges(net, "road_0"), [vehicle_type(truck, "ego")], list(insertions),
                      DT, seed=DEFAULT_SEED) as session:
         world = World(session, DT, {"a": 0.0, "b": 0.0})
         made = plan(world.position["a"], 10.0, -0.5, 50)

@@ -17,14 +17,15 @@ CAR = VehicleType("car", 4.5, 1.8, "HBEFA4/PC_petrol_Euro-4", 60.0)
 
 
 def session(*insertions: Insertion) -> SumoSession:
-    return SumoSession(NET, (network.EDGE_ID,), [CAR], list(insertions), 0.1, seed=DEFAULT_SEED)
+    return SumoSession(NET, network.road_edges(NET, "road_0"), [CAR], list(insertions), 0.1, seed=DEFAULT_SEED)
 
 
-def test_a_controlled_vehicle_drives_the_commanded_speed_with_the_ballistic_update() -> None:
-    with session(Insertion("a", "car", 50.0, 10.0)) as sim:
+@pytest.mark.parametrize("start_m", [50.0, 2980.0])  # on the first edge; on the third, crossing to the fourth at 3 km
+def test_a_controlled_vehicle_drives_the_commanded_speed_with_the_ballistic_update(start_m: float) -> None:
+    with session(Insertion("a", "car", start_m, 10.0)) as sim:
         sim.take_control("a")
         sim.track("a")
-        position, speed = 50.0, 10.0
+        position, speed = start_m, 10.0
         for k in range(30):
             target = 10.0 + 0.2 * k  # 2 m/s^2, above nothing SUMO would allow by itself here
             sim.command_speed("a", target)
@@ -33,14 +34,15 @@ def test_a_controlled_vehicle_drives_the_commanded_speed_with_the_ballistic_upda
             speed = target
             reading = sim.reading("a")
             assert reading.speed_mps == pytest.approx(target, abs=1e-9)
-            assert reading.lane_position_m == pytest.approx(position, abs=1e-6)
+            assert reading.position_m == pytest.approx(position, abs=1e-6)
         assert reading.lane_index == 0 and reading.fuel_mgps > 0 and reading.heading_rad == pytest.approx(0.0, abs=1e-9)  # along +x
         x, y, z = reading.xyz_m
         assert (x, y) == pytest.approx((position, 0.0), abs=1e-3) and z == pytest.approx(100.0, abs=1e-3)
 
 
-def test_overlapping_vehicles_count_as_collisions_without_teleports() -> None:
-    with session(Insertion("front", "car", 60.0, 5.0), Insertion("back", "car", 58.0, 5.0)) as sim:
+@pytest.mark.parametrize("front_m", [60.0, 1001.0])  # on one edge; the front car's back on the edge before
+def test_overlapping_vehicles_count_as_collisions_without_teleports(front_m: float) -> None:
+    with session(Insertion("front", "car", front_m, 5.0), Insertion("back", "car", front_m - 2.0, 5.0)) as sim:
         for vid in ("front", "back"):
             sim.take_control(vid)
             sim.command_speed(vid, 5.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -14,6 +15,7 @@ from emato_sumo.core.io import cache_dir
 from emato_sumo.study import scenario
 from emato_sumo.study.outputs import NETWORK_FILE
 from emato_sumo.study.sweep import run_sweep
+from emato_sumo.world import network
 
 pytestmark = pytest.mark.sumo
 
@@ -25,13 +27,13 @@ def run(tmp_path: Path, text: str) -> Path:
     return tmp_path / "results" / "short" / "single"
 
 
-def by_time(path: Path, vehicle_id: str, attribute: str) -> dict[float, float]:
-    """``attribute`` of ``vehicle_id`` per time step of a SUMO output file (fcd or emission)."""
+def by_time(path: Path, vehicle_id: str, attribute: str, kind: type = float) -> dict[float, Any]:
+    """``attribute`` of ``vehicle_id`` per time step of a SUMO output file (fcd or emission), as ``kind``."""
     values = {}
     for step in sumolib.output.parse(str(path), "timestep"):
         for vehicle in step.vehicle or ():
             if vehicle.id == vehicle_id:
-                values[round(float(step.time), 6)] = float(getattr(vehicle, attribute))
+                values[round(float(step.time), 6)] = kind(getattr(vehicle, attribute))
     return values
 
 
@@ -45,18 +47,20 @@ def test_car_following_writes_fcd_emission_and_collision_files_per_cycle(tmp_pat
                                                          "scenario.yaml", "summary.csv", "timeseries.csv"]
     ego = pd.read_csv(run_dir / "timeseries.csv").query("vehicle_id == 'ego'").set_index("time_s")
     speed = by_time(run_dir / "fcd_wave.xml", "ego", "speed")  # the state at each time: the timeseries row of that time
-    position = by_time(run_dir / "fcd_wave.xml", "ego", "pos")
+    position = by_time(run_dir / "fcd_wave.xml", "ego", "pos")  # along its lane: s_m is that plus its edge's start
+    chain = network.road_edges(run_dir / NETWORK_FILE, "road_0")
+    edge = {time_s: lane.rsplit("_", 1)[0] for time_s, lane in by_time(run_dir / "fcd_wave.xml", "ego", "lane", str).items()}
     assert len(speed) == len(ego)  # the start, every step and the final state (the timeseries' last row)
     for time_s, row in ego.iterrows():
         assert speed[round(time_s, 6)] == pytest.approx(row["v_mps"], abs=0.006)  # fcd: 2 decimals
-        assert position[round(time_s, 6)] == pytest.approx(row["s_m"], abs=0.006)
+        assert chain.start_m(edge[round(time_s, 6)]) + position[round(time_s, 6)] == pytest.approx(row["s_m"], abs=0.006)
     fuel = by_time(run_dir / "emission_wave.xml", "ego", "fuel")  # written after each step: the step's consumption
     for time_s, row in ego.iloc[:-1].iterrows():  # the final state starts no step
         assert fuel[round(time_s + 0.1, 6)] == pytest.approx(row["sumo_fuel_mgps"], abs=0.006)
     assert list(sumolib.output.parse(str(run_dir / "collision_wave.xml"), "collision")) == []
     resolved = yaml.safe_load((run_dir / "scenario.yaml").read_text())
     assert (run_dir / NETWORK_FILE).read_bytes() == Path(resolved["run"]["network"]).read_bytes()
-    assert sumolib.net.readNet(str(run_dir / NETWORK_FILE)).getLane("road_0").getLength() == pytest.approx(25_000.0, abs=0.01)
+    assert chain.length_m == pytest.approx(25_000.0, abs=0.01)
 
 
 def test_the_highway_writes_one_fcd_file_with_every_vehicle(tmp_path: Path) -> None:
@@ -75,6 +79,8 @@ def test_a_custom_profile_s_network_is_copied_into_the_run_folder(tmp_path: Path
     source = Path(resolved["run"]["network"])
     assert source.parent == cache_dir("networks")  # built into the cache folder, not the project's networks/
     assert (run_dir / NETWORK_FILE).read_bytes() == source.read_bytes()
-    lane = sumolib.net.readNet(str(run_dir / NETWORK_FILE)).getLane("road_0")
-    assert lane.getLength() == pytest.approx(2000.0, abs=0.01)
-    assert 105.0 < np.asarray(lane.getShape3D())[:, 2].max() <= 110.0  # the hill (slopes interpolated between segment midpoints)
+    chain = network.road_edges(run_dir / NETWORK_FILE, "road_0")
+    assert chain.edge_ids == ("road", "road.1000") and chain.length_m == pytest.approx(2000.0, abs=0.01)  # two edges of 1 km
+    net = sumolib.net.readNet(str(run_dir / NETWORK_FILE))
+    top = max(np.asarray(net.getLane(f"{edge}_0").getShape3D())[:, 2].max() for edge in chain.edge_ids)
+    assert 105.0 < top <= 110.0  # the hill (slopes interpolated between segment midpoints)

@@ -7,6 +7,8 @@ Run with ``-s`` to see the measured slope errors per network.
 from __future__ import annotations
 
 import contextlib
+import itertools
+import math
 from pathlib import Path
 
 import numpy as np
@@ -19,10 +21,16 @@ SLOPE_TOL_RAD = 1e-3
 
 
 def lane_shape(path: Path, lane_id: str) -> np.ndarray:
+    """The 3-D shape of lane ``lane_id`` and of the lanes of the same index along its chain of
+    edges, joined (each next lane starts where the one before ends: no junction between)."""
     import sumolib
 
     net = sumolib.net.readNet(str(path), withInternal=False)
-    return np.asarray(net.getLane(lane_id).getShape3D(), dtype=float)
+    index = lane_id.rsplit("_", 1)[1]
+    shapes = [np.asarray(net.getLane(f"{edge}_{index}").getShape3D(), dtype=float) for edge in network.road_edges(path, lane_id).edge_ids]
+    for before, after in itertools.pairwise(shapes):
+        np.testing.assert_array_equal(after[0], before[-1])
+    return np.concatenate([shapes[0]] + [shape[1:] for shape in shapes[1:]])
 
 
 def test_all_standard_networks_committed():
@@ -98,15 +106,70 @@ def test_network_slope_matches_profile(kind, name):
 
 @pytest.mark.parametrize("name", road.PROFILE_NAMES)
 def test_single_lane_length(name):
+    path = network.network_path("single_lane", name)
+    chain = network.road_edges(path, "road_0")
+    assert chain.length_m == pytest.approx(network.SINGLE_LANE_LENGTH_M, abs=0.01)
+    shape = lane_shape(path, "road_0")
+    assert np.linalg.norm(np.diff(shape, axis=0), axis=1).sum() == pytest.approx(network.SINGLE_LANE_LENGTH_M, abs=0.01)
+    np.testing.assert_allclose(shape[:, 1], 0.0, atol=1e-4)  # straight along x
+
+
+@pytest.mark.parametrize("name", road.PROFILE_NAMES)
+def test_the_single_lane_road_is_a_chain_of_1km_edges_without_junction_lanes(name):
     import sumolib
 
     path = network.network_path("single_lane", name)
-    lane = sumolib.net.readNet(str(path)).getLane("road_0")
-    assert lane.getLength() >= 20_000.0
-    assert lane.getLength() == pytest.approx(network.SINGLE_LANE_LENGTH_M, abs=0.01)
-    shape = np.asarray(lane.getShape3D())
-    assert np.linalg.norm(np.diff(shape, axis=0), axis=1).sum() >= 20_000.0
-    np.testing.assert_allclose(shape[:, 1], 0.0, atol=1e-4)  # straight along x
+    net = sumolib.net.readNet(str(path), withInternal=True)
+    chain = network.road_edges(path, "road_0")
+    assert chain.edge_ids == ("road",) + tuple(f"road.{1000 * k}" for k in range(1, 25))
+    assert {e.getID() for e in net.getEdges(withInternal=True)} == set(chain.edge_ids)  # no internal lanes
+    lengths = np.array([net.getLane(f"{edge}_0").getLength() for edge in chain.edge_ids])
+    np.testing.assert_allclose(lengths, 1000.0, atol=1e-3)
+    np.testing.assert_array_equal(chain.starts_m, np.concatenate(([0.0], np.cumsum(lengths)[:-1])))
+    assert chain.length_m == pytest.approx(lengths.sum(), abs=1e-9)
+    for before, after in itertools.pairwise(chain.edge_ids):
+        assert [e.getID() for e in net.getEdge(before).getOutgoing()] == [after]
+    assert not net.getEdge(chain.edge_ids[-1]).getOutgoing()
+
+
+def test_the_highway_is_one_edge():
+    chain = network.road_edges(network.network_path("three_lane", "rolling"), "road_1")
+    assert chain.edge_ids == ("road",) and chain.starts_m == (0.0,)
+
+
+def test_a_chain_locates_road_distances_on_its_edges():
+    chain = network.EdgeChain(("a", "b", "c"), (0.0, 999.5, 2000.0), 3000.0)
+    assert chain.locate(0.0) == (0, 0.0)
+    assert chain.locate(999.0) == (0, 999.0)
+    assert chain.locate(999.5) == (1, 0.0)
+    assert chain.locate(2500.0) == (2, 500.0)
+    assert chain.locate(3100.0) == (2, 1100.0)  # beyond the end: past the last edge's end
+    assert chain.locate(-1.0) == (0, -1.0)
+    assert chain.start_m("b") == 999.5
+
+
+@pytest.mark.sumo
+def test_a_single_edge_build_has_the_chains_slope_profile(tmp_path):
+    one = network.build_network(network.road_geometry("single_lane", road.named("rolling")), tmp_path / "one.net.xml", edge_length_m=math.inf)
+    assert network.road_edges(one, "road_0").edge_ids == ("road",)
+    single = network.lane_slope_profile(one, "road_0")
+    chained = network.lane_slope_profile(network.network_path("single_lane", "rolling"), "road_0")
+    np.testing.assert_allclose(chained.s_table_m, single.s_table_m, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(chained.theta_table_rad, single.theta_table_rad, rtol=0, atol=1e-15)
+    assert chained.length_m == pytest.approx(single.length_m, abs=1e-9)
+
+
+@pytest.mark.sumo
+def test_edges_joined_by_internal_lanes_are_rejected(tmp_path):
+    import subprocess
+
+    (tmp_path / "r.nod.xml").write_text('<nodes><node id="a" x="0" y="0" z="0"/><node id="b" x="500" y="0" z="1"/>'
+                                        '<node id="c" x="1000" y="0" z="2"/></nodes>')
+    (tmp_path / "r.edg.xml").write_text('<edges><edge id="road" from="a" to="b" numLanes="1"/><edge id="next" from="b" to="c" numLanes="1"/></edges>')
+    subprocess.run([network.netconvert_binary(), "-n", "r.nod.xml", "-e", "r.edg.xml", "-o", "r.net.xml", "--no-turnarounds", "true"],
+                   cwd=tmp_path, check=True, capture_output=True)
+    with pytest.raises(ValueError, match="edges road and next meet through an internal lane.*--no-internal-links"):
+        network.road_edges(tmp_path / "r.net.xml", "road_0")
 
 
 @pytest.mark.parametrize("kind", network.ROAD_NAMES)
@@ -156,11 +219,11 @@ def sumo(net_path: Path, route_path: Path):
         libsumo.close()
 
 
-def write_route(path: Path, lane_index: int, length_m: float) -> Path:
+def write_route(path: Path, lane_index: int, length_m: float, edges: tuple[str, ...]) -> Path:
     path.write_text(
         "<routes>\n"
         f'    <vType id="car" length="{length_m}" maxSpeed="40" accel="3" decel="5" sigma="0"/>\n'
-        '    <route id="r" edges="road"/>\n'
+        f'    <route id="r" edges="{" ".join(edges)}"/>\n'
         f'    <vehicle id="ego" type="car" route="r" depart="0" departLane="{lane_index}" departPos="0" departSpeed="20"/>\n'
         "</routes>\n"
     )
@@ -173,9 +236,10 @@ def drive(tmp_path: Path, kind: str, name: str, lane_index: int, steps: int, len
     geometry = network.road_geometry(kind, profile)
     lane_id = f"{network.EDGE_ID}_{lane_index}"
     read = network.lane_slope_profile(net_path, lane_id)
+    chain = network.road_edges(net_path, lane_id)
     errors = {"network_vs_profile_rad": 0.0, "getSlope_vs_profile_deg": 0.0, "z_m": 0.0, "xy_vs_frenet_m": 0.0}
     last_pos = None
-    with sumo(net_path, write_route(tmp_path / "ego.rou.xml", lane_index, length_m)) as traci:
+    with sumo(net_path, write_route(tmp_path / "ego.rou.xml", lane_index, length_m, chain.edge_ids)) as traci:
         traci.simulationStep()
         assert traci.vehicle.getIDList() == ("ego",)
         traci.vehicle.setSpeedMode("ego", 0)
@@ -183,8 +247,9 @@ def drive(tmp_path: Path, kind: str, name: str, lane_index: int, steps: int, len
         for _ in range(steps):
             traci.vehicle.setSpeed("ego", 20.0)
             traci.simulationStep()
-            assert traci.vehicle.getLaneID("ego") == lane_id
-            pos = traci.vehicle.getLanePosition("ego")  # front bumper, 3-D arc length
+            edge = traci.vehicle.getRoadID("ego")
+            assert traci.vehicle.getLaneID("ego") == f"{edge}_{lane_index}"
+            pos = chain.start_m(edge) + traci.vehicle.getLanePosition("ego")  # front bumper, 3-D arc length
             assert traci.vehicle.getSpeed("ego") == pytest.approx(20.0, abs=1e-9)
             if last_pos is not None:
                 assert pos - last_pos == pytest.approx(2.0, abs=1e-6)
