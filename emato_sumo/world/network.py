@@ -6,7 +6,8 @@ Two roads (docs/method.md, decision 5): ``single_lane``, a straight one-lane roa
 ``SHAPE_SPACING_M`` or closer. The highway is ONE edge; the single-lane road is a chain of
 edges of about ``EDGE_LENGTH_M[road]`` (1 km) joined without internal lanes, because SUMO
 looks a vehicle's position up by walking its lane's shape points from the lane's start, so
-on one 25 km edge its step grows fivefold with the distance driven (issue 28). The first
+on one 25 km edge its step grows with the distance driven (2.6x from the first to the last
+tenth of the HWFET window, issue 28). The first
 edge is ``EDGE_ID``, the next ones ``road.<start in m>``: the names netconvert gives a split
 edge. Along a chain the road distance ``s`` is the vehicle's lane position plus the start
 of its edge (:class:`EdgeChain`), which equals the slope profile's ``s`` to a few parts per
@@ -30,7 +31,7 @@ import math
 import re
 import subprocess
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from xml.sax import SAXException
 from xml.sax.saxutils import quoteattr
@@ -197,8 +198,9 @@ class EdgeChain:
     starts_m: tuple[float, ...]
     length_m: float
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_start_of", dict(zip(self.edge_ids, self.starts_m, strict=True)))
+    @cached_property
+    def _start_of(self) -> dict[str, float]:
+        return dict(zip(self.edge_ids, self.starts_m, strict=True))
 
     def start_m(self, edge_id: str) -> float:
         """Where edge ``edge_id`` starts along the road [m]."""

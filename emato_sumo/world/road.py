@@ -1,7 +1,8 @@
 """Road slope profiles: slope, elevation and horizontal progress along the road.
 
 The distance coordinate ``s`` [m] is the distance travelled along the road surface (3-D arc
-length), so it equals SUMO's lane position on a network built from the profile. The slope
+length), so it equals SUMO's lane position (plus the start of its edge) on a network built
+from the profile. The slope
 ``theta(s)`` is in radians (docs/method.md, decision 4); elevation and horizontal progress are
 
     z(s) = z0 + integral_0^s sin(theta) ds,     x(s) = integral_0^s cos(theta) ds,

@@ -58,6 +58,9 @@ def test_rebuild_is_byte_identical(tmp_path, kind, name):
 def test_build_rejects_coarse_spacing(tmp_path):
     with pytest.raises(ValueError, match="spacing"):
         network.build_network(network.road_geometry("single_lane", road.named("flat")), tmp_path / "x.net.xml", spacing_m=10.0)
+    with pytest.raises(ValueError, match="edges must be at least one shape spacing"):
+        network.build_network(network.road_geometry("single_lane", road.named("flat")), tmp_path / "x.net.xml", edge_length_m=1.0)
+    assert not list(tmp_path.iterdir())
 
 
 def test_reference_lane_ids():
