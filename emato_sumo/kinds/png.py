@@ -21,7 +21,6 @@ from emato_sumo.kinds.base import SUMO, Algorithm, Kind, KindResult, RunSetup, c
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM
 from emato_sumo.planning.png import EmatoPng, SegmentedPlanner, cruise_plan, energy_quintic, segment_horizon
 from emato_sumo.planning.settings import PngSettings
-from emato_sumo.world import network
 
 if TYPE_CHECKING:
     from emato_sumo.study.scenario import Scenario
@@ -59,7 +58,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
         ego = ObservedVehicle("ego", "ego", scenario.algorithm)
     else:
         ego = PlannedEgo("ego", scenario.algorithm, model, algorithm.planner(setup), setup.horizon, setup.road.slope, None)
-    simulation = Simulation(setup.road.network, (network.EDGE_ID,), (algorithm.ego_type(setup, scenario.png.v_desired_mps),),
+    simulation = Simulation(setup.road.network, setup.road.edges, (algorithm.ego_type(setup, scenario.png.v_desired_mps),),
                             (Insertion("ego", "ego", START_M, scenario.png.v_desired_mps),), (ego,), steps,
                             scenario.dt_s, setup.seed, setup.gui,
                             stop=lambda world, k: world.position["ego"] - START_M >= distance - 1e-6,

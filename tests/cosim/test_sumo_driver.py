@@ -150,7 +150,7 @@ def test_sumo_reports_the_configured_driver(kind: str, driver: dict, wave_cycle:
     setup = RunSetup(loaded, loaded.vehicle_model, road_context(loaded, KINDS[kind]))
     asked = KINDS[kind].algorithms["SUMO"].ego_type(setup, 19.0)
     net = network.network_path(KINDS[kind].road, "flat")
-    with SumoSession(net, (network.EDGE_ID,), [asked], [Insertion("ego", "ego", 100.0, 10.0)], DT, seed=42) as session:
+    with SumoSession(net, setup.road.edges, [asked], [Insertion("ego", "ego", 100.0, 10.0)], DT, seed=42) as session:
         held = session.vehicle_type("ego")
     sedan = vehicles.load("sedan")
     expected = {"car_following": "Krauss", "tau_s": 1.0, "min_gap_m": 2.5, "lane_change": "LC2013", "accel_mps2": 2.0, "decel_mps2": 3.0}
