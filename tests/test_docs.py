@@ -7,6 +7,7 @@ import shlex
 from pathlib import Path
 
 import pytest
+import yaml
 from pydantic import BaseModel
 
 from emato_sumo.cli import schema_docs
@@ -14,6 +15,7 @@ from emato_sumo.cli.main import SUBCOMMANDS, _first_positional, _subcommands, bu
 from emato_sumo.core.config import schema_root
 from emato_sumo.kinds import KINDS
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
+from emato_sumo.planning.types import Horizon
 from emato_sumo.planning.solver.solver_settings import SolverSettings
 from emato_sumo.study.scenario import Output
 from emato_sumo.world.vehicles import VehicleModel
@@ -122,3 +124,28 @@ def test_the_readme_commands_exist() -> None:
         if position is not None and argv[position] not in SUBCOMMANDS:
             argv.insert(position, "run")
         parser.parse_args(argv)  # exits (fails the test) on an unknown option
+
+
+def test_the_licence_and_the_citation_agree() -> None:
+    """LICENSE is the MIT licence that pyproject.toml and CITATION.cff name; the preferred
+    citation is the EMATO paper with its year and arXiv identifier."""
+    licence = (ROOT / "LICENSE").read_text()
+    assert licence.startswith("MIT License\n\nCopyright (c) 2026 The emato_sumo developers\n")
+    assert 'license = { text = "MIT" }' in (ROOT / "pyproject.toml").read_text()
+    citation = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert citation["license"] == "MIT" and citation["authors"] == [{"name": "The emato_sumo developers"}]
+    paper = citation["preferred-citation"]
+    assert paper["title"] == "EMATO: Energy-Model-Aware Trajectory Optimization for Autonomous Driving"
+    assert [a["family-names"] for a in paper["authors"]] == ["Tian", "Xia", "Shi"]
+    assert paper["year"] == 2024 and paper["doi"] == "10.48550/arXiv.2412.08830" and "2412.08830" in paper["url"]
+
+
+def test_the_horizon_is_stated_one_way_everywhere() -> None:
+    """N = horizon_s / dt + 1 samples (Horizon.spanning); the ACC's horizon_s = 4.9 s gives the
+    reference's N = 50, the highway's 5.0 s gives 51."""
+    assert Horizon.spanning(4.9, 0.1).n == 50 and Horizon.spanning(5.0, 0.1).n == 51
+    assert KINDS["acc"].defaults["horizon_s"] == 4.9
+    method = (ROOT / "docs" / "method.md").read_text()
+    assert "`horizon_s / dt + 1`" in method and "horizon_s = 4.9 s` (N = 50 samples" in method
+    assert "5 s (N = 50)" not in method and "`horizon / dt`" not in method
+    assert "N = horizon_s / dt_s + 1 samples" in README

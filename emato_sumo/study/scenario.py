@@ -134,8 +134,8 @@ class ScenarioBase(StrictModel):
         default=None, description="acc: a drive cycle (name or .mat/.csv path) or a list of them")
     window: Optional[Literal["paper", "full"] | tuple[float, float]] = Field(
         default=None, description="acc: paper (the paper's window per cycle) | full | [start_s, end_s]")
-    horizon_s: float = Field(gt=0, le=MAX_HORIZON_S, description=f"planning horizon [s]: from the present to the plan's last sample, "
-                             f"at most {MAX_HORIZON_STEPS} steps")
+    horizon_s: float = Field(gt=0, le=MAX_HORIZON_S, description=f"planning horizon [s]: from the present to the plan's last sample "
+                             f"(N = horizon_s / dt_s + 1 samples), at most {MAX_HORIZON_STEPS} steps")
     dt_s: float = Field(default=0.1, ge=SUMO_TIME_RESOLUTION_S, le=1.0, description="simulation and planning step [s], whole milliseconds")
     solver: SolverSettings = Field(default_factory=SolverSettings, description="the EMATO NLP solver: sqp | ipopt | a mapping of settings")
     weights: Weights = Field(description="a preset name or a mapping {preset, w_v, w_a, w_b, w_j, w_f}")
