@@ -1,7 +1,7 @@
 """The Python API: run a scenario, from a file or a mapping, and get its results.
 
     >>> import emato_sumo
-    >>> results = emato_sumo.run_scenario("scenarios/acc_hwfet.yaml", overrides={"stop.time_s": 30})
+    >>> results = emato_sumo.run_scenario("acc_hwfet", overrides={"stop.time_s": 30})  # a shipped scenario
     >>> results.summary[["algorithm", "fuel_ml", "sumo_fuel_ml", "mpg"]]      # one row per ego
     >>> timeseries = pd.read_csv(results.run_dir() / "timeseries.csv")
 
@@ -23,6 +23,7 @@ import pandas as pd
 from emato_sumo.study import scenario as scenarios
 from emato_sumo.study.outputs import results_dir
 from emato_sumo.study.scenario import ScenarioFile
+from emato_sumo.study.shipped import locate
 
 OVERRIDES_SOURCE = "overrides"  # how errors name a bad entry of ``overrides``
 
@@ -55,10 +56,12 @@ class ScenarioResults:
 def load_scenario(source: str | Path | Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> ScenarioFile:
     """Validate a scenario (a YAML file's path, or a mapping with a scenario file's content) with
     ``overrides`` (dotted key -> value, e.g. ``{"stop.time_s": 30, "acc.d_min_m": 25}``) and
-    expand its sweep. In a mapping, relative file paths resolve against the current folder."""
+    expand its sweep. ``source`` may also name a shipped scenario (``"acc_hwfet"``, see
+    ``python -m emato_sumo list``). Relative file paths in a mapping and in ``overrides`` resolve
+    against the current folder, those in a file against the file's folder."""
     if isinstance(source, Mapping):
         return scenarios.load_mapping(source, overrides or {}, overrides_source=OVERRIDES_SOURCE)
-    return scenarios.load(source, overrides or {}, OVERRIDES_SOURCE)
+    return scenarios.load(locate(source), overrides or {}, OVERRIDES_SOURCE)
 
 
 def run_scenario(source: str | Path | Mapping[str, Any] | ScenarioFile, overrides: Mapping[str, Any] | None = None,

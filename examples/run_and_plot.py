@@ -4,7 +4,7 @@ import pandas as pd
 
 import emato_sumo
 
-results = emato_sumo.run_scenario("scenarios/acc_hwfet.yaml", overrides={"stop.time_s": 30})
+results = emato_sumo.run_scenario("acc_hwfet", overrides={"stop.time_s": 30})  # a shipped scenario, by name
 print(results.summary[["algorithm", "distance_m", "fuel_ml", "sumo_fuel_ml", "mpg"]])
 ts = pd.read_csv(results.run_dir() / "timeseries.csv")
 ego = ts[ts.role == "ego"]

@@ -80,9 +80,8 @@ def test_load_scenario_resolves_a_mapping_with_its_overrides() -> None:
 @pytest.mark.cycles
 @pytest.mark.parametrize("example", sorted(p.name for p in (ROOT / "examples").glob("*.py")))
 def test_the_examples_run(tmp_path: Path, example: str) -> None:
-    """Each script in examples/ runs from a folder holding the project's scenarios (as from the
-    project's root) and writes its results there."""
-    (tmp_path / "scenarios").symlink_to(ROOT / "scenarios")
+    """Each script in examples/ runs from any folder (it names shipped scenarios, or none) and
+    writes its results there."""
     env = {**os.environ, "MPLBACKEND": "Agg"}
     done = subprocess.run([sys.executable, str(ROOT / "examples" / example)], cwd=tmp_path, env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from emato_sumo import __version__
+from emato_sumo.core.phases import LOG_FORMAT
 from emato_sumo.errors import InputError
 
 if TYPE_CHECKING:
@@ -99,6 +100,13 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--select", action="append", default=[], metavar="COLUMN=VALUE",
                         help="choose the runs of the time-series figures (repeatable), e.g. --select vehicle=truck --select cycle=HWFET")
     potential_command.add_parser(commands)
+    commands.add_parser("list", help="the shipped scenarios: name, kind, runs, description",
+                        description="List the scenario and study files shipped with the package; run one by its name "
+                                    "(python -m emato_sumo acc_hwfet) from any folder.")
+    schema = commands.add_parser("schema", help="the JSON Schema of scenario and study files (for editors)",
+                                 description="Write the JSON Schema of scenario and study files, for editors that check and complete "
+                                             "YAML keys (see docs/scenarios.md).")
+    schema.add_argument("-o", "--output", type=Path, metavar="FILE", help="write it to FILE (default: standard output)")
     for subparser in _parsers(parser):
         if subparser is not parser and not _subcommands(subparser):  # every command (networks: its actions)
             _add_verbose(subparser, default=argparse.SUPPRESS)
@@ -199,7 +207,46 @@ def _png_potential(args: argparse.Namespace) -> int:
     return potential_command.run(args)
 
 
-HANDLERS = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit, "report": _report, "png-potential": _png_potential}
+def _list(args: argparse.Namespace) -> int:
+    from emato_sumo.core.config import read_yaml
+    from emato_sumo.study.shipped import description, shipped
+    from emato_sumo.study.studies import STUDY_KEY, load_study
+
+    rows, unloadable = [], {}
+    for name, path in shipped().items():
+        data = read_yaml(path, what="scenario file")
+        kind = "study" if STUDY_KEY in data else str(data.get("kind"))
+        try:
+            runs = str(sum(len(f.runs) for f in load_study(path)))
+        except InputError as exc:
+            runs, unloadable[name] = "?", exc.reason
+        rows.append((name, kind, runs, description(path)))
+    widths = [max(len(row[i]) for row in [("name", "kind", "runs", "")] + rows) for i in range(3)]
+    for row in [("name", "kind", "runs", "description")] + rows:
+        print(f"{row[0]:<{widths[0]}}  {row[1]:<{widths[1]}}  {row[2]:>{widths[2]}}  {row[3]}".rstrip())
+    if unloadable:
+        print(f"note: the runs of {', '.join(unloadable)} cannot be counted here: {next(iter(unloadable.values()))}")
+    return 0
+
+
+def _schema(args: argparse.Namespace) -> int:
+    import json
+
+    from emato_sumo.cli.json_schema import file_schema
+
+    text = json.dumps(file_schema(), indent=2) + "\n"
+    if args.output is None:
+        sys.stdout.write(text)
+        return 0
+    from emato_sumo.core.io import require_writable, write_text_atomic
+
+    require_writable(args.output.parent, source=f"--output {args.output}")
+    print(write_text_atomic(text, args.output))
+    return 0
+
+
+HANDLERS = {"run": _run, "validate": _validate, "networks": _networks, "fit": _fit, "report": _report, "png-potential": _png_potential,
+            "list": _list, "schema": _schema}
 SUBCOMMANDS = tuple(HANDLERS)  # the parser's commands, in its order
 
 
@@ -227,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     if position is not None and argv[position] not in SUBCOMMANDS:
         argv.insert(position, "run")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format=LOG_FORMAT)
     if args.command is None:
         parser.print_help()
         return EXIT_INPUT

@@ -130,6 +130,7 @@ def _blocks(block: SchemaNode, path: str, level: int, keys: Iterable[str] | None
 
 def scenarios_markdown() -> str:
     """``docs/scenarios.md``: every scenario key, the shared ones and each kind's."""
+    from emato_sumo.cli import json_schema
     from emato_sumo.kinds import KINDS
     from emato_sumo.planning.weights import PRESETS, WEIGHT_NAMES
     from emato_sumo.study.scenario import DEFAULT_VEHICLE, Scenario, ScenarioBase
@@ -143,8 +144,15 @@ def scenarios_markdown() -> str:
     lines = [HEADER, "# Scenario files: every key", "",
              "A scenario file is a YAML mapping of the keys below. `python -m emato_sumo validate FILE` prints the file with "
              "every default written out; `--set KEY.PATH=VALUE` (or `overrides={...}` in Python) changes any of them. Unknown "
-             "keys are errors. Relative file paths (vehicle, slope, cycle, network) are relative to the scenario file; "
-             "`output.dir` is relative to the current folder.", "",
+             "keys are errors. Relative file paths (vehicle, slope, cycle, network) written in a scenario file are relative "
+             "to that file, those given with `--set` or `overrides=` to the current folder; `output.dir` is relative to the "
+             "current folder.", "",
+             f"**In an editor.** `python -m emato_sumo schema -o {json_schema.FILE_NAME}` writes the JSON Schema of scenario "
+             "and study files; an editor with a YAML language server (VS Code's YAML extension, Neovim's yamlls, ...) then "
+             "completes and checks keys, types and ranges as you type when the file's first line names it:", "",
+             f"```yaml\n{json_schema.HINT}\nkind: acc\n```", "",
+             "(the path is relative to the scenario file, or absolute). What depends on other values (the algorithms of the "
+             "file's kind, sweep keys, the files a scenario names) only `validate` checks.", "",
              "## Keys of every kind", ""]
     lines += _blocks(root, "", 3, shared, defaults)
     lines += ["### Weight presets", "", "| preset | " + " | ".join(f"`{w}`" for w in WEIGHT_NAMES) + " |",

@@ -19,6 +19,7 @@ import numpy as np
 
 from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.io import atomic_path
+from emato_sumo.core.phases import lap
 from emato_sumo.cosim.controllers import Controller, StepInfo
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.cosim.world import World
@@ -53,10 +54,11 @@ class Simulation:
 
 @dataclass
 class Observations:
-    """Raw per-step observations: one record (field name -> value) per vehicle and step."""
+    """Raw per-step observations: one record (field name -> value) per vehicle and step, and the number of steps."""
 
     dt_s: float
     records: dict[str, list[dict]] = field(default_factory=dict)
+    steps: int = 0  # steps simulated
 
     def add(self, vehicle_id: str, record: dict) -> None:
         """Append one step's record of a vehicle."""
@@ -84,6 +86,7 @@ def co_simulate(simulation: Simulation, progress: Progress | None = None) -> Sim
 
 
 def _run_session(simulation: Simulation, outputs: Mapping[str, Path], progress: Progress | None) -> SimulationResult:
+    lap("build", "planners and controllers")
     with SumoSession(simulation.network, simulation.edges, simulation.vehicle_types, simulation.insertions, simulation.dt_s,
                      simulation.gui, seed=simulation.seed, outputs=outputs) as session:
         for controller in simulation.controllers:
@@ -91,8 +94,10 @@ def _run_session(simulation: Simulation, outputs: Mapping[str, Path], progress: 
                 session.take_control(controller.vehicle_id)
         if simulation.prepare is not None:
             simulation.prepare(session)
+        lap("insert", f"{len(simulation.insertions)} vehicles")
         observed = simulate(session, simulation.controllers, simulation.steps, simulation.dt_s, simulation.stop, progress,
                             simulation.road)
+        lap("steps", f"{observed.steps} steps")
         return SimulationResult(observed, dict(session.collisions), session.sumo_version(), dict(session.sumo_only_collisions))
 
 
@@ -125,6 +130,7 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
             progress(k)
         if stop is not None and stop(world, k):
             break
+    observed.steps = k + 1
     present = [c for c in controllers if c.vehicle_id in world.speed]
     final = _states(world, present, (k + 1) * dt_s)
     for c in present:

@@ -17,6 +17,7 @@ import yaml
 from emato_sumo.core.announcements import announcements
 from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.io import copy_atomic, write_csv_atomic, write_text_atomic
+from emato_sumo.core.phases import lap, timed_run
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, ego_summary
@@ -32,12 +33,18 @@ def expected_steps(run: Run) -> int | None:
 
 def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, progress: Progress | None = None) -> pd.DataFrame:
     """Run one scenario run, write its folder and return its summary rows."""
+    with timed_run(f"{scenario_name}/{run.run_id}"):
+        return _execute(run, scenario_name, out_root, gui, progress)
+
+
+def _execute(run: Run, scenario_name: str, out_root: Path, gui: bool, progress: Progress | None) -> pd.DataFrame:
     scenario = run.scenario
     started = time.perf_counter()
     kind = KINDS[scenario.kind]
     model = scenario.vehicle_model
     run_dir = outputs.run_dir(out_root, scenario_name, run.run_id)
     setup = RunSetup(scenario, model, road_context(scenario, kind), gui, run_dir)
+    lap("build", "road and network")
     with announcements():  # e.g. compiling the NLP: shown without -v
         result = kind.simulate(setup, progress)
     timeseries = result.timeseries.assign(run_id=run.run_id)
@@ -63,4 +70,5 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     if scenario.output.timeseries:
         write_csv_atomic(timeseries, run_dir / TIMESERIES_FILE)
     write_csv_atomic(summary, run_dir / SUMMARY_FILE)
+    lap("write", f"{len(timeseries)} timeseries rows" if scenario.output.timeseries else "no timeseries")
     return summary

@@ -16,6 +16,7 @@ from emato_sumo.core.config import read_yaml
 from emato_sumo.errors import InputError
 from emato_sumo.study import scenario as scenario_module
 from emato_sumo.study.scenario import ScenarioFile
+from emato_sumo.study.shipped import locate
 
 STUDY_KEY = "studies"
 
@@ -37,8 +38,9 @@ def load_study(path: str | Path, overrides: Sequence[str] = ()) -> tuple[Scenari
 
     Entries are paths relative to the study file, or ``{file: PATH, set: [KEY=VALUE, ...]}``
     with overrides of that file alone; ``overrides`` apply to every file, after the entry's.
+    ``path`` may be the name of a shipped scenario (:func:`~emato_sumo.study.shipped.locate`).
     """
-    path = Path(path)
+    path = locate(path)
     data = read_yaml(path, what="scenario file")
     if STUDY_KEY not in data:
         return (scenario_module.load(path, overrides),)

@@ -22,6 +22,7 @@ loads them all and :func:`run_sweep` runs their runs in one pool.
 from __future__ import annotations
 
 import io as bytes_io
+import logging
 import multiprocessing
 import os
 import signal
@@ -39,6 +40,7 @@ import pandas as pd
 import yaml
 
 from emato_sumo.core.callbacks import Progress
+from emato_sumo.core.phases import LOG_FORMAT
 from emato_sumo.core.io import (
     remove_partials,
     remove_stale_scratch,
@@ -213,10 +215,12 @@ def _interrupt_once(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-def _init_worker(stop: Any, pids: Any) -> None:
-    """A pool worker ignores SIGINT while idle (the parent decides when the sweep stops)."""
+def _init_worker(stop: Any, pids: Any, log_level: int) -> None:
+    """A pool worker ignores SIGINT while idle (the parent decides when the sweep stops) and
+    logs at the parent's level (``-v``: each run's phases)."""
     global _worker_stop
     _worker_stop = stop
+    logging.basicConfig(level=log_level, format=LOG_FORMAT)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     pids.put(os.getpid())
 
@@ -237,7 +241,8 @@ def _pool_task(run: Run, scenario_name: str) -> RunOutcome:
 def _process_pool(items: Sequence[PlannedRun], jobs: int) -> Iterator[tuple[PlannedRun, RunOutcome]]:
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no inherited libsumo, threads or locks
     stop, pids = context.Event(), context.SimpleQueue()
-    pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_init_worker, initargs=(stop, pids))
+    pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_init_worker,
+                               initargs=(stop, pids, logging.getLogger().getEffectiveLevel()))
     try:
         futures = {pool.submit(_pool_task, item.run, item.name): item for item in items}
         for future in as_completed(futures):

@@ -39,7 +39,7 @@ LANE_WIDTH_M = 4.0
 SHAPE_SPACING_M = 5.0
 SPEED_LIMIT_MPS = 40.0  # above every drive cycle's peak (EUDC 33.3 m/s); egos are speed-mode 0
 EDGE_ID = "road"
-NETWORK_DIR = Path(__file__).resolve().parents[2] / "networks"
+NETWORK_DIR = Path(__file__).resolve().parent / "data" / "networks"  # the project's networks/ links here
 
 _LANE_OFFSETS_M = {"single_lane": (0.0,), "three_lane": (-LANE_WIDTH_M, 0.0, LANE_WIDTH_M)}
 

@@ -1,5 +1,5 @@
-# The paper's ablation study (Table IV): truck, HWFET, EMATO-R, four weight sets on three
-# slopes (docs/method.md, decision 11).
+# The paper's ablation study (Table IV): truck, HWFET, EMATO-R, four weight sets x three slopes.
+# See docs/method.md, decision 11.
 kind: acc
 vehicle: truck
 cycle: HWFET

@@ -1,4 +1,4 @@
-# The paper's quantitative Frenet study: 2 vehicles x 3 slopes x 6 algorithms (36 runs).
+# The paper's quantitative Frenet study (Table V): 2 vehicles x 3 slopes x 6 algorithms (36 runs).
 kind: frenet
 weights: holistic
 stop:

@@ -1,5 +1,5 @@
-# The paper's ACC case study: a truck follows a leader driving the HWFET cycle on the
-# rolling road, planned by EMATO-R (docs/method.md, decisions 6-9).
+# The paper's ACC case study (Figs. 4-5): a truck behind the HWFET cycle on the rolling road, EMATO-R.
+# See docs/method.md, decisions 6-9.
 kind: acc
 vehicle: truck
 slope: rolling

@@ -1,5 +1,5 @@
-# The whole paper in one command (one process pool over all 77 runs, resumable):
-#   python -m emato_sumo scenarios/paper_all.yaml --jobs 2
+# The whole paper in one command: five scenario files in one process pool (77 runs, resumable).
+#   python -m emato_sumo paper_all --jobs 2
 #   python -m emato_sumo report results
 # Each entry's results go to results/<its name>/; `report` rebuilds the tables and figures.
 studies:

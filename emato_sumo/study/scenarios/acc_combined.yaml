@@ -1,5 +1,5 @@
-# The paper's quantitative ACC study: all seven drive cycles, each over its own window,
-# for both vehicles, three slopes and the four ACC algorithms (24 runs).
+# The paper's quantitative ACC study (Table III): 7 drive cycles, 2 vehicles x 3 slopes x 4 algorithms.
+# Each run drives all seven cycles, each over its own window (24 runs).
 kind: acc
 cycle: [HWFET, EUDC, INDIA_HWY, INDIA_URBAN, MANHATTAN, NYCC, NYCTRUCK]
 window: paper
