@@ -13,6 +13,7 @@ a pandas DataFrame. Invalid input raises :class:`~emato_sumo.errors.InputError` 
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,12 +75,16 @@ def run_scenario(source: str | Path | Mapping[str, Any] | ScenarioFile, override
     scenario are not run again (``force=True`` reruns them); ``jobs`` runs that many runs at a
     time in worker processes (a script that uses it must call ``run_scenario`` under ``if
     __name__ == "__main__":``). ``progress`` shows the sweep's progress on stderr (log lines
-    when stderr is not a terminal); ``gui`` shows the runs in sumo-gui. A run that fails raises
+    when stderr is not a terminal), and notes on the overrides (a sweep one replaced);
+    ``gui`` shows the runs in sumo-gui. A run that fails raises
     :class:`~emato_sumo.study.sweep.SweepFailed` after the others have finished.
     """
     from emato_sumo.study.progress import SweepProgress
     from emato_sumo.study.sweep import run_sweep
 
     loaded = source if isinstance(source, ScenarioFile) else load_scenario(source, overrides)
+    if progress:
+        for note in loaded.notes:  # e.g. an override that replaced a sweep
+            print(f"note: {note}", file=sys.stderr)
     result = run_sweep(loaded, out, jobs=jobs, force=force, gui=gui, listener=SweepProgress() if progress else None)
     return ScenarioResults(result.raise_failures().summary, results_dir(loaded, out))

@@ -11,7 +11,7 @@ import argparse
 import filecmp
 import logging
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -20,6 +20,7 @@ from emato_sumo.core.phases import LOG_FORMAT
 from emato_sumo.errors import InputError
 
 if TYPE_CHECKING:
+    from emato_sumo.study.scenario import ScenarioFile
     from emato_sumo.study.sweep import SweepResult
 
 EXIT_FAILURE = 1
@@ -125,14 +126,27 @@ def _parsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParse
         yield from _parsers(subparser)
 
 
+def print_override_notes(files: Sequence[ScenarioFile]) -> None:
+    """Print on stderr what ``files`` note about their overrides (a sweep replaced, a study-wide
+    override not applied), one line per note naming the files it concerns."""
+    concerned: dict[str, list[str]] = {}
+    for loaded in files:
+        for note in loaded.notes:
+            concerned.setdefault(note, []).append(loaded.base.name)
+    for note, names in concerned.items():
+        print(f"note: {note} ({', '.join(names)})", file=sys.stderr)
+
+
 def _validate(args: argparse.Namespace) -> int:
     from emato_sumo.study import scenario
     from emato_sumo.study.outputs import check_output_folders
     from emato_sumo.study.studies import load_study
 
-    for loaded in load_study(args.scenario, args.overrides):
+    files = load_study(args.scenario, args.overrides)
+    for loaded in files:
         check_output_folders(loaded)
         sys.stdout.write(scenario.dump_resolved(loaded))
+    print_override_notes(files)
     return 0
 
 
@@ -144,6 +158,7 @@ def _run(args: argparse.Namespace) -> int:
     from emato_sumo.study.sweep import run_sweep
 
     files = load_study(args.scenario, args.overrides)
+    print_override_notes(files)
     if args.gui:
         from emato_sumo.cosim.session import check_display
 

@@ -167,8 +167,7 @@ def check(scenario: Scenario) -> None:
     model = scenario.vehicle_model
     length = road_length_m(scenario, KIND.road)
     if scenario.stop.distance_m is not None:
-        raise InputError("kind acc runs over the cycle's window: it has no distance to drive; end it earlier with stop.time_s "
-                         "or window: [start_s, end_s]", key="stop.distance_m")
+        raise InputError(KIND.refused_keys["stop.distance_m"], key="stop.distance_m")
     for name in scenario.cycle_names:
         paper = cycles.paper_cycle(name)
         if scenario.window == "paper" and paper is None:
@@ -221,4 +220,6 @@ KIND = Kind(
     check=check,
     adapt_defaults=adapt_defaults,
     gap_opening_m=lambda scenario: scenario.acc.d_min_m,
+    refused_keys={"stop.distance_m": "kind acc runs over the cycle's window: it has no distance to drive; end it earlier with "
+                                     "stop.time_s (per cycle) or window: [start_s, end_s]"},
 )

@@ -135,7 +135,9 @@ class Kind:
     the egos open a shorter start gap to (the summary's ``gap_open_s`` and the jerk after it).
     ``simulate(setup, progress)`` runs it; ``expected_steps(scenario)`` is the number of steps
     when known in advance (progress bars); ``check(scenario)`` raises
-    :class:`~emato_sumo.errors.InputError` on what cannot run.
+    :class:`~emato_sumo.errors.InputError` on what cannot run. ``refused_keys``: shared keys
+    (dotted) that a scenario of this kind may not set, each with the reason (a study-wide
+    ``--set`` of one skips the kind's files).
     """
 
     name: str
@@ -155,6 +157,7 @@ class Kind:
     adapt_defaults: Callable[[dict[str, Any]], dict[str, Any]] | None = None
     needs_geometry: bool = False
     gap_opening_m: Callable[[Scenario], float] | None = None
+    refused_keys: Mapping[str, str] = field(default_factory=dict)
 
 
 def road_context(scenario: Scenario, kind: Kind) -> RoadContext:

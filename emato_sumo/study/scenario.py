@@ -21,9 +21,10 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional
@@ -186,12 +187,9 @@ class ScenarioBase(StrictModel):
         kind = KINDS[self.kind]
         if self.algorithm not in kind.algorithms:
             raise KeyedValueError("algorithm", f"{self.algorithm!r} is not an algorithm of kind {self.kind}: allowed {', '.join(kind.algorithms)}")
-        for other in KINDS.values():
-            if other is kind:
-                continue
-            for key in (other.name, *other.extra_sections, *other.top_level):
-                if key not in (kind.name, *kind.extra_sections, *kind.top_level) and getattr(self, key) is not None:
-                    raise KeyedValueError(key, f"applies to kind {other.name} only; this scenario is kind {self.kind}")
+        for key, other in foreign_keys(kind).items():
+            if getattr(self, key) is not None:
+                raise KeyedValueError(key, f"applies to kind {other} only; this scenario is kind {self.kind}")
         if not _whole(self.dt_s / SUMO_TIME_RESOLUTION_S):
             raise KeyedValueError("dt_s", f"SUMO counts time in whole milliseconds: {self.dt_s:g} s is not a multiple of 0.001 s")
         steps = self.horizon_s / self.dt_s
@@ -239,6 +237,38 @@ class ScenarioBase(StrictModel):
         """
         data = self.model_dump(mode="json")
         return {key: value for key, value in data.items() if value is not None or key not in _KIND_SPECIFIC}
+
+
+def foreign_keys(kind: Any) -> dict[str, str]:
+    """The top-level keys of the other kinds that ``kind`` lacks (blocks, top-level keys), each
+    with the kind it belongs to."""
+    own = (kind.name, *kind.extra_sections, *kind.top_level)
+    return {key: other.name for other in KINDS.values() if other is not kind
+            for key in (other.name, *other.extra_sections, *other.top_level) if key not in own}
+
+
+def not_accepted(kind_name: Any, key: str, value: Any) -> str | None:
+    """Why a scenario of kind ``kind_name`` cannot take the override ``key`` = ``value`` (below
+    ``sweep.``, of the key swept, each value), or ``None`` when it can (or the kind is not
+    known: validation reports that): the key belongs to another kind, the kind refuses it or
+    derives it, or no value is one of the kind's algorithms."""
+    if kind_name not in KINDS:
+        return None
+    kind = KINDS[kind_name]
+    swept = key.startswith("sweep.")
+    key = key.removeprefix("sweep.")
+    top = key.split(".", 1)[0].split("[", 1)[0]
+    if top in foreign_keys(kind):
+        return f"{top} applies to kind {foreign_keys(kind)[top]} only"
+    for refused, reason in kind.refused_keys.items():
+        if key == refused or refused.startswith(key + "."):
+            return reason
+    if key == "horizon_s" and kind.derived_horizon_s is not None:
+        return f"kind {kind.name} derives its horizon from {' and '.join(f'{kind.name}.{k}' for k in kind.derived_horizon_keys)}"
+    values = value if swept and isinstance(value, (list, tuple)) else [value]
+    if key == "algorithm" and not any(isinstance(v, str) and v in kind.algorithms for v in values):
+        return f"kind {kind.name} has none of these algorithms (its algorithms: {', '.join(kind.algorithms)})"
+    return None
 
 
 def _whole(value: float) -> bool:
@@ -304,11 +334,14 @@ class Run:
 
 @dataclass(frozen=True)
 class ScenarioFile:
-    """A loaded scenario file: the base scenario and the runs its sweep expands to."""
+    """A loaded scenario file: the base scenario, the runs its sweep expands to and what the
+    console says about its overrides."""
 
     path: Path
     base: Scenario
     runs: tuple[Run, ...]
+    notes: tuple[str, ...] = ()  # how the overrides were applied: a sweep they replaced, a study-wide one not applied here
+    skipped: Mapping[str, str] = field(default_factory=dict)  # study-wide overrides (as given) not applied here -> why
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -405,12 +438,14 @@ def _check_sweep_key(key: str, source: Path) -> None:
         node = child
 
 
-def _resolve_relative(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
-    """Make file-valued entries (vehicle, slope, cycle, network) absolute, relative to the file."""
+def _resolve_relative(data: dict[str, Any], base_dir: Path, relative_to: Path | None = None) -> dict[str, Any]:
+    """Make relative file-valued entries (vehicle, slope, cycle, network) absolute, resolved
+    against ``base_dir`` (the file's folder); with ``relative_to``, relative to that folder instead."""
 
     def fix(value: Any, is_path: Any) -> Any:
         if isinstance(value, str) and is_path(value) and not Path(value).is_absolute():
-            return str((base_dir / value).resolve())
+            path = (base_dir / value).resolve()
+            return str(path) if relative_to is None else os.path.relpath(path, relative_to)
         return value
 
     out = dict(data)
@@ -498,44 +533,118 @@ def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...
     return base, tuple(runs)
 
 
-def load(path: str | Path, overrides: list[str] | tuple[str, ...] | Mapping[str, Any] = (), overrides_source: str = "--set") -> ScenarioFile:
+@dataclass(frozen=True)
+class Overrides:
+    """Overrides from one place: ``key.path=value`` strings (the value parsed as YAML) or a
+    mapping of dotted keys to values, applied in order. ``source`` names them in messages
+    (``--set``, ``overrides``, a study file's entry); relative file paths among their values
+    resolve against ``base_dir`` (default: the current folder). ``where_accepted``: a
+    study-wide override, not applied (and noted) where the file's kind does not accept its
+    key (:func:`not_accepted`)."""
+
+    items: Mapping[str, Any] | Sequence[str] = ()
+    source: str = "--set"
+    base_dir: Path | None = None
+    where_accepted: bool = False
+
+    def pairs(self) -> list[tuple[str, Any, str]]:
+        """``(key, value, text)`` of each override; ``text`` as the user wrote it."""
+        if isinstance(self.items, Mapping):
+            return [(key, value, f"{key}={value}") for key, value in self.items.items()]
+        return [(*parse_override(text), text) for text in self.items]
+
+
+def load(path: str | Path, overrides: Mapping[str, Any] | Sequence[str] = (), overrides_source: str = "--set", *,
+         entry: Overrides | None = None, study_wide: bool = False) -> ScenarioFile:
     """Read, override (``key.path=value`` strings, or a mapping of dotted keys to values),
-    validate and expand a scenario file."""
+    validate and expand a scenario file. ``entry``: a study file's overrides of this file,
+    applied first; ``study_wide``: ``overrides`` apply to every file of a study, so where this
+    file's kind does not accept one it is skipped (and noted)."""
     path = Path(path)
     data = read_yaml(path, what="scenario file")
     data.setdefault("name", path.stem)
-    return load_mapping(data, overrides, path, overrides_source)
+    return load_mapping(data, overrides, path, overrides_source, entry=entry, study_wide=study_wide)
 
 
 def load_mapping(data: Mapping[str, Any], overrides: Mapping[str, Any] | Sequence[str] = (), source: str | Path = "<scenario mapping>",
-                 overrides_source: str = "--set") -> ScenarioFile:
+                 overrides_source: str = "--set", *, entry: Overrides | None = None, study_wide: bool = False) -> ScenarioFile:
     """Override, validate and expand a scenario given as a mapping (the content of a scenario
     file). ``overrides``: ``key.path=value`` strings (the value parsed as YAML) or a mapping of
-    dotted keys to values, applied in order. Relative file paths resolve against the folder of
-    ``source`` (the current folder for the default, which names no file); errors name
-    ``source``, and the override (``overrides_source``: ``--set`` or ``overrides``) that gave the
-    bad key. Without a ``name`` the scenario is called ``scenario``."""
+    dotted keys to values, applied in order (``entry`` and ``study_wide`` as in :func:`load`).
+    Relative file paths written in the mapping resolve against the folder of ``source`` (the
+    current folder for the default, which names no file), those given in ``overrides``
+    against the current folder. An override of a key that the sweep sweeps replaces that
+    sweep (noted); one of a part of a swept key, or of a block holding one, is an error
+    naming the sweep. Errors name ``source``, and the override (``overrides_source``:
+    ``--set`` or ``overrides``) that gave the bad key. Without a ``name`` the scenario is
+    called ``scenario``."""
     data = {"name": "scenario", **data}
-    if isinstance(overrides, Mapping):
-        pairs = [(key, value, f"{key}={value}") for key, value in overrides.items()]
-    else:
-        pairs = [(*parse_override(text), text) for text in overrides]
-    given = []
-    for key, value, text in pairs:
-        data = set_path(data, key, value, source=overrides_source)
-        given.append((key, text))
+    groups = ([entry] if entry is not None else []) + [Overrides(overrides, overrides_source, where_accepted=study_wide)]
+    given: list[tuple[str, str, str]] = []
+    notes: list[str] = []
+    skipped: dict[str, str] = {}
+    for group in groups:
+        for key, value, text in group.pairs():
+            reason = not_accepted(data.get("kind"), key, value) if group.where_accepted else None
+            if reason is not None:
+                notes.append(f"{group.source} {text} is not applied to kind {data.get('kind')}: {reason}")
+                skipped[text] = reason
+                continue
+            value = _paths_moved(key, value, (group.base_dir or Path.cwd()).resolve(), Path(source).resolve().parent)
+            data, note = _replace_sweep(data, key, text, group.source)
+            if note:
+                notes.append(note)
+            data = set_path(data, key, value, source=group.source)
+            given.append((key, text, group.source))
     try:
         base, runs = expand(data, Path(source))
     except InputError as exc:
-        raise _blame_override(exc, Path(source), given, overrides_source) from None
-    return ScenarioFile(path=Path(source), base=base, runs=runs)
+        raise _blame_override(exc, Path(source), given) from None
+    return ScenarioFile(path=Path(source), base=base, runs=runs, notes=tuple(notes), skipped=skipped)
 
 
-def _blame_override(error: InputError, path: Path, overrides: list[tuple[str, str]], overrides_source: str = "--set") -> InputError:
-    """``error`` attributed to the override (``--set``) that gave the bad key, if one did."""
+def _paths_moved(key: str, value: Any, given_in: Path, file_dir: Path) -> Any:
+    """``value`` of override ``key`` with its relative file paths (vehicle, slope, cycle,
+    network; also as sweep values), which are relative to ``given_in``, rewritten relative to
+    ``file_dir`` (where the scenario's own paths resolve), so that a sweep value keeps the run
+    id it has when the file lists it. Unchanged when the two folders are one."""
+    if given_in == file_dir:
+        return value
+    if key == "sweep" and isinstance(value, dict):
+        return {k: _paths_moved(f"sweep.{k}", v, given_in, file_dir) for k, v in value.items()}
+    if key.startswith("sweep.") and isinstance(value, (list, tuple)):
+        inner = key.removeprefix("sweep.")
+        return [_resolve_relative({inner: v}, given_in, file_dir)[inner] for v in value]
+    return _resolve_relative({key: value}, given_in, file_dir)[key]
+
+
+def _replace_sweep(data: dict[str, Any], key: str, text: str, source: str) -> tuple[dict[str, Any], str | None]:
+    """``data`` without the sweep over ``key`` when the override ``key`` sets what it sweeps,
+    and the note saying so; an :class:`InputError` naming the sweep when the override sets a
+    part of a swept key or a block holding one (each run would undo it). Sweep overrides
+    (``sweep.*``) pass unchanged."""
+    sweep = data.get("sweep")
+    if key == "sweep" or key.startswith("sweep.") or not isinstance(sweep, dict):
+        return data, None
+    if key in sweep:
+        values = sweep[key]
+        shown = yaml.safe_dump(list(values) if isinstance(values, (list, tuple)) else values, default_flow_style=True).strip()
+        rest = {k: v for k, v in sweep.items() if k != key}
+        return {**data, "sweep": rest}, f"{source} {text} replaces the sweep over {key} ({shown})"
+    for swept in sweep:
+        if any(a.startswith(b + ".") or a.startswith(b + "[") for a, b in ((key, swept), (swept, key))):
+            raise InputError(f"the file sweeps {swept}, so each run would set {swept} and undo this override: change the sweep "
+                             f"instead (--set 'sweep.{swept}=[...]'), or set {swept} itself to replace the sweep",
+                             source=f"{source} {text}", key=f"sweep.{swept}")
+    return data, None
+
+
+def _blame_override(error: InputError, path: Path, overrides: list[tuple[str, str, str]]) -> InputError:
+    """``error`` attributed to the override (``key``, ``text``, its source such as ``--set``)
+    that gave the bad key, if one did."""
     if error.source != str(path) or not error.key:
         return error
-    for key, text in reversed(overrides):
+    for key, text, overrides_source in reversed(overrides):
         for given in (key, key.removeprefix("sweep.")):
             if any(a == b or a.startswith(b + ".") or a.startswith(b + "[") for a, b in ((error.key, given), (given, error.key))):
                 return InputError(error.reason, source=f"{path} ({overrides_source} {text})", key=error.key)

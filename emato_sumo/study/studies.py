@@ -15,7 +15,7 @@ from typing import Any
 from emato_sumo.core.config import read_yaml
 from emato_sumo.errors import InputError
 from emato_sumo.study import scenario as scenario_module
-from emato_sumo.study.scenario import ScenarioFile
+from emato_sumo.study.scenario import Overrides, ScenarioFile
 from emato_sumo.study.shipped import locate
 
 STUDY_KEY = "studies"
@@ -37,7 +37,11 @@ def load_study(path: str | Path, overrides: Sequence[str] = ()) -> tuple[Scenari
     """The scenario files of ``path``: itself, or those a study file lists under ``studies``.
 
     Entries are paths relative to the study file, or ``{file: PATH, set: [KEY=VALUE, ...]}``
-    with overrides of that file alone; ``overrides`` apply to every file, after the entry's.
+    with overrides of that file alone (their paths relative to the study file); ``overrides``
+    apply to every file, after the entry's, where the file's kind accepts them
+    (:func:`~emato_sumo.study.scenario.not_accepted`: ``stop.distance_m`` is skipped for car
+    following, ``acc.d_min_m`` for the other kinds; each file notes what it skipped), and
+    one that no file accepts is an :class:`InputError`.
     ``path`` may be the name of a shipped scenario (:func:`~emato_sumo.study.shipped.locate`).
     """
     path = locate(path)
@@ -54,10 +58,16 @@ def load_study(path: str | Path, overrides: Sequence[str] = ()) -> tuple[Scenari
     files = []
     for index, entry in enumerate(entries):
         file, own = _study_entry(entry, path, index)
-        files.append(scenario_module.load(file, [*own, *overrides]))
+        written = Overrides(own, f"{path} {STUDY_KEY}[{index}].set", base_dir=path.parent)
+        files.append(scenario_module.load(file, overrides, entry=written, study_wide=True))
     files = tuple(files)
+    for text in overrides:
+        if all(text in f.skipped for f in files):
+            reasons = dict.fromkeys(f"kind {f.base.kind}: {f.skipped[text]}" for f in files)
+            raise InputError(f"no file of the study accepts it ({'; '.join(reasons)})", source=f"--set {text}")
     names = [f.base.name for f in files]
     for name in names:
         if names.count(name) > 1:
             raise InputError(f"two scenario files are named {name!r}; their results would share one folder", source=path, key=STUDY_KEY)
     return files
+

@@ -54,7 +54,7 @@ def acc(cycle: Path) -> str:
     return f"kind: acc\ncycle: {cycle}\nwindow: full\nacc: {{initial_gap_m: 40}}\n"
 
 
-def test_two_profiles_of_the_same_name_get_distinct_stable_ids(tmp_path: Path, wave_cycle: Path) -> None:
+def test_two_profiles_of_the_same_name_get_distinct_stable_ids(tmp_path: Path, wave_cycle: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     profile(tmp_path / "a", 0.0)
     profile(tmp_path / "b", 0.01)
     path = write(tmp_path, acc(wave_cycle) + "sweep:\n  slope: [a/prof.csv, b/prof.csv]\n")
@@ -63,10 +63,14 @@ def test_two_profiles_of_the_same_name_get_distinct_stable_ids(tmp_path: Path, w
     assert len(set(ids)) == 2 and all(i.startswith("slope-prof~") for i in ids)
     # Relative sweep paths resolve against the scenario file, not the working directory.
     assert runs[1].scenario.slope == str(tmp_path / "b" / "prof.csv")
-    # The same value keeps its id when the sweep lists other values too.
+    # The same value keeps its id when the sweep lists other values too; a --set's paths are
+    # relative to the current folder, and name the same file with the same id from anywhere.
     profile(tmp_path / "c", 0.02)
-    again = scenario.load(path, ["sweep.slope=[c/prof.csv, b/prof.csv]"]).runs
-    assert again[1].run_id == ids[1]
+    for folder, prefix in ((tmp_path, ""), (tmp_path / "a", "../")):
+        monkeypatch.chdir(folder)
+        again = scenario.load(path, [f"sweep.slope=[{prefix}c/prof.csv, {prefix}b/prof.csv]"]).runs
+        assert again[1].run_id == ids[1] and again[1].scenario.slope == str(tmp_path / "b" / "prof.csv")
+        assert again[0].scenario.slope == str(tmp_path / "c" / "prof.csv")
 
 
 @pytest.mark.parametrize("sweep, fragment", [
