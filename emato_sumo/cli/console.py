@@ -8,7 +8,12 @@ without a leader) are left out, and ``mpg`` is left blank for a run that drove n
 When the labels make the table too wide, the leading ones become group headings above the
 rows they hold. ``wide=True`` prints every summary column under its CSV name instead.
 
-Under the table a note explains collisions and frequent fallbacks where a run reports them.
+Under the table a note explains collisions and frequent fallbacks where a run reports them,
+names the runs that were truncated (ended by ``stop.time_s`` before their own end, the
+summary's ``truncated``), and says when runs the table compares (the same labels but the
+algorithm) end more than :data:`UNEQUAL` apart in distance or end speed: then their ``mpg``
+compares different trips, and the table shows ``mpg_ke`` (the mpg at equal start and end
+speed, header ``mpg``/``ke``) in its place.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ MISSING = "-"
 MIN_MPG_DISTANCE_M = 1.0  # below this distance a run shows no mpg
 MANY_FALLBACKS = 0.01  # share of a run's steps above which the fallbacks are explained
 MAX_LISTED = 3  # runs a note names one by one; more are summed up per algorithm
+UNEQUAL = 0.01  # relative spread of the distances or end speeds of compared runs above which the note and mpg_ke appear
 
 
 @dataclass(frozen=True)
@@ -49,7 +55,7 @@ class Column:
         value = row.get(self.key)
         if value is None or (isinstance(value, float) and math.isnan(value)):
             return MISSING
-        if self.key in ("mpg", "sumo_mpg") and not float(row.get("distance_m", 0.0)) >= MIN_MPG_DISTANCE_M:
+        if self.key in ("mpg", "mpg_ke", "sumo_mpg") and not float(row.get("distance_m", 0.0)) >= MIN_MPG_DISTANCE_M:
             return MISSING
         return format(int(value), "d") if self.number_format == "d" else format(float(value), self.number_format)
 
@@ -67,6 +73,7 @@ ESSENTIAL = (
     Column("n_fallbacks", "fallbacks", "", "d", 5),
 )
 """The default table's metrics, in order (the README's "Console output" defines each)."""
+EQUAL_END_STATE = Column("mpg_ke", "mpg", "ke", ".2f", 6)  # in place of mpg when compared runs end unequally
 
 _WIDE_FORMATS = {
     "duration_s": ".1f", "distance_m": ".1f", "fuel_ml": ".2f", "mpg": ".2f", "l_per_100km": ".2f", "avg_speed_mps": ".3f",
@@ -126,13 +133,33 @@ def applicable(summary: pd.DataFrame, columns: Sequence[Column]) -> list[Column]
     return [c for c in columns if c.key in summary.columns and any(c.cell(row) != MISSING for row in rows)]
 
 
+def unequal_groups(summary: pd.DataFrame, sweep_keys: Sequence[str]) -> list[tuple[str, pd.DataFrame]]:
+    """The groups of rows the table compares (equal labels but the algorithm) whose distances,
+    or end speeds, spread by more than :data:`UNEQUAL` of the largest distance (of the larger
+    of the largest end and average speed): ``(labels, rows)`` each."""
+    keys = [key for key in label_keys(summary, sweep_keys) if key != "algorithm"]
+    groups = summary.groupby(keys, sort=False, dropna=False) if keys else [((), summary)]
+    found = []
+    for values, rows in groups:
+        if len(rows) < 2:
+            continue
+        distance, end_speed = rows["distance_m"], rows["end_speed_mps"]
+        speed_scale = max(end_speed.abs().max(), rows["avg_speed_mps"].max())
+        if distance.max() - distance.min() > UNEQUAL * distance.abs().max() or end_speed.max() - end_speed.min() > UNEQUAL * speed_scale:
+            values = values if isinstance(values, tuple) else (values,)
+            found.append((SEPARATOR.join(f"{k}={_label(v)}" for k, v in zip(keys, values)), rows))
+    return found
+
+
 def table(summary: pd.DataFrame, sweep_keys: Sequence[str] = (), width: int = TABLE_WIDTH) -> str:
     """The default table of ``summary`` (one row per ego) within ``width`` characters where
     possible: while it is wider, a label column leaves the rows, first those with the same
     value in every row (they go on one line above the table), then the leading ones (they
-    become group headings)."""
+    become group headings). ``mpg_ke`` takes the place of ``mpg`` when compared runs end
+    unequally (:func:`unequal_groups`; the note under the table says so)."""
     labels = label_keys(summary, sweep_keys)
-    columns = applicable(summary, ESSENTIAL)
+    unequal = "end_speed_mps" in summary.columns and unequal_groups(summary, sweep_keys)
+    columns = applicable(summary, [EQUAL_END_STATE if unequal and c.key == "mpg" else c for c in ESSENTIAL])
     rows = summary.to_dict("records")
     constant = [key for key in labels if len({_label(row[key]) for row in rows}) == 1]
     candidates = constant + [key for key in labels if key not in constant]
@@ -170,8 +197,9 @@ def _listed(items: list[tuple[str, str, str, float]], span: Callable[[float, flo
 
 
 def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, float], width: int = TABLE_WIDTH) -> list[str]:
-    """What the collisions and frequent fallbacks in ``summary`` mean (a paragraph each, wrapped
-    to ``width``; none without them). ``dt_s`` maps each run id to its step [s]."""
+    """What the collisions, frequent fallbacks, truncated runs and unequal end states in
+    ``summary`` mean (a paragraph each, wrapped to ``width``; none without them). ``dt_s``
+    maps each run id to its step [s]."""
     labels = label_keys(summary, sweep_keys)
 
     def name(row: Mapping[str, object]) -> str:
@@ -205,7 +233,33 @@ def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, f
                           "succeeded: the previous plan shifted, or a braking roll-out; on the highway also a re-timed plan that failed "
                           "the re-check (safety radius or body footprint), or no feasible candidate). See the README, 'Planners and "
                           "solver'.")
+    paragraphs += _comparison_notes(summary, sweep_keys, name)
     return [textwrap.fill(p, width, initial_indent="note: ", subsequent_indent="  ") for p in paragraphs]
+
+
+def _comparison_notes(summary: pd.DataFrame, sweep_keys: Sequence[str], name: Callable[[Mapping[str, object]], str]) -> list[str]:
+    """The notes on truncated runs and on compared runs that end unequally (``name`` labels a row)."""
+    if "truncated" not in summary.columns:
+        return []
+    paragraphs = []
+    cut = summary[summary["truncated"].astype(bool)]
+    if len(cut):
+        where = _listed([(name(r), str(r["algorithm"]), f"{r['distance_m']:.1f} m in {r['duration_s']:.1f} s", float(r["distance_m"]))
+                         for r in cut.to_dict("records")], lambda low, high: f"{low:.1f} to {high:.1f} m")
+        per_cycle = " (in car following it applies to each drive cycle)" if (cut["kind"] == "acc").any() else ""
+        paragraphs.append(f"truncated runs ({where}): stop.time_s{per_cycle}, or the highway's step limit, ended them before "
+                          "their drive cycles or their stop.distance_m did, so they cover only part of the trip (summary column "
+                          "truncated).")
+    unequal = unequal_groups(summary, sweep_keys)
+    if unequal:
+        shown = [f"{label + ': ' if label else ''}{rows['distance_m'].min():.1f} to {rows['distance_m'].max():.1f} m, end speed "
+                 f"{rows['end_speed_mps'].min():.2f} to {rows['end_speed_mps'].max():.2f} m/s" for label, rows in unequal[:MAX_LISTED]]
+        more = f"; and {len(unequal) - MAX_LISTED} more groups" if len(unequal) > MAX_LISTED else ""
+        paragraphs.append(f"unequal end states ({'; '.join(shown)}{more}): the runs compared here end more than {100 * UNEQUAL:g} % "
+                          "apart in distance or speed, so their fuel and mpg price different trips: the table shows mpg_ke instead "
+                          "of mpg (mpg/ke: the fuel less what the model charges for the change from start to end speed, per "
+                          "distance driven; mpg is in summary.csv and --wide). See the README, 'Console output'.")
+    return paragraphs
 
 
 def print_results(summary: pd.DataFrame, loaded: ScenarioFile, results_dir: Path, wide: bool = False) -> None:

@@ -41,8 +41,8 @@ TIMESERIES_COLUMNS = (
     "solver_status", "fallback", "plan_error_m", "xi_m", "gap_slack_m",
 )
 SUMMARY_COLUMNS = (
-    "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m",
-    "fuel_ml", "mpg", "fuel_ke_ml", "mpg_ke", "l_per_100km", "avg_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
+    "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m", "truncated",
+    "fuel_ml", "mpg", "fuel_ke_ml", "mpg_ke", "l_per_100km", "avg_speed_mps", "end_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
     "mean_sq_jerk_opened", "rms_jerk_opened", "min_gap_m",
     "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "sumo_only_collisions", "n_solves", "n_fallbacks", "own_plan_share", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
     "fuel_density_gpl", "wall_s",
@@ -104,7 +104,7 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
     duration likewise; sums over segments. Jerk statistics pool all samples. With
     ``d_min_m`` (car following) also the time to open a start gap below it and the jerk
     statistics after it opened (NaN when a gap never opens). ``fuel_ke_ml``, ``mpg_ke``: the
-    fuel at equal start and end speed.
+    fuel at equal start and end speed; ``end_speed_mps``: the speed of the last sample.
     """
     fuel_density_gpl = vehicle.sumo.fuel_density_gpl
     distance = fuel = duration = sumo_g = speed_change = 0.0
@@ -136,6 +136,7 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
         "mpg_ke": mpg(distance, fuel - speed_change),
         "l_per_100km": 100.0 * fuel / distance if distance > 0 else float("nan"),
         "avg_speed_mps": distance / duration if duration > 0 else float("nan"),
+        "end_speed_mps": float(rows["v_mps"].iloc[-1]),
         "mean_sq_jerk": float(np.mean(jerk**2)),
         "rms_jerk": float(np.sqrt(np.mean(jerk**2))),
         "mean_abs_jerk": float(np.mean(np.abs(jerk))),

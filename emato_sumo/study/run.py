@@ -23,12 +23,30 @@ from emato_sumo.kinds.base import RunSetup, road_context
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, ego_summary
 from emato_sumo.study import outputs
 from emato_sumo.study.outputs import NETWORK_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
-from emato_sumo.study.scenario import Run
+from emato_sumo.study.scenario import Run, Scenario, Stop
 
 
 def expected_steps(run: Run) -> int | None:
     """Steps a run will take (for progress bars), when known in advance (nominal for the highway)."""
     return KINDS[run.scenario.kind].expected_steps(run.scenario)
+
+
+DISTANCE_TOLERANCE_M = 1e-3  # a run that drove stop.distance_m less this reached it (SUMO's positions are doubles)
+
+
+def truncated(scenario: Scenario, distance_m: float) -> bool:
+    """Whether the run of ``scenario`` in which an ego drove ``distance_m`` [m] ended before its
+    own end: short of ``stop.distance_m`` (stopped by ``stop.time_s`` or the kind's step cap),
+    or, without a distance, cut by ``stop.time_s`` before the end of its drive cycles' windows
+    (car following; the time applies to each cycle)."""
+    stop = scenario.stop
+    if stop.distance_m is not None:
+        return distance_m < stop.distance_m - DISTANCE_TOLERANCE_M
+    if stop.time_s is None:
+        return False
+    steps = KINDS[scenario.kind].expected_steps
+    unlimited = steps(scenario.model_copy(update={"stop": Stop()}))
+    return unlimited is not None and steps(scenario) < unlimited
 
 
 def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, progress: Progress | None = None) -> pd.DataFrame:
@@ -52,11 +70,12 @@ def _execute(run: Run, scenario_name: str, out_root: Path, gui: bool, progress: 
     gap_opening = kind.gap_opening_m(scenario) if kind.gap_opening_m is not None else None
     rows = []
     for vid, ego_rows in timeseries[timeseries["role"] == "ego"].groupby("vehicle_id", sort=False):
+        metrics = ego_summary(ego_rows, model, scenario.dt_s, gap_opening)
         rows.append({
             "run_id": run.run_id, "scenario": scenario_name, "kind": scenario.kind, "vehicle": model.name,
             "slope": Path(scenario.slope).stem, "algorithm": scenario.algorithm,
             "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none", "vehicle_id": vid,
-            **ego_summary(ego_rows, model, scenario.dt_s, gap_opening),
+            **metrics, "truncated": truncated(scenario, metrics["distance_m"]),
             "collisions": result.collisions.get(vid, 0), "sumo_only_collisions": result.sumo_only_collisions.get(vid, 0), "wall_s": wall,
         })
     summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))

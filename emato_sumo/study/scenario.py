@@ -97,7 +97,8 @@ def resolve_weights(value: Any, vehicle_name: str, default_preset: str) -> dict[
 class Stop(StrictModel):
     """When a run ends: after ``time_s`` simulated, or once the ego travelled ``distance_m``."""
 
-    time_s: Optional[float] = Field(default=None, gt=0, le=1e6, description="simulated time [s]")
+    time_s: Optional[float] = Field(default=None, gt=0, le=1e6, description="simulated time [s]; in car following per drive "
+                                    "cycle (a run of 7 cycles with time_s: 4 simulates 7 x 4 s)")
     distance_m: Optional[float] = Field(default=None, gt=0, le=1e6, description="distance along the road [m]")
 
     def steps(self, dt_s: float) -> int | None:
@@ -660,6 +661,10 @@ def dump_resolved(scenario_file: ScenarioFile) -> str:
     width = max(map(len, kind.algorithms))
     lines = [text.rstrip(), f"# kind {kind.name}: {kind.summary}; its algorithms:"]
     lines += [f"#   {name:<{width}}  {algorithm.summary}" for name, algorithm in kind.algorithms.items()]
+    cycles_per_run = {len(run.scenario.cycle_names) for run in scenario_file.runs}
+    if base.stop.time_s is not None and max(cycles_per_run, default=0) > 1:
+        lines.append(f"# stop.time_s = {base.stop.time_s:g} s applies to each drive cycle: a run of {max(cycles_per_run)} cycles "
+                     f"simulates {max(cycles_per_run)} x {base.stop.time_s:g} s")
     lines += [f"# {len(scenario_file.runs)} run(s):"] + [f"#   {run.run_id}" for run in scenario_file.runs]
     return "\n".join(lines) + "\n"
 

@@ -49,7 +49,10 @@ def test_the_table_of_every_shipped_scenario_fits_100_columns(tmp_path: Path, na
     has_gap = name != "png_900m"  # cruising alone: no leader, no gap
     expected = HEADER if has_gap else [h for h in HEADER if h != "gap"]
     assert lines[header].split()[-len(expected):] == expected
-    assert lines[header + 1].split() == (UNITS if has_gap else UNITS[:-2])
+    units = (UNITS if has_gap else UNITS[:-2])
+    if console.unequal_groups(summary, list(loaded.base.sweep)):  # 0.3 s runs may end apart: mpg_ke in place of mpg
+        units = [*units[:5], "ke", *units[5:]]
+    assert lines[header + 1].split() == units
     rows = lines[header + 2:]
     assert "nan" not in text.lower()
     for run in loaded.runs:  # every run's labels are shown: in its row, a heading or the line above the table
@@ -73,7 +76,7 @@ def test_columns_that_do_not_apply_are_left_out_and_each_has_one_format(png_summ
 
 @pytest.mark.sumo
 def test_no_mpg_without_distance(png_summary: pd.DataFrame) -> None:
-    standing = png_summary.assign(distance_m=[2e-10, 150.0], mpg=[3e-9, 40.0])
+    standing = png_summary.assign(distance_m=[2e-10, 150.0], mpg=[3e-9, 40.0], mpg_ke=[3e-9, 40.0])  # unequal: mpg_ke shown
     rows = [line.split() for line in console.table(standing).splitlines()[2:]]
     assert rows[0][5] == console.MISSING and rows[1][5] == "40.00"
     assert "mpg" not in console.table(standing.iloc[:1]).splitlines()[0]  # a column with no value at all is left out
@@ -112,3 +115,27 @@ def test_wide_shows_every_summary_column_under_its_csv_name(tmp_path: Path, caps
     assert main([str(path), "--out", str(tmp_path)]) == 0
     default = capsys.readouterr().out.splitlines()
     assert default[0].split()[:3] == ["algorithm", "distance", "time"] and max(map(len, default[:-1])) <= console.TABLE_WIDTH
+
+
+@pytest.mark.sumo
+def test_truncated_runs_and_unequal_end_states_are_noted_and_compared_on_mpg_ke(png_summary: pd.DataFrame) -> None:
+    """The runs of the issue's example: over 60 s of HWFET one drives 944 m and ends slower than
+    the other's 973 m; the table shows mpg_ke in place of mpg and the notes say why."""
+    dt = {run_id: 0.1 for run_id in png_summary["run_id"]}
+    equal = console.table(png_summary, ["algorithm"])
+    assert equal.splitlines()[1].split()[:4] == ["m", "s", "mL", "SUMO"] and " ke " not in equal  # equal runs: plain mpg
+    assert console.notes(png_summary, ["algorithm"], dt) == []
+    apart = png_summary.assign(kind="acc", truncated=True, duration_s=60.0, distance_m=[973.1, 944.2], end_speed_mps=[22.3, 20.1],
+                               mpg_ke=[17.5, 16.25])
+    lines = console.table(apart, ["algorithm"]).splitlines()
+    assert lines[0].split()[5] == "mpg" and lines[1].split()[5] == "ke"
+    assert [line.split()[5] for line in lines[2:]] == ["17.50", "16.25"]
+    text = [" ".join(note.split()) for note in console.notes(apart, ["algorithm"], dt)]
+    assert text[0].startswith("note: truncated runs (CC: 973.1 m in 60.0 s; Quintic-E: 944.2 m in 60.0 s): stop.time_s (in car "
+                              "following it applies to each drive cycle)")
+    assert text[1].startswith("note: unequal end states (944.2 to 973.1 m, end speed 20.10 to 22.30 m/s): the runs compared here end more than 1 % apart")
+    assert "the table shows mpg_ke instead of mpg" in text[1]
+    close = apart.assign(truncated=False, distance_m=[1000.0, 1009.0], end_speed_mps=[20.0, 20.15])  # within 1 %
+    assert console.notes(close, ["algorithm"], dt) == [] and console.unequal_groups(close, ["algorithm"]) == []
+    grouped = pd.concat([apart.assign(vehicle="truck"), close.assign(vehicle="sedan")], ignore_index=True)
+    assert [label for label, _ in console.unequal_groups(grouped, ["vehicle", "algorithm"])] == ["vehicle=truck"]

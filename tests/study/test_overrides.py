@@ -133,7 +133,7 @@ def test_a_study_wide_set_runs_where_it_applies(tmp_path: Path, wave_cycle: Path
     argv = [str(tmp_path / "study.yaml"), "--out", str(tmp_path / "out"), "--jobs", "1", "--set", "stop.time_s=2",
             "--set", "stop.distance_m=60", "--set", "algorithm=CC"]
     assert main(argv) == 0
-    err = capsys.readouterr().err
+    out, err = capsys.readouterr()
     assert "note: --set stop.distance_m=60 is not applied to kind acc: kind acc runs over the cycle's window" in err
     assert "note: --set algorithm=CC is not applied to kind acc: kind acc has none of these algorithms" in err
     assert "note: --set algorithm=CC replaces the sweep over algorithm ([CC, Quintic-E, EMATO]) (png_900m)" in err
@@ -142,6 +142,9 @@ def test_a_study_wide_set_runs_where_it_applies(tmp_path: Path, wave_cycle: Path
     assert follow["algorithm"] == "Quintic" and follow["duration_s"] == pytest.approx(2.0)
     assert cruise["algorithm"] == "CC" and cruise["duration_s"] == pytest.approx(2.0)  # 2 s come before 60 m at 20 m/s
     assert cruise["distance_m"] == pytest.approx(40.0, abs=1e-6)
+    assert bool(follow["truncated"]) and bool(cruise["truncated"])  # both cut by the 2 s (of 80 s, and of 60 m)
+    assert cruise["end_speed_mps"] == pytest.approx(20.0, abs=1e-6)
+    assert "note: truncated runs (" in out
 
 
 def test_a_study_wide_set_that_no_file_accepts_is_an_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
