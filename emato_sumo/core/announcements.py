@@ -1,6 +1,6 @@
 """Messages a user must see without ``-v``: the INFO lines of long preparations.
 
-The first EMATO run on a machine compiles its NLP to C (about a minute); the compiler's
+The first EMATO run on a machine compiles its NLP to C (it takes a while); the compiler's
 module logs what it compiles, where it caches it and how long it took, at INFO on the logger
 ``emato_sumo.planning.solver.compiled``. :func:`announcements` prints those lines on stderr while a
 run executes, whatever the logging level, above a progress bar when one is shown.

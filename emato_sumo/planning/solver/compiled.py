@@ -32,7 +32,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from emato_sumo.core.io import atomic_path, cache_dir, file_sha256, scratch_dir
+from emato_sumo.core.io import atomic_path, cache_dir, file_sha256, scratch_dir, write_text_atomic
 
 log = logging.getLogger(__name__)
 
@@ -42,7 +42,7 @@ OWNER_ONLY = 0o600  # file mode of libraries and their records
 OWNER_ONLY_DIR = 0o700
 HASH_SUFFIX = ".sha256"
 LOCK_SUFFIX = ".lock"
-COMPILE_S_PER_KB = 0.015  # gcc -O2 here: the EMATO-R problem, 1 190 kB of C, in 16-18 s
+RATE_FILE = "compile_s_per_kb.txt"  # beside the libraries: the seconds per kB of C the last compile on this machine took
 
 
 def library_dir() -> Path:
@@ -142,8 +142,7 @@ def _compile(write_source: Callable[[Path], Path], description: str, target: Pat
     with scratch_dir("compile") as work:
         source = write_source(Path(work))
         size_kb = source.stat().st_size / 1024
-        log.info("compiling %s (%.0f kB of C, about %.0f s on first use) into %s",
-                 description, size_kb, COMPILE_S_PER_KB * size_kb, target.parent)
+        log.info("compiling %s (%.0f kB of C%s) into %s", description, size_kb, _expected(target.parent, size_kb), target.parent)
         try:
             with atomic_path(target) as partial:
                 subprocess.run([COMPILER, *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True, check=True)
@@ -154,5 +153,17 @@ def _compile(write_source: Callable[[Path], Path], description: str, target: Pat
     with atomic_path(hash_record(target)) as partial:
         partial.write_text(file_sha256(target) + "\n")
         os.chmod(partial, OWNER_ONLY)
-    log.info("compiled %s in %.1f s", description, time.perf_counter() - started)
+    elapsed = time.perf_counter() - started
+    write_text_atomic(f"{elapsed / size_kb:.6g}\n", target.parent / RATE_FILE)
+    log.info("compiled %s in %.1f s", description, elapsed)
     return target
+
+
+def _expected(folder: Path, size_kb: float) -> str:
+    """``, about N s`` from the rate of the last compile into ``folder`` (this machine's; the
+    time drifts with the machine and its load), or "" before the first."""
+    try:
+        rate = float((folder / RATE_FILE).read_text())
+    except (OSError, ValueError):
+        return ""
+    return f", about {rate * size_kb:.0f} s at the pace of the last compile here"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import shutil
 import stat
 
@@ -13,6 +14,7 @@ import pytest
 
 from emato_sumo.core.io import file_sha256
 from emato_sumo.planning.solver.compiled import (
+    RATE_FILE,
     compiled_functions,
     compiled_source,
     hash_record,
@@ -50,6 +52,20 @@ def test_a_compiled_library_is_owner_only_records_its_hash_and_evaluates_the_sam
     messages = [r.getMessage() for r in caplog.records]
     assert any(m.startswith("compiling the test function") and str(cache / "nlp") in m for m in messages), messages
     assert any(m.startswith("compiled the test function in") for m in messages), messages
+
+
+def test_the_compile_notice_estimates_from_the_last_compile_on_this_machine(cache, caplog) -> None:
+    """No fixed figure: the first compile states none, the next one the time the last one's
+    rate gives for its size."""
+    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+        compiled_functions([function(2.0)], "the first")
+        rate = float((library_dir() / RATE_FILE).read_text())
+        compiled_functions([function(3.0)], "the second")
+    first, second = (next(r.getMessage() for r in caplog.records if r.getMessage().startswith(f"compiling the {n}"))
+                     for n in ("first", "second"))
+    assert re.match(r"compiling the first \(\d+ kB of C\) into ", first), first
+    size_kb = float(re.search(r"\((\d+) kB", second).group(1))
+    assert rate > 0 and f"kB of C, about {rate * size_kb:.0f} s as fast as the last compile here) into" in second
 
 
 def test_a_cached_library_is_loaded_without_compiling(cache, caplog) -> None:
