@@ -65,7 +65,7 @@ def test_the_compile_notice_estimates_from_the_last_compile_on_this_machine(cach
                      for n in ("first", "second"))
     assert re.match(r"compiling the first \(\d+ kB of C\) into ", first), first
     size_kb = float(re.search(r"\((\d+) kB", second).group(1))
-    assert rate > 0 and f"kB of C, about {rate * size_kb:.0f} s as fast as the last compile here) into" in second
+    assert rate > 0 and f"kB of C, about {rate * size_kb:.0f} s at the pace of the last compile here) into" in second
 
 
 def test_a_cached_library_is_loaded_without_compiling(cache, caplog) -> None:
