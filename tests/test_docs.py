@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import shlex
+import shutil
 from pathlib import Path
 
 import pytest
@@ -11,7 +12,7 @@ import yaml
 from pydantic import BaseModel
 
 from emato_sumo.cli import schema_docs
-from emato_sumo.cli.main import SUBCOMMANDS, _first_positional, _subcommands, build_parser
+from emato_sumo.cli.main import SUBCOMMANDS, _first_positional, _subcommands, build_parser, main
 from emato_sumo.core.config import schema_root
 from emato_sumo.kinds import KINDS
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
@@ -90,11 +91,32 @@ def test_the_readme_examples_are_the_example_scripts() -> None:
         assert f"examples/{script.name}" in README
 
 
-def readme_commands() -> list[str]:
-    """Every ``python -m emato_sumo ...`` command the README shows (code blocks and inline code)."""
-    text = README.replace("\\\n", " ")
-    lines = [line for block in re.findall(r"```(?:bash|text)\n(.*?)```", text, flags=re.S) for line in block.splitlines()]
-    lines += re.findall(r"`(python -m emato_sumo[^`]*)`", text)
+DOCUMENTS = ("README.md", *sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "docs").glob("*.md")))
+PLACEHOLDER = re.compile(r"[A-Z][A-Z_0-9]*(\.(yaml|png|csv))?")  # SCENARIO.yaml, RESULTS_DIR, FILE, ...
+
+
+def fenced_blocks(text: str) -> list[tuple[str, str]]:
+    """The fenced code blocks of Markdown ``text``: (language, body) each, in order."""
+    blocks, language, body = [], None, []
+    for line in text.splitlines():
+        if line.startswith("```"):
+            if language is None:
+                language, body = line[3:].strip(), []
+            else:
+                blocks.append((language, "\n".join(body)))
+                language = None
+        elif language is not None:
+            body.append(line)
+    return blocks
+
+
+def documented_commands(document: str) -> list[str]:
+    """Every ``python -m emato_sumo ...`` command ``document`` shows (shell and text blocks, and
+    inline code), in order, its line continuations joined."""
+    text = (ROOT / document).read_text()
+    lines = [line for language, body in fenced_blocks(text) if language in ("bash", "sh", "text", "console")
+             for line in body.replace("\\\n", " ").splitlines()]
+    lines += [" ".join(code.split()) for code in re.findall(r"`(python -m emato_sumo[^`]*)`", text)]
     commands = []
     for line in lines:
         for part in line.split("&&"):
@@ -104,16 +126,31 @@ def readme_commands() -> list[str]:
     return commands
 
 
-def test_the_readme_commands_exist() -> None:
-    commands = readme_commands()
-    assert len(commands) >= 8
+def arguments(command: str) -> tuple[str, list[str]]:
+    """The module and the arguments of a documented command (comments dropped)."""
+    module, *argv = shlex.split(command, comments=True)[2:]
+    return module, argv
+
+
+def is_synopsis(argv: list[str]) -> bool:
+    """Whether a command is a synopsis (optional parts, alternatives or placeholders) or names a
+    command that needs arguments without giving them (``python -m emato_sumo fit``)."""
+    if len(argv) == 1 and argv[0] in SUBCOMMANDS:
+        return any(action.required for action in _subcommands(build_parser())[argv[0]]._actions)
+    return any(a.startswith(("[", "(")) or a == "|" or PLACEHOLDER.fullmatch(a) for a in argv)
+
+
+def test_the_documented_commands_exist() -> None:
+    """Every command of the README and docs/ parses; a synopsis names options that exist."""
+    commands = {document: documented_commands(document) for document in DOCUMENTS}
+    assert len(commands["README.md"]) >= 10 and len(commands["docs/reproduce.md"]) >= 10
     parser = build_parser()
-    for command in commands:
-        module, *argv = shlex.split(command, comments=True)[2:]
+    for command in (c for listed in commands.values() for c in listed):
+        module, argv = arguments(command)
         if module != "emato_sumo":
             assert module == "emato_sumo.cli.schema_docs" and argv == []
             continue
-        if any(mark in " ".join(argv) for mark in ("[", "(", "|")):  # a synopsis: its options must exist
+        if is_synopsis(argv):
             subcommand = _subcommands(parser)[argv[0] if argv[0] in SUBCOMMANDS else "run"]
             if argv[0] == "networks":
                 subcommand = _subcommands(subcommand)["build"]
@@ -124,6 +161,66 @@ def test_the_readme_commands_exist() -> None:
         if position is not None and argv[position] not in SUBCOMMANDS:
             argv.insert(position, "run")
         parser.parse_args(argv)  # exits (fails the test) on an unknown option
+
+
+SHORT_RUN = ("png_900m", ["--set", "stop.distance_m=150"])  # the one run executed for real (its report is made too)
+
+
+def exercised(argv: list[str]) -> list[str]:
+    """The command line the test runs for a documented command (see the test below)."""
+    command = argv[0] if argv[0] in SUBCOMMANDS else "run"
+    if command == "run":
+        scenario = argv[0]
+        if Path(scenario).stem == SHORT_RUN[0]:
+            return [scenario, *SHORT_RUN[1], "--jobs", "1"]
+        sets = [a for i, a in enumerate(argv[1:]) if argv[i] == "--set"]
+        return ["validate", scenario, *(a for value in sets for a in ("--set", value))]
+    if command == "png-potential":
+        return [*argv, "--speeds", "20,20,1"]
+    if command == "networks":
+        return [*argv, "--check"]
+    return argv
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+@pytest.mark.cycles
+@pytest.mark.parametrize("document", DOCUMENTS)
+def test_the_documented_commands_exit_0(document: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    """Every command of a document, in its order, from a folder laid out like a clone's root
+    (``scenarios/``), exits 0 in a short form: a run is validated with the same scenario and
+    ``--set`` (exit 0: what a run checks before it starts), except one short real run of
+    ``png_900m``; ``png-potential`` at one speed; ``networks build`` as ``--check``; ``fit``,
+    ``list``, ``schema``, ``validate`` as written (``fit``'s files are what later commands use);
+    a ``report`` of the short run's folder runs, any other ``report`` must name a folder an
+    earlier command of the document writes. Synopses are checked by the test above."""
+    (tmp_path / "scenarios").symlink_to(ROOT / "scenarios")
+    monkeypatch.chdir(tmp_path)
+    written, fitted = {"results"}, {}
+    commands = [arguments(c) for c in documented_commands(document)]
+    for module, argv in commands:
+        if module != "emato_sumo":
+            assert schema_docs.main(["--check"]) == 0
+            continue
+        if is_synopsis(argv):
+            continue
+        if argv[0] == "report":
+            folder = argv[1]
+            assert folder in written, f"{document}: report {folder}: no earlier command writes it"
+            if not (tmp_path / folder).is_dir():
+                continue
+        run = exercised(argv)
+        if run[0] == "fit" and (key := tuple(a for a in run if not a.endswith((".yaml", ".png")))) in fitted:
+            for made, earlier in zip([a for a in run if a.endswith((".yaml", ".png"))], fitted[key]):
+                shutil.copy(earlier, made)  # the same fit under another name: its files, not a second fit
+            continue
+        assert main(run) == 0, f"{document}: {' '.join(argv)} (run as {' '.join(run)}): {capsys.readouterr().err}"
+        if run[0] == "fit":
+            fitted[key] = [a for a in run if a.endswith((".yaml", ".png"))]
+        if argv[0] not in SUBCOMMANDS:
+            written.add(f"results/{Path(argv[0]).stem}")
+    capsys.readouterr()
 
 
 def test_the_licence_and_the_citation_agree() -> None:
