@@ -633,11 +633,16 @@ def _replace_sweep(data: dict[str, Any], key: str, text: str, source: str) -> tu
         rest = {k: v for k, v in sweep.items() if k != key}
         return {**data, "sweep": rest}, f"{source} {text} replaces the sweep over {key} ({shown})"
     for swept in sweep:
-        if any(a.startswith(b + ".") or a.startswith(b + "[") for a, b in ((key, swept), (swept, key))):
+        if _below(key, swept) or _below(swept, key):
             raise InputError(f"the file sweeps {swept}, so each run would set {swept} and undo this override: change the sweep "
                              f"instead (--set 'sweep.{swept}=[...]'), or set {swept} itself to replace the sweep",
                              source=f"{source} {text}", key=f"sweep.{swept}")
     return data, None
+
+
+def _below(key: str, other: str) -> bool:
+    """Whether the dotted ``key`` lies below ``other`` (``weights.w_f`` below ``weights``, ``a[0]`` below ``a``)."""
+    return key.startswith(other + ".") or key.startswith(other + "[")
 
 
 def _blame_override(error: InputError, path: Path, overrides: list[tuple[str, str, str]]) -> InputError:
@@ -647,7 +652,7 @@ def _blame_override(error: InputError, path: Path, overrides: list[tuple[str, st
         return error
     for key, text, overrides_source in reversed(overrides):
         for given in (key, key.removeprefix("sweep.")):
-            if any(a == b or a.startswith(b + ".") or a.startswith(b + "[") for a, b in ((error.key, given), (given, error.key))):
+            if error.key == given or _below(error.key, given) or _below(given, error.key):
                 return InputError(error.reason, source=f"{path} ({overrides_source} {text})", key=error.key)
     return error
 
