@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import re
 import shlex
-import shutil
 from pathlib import Path
 
 import pytest
@@ -197,7 +196,7 @@ def test_the_documented_commands_exit_0(document: str, tmp_path: Path, monkeypat
     earlier command of the document writes. Synopses are checked by the test above."""
     (tmp_path / "scenarios").symlink_to(ROOT / "scenarios")
     monkeypatch.chdir(tmp_path)
-    written, fitted = {"results"}, {}
+    written = {"results"}
     commands = [arguments(c) for c in documented_commands(document)]
     for module, argv in commands:
         if module != "emato_sumo":
@@ -211,13 +210,7 @@ def test_the_documented_commands_exit_0(document: str, tmp_path: Path, monkeypat
             if not (tmp_path / folder).is_dir():
                 continue
         run = exercised(argv)
-        if run[0] == "fit" and (key := tuple(a for a in run if not a.endswith((".yaml", ".png")))) in fitted:
-            for made, earlier in zip([a for a in run if a.endswith((".yaml", ".png"))], fitted[key]):
-                shutil.copy(earlier, made)  # the same fit under another name: its files, not a second fit
-            continue
         assert main(run) == 0, f"{document}: {' '.join(argv)} (run as {' '.join(run)}): {capsys.readouterr().err}"
-        if run[0] == "fit":
-            fitted[key] = [a for a in run if a.endswith((".yaml", ".png"))]
         if argv[0] not in SUBCOMMANDS:
             written.add(f"results/{Path(argv[0]).stem}")
     capsys.readouterr()
