@@ -15,8 +15,8 @@ from emato_sumo.cli.main import SUBCOMMANDS, _first_positional, _subcommands, bu
 from emato_sumo.core.config import schema_root
 from emato_sumo.kinds import KINDS
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
-from emato_sumo.planning.types import Horizon
 from emato_sumo.planning.solver.solver_settings import SolverSettings
+from emato_sumo.planning.types import Horizon
 from emato_sumo.study.scenario import Output
 from emato_sumo.world.vehicles import VehicleModel
 

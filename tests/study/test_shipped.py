@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import logging
 import re
-import tomllib
 from pathlib import Path
 
 import pandas as pd
 import pytest
+import tomllib
 import yaml
 
 import emato_sumo
