@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-import tomllib
 import yaml
 
 import emato_sumo
@@ -28,8 +27,8 @@ def test_scenarios_and_networks_live_in_the_package_once() -> None:
     assert (ROOT / "networks").is_symlink() and (ROOT / "networks").resolve() == NETWORK_DIR
     assert NETWORK_DIR.is_relative_to(ROOT / "emato_sumo") and len(list(NETWORK_DIR.glob("*.net.xml"))) == 8
     assert list(shipped()) == NAMES
-    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["emato_sumo"]
-    assert {"study/scenarios/*.yaml", "world/data/networks/*.net.xml"} <= set(data)
+    package_data = re.search(r"(?m)^emato_sumo = \[(.*)\]$", (ROOT / "pyproject.toml").read_text()).group(1)  # [tool.setuptools.package-data]
+    assert '"study/scenarios/*.yaml"' in package_data and '"world/data/networks/*.net.xml"' in package_data
     assert {p.relative_to(ROOT / "emato_sumo").as_posix() for p in SCENARIO_DIR.glob("*.yaml")} == {
         f"study/scenarios/{name}.yaml" for name in NAMES}
 
