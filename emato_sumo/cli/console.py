@@ -242,7 +242,7 @@ def _comparison_notes(summary: pd.DataFrame, sweep_keys: Sequence[str], name: Ca
     if "truncated" not in summary.columns:
         return []
     paragraphs = []
-    cut = summary[summary["truncated"].astype(bool)]
+    cut = summary[summary["truncated"].eq(True)]  # runs finished before the column existed have none: not known to be cut
     if len(cut):
         where = _listed([(name(r), str(r["algorithm"]), f"{r['distance_m']:.1f} m in {r['duration_s']:.1f} s", float(r["distance_m"]))
                          for r in cut.to_dict("records")], lambda low, high: f"{low:.1f} to {high:.1f} m")
