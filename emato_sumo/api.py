@@ -1,7 +1,7 @@
 """The Python API: run a scenario, from a file or a mapping, and get its results.
 
     >>> import emato_sumo
-    >>> results = emato_sumo.run_scenario("scenarios/acc_hwfet.yaml", overrides={"stop.time_s": 30})
+    >>> results = emato_sumo.run_scenario("acc_hwfet", overrides={"stop.time_s": 30})  # a shipped scenario
     >>> results.summary[["algorithm", "fuel_ml", "sumo_fuel_ml", "mpg"]]      # one row per ego
     >>> timeseries = pd.read_csv(results.run_dir() / "timeseries.csv")
 
@@ -15,6 +15,7 @@ that is not a whole number of at least 1), naming the parameter.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from numbers import Integral
@@ -27,6 +28,7 @@ from emato_sumo.errors import InputError
 from emato_sumo.study import scenario as scenarios
 from emato_sumo.study.outputs import results_dir
 from emato_sumo.study.scenario import ScenarioFile
+from emato_sumo.study.shipped import locate
 
 OVERRIDES_SOURCE = "overrides"  # how errors name a bad entry of ``overrides``
 JOBS_SOURCE = "jobs"
@@ -88,11 +90,13 @@ def _checked_jobs(jobs: object) -> int:
 def load_scenario(source: str | Path | Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> ScenarioFile:
     """Validate a scenario (a YAML file's path, or a mapping with a scenario file's content) with
     ``overrides`` (dotted key -> value, e.g. ``{"stop.time_s": 30, "acc.d_min_m": 25}``) and
-    expand its sweep. In a mapping, relative file paths resolve against the current folder."""
+    expand its sweep. ``source`` may also name a shipped scenario (``"acc_hwfet"``, see
+    ``python -m emato_sumo list``). Relative file paths in a mapping and in ``overrides`` resolve
+    against the current folder, those in a file against the file's folder."""
     overrides = _checked_overrides(overrides)
     if isinstance(source, Mapping):
         return scenarios.load_mapping(source, overrides, overrides_source=OVERRIDES_SOURCE)
-    return scenarios.load(source, overrides, OVERRIDES_SOURCE)
+    return scenarios.load(locate(source), overrides, OVERRIDES_SOURCE)
 
 
 def run_scenario(source: str | Path | Mapping[str, Any] | ScenarioFile, overrides: Mapping[str, Any] | None = None,
@@ -105,7 +109,8 @@ def run_scenario(source: str | Path | Mapping[str, Any] | ScenarioFile, override
     scenario are not run again (``force=True`` reruns them); ``jobs`` runs that many runs at a
     time in worker processes (a script that uses it must call ``run_scenario`` under ``if
     __name__ == "__main__":``). ``progress`` shows the sweep's progress on stderr (log lines
-    when stderr is not a terminal); ``gui`` shows the runs in sumo-gui. A run that fails raises
+    when stderr is not a terminal), and notes on the overrides (a sweep one replaced);
+    ``gui`` shows the runs in sumo-gui. A run that fails raises
     :class:`~emato_sumo.study.sweep.SweepFailed` after the others have finished.
     """
     from emato_sumo.study.progress import SweepProgress
@@ -115,5 +120,8 @@ def run_scenario(source: str | Path | Mapping[str, Any] | ScenarioFile, override
     if isinstance(source, ScenarioFile) and overrides:
         raise InputError("a loaded scenario takes no overrides: pass them to load_scenario", source=OVERRIDES_SOURCE)
     loaded = source if isinstance(source, ScenarioFile) else load_scenario(source, overrides)
+    if progress:
+        for note in loaded.notes:  # e.g. an override that replaced a sweep
+            print(f"note: {note}", file=sys.stderr)
     result = run_sweep(loaded, out, jobs=jobs, force=force, gui=gui, listener=SweepProgress() if progress else None)
     return ScenarioResults(result.raise_failures().summary, results_dir(loaded, out))

@@ -7,14 +7,16 @@ import shlex
 from pathlib import Path
 
 import pytest
+import yaml
 from pydantic import BaseModel
 
 from emato_sumo.cli import schema_docs
-from emato_sumo.cli.main import SUBCOMMANDS, _first_positional, _subcommands, build_parser
+from emato_sumo.cli.main import SUBCOMMANDS, _first_positional, _subcommands, build_parser, main
 from emato_sumo.core.config import schema_root
 from emato_sumo.kinds import KINDS
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
 from emato_sumo.planning.solver.solver_settings import SolverSettings
+from emato_sumo.planning.types import Horizon
 from emato_sumo.study.scenario import Output
 from emato_sumo.world.vehicles import VehicleModel
 
@@ -88,11 +90,32 @@ def test_the_readme_examples_are_the_example_scripts() -> None:
         assert f"examples/{script.name}" in README
 
 
-def readme_commands() -> list[str]:
-    """Every ``python -m emato_sumo ...`` command the README shows (code blocks and inline code)."""
-    text = README.replace("\\\n", " ")
-    lines = [line for block in re.findall(r"```(?:bash|text)\n(.*?)```", text, flags=re.S) for line in block.splitlines()]
-    lines += re.findall(r"`(python -m emato_sumo[^`]*)`", text)
+DOCUMENTS = ("README.md", *sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "docs").glob("*.md")))
+PLACEHOLDER = re.compile(r"[A-Z][A-Z_0-9]*(\.(yaml|png|csv))?")  # SCENARIO.yaml, RESULTS_DIR, FILE, ...
+
+
+def fenced_blocks(text: str) -> list[tuple[str, str]]:
+    """The fenced code blocks of Markdown ``text``: (language, body) each, in order."""
+    blocks, language, body = [], None, []
+    for line in text.splitlines():
+        if line.startswith("```"):
+            if language is None:
+                language, body = line[3:].strip(), []
+            else:
+                blocks.append((language, "\n".join(body)))
+                language = None
+        elif language is not None:
+            body.append(line)
+    return blocks
+
+
+def documented_commands(document: str) -> list[str]:
+    """Every ``python -m emato_sumo ...`` command ``document`` shows (shell and text blocks, and
+    inline code), in order, its line continuations joined."""
+    text = (ROOT / document).read_text()
+    lines = [line for language, body in fenced_blocks(text) if language in ("bash", "sh", "text", "console")
+             for line in body.replace("\\\n", " ").splitlines()]
+    lines += [" ".join(code.split()) for code in re.findall(r"`(python -m emato_sumo[^`]*)`", text)]
     commands = []
     for line in lines:
         for part in line.split("&&"):
@@ -102,16 +125,31 @@ def readme_commands() -> list[str]:
     return commands
 
 
-def test_the_readme_commands_exist() -> None:
-    commands = readme_commands()
-    assert len(commands) >= 8
+def arguments(command: str) -> tuple[str, list[str]]:
+    """The module and the arguments of a documented command (comments dropped)."""
+    module, *argv = shlex.split(command, comments=True)[2:]
+    return module, argv
+
+
+def is_synopsis(argv: list[str]) -> bool:
+    """Whether a command is a synopsis (optional parts, alternatives or placeholders) or names a
+    command that needs arguments without giving them (``python -m emato_sumo fit``)."""
+    if len(argv) == 1 and argv[0] in SUBCOMMANDS:
+        return any(action.required for action in _subcommands(build_parser())[argv[0]]._actions)
+    return any(a.startswith(("[", "(")) or a == "|" or PLACEHOLDER.fullmatch(a) for a in argv)
+
+
+def test_the_documented_commands_exist() -> None:
+    """Every command of the README and docs/ parses; a synopsis names options that exist."""
+    commands = {document: documented_commands(document) for document in DOCUMENTS}
+    assert len(commands["README.md"]) >= 10 and len(commands["docs/reproduce.md"]) >= 10
     parser = build_parser()
-    for command in commands:
-        module, *argv = shlex.split(command, comments=True)[2:]
+    for command in (c for listed in commands.values() for c in listed):
+        module, argv = arguments(command)
         if module != "emato_sumo":
             assert module == "emato_sumo.cli.schema_docs" and argv == []
             continue
-        if any(mark in " ".join(argv) for mark in ("[", "(", "|")):  # a synopsis: its options must exist
+        if is_synopsis(argv):
             subcommand = _subcommands(parser)[argv[0] if argv[0] in SUBCOMMANDS else "run"]
             if argv[0] == "networks":
                 subcommand = _subcommands(subcommand)["build"]
@@ -122,3 +160,81 @@ def test_the_readme_commands_exist() -> None:
         if position is not None and argv[position] not in SUBCOMMANDS:
             argv.insert(position, "run")
         parser.parse_args(argv)  # exits (fails the test) on an unknown option
+
+
+SHORT_RUN = ("png_900m", ["--set", "stop.distance_m=150"])  # the one run executed for real (its report is made too)
+
+
+def exercised(argv: list[str]) -> list[str]:
+    """The command line the test runs for a documented command (see the test below)."""
+    command = argv[0] if argv[0] in SUBCOMMANDS else "run"
+    if command == "run":
+        scenario = argv[0]
+        if Path(scenario).stem == SHORT_RUN[0]:
+            return [scenario, *SHORT_RUN[1], "--jobs", "1"]
+        sets = [a for i, a in enumerate(argv[1:]) if argv[i] == "--set"]
+        return ["validate", scenario, *(a for value in sets for a in ("--set", value))]
+    if command == "png-potential":
+        return [*argv, "--speeds", "20,20,1"]
+    if command == "networks":
+        return [*argv, "--check"]
+    return argv
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+@pytest.mark.parametrize("document", DOCUMENTS)
+def test_the_documented_commands_exit_0(document: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    """Every command of a document, in its order, from a folder laid out like a clone's root
+    (``scenarios/``), exits 0 in a short form: a run is validated with the same scenario and
+    ``--set`` (exit 0: what a run checks before it starts), except one short real run of
+    ``png_900m``; ``png-potential`` at one speed; ``networks build`` as ``--check``; ``fit``,
+    ``list``, ``schema``, ``validate`` as written (``fit``'s files are what later commands use);
+    a ``report`` of the short run's folder runs, any other ``report`` must name a folder an
+    earlier command of the document writes. Synopses are checked by the test above."""
+    (tmp_path / "scenarios").symlink_to(ROOT / "scenarios")
+    monkeypatch.chdir(tmp_path)
+    written = {"results"}
+    commands = [arguments(c) for c in documented_commands(document)]
+    for module, argv in commands:
+        if module != "emato_sumo":
+            assert schema_docs.main(["--check"]) == 0
+            continue
+        if is_synopsis(argv):
+            continue
+        if argv[0] == "report":
+            folder = argv[1]
+            assert folder in written, f"{document}: report {folder}: no earlier command writes it"
+            if not (tmp_path / folder).is_dir():
+                continue
+        run = exercised(argv)
+        assert main(run) == 0, f"{document}: {' '.join(argv)} (run as {' '.join(run)}): {capsys.readouterr().err}"
+        if argv[0] not in SUBCOMMANDS:
+            written.add(f"results/{Path(argv[0]).stem}")
+    capsys.readouterr()
+
+
+def test_the_licence_and_the_citation_agree() -> None:
+    """LICENSE is the MIT licence that pyproject.toml and CITATION.cff name; the preferred
+    citation is the EMATO paper with its year and arXiv identifier."""
+    licence = (ROOT / "LICENSE").read_text()
+    assert licence.startswith("MIT License\n\nCopyright (c) 2026 The emato_sumo developers\n")
+    assert 'license = { text = "MIT" }' in (ROOT / "pyproject.toml").read_text()
+    citation = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert citation["license"] == "MIT" and citation["authors"] == [{"name": "The emato_sumo developers"}]
+    paper = citation["preferred-citation"]
+    assert paper["title"] == "EMATO: Energy-Model-Aware Trajectory Optimization for Autonomous Driving"
+    assert [a["family-names"] for a in paper["authors"]] == ["Tian", "Xia", "Shi"]
+    assert paper["year"] == 2024 and paper["doi"] == "10.48550/arXiv.2412.08830" and "2412.08830" in paper["url"]
+
+
+def test_the_horizon_is_stated_one_way_everywhere() -> None:
+    """N = horizon_s / dt + 1 samples (Horizon.spanning); the ACC's horizon_s = 4.9 s gives the
+    reference's N = 50, the highway's 5.0 s gives 51."""
+    assert Horizon.spanning(4.9, 0.1).n == 50 and Horizon.spanning(5.0, 0.1).n == 51
+    assert KINDS["acc"].defaults["horizon_s"] == 4.9
+    method = (ROOT / "docs" / "method.md").read_text()
+    assert "`horizon_s / dt + 1`" in method and "horizon_s = 4.9 s` (N = 50 samples" in method
+    assert "5 s (N = 50)" not in method and "`horizon / dt`" not in method
+    assert "N = horizon_s / dt_s + 1 samples" in README

@@ -52,7 +52,7 @@ SPEED_LIMIT_MPS = 40.0  # above every drive cycle's peak (EUDC 33.3 m/s); egos a
 EDGE_ID = "road"  # the road's first edge
 EDGE_LENGTH_M = {"single_lane": 1_000.0, "three_lane": math.inf}
 """The longest edge of each road [m] (a road longer than that is a chain of edges)."""
-NETWORK_DIR = Path(__file__).resolve().parents[2] / "networks"
+NETWORK_DIR = Path(__file__).resolve().parent / "data" / "networks"  # the project's networks/ links here
 
 _LANE_OFFSETS_M = {"single_lane": (0.0,), "three_lane": (-LANE_WIDTH_M, 0.0, LANE_WIDTH_M)}
 

@@ -6,8 +6,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[2]
 HEAVY = ("pandas", "scipy", "matplotlib", "tqdm", "emato_sumo.energy.engine_map", "emato_sumo.energy.figure",
          "emato_sumo.study.run", "emato_sumo.study.sweep")  # validation checks emission classes: sumo_map is light
