@@ -56,6 +56,14 @@ def mpg(distance_m: float, fuel_ml: float) -> float:
     return distance_m / fuel_ml * ML_PER_GALLON / M_PER_MILE if fuel_ml > 0 else float("nan")
 
 
+def sumo_fuel_used_g(sumo_fuel_mgps: Sequence[float] | np.ndarray, dt_s: float) -> np.ndarray:
+    """SUMO's fuel mass [g] used before each row of one vehicle's rows: the running sum of the
+    rates [mg/s] of the rows before it times ``dt_s`` [s] (the last row, the state after the last
+    step, has no rate; a row without a rate adds nothing)."""
+    rates = np.nan_to_num(np.asarray(sumo_fuel_mgps, dtype=float))
+    return np.concatenate(([0.0], np.cumsum(rates[:-1]))) * dt_s / 1000.0
+
+
 def timeseries_frame(observed: Observations, controllers: Sequence[Controller], vehicle: VehicleModel, slope: SlopeLookup,
                      cycle: str) -> pd.DataFrame:
     """The output contract's rows (:data:`TIMESERIES_COLUMNS`) from the loop's observations,
@@ -120,7 +128,7 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
         distance += float(segment["s_m"].iloc[-1] - segment["s_m"].iloc[0])
         fuel += float(segment["fuel_ml"].iloc[-1] - segment["fuel_ml"].iloc[0])
         duration += float(segment["time_s"].iloc[-1] - segment["time_s"].iloc[0])
-        sumo_g += float(segment["sumo_fuel_mgps"].sum()) * dt_s / 1000.0  # every step (the last row has none)
+        sumo_g += float(sumo_fuel_used_g(segment["sumo_fuel_mgps"].to_numpy(), dt_s)[-1])  # every step
         speed_change += float(vehicle.speed_change_fuel_ml(segment["v_mps"].iloc[0], segment["v_mps"].iloc[-1]))
     jerk = rows["jerk_mps3"].dropna().to_numpy()
     opened = np.concatenate(opened_jerk) if opened_jerk and not np.isnan(open_s) else np.array([])

@@ -3,8 +3,9 @@ Imports analysis, study's output names, kinds, metrics and world.
 
 :func:`write_report` loads every finished run below the folder, writes each table the runs
 allow as ``<name>.csv`` and ``<name>.md`` (see :mod:`emato_sumo.report.tables`), the figures
-as PNG (:mod:`emato_sumo.report.figures`) and ``report.md``, which shows them all and says
-which runs each table lacks and which tables could not be made.
+as PNG (:mod:`emato_sumo.report.figures`) and ``report.md``, which shows them all, lists
+under each table the rows it lacks runs for and, in its notes, the tables and figures it
+could not make.
 """
 
 from __future__ import annotations
@@ -13,13 +14,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from emato_sumo.analysis import load_results
 from emato_sumo.core.io import write_csv_atomic, write_text_atomic
 from emato_sumo.errors import InputError
 from emato_sumo.report import figures
-from emato_sumo.report.tables import ACC_BASELINE, ACC_EMATO, FRENET_PAIRS, PNG_ALGORITHMS, Table, all_tables
+from emato_sumo.report.tables import (ACC_BASELINE, ACC_EMATO, FRENET_PAIRS, PNG_ALGORITHMS, SIGN_CONVENTION, Table, all_tables,
+                                     column_format, has_savings)
 
 REPORT_FOLDER = "report"
 _ACC_RUNS = f"kind-acc runs of {ACC_BASELINE} and {', '.join(ACC_EMATO)} in one scenario"
@@ -35,22 +38,30 @@ EXPECTED_TABLES = {
 }
 
 
-def _cell(value: object) -> str:
-    if isinstance(value, float):
-        return "" if pd.isna(value) else f"{value:.4g}"
+def _cell(value: object, decimals: int | None) -> str:
+    if isinstance(value, (float, np.floating)):
+        if pd.isna(value):
+            return ""
+        return f"{value:.{decimals}f}" if decimals is not None else f"{value:g}"
     return str(value)
 
 
 def markdown(frame: pd.DataFrame) -> str:
-    """A GitHub Markdown table of ``frame`` (numbers to four significant digits)."""
-    lines = ["| " + " | ".join(map(str, frame.columns)) + " |", "|" + "---|" * len(frame.columns)]
-    lines += ["| " + " | ".join(_cell(v) for v in row) + " |" for row in frame.itertuples(index=False)]
-    return "\n".join(lines) + "\n"
+    """A GitHub Markdown table of ``frame``: headers with units in words, numbers to a fixed
+    number of decimals per column (:func:`~emato_sumo.report.tables.column_format`), numeric
+    columns aligned right; under it the sign convention where the table holds savings."""
+    formats = [column_format(str(c)) for c in frame.columns]
+    numeric = [pd.api.types.is_numeric_dtype(frame[c]) for c in frame.columns]
+    lines = ["| " + " | ".join(f.header for f in formats) + " |", "|" + "".join("---:|" if n else "---|" for n in numeric)]
+    lines += ["| " + " | ".join(_cell(v, f.decimals) for v, f in zip(row, formats)) + " |" for row in frame.itertuples(index=False)]
+    note = f"\n{SIGN_CONVENTION}\n" if has_savings(frame) else ""
+    return "\n".join(lines) + "\n" + note
 
 
 @dataclass
 class Report:
-    """What :func:`write_report` wrote: the tables, the figures, and the notes."""
+    """What :func:`write_report` wrote: the tables, the figures, and the notes on the tables
+    and figures it left out (each table lists the rows it lacks runs for)."""
 
     out: Path
     tables: list[Table] = field(default_factory=list)
@@ -63,6 +74,7 @@ class Report:
         lines += [f"  table {t.name}: {len(t.frame)} rows ({t.name}.csv, {t.name}.md)" for t in self.tables]
         lines += [f"  figure {p.name}" for p in self.figures]
         lines += [f"  note: {n}" for n in self.notes]
+        lines += [f"  note: {t.name}: {line}" for t in self.tables for line in t.lacking]
         return "\n".join(lines)
 
 
@@ -92,21 +104,9 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
     for table in report.tables:
         write_csv_atomic(table.frame, out / f"{table.name}.csv")
         write_text_atomic(f"# {table.title}\n\n" + markdown(table.frame), out / f"{table.name}.md")
-        report.notes += [f"{table.name}: {line}" for line in table.lacking]
-    by_name = {t.name: t for t in report.tables}
-    for kind in ("png", "acc", "frenet"):
-        path = figures.timeseries_figure(results, kind, selection, out)
-        if path is not None:
-            report.figures.append(path)
-    for kind in ("acc", "frenet"):
-        if f"{kind}_metrics" in by_name:
-            report.figures.append(figures.bars_figure(by_name[f"{kind}_metrics"], kind, out))
-    report.figures.append(figures.elevation_figure(results, out))
-    highway = figures.highway_figure(results, out)
-    if highway is not None:
-        report.figures.append(highway)
-    elif (results["kind"] == "frenet").any():
-        report.notes.append("no figure highway_xy.png: no highway run recorded its traffic (set output.traffic: true)")
+    paths, notes = figures.write_figures(results, report.tables, selection, out)
+    report.figures += paths
+    report.notes += notes
     write_text_atomic(_index(report, results), out / "report.md")
     return report
 
@@ -116,6 +116,7 @@ def _index(report: Report, results: pd.DataFrame) -> str:
     if report.notes:
         parts.append("## Notes\n\n" + "".join(f"- {n}\n" for n in report.notes))
     for table in report.tables:
-        parts.append(f"## {table.title}\n\n`{table.name}.csv`\n\n" + markdown(table.frame))
+        lacking = "".join(f"- {line}\n" for line in table.lacking)
+        parts.append(f"## {table.title}\n\n`{table.name}.csv`\n\n" + markdown(table.frame) + (f"\nRows that lack runs:\n\n{lacking}" if lacking else ""))
     parts.append("## Figures\n\n" + "".join(f"![{p.stem}]({p.name})\n\n" for p in report.figures))
     return "\n".join(parts)

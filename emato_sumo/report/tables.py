@@ -7,10 +7,16 @@ paper pools its cycles: total distance / total fuel for mpg, total distance / to
 for the average speed, the pooled mean of jerk^2 over every recorded sample for the jerk.
 Each metric can be computed with the planner's fuel model (``fuel_ml``) or SUMO's emission
 model (``sumo_fuel_ml``), which gives the cross-model table.
+
+One sign convention (:data:`SIGN_CONVENTION`): an mpg improvement and a fuel saving are
+positive when the compared algorithm uses less fuel than its baseline. The CSV files keep
+the column names and every digit; :func:`column_format` gives the Markdown tables' headers
+(units in words) and a fixed number of decimals per column.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -227,3 +233,64 @@ def cross_model_table(results: pd.DataFrame) -> list[Table]:
 def all_tables(results: pd.DataFrame) -> list[Table]:
     """Every table the runs in ``results`` allow."""
     return [*acc_tables(results), *frenet_tables(results), *ablation_table(results), *png_table(results), *cross_model_table(results)]
+
+
+SIGN_CONVENTION = ("Improvements and savings are positive when the algorithm uses less fuel than its baseline: "
+                   "mpg improvement = (mpg / the baseline's mpg - 1) x 100 %, fuel saving = (1 - fuel / the baseline's fuel) x 100 %.")
+
+
+@dataclass(frozen=True)
+class ColumnFormat:
+    """How a column shows in a Markdown table: its header (units in words) and its decimals
+    (``None``: as it is, e.g. a name or a count)."""
+
+    header: str
+    decimals: int | None
+
+
+COLUMN_FORMATS = {
+    "runs": ColumnFormat("runs", None),
+    "weight_set": ColumnFormat("weight set", None),
+    "avg_speed_mps": ColumnFormat("average speed, m/s", 2),
+    "rms_jerk_mps3": ColumnFormat("RMS jerk, m/s³", 3),
+    "mean_sq_jerk": ColumnFormat("mean squared jerk, m²/s⁶", 3),
+    "mpg": ColumnFormat("fuel economy, mpg", 2),
+    "mpg_ke": ColumnFormat("fuel economy at equal start and end speed, mpg", 2),
+    "fuel_ml": ColumnFormat("fuel (planner's model), mL", 2),
+    "fuel_ke_ml": ColumnFormat("fuel at equal start and end speed, mL", 2),
+    "sumo_fuel_ml": ColumnFormat("fuel (SUMO's HBEFA4), mL", 2),
+    "distance_m": ColumnFormat("distance, m", 1),
+    "duration_s": ColumnFormat("duration, s", 1),
+    "travel_time_s": ColumnFormat("travel time, s", 1),
+    "fuel_saving_vs_CC_pct": ColumnFormat("fuel saving vs CC, %", 2),
+    "planner_mpg_improvement_pct": ColumnFormat("mpg improvement, planner's model, %", 2),
+    "sumo_mpg_improvement_pct": ColumnFormat("mpg improvement, SUMO's HBEFA4, %", 2),
+    "difference_pct_points": ColumnFormat("SUMO's minus the planner's, percentage points", 2),
+}
+_PATTERNS = (  # columns named after the algorithms they compare
+    (re.compile(r"^mpg (?P<a>.+)$"), lambda m: ColumnFormat(f"{m['a']}, mpg", 2)),
+    (re.compile(r"^(?P<a>.+) vs (?P<b>.+) %$"), lambda m: ColumnFormat(f"{m['a']} vs {m['b']}, mpg improvement, %", 2)),
+)
+_UNITS = (("_mps3", "m/s³", 3), ("_mps2", "m/s²", 3), ("_mps", "m/s", 2), ("_pct", "%", 2), ("_ml", "mL", 2), ("_m", "m", 1), ("_s", "s", 1))
+
+
+def column_format(column: str) -> ColumnFormat:
+    """The header and decimals of ``column``: its own where listed, else from the algorithms
+    it names (``mpg EMATO-R``, ``EMATO-R vs Quintic %``), else from the unit its name ends in
+    (``_m``, ``_s``, ``_ml``, ``_mps``, ``_pct``: one or two decimals), else the name with
+    spaces and three decimals."""
+    if column in COLUMN_FORMATS:
+        return COLUMN_FORMATS[column]
+    for pattern, make in _PATTERNS:
+        match = pattern.match(column)
+        if match:
+            return make(match)
+    for suffix, unit, decimals in _UNITS:
+        if column.endswith(suffix):
+            return ColumnFormat(f"{column[: -len(suffix)].replace('_', ' ')}, {unit}", decimals)
+    return ColumnFormat(column.replace("_", " "), 3)
+
+
+def has_savings(frame: pd.DataFrame) -> bool:
+    """Whether ``frame`` holds an improvement or saving column (so its table states :data:`SIGN_CONVENTION`)."""
+    return any(word in column_format(str(c)).header for c in frame.columns for word in ("improvement", "saving"))
