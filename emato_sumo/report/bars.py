@@ -79,9 +79,9 @@ def _finish(fig: plt.Figure, axes: np.ndarray, labels: Sequence[str], handles: l
         axes[row][0].set_ylabel(label)
         for ax in axes[row]:
             ax.margins(y=0.22)  # room for the values
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 6), fontsize=8, bbox_to_anchor=(0.5, 0.95), frameon=False)
-    fig.suptitle(title, y=0.99)
+    fig.tight_layout(rect=(0, 0, 1, 0.935))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 6), fontsize=8, bbox_to_anchor=(0.5, 0.935), frameon=False)
+    fig.suptitle(title, y=0.995)
     return fig
 
 
@@ -134,7 +134,7 @@ def draw_bars_frenet(results: pd.DataFrame, tables: Mapping[str, Table]) -> plt.
     present = set(metrics["algorithm"])
     algorithms = [a for a in FRENET_ORDER if a in present] + [a for a in dict.fromkeys(metrics["algorithm"]) if a not in FRENET_ORDER]
     vehicle_names, slopes = list(dict.fromkeys(metrics["vehicle"])), list(dict.fromkeys(metrics["slope"]))
-    rows = (("mpg_ke", "mpg at equal start\nand end speed (mpg_ke)", 1), ("mpg", "fuel economy [mpg]", 1),
+    rows = (("mpg_ke", "fuel economy at equal start\nand end speed, mpg_ke [mpg]", 1), ("mpg", "fuel economy [mpg]", 1),
             ("rms_jerk_mps3", "RMS jerk [m/s³]", 2), ("avg_speed_mps", "average speed\nalong the road [m/s]", 1))
     fig, axes = _panels(len(rows), vehicle_names, 12.0)
     for col, vehicle in enumerate(vehicle_names):

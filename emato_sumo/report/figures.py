@@ -160,8 +160,8 @@ def draw_timeseries_acc(results: pd.DataFrame, selection: dict[str, str]) -> plt
 
 def draw_timeseries_png(results: pd.DataFrame, selection: dict[str, str]) -> plt.Figure | None:
     """Speed, jerk and the fuel saved against the baseline (CC, else the first algorithm) at
-    the same distance, with the planner's model and SUMO's, of the chosen PnG runs; the end
-    of each plan segment is marked."""
+    the same distance, with the planner's model and SUMO's, of the chosen PnG runs, up to the
+    distance every run drove; the end of each plan segment is marked."""
     chosen = _series(results, "png", selection)
     if chosen is None:
         return None
@@ -171,18 +171,21 @@ def draw_timeseries_png(results: pd.DataFrame, selection: dict[str, str]) -> plt
     base = egos[baseline]
     fig, axes = plt.subplots(4, 1, figsize=(8, 9.5), sharex=True)
     speed, jerk, planner, sumo = axes
+    common = min(float(ego["distance_m"].iloc[-1]) for ego in egos.values())  # the distance every run drove
     at_end = {planner: [], sumo: []}
     for algorithm, ego in egos.items():
         line = style(algorithm)
         speed.plot(ego["distance_m"], ego["v_mps"], label=algorithm, **line)
         jerk.plot(ego["distance_m"], ego["jerk_mps3"], **line)
+        x = np.append(ego["distance_m"][ego["distance_m"] < common].to_numpy(), common)
         for ax, column in ((planner, "fuel_ml"), (sumo, "sumo_fuel_ml")):
-            saved = np.interp(ego["distance_m"], base["distance_m"], base[column]) - ego[column].to_numpy()
-            ax.plot(ego["distance_m"], saved, **line)
+            used = np.interp(common, base["distance_m"], base[column])
+            saved = np.interp(x, base["distance_m"], base[column]) - np.interp(x, ego["distance_m"], ego[column])
+            ax.plot(x, saved, **line)
             if algorithm != baseline:
-                at_end[ax].append(f"{algorithm}: {saved[-1]:+.3f} mL ({100.0 * saved[-1] / base[column].iloc[-1]:+.2f} %)")
+                at_end[ax].append(f"{algorithm}: {saved[-1]:+.3f} mL ({100.0 * saved[-1] / used:+.2f} %)")
     for ax, lines in at_end.items():
-        ax.set_title(f"saved at {base['distance_m'].iloc[-1]:.0f} m: " + ", ".join(lines), fontsize=8, loc="right")
+        ax.set_title(f"saved at {common:.1f} m: " + ", ".join(lines), fontsize=8, loc="right")
     segment = float(runs["png.segment_m"].iloc[0])
     for ax in axes:
         for end in np.arange(segment, float(base["distance_m"].iloc[-1]) + 1e-6, segment):
