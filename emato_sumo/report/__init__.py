@@ -36,6 +36,8 @@ EXPECTED_TABLES = {
     "png": f"kind-png runs of {', '.join(PNG_ALGORITHMS)} in one scenario",
     "cross_model": "runs for any of the tables above",
 }
+TABLE_KINDS = {"acc_improvement": "acc", "acc_metrics": "acc", "frenet_improvement": "frenet", "frenet_metrics": "frenet",
+               "ablation": "acc", "png": "png"}  # a table left out is noted where the runs hold its kind (cross_model: any)
 
 
 def _cell(value: object, decimals: int | None) -> str:
@@ -100,7 +102,9 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
     report.tables = all_tables(results)
     out.mkdir(parents=True, exist_ok=True)
     made = {t.name for t in report.tables}
-    report.notes += [f"no table {name}: needs {needs}" for name, needs in EXPECTED_TABLES.items() if name not in made]
+    kinds = set(results["kind"])
+    report.notes += [f"no table {name}: needs {needs}" for name, needs in EXPECTED_TABLES.items()
+                     if name not in made and (name not in TABLE_KINDS or TABLE_KINDS[name] in kinds)]
     for table in report.tables:
         write_csv_atomic(table.frame, out / f"{table.name}.csv")
         write_text_atomic(f"# {table.title}\n\n" + markdown(table.frame), out / f"{table.name}.md")

@@ -13,7 +13,7 @@ import pytest
 
 from emato_sumo.analysis import load_results, load_timeseries
 from emato_sumo.metrics.records import sumo_fuel_used_g
-from emato_sumo.report import bars, figures, markdown
+from emato_sumo.report import bars, figures, markdown, write_report
 from emato_sumo.report.style import style
 from emato_sumo.report.tables import SIGN_CONVENTION, all_tables, column_format
 from emato_sumo.study.studies import load_study
@@ -187,3 +187,14 @@ def test_markdown_fixes_decimals_per_column_and_states_the_sign_convention() -> 
     assert SIGN_CONVENTION in text and SIGN_CONVENTION not in markdown(frame[["algorithm", "mpg"]])
     assert column_format("gap_min_m").header == "gap min, m"
     assert column_format("gap_min_m").decimals == 1 and column_format("some_ratio").decimals == 3
+
+
+def test_the_report_notes_only_the_tables_left_out_for_the_kinds_it_has(results: pd.DataFrame, tmp_path: Path) -> None:
+    png_only = Path(results.loc[results["kind"] == "png", "run_dir"].iloc[0]).parent
+    assert write_report(png_only, tmp_path / "png").notes == []  # no note on ACC or highway tables it never could have
+    report = write_report(Path(results["run_dir"].iloc[0]).parents[1], tmp_path / "all")
+    assert report.notes == ["no table ablation: needs kind-acc runs that sweep the weights"]
+    text = (tmp_path / "all" / "report.md").read_text()
+    notes, tables = text.split("## Notes", 1)[1].split("\n## ", 1)
+    assert "lacks" not in notes and "Rows that lack runs:\n\n- frenet_ties: vehicle=truck, slope=rolling lacks QF-E, EMATO-FE" in tables
+    assert "note: frenet_metrics: frenet_ties: vehicle=truck, slope=rolling lacks QF-E, EMATO-FE" in report.text()
