@@ -55,7 +55,7 @@ def markdown(frame: pd.DataFrame) -> str:
     formats = [column_format(str(c)) for c in frame.columns]
     numeric = [pd.api.types.is_numeric_dtype(frame[c]) for c in frame.columns]
     lines = ["| " + " | ".join(f.header for f in formats) + " |", "|" + "".join("---:|" if n else "---|" for n in numeric)]
-    lines += ["| " + " | ".join(_cell(v, f.decimals) for v, f in zip(row, formats)) + " |" for row in frame.itertuples(index=False)]
+    lines += ["| " + " | ".join(_cell(v, f.decimals) for v, f in zip(row, formats, strict=True)) + " |" for row in frame.itertuples(index=False)]
     note = f"\n{SIGN_CONVENTION}\n" if has_savings(frame) else ""
     return "\n".join(lines) + "\n" + note
 

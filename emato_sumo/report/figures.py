@@ -41,7 +41,7 @@ from emato_sumo.report.style import DPI, style  # noqa: E402
 from emato_sumo.report.tables import PNG_BASELINE, Table, row_keys  # noqa: E402
 from emato_sumo.study.outputs import TIMESERIES_FILE  # noqa: E402
 from emato_sumo.world import cycles, network, road, vehicles  # noqa: E402
-from emato_sumo.world.geometry import body_corners  # noqa: E402
+from emato_sumo.world.geometry import RoadGeometry, body_corners  # noqa: E402
 
 PAPER_CASE = {"vehicle": "truck", "slope": "rolling", "cycle": "HWFET"}  # the paper's case study, where present
 PREFERRED_HIGHWAY_ALGORITHMS = ("EMATO-FM", "EMATO-FE", "EMATO-FV")
@@ -84,14 +84,15 @@ def save(fig: plt.Figure, path: Path) -> Path:
 
 def _series(results: pd.DataFrame, kind: str, selection: dict[str, str]) -> tuple[pd.DataFrame, pd.DataFrame] | None:
     """The chosen runs (:func:`choose_runs`) that recorded a timeseries, and their ego and
-    leader rows of one cycle (the selection's, else the paper's where present)."""
+    leader rows of one cycle (the selection's where the runs drove it, else the paper's
+    where present, else their first)."""
     runs = choose_runs(results, kind, selection)
     runs = runs[[(Path(d) / TIMESERIES_FILE).is_file() for d in runs["run_dir"]]]
     if runs.empty:
         return None
     rows = load_timeseries(runs, columns=SERIES_COLUMNS)
     rows = rows[rows["role"].isin(["ego", "leader"])]
-    cycle = selection.get("cycle") or _first_or_preferred(rows["cycle"], PAPER_CASE["cycle"])
+    cycle = _first_or_preferred(rows["cycle"], selection.get("cycle") if selection.get("cycle") in set(rows["cycle"]) else PAPER_CASE["cycle"])
     return runs, rows[rows["cycle"] == cycle]
 
 
@@ -107,7 +108,7 @@ def _egos(runs: pd.DataFrame, rows: pd.DataFrame) -> Iterator[tuple[str, pd.Data
 
 
 def _label(axes: Sequence[plt.Axes], labels: Sequence[str], xlabel: str) -> None:
-    for ax, label in zip(axes, labels):
+    for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=3, fontsize=8, loc="best")
@@ -149,9 +150,8 @@ def draw_timeseries_acc(results: pd.DataFrame, selection: dict[str, str]) -> plt
         jerk.plot(ego["time_s"], ego["jerk_mps3"], **{**line, "lw": 0.8})
         fuel.plot(ego["time_s"], ego["fuel_ml"], **line)
     d_min = float(runs["acc.d_min_m"].iloc[0])
-    gap.axhline(d_min, color="k", ls=":", lw=1.0)
-    gap.annotate(f"d_min = {d_min:g} m", (1.0, d_min), xycoords=("axes fraction", "data"), xytext=(-4, 3),
-                 textcoords="offset points", ha="right", va="bottom", fontsize=8)
+    gap.axhline(d_min, color="k", ls=":", lw=1.0, label=f"d_min = {d_min:g} m")
+    gap.legend(fontsize=8, loc="best")
     _label(axes, ("speed [m/s]", "gap to the leader [m]", "jerk [m/s³]", "fuel used [mL]"),
            f"time t [s]   (t = 0 is {window_start(runs.iloc[0], cycle)})")
     speed.set_title(f"{_case(runs)}, {cycle}")
@@ -204,7 +204,7 @@ def _lane_labels(run: pd.Series) -> dict[int, str]:
     return {i: f"lane {i}" + (f" (traffic {speeds[i]:g} km/h)" if speeds.get(i) is not None else "") for i in speeds}
 
 
-def _draw_lanes(ax: plt.Axes, geometry: network.RoadGeometry, labels: dict[int, str], start: float) -> None:
+def _draw_lanes(ax: plt.Axes, geometry: RoadGeometry, labels: dict[int, str], start: float) -> None:
     """Lane edges (outer solid, inner dashed) as horizontal lines of a (distance, d) panel and
     each lane's label at its right-hand edge, at ``start`` along the road."""
     half = geometry.lane_width_m / 2
@@ -313,7 +313,7 @@ def draw_highway(results: pd.DataFrame) -> plt.Figure | None:
         zoom.plot(path["s_m"], path["d_m"], color="C3" if is_ego else "C0", lw=1.6 if is_ego else 0.7, alpha=1.0 if is_ego else 0.5,
                   zorder=3 if is_ego else 1)
         length, width = (ego_model.sumo.length_m, ego_model.sumo.width_m) if is_ego else traffic_size
-        for t, colour in zip(times, colours):
+        for t, colour in zip(times, colours, strict=True):
             i = int(np.argmin(np.abs(path["time_s"].to_numpy() - t)))
             front = (float(path["s_m"].iloc[i]), float(path["d_m"].iloc[i]))  # (s, d) of the front bumper
             zoom.add_patch(plt.Polygon(body_corners(front, 0.0, length, width), facecolor=colour,
@@ -323,7 +323,7 @@ def draw_highway(results: pd.DataFrame) -> plt.Figure | None:
     zoom.set_ylabel("lateral offset d [m]\n(+ = left)")
     zoom.set_title(f"close-up in Frenet coordinates, t = {t0:.1f} to {t1:.1f} s (d stretched)")
     handles = [plt.Line2D([], [], color="C3", lw=1.6, label=f"ego ({algorithm})"), plt.Line2D([], [], color="C0", lw=0.7, alpha=0.5, label="traffic")]
-    handles += [plt.Rectangle((0, 0), 1, 1, color=c, label=f"t = {t:.1f} s") for t, c in zip(times, colours)]
+    handles += [plt.Rectangle((0, 0), 1, 1, color=c, label=f"t = {t:.1f} s") for t, c in zip(times, colours, strict=True)]
     zoom.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     fig.suptitle(f"{run['scenario'].iloc[0]}: {run['vehicle'].iloc[0]}, {run['slope'].iloc[0]}, {algorithm} among the traffic")
     fig.tight_layout()
@@ -348,6 +348,6 @@ def write_figures(results: pd.DataFrame, tables: Sequence[Table], selection: dic
         fig = draw()
         if fig is not None:
             paths.append(save(fig, out / f"{name}.png"))
-    if (results["kind"] == "frenet").any() and not (out / "highway_xy.png") in paths:
+    if (results["kind"] == "frenet").any() and out / "highway_xy.png" not in paths:
         notes.append("no figure highway_xy.png: no highway run recorded its traffic (set output.traffic: true)")
     return paths, notes

@@ -143,9 +143,9 @@ def test_acc_series_have_a_gap_panel_with_d_min_and_state_where_t_is_zero(result
     speed, gap, jerk, fuel = fig.axes
     assert gap.get_ylabel() == "gap to the leader [m]"
     assert any(np.allclose(line.get_ydata(), 30.0) for line in gap.get_lines())
-    assert [t.get_text() for t in gap.texts] == ["d_min = 30 m"]
+    assert [t.get_text() for t in gap.get_legend().get_texts()] == ["d_min = 30 m"]
     summary = results[(results["scenario"] == "acc_two") & (results["vehicle"] == "truck") & (results["slope"] == "rolling")]
-    for line, (_, run) in zip(gap.get_lines(), summary.iterrows()):  # the paper's case: truck, rolling
+    for line, (_, run) in zip(gap.get_lines()[:2], summary.iterrows(), strict=True):  # the paper's case: truck, rolling
         assert line.get_ydata()[0] == pytest.approx(40.0) and line.get_ydata().min() == pytest.approx(run["min_gap_m"], rel=1e-12)
     assert fuel.get_xlabel() == "time t [s]   (t = 0 is the start of wave)"
     assert list(_lines(speed)) == ["leader (wave)", "Quintic", "EMATO-R"]
