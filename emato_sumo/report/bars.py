@@ -95,9 +95,9 @@ def draw_bars_acc(tables: Mapping[str, Table]) -> plt.Figure | None:
     cross = cross[cross["study"] == "acc"]
     for key, value in fixed.items():
         cross = cross[cross[key] == value] if key in cross.columns else cross
-    variants = [a for a in dict.fromkeys(cross["algorithm"])]
-    if cross.empty or not variants:
+    if cross.empty:
         return None
+    variants = list(dict.fromkeys(cross["algorithm"]))
     vehicle_names, slopes = list(dict.fromkeys(metrics["vehicle"])), list(dict.fromkeys(metrics["slope"]))
     fig, axes = _panels(3, vehicle_names, 9.5)
     for col, vehicle in enumerate(vehicle_names):

@@ -15,7 +15,7 @@ when the runs do not allow it), so that what is plotted can be read back from it
 * ``highway_xy.png``: one highway run with its traffic: the whole road in x-y and a close-up
   in Frenet coordinates (s, d) with the lanes labelled (needs ``output.traffic``).
 
-Line styles (:func:`style`) keep runs that tie visible: CC is drawn wide and solid with
+Line styles (:func:`~emato_sumo.report.style.style`) keep runs that tie visible: CC is drawn wide and solid with
 Quintic-E dashed on top; QF-X and EMATO-FX share a hue (light, dark) and the V, M, E
 variants differ in line style, so QF-V under QF-M (and EMATO-FV under EMATO-FM) stay visible.
 """

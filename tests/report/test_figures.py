@@ -136,6 +136,8 @@ def test_frenet_series_run_over_distance_with_a_lane_panel_and_tied_runs_visible
     assert lines["QF-V"].get_color() != lines["EMATO-FV"].get_color() and style("QF-V")["ls"] == style("EMATO-FV")["ls"]
     assert [t.get_text().strip() for t in lateral.texts] == ["lane 0 (traffic 50 km/h)", "lane 1 (traffic 56 km/h)", "lane 2 (traffic 60 km/h)"]
     assert lateral.get_ylim() == (-6.0, 6.0) and "lateral offset d" in lateral.get_ylabel()
+    chosen_cycle = figures.draw_timeseries_frenet(results, {"cycle": "NYCC"})  # a cycle selection for the ACC runs
+    assert list(_lines(chosen_cycle.axes[0])) == list(lines)
 
 
 def test_acc_series_have_a_gap_panel_with_d_min_and_state_where_t_is_zero(results: pd.DataFrame) -> None:
