@@ -3,9 +3,9 @@ Imports analysis, study's output names, kinds, metrics and world.
 
 :func:`write_report` loads every finished run below the folder, writes each table the runs
 allow as ``<name>.csv`` and ``<name>.md`` (see :mod:`emato_sumo.report.tables`), the figures
-as PNG (:mod:`emato_sumo.report.figures`) and ``report.md``, which shows them all and says
-which runs each table lacks and which tables could not be made. Over incomplete results (runs
-missing or failed, :func:`~emato_sumo.analysis.skipped_runs`) it says so at the top of
+as PNG (:mod:`emato_sumo.report.figures`) and ``report.md``, which shows them all, lists
+under each table the rows it lacks runs for, and says which tables could not be made. Over
+incomplete results (runs missing or failed, :func:`~emato_sumo.analysis.skipped_runs`) it says so at the top of
 ``report.md`` and beside every table of their scenarios, and the tables pool each compared
 value over the same cycles and egos (:func:`~emato_sumo.report.tables.common_units`).
 A ``--select`` that names no column of the results, or no value any run has, is an
@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import yaml
 
@@ -29,7 +30,7 @@ from emato_sumo.analysis import RUN_LABELS, SKIPPED_ATTR, SWEEP_KEYS_ATTR, Incom
 from emato_sumo.core.io import write_csv_atomic, write_text_atomic
 from emato_sumo.errors import InputError
 from emato_sumo.report import figures
-from emato_sumo.report.tables import COMPARISONS, Table, all_tables, requirement
+from emato_sumo.report.tables import COMPARISONS, SIGN_CONVENTION, Table, all_tables, column_format, has_savings, requirement
 
 REPORT_FOLDER = "report"
 SELECT_SOURCE = "--select"
@@ -42,24 +43,34 @@ EXPECTED_TABLES = {
     "png": requirement("png", COMPARISONS["png"]),
     "cross_model": "runs for any of the tables above",
 }
+TABLE_KINDS = {"acc_improvement": "acc", "acc_metrics": "acc", "frenet_improvement": "frenet", "frenet_metrics": "frenet",
+               "ablation": "acc", "png": "png"}  # a table left out is noted where the runs hold its kind (cross_model: any)
 
 
-def _cell(value: object) -> str:
-    if isinstance(value, float):
-        return "" if pd.isna(value) else f"{value:.4g}"
+def _cell(value: object, decimals: int | None) -> str:
+    if isinstance(value, (float, np.floating)):
+        if pd.isna(value):
+            return ""
+        return f"{value:.{decimals}f}" if decimals is not None else f"{value:g}"
     return str(value)
 
 
 def markdown(frame: pd.DataFrame) -> str:
-    """A GitHub Markdown table of ``frame`` (numbers to four significant digits)."""
-    lines = ["| " + " | ".join(map(str, frame.columns)) + " |", "|" + "---|" * len(frame.columns)]
-    lines += ["| " + " | ".join(_cell(v) for v in row) + " |" for row in frame.itertuples(index=False)]
-    return "\n".join(lines) + "\n"
+    """A GitHub Markdown table of ``frame``: headers with units in words, numbers to a fixed
+    number of decimals per column (:func:`~emato_sumo.report.tables.column_format`), numeric
+    columns aligned right; under it the sign convention where the table holds savings."""
+    formats = [column_format(str(c)) for c in frame.columns]
+    numeric = [pd.api.types.is_numeric_dtype(frame[c]) for c in frame.columns]
+    lines = ["| " + " | ".join(f.header for f in formats) + " |", "|" + "".join("---:|" if n else "---|" for n in numeric)]
+    lines += ["| " + " | ".join(_cell(v, f.decimals) for v, f in zip(row, formats, strict=True)) + " |" for row in frame.itertuples(index=False)]
+    note = f"\n{SIGN_CONVENTION}\n" if has_savings(frame) else ""
+    return "\n".join(lines) + "\n" + note
 
 
 @dataclass
 class Report:
-    """What :func:`write_report` wrote: the tables, the figures, and the notes."""
+    """What :func:`write_report` wrote: the tables, the figures, and the notes on the tables
+    and figures it left out (each table lists the rows it lacks runs for)."""
 
     out: Path
     tables: list[Table] = field(default_factory=list)
@@ -144,30 +155,18 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
     tables = all_tables(results)
     report.tables = [t for t in tables if not t.frame.empty]
     out.mkdir(parents=True, exist_ok=True)
+    made = {t.name for t in report.tables}
+    kinds = set(results["kind"])
     why = {t.name: "; ".join(t.lacking) for t in tables if t.frame.empty}
     report.notes += [f"no table {name}: {why.get(name) or f'needs {needs}'}" for name, needs in EXPECTED_TABLES.items()
-                     if name not in {t.name for t in report.tables}]
+                     if name not in made and (name not in TABLE_KINDS or TABLE_KINDS[name] in kinds)]
     for table in report.tables:
         report.table_notes[table.name] = _table_notes(table, report.skipped)
         write_csv_atomic(table.frame, out / f"{table.name}.csv")
         write_text_atomic(f"# {table.title}\n\n" + _notes(report.table_notes[table.name]) + markdown(table.frame), out / f"{table.name}.md")
-    by_name = {t.name: t for t in report.tables}
-    for kind in ("png", "acc", "frenet"):
-        path = figures.timeseries_figure(results, kind, selection, out)
-        if path is not None:
-            report.figures.append(path)
-        elif selection and (results["kind"] == kind).any():
-            report.notes.append(f"no figure timeseries_{kind}.png: no kind-{kind} run with a timeseries has "
-                                + ", ".join(f"{k}={v}" for k, v in selection.items()))
-    for kind in ("acc", "frenet"):
-        if f"{kind}_metrics" in by_name:
-            report.figures.append(figures.bars_figure(by_name[f"{kind}_metrics"], kind, out))
-    report.figures.append(figures.elevation_figure(results, out))
-    highway = figures.highway_figure(results, out)
-    if highway is not None:
-        report.figures.append(highway)
-    elif (results["kind"] == "frenet").any():
-        report.notes.append("no figure highway_xy.png: no highway run recorded its traffic (set output.traffic: true)")
+    paths, notes = figures.write_figures(results, report.tables, selection, out)
+    report.figures += paths
+    report.notes += notes
     write_text_atomic(_index(report, results), out / "report.md")
     return report
 

@@ -12,7 +12,7 @@ import pytest
 from emato_sumo.analysis import load_results
 from emato_sumo.cli.main import EXIT_INPUT, main
 from emato_sumo.metrics.records import mpg
-from emato_sumo.report import figures
+from emato_sumo.report import bars
 from emato_sumo.report.tables import frenet_tables
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
@@ -37,11 +37,11 @@ def test_a_table_left_out_names_what_it_needs(results: Path, tmp_path: Path, cap
     for name in ("acc_improvement", "acc_metrics"):
         assert f"note: no table {name}: {needs}" in printed
         assert not (tmp_path / f"{name}.csv").exists()
-    assert "note: no table png: needs kind-png runs of CC and at least one of Quintic-E, EMATO in one scenario" in printed
+    assert "no table png" not in printed  # no png runs: no table of theirs is missed
     assert "frenet_improvement" not in "".join(line for line in printed.splitlines() if "no table" in line)
 
 
-def test_the_highway_tables_and_bars_compare_on_mpg_ke(results: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_highway_tables_and_bars_compare_on_mpg_ke(results: Path, tmp_path: Path) -> None:
     assert main(["report", str(results), "--out", str(tmp_path)]) == 0
     runs = load_results(results).set_index("algorithm")
     table = pd.read_csv(tmp_path / "frenet_improvement.csv").iloc[0]
@@ -54,11 +54,8 @@ def test_the_highway_tables_and_bars_compare_on_mpg_ke(results: Path, tmp_path: 
     metrics = pd.read_csv(tmp_path / "frenet_metrics.csv").set_index("algorithm")
     assert metrics.loc["EMATO-FM", "mpg_ke"] == pytest.approx(runs.loc["EMATO-FM", "mpg_ke"], rel=1e-9)
 
-    drawn = {}
-    monkeypatch.setattr(figures, "_save", lambda fig, path: drawn.setdefault(path.name, fig) and path)
-    (metrics_table,) = [t for t in frenet_tables(load_results(results)) if t.name == "frenet_metrics"]
-    figures.bars_figure(metrics_table, "frenet", tmp_path)
-    fuel_axis = drawn["bars_frenet.png"].axes[2]
+    fig = bars.draw_bars_frenet({t.name: t for t in frenet_tables(load_results(results))})
+    fuel_axis = fig.axes[0]
     assert "mpg_ke" in fuel_axis.get_ylabel()
     heights = [bar.get_height() for bar in fuel_axis.patches]
     assert heights == pytest.approx([runs.loc["QF-M", "mpg_ke"], runs.loc["EMATO-FM", "mpg_ke"]], rel=1e-12)
