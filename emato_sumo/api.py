@@ -6,7 +6,7 @@
     >>> timeseries = pd.read_csv(results.run_dir() / "timeseries.csv")
 
 It runs exactly what ``python -m emato_sumo SCENARIO.yaml`` runs and writes the same folder
-(``<output.dir>/<name>/<run id>/``, see the README's "Results"); the summary is returned as
+(``<output.dir>/<name>/<run id>/``, see docs/usage.md, "Results"); the summary is returned as
 a pandas DataFrame. Invalid input raises :class:`~emato_sumo.errors.InputError` (a
 ``ValueError``) naming the source, the key and what is allowed, before anything runs.
 """

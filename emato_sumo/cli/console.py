@@ -3,7 +3,7 @@
 The default table fits :data:`TABLE_WIDTH` columns: the labels of each row (the sweep's keys,
 the algorithm, and the ego when a run has several) and the essential metrics of
 :data:`ESSENTIAL` (each with one fixed number format, a header word and a unit line; the
-README defines each). Metrics that do not apply to any row (all missing, e.g. ``min_gap_m``
+guide docs/usage.md, "Console output", defines each). Metrics that do not apply to any row (all missing, e.g. ``min_gap_m``
 without a leader) are left out, and ``mpg`` is left blank for a run that drove no distance.
 When the labels make the table too wide, the leading ones become group headings above the
 rows they hold. ``wide=True`` prints every summary column under its CSV name instead.
@@ -66,7 +66,7 @@ ESSENTIAL = (
     Column("collisions", "collisions", "", "d", 4),
     Column("n_fallbacks", "fallbacks", "", "d", 5),
 )
-"""The default table's metrics, in order (the README's "Console output" defines each)."""
+"""The default table's metrics, in order (docs/usage.md, "Console output", defines each)."""
 
 _WIDE_FORMATS = {
     "duration_s": ".1f", "distance_m": ".1f", "fuel_ml": ".2f", "mpg": ".2f", "l_per_100km": ".2f", "avg_speed_mps": ".3f",
@@ -189,7 +189,7 @@ def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, f
                        f"the bodies really overlapped in {overlaps} steps (overlap_steps, see --wide)")
             paragraphs.append(f"collisions ({where}) are SUMO's reports. On the highway's bends SUMO compares positions on different "
                               f"lanes, which are up to about 5 m off, so it can report a collision where the bodies are metres apart; "
-                              f"in the true geometry {reality}. See the README, 'The highway'.")
+                              f"in the true geometry {reality}. See docs/planners.md, 'The highway'.")
         if len(highway) < len(collided):
             paragraphs.append(f"collisions ({where}): SUMO reported the ego's body overlapping another vehicle's (in car following: "
                               "the gap, front to front, fell below the leader's length).")
@@ -203,8 +203,8 @@ def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, f
         where = _listed(many, lambda low, high: f"{low:.1f} to {high:.1f} % of their steps")
         paragraphs.append(f"fallbacks ({where}) are steps that executed a fallback instead of the planner's choice (no solver "
                           "succeeded: the previous plan shifted, or a braking roll-out; on the highway also a re-timed plan that failed "
-                          "the re-check (safety radius or body footprint), or no feasible candidate). See the README, 'Planners and "
-                          "solver'.")
+                          "the re-check (safety radius or body footprint), or no feasible candidate). See docs/planners.md, "
+                          "'Planners and solver'.")
     return [textwrap.fill(p, width, initial_indent="note: ", subsequent_indent="  ") for p in paragraphs]
 
 

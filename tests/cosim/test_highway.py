@@ -71,7 +71,7 @@ def test_sumo_driven_traffic_and_two_egos(tmp_path: Path) -> None:
 
 
 def test_sumo_reports_a_collision_for_a_lane_change_where_its_lane_positions_are_misaligned(geometry) -> None:
-    """Why the summary reports geometric overlaps next to SUMO's collisions (see the README).
+    """Why the summary reports geometric overlaps next to SUMO's collisions (see docs/planners.md, "The highway").
 
     The ego (truck) changes from lane 1 to lane 2 while a car drives 3 m ahead of it in
     lane 1 at the same speed, so the bodies never touch. Around s = 1 230 m, where lane 2's
