@@ -1,4 +1,4 @@
-"""Run the ACC case study for 30 s, print its summary, plot speed and cumulative fuel (README, "Python API")."""
+"""Run the ACC case study for 30 s, print its summary, plot speed and cumulative fuel (docs/usage.md, "Python API")."""
 import matplotlib.pyplot as plt
 import pandas as pd
 

@@ -12,7 +12,6 @@ import yaml
 from pydantic import BaseModel
 
 import emato_sumo
-
 from emato_sumo.cli import schema_docs
 from emato_sumo.cli.main import SUBCOMMANDS, _first_positional, _subcommands, build_parser
 from emato_sumo.core.config import schema_root
