@@ -3,9 +3,9 @@
 The default table fits :data:`TABLE_WIDTH` columns: the labels of each row (the sweep's keys,
 the algorithm, and the ego when a run has several) and the essential metrics of
 :data:`ESSENTIAL` (each with one fixed number format, a header word and a unit line; the
-README defines each). Metrics that do not apply to any row (all missing, e.g. ``min_gap_m``
-without a leader) are left out, ``mpg`` is left blank for a run that drove no distance and
-the fallbacks for an ego SUMO drives (algorithm ``SUMO``, ``SUMO-IDM``...).
+guide docs/usage.md, "Console output", defines each). Metrics that do not apply to any row
+(all missing, e.g. ``min_gap_m`` without a leader) are left out, ``mpg`` is left blank for a
+run that drove no distance and the fallbacks for an ego SUMO drives (algorithm ``SUMO``, ``SUMO-IDM``...).
 When the labels make the table too wide, the leading ones become group headings above the
 rows they hold. ``wide=True`` prints every summary column under its CSV name instead.
 
@@ -77,7 +77,7 @@ ESSENTIAL = (
     Column("collisions", "collisions", "", "d", 4),
     Column("n_fallbacks", "fallbacks", "", "d", 5),
 )
-"""The default table's metrics, in order (the README's "Console output" defines each)."""
+"""The default table's metrics, in order (docs/usage.md, "Console output", defines each)."""
 EQUAL_END_STATE = Column("mpg_ke", "mpg", "ke", ".2f", 6)  # in place of mpg when compared runs end unequally
 
 _WIDE_FORMATS = {
@@ -229,7 +229,7 @@ def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, f
                        f"the bodies really overlapped in {overlaps} steps (overlap_steps, see --wide)")
             paragraphs.append(f"collisions ({where}) are SUMO's reports. On the highway's bends SUMO compares positions on different "
                               f"lanes, which are up to about 5 m off, so it can report a collision where the bodies are metres apart; "
-                              f"in the true geometry {reality}. See the README, 'The highway'.")
+                              f"in the true geometry {reality}. See docs/planners.md, 'The highway'.")
         if len(highway) < len(collided):
             paragraphs.append(f"collisions ({where}): SUMO reported the ego's body overlapping another vehicle's (in car following: "
                               "the gap, front to front, fell below the leader's length).")
@@ -243,8 +243,8 @@ def notes(summary: pd.DataFrame, sweep_keys: Sequence[str], dt_s: Mapping[str, f
         where = _listed(many, lambda low, high: f"{low:.1f} to {high:.1f} % of their steps")
         paragraphs.append(f"fallbacks ({where}) are steps that executed a fallback instead of the planner's choice (no solver "
                           "succeeded: the previous plan shifted, or a braking roll-out; on the highway also a re-timed plan that failed "
-                          "the re-check (safety radius or body footprint), or no feasible candidate). See the README, 'Planners and "
-                          "solver'.")
+                          "the re-check (safety radius or body footprint), or no feasible candidate). See docs/planners.md, "
+                          "'Planners and solver'.")
     paragraphs += _comparison_notes(summary, sweep_keys, name)
     return [textwrap.fill(p, width, initial_indent="note: ", subsequent_indent="  ") for p in paragraphs]
 
@@ -270,7 +270,7 @@ def _comparison_notes(summary: pd.DataFrame, sweep_keys: Sequence[str], name: Ca
         paragraphs.append(f"unequal end states ({'; '.join(shown)}{more}): the runs compared here end more than {100 * UNEQUAL:g} % "
                           "apart in distance or speed, so their fuel and mpg price different trips: the table shows mpg_ke instead "
                           "of mpg (mpg/ke: the fuel less what the model charges for the change from start to end speed, per "
-                          "distance driven; mpg is in summary.csv and --wide). See the README, 'Console output'.")
+                          "distance driven; mpg is in summary.csv and --wide). See docs/usage.md, 'Console output'.")
     return paragraphs
 
 

@@ -12,7 +12,7 @@ and the row is left out when they have none in common; the table's notes say whi
 (:func:`common_units`). Each metric can be computed with the planner's fuel model
 (``fuel_ml``) or SUMO's emission model (``sumo_fuel_ml``), which gives the cross-model
 table. The highway (Frenet) tables compare on ``mpg_ke`` (equal start and end speed, the
-README's metric for highway runs) beside ``mpg``.
+docs/usage.md's metric for highway runs) beside ``mpg``.
 Runs of algorithm ``SUMO`` (SUMO's own driver) join the ACC, Frenet and PnG tables' rows and
 metric columns as a reference, without being asked for (no table lacks them, no improvement
 is computed against them).
@@ -47,7 +47,7 @@ COMPARISONS = {"acc": ACC_PAIRS, "frenet": FRENET_PAIRS, "png": PNG_PAIRS}  # ki
 ROW_KEYS = ("vehicle", "slope")
 POOLED = ("cycle", "vehicle_id")  # summed over: a swept drive cycle, the egos of a run
 FUEL_MODELS = {"planner": "fuel_ml", "sumo": "sumo_fuel_ml"}
-HIGHWAY_METRIC = "mpg_ke"  # the highway runs' fuel economy at equal start and end speed (README: compare highway runs on it)
+HIGHWAY_METRIC = "mpg_ke"  # the highway runs' fuel economy at equal start and end speed (docs/usage.md: compare highway runs on it)
 NOT_SWEPT = "-"  # a row key that another scenario of the same table sweeps
 
 
