@@ -1,8 +1,8 @@
 """Command line: ``python -m emato_sumo SCENARIO.yaml`` and its subcommands.
 
-Exit codes: 0 success, 1 failure while running (some run failed), 2 invalid input
-(scenario, vehicle, cycle or profile file, command-line option, environment; nothing was
-written), 130 interrupted (Ctrl-C).
+Exit codes: 0 success, 1 failure while running (some run failed, or the disk is full), 2
+invalid input (scenario, vehicle, cycle or profile file, command-line option, environment;
+nothing was written), 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from emato_sumo import __version__
+from emato_sumo.core.io import DiskFull
 from emato_sumo.errors import InputError
 
 if TYPE_CHECKING:
@@ -236,9 +237,24 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
-    except KeyboardInterrupt:
-        print("interrupted: stopped; runs already finished are in place, the unfinished one wrote nothing", file=sys.stderr)
+    except DiskFull as exc:
+        print(f"error: {exc}; the runs already finished are in place: free space (or choose another --out) and run the "
+              "same command again", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt as exc:
+        print(f"interrupted: {_interrupted(args.command, exc)}", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def _interrupted(command: str, exc: KeyboardInterrupt) -> str:
+    """What was stopped: a sweep's runs (:class:`~emato_sumo.study.sweep.SweepInterrupted`), else the command."""
+    if command == "run":
+        from emato_sumo.study.sweep import SweepInterrupted
+
+        if isinstance(exc, SweepInterrupted):
+            return str(exc)
+        return "stopped (no run was under way)"
+    return f"stopped {command}"
 
 
 if __name__ == "__main__":

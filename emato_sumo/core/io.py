@@ -6,19 +6,27 @@ never leaves a half-written file under the final name. Generated files reused ac
 (compiled NLP libraries, networks of custom slope profiles, converted drive cycles) live in
 the cache folder ``$EMATO_CACHE`` (default ``~/.cache/emato_sumo``). Temporary folders
 (SUMO's route files, a run's results before they are handed over, the C code of an NLP being
-compiled) are scratch folders named after the process that made them, so that the folders of
-a killed process can be found and removed (:func:`remove_stale_scratch`).
+compiled, a run folder being built beside the one it replaces) are scratch folders named after
+the process that made them, so that the folders (and ``.partial`` files) of a killed process can
+be found and removed (:func:`remove_stale_scratch`, :func:`remove_partials`) without touching
+those of a process that is still writing. :func:`replace_folder` swaps a complete folder in as
+one step; :func:`folder_lock` keeps two processes out of one folder; a write that fails for lack
+of space becomes :class:`DiskFull` (:func:`disk_full_as_error`).
 """
 
 from __future__ import annotations
 
+import ctypes
+import errno
+import fcntl
 import hashlib
 import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, suppress
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -31,7 +39,10 @@ if TYPE_CHECKING:
 PARTIAL_SUFFIX = ".partial"
 CACHE_ENV = "EMATO_CACHE"
 SCRATCH_PREFIX = "emato_sumo_"
-_SCRATCH_NAME = re.compile(rf"^{SCRATCH_PREFIX}(\d+)_")
+_SCRATCH_NAME = re.compile(rf"^\.?{SCRATCH_PREFIX}(\d+)_")  # hidden (a leading dot) inside a results folder
+_PARTIAL_NAME = re.compile(rf"\.(\d+){re.escape(PARTIAL_SUFFIX)}$")
+LOCK_FILE = ".emato_sumo.lock"
+_NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
 
 
 def names_a_file(text: str) -> bool:
@@ -89,12 +100,15 @@ def copy_atomic(source: str | os.PathLike[str], path: str | os.PathLike[str]) ->
 
 
 def remove_partials(folder: str | os.PathLike[str]) -> list[Path]:
-    """Remove the temporary files interrupted atomic writes left anywhere below ``folder``;
+    """Remove the temporary files that interrupted atomic writes of processes that no longer
+    exist left anywhere below ``folder`` (a live process's files are its writes in progress);
     returns what was removed."""
     removed = []
     for leftover in Path(folder).rglob(f".*{PARTIAL_SUFFIX}"):
-        leftover.unlink(missing_ok=True)
-        removed.append(leftover)
+        match = _PARTIAL_NAME.search(leftover.name)
+        if match and not _process_exists(int(match.group(1))):
+            leftover.unlink(missing_ok=True)
+            removed.append(leftover)
     return removed
 
 
@@ -104,6 +118,8 @@ def unwritable_reason(folder: str | os.PathLike[str]) -> str:
     behind (a probe folder is made and removed in the nearest folder that exists)."""
     existing = Path(folder).absolute()
     while not existing.exists() and existing != existing.parent:
+        if existing.is_symlink():
+            return f"{existing} is a symbolic link to {os.readlink(existing)}, which does not exist"
         existing = existing.parent
     if not existing.is_dir():
         return f"{existing} is a file, not a folder"
@@ -148,10 +164,14 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     return digest.hexdigest()
 
 
-def scratch_dir(purpose: str) -> tempfile.TemporaryDirectory:
-    """A temporary folder ``$TMPDIR/emato_sumo_<pid>_<purpose>_<random>`` (use it as a
-    context manager; it is removed when the block ends, also on an exception)."""
-    return tempfile.TemporaryDirectory(prefix=f"{SCRATCH_PREFIX}{os.getpid()}_{purpose}_")
+def scratch_dir(purpose: str, parent: str | os.PathLike[str] | None = None) -> tempfile.TemporaryDirectory:
+    """A temporary folder ``$TMPDIR/emato_sumo_<pid>_<purpose>_<random>``, or the hidden
+    ``<parent>/.emato_sumo_<pid>_<purpose>_<random>`` (use it as a context manager; it is
+    removed when the block ends, also on an exception, and also when it was renamed away)."""
+    prefix = f"{SCRATCH_PREFIX}{os.getpid()}_{purpose}_"
+    if parent is None:
+        return tempfile.TemporaryDirectory(prefix=prefix)
+    return tempfile.TemporaryDirectory(prefix=f".{prefix}", dir=parent, ignore_cleanup_errors=True)
 
 
 def _process_exists(pid: int) -> bool:
@@ -173,13 +193,119 @@ def _process_exists(pid: int) -> bool:
         return True
 
 
-def remove_stale_scratch() -> list[Path]:
-    """Remove the scratch folders whose process no longer exists (left behind by a process
-    that was killed); returns what was removed."""
+def remove_stale_scratch(parent: str | os.PathLike[str] | None = None) -> list[Path]:
+    """Remove the scratch folders (in ``$TMPDIR``, or the hidden ones in ``parent``) whose
+    process no longer exists (left behind by a process that was killed); returns what was removed."""
     removed = []
-    for folder in Path(tempfile.gettempdir()).glob(f"{SCRATCH_PREFIX}*"):
+    pattern = f"{SCRATCH_PREFIX}*" if parent is None else f".{SCRATCH_PREFIX}*"
+    for folder in Path(tempfile.gettempdir() if parent is None else parent).glob(pattern):
         match = _SCRATCH_NAME.match(folder.name)
         if match and folder.is_dir() and not _process_exists(int(match.group(1))):
             shutil.rmtree(folder, ignore_errors=True)
             removed.append(folder)
     return removed
+
+
+_RENAME_EXCHANGE = 2  # renameat2's flag (Linux 3.15+): swap two paths in one step
+_AT_FDCWD = -100
+_libc_renameat2 = getattr(ctypes.CDLL(None, use_errno=True), "renameat2", None)
+
+
+def replace_folder(new: str | os.PathLike[str], target: str | os.PathLike[str]) -> None:
+    """Put the folder ``new`` in the place of ``target`` as one step: a rename when ``target``
+    does not exist, else (on Linux) an atomic exchange, after which ``new`` names the old
+    folder (remove it). Where the kernel or file system has no exchange, ``target`` is renamed
+    to ``new``'s sibling ``<new>.old`` and ``new`` into its place, two renames microseconds apart."""
+    new, target = os.fsencode(new), os.fsencode(target)
+    if not os.path.lexists(target):
+        os.rename(new, target)
+        return
+    if _libc_renameat2 is not None and _libc_renameat2(_AT_FDCWD, new, _AT_FDCWD, target, _RENAME_EXCHANGE) == 0:
+        return
+    code = ctypes.get_errno() if _libc_renameat2 is not None else errno.ENOSYS
+    if code not in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        raise OSError(code, os.strerror(code), os.fsdecode(target))
+    aside = new + b".old"
+    os.rename(target, aside)
+    os.rename(new, target)
+    os.rename(aside, new)
+
+
+class DiskFull(OSError):
+    """A write failed because the file system holding ``folder`` is full (or over quota);
+    the message names the folder, the space needed and the space free (one line)."""
+
+    def __init__(self, folder: Path, needed_bytes: int):
+        existing = folder
+        while not existing.exists() and existing != existing.parent:
+            existing = existing.parent
+        free = shutil.disk_usage(existing).free
+        super().__init__(errno.ENOSPC, f"no space left under {folder}: about {_megabytes(needed_bytes)} needed, "
+                                       f"{_megabytes(free)} free")
+        self.folder, self.needed_bytes, self.free_bytes = folder, needed_bytes, free
+
+    def __str__(self) -> str:
+        return self.strerror
+
+
+def _megabytes(size: int) -> str:
+    return f"{size / 1e6:.2f} MB"
+
+
+@contextmanager
+def disk_full_as_error(folder: str | os.PathLike[str], needed_bytes: int) -> Iterator[None]:
+    """Turn an ``OSError`` of a full disk (``ENOSPC``, ``EDQUOT``) inside the block into
+    :class:`DiskFull` naming ``folder`` and ``needed_bytes`` (what the block writes)."""
+    try:
+        yield
+    except OSError as exc:
+        if isinstance(exc, DiskFull) or exc.errno not in _NO_SPACE:
+            raise
+        raise DiskFull(Path(folder), needed_bytes) from None
+
+
+@contextmanager
+def folder_lock(folder: str | os.PathLike[str], on_wait: Callable[[int | None], None] = lambda pid: None,
+                poll_s: float = 0.2) -> Iterator[None]:
+    """Hold an exclusive lock on ``folder`` (created as needed) for the block: an ``flock`` on
+    its :data:`LOCK_FILE`, released when the block ends or the process dies. While another
+    process holds it, ``on_wait(pid)`` is called once (its process id, when it could be read)
+    and the lock is tried again every ``poll_s`` seconds (Ctrl-C stops the wait). The lock file
+    is removed when the lock is released, and so are the folders the lock created, if empty."""
+    folder = Path(folder).absolute()
+    created = [p for p in (folder, *folder.parents) if not p.exists()]
+    path, told = folder / LOCK_FILE, False
+    while True:
+        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            handle = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except FileNotFoundError:  # the folder was removed by the holder releasing it: again
+            continue
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            if not told:
+                holder = os.read(handle, 32).decode(errors="replace").strip()
+                on_wait(int(holder) if holder.isdigit() else None)
+                told = True
+            os.close(handle)
+            time.sleep(poll_s)
+            continue
+        try:
+            same = os.stat(path).st_ino == os.fstat(handle).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:  # not a lock file its holder removed while this process waited for it
+            break
+        os.close(handle)
+    try:
+        with suppress(OSError):  # the process id is for the message of a waiting process; a full disk leaves it out
+            os.ftruncate(handle, 0)
+            os.write(handle, str(os.getpid()).encode())
+        yield
+    finally:
+        path.unlink(missing_ok=True)
+        os.close(handle)
+        for empty in created:
+            with suppress(OSError):
+                empty.rmdir()

@@ -4,8 +4,9 @@
 Python), else the scenario's ``output.dir``; a relative folder is relative to the current
 folder, not to the scenario file. A run folder holds :data:`SCENARIO_FILE`,
 :data:`NETWORK_FILE`, :data:`TIMESERIES_FILE` (unless ``output.timeseries`` is off),
-:data:`SUMMARY_FILE` (written last: a folder holding it is complete) or, after a crash,
-:data:`ERROR_FILE`; a sweep's scenario folder also holds its :data:`SUMMARY_FILE`. Kept free
+:data:`SUMMARY_FILE` (a folder holding it is complete) or, after a crash, :data:`ERROR_FILE`
+(a complete folder whose rerun crashed keeps its results and gains :data:`RERUN_ERROR_FILE`);
+a sweep's scenario folder also holds its :data:`SUMMARY_FILE`. Kept free
 of the simulation code, so that ``validate`` checks the folders without importing it.
 """
 
@@ -25,6 +26,7 @@ NETWORK_FILE = "network.net.xml"  # a copy of the SUMO network the run used
 TIMESERIES_FILE = "timeseries.csv"
 SUMMARY_FILE = "summary.csv"
 ERROR_FILE = "error.txt"  # the traceback of a run that raised
+RERUN_ERROR_FILE = "rerun_error.txt"  # beside complete results that stay: the traceback of a rerun that raised
 
 
 def scenario_dir(root: str | Path, name: str) -> Path:

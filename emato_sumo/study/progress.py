@@ -12,13 +12,14 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TextIO
 
 import pandas as pd
 from tqdm import tqdm
 
 from emato_sumo.study.run import expected_steps
-from emato_sumo.study.sweep import PlannedRun, RunFailure, SweepListener
+from emato_sumo.study.sweep import PlannedRun, RunFailure, SweepListener, waiting_message
 
 LOG_EVERY = 0.1  # share of a run's steps between two lines when stderr is not a terminal
 LOG_EVERY_STEPS_UNKNOWN = 1000  # steps between two lines when the run's length is unknown
@@ -107,6 +108,9 @@ class SweepProgress(SweepListener):
     def __init__(self) -> None:
         self._bar: tqdm | None = None
         self._done = self._total = 0
+
+    def waiting(self, folder: Path, holder: int | None) -> None:
+        tqdm.write(waiting_message(folder, holder), file=sys.stderr)
 
     def planned(self, pending: Sequence[PlannedRun], skipped: Sequence[PlannedRun], workers: str) -> None:
         if skipped:

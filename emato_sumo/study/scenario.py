@@ -121,10 +121,27 @@ class Output(StrictModel):
         "(--fcd-output, --emission-output, --collision-output): <name>.xml, one per cycle (<name>_<cycle>.xml) in car following")
 
 
+NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$"  # a scenario's name: its results folder
+NAME_MAX_LENGTH = 100
+
+
+def _name_from_file(path: Path, overrides: Sequence[str] | Mapping[str, Any]) -> str:
+    """A scenario file's default name, its file name without the suffix; unless ``overrides``
+    set the name, an :class:`InputError` saying so, and how to fix it, when that is not a valid name."""
+    stem = path.stem
+    named = "name" in overrides if isinstance(overrides, Mapping) else any(parse_override(text)[0] == "name" for text in overrides)
+    if named or (re.match(NAME_PATTERN, stem) and len(stem) <= NAME_MAX_LENGTH):
+        return stem
+    suggestion = (re.sub(r"[^A-Za-z0-9_.-]+", "_", stem).strip("_").lstrip(".-") or "scenario")[:NAME_MAX_LENGTH]
+    raise InputError(f"the file has no `name:`, so the scenario's name (the name of its results folder) defaults to the file name, {stem!r}, which "
+                     f"is not a valid name (letters, digits, '_', '.', '-', at most {NAME_MAX_LENGTH} characters, not starting "
+                     f"with '.' or '-'): add e.g. `name: {suggestion}` to the file, or rename the file", source=path, key="name")
+
+
 class ScenarioBase(StrictModel):
     """The keys every kind shares; :data:`Scenario` adds each kind's blocks (see the module doc)."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$", max_length=100,
+    name: str = Field(pattern=NAME_PATTERN, max_length=NAME_MAX_LENGTH,
                       description="the results folder's name (default: the file name): letters, digits, '_', '.', '-'")
     kind: Literal[tuple(KINDS)] = Field(description="what the scenario simulates (one section per kind below)")  # type: ignore[valid-type]
     vehicle: str = Field(description="sedan | truck | path of a vehicle YAML file")
@@ -503,7 +520,8 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] | Mapping[str,
     validate and expand a scenario file."""
     path = Path(path)
     data = read_yaml(path, what="scenario file")
-    data.setdefault("name", path.stem)
+    if "name" not in data:
+        data["name"] = _name_from_file(path, overrides)
     return load_mapping(data, overrides, path, overrides_source)
 
 

@@ -1,15 +1,26 @@
 """Running studies: every run of one or more scenario files, resumable, failures isolated.
 
-Each run executes in a worker (this process, a local process pool or a Dask cluster) into a
-scratch folder of its own and hands its files back; this process alone writes the results
-folder ``<out>/<scenario>/<run id>/``, each file atomically and ``summary.csv`` last, so a
-run folder that holds a ``summary.csv`` is complete. A run is skipped when its folder holds
-a ``summary.csv`` and a ``scenario.yaml`` that records the same
-:func:`~emato_sumo.study.run_ids.scenario_hash` (``force`` reruns it). A run that raises gets an
-``error.txt`` with the traceback in its folder and the others go on; a run that meets an
-input error (a message naming the file and key) writes nothing. After every finished run
-the sweep's ``<out>/<scenario>/summary.csv`` is rewritten with the rows of all finished
-runs, in sweep order.
+Each run executes in a worker (this process, local worker processes of
+:mod:`emato_sumo.study.pool` or a Dask cluster) into a scratch folder of its own and hands its
+files back; this process alone writes the results folder ``<out>/<scenario>/<run id>/``: it
+builds the run's folder in a hidden scratch folder beside it and swaps it in as one step
+(:func:`~emato_sumo.core.io.replace_folder`), so a run folder is always one run's complete
+output and a rerun that fails or is killed leaves the earlier results in place. A run is
+skipped when its folder holds a ``summary.csv`` and a ``scenario.yaml`` that records the same
+:func:`~emato_sumo.study.run_ids.scenario_hash` (``force`` reruns it); a folder holding the
+results of a different hash is never replaced without ``force`` (an input error before any run
+starts). A run that raises gets an ``error.txt`` with the traceback in its folder (or, when the
+folder holds earlier results, which stay, a ``rerun_error.txt`` beside them) and the others go
+on; a run that meets an input error (a message naming the file and key) writes nothing. The
+sweep's ``<out>/<scenario>/summary.csv`` lists the complete run folders of its runs, in sweep
+order: it is rebuilt from the folders at the start and after every finished run (a kill between
+a run's swap and the rebuild leaves it one run short until the next sweep starts).
+
+One sweep at a time writes into a scenario folder: a sweep holds the folder's lock
+(:func:`~emato_sumo.core.io.folder_lock`) from before it looks at the folder until its last run
+is written, and a second sweep into the same folder waits for it (saying so), then skips the runs
+the first one finished. A full disk stops the sweep with :class:`~emato_sumo.core.io.DiskFull`
+(the folder, the space needed and free); nothing half-written is left.
 
 libsumo is one simulation per process, so runs execute in separate processes (a worker
 runs one run at a time) or, with one job, one after another in this process.
@@ -22,39 +33,43 @@ loads them all and :func:`run_sweep` runs their runs in one pool.
 from __future__ import annotations
 
 import io as bytes_io
-import multiprocessing
+import logging
 import os
 import signal
 import threading
 import traceback
 import uuid
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import closing, contextmanager
+from contextlib import ExitStack, closing, contextmanager
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import pandas as pd
 import yaml
 
 from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.io import (
+    disk_full_as_error,
+    folder_lock,
     remove_partials,
     remove_stale_scratch,
+    replace_folder,
     scratch_dir,
     write_bytes_atomic,
-    write_csv_atomic,
     write_text_atomic,
 )
 from emato_sumo.errors import InputError
 from emato_sumo.study import outputs
-from emato_sumo.study.outputs import ERROR_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE, check_output_folders, results_root
+from emato_sumo.study.outputs import ERROR_FILE, RERUN_ERROR_FILE, SCENARIO_FILE, SUMMARY_FILE, check_output_folders, results_root
+from emato_sumo.study.pool import run_in_processes
 from emato_sumo.study.run import execute
 from emato_sumo.study.scenario import Run, ScenarioFile
 
 Executor = Literal["local", "dask"]
 
+log = logging.getLogger(__name__)
 _SUMO_LOCK = threading.Lock()  # one simulation at a time per process (a Dask worker may run tasks in threads)
 
 
@@ -69,7 +84,6 @@ class RunOutcome:
     files: dict[str, bytes] = field(default_factory=dict)
     error: str | None = None
     input_error: str | None = None
-    interrupted: bool = False
 
 
 def execute_task(run: Run, scenario_name: str, gui: bool = False, progress: Progress | None = None) -> RunOutcome:
@@ -157,8 +171,26 @@ class SweepFailed(RuntimeError):
         super().__init__("; ".join(f"{f.scenario_name}/{f.run_id}: {f.message}" for f in failures))
 
 
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) stopped a sweep: ``stopped`` runs were under way (they wrote
+    nothing), ``not_started`` never started, ``finished`` are complete in their folders."""
+
+    def __init__(self, stopped: int, not_started: int, finished: int):
+        self.stopped, self.not_started, self.finished = stopped, not_started, finished
+        super().__init__(stopped, not_started, finished)
+
+    def __str__(self) -> str:
+        later = f", {self.not_started} not started" if self.not_started else ""
+        return (f"stopped {self.stopped} unfinished run(s), which wrote nothing{later}; the {self.finished} finished "
+                "run(s) are in place: run the same command again to resume")
+
+
 class SweepListener:
     """What a sweep reports while it runs (the command line's progress display subclasses it)."""
+
+    def waiting(self, folder: Path, holder: int | None) -> None:
+        """Another sweep (process ``holder``, when known) writes into ``folder``: this one waits for it to end."""
+        log.warning("%s", waiting_message(folder, holder))
 
     def planned(self, pending: Sequence[PlannedRun], skipped: Sequence[PlannedRun], workers: str) -> None:
         """Before the first run: the runs to execute, those skipped, and where they run."""
@@ -179,25 +211,42 @@ def plan(files: Sequence[ScenarioFile], out_root: str | Path | None = None) -> l
     return [PlannedRun(f, run, results_root(f, out_root)) for f in files for run in f.runs]
 
 
+def waiting_message(folder: Path, holder: int | None) -> str:
+    """What a sweep says while it waits for another one writing into ``folder``."""
+    who = f" (process {holder})" if holder is not None else ""
+    return (f"another sweep{who} is writing into {folder}: waiting for it to finish, then the runs it finished "
+            "are skipped (Ctrl-C stops waiting)")
+
+
+def recorded_hash(run_dir: Path) -> str | None:
+    """The :func:`~emato_sumo.study.run_ids.scenario_hash` the complete results in ``run_dir``
+    were computed for: ``None`` when the folder holds no ``summary.csv``, ``""`` when it holds
+    one without a readable record in its ``scenario.yaml``."""
+    if not (run_dir / SUMMARY_FILE).is_file():
+        return None
+    try:
+        recorded = yaml.load((run_dir / SCENARIO_FILE).read_text(), Loader=_YAML_LOADER)["run"]["scenario_hash"]
+    except (OSError, yaml.YAMLError, KeyError, TypeError):
+        return ""
+    return recorded if isinstance(recorded, str) else ""
+
+
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def is_finished(item: PlannedRun) -> bool:
     """Whether the run's folder holds a ``summary.csv`` written for the same resolved scenario
     (its ``scenario.yaml`` records the run's :attr:`~emato_sumo.study.scenario.Run.scenario_hash`)."""
-    summary, resolved = item.run_dir / SUMMARY_FILE, item.run_dir / SCENARIO_FILE
-    if not (summary.is_file() and resolved.is_file()):
-        return False
-    try:
-        recorded = yaml.safe_load(resolved.read_text())["run"]["scenario_hash"]
-    except (yaml.YAMLError, KeyError, TypeError):
-        return False
-    return recorded == item.run.scenario_hash
+    return recorded_hash(item.run_dir) == item.run.scenario_hash
 
 
-# -- executors ---------------------------------------------------------------------------------
+# -- executors: each yields (run, outcome) as runs end and adds a run's label to started as it begins --
 
 
-def _one_by_one(items: Sequence[PlannedRun], gui: bool, listener: SweepListener) -> Iterator[tuple[PlannedRun, RunOutcome]]:
+def _one_by_one(items: Sequence[PlannedRun], gui: bool, listener: SweepListener, started: set[str]) -> Iterator[tuple[PlannedRun, RunOutcome]]:
     for item in items:
         progress = listener.run_progress(item)
+        started.add(item.label)
         try:
             yield item, execute_task(item.run, item.name, gui, progress)
         finally:
@@ -205,60 +254,17 @@ def _one_by_one(items: Sequence[PlannedRun], gui: bool, listener: SweepListener)
                 progress.close()
 
 
-_worker_stop: Any = None  # the pool's "stop" event, in a worker process
+def _local_workers(items: Sequence[PlannedRun], jobs: int, started: set[str]) -> Iterator[tuple[PlannedRun, RunOutcome]]:
+    """The runs in ``jobs`` worker processes (:func:`~emato_sumo.study.pool.run_in_processes`):
+    a run whose worker died fails with the reason, the others go on in fresh workers."""
+    tasks = [(item, execute_task, (item.run, item.name)) for item in items]
+    for item, end in run_in_processes(tasks, jobs, lambda item: started.add(item.label)):
+        if end.interrupted:
+            raise KeyboardInterrupt
+        yield item, end.value if end.lost is None else RunOutcome(error=f"{end.lost}\n")
 
 
-def _interrupt_once(signum: int, frame: object) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not break the clean-up
-    raise KeyboardInterrupt
-
-
-def _init_worker(stop: Any, pids: Any) -> None:
-    """A pool worker ignores SIGINT while idle (the parent decides when the sweep stops)."""
-    global _worker_stop
-    _worker_stop = stop
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    pids.put(os.getpid())
-
-
-def _pool_task(run: Run, scenario_name: str) -> RunOutcome:
-    """A run in a pool worker: skipped once the sweep stops; SIGINT interrupts it."""
-    if _worker_stop.is_set():
-        return RunOutcome(interrupted=True)
-    signal.signal(signal.SIGINT, _interrupt_once)
-    try:
-        return execute_task(run, scenario_name)
-    except KeyboardInterrupt:
-        return RunOutcome(interrupted=True)
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _process_pool(items: Sequence[PlannedRun], jobs: int) -> Iterator[tuple[PlannedRun, RunOutcome]]:
-    context = multiprocessing.get_context("spawn")  # a fresh interpreter: no inherited libsumo, threads or locks
-    stop, pids = context.Event(), context.SimpleQueue()
-    pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_init_worker, initargs=(stop, pids))
-    try:
-        futures = {pool.submit(_pool_task, item.run, item.name): item for item in items}
-        for future in as_completed(futures):
-            item = futures[future]
-            try:
-                yield item, future.result()
-            except Exception as exc:  # the worker process died (BrokenProcessPool)
-                yield item, RunOutcome(error=f"the worker process running it died: {exc!r}\n")
-    except BaseException:
-        stop.set()
-        while not pids.empty():
-            try:
-                os.kill(pids.get(), signal.SIGINT)
-            except ProcessLookupError:
-                pass
-        raise
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _dask(items: Sequence[PlannedRun], scheduler: str) -> Iterator[tuple[PlannedRun, RunOutcome]]:
+def _dask(items: Sequence[PlannedRun], scheduler: str, started: set[str]) -> Iterator[tuple[PlannedRun, RunOutcome]]:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -271,6 +277,7 @@ def _dask(items: Sequence[PlannedRun], scheduler: str) -> Iterator[tuple[Planned
     with client:
         futures = {client.submit(execute_task, item.run, item.name, key=f"emato_sumo-{item.label}-{uuid.uuid4().hex[:8]}"): item
                    for item in items}
+        started.update(item.label for item in items)
         try:
             for future in dask_completed(futures):
                 item = futures[future]
@@ -309,37 +316,72 @@ def _last_line(text: str) -> str:
 
 
 def _install(item: PlannedRun, outcome: RunOutcome) -> tuple[pd.DataFrame | None, RunFailure | None]:
-    """Write a run's outcome into its folder; returns its summary rows or its failure."""
+    """Write a run's outcome into its folder; returns its summary rows or its failure.
+
+    The new folder is built beside the run folder and swapped in whole; a failure beside a
+    folder holding complete earlier results leaves them and writes ``rerun_error.txt``."""
     run_dir = item.run_dir
     if outcome.input_error is not None:
         return None, RunFailure(item.name, item.run.run_id, outcome.input_error, None)
-    (run_dir / SUMMARY_FILE).unlink(missing_ok=True)  # from now on the folder is not finished
+    if outcome.error is not None and recorded_hash(run_dir) is not None:
+        with disk_full_as_error(run_dir, len(outcome.error.encode())):
+            path = write_text_atomic(outcome.error, run_dir / RERUN_ERROR_FILE)
+        return None, RunFailure(item.name, item.run.run_id, f"{_last_line(outcome.error)} (the earlier results stay in place)", path)
+    files = outcome.files if outcome.error is None else {ERROR_FILE: outcome.error.encode()}
+    with disk_full_as_error(run_dir, sum(map(len, files.values()))), scratch_dir("install", run_dir.parent) as new:
+        for name, content in files.items():
+            (Path(new) / name).write_bytes(content)
+        replace_folder(new, run_dir)
     if outcome.error is not None:
-        path = write_text_atomic(outcome.error, run_dir / ERROR_FILE)
-        return None, RunFailure(item.name, item.run.run_id, _last_line(outcome.error), path)
-    for name, content in outcome.files.items():
-        if name != SUMMARY_FILE:
-            write_bytes_atomic(content, run_dir / name)
-    for stale in (TIMESERIES_FILE, ERROR_FILE):
-        if stale not in outcome.files:
-            (run_dir / stale).unlink(missing_ok=True)
-    write_bytes_atomic(outcome.files[SUMMARY_FILE], run_dir / SUMMARY_FILE)
-    return pd.read_csv(bytes_io.BytesIO(outcome.files[SUMMARY_FILE])), None
+        return None, RunFailure(item.name, item.run.run_id, _last_line(outcome.error), run_dir / ERROR_FILE)
+    return pd.read_csv(bytes_io.BytesIO(files[SUMMARY_FILE])), None
 
 
-def _finished(items: Sequence[PlannedRun], summaries: dict[str, pd.DataFrame]) -> list[pd.DataFrame]:
-    """The summaries of the finished ones of ``items``, in their order."""
-    return [summaries[item.label] for item in items if item.label in summaries]
+def _rows(items: Sequence[PlannedRun], finished_only: bool = True) -> list[pd.DataFrame]:
+    """The summaries in the run folders of ``items``, in their order: those finished for this
+    scenario (:func:`is_finished`), or with ``finished_only=False`` every complete one (also
+    results of an earlier scenario that a failed ``--force`` rerun left in place)."""
+    return [pd.read_csv(item.run_dir / SUMMARY_FILE) for item in items
+            if (is_finished(item) if finished_only else recorded_hash(item.run_dir) is not None)]
 
 
-def _write_sweep_summary(scenario_file: ScenarioFile, items: Sequence[PlannedRun], summaries: dict[str, pd.DataFrame]) -> None:
-    """Rewrite ``<root>/<scenario>/summary.csv`` of ``scenario_file`` from its finished runs (multi-run files only)."""
+def _write_sweep_summary(scenario_file: ScenarioFile, items: Sequence[PlannedRun]) -> None:
+    """Rebuild ``<root>/<scenario>/summary.csv`` of ``scenario_file`` from its complete run
+    folders (multi-run files only; removed when there is none)."""
     if len(scenario_file.runs) < 2:
         return
     own = [item for item in items if item.scenario_file is scenario_file]
-    frames = _finished(own, summaries)
-    if frames:
-        write_csv_atomic(pd.concat(frames, ignore_index=True), outputs.scenario_dir(own[0].root, own[0].name) / SUMMARY_FILE)
+    table = outputs.scenario_dir(own[0].root, own[0].name) / SUMMARY_FILE
+    frames = _rows(own, finished_only=False)
+    if not frames:
+        table.unlink(missing_ok=True)
+        return
+    content = pd.concat(frames, ignore_index=True).to_csv(index=False).encode()
+    with disk_full_as_error(table.parent, len(content)):
+        write_bytes_atomic(content, table)
+
+
+def _pending(items: Sequence[PlannedRun], force: bool) -> tuple[list[PlannedRun], list[PlannedRun]]:
+    """The runs to execute and those skipped as finished. Without ``force``, run folders that
+    hold the results of a different resolved scenario are an :class:`InputError` naming them,
+    both hashes and the ways out."""
+    pending, skipped, foreign = [], [], []
+    for item in items:
+        recorded = recorded_hash(item.run_dir)
+        if recorded == item.run.scenario_hash and not force:
+            skipped.append(item)
+            continue
+        pending.append(item)
+        if recorded is not None and recorded != item.run.scenario_hash:
+            foreign.append((item, recorded))
+    if foreign and not force:
+        shown = "; ".join(f"{item.label} (recorded {recorded[:12] or 'none'}, this run {item.run.scenario_hash[:12]})"
+                          for item, recorded in foreign[:3])
+        more = f"; and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+        raise InputError(f"{len(foreign)} run folder(s) under {foreign[0][0].root} hold the results of a different resolved scenario "
+                         f"(a value that is not swept, or a file the scenario names, changed; scenario_hash in their scenario.yaml): "
+                         f"{shown}{more}. Nothing was run: --force (force=True) replaces them, or choose another --out to keep both")
+    return pending, skipped
 
 
 def default_jobs() -> int:
@@ -365,8 +407,11 @@ def run_sweep(
     ``executor="dask"`` sends one task per run to the Dask scheduler at ``scheduler``
     (``tcp://host:port``); its workers need the package and the files the scenarios name,
     and return the results, which this process writes. ``force`` reruns finished runs.
-    Ctrl-C (or SIGTERM) stops every run at once and raises :class:`KeyboardInterrupt`;
-    finished runs stay, nothing half-written is left.
+    Ctrl-C (or SIGTERM) stops every run at once and raises :class:`SweepInterrupted` (a
+    :class:`KeyboardInterrupt`); finished runs stay, nothing half-written is left. Raises
+    :class:`InputError` before any run starts when a run folder holds the results of a
+    different resolved scenario (unless ``force``), :class:`~emato_sumo.core.io.DiskFull` when
+    the results cannot be written for lack of space (the sweep stops).
     """
     files = (files,) if isinstance(files, ScenarioFile) else tuple(files)
     listener = listener or SweepListener()
@@ -378,42 +423,41 @@ def run_sweep(
     for loaded in files:
         check_output_folders(loaded, out_root)
     items = plan(files, out_root)
-    for folder in {outputs.scenario_dir(item.root, item.name) for item in items}:
-        if folder.is_dir():
-            remove_partials(folder)
-    remove_stale_scratch()
-    summaries: dict[str, pd.DataFrame] = {}
-    pending, skipped = [], []
-    for item in items:
-        if not force and is_finished(item):
-            summaries[item.label] = pd.read_csv(item.run_dir / SUMMARY_FILE)
-            skipped.append(item)
-        else:
-            pending.append(item)
-    if executor == "dask":
-        outcomes, where = _dask(pending, scheduler), f"Dask scheduler {scheduler}"
-    elif jobs == 1 or len(pending) <= 1 or gui:
-        outcomes, where = _one_by_one(pending, gui, listener), "this process"
-    else:
-        workers = min(jobs, len(pending))
-        outcomes, where = _process_pool(pending, workers), f"{workers} worker processes"
+    started: set[str] = set()
+    ended: set[str] = set()
     failures, executed = [], []
-    listener.planned(pending, skipped, where)
-    try:
-        with _terminate_as_interrupt(), closing(outcomes):
-            for item, outcome in outcomes:
-                if outcome.interrupted:
-                    raise KeyboardInterrupt
-                summary, failure = _install(item, outcome)
-                if summary is not None:
-                    summaries[item.label] = summary
-                    executed.append(item.label)
-                    _write_sweep_summary(item.scenario_file, items, summaries)
-                else:
-                    failures.append(failure)
-                listener.finished(item, summary, failure)
-    finally:
-        listener.close()
-    frames = _finished(items, summaries)
+    with ExitStack() as locks:
+        for folder in sorted({outputs.scenario_dir(item.root, item.name).absolute() for item in items}):
+            locks.enter_context(folder_lock(folder, partial(listener.waiting, folder)))
+            remove_partials(folder)
+            remove_stale_scratch(folder)
+        remove_stale_scratch()
+        pending, skipped = _pending(items, force)
+        for loaded in files:
+            _write_sweep_summary(loaded, items)
+        if executor == "dask":
+            outcomes, where = _dask(pending, scheduler, started), f"Dask scheduler {scheduler}"
+        elif jobs == 1 or len(pending) <= 1 or gui:
+            outcomes, where = _one_by_one(pending, gui, listener, started), "this process"
+        else:
+            workers = min(jobs, len(pending))
+            outcomes, where = _local_workers(pending, workers, started), f"{workers} worker processes"
+        listener.planned(pending, skipped, where)
+        try:
+            with _terminate_as_interrupt(), closing(outcomes):
+                for item, outcome in outcomes:
+                    ended.add(item.label)
+                    summary, failure = _install(item, outcome)
+                    if summary is not None:
+                        executed.append(item.label)
+                        _write_sweep_summary(item.scenario_file, items)
+                    else:
+                        failures.append(failure)
+                    listener.finished(item, summary, failure)
+        except KeyboardInterrupt:
+            raise SweepInterrupted(len(started - ended), len(pending) - len(started | ended), len(skipped) + len(executed)) from None
+        finally:
+            listener.close()
+        frames = _rows(items)
     summary = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
     return SweepResult(summary, tuple(failures), tuple(item.label for item in skipped), tuple(executed))

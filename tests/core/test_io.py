@@ -37,7 +37,7 @@ def test_an_existing_file_is_replaced_whole(tmp_path: Path) -> None:
 
 def test_leftover_partials_are_removed(tmp_path: Path) -> None:
     (tmp_path / "run").mkdir()
-    leftover = tmp_path / "run" / ".summary.csv.1234.partial"
+    leftover = tmp_path / "run" / f".summary.csv.{dead_pid()}.partial"
     leftover.write_text("half")
     (tmp_path / "run" / "summary.csv").write_text("whole")
     assert io.remove_partials(tmp_path) == [leftover]
@@ -112,3 +112,67 @@ def test_a_files_sha256_is_that_of_its_bytes_across_read_blocks(tmp_path: Path) 
     path.write_bytes(content)
     assert io.file_sha256(path) == hashlib.sha256(content).hexdigest()
     assert io.file_sha256(str(path)) == io.file_sha256(path)
+
+
+def dead_pid() -> int:
+    """The process id of a process that has exited and was reaped."""
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+def test_partials_of_a_live_process_are_its_writes_in_progress_and_stay(tmp_path: Path) -> None:
+    live, stale = tmp_path / f".summary.csv.{os.getpid()}.partial", tmp_path / f".summary.csv.{dead_pid()}.partial"
+    live.write_text("being written")
+    stale.write_text("half")
+    assert io.remove_partials(tmp_path) == [stale] and live.read_text() == "being written"
+
+
+def test_a_dangling_symbolic_link_cannot_be_written_into(tmp_path: Path) -> None:
+    (tmp_path / "link").symlink_to(tmp_path / "gone")
+    reason = f"{tmp_path / 'link'} is a symbolic link to {tmp_path / 'gone'}, which does not exist"
+    assert io.unwritable_reason(tmp_path / "link") == reason
+    assert io.unwritable_reason(tmp_path / "link" / "scenario") == reason
+    with pytest.raises(io.InputError, match="which does not exist"):
+        io.require_writable(tmp_path / "link" / "scenario", source="--out")
+
+
+def test_a_folder_is_replaced_whole_and_the_old_one_is_handed_back(tmp_path: Path) -> None:
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "summary.csv").write_text("old")
+    (tmp_path / "run" / "timeseries.csv").write_text("old")
+    new = tmp_path / ".new"
+    new.mkdir()
+    (new / "summary.csv").write_text("new")
+    io.replace_folder(new, tmp_path / "run")
+    assert [(p.name, p.read_text()) for p in (tmp_path / "run").iterdir()] == [("summary.csv", "new")]
+    assert sorted(p.name for p in new.iterdir()) == ["summary.csv", "timeseries.csv"]  # the old folder, to remove
+    fresh = tmp_path / ".fresh"
+    fresh.mkdir()
+    io.replace_folder(fresh, tmp_path / "another")
+    assert (tmp_path / "another").is_dir() and not fresh.exists()
+
+
+def test_a_folder_lock_makes_a_second_process_wait_and_names_the_holder(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "out" / "sw"
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom emato_sumo.core.io import folder_lock\n"
+                               f"with folder_lock({str(folder)!r}):\n    print('held', flush=True)\n    time.sleep(2)\n"],
+                              stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
+    assert holder.stdout.readline() == "held\n"
+    told, started = [], time.monotonic()
+    with io.folder_lock(folder, told.append, poll_s=0.05):
+        assert time.monotonic() - started > 1.0  # until the holder let go
+        assert (folder / io.LOCK_FILE).read_text() == str(os.getpid())
+    assert told == [holder.pid]
+    with io.folder_lock(tmp_path / "new" / "folder"):
+        assert (tmp_path / "new" / "folder" / io.LOCK_FILE).is_file()
+    assert not (tmp_path / "new").exists()  # the lock file and the folders the lock created are gone
+    assert not (folder / io.LOCK_FILE).exists()
+    holder.wait()

@@ -242,3 +242,13 @@ def test_a_file_is_told_from_a_name_by_its_form_and_read_beside_the_scenario(tmp
         assert road.is_profile_file(value) is is_file
     for value, is_file in (("hwfet", False), ("CYC_HWFET.mat", True), ("cycles/wave", True), ("wave", False)):
         assert cycles.is_cycle_file(value) is is_file
+
+
+def test_a_file_name_that_is_not_a_valid_name_is_told_where_the_name_comes_from(tmp_path: Path) -> None:
+    path = write(tmp_path, "kind: png\n", name="scé nario ü.yaml")
+    error = error_of(path)
+    assert error.source == str(path) and error.key == "name"
+    assert "the file has no `name:`, so the scenario's name (the name of its results folder) defaults to the file name, 'scé nario ü'" in str(error)
+    assert "add e.g. `name: sc_nario` to the file, or rename the file" in str(error)
+    assert scenario.load(path, ["name=mine"]).base.name == "mine"
+    assert scenario.load(write(tmp_path, "name: mine\nkind: png\n", name="scé nario ü.yaml")).base.name == "mine"
