@@ -235,13 +235,13 @@ class DiskFull(OSError):
     """A write failed because the file system holding ``folder`` is full (or over quota);
     the message names the folder, the space needed and the space free (one line)."""
 
-    def __init__(self, folder: Path, needed_bytes: int):
+    def __init__(self, folder: Path, needed_bytes: int | None = None):
         existing = folder
         while not existing.exists() and existing != existing.parent:
             existing = existing.parent
         free = shutil.disk_usage(existing).free
-        super().__init__(errno.ENOSPC, f"no space left under {folder}: about {_megabytes(needed_bytes)} needed, "
-                                       f"{_megabytes(free)} free")
+        needed = f"about {_megabytes(needed_bytes)} needed, " if needed_bytes is not None else ""
+        super().__init__(errno.ENOSPC, f"no space left under {folder}: {needed}{_megabytes(free)} free")
         self.folder, self.needed_bytes, self.free_bytes = folder, needed_bytes, free
 
     def __str__(self) -> str:
@@ -253,9 +253,9 @@ def _megabytes(size: int) -> str:
 
 
 @contextmanager
-def disk_full_as_error(folder: str | os.PathLike[str], needed_bytes: int) -> Iterator[None]:
+def disk_full_as_error(folder: str | os.PathLike[str], needed_bytes: int | None = None) -> Iterator[None]:
     """Turn an ``OSError`` of a full disk (``ENOSPC``, ``EDQUOT``) inside the block into
-    :class:`DiskFull` naming ``folder`` and ``needed_bytes`` (what the block writes)."""
+    :class:`DiskFull` naming ``folder`` and ``needed_bytes`` (what the block writes, when known)."""
     try:
         yield
     except OSError as exc:

@@ -133,9 +133,10 @@ def _name_from_file(path: Path, overrides: Sequence[str] | Mapping[str, Any]) ->
     if named or (re.match(NAME_PATTERN, stem) and len(stem) <= NAME_MAX_LENGTH):
         return stem
     suggestion = (re.sub(r"[^A-Za-z0-9_.-]+", "_", stem).strip("_").lstrip(".-") or "scenario")[:NAME_MAX_LENGTH]
-    raise InputError(f"the file has no `name:`, so the scenario's name (the name of its results folder) defaults to the file name, {stem!r}, which "
-                     f"is not a valid name (letters, digits, '_', '.', '-', at most {NAME_MAX_LENGTH} characters, not starting "
-                     f"with '.' or '-'): add e.g. `name: {suggestion}` to the file, or rename the file", source=path, key="name")
+    raise InputError(f"the file has no `name:`, so the scenario's name (the name of its results folder) defaults to the file "
+                     f"name, {stem!r}, which is not a valid name (letters, digits, '_', '.', '-', at most {NAME_MAX_LENGTH} "
+                     f"characters, not starting with '.' or '-'): add e.g. `name: {suggestion}` to the file, or rename the file",
+                     source=path, key="name")
 
 
 class ScenarioBase(StrictModel):

@@ -214,8 +214,10 @@ def plan(files: Sequence[ScenarioFile], out_root: str | Path | None = None) -> l
 def waiting_message(folder: Path, holder: int | None) -> str:
     """What a sweep says while it waits for another one writing into ``folder``."""
     who = f" (process {holder})" if holder is not None else ""
-    return (f"another sweep{who} is writing into {folder}: waiting for it to finish, then the runs it finished "
-            "are skipped (Ctrl-C stops waiting)")
+    return f"another sweep{who} is writing into {folder}: waiting for it to finish (Ctrl-C stops waiting)"
+
+
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 def recorded_hash(run_dir: Path) -> str | None:
@@ -229,9 +231,6 @@ def recorded_hash(run_dir: Path) -> str | None:
     except (OSError, yaml.YAMLError, KeyError, TypeError):
         return ""
     return recorded if isinstance(recorded, str) else ""
-
-
-_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 def is_finished(item: PlannedRun) -> bool:
@@ -329,9 +328,10 @@ def _install(item: PlannedRun, outcome: RunOutcome) -> tuple[pd.DataFrame | None
         return None, RunFailure(item.name, item.run.run_id, f"{_last_line(outcome.error)} (the earlier results stay in place)", path)
     files = outcome.files if outcome.error is None else {ERROR_FILE: outcome.error.encode()}
     with disk_full_as_error(run_dir, sum(map(len, files.values()))), scratch_dir("install", run_dir.parent) as new:
-        for name, content in files.items():
-            (Path(new) / name).write_bytes(content)
+        for name in sorted(files, key=lambda name: name == SUMMARY_FILE):  # the summary last, and removed first (below):
+            (Path(new) / name).write_bytes(files[name])  # a folder left by a kill is never taken for a complete run
         replace_folder(new, run_dir)
+        (Path(new) / SUMMARY_FILE).unlink(missing_ok=True)  # the earlier folder, swapped out
     if outcome.error is not None:
         return None, RunFailure(item.name, item.run.run_id, _last_line(outcome.error), run_dir / ERROR_FILE)
     return pd.read_csv(bytes_io.BytesIO(files[SUMMARY_FILE])), None
@@ -427,8 +427,9 @@ def run_sweep(
     ended: set[str] = set()
     failures, executed = [], []
     with ExitStack() as locks:
-        for folder in sorted({outputs.scenario_dir(item.root, item.name).absolute() for item in items}):
-            locks.enter_context(folder_lock(folder, partial(listener.waiting, folder)))
+        for folder in sorted({outputs.scenario_dir(item.root, item.name).resolve() for item in items}):  # one lock per folder
+            with disk_full_as_error(folder):
+                locks.enter_context(folder_lock(folder, partial(listener.waiting, folder)))
             remove_partials(folder)
             remove_stale_scratch(folder)
         remove_stale_scratch()
@@ -455,7 +456,7 @@ def run_sweep(
                         failures.append(failure)
                     listener.finished(item, summary, failure)
         except KeyboardInterrupt:
-            raise SweepInterrupted(len(started - ended), len(pending) - len(started | ended), len(skipped) + len(executed)) from None
+            raise SweepInterrupted(len(started - ended), len(pending) - len(started), len(skipped) + len(executed)) from None
         finally:
             listener.close()
         frames = _rows(items)

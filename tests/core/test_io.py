@@ -162,9 +162,10 @@ def test_a_folder_lock_makes_a_second_process_wait_and_names_the_holder(tmp_path
     import time
 
     folder = tmp_path / "out" / "sw"
-    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom emato_sumo.core.io import folder_lock\n"
-                               f"with folder_lock({str(folder)!r}):\n    print('held', flush=True)\n    time.sleep(2)\n"],
-                              stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
+    script = ("import time\nfrom emato_sumo.core.io import folder_lock\n"
+              f"with folder_lock({str(folder)!r}):\n    print('held', flush=True)\n    time.sleep(2)\n")
+    holder = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                              env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
     assert holder.stdout.readline() == "held\n"
     told, started = [], time.monotonic()
     with io.folder_lock(folder, told.append, poll_s=0.05):

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import pytest
 
-from emato_sumo.core.io import _process_exists
 from emato_sumo.study.pool import run_in_processes
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -71,20 +70,8 @@ PARENT = textwrap.dedent("""
 """)
 
 
-def marked(mark: str) -> set[int]:
-    """The live processes whose environment holds ``mark`` (found wherever they were re-parented)."""
-    found = set()
-    for environ in Path("/proc").glob("[0-9]*/environ"):
-        try:
-            if mark.encode() in environ.read_bytes() and _process_exists(int(environ.parent.name)):
-                found.add(int(environ.parent.name))
-        except OSError:
-            continue
-    return found
-
-
 @pytest.mark.parametrize("delay_s", [0.0, 0.2, 3.0])
-def test_kill_9_of_the_parent_ends_every_worker_and_the_resource_tracker(delay_s: float) -> None:
+def test_kill_9_of_the_parent_ends_every_worker_and_the_resource_tracker(delay_s: float, marked) -> None:
     """At any moment (spawning the workers, starting them, inside a task): after the parent's
     SIGKILL every process it started (found by a mark in their environment) is gone within a
     few seconds."""

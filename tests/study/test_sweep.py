@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from emato_sumo.cli.main import EXIT_FAILURE, EXIT_INPUT, EXIT_INTERRUPTED, main
-from emato_sumo.core.io import LOCK_FILE, SCRATCH_PREFIX, _process_exists
+from emato_sumo.core.io import LOCK_FILE, SCRATCH_PREFIX
 from emato_sumo.study import scenario
 from emato_sumo.study.outputs import ERROR_FILE, SUMMARY_FILE
 from emato_sumo.study.sweep import SweepListener, run_sweep
@@ -130,18 +130,6 @@ def test_ctrl_c_stops_a_parallel_sweep_at_once_leaving_nothing_half_done(tmp_pat
 # -- faults: dying parents and workers, a second sweep, a full disk, failed reruns (issue 26) ---
 
 
-def marked(mark: str) -> set[int]:
-    """The live processes whose environment holds ``mark``, wherever they were re-parented."""
-    found = set()
-    for environ in Path("/proc").glob("[0-9]*/environ"):
-        try:
-            if mark.encode() in environ.read_bytes() and _process_exists(int(environ.parent.name)):
-                found.add(int(environ.parent.name))
-        except OSError:
-            continue
-    return found
-
-
 def run_scratch(scratch: Path) -> list[Path]:
     """The scratch folders of runs under way (``emato_sumo_<worker pid>_run_*``)."""
     return [p for p in scratch.iterdir() if p.name.startswith(SCRATCH_PREFIX) and "_run_" in p.name]
@@ -159,8 +147,7 @@ def folder_bytes(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file() and p.name != LOCK_FILE}
 
 
-@pytest.mark.skipif(not Path("/proc/self/environ").is_file(), reason="finds the processes in /proc")
-def test_kill_9_of_a_sweeps_parent_ends_its_workers_within_seconds(tmp_path: Path, wave_cycle: Path) -> None:
+def test_kill_9_of_a_sweeps_parent_ends_its_workers_within_seconds(tmp_path: Path, wave_cycle: Path, marked) -> None:
     path = sweep_file(tmp_path, wave_cycle, "  slope: [flat, rolling]\n  algorithm: [Quintic, SUMO-IDM]\n", stop_s=60)
     scratch, mark = tmp_path / "tmp", f"EMATO_TEST_MARK_{os.getpid()}_sweep"
     scratch.mkdir()
@@ -212,7 +199,7 @@ def test_a_second_sweep_into_the_same_folder_waits_then_skips_what_the_first_fin
     _, second_err = second.communicate(timeout=300)
     assert first.returncode == 0 and "Traceback" not in first_err, first_err
     assert second.returncode == 0, second_err
-    assert f"another sweep (process {first.pid}) is writing into {(out / 'sw').absolute()}: waiting for it to finish" in second_err
+    assert f"another sweep (process {first.pid}) is writing into {(out / 'sw').resolve()}: waiting for it to finish" in second_err
     assert "skipped 6 finished run(s)" in second_err and "running" not in second_err  # no run executed twice
     assert first_err.count("] sw/") == 6
     assert len(pd.read_csv(out / "sw" / SUMMARY_FILE)) == 6
