@@ -98,7 +98,7 @@ def _call(function: Callable[..., Any], args: tuple[Any, ...]) -> TaskEnd:
 
 def _worker_main(conn: Connection, parent_pid: int) -> None:
     """A worker's loop: receive a task, acknowledge it, run it, send its :class:`TaskEnd`;
-    ends on ``None`` or when the parent's end of the pipe is closed."""
+    ends on an empty message or when the parent's end of the pipe is closed."""
     _end_with_parent(parent_pid)
     signal.signal(signal.SIGINT, _on_sigint)
     try:
@@ -145,6 +145,7 @@ class _Worker(Generic[Key]):
         return None
 
     def death(self) -> str:
+        """Why the process ended (it is waited for): the signal that killed it or its exit code."""
         self.process.join(5)
         code = self.process.exitcode
         if code is not None and code < 0:
@@ -202,11 +203,12 @@ def run_in_processes(tasks: Iterable[tuple[Key, Callable[..., Any], tuple[Any, .
                 except (EOFError, OSError):
                     workers.remove(worker)
                     worker.ask_to_stop()
+                    reason = worker.death()
                     if not worker.acknowledged and worker.number not in retried:
                         retried.add(worker.number)
                         queue.appendleft((worker.key, worker.number, worker.task))
                         continue
-                    end = TaskEnd(lost=worker.death())
+                    end = TaskEnd(lost=reason)
                 if end is not None:
                     key, worker.key = worker.key, None
                     yield key, end
