@@ -25,8 +25,9 @@ import re
 import shutil
 import tempfile
 import time
+import uuid
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager, suppress
+from contextlib import AbstractContextManager, contextmanager, suppress
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -164,14 +165,24 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     return digest.hexdigest()
 
 
-def scratch_dir(purpose: str, parent: str | os.PathLike[str] | None = None) -> tempfile.TemporaryDirectory:
-    """A temporary folder ``$TMPDIR/emato_sumo_<pid>_<purpose>_<random>``, or the hidden
-    ``<parent>/.emato_sumo_<pid>_<purpose>_<random>`` (use it as a context manager; it is
-    removed when the block ends, also on an exception, and also when it was renamed away)."""
+def scratch_dir(purpose: str, parent: str | os.PathLike[str] | None = None) -> AbstractContextManager[str]:
+    """A temporary folder ``$TMPDIR/emato_sumo_<pid>_<purpose>_<random>`` (private to the
+    user), or the hidden ``<parent>/.emato_sumo_<pid>_<purpose>_<random>`` (with the mode a
+    folder made there gets, as it is to become one). Use it as a context manager: the folder
+    is removed when the block ends, also on an exception, and also when it was renamed away."""
     prefix = f"{SCRATCH_PREFIX}{os.getpid()}_{purpose}_"
     if parent is None:
         return tempfile.TemporaryDirectory(prefix=prefix)
-    return tempfile.TemporaryDirectory(prefix=f".{prefix}", dir=parent, ignore_cleanup_errors=True)
+    return _folder_beside(Path(parent) / f".{prefix}{uuid.uuid4().hex[:8]}")
+
+
+@contextmanager
+def _folder_beside(path: Path) -> Iterator[str]:
+    path.mkdir()
+    try:
+        yield str(path)
+    finally:
+        shutil.rmtree(path, ignore_errors=True)
 
 
 def _process_exists(pid: int) -> bool:

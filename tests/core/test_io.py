@@ -177,3 +177,12 @@ def test_a_folder_lock_makes_a_second_process_wait_and_names_the_holder(tmp_path
     assert not (tmp_path / "new").exists()  # the lock file and the folders the lock created are gone
     assert not (folder / io.LOCK_FILE).exists()
     holder.wait()
+
+
+def test_a_scratch_folder_beside_results_gets_the_mode_of_a_folder_made_there(tmp_path: Path) -> None:
+    (tmp_path / "plain").mkdir()
+    with io.scratch_dir("install", tmp_path) as scratch:
+        assert Path(scratch).name.startswith(f".{io.SCRATCH_PREFIX}{os.getpid()}_install_")
+        assert Path(scratch).stat().st_mode == (tmp_path / "plain").stat().st_mode  # not a private 0700 folder
+        Path(scratch).rename(tmp_path / "run")  # swapped in: nothing left to remove
+    assert not Path(scratch).exists() and (tmp_path / "run").is_dir()
