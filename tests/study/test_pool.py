@@ -1,7 +1,7 @@
 """Worker processes: a dying worker costs only its own task; no worker outlives its parent.
 
 Real processes and real signals: the tasks are module-level functions of the standard library
-(``time.sleep``, ``os.getpid``, ``os.kill``), so the tests need no SUMO.
+(``time.sleep``, ``os.getpid``, ``signal.raise_signal``), so the tests need no SUMO.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import pytest
 from emato_sumo.study.pool import run_in_processes
 
 ROOT = Path(__file__).resolve().parents[2]
-pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads the process tree from /proc")
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads the process tree from /proc")]
 
 
 def descendants(pid: int) -> set[int]:
