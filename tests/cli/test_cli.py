@@ -141,21 +141,23 @@ def test_input_errors_of_runs_exit_2_only_when_no_run_wrote_results() -> None:
     assert exit_status(SweepResult(pd.DataFrame(), (bad, crash), (), ())) == EXIT_FAILURE
 
 
-def test_ctrl_c_during_report_says_the_report_stopped_not_a_sweep(tmp_path: Path) -> None:
-    """A real SIGINT while ``report`` reads a run's summary: exit 130, a line about the report
-    and nothing about runs. The summary is a named pipe, so the report is inside its read for
-    as long as the test holds the pipe's other end open."""
-    run = tmp_path / "results" / "s" / "single"
-    run.mkdir(parents=True)
-    (run / "scenario.yaml").write_text("name: s\nkind: png\n")
-    os.mkfifo(run / "summary.csv")
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_ctrl_c_during_report_says_the_report_stopped_not_a_sweep(tmp_path: Path, wave_cycle: Path) -> None:
+    """A real SIGINT while ``report`` writes its tables and figures: exit 130, a line about the
+    report and nothing about runs."""
+    from emato_sumo.study import scenario
+    from emato_sumo.study.sweep import run_sweep
+
+    path = tmp_path / "sw.yaml"
+    path.write_text(f"kind: acc\ncycle: {wave_cycle}\nwindow: full\nstop: {{time_s: 5}}\nsweep:\n  algorithm: [Quintic, SUMO-IDM]\n")
+    run_sweep(scenario.load(path), tmp_path / "results", jobs=1).raise_failures()
     process = subprocess.Popen([sys.executable, "-m", "emato_sumo", "report", str(tmp_path / "results")], cwd=ROOT,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    writer = os.open(run / "summary.csv", os.O_WRONLY)  # returns once the report has opened it to read
-    try:
-        process.send_signal(signal.SIGINT)
-        _, err = process.communicate(timeout=60)
-    finally:
-        os.close(writer)
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "results" / "report").is_dir() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)  # until the report has begun to write
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
     assert err.strip().splitlines()[-1] == "interrupted: stopped report" and "runs" not in err
