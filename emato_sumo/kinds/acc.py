@@ -3,7 +3,10 @@
 Each cycle of the scenario is simulated on its own (its window, its own start): the leader
 replays the cycle, ``platoon_size`` egos follow it in a row, each planned by the scenario's
 algorithm (or driven by SUMO's own models, scored the same way: ``SUMO`` with the
-``sumo_driver`` block, ``SUMO-IDM`` / ``SUMO-ACC`` with the ACC spacing).
+``sumo_driver`` block, ``SUMO-IDM`` / ``SUMO-ACC`` with the ACC spacing). With
+``acc.penetration`` the platoon is mixed (:mod:`emato_sumo.kinds.penetration`): its automated
+vehicles (role ``ego``) are driven by the algorithm, the others (role ``human``) by SUMO's
+driver of the ``sumo_driver`` block, each following the vehicle in front of it.
 """
 
 from __future__ import annotations
@@ -19,8 +22,17 @@ from emato_sumo.cosim.controllers import CycleLeader, ObservedVehicle, PlannedEg
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import SUMO, Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
-from emato_sumo.kinds.drivers import SUMO_ALGORITHM, acc_spacing_driver
+from emato_sumo.kinds.base import (
+    SUMO,
+    Algorithm,
+    Kind,
+    KindResult,
+    RunSetup,
+    road_length_m,
+    vehicle_type,
+)
+from emato_sumo.kinds.drivers import SUMO_ALGORITHM, acc_spacing_driver, driver_type
+from emato_sumo.kinds.penetration import SHARE_KEY, Penetration, with_baseline
 from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
 from emato_sumo.planning.settings import AccSettings
 from emato_sumo.planning.solver.nlp import Variant
@@ -39,7 +51,11 @@ class AccScenario(AccSettings):
         description="the start gap behind the leader, front to front [m]; 'paper': the reference's effective gap of each paper "
                     "cycle; 'target': the ACC spacing at the leader's start speed, d_min_m + time_headway_s v_leader(0) "
                     "(the default for other cycles)")] = "paper"
-    platoon_size: Annotated[int, Field(ge=1, le=50, description="egos in a row behind the leader")] = 1
+    platoon_size: Annotated[int, Field(ge=1, le=50, description="egos in a row behind the leader (with penetration: the platoon's "
+                                       "vehicles, automated or SUMO's drivers)")] = 1
+    penetration: Annotated[Penetration | None, Field(
+        description="a mixed platoon: a share of its platoon_size vehicles driven by the scenario's algorithm, the others by SUMO's "
+                    "driver of the sumo_driver block (null: every vehicle by the algorithm)")] = None
 
 
 def _emato(variant: Variant):
@@ -123,28 +139,54 @@ def _steps(scenario: Scenario, leader: cycles.LeaderProfile) -> int:
     return scenario.stop.steps_within(leader.n_steps, scenario.dt_s)
 
 
+HUMAN_ROLE = "human"  # the timeseries role of a mixed platoon's SUMO-driven vehicles
+PENETRATION_SHARE = f"acc.penetration.{SHARE_KEY}"  # the dotted key of p
+
+
+def platoon_ids(scenario: Scenario) -> list[str]:
+    """The vehicle ids of the platoon, first behind the leader first: ``ego`` alone, ``ego0``...
+    in a platoon of egos, ``veh0``... in a mixed one."""
+    n = scenario.acc.platoon_size
+    if scenario.acc.penetration is not None:
+        return [f"veh{i}" for i in range(n)]
+    return [f"ego{i}" for i in range(n)] if n > 1 else ["ego"]
+
+
+def automated(scenario: Scenario) -> tuple[bool, ...]:
+    """Whether each vehicle of the platoon is driven by the scenario's algorithm (all of them
+    without a penetration block)."""
+    penetration = scenario.acc.penetration
+    n = scenario.acc.platoon_size
+    return penetration.automated(n) if penetration is not None else (True,) * n
+
+
 def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
     scenario, model = setup.scenario, setup.vehicle
-    settings = scenario.acc
     algorithm = ALGORITHMS[scenario.algorithm]
     gap = initial_gap_m(scenario, leader)
     steps = _steps(scenario, leader)
     offset = _start_offset_m(scenario, model, leader, gap)
     start_speed = float(leader.v_mps[0])
-    ego_type = algorithm.ego_type(setup, model.limits.v_mps[1])
+    types = [vehicle_type(model, "leader"), algorithm.ego_type(setup, model.limits.v_mps[1])]
+    if scenario.acc.penetration is not None:
+        types.append(driver_type(model, scenario.sumo_driver, HUMAN_ROLE, model.limits.v_mps[1]))
     insertions = [Insertion("leader", "leader", float(leader.s_m[0]) + offset, start_speed)]
     controllers: list = [CycleLeader("leader", leader)]
     ahead = "leader"
-    for i in range(settings.platoon_size):
-        ego_id = f"ego{i}" if settings.platoon_size > 1 else "ego"
-        insertions.append(Insertion(ego_id, "ego", float(leader.s_m[0]) + offset - (i + 1) * gap, start_speed))
-        if algorithm.planner is None:
-            controllers.append(ObservedVehicle(ego_id, "ego", scenario.algorithm, ahead))
+    for i, (vehicle_id, is_automated) in enumerate(zip(platoon_ids(scenario), automated(scenario), strict=True)):
+        position = float(leader.s_m[0]) + offset - (i + 1) * gap
+        if not is_automated:
+            insertions.append(Insertion(vehicle_id, HUMAN_ROLE, position, start_speed))
+            controllers.append(ObservedVehicle(vehicle_id, HUMAN_ROLE, SUMO_ALGORITHM, ahead))
+        elif algorithm.planner is None:
+            insertions.append(Insertion(vehicle_id, "ego", position, start_speed))
+            controllers.append(ObservedVehicle(vehicle_id, "ego", scenario.algorithm, ahead))
         else:
-            controllers.append(PlannedEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), setup.horizon,
+            insertions.append(Insertion(vehicle_id, "ego", position, start_speed))
+            controllers.append(PlannedEgo(vehicle_id, scenario.algorithm, model, algorithm.planner(setup), setup.horizon,
                                           setup.road.slope, ahead, initial_accel_mps2=float(leader.a_mps2[0])))
-        ahead = ego_id
-    return Simulation(setup.road.network, (network.EDGE_ID,), (vehicle_type(model, "leader"), ego_type), tuple(insertions),
+        ahead = vehicle_id
+    return Simulation(setup.road.network, (network.EDGE_ID,), tuple(types), tuple(insertions),
                       tuple(controllers), steps, scenario.dt_s, setup.seed, setup.gui, sumo_outputs=setup.sumo_outputs(leader.name))
 
 
@@ -165,6 +207,10 @@ def check(scenario: Scenario) -> None:
     can start at the leader's speed."""
     model = scenario.vehicle_model
     length = road_length_m(scenario, KIND.road)
+    if scenario.acc.penetration is not None and scenario.algorithm == SUMO_ALGORITHM:
+        raise InputError(f"a mixed platoon's SUMO-driven vehicles are algorithm {SUMO_ALGORITHM} already (the sumo_driver block); name "
+                         f"the automated vehicles' algorithm: one of {', '.join(a for a in ALGORITHMS if a != SUMO_ALGORITHM)}",
+                         key="algorithm")
     if scenario.stop.distance_m is not None:
         raise InputError("kind acc runs over the cycle's window: it has no distance to drive; end it earlier with stop.time_s "
                          "or window: [start_s, end_s]", key="stop.distance_m")
@@ -197,7 +243,8 @@ def check(scenario: Scenario) -> None:
         if reach > length:
             raise InputError(f"cycle {name} over this window reaches {reach:.0f} m (the leader's distance, the platoon behind it "
                              f"and a horizon at the top speed), beyond the {length:.0f} m road", key="window")
-        if ALGORITHMS[scenario.algorithm].planner is None and leader.v_mps[0] > model.limits.v_mps[1]:
+        sumo_driven = ALGORITHMS[scenario.algorithm].planner is None or not all(automated(scenario))
+        if sumo_driven and leader.v_mps[0] > model.limits.v_mps[1]:
             raise InputError(f"the leader of cycle {name} starts at {leader.v_mps[0]:.2f} m/s, above the ego's maximum "
                              f"{model.limits.v_mps[1]:g} m/s", key="window")
 
@@ -220,4 +267,5 @@ KIND = Kind(
     check=check,
     adapt_defaults=adapt_defaults,
     gap_opening_m=lambda scenario: scenario.acc.d_min_m,
+    adapt_sweep=lambda base, sweep: with_baseline(sweep, PENETRATION_SHARE, base.acc.penetration is None or base.acc.penetration.baseline),
 )

@@ -148,6 +148,8 @@ class Kind:
     ``needs_geometry``: its planners work in that road's geometry (the highway's Frenet
     frame), which the run then builds; ``gap_opening_m(scenario)``, when given, is the gap [m]
     the egos open a shorter start gap to (the summary's ``gap_open_s`` and the jerk after it).
+    ``adapt_sweep(base, sweep)``, when given, returns the sweep (dotted key -> values) with the
+    values the kind adds (``acc``: the baseline share 0 of a penetration sweep).
     ``simulate(setup, progress)`` runs it; ``expected_steps(scenario)`` is the number of steps
     when known in advance (progress bars); ``check(scenario)`` raises
     :class:`~emato_sumo.errors.InputError` on what cannot run.
@@ -170,6 +172,7 @@ class Kind:
     adapt_defaults: Callable[[dict[str, Any]], dict[str, Any]] | None = None
     needs_geometry: bool = False
     gap_opening_m: Callable[[Scenario], float] | None = None
+    adapt_sweep: Callable[[Scenario, dict[str, tuple]], dict[str, tuple]] | None = None
 
 
 def road_context(scenario: Scenario, kind: Kind) -> RoadContext:

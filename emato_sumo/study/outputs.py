@@ -4,6 +4,7 @@
 Python), else the scenario's ``output.dir``; a relative folder is relative to the current
 folder, not to the scenario file. A run folder holds :data:`SCENARIO_FILE`,
 :data:`NETWORK_FILE`, :data:`TIMESERIES_FILE` (unless ``output.timeseries`` is off),
+:data:`FLEET_FILE` (a mixed platoon),
 :data:`SUMMARY_FILE` (written last: a folder holding it is complete) or, after a crash,
 :data:`ERROR_FILE`; a sweep's scenario folder also holds its :data:`SUMMARY_FILE`. Kept free
 of the simulation code, so that ``validate`` checks the folders without importing it.
@@ -24,6 +25,7 @@ SCENARIO_FILE = "scenario.yaml"  # the fully resolved scenario and the run's rec
 NETWORK_FILE = "network.net.xml"  # a copy of the SUMO network the run used
 TIMESERIES_FILE = "timeseries.csv"
 SUMMARY_FILE = "summary.csv"
+FLEET_FILE = "fleet.csv"  # a mixed platoon's vehicles (acc.penetration)
 ERROR_FILE = "error.txt"  # the traceback of a run that raised
 
 

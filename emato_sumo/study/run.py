@@ -2,7 +2,8 @@
 
 ``results/<scenario>/<run_id>/`` receives ``scenario.yaml`` (the fully resolved scenario
 plus SUMO version, emission class, network and seed), ``network.net.xml`` (the network the
-run used), ``timeseries.csv``, ``summary.csv`` and SUMO's own outputs (``output.sumo``);
+run used), ``timeseries.csv``, ``summary.csv`` (a mixed platoon's: one row, the fleet's), its
+``fleet.csv`` (:mod:`emato_sumo.metrics.fleet`) and SUMO's own outputs (``output.sumo``);
 a sweep (:mod:`emato_sumo.study.sweep`) also writes ``results/<scenario>/summary.csv`` with every run's rows.
 """
 
@@ -19,9 +20,21 @@ from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.io import copy_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
+from emato_sumo.metrics.fleet import (
+    FLEET_ID,
+    FLEET_SUMMARY_COLUMNS,
+    fleet_frame,
+    fleet_summary,
+)
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, ego_summary
 from emato_sumo.study import outputs
-from emato_sumo.study.outputs import NETWORK_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
+from emato_sumo.study.outputs import (
+    FLEET_FILE,
+    NETWORK_FILE,
+    SCENARIO_FILE,
+    SUMMARY_FILE,
+    TIMESERIES_FILE,
+)
 from emato_sumo.study.scenario import Run
 
 
@@ -43,16 +56,22 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     timeseries = result.timeseries.assign(run_id=run.run_id)
     wall = time.perf_counter() - started
     gap_opening = kind.gap_opening_m(scenario) if kind.gap_opening_m is not None else None
-    rows = []
-    for vid, ego_rows in timeseries[timeseries["role"] == "ego"].groupby("vehicle_id", sort=False):
-        rows.append({
-            "run_id": run.run_id, "scenario": scenario_name, "kind": scenario.kind, "vehicle": model.name,
-            "slope": Path(scenario.slope).stem, "algorithm": scenario.algorithm,
-            "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none", "vehicle_id": vid,
-            **ego_summary(ego_rows, model, scenario.dt_s, gap_opening),
-            "collisions": result.collisions.get(vid, 0), "sumo_only_collisions": result.sumo_only_collisions.get(vid, 0), "wall_s": wall,
-        })
-    summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
+    names = {"run_id": run.run_id, "scenario": scenario_name, "kind": scenario.kind, "vehicle": model.name,
+             "slope": Path(scenario.slope).stem, "algorithm": scenario.algorithm,
+             "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none"}
+    fleet = None
+    if scenario.acc is not None and scenario.acc.penetration is not None:  # a mixed platoon: one summary row, the fleet's
+        fleet = fleet_frame(timeseries, result.collisions, model, scenario.dt_s)
+        summary = pd.DataFrame([{**names, "vehicle_id": FLEET_ID, **fleet_summary(fleet, timeseries, model, scenario.dt_s),
+                                 "wall_s": wall}], columns=[*SUMMARY_COLUMNS, *FLEET_SUMMARY_COLUMNS])
+    else:
+        rows = []
+        for vid, ego_rows in timeseries[timeseries["role"] == "ego"].groupby("vehicle_id", sort=False):
+            rows.append({
+                **names, "vehicle_id": vid, **ego_summary(ego_rows, model, scenario.dt_s, gap_opening),
+                "collisions": result.collisions.get(vid, 0), "sumo_only_collisions": result.sumo_only_collisions.get(vid, 0), "wall_s": wall,
+            })
+        summary = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
     for key, value in run.sweep_values.items():
         summary[key] = value if not isinstance(value, (dict, list)) else yaml.safe_dump(value, default_flow_style=True).strip()
     resolved = scenario.resolved() | {"run": {"run_id": run.run_id, "sweep_values": run.sweep_values, "sumo_version": result.sumo_version,
@@ -62,5 +81,7 @@ def execute(run: Run, scenario_name: str, out_root: Path, gui: bool = False, pro
     copy_atomic(setup.road.network, run_dir / NETWORK_FILE)
     if scenario.output.timeseries:
         write_csv_atomic(timeseries, run_dir / TIMESERIES_FILE)
+    if fleet is not None:
+        write_csv_atomic(fleet, run_dir / FLEET_FILE)
     write_csv_atomic(summary, run_dir / SUMMARY_FILE)
     return summary

@@ -181,7 +181,7 @@ class ScenarioBase(StrictModel):
         except InputError as exc:
             raise KeyedValueError("vehicle", exc.reason if exc.source is None else str(exc)) from None
         driver = data.get("sumo_driver")
-        if driver is None and data.get("algorithm") == SUMO_ALGORITHM:
+        if driver is None and (data.get("algorithm") == SUMO_ALGORITHM or _mixed(data)):
             driver = {}
         if isinstance(driver, dict):
             data["sumo_driver"] = with_vehicle_bounds(driver, vehicles.load(data["vehicle"]))
@@ -283,6 +283,13 @@ def _derived_horizon(kind: Any, data: dict[str, Any]) -> Any:
         raise KeyedValueError("horizon_s", f"kind {kind.name} plans each segment in one piece: its horizon is the segment's cruise "
                               f"time, {derived:g} s; leave horizon_s out and set {kind.name}.segment_m or {kind.name}.v_desired_mps")
     return derived
+
+
+def _mixed(data: dict[str, Any]) -> bool:
+    """Whether the scenario mapping has a mixed platoon (``acc.penetration``), whose SUMO-driven
+    vehicles need the ``sumo_driver`` block."""
+    block = data.get("acc")
+    return isinstance(block, dict) and block.get("penetration") is not None
 
 
 def _kind_blocks() -> dict[str, Any]:
@@ -500,9 +507,11 @@ def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...
     for key in keys:
         if not base.sweep[key]:
             raise InputError("needs at least one value", source=source, key=f"sweep.{key}")
-    check_distinct_values(base.sweep, source)
+    adapt = KINDS[base.kind].adapt_sweep
+    sweep = adapt(base, dict(base.sweep)) if adapt is not None else base.sweep
+    check_distinct_values(sweep, source)
     runs = []
-    for combination in itertools.product(*(base.sweep[key] for key in keys)):
+    for combination in itertools.product(*(sweep[key] for key in keys)):
         values = dict(zip(keys, combination))
         run_data = {k: v for k, v in data.items() if k != "sweep"}
         for key, value in values.items():

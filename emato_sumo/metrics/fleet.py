@@ -1,0 +1,159 @@
+"""What a mixed platoon did: ``fleet.csv`` (one row per vehicle and cycle) and the fleet's figures.
+
+Computed from the recorded observations only (the run's timeseries rows, the collisions SUMO
+reported), each vehicle by the same :func:`~emato_sumo.metrics.records.ego_summary` as an ego:
+distance, time, fuel by the planner's polynomial model of its recorded motion (world/vehicles.py)
+and by SUMO's HBEFA, RMS jerk, smallest gap. Besides (docs/method.md section 8, "Mixed platoons"):
+
+- ``hard_brakes``: the times the acceleration falls below :data:`HARD_BRAKE_MPS2` (one per
+  episode, however many steps it lasts);
+- ``min_time_gap_s``: the smallest bumper gap (front-to-front gap less the vehicle ahead's
+  length) over the own speed, over the steps at or above :data:`MOVING_MPS`;
+- ``min_ttc_s``: the smallest time to collision, bumper gap over the closing speed, over the
+  steps the vehicle is faster than the one ahead (``inf``: it never closes in).
+
+The fleet (:func:`fleet_summary`) is the platoon behind the leader, not the leader (the drive
+cycle, the same in every run): fuel per distance ``100 fuel / distance`` [L/100 km] under both
+models for all of it, its automated vehicles and its SUMO drivers (NaN where there are none);
+string stability as the ratios of the last vehicle's speed standard deviation and peak
+deceleration to the leader's (the largest over the cycles of the run); safety as the smallest
+time gap and TTC and the collisions (each vehicle's count summed).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import pandas as pd
+
+from emato_sumo.metrics.records import ego_summary, mpg
+from emato_sumo.world.vehicles import VehicleModel
+
+HARD_BRAKE_MPS2 = -3.0  # an acceleration below this is a hard-braking event [m/s^2]
+MOVING_MPS = 1.0  # the time gap counts from this speed on [m/s] (a stopped vehicle has none)
+FLEET_ID = "fleet"  # the summary row's vehicle_id of a mixed platoon
+FLEET_CSV_COLUMNS = (
+    "run_id", "cycle", "vehicle_id", "role", "algorithm", "automated", "position", "distance_m", "duration_s", "fuel_ml",
+    "sumo_fuel_ml", "l_per_100km", "sumo_l_per_100km", "rms_jerk", "hard_brakes", "min_gap_m", "min_time_gap_s", "min_ttc_s",
+    "collisions", "n_fallbacks",
+)
+FLEET_SUMMARY_COLUMNS = (
+    "fleet_vehicles", "fleet_automated", "fleet_share", "fleet_l_per_100km", "fleet_sumo_l_per_100km", "automated_l_per_100km",
+    "automated_sumo_l_per_100km", "human_l_per_100km", "human_sumo_l_per_100km", "speed_std_ratio", "peak_decel_ratio",
+    "min_time_gap_s", "min_ttc_s", "hard_brakes", "automated_collisions",
+)
+
+
+def _hard_brakes(a_mps2: np.ndarray) -> int:
+    """Episodes of ``a < HARD_BRAKE_MPS2`` (NaN: no step)."""
+    hard = np.nan_to_num(a_mps2, nan=0.0) < HARD_BRAKE_MPS2
+    return int(np.count_nonzero(hard & ~np.concatenate(([False], hard[:-1]))))
+
+
+def _with_ahead_speed(timeseries: pd.DataFrame) -> pd.DataFrame:
+    """``timeseries`` with ``v_ahead_mps``, the speed of the row's ``leader_id`` at the same time."""
+    ahead = timeseries[["cycle", "time_s", "vehicle_id", "v_mps"]].rename(columns={"vehicle_id": "leader_id", "v_mps": "v_ahead_mps"})
+    return timeseries.merge(ahead, on=["cycle", "time_s", "leader_id"], how="left")
+
+
+def _vehicle_row(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float) -> dict[str, float]:
+    """One vehicle's figures over one cycle's rows (those of :data:`FLEET_CSV_COLUMNS` from distance on)."""
+    scored = ego_summary(rows, vehicle, dt_s)
+    v, gap = rows["v_mps"].to_numpy(), rows["gap_m"].to_numpy() - vehicle.sumo.length_m  # every vehicle is of the run's model
+    moving = v >= MOVING_MPS
+    closing = v - rows["v_ahead_mps"].to_numpy()
+    closing = np.where(np.isnan(closing), 0.0, closing)
+    ttc = gap[closing > 0] / closing[closing > 0]
+    return {
+        "distance_m": scored["distance_m"], "duration_s": scored["duration_s"], "fuel_ml": scored["fuel_ml"],
+        "sumo_fuel_ml": scored["sumo_fuel_ml"], "l_per_100km": scored["l_per_100km"],
+        "sumo_l_per_100km": _per_100km(scored["sumo_fuel_ml"], scored["distance_m"]), "rms_jerk": scored["rms_jerk"],
+        "hard_brakes": _hard_brakes(rows["a_mps2"].to_numpy()), "min_gap_m": scored["min_gap_m"],
+        "min_time_gap_s": float(np.nanmin(gap[moving] / v[moving])) if moving.any() else float("nan"),
+        "min_ttc_s": float(np.nanmin(ttc)) if len(ttc) else float("inf"), "n_fallbacks": scored["n_fallbacks"],
+    }
+
+
+def _per_100km(fuel_ml: float, distance_m: float) -> float:
+    """Fuel per distance [L/100 km] (= 100 mL/m); NaN without distance."""
+    return 100.0 * fuel_ml / distance_m if distance_m > 0 else float("nan")
+
+
+def platoon_order(timeseries: pd.DataFrame) -> list[str]:
+    """The platoon's vehicle ids, first behind the leader first, as recorded: each vehicle's
+    ``leader_id`` is the one in front of it, the first's the role ``leader``."""
+    ahead = dict(zip(timeseries["leader_id"].fillna(""), timeseries["vehicle_id"]))  # the vehicle behind each
+    order, current = [], timeseries.loc[timeseries["role"] == "leader", "vehicle_id"].iloc[0]
+    while current in ahead:
+        current = ahead[current]
+        order.append(current)
+    return order
+
+
+def fleet_frame(timeseries: pd.DataFrame, collisions: Mapping[str, int], vehicle: VehicleModel, dt_s: float) -> pd.DataFrame:
+    """``fleet.csv``'s rows (:data:`FLEET_CSV_COLUMNS`): one per vehicle of the platoon (in
+    :func:`platoon_order`; automated = role ``ego``) and cycle of ``timeseries`` (the run's rows).
+    ``collisions``: SUMO's collisions per vehicle over the run (on each of its rows)."""
+    rows = []
+    data = _with_ahead_speed(timeseries)
+    platoon = platoon_order(timeseries)
+    for cycle, segment in data.groupby("cycle", sort=False):
+        for position, vehicle_id in enumerate(platoon):
+            own = segment[segment["vehicle_id"] == vehicle_id]
+            rows.append({"run_id": own["run_id"].iloc[0], "cycle": cycle, "vehicle_id": vehicle_id, "role": own["role"].iloc[0],
+                         "algorithm": own["algorithm"].iloc[0], "automated": bool(own["role"].iloc[0] == "ego"), "position": position,
+                         **_vehicle_row(own, vehicle, dt_s), "collisions": int(collisions.get(vehicle_id, 0))})
+    return pd.DataFrame(rows, columns=list(FLEET_CSV_COLUMNS))
+
+
+def _group_figures(fleet: pd.DataFrame, prefix: str) -> dict[str, float]:
+    distance = float(fleet["distance_m"].sum())
+    return {f"{prefix}_l_per_100km": _per_100km(float(fleet["fuel_ml"].sum()), distance) if len(fleet) else float("nan"),
+            f"{prefix}_sumo_l_per_100km": _per_100km(float(fleet["sumo_fuel_ml"].sum()), distance) if len(fleet) else float("nan")}
+
+
+def _string_stability(timeseries: pd.DataFrame, last: str) -> tuple[float, float]:
+    """The largest over the cycles of the last vehicle's speed standard deviation over the
+    leader's, and of its peak deceleration over the leader's (NaN: the leader's is 0)."""
+    speed, decel = [], []
+    for _, segment in timeseries.groupby("cycle", sort=False):
+        leader = segment[segment["role"] == "leader"]
+        follower = segment[segment["vehicle_id"] == last]
+        speed.append(_ratio(float(follower["v_mps"].std(ddof=0)), float(leader["v_mps"].std(ddof=0))))
+        decel.append(_ratio(-float(np.nanmin(follower["a_mps2"])), -float(np.nanmin(leader["a_mps2"]))))
+    return float(np.max(speed)), float(np.max(decel))
+
+
+def _ratio(value: float, reference: float) -> float:
+    return value / reference if reference > 0 else float("nan")
+
+
+def fleet_summary(fleet: pd.DataFrame, timeseries: pd.DataFrame, vehicle: VehicleModel, dt_s: float) -> dict[str, float]:
+    """The summary row of a mixed platoon from its ``fleet.csv`` rows (:func:`fleet_frame`) and the
+    run's timeseries: the output contract's per-ego columns that sum or pool over vehicles
+    (distance, fuel under both models, mpg, the mean speed of the vehicles, jerk pooled over
+    every step, smallest gap, collisions; ``duration_s`` is each vehicle's) and
+    :data:`FLEET_SUMMARY_COLUMNS`."""
+    platoon = list(dict.fromkeys(fleet["vehicle_id"]))
+    per_vehicle = fleet.groupby("vehicle_id", sort=False)
+    automated = per_vehicle["automated"].first()
+    distance, fuel = float(fleet["distance_m"].sum()), float(fleet["fuel_ml"].sum())
+    sumo_ml = float(fleet["sumo_fuel_ml"].sum())
+    jerk = timeseries.loc[timeseries["vehicle_id"].isin(platoon), "jerk_mps3"].dropna().to_numpy()
+    speed_ratio, decel_ratio = _string_stability(timeseries, platoon[-1])
+    duration = float(fleet.groupby("cycle", sort=False)["duration_s"].first().sum())
+    return {
+        "duration_s": duration, "distance_m": distance, "fuel_ml": fuel, "mpg": mpg(distance, fuel), "l_per_100km": _per_100km(fuel, distance),
+        "avg_speed_mps": distance / (duration * len(platoon)) if duration > 0 else float("nan"), "mean_sq_jerk": float(np.mean(jerk**2)),
+        "rms_jerk": float(np.sqrt(np.mean(jerk**2))), "min_gap_m": float(fleet["min_gap_m"].min()),
+        "collisions": int(per_vehicle["collisions"].first().sum()), "n_fallbacks": int(fleet["n_fallbacks"].sum()),
+        "sumo_fuel_ml": sumo_ml, "sumo_fuel_g": sumo_ml * vehicle.sumo.fuel_density_gpl / 1000.0, "sumo_mpg": mpg(distance, sumo_ml),
+        "fuel_density_gpl": vehicle.sumo.fuel_density_gpl,
+        "fleet_vehicles": len(platoon), "fleet_automated": int(automated.sum()), "fleet_share": float(automated.mean()),
+        **_group_figures(fleet, "fleet"), **_group_figures(fleet[fleet["automated"]], "automated"),
+        **_group_figures(fleet[~fleet["automated"]], "human"),
+        "speed_std_ratio": speed_ratio, "peak_decel_ratio": decel_ratio, "min_time_gap_s": float(fleet["min_time_gap_s"].min()),
+        "min_ttc_s": float(fleet["min_ttc_s"].min()), "hard_brakes": int(fleet["hard_brakes"].sum()),
+        "automated_collisions": int(fleet.loc[fleet["automated"]].groupby("vehicle_id")["collisions"].first().sum()),
+    }
