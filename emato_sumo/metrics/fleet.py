@@ -121,7 +121,7 @@ def _string_stability(timeseries: pd.DataFrame, last: str) -> tuple[float, float
         leader = segment[segment["role"] == "leader"]
         follower = segment[segment["vehicle_id"] == last]
         speed.append(_ratio(float(follower["v_mps"].std(ddof=0)), float(leader["v_mps"].std(ddof=0))))
-        decel.append(_ratio(-float(np.nanmin(follower["a_mps2"])), -float(np.nanmin(leader["a_mps2"]))))
+        decel.append(_ratio(max(0.0, -float(np.nanmin(follower["a_mps2"]))), -float(np.nanmin(leader["a_mps2"]))))
     return float(np.max(speed)), float(np.max(decel))
 
 
