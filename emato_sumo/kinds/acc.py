@@ -22,15 +22,7 @@ from emato_sumo.cosim.controllers import CycleLeader, ObservedVehicle, PlannedEg
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
-from emato_sumo.kinds.base import (
-    SUMO,
-    Algorithm,
-    Kind,
-    KindResult,
-    RunSetup,
-    road_length_m,
-    vehicle_type,
-)
+from emato_sumo.kinds.base import SUMO, Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM, acc_spacing_driver, driver_type
 from emato_sumo.kinds.penetration import SHARE_KEY, Penetration, with_baseline
 from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
@@ -174,15 +166,13 @@ def _simulation(setup: RunSetup, leader: cycles.LeaderProfile) -> Simulation:
     controllers: list = [CycleLeader("leader", leader)]
     ahead = "leader"
     for i, (vehicle_id, is_automated) in enumerate(zip(platoon_ids(scenario), automated(scenario), strict=True)):
-        position = float(leader.s_m[0]) + offset - (i + 1) * gap
+        role = "ego" if is_automated else HUMAN_ROLE  # also the vType's id
+        insertions.append(Insertion(vehicle_id, role, float(leader.s_m[0]) + offset - (i + 1) * gap, start_speed))
         if not is_automated:
-            insertions.append(Insertion(vehicle_id, HUMAN_ROLE, position, start_speed))
             controllers.append(ObservedVehicle(vehicle_id, HUMAN_ROLE, SUMO_ALGORITHM, ahead))
         elif algorithm.planner is None:
-            insertions.append(Insertion(vehicle_id, "ego", position, start_speed))
             controllers.append(ObservedVehicle(vehicle_id, "ego", scenario.algorithm, ahead))
         else:
-            insertions.append(Insertion(vehicle_id, "ego", position, start_speed))
             controllers.append(PlannedEgo(vehicle_id, scenario.algorithm, model, algorithm.planner(setup), setup.horizon,
                                           setup.road.slope, ahead, initial_accel_mps2=float(leader.a_mps2[0])))
         ahead = vehicle_id

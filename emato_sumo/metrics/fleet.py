@@ -27,7 +27,7 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
-from emato_sumo.metrics.records import ego_summary, mpg
+from emato_sumo.metrics.records import ego_summary, l_per_100km, mpg
 from emato_sumo.world.vehicles import VehicleModel
 
 HARD_BRAKE_MPS2 = -3.0  # an acceleration below this is a hard-braking event [m/s^2]
@@ -68,16 +68,11 @@ def _vehicle_row(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float) -> dict
     return {
         "distance_m": scored["distance_m"], "duration_s": scored["duration_s"], "fuel_ml": scored["fuel_ml"],
         "sumo_fuel_ml": scored["sumo_fuel_ml"], "l_per_100km": scored["l_per_100km"],
-        "sumo_l_per_100km": _per_100km(scored["sumo_fuel_ml"], scored["distance_m"]), "rms_jerk": scored["rms_jerk"],
+        "sumo_l_per_100km": l_per_100km(scored["distance_m"], scored["sumo_fuel_ml"]), "rms_jerk": scored["rms_jerk"],
         "hard_brakes": _hard_brakes(rows["a_mps2"].to_numpy()), "min_gap_m": scored["min_gap_m"],
         "min_time_gap_s": float(np.nanmin(gap[moving] / v[moving])) if moving.any() else float("nan"),
         "min_ttc_s": float(np.nanmin(ttc)) if len(ttc) else float("inf"), "n_fallbacks": scored["n_fallbacks"],
     }
-
-
-def _per_100km(fuel_ml: float, distance_m: float) -> float:
-    """Fuel per distance [L/100 km] (= 100 mL/m); NaN without distance."""
-    return 100.0 * fuel_ml / distance_m if distance_m > 0 else float("nan")
 
 
 def platoon_order(timeseries: pd.DataFrame) -> list[str]:
@@ -108,9 +103,10 @@ def fleet_frame(timeseries: pd.DataFrame, collisions: Mapping[str, int], vehicle
 
 
 def _group_figures(fleet: pd.DataFrame, prefix: str) -> dict[str, float]:
+    """Fuel per distance of the vehicles of ``fleet`` under both models (NaN: none of them)."""
     distance = float(fleet["distance_m"].sum())
-    return {f"{prefix}_l_per_100km": _per_100km(float(fleet["fuel_ml"].sum()), distance) if len(fleet) else float("nan"),
-            f"{prefix}_sumo_l_per_100km": _per_100km(float(fleet["sumo_fuel_ml"].sum()), distance) if len(fleet) else float("nan")}
+    return {f"{prefix}_l_per_100km": l_per_100km(distance, float(fleet["fuel_ml"].sum())),
+            f"{prefix}_sumo_l_per_100km": l_per_100km(distance, float(fleet["sumo_fuel_ml"].sum()))}
 
 
 def _string_stability(timeseries: pd.DataFrame, last: str) -> tuple[float, float]:
@@ -144,7 +140,7 @@ def fleet_summary(fleet: pd.DataFrame, timeseries: pd.DataFrame, vehicle: Vehicl
     speed_ratio, decel_ratio = _string_stability(timeseries, platoon[-1])
     duration = float(fleet.groupby("cycle", sort=False)["duration_s"].first().sum())
     return {
-        "duration_s": duration, "distance_m": distance, "fuel_ml": fuel, "mpg": mpg(distance, fuel), "l_per_100km": _per_100km(fuel, distance),
+        "duration_s": duration, "distance_m": distance, "fuel_ml": fuel, "mpg": mpg(distance, fuel), "l_per_100km": l_per_100km(distance, fuel),
         "avg_speed_mps": distance / (duration * len(platoon)) if duration > 0 else float("nan"), "mean_sq_jerk": float(np.mean(jerk**2)),
         "rms_jerk": float(np.sqrt(np.mean(jerk**2))), "min_gap_m": float(fleet["min_gap_m"].min()),
         "collisions": int(per_vehicle["collisions"].first().sum()), "n_fallbacks": int(fleet["n_fallbacks"].sum()),

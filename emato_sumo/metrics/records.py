@@ -56,6 +56,11 @@ def mpg(distance_m: float, fuel_ml: float) -> float:
     return distance_m / fuel_ml * ML_PER_GALLON / M_PER_MILE if fuel_ml > 0 else float("nan")
 
 
+def l_per_100km(distance_m: float, fuel_ml: float) -> float:
+    """Fuel per distance in L/100 km, ``100 fuel_ml / distance_m`` (NaN without distance)."""
+    return 100.0 * fuel_ml / distance_m if distance_m > 0 else float("nan")
+
+
 def timeseries_frame(observed: Observations, controllers: Sequence[Controller], vehicle: VehicleModel, slope: SlopeLookup,
                      cycle: str) -> pd.DataFrame:
     """The output contract's rows (:data:`TIMESERIES_COLUMNS`) from the loop's observations,
@@ -134,7 +139,7 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
         "mpg": mpg(distance, fuel),
         "fuel_ke_ml": fuel - speed_change,
         "mpg_ke": mpg(distance, fuel - speed_change),
-        "l_per_100km": 100.0 * fuel / distance if distance > 0 else float("nan"),
+        "l_per_100km": l_per_100km(distance, fuel),
         "avg_speed_mps": distance / duration if duration > 0 else float("nan"),
         "mean_sq_jerk": float(np.mean(jerk**2)),
         "rms_jerk": float(np.sqrt(np.mean(jerk**2))),

@@ -20,21 +20,10 @@ from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.io import copy_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
-from emato_sumo.metrics.fleet import (
-    FLEET_ID,
-    FLEET_SUMMARY_COLUMNS,
-    fleet_frame,
-    fleet_summary,
-)
+from emato_sumo.metrics.fleet import FLEET_ID, FLEET_SUMMARY_COLUMNS, fleet_frame, fleet_summary
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, ego_summary
 from emato_sumo.study import outputs
-from emato_sumo.study.outputs import (
-    FLEET_FILE,
-    NETWORK_FILE,
-    SCENARIO_FILE,
-    SUMMARY_FILE,
-    TIMESERIES_FILE,
-)
+from emato_sumo.study.outputs import FLEET_FILE, NETWORK_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
 from emato_sumo.study.scenario import Run
 
 

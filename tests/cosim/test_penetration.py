@@ -8,11 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emato_sumo.metrics.fleet import (
-    FLEET_CSV_COLUMNS,
-    FLEET_SUMMARY_COLUMNS,
-    HARD_BRAKE_MPS2,
-)
+from emato_sumo.metrics.fleet import FLEET_CSV_COLUMNS, FLEET_SUMMARY_COLUMNS, HARD_BRAKE_MPS2
 from emato_sumo.metrics.records import SUMMARY_COLUMNS
 from emato_sumo.study import scenario
 from emato_sumo.study.sweep import run_sweep
