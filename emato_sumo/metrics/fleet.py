@@ -34,7 +34,7 @@ HARD_BRAKE_MPS2 = -3.0  # an acceleration below this is a hard-braking event [m/
 MOVING_MPS = 1.0  # the time gap counts from this speed on [m/s] (a stopped vehicle has none)
 FLEET_ID = "fleet"  # the summary row's vehicle_id of a mixed platoon
 FLEET_CSV_COLUMNS = (
-    "run_id", "cycle", "vehicle_id", "role", "algorithm", "automated", "position", "distance_m", "duration_s", "fuel_ml",
+    "run_id", "cycle", "vehicle_id", "role", "algorithm", "automated", "position", "behind_automated", "distance_m", "duration_s", "fuel_ml",
     "sumo_fuel_ml", "l_per_100km", "sumo_l_per_100km", "rms_jerk", "hard_brakes", "min_gap_m", "min_time_gap_s", "min_ttc_s",
     "collisions", "n_fallbacks",
 )
@@ -86,18 +86,33 @@ def platoon_order(timeseries: pd.DataFrame) -> list[str]:
     return order
 
 
+def _behind_automated(automated: list[bool]) -> list[float]:
+    """For each platoon position, how many places behind the nearest automated vehicle in front
+    of it (or at it: 0) it is; NaN with none in front."""
+    found, last = [], None
+    for position, is_automated in enumerate(automated):
+        last = position if is_automated else last
+        found.append(float("nan") if last is None else float(position - last))
+    return found
+
+
 def fleet_frame(timeseries: pd.DataFrame, collisions: Mapping[str, int], vehicle: VehicleModel, dt_s: float) -> pd.DataFrame:
     """``fleet.csv``'s rows (:data:`FLEET_CSV_COLUMNS`): one per vehicle of the platoon (in
     :func:`platoon_order`; automated = role ``ego``) and cycle of ``timeseries`` (the run's rows).
-    ``collisions``: SUMO's collisions per vehicle over the run (on each of its rows)."""
+    ``collisions``: SUMO's collisions per vehicle over the run (on each of its rows);
+    ``behind_automated``: places behind the nearest automated vehicle in front (0: automated
+    itself; NaN: none in front), what the followers' fuel by position groups by."""
     rows = []
     data = _with_ahead_speed(timeseries)
     platoon = platoon_order(timeseries)
+    roles = timeseries.groupby("vehicle_id")["role"].first()
+    behind = _behind_automated([roles[vehicle_id] == "ego" for vehicle_id in platoon])
     for cycle, segment in data.groupby("cycle", sort=False):
         for position, vehicle_id in enumerate(platoon):
             own = segment[segment["vehicle_id"] == vehicle_id]
             rows.append({"run_id": own["run_id"].iloc[0], "cycle": cycle, "vehicle_id": vehicle_id, "role": own["role"].iloc[0],
-                         "algorithm": own["algorithm"].iloc[0], "automated": bool(own["role"].iloc[0] == "ego"), "position": position,
+                         "algorithm": own["algorithm"].iloc[0], "automated": bool(roles[vehicle_id] == "ego"), "position": position,
+                         "behind_automated": behind[position],
                          **_vehicle_row(own, vehicle, dt_s), "collisions": int(collisions.get(vehicle_id, 0))})
     return pd.DataFrame(rows, columns=list(FLEET_CSV_COLUMNS))
 

@@ -47,6 +47,7 @@ def test_half_the_platoon_is_automated_in_the_placement_rules_order(mixed) -> No
     assert list(fleet.columns) == list(FLEET_CSV_COLUMNS) and len(fleet) == N
     assert list(fleet["vehicle_id"]) == [f"veh{i}" for i in range(N)] and list(fleet["position"]) == list(range(N))
     assert list(fleet["automated"]) == [True, False, True, False]  # p = 0.5: vehicles 0 and 2
+    assert list(fleet["behind_automated"]) == [0, 1, 0, 1]
     assert list(fleet["role"]) == ["ego", "human", "ego", "human"] and list(fleet["algorithm"]) == ["EMATO-R", "SUMO", "EMATO-R", "SUMO"]
     ahead = timeseries.groupby("vehicle_id")["leader_id"].first()
     assert [ahead[f"veh{i}"] for i in range(N)] == ["leader", "veh0", "veh1", "veh2"]  # each follows the one in front of it
@@ -111,6 +112,7 @@ def test_share_zero_is_the_platoon_of_sumo_drivers_alone(tmp_path: Path, wave_cy
     timeseries, summary, fleet = run(tmp_path / "zero", text(wave_cycle, penetration="{share: 0}"))
     alone, _, no_fleet = run(tmp_path / "alone", text(wave_cycle, "SUMO", penetration=None))
     assert no_fleet is None and (fleet["role"] == "human").all() and summary["fleet_automated"].iloc[0] == 0
+    assert fleet["behind_automated"].isna().all()
     assert np.isnan(summary["automated_l_per_100km"].iloc[0])
     for i in range(N):
         mixed_s = timeseries.loc[timeseries["vehicle_id"] == f"veh{i}", "s_m"].to_numpy()
@@ -121,6 +123,7 @@ def test_share_zero_is_the_platoon_of_sumo_drivers_alone(tmp_path: Path, wave_cy
 
 def test_share_one_leaves_no_sumo_driver(tmp_path: Path, wave_cycle: Path) -> None:
     timeseries, summary, fleet = run(tmp_path, text(wave_cycle, "SUMO-ACC", penetration="{share: 1}"))
+    assert (fleet["behind_automated"] == 0).all()
     assert fleet["automated"].all() and set(timeseries["role"]) == {"leader", "ego"} and (timeseries["algorithm"] != "SUMO").all()
     row = summary.iloc[0]
     assert row["fleet_automated"] == N and np.isnan(row["human_l_per_100km"]) and np.isnan(row["human_sumo_l_per_100km"])
