@@ -64,6 +64,11 @@ def sumo_fuel_used_g(sumo_fuel_mgps: Sequence[float] | np.ndarray, dt_s: float) 
     return np.concatenate(([0.0], np.cumsum(rates[:-1]))) * dt_s / 1000.0
 
 
+def l_per_100km(distance_m: float, fuel_ml: float) -> float:
+    """Fuel per distance in L/100 km, ``100 fuel_ml / distance_m`` (NaN without distance)."""
+    return 100.0 * fuel_ml / distance_m if distance_m > 0 else float("nan")
+
+
 def timeseries_frame(observed: Observations, controllers: Sequence[Controller], vehicle: VehicleModel, slope: SlopeLookup,
                      cycle: str) -> pd.DataFrame:
     """The output contract's rows (:data:`TIMESERIES_COLUMNS`) from the loop's observations,
@@ -142,7 +147,7 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
         "mpg": mpg(distance, fuel),
         "fuel_ke_ml": fuel - speed_change,
         "mpg_ke": mpg(distance, fuel - speed_change),
-        "l_per_100km": 100.0 * fuel / distance if distance > 0 else float("nan"),
+        "l_per_100km": l_per_100km(distance, fuel),
         "avg_speed_mps": distance / duration if duration > 0 else float("nan"),
         "end_speed_mps": float(rows["v_mps"].iloc[-1]),
         "mean_sq_jerk": float(np.mean(jerk**2)),

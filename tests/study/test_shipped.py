@@ -17,7 +17,7 @@ from emato_sumo.study.shipped import SCENARIO_DIR, description, locate, shipped
 from emato_sumo.world.network import NETWORK_DIR
 
 ROOT = Path(__file__).resolve().parents[2]
-NAMES = ["ablation_hwfet", "acc_combined", "acc_hwfet", "frenet_3lane", "paper_all", "paper_frenet", "png_900m"]
+NAMES = ["ablation_hwfet", "acc_combined", "acc_hwfet", "frenet_3lane", "paper_all", "paper_frenet", "penetration_platoon", "png_900m"]
 
 
 def test_scenarios_and_networks_live_in_the_package_once() -> None:
@@ -52,7 +52,7 @@ def test_list_shows_each_shipped_scenario_with_its_kind_runs_and_description(tmp
     assert main(["list"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].split() == ["name", "kind", "runs", "description"]
-    rows = {line.split()[0]: line.split()[1:3] for line in lines[1:8]}
+    rows = {line.split()[0]: line.split()[1:3] for line in lines[1:]}
     assert list(rows) == NAMES
     assert rows["png_900m"] == ["png", "3"] and rows["frenet_3lane"] == ["frenet", "2"] and rows["paper_frenet"] == ["frenet", "36"]
     assert rows["paper_all"][0] == "study" and rows["acc_combined"][0] == "acc"
