@@ -5,14 +5,15 @@ Traffic drives in its lanes (constant speed as in the paper, or SUMO's own model
 travelled ``stop.distance_m`` along the road (or ``stop.time_s`` has passed). Each ego plans
 with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMATO-FV/FM/FE),
 or is driven by SUMO's own car-following and lane-change models (``SUMO``, the
-``sumo_driver`` block) at most at the desired speed.
+``sumo_driver`` block) at most at the desired speed. The ``reference:`` block switches
+documented deviations from the reference implementation back (:class:`FrenetReference`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Annotated, Literal
 
 import numpy as np
@@ -38,7 +39,7 @@ from emato_sumo.kinds.base import (
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, body_type
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
-from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.planning.settings import FrenetReference, FrenetSettings
 from emato_sumo.world import network
 from emato_sumo.world.vehicles import KMH_PER_MPS
 
@@ -101,8 +102,11 @@ class Traffic(StrictModel):
 def _policy(cost: str, emato: bool):
     def build(setup: RunSetup) -> HighwayPolicy:
         scenario = setup.scenario
-        planner = QuinticFrenetPlanner(setup.vehicle, setup.road.geometry, setup.road.slope, cost, scenario.frenet, setup.horizon)
-        return HighwayPolicy(planner, EmatoFrenet(planner, scenario.weights, scenario.solver) if emato else None)
+        reference = scenario.reference
+        planner = QuinticFrenetPlanner(reference.fuel_vehicle(setup.vehicle), setup.road.geometry, setup.road.slope, cost,
+                                       reference.candidate_settings(scenario.frenet), setup.horizon, reference)
+        retiming = EmatoFrenet(planner, scenario.weights, scenario.solver, setup.vehicle, not reference.unchecked_retiming) if emato else None
+        return HighwayPolicy(planner, retiming, reference.replay_last_quintic)
     return build
 
 
@@ -183,7 +187,8 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     simulation = Simulation(setup.road.network, (network.EDGE_ID,), tuple(types), tuple(insertions), tuple(controllers), steps,
                             scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry,
                             sumo_outputs=setup.sumo_outputs())
-    return KindResult.of(setup, simulation, co_simulate(simulation, progress))
+    accounting = replace(setup, vehicle=scenario.reference.fuel_vehicle(model))  # the reference's fuel quirks, when switched on
+    return KindResult.of(accounting, simulation, co_simulate(simulation, progress))
 
 
 def _start_positions(scenario: Scenario) -> dict[int, list[tuple[float, float, str, str]]]:
@@ -262,7 +267,7 @@ KIND = Kind(
     section=FrenetScenario,
     algorithms=ALGORITHMS,
     defaults={"algorithm": "EMATO-FM", "weights": "holistic", "slope": "rolling", "stop": {"distance_m": 2200.0}, "horizon_s": 5.0},
-    extra_sections={"traffic": Traffic},
+    extra_sections={"traffic": Traffic, "reference": FrenetReference},
     simulate=simulate,
     expected_steps=expected_steps,
     check=check,

@@ -40,6 +40,10 @@ Feasibility (a candidate is kept when all hold):
 Costs: ``r_v = sum_t (s' - v_d)^2``, ``r_jerk = sum_t (s'''^2 + d'''^2)``, ``r_fe`` = fuel
 over the horizon per metre of ``s`` [mL/m]. QF-V: ``r_v``; QF-M: ``0.001 r_jerk + r_v +
 100 r_fe``; QF-E: ``r_fe``. The winner is the feasible argmin (first on ties).
+
+The ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) give back
+the reference's tests (``circle_only``: the safety circle alone, no footprint, bounds or
+"no closer" rule) and its fuel sum (``fuel_accounting``: every sample's rate times ``dt``).
 """
 
 from __future__ import annotations
@@ -51,7 +55,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from emato_sumo.planning.polynomials import Polynomial, quintic
-from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.planning.settings import FrenetReference, FrenetSettings
 from emato_sumo.planning.types import Horizon, SlopeLookup, sample_times
 from emato_sumo.world.geometry import RoadGeometry, body_centre
 from emato_sumo.world.vehicles import VehicleModel
@@ -350,7 +354,7 @@ def leading_vehicle(state: FrenetState, traffic: TrafficForecast, ego_length_m: 
 
 def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: np.ndarray, d: np.ndarray,
                          traffic: TrafficForecast, ego_length_m: float, ego_width_m: float,
-                         settings: FrenetSettings) -> tuple[np.ndarray, np.ndarray]:
+                         settings: FrenetSettings, circle_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Collision and footprint tests of trajectories (rows) against ``traffic`` at the same times.
 
     ``x, y, heading`` are the ego's front-bumper path, ``s, d`` its Frenet front position,
@@ -360,7 +364,8 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     the footprint test passes. The margin is the smallest centre distance to a vehicle minus
     the distance required from it: the safety radius, or, for a vehicle already closer than
     that now, its present distance (the ego may not get any closer; without this rule one
-    vehicle inside the radius would make every candidate infeasible).
+    vehicle inside the radius would make every candidate infeasible). ``circle_only`` (the
+    reference's test): the safety radius from every vehicle, and no footprint test.
     """
     rows = x.shape[0]
     if traffic.size == 0:
@@ -373,8 +378,10 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     dy *= dy
     dx += dy
     closest = np.sqrt(dx.min(axis=2))  # (trajectories, vehicles)
-    required = np.minimum(settings.safety_radius_m, present - CLOSER_TOLERANCE_M)
+    required = settings.safety_radius_m if circle_only else np.minimum(settings.safety_radius_m, present - CLOSER_TOLERANCE_M)
     margin = (closest - required).min(axis=1)
+    if circle_only:
+        return margin, np.ones(rows, dtype=bool)
     # Footprint, only for the pairs whose centres come near enough for the bodies to touch
     # (plane distance >= the Frenet separation shrunk by at most (1 - kappa |d|) on this road).
     length_sum = 0.5 * (ego_length_m + traffic.length_m) + settings.min_gap_m
@@ -401,30 +408,35 @@ def motion_tests(jerk2: np.ndarray, s_dot_min_mps: np.ndarray, settings: FrenetS
     return tests
 
 
-def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings, vehicle: VehicleModel) -> None:
-    """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc)."""
+def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings, vehicle: VehicleModel,
+          circle_only: bool = False) -> None:
+    """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc; ``circle_only``: the
+    reference's tests, see :func:`clearance_to_traffic`, and no speed or acceleration bounds)."""
     limits = vehicle.limits
     motion = motion_tests(cands.s[3] ** 2 + cands.d[3] ** 2, cands.s[1].min(axis=1), settings, vehicle)
     forward = motion.pop("forward")
     cands.checks.update(motion)  # jerk, jerk_sum
     cands.checks["curvature"] = np.abs(cands.curvature_per_m).max(axis=1) <= settings.max_curvature_per_m
-    cands.checks["bounds"] = (
+    cands.checks["bounds"] = forward if circle_only else (
         forward
         & (cands.v_mps.min(axis=1) >= limits.v_mps[0]) & (cands.v_mps.max(axis=1) <= limits.v_mps[1])
         & (cands.a_mps2.min(axis=1) >= limits.a_mps2[0]) & (cands.a_mps2.max(axis=1) <= limits.a_mps2[1])
     )
     margin, footprint = clearance_to_traffic(cands.x_m, cands.y_m, cands.heading_rad, cands.s[0], cands.d[0], traffic,
-                                             vehicle.sumo.length_m, vehicle.sumo.width_m, settings)
+                                             vehicle.sumo.length_m, vehicle.sumo.width_m, settings, circle_only)
     cands.checks["collision"] = margin >= -1e-9
     cands.checks["footprint"] = footprint
     cands.clearance_m = margin
 
 
-def score(cands: Candidates, settings: FrenetSettings, dt_s: float) -> None:
-    """Fill ``cands.costs`` with the QF-V, QF-M and QF-E costs."""
+def score(cands: Candidates, settings: FrenetSettings, dt_s: float, every_sample: bool = False) -> None:
+    """Fill ``cands.costs`` with the QF-V, QF-M and QF-E costs; the fuel is the rate at the
+    start of each step times ``dt_s``, or with ``every_sample`` (the reference's ``cumsum``)
+    the rate of every sample, the last included."""
     r_v = ((cands.s[1] - settings.v_desired_mps) ** 2).sum(axis=1)
     r_jerk = (cands.s[3] ** 2 + cands.d[3] ** 2).sum(axis=1)
-    fuel = (cands.fuel_rate_mlps[:, :-1] * dt_s).sum(axis=1)
+    rates = cands.fuel_rate_mlps if every_sample else cands.fuel_rate_mlps[:, :-1]
+    fuel = (rates * dt_s).sum(axis=1)
     r_fe = fuel / np.maximum(cands.s[0][:, -1] - cands.s[0][:, 0], 1e-9)
     cands.costs = {"QF-V": r_v, "QF-M": 1e-3 * r_jerk + r_v + 100.0 * r_fe, "QF-E": r_fe}
 
@@ -444,10 +456,11 @@ class QuinticFrenetPlanner:
     """QF-V / QF-M / QF-E: generate, check and rank the candidates of one step."""
 
     def __init__(self, vehicle: VehicleModel, road: RoadGeometry, slope: SlopeLookup, cost: str, settings: FrenetSettings,
-                 horizon: Horizon):
+                 horizon: Horizon, reference: FrenetReference | None = None):
         if cost not in COSTS:
             raise ValueError(f"unknown Frenet cost {cost!r}: allowed {', '.join(COSTS)}")
         self.vehicle, self.road, self.slope, self.cost, self.settings, self.horizon = vehicle, road, slope, cost, settings, horizon
+        self.reference = FrenetReference() if reference is None else reference  # its circle_only and fuel_accounting act here
 
     def evaluate(self, state: FrenetState, traffic: TrafficForecast) -> Candidates:
         """Every candidate from ``state``, checked against ``traffic`` (as given: the planner
@@ -457,8 +470,8 @@ class QuinticFrenetPlanner:
 
     def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast) -> Candidates:
         cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
-        check(cands, traffic, self.settings, self.vehicle)
-        score(cands, self.settings, self.horizon.dt_s)
+        check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only)
+        score(cands, self.settings, self.horizon.dt_s, self.reference.fuel_accounting)
         return cands
 
     def clearance(self, trajectory: FrenetTrajectory, traffic: TrafficForecast) -> tuple[float, bool]:
@@ -466,7 +479,7 @@ class QuinticFrenetPlanner:
         and whether it passes the footprint test: :func:`clearance_to_traffic` of the ego's body."""
         margin, footprint = clearance_to_traffic(trajectory.x_m[None], trajectory.y_m[None], trajectory.heading_rad[None],
                                                  trajectory.s_m[None], trajectory.d_m[None], traffic, self.vehicle.sumo.length_m,
-                                                 self.vehicle.sumo.width_m, self.settings)
+                                                 self.vehicle.sumo.width_m, self.settings, self.reference.circle_only)
         return float(margin[0]), bool(footprint[0])
 
     def choose(self, state: FrenetState, traffic: TrafficForecast) -> FrenetChoice:

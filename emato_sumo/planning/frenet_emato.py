@@ -23,6 +23,11 @@ motion itself passes the checks (decision 15).
 re-timing, and, when no candidate is feasible, the previous trajectory continued (the
 reference replayed it too) while it keeps clear of the traffic as predicted now at least as
 well as the least infeasible candidate, else that candidate.
+
+Two ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) act here:
+``unchecked_retiming`` executes the re-timed motion without the check, and
+``replay_last_quintic`` replays the last feasible quintic candidate unchecked when none is
+feasible, as the reference did.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from emato_sumo.planning.solver.nlp import NlpInstance, NlpSolver, Variant, nlp_
 from emato_sumo.planning.solver.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState
 from emato_sumo.planning.weights import ObjectiveWeights
+from emato_sumo.world.vehicles import VehicleModel
 
 log = logging.getLogger(__name__)
 
@@ -90,11 +96,16 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
 class EmatoFrenet:
     """The Frenet BVP of one ego: re-times chosen candidates (decision 15)."""
 
-    def __init__(self, planner: QuinticFrenetPlanner, weights: ObjectiveWeights, solver: SolverSettings = SolverSettings()):
+    def __init__(self, planner: QuinticFrenetPlanner, weights: ObjectiveWeights, solver: SolverSettings = SolverSettings(),
+                 vehicle: VehicleModel | None = None, check_retimed: bool = True):
+        """``vehicle``: the NLP's model when it is not the planner's (whose fuel model may carry
+        the reference's quirks, :meth:`FrenetReference.fuel_vehicle`); ``check_retimed``: check
+        the re-timed motion against the traffic (off: the reference's ``unchecked_retiming``)."""
         self.planner = planner
         self.weights = weights
+        self.check_retimed = check_retimed
         horizon = planner.horizon
-        self.nlp = NlpSolver(nlp_problem(planner.vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver))
+        self.nlp = NlpSolver(nlp_problem(planner.vehicle if vehicle is None else vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver))
 
     def retime_choice(self, choice: FrenetChoice) -> HighwayStep:
         """Re-time the chosen candidate; the candidate itself (a fallback) when that is unsafe or fails."""
@@ -114,6 +125,8 @@ class EmatoFrenet:
             return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
         retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.planner)
         xi = float(np.hypot(retimed.x_m - quintic.x_m, retimed.y_m - quintic.y_m).max())
+        if not self.check_retimed:
+            return HighwayStep(retimed, f"emato: {plan.status} (unchecked)", False, xi_m=xi, **common)
         margin, footprint = self.planner.clearance(retimed, choice.traffic)
         reasons = []
         if margin < -1e-9:
@@ -129,9 +142,11 @@ class EmatoFrenet:
 class HighwayPolicy:
     """One ego's highway planner: QF-V/M/E, optionally followed by EMATO re-timing."""
 
-    def __init__(self, planner: QuinticFrenetPlanner, emato: EmatoFrenet | None = None):
+    def __init__(self, planner: QuinticFrenetPlanner, emato: EmatoFrenet | None = None, replay_last_quintic: bool = False):
         self.planner, self.emato = planner, emato
+        self.replay_last_quintic = replay_last_quintic
         self.previous: FrenetTrajectory | None = None
+        self.last_quintic: FrenetTrajectory | None = None  # the last chosen feasible candidate, as it was planned
         self.infeasible_steps = 0
 
     def plan(self, state: FrenetState, traffic: TrafficForecast) -> HighwayStep:
@@ -144,9 +159,9 @@ class HighwayPolicy:
             return HighwayStep(trajectory, f"no feasible candidate ({self.infeasible_steps} steps): {which}", True,
                                plan_ms=choice.plan_ms)
         self.infeasible_steps = 0
+        self.last_quintic = candidate_trajectory(choice.candidates, choice.index)
         if self.emato is None:
-            step = HighwayStep(candidate_trajectory(choice.candidates, choice.index), f"{self.planner.cost}: ok", False,
-                               plan_ms=choice.plan_ms)
+            step = HighwayStep(self.last_quintic, f"{self.planner.cost}: ok", False, plan_ms=choice.plan_ms)
         else:
             step = self.emato.retime_choice(choice)
         self.previous = step.trajectory
@@ -154,7 +169,12 @@ class HighwayPolicy:
 
     def _fallback(self, choice: FrenetChoice) -> tuple[FrenetTrajectory, str]:
         """The previous trajectory continued, when it still keeps clear of the traffic as now
-        predicted at least as well as the least infeasible candidate; else that candidate."""
+        predicted at least as well as the least infeasible candidate; else that candidate. With
+        ``replay_last_quintic``: the last feasible quintic from the sample after the one
+        replayed last step (the reference's ``1 + invalid_count``), while it has one beyond it
+        (then as above; the reference stopped with an error)."""
+        if self.replay_last_quintic and self.last_quintic is not None and self.last_quintic.n > self.infeasible_steps + 1:
+            return self.last_quintic.tail(self.infeasible_steps), "replayed quintic"
         cands = choice.candidates
         i = least_infeasible(choice)
         candidate = candidate_trajectory(cands, i)

@@ -8,14 +8,14 @@ scenario file is checked against. Every number must be finite.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Annotated
 
 import numpy as np
 from pydantic import AfterValidator, ConfigDict, Field, with_config
 
 from emato_sumo.planning.types import EgoState, Prediction
-from emato_sumo.world.vehicles import KMH_PER_MPS, transition
+from emato_sumo.world.vehicles import KMH_PER_MPS, VehicleModel, transition
 
 SETTINGS_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -148,3 +148,40 @@ class FrenetSettings:
     jerk_sum_limit: Annotated[float | None, Field(gt=0, description="the reference's hidden rule on the summed squared jerks [m^2/s^6]; null: off")] = 1000.0
     look_ahead_m: Annotated[float, Field(gt=0, le=1000, description="vehicles this far ahead are considered [m]")] = 100.0
     look_behind_m: Annotated[float, Field(gt=0, le=1000, description="vehicles this far behind are considered [m]")] = 50.0
+
+
+REFERENCE_LATERAL_OFFSETS_M = (-5.0, -4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0)  # the reference's arange(-W/2 + 1, W/2 - 1)
+
+
+@with_config(SETTINGS_CONFIG)
+@dataclass(frozen=True)
+class FrenetReference:
+    """Switches back to the reference implementation's highway behaviour, each undoing one of
+    docs/method.md's decisions; all off by default (docs/reproduce.md, "Table III decomposed",
+    measures them one at a time). The reference's chord-length ``s`` is not among them."""
+
+    fuel_o4_v2: Annotated[bool, Field(description="decision 1 undone: o4 v^2 in place of o4 v^4 in the candidates' fuel and the "
+                                      "fuel accounting (the NLP keeps v^4, as the reference's did); sedan +0.0604 mL/s at 19.44 m/s")] = False
+    fuel_accounting: Annotated[bool, Field(description="decision 2 undone on the highway: no idle clamp in the candidates' fuel and "
+                                           "the accounting (floored at 0), the candidates' fuel per metre summed over all horizon "
+                                           "samples, the last included")] = False
+    candidate_grid: Annotated[bool, Field(description="decisions 14, 24 undone: end offsets -5 ... +4 m (replacing "
+                                          "frenet.lateral_offsets_m) and no close-following ACC candidates (frenet.acc_min_gap_m null)")] = False
+    circle_only: Annotated[bool, Field(description="decision 23 undone: the safety circle is the only traffic test (no footprint "
+                                       "test, no rule for a vehicle already inside the radius) and no speed or acceleration bounds "
+                                       "on candidates (s' >= 0 stays)")] = False
+    unchecked_retiming: Annotated[bool, Field(description="decision 15's check undone: EMATO-F's re-timed waypoints are executed "
+                                              "without a check against the traffic")] = False
+    replay_last_quintic: Annotated[bool, Field(description="decision 25 undone: with no feasible candidate the ego replays the last "
+                                               "feasible quintic candidate (not EMATO's re-timed plan), unchecked, one sample further "
+                                               "each step, until it runs out (then decision 25's fallback; the reference stopped with an error)")] = False
+
+    def candidate_settings(self, settings: FrenetSettings) -> FrenetSettings:
+        """``settings`` with the reference's candidate grid when ``candidate_grid`` is on."""
+        if not self.candidate_grid:
+            return settings
+        return replace(settings, lateral_offsets_m=REFERENCE_LATERAL_OFFSETS_M, acc_min_gap_m=None)
+
+    def fuel_vehicle(self, vehicle: VehicleModel) -> VehicleModel:
+        """The vehicle whose fuel model the candidates and the accounting use (the NLP uses ``vehicle``)."""
+        return vehicle.with_reference_highway_fuel(self.fuel_o4_v2, idle_clamp=not self.fuel_accounting)

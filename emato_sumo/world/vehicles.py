@@ -264,6 +264,20 @@ class VehicleModel(StrictModel):
 
         return primitive(v_to_mps) - primitive(v_from_mps)
 
+    def with_reference_highway_fuel(self, o4_squared: bool, idle_clamp: bool = True) -> "VehicleModel":
+        """This vehicle with the reference's highway fuel quirks (docs/method.md decisions 1, 2):
+        ``o4_squared``: the term ``o4 v^2`` in place of ``o4 v^4`` (its typo; as a model, ``o4``
+        added to ``o2`` and ``o4 = 0``); ``idle_clamp=False``: the rate floored at 0 instead of the
+        idle rate (the reference did not clamp at all; the two differ only where the polynomial
+        is negative, the sedan coasting above 24.7 m/s). The vehicle itself when neither applies."""
+        fuel = self.fuel
+        if o4_squared:
+            o0, o1, o2, o3, o4 = fuel.o
+            fuel = fuel.model_copy(update={"o": (o0, o1, o2 + o4, o3, 0.0)})
+        if not idle_clamp:
+            fuel = fuel.model_copy(update={"idle_mlps": 0.0})
+        return self if fuel is self.fuel else self.model_copy(update={"fuel": fuel})
+
     def executed_fuel_rate(self, v_mps: Any, a_mps2: Any, slope_rad: Any) -> Any:
         """Fuel rate [mL/s] of executed motion (decision 2): the clamped model at
         ``a_t = max(0, a + a_r)``; with ``fuel.braking = fuel_cut`` the polynomial at the

@@ -104,3 +104,18 @@ def test_sumo_reports_a_collision_for_a_lane_change_where_its_lane_positions_are
             reported[s0] = (session.collisions.get("ego", 0), session.sumo_only_collisions.get("ego", 0))
     assert reported == {1230.0: (0, 1), 300.0: (0, 0)}  # SUMO's report, but the bodies are 3 m apart: SUMO-only
 
+
+
+def test_the_reference_o4_v2_switch_changes_the_accounted_fuel_by_o4_v2_minus_v4_and_nothing_else(tmp_path: Path, truck) -> None:
+    # QF-V ranks by speed alone: its motion does not depend on the fuel model, so only the rates differ.
+    (tmp_path / "ours").mkdir()
+    (tmp_path / "typo").mkdir()
+    ours, _ = run_highway(tmp_path / "ours", "algorithm: QF-V\n")
+    typo, _ = run_highway(tmp_path / "typo", "algorithm: QF-V\nreference: {fuel_o4_v2: true}\n")
+    ego = [ts[ts["role"] == "ego"].reset_index(drop=True) for ts in (ours, typo)]
+    for column in ("s_m", "d_m", "v_mps", "a_mps2", "a_traction_mps2"):
+        np.testing.assert_array_equal(ego[0][column], ego[1][column])
+    v = ego[0]["v_mps"].to_numpy()[:-1]  # the last row is the state after the last step: no rate
+    change = (ego[1]["fuel_rate_mlps"] - ego[0]["fuel_rate_mlps"]).to_numpy()[:-1]
+    np.testing.assert_allclose(change, truck.fuel.o[4] * (v**2 - v**4), rtol=1e-9, atol=1e-12)
+    assert change[0] == pytest.approx(-0.0099, abs=5e-5)  # the start at 70 km/h (METHOD 1.4: truck -0.0099 mL/s)

@@ -17,10 +17,15 @@ from emato_sumo.planning.frenet import (
     clearance_to_traffic,
     lane_keeping_forecast,
     path_speed,
+    score,
 )
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.longitudinal import plan_from_motion, planned_fuel_ml
-from emato_sumo.planning.settings import FrenetSettings
+from emato_sumo.planning.settings import (
+    REFERENCE_LATERAL_OFFSETS_M,
+    FrenetReference,
+    FrenetSettings,
+)
 from emato_sumo.planning.solver.nlp import NlpInstance
 from emato_sumo.planning.types import EgoState, Horizon
 from emato_sumo.planning.weights import PRESETS
@@ -310,3 +315,132 @@ def test_a_candidates_clearance_depends_on_its_own_motion_only(truck, straight):
              for i in range(40)]
     np.testing.assert_array_equal(batch, alone)
     assert (batch <= 0.05 + 1e-9).all() and np.ptp(batch) > 0  # no closer than each one's own present (tolerance 5 cm)
+
+
+# -- the reference: switches (FrenetReference): each changes what it claims to, all off changes nothing --
+
+CRUISE_MPS = 19.44  # 70 km/h
+
+
+def cruise_rate(vehicle, v: float) -> float:
+    """The raw rate of steady flat cruise at ``v`` [mL/s]."""
+    a_t, _, _ = vehicle.traction_brake(v, 0.0, 0.0)
+    return float(vehicle.fuel_rate(v, a_t))
+
+
+@pytest.mark.parametrize(("name", "change"), [("sedan", 0.0604), ("truck", -0.0099)])
+def test_fuel_o4_v2_changes_the_cruise_rate_at_70_kmh_as_method_1_4_says(request, name: str, change: float):
+    vehicle = request.getfixturevalue(name)
+    typo = FrenetReference(fuel_o4_v2=True).fuel_vehicle(vehicle)
+    o4 = vehicle.fuel.o[4]
+    v = np.linspace(0.0, 27.0, 28)
+    a_t = np.linspace(0.0, 3.0, 28)
+    # Exactly the term o4 (v^2 - v^4) added, whatever the traction; nothing else of the vehicle changes.
+    np.testing.assert_allclose(typo.fuel_rate(v, a_t) - vehicle.fuel_rate(v, a_t), o4 * (v**2 - v**4), rtol=1e-9, atol=1e-12)
+    assert cruise_rate(typo, CRUISE_MPS) - cruise_rate(vehicle, CRUISE_MPS) == pytest.approx(change, abs=5e-5)
+    assert typo.model_dump(exclude={"fuel"}) == vehicle.model_dump(exclude={"fuel"})
+    assert (typo.fuel.c, typo.fuel.idle_mlps, typo.fuel.braking) == (vehicle.fuel.c, vehicle.fuel.idle_mlps, vehicle.fuel.braking)
+
+
+def test_all_switches_off_leave_the_vehicle_and_the_settings_as_they_are(truck):
+    off = FrenetReference()
+    settings = FrenetSettings()
+    assert off.fuel_vehicle(truck) is truck
+    assert off.candidate_settings(settings) is settings
+
+
+def test_fuel_accounting_drops_the_idle_clamp_only(sedan):
+    unclamped = FrenetReference(fuel_accounting=True).fuel_vehicle(sedan)
+    # Sedan coasting (a_t = 0: decelerating at the resistance): the polynomial is below the 0.052 idle
+    # rate above 22.04 m/s and negative above 24.70 m/s (METHOD 1.3).
+    v = np.array([10.0, 22.5, 24.0, 26.0])
+    coast = -sedan.resistance(v, 0.0)
+    raw = sedan.fuel_rate(v, 0.0)
+    assert raw[1] < sedan.fuel.idle_mlps and raw[3] < 0.0 < raw[2]
+    np.testing.assert_allclose(sedan.executed_fuel_rate(v, coast, 0.0), np.maximum(raw, 0.052))
+    np.testing.assert_allclose(unclamped.executed_fuel_rate(v, coast, 0.0), np.maximum(raw, 0.0))
+    assert unclamped.fuel.o == sedan.fuel.o
+
+
+def test_fuel_accounting_sums_every_candidate_sample(truck):
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, STRAIGHT, flat, "QF-E", config, HORIZON)
+    cands = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config)).candidates
+    ours = dict(cands.costs)
+    score(cands, config, HORIZON.dt_s, every_sample=True)
+    extra = cands.fuel_rate_mlps[:, -1] * HORIZON.dt_s / (cands.s[0][:, -1] - cands.s[0][:, 0])
+    np.testing.assert_allclose(cands.costs["QF-E"] - ours["QF-E"], extra, rtol=1e-9)
+    np.testing.assert_allclose(cands.costs["QF-M"] - ours["QF-M"], 100.0 * extra, rtol=1e-9)
+    np.testing.assert_array_equal(cands.costs["QF-V"], ours["QF-V"])
+
+
+def test_candidate_grid_is_the_references_and_changes_nothing_else():
+    settings = FrenetSettings(look_ahead_m=80.0)
+    grid = FrenetReference(candidate_grid=True).candidate_settings(settings)
+    assert grid.lateral_offsets_m == REFERENCE_LATERAL_OFFSETS_M == tuple(np.arange(-5.0, 5.0, 1.0))
+    assert grid.acc_min_gap_m is None
+    assert grid == replace(settings, lateral_offsets_m=REFERENCE_LATERAL_OFFSETS_M, acc_min_gap_m=None)
+
+
+def test_circle_only_keeps_the_radius_from_a_vehicle_already_inside_it_and_drops_footprint_and_bounds(truck):
+    config = FrenetSettings()
+    ours = QuinticFrenetPlanner(truck, STRAIGHT, flat, "QF-V", config, HORIZON)
+    circle = QuinticFrenetPlanner(truck, STRAIGHT, flat, "QF-V", config, HORIZON, FrenetReference(circle_only=True))
+    state = FrenetState(100.0, V_D, 0.0, 0.0)
+    # A car alongside, 4 m left of the truck's centre: inside the 5 m radius now.
+    alongside = cars(config, (96.25, 4.0, V_D))
+    mine, theirs = ours.evaluate(state, alongside), circle.evaluate(state, alongside)  # every candidate, both ways
+    # The same motions; the circle's margin is taken from 5 m instead of the present ~4 m less 0.05 m.
+    np.testing.assert_array_equal(theirs.s[0], mine.s[0])
+    assert (theirs.clearance_m <= mine.clearance_m - 1.0).all() and (theirs.clearance_m < 0.0).all()
+    assert mine.checks["collision"].sum() > 10 and not theirs.checks["collision"].any()
+    # Same speed, same lane, 5.5 m between centres: the footprint test fails, circle-only does not look.
+    overlapping = cars(config, (101.75, 0.0, 15.0))
+    slow = FrenetState(100.0, 15.0, 0.0, 0.0)
+    mine, theirs = ours.evaluate(slow, overlapping), circle.evaluate(slow, overlapping)
+    assert not mine.checks["footprint"].all() and theirs.checks["footprint"].all()
+    np.testing.assert_array_equal(theirs.checks["bounds"], theirs.s[1].min(axis=1) >= 0.0)
+    for name in ("jerk", "jerk_sum", "curvature"):
+        np.testing.assert_array_equal(theirs.checks[name], mine.checks[name])
+    margin, footprint = clearance_to_traffic(theirs.x_m, theirs.y_m, theirs.heading_rad, theirs.s[0], theirs.d[0], overlapping,
+                                             truck.sumo.length_m, truck.sumo.width_m, config, circle_only=True)
+    np.testing.assert_array_equal(margin, theirs.clearance_m)
+    assert footprint.all()
+
+
+def test_unchecked_retiming_executes_the_retimed_motion_the_check_rejects(truck):
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, STRAIGHT, flat, "QF-M", config, HORIZON)
+    checked, unchecked = EmatoFrenet(planner, PRESETS["holistic"]), EmatoFrenet(planner, PRESETS["holistic"], check_retimed=False)
+    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
+    retimed = checked.retime_choice(choice)
+    blocking = cars(config, (float(retimed.trajectory.s_m[30]) - 3.75, float(retimed.trajectory.d_m[30]), 0.0))
+    rejected, executed = checked.retime_choice(replace(choice, traffic=blocking)), unchecked.retime_choice(replace(choice, traffic=blocking))
+    assert rejected.fallback and not executed.fallback and executed.status.endswith("(unchecked)")
+    np.testing.assert_allclose(executed.trajectory.s_m, retimed.trajectory.s_m, atol=1e-9)
+    assert executed.xi_m == pytest.approx(retimed.xi_m)
+
+
+def test_replay_last_quintic_replays_the_candidate_not_the_retimed_plan_one_sample_further_each_step(truck):
+    config = FrenetSettings()
+    planner = QuinticFrenetPlanner(truck, STRAIGHT, flat, "QF-M", config, HORIZON)
+    policy = HighwayPolicy(planner, EmatoFrenet(planner, PRESETS["holistic"]), replay_last_quintic=True)
+    first = policy.plan(FrenetState(100.0, V_D, 0.0, 0.0), cars(config))
+    assert not first.fallback and first.status.startswith("emato")
+    quintic = policy.last_quintic
+    assert not np.allclose(quintic.s_m, first.trajectory.s_m)
+    choose = planner.choose
+
+    def nothing_feasible(state, traffic):
+        choice = choose(state, traffic)
+        return FrenetChoice(choice.candidates, None, choice.traffic, choice.plan_ms)
+
+    planner.choose = nothing_feasible
+    state = first.trajectory.state(1)
+    for k in (1, 2, 3):
+        step = policy.plan(state, cars(config))
+        assert step.fallback and "replayed quintic" in step.status
+        np.testing.assert_array_equal(step.trajectory.s_m, quintic.s_m[k:])  # its sample 1 is the quintic's sample k + 1
+        state = step.trajectory.state(1)
+    policy.infeasible_steps = HORIZON.n - 2  # the quintic is used up (the reference stopped): the project's fallback
+    assert "previous trajectory" in policy.plan(state, cars(config)).status
