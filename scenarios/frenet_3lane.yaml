@@ -5,6 +5,11 @@ kind: frenet
 vehicle: truck
 slope: rolling
 weights: holistic
+# The paper's method, as the reference ran it (docs/method.md, "The paper's settings").
+frenet:
+  recheck_retimed: false     # EMATO-F's re-timed waypoints are not checked again (decision 15)
+  acc_min_gap_m: null        # the reference's ACC candidates only (decision 24)
+  lateral_offsets_m: [-5, -4, -3, -2, -1, 0, 1, 2, 3, 4]  # the reference's grid (decision 14)
 stop:
   distance_m: 2200
 sweep:

@@ -81,7 +81,7 @@ class EmatoAcc:
             w_v = 0.01 * weights.w_j if settings.speed_tracking_weight is None else settings.speed_tracking_weight
             weights = replace(weights, w_v=w_v)
         self.weights = weights
-        self.emato = EmatoPlanner(vehicle, variant, horizon.n, horizon.dt_s, solver)
+        self.emato = EmatoPlanner(vehicle, variant, horizon.n, horizon.dt_s, solver, elastic_end=settings.elastic_end)
 
     def instance(self, ego: EgoState, leader: Prediction, slope: SlopeLookup) -> NlpInstance:
         """The NLP instance of this step (``leader`` with ``n + 1`` samples)."""

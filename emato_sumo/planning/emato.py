@@ -35,12 +35,13 @@ def predicted_positions(previous: Plan | None, state: EgoState, n: int, dt_s: fl
 class EmatoPlanner:
     """One ego's EMATO planner: its solver state (:attr:`nlp`) on the shared problem of this
     vehicle, variant, horizon ``n`` samples of ``dt_s``, bounds and solver settings, and the
-    fallback chain. ``accel_bounds_mps2`` and ``jerk_max_mps3`` replace the vehicle's bounds."""
+    fallback chain. ``accel_bounds_mps2`` and ``jerk_max_mps3`` replace the vehicle's bounds;
+    ``elastic_end`` false makes EMATO-B/-R's end targets hard bounds (:func:`nlp_problem`)."""
 
     def __init__(self, vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, settings: SolverSettings = SolverSettings(), *,
-                 accel_bounds_mps2: tuple[float, float] | None = None, jerk_max_mps3: float | None = None):
+                 accel_bounds_mps2: tuple[float, float] | None = None, jerk_max_mps3: float | None = None, elastic_end: bool = True):
         self.vehicle = vehicle
-        self.nlp = NlpSolver(nlp_problem(vehicle, variant, n, dt_s, settings, accel_bounds_mps2, jerk_max_mps3))
+        self.nlp = NlpSolver(nlp_problem(vehicle, variant, n, dt_s, settings, accel_bounds_mps2, jerk_max_mps3, elastic_end))
         self.previous: Plan | None = None
         self._consecutive_fallbacks = 0
 

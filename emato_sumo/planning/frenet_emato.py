@@ -8,7 +8,8 @@ the candidate's path (homotopic), and with ``r = dtau/dt = V / v_c(tau)`` and
 ``r' = (A - r^2 a_c(tau)) / v_c(tau)`` the Frenet rates are ``s' = s'_c r``,
 ``s'' = s''_c r^2 + s'_c r'`` (likewise ``d``), so the re-timed path speed equals ``V``.
 
-The paper's safety remark, which the reference skipped: the re-timed motion is checked
+The paper's safety remark, which the reference skipped: with ``recheck_retimed`` (the
+default; the paper's scenario files switch it off) the re-timed motion is checked
 against the traffic predictions again, with the checks the candidates pass (the safety
 radius and the body footprint at the same times; the path, hence its curvature, is the
 candidate's, and the NLP keeps speed, acceleration and jerk within the vehicle's bounds),
@@ -114,6 +115,8 @@ class EmatoFrenet:
             return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
         retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.planner)
         xi = float(np.hypot(retimed.x_m - quintic.x_m, retimed.y_m - quintic.y_m).max())
+        if not self.planner.settings.recheck_retimed:
+            return HighwayStep(retimed, f"emato: {plan.status}", False, xi_m=xi, **common)
         margin, footprint = self.planner.clearance(retimed, choice.traffic)
         reasons = []
         if margin < -1e-9:

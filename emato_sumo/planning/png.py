@@ -7,7 +7,7 @@ state reached at its start and executed without replanning. A segment planner is
 * ``CC``: constant speed ``v_d`` (:func:`cruise_plan`).
 * ``Quintic-E`` ("Energy", :func:`energy_quintic`): quintic candidates from ``(s0, v_d, 0)``
   to ``(s0 + ds, v_d, 0)`` with end times ``T`` spanning ``duration_factors * ds / v_d`` in
-  steps of ``duration_step_s``, plus ``T = ds / v_d`` exactly; jerk-feasible ones
+  steps of ``duration_step_s``, plus ``T = ds / v_d`` exactly (``include_cruise_duration``); jerk-feasible ones
   (``|j|`` within the vehicle's jerk bound) compete on fuel.
 * ``EMATO`` (:class:`EmatoPng`): the PnG BVP on the CC reference: start ``s, v, a`` fixed, end
   ``s, v`` fixed, end acceleration free, its own jerk and acceleration bounds.
@@ -68,13 +68,14 @@ def energy_quintic(vehicle: VehicleModel, settings: PngSettings, dt_s: float, st
     """The "Energy" quintic: the jerk-feasible candidate (within the vehicle's jerk bound) with
     the least fuel [mL] over its steps.
 
-    Candidate end times: ``arange(f0 T_cc, f1 T_cc, step)`` plus ``T_cc`` itself. Raises
+    Candidate end times: ``arange(f0 T_cc, f1 T_cc, step)`` plus, with
+    ``include_cruise_duration``, ``T_cc`` itself. Raises
     ``ValueError`` when no candidate is jerk-feasible.
     """
     t_cc = settings.cruise_duration_s
     low, high = settings.duration_factors
     grid = np.arange(low * t_cc, high * t_cc - 1e-9, settings.duration_step_s)
-    durations = np.unique(np.round(np.append(grid, t_cc), 9))
+    durations = np.unique(np.round(np.append(grid, t_cc) if settings.include_cruise_duration else grid, 9))
     limit = vehicle.limits.jerk_max_mps3
     candidates = quintic_candidates(vehicle, settings, dt_s, start, slope, durations)
     feasible = [p for p in candidates if np.max(np.abs(p.jerk_mps3)) <= limit]

@@ -41,7 +41,10 @@ class AccSettings:
     d_max_m]`` (soft in the NLP); EMATO-R's end position may miss the target by
     ``end_relax_m``; EMATO-V tracks the leader's speed with ``speed_tracking_weight``. A gap
     below ``d_min_m`` is opened gently (:meth:`gap_floor`): the ego decelerates relative to
-    the leader at ``opening_decel_mps2``, reached at ``opening_jerk_mps3``.
+    the leader at ``opening_decel_mps2``, reached at ``opening_jerk_mps3``. With
+    ``elastic_end`` the EMATO-B/-R end targets may be missed below by a priced slack.
+    The gentle opening and the elastic end are this project's; ``opening_decel_mps2=None``
+    and ``elastic_end=False`` give the reference's method (the paper's scenario files).
     """
 
     d_min_m: Annotated[float, Field(gt=0, le=1000, description="minimum gap [m], also the ACC spacing offset")] = 30.0
@@ -53,6 +56,8 @@ class AccSettings:
                                                       "[m/s^2]; null = the plain d_min_m floor (the reference: an emergency stop)")] = 0.5
     opening_jerk_mps3: Annotated[float, Field(gt=0, le=100, description="jerk that reaches it [m/s^3] (at most the vehicle's "
                                               "bound; 2.5 = ISO 15622's bound on an ACC's automatic jerk)")] = 2.5
+    elastic_end: Annotated[bool, Field(description="EMATO-B/-R end targets elastic on the low side (an L1-priced slack); false: "
+                                       "hard end bounds, the reference (a target out of reach makes the step fall back)")] = True
 
     def spacing_m(self, leader_v_mps: float | np.ndarray) -> float | np.ndarray:
         """The ACC spacing behind a leader at ``leader_v_mps`` [m]: ``T_h v_l + d_min``."""
@@ -99,7 +104,8 @@ class PngSettings:
 
     The distance is driven in segments of ``segment_m``, each planned once from the state
     reached at its start: CC at ``v_desired_mps``; Quintic-E with end times ``T`` spanning
-    ``duration_factors`` times the segment's cruise time in steps of ``duration_step_s``;
+    ``duration_factors`` times the segment's cruise time in steps of ``duration_step_s``
+    (plus the cruise time itself with ``include_cruise_duration``, this project's addition);
     EMATO with its own jerk and acceleration bounds.
     """
 
@@ -111,6 +117,8 @@ class PngSettings:
     emato_jerk_max_mps3: Annotated[float, Field(gt=0, le=100, description="EMATO's jerk bound [m/s^3]")] = 2.0
     emato_accel_bounds_mps2: Annotated[tuple[float, float], AfterValidator(_braking_and_accelerating),
                                        Field(description="EMATO's acceleration bounds [m/s^2] (-20 <= low < 0 < high <= 20)")] = (-5.0, 5.0)
+    include_cruise_duration: Annotated[bool, Field(description="Quintic-E's end times also hold the cruise time segment_m / "
+                                                   "v_desired_mps (the constant-speed candidate); false: the reference's grid only")] = True
 
     @property
     def cruise_duration_s(self) -> float:
@@ -130,7 +138,8 @@ class FrenetSettings:
     A candidate must keep ``safety_radius_m`` (centre to centre, equal times) and
     ``min_gap_m`` (bumper gap where bodies overlap laterally) to every vehicle seen between
     ``look_behind_m`` behind and ``look_ahead_m`` ahead, and stay below the curvature and
-    jerk limits.
+    jerk limits. With ``recheck_retimed`` (this project's; the reference had none) EMATO-F's
+    re-timed motion must pass the same traffic checks, else the quintic is driven.
     """
 
     v_desired_mps: Annotated[float, Field(gt=0, le=40, description="desired speed [m/s] (70 km/h)")] = 70.0 / KMH_PER_MPS
@@ -148,3 +157,5 @@ class FrenetSettings:
     jerk_sum_limit: Annotated[float | None, Field(gt=0, description="the reference's hidden rule on the summed squared jerks [m^2/s^6]; null: off")] = 1000.0
     look_ahead_m: Annotated[float, Field(gt=0, le=1000, description="vehicles this far ahead are considered [m]")] = 100.0
     look_behind_m: Annotated[float, Field(gt=0, le=1000, description="vehicles this far behind are considered [m]")] = 50.0
+    recheck_retimed: Annotated[bool, Field(description="EMATO-F: check the re-timed waypoints against the traffic again and drive "
+                                           "the quintic when they fail; false: the reference (no re-check)")] = True

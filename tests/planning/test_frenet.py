@@ -227,6 +227,11 @@ def test_emato_executes_the_quintic_when_the_retimed_motion_fails_the_recheck(tr
     step = emato.retime_choice(replace(choice, traffic=blocking))
     assert step.fallback and "inside the safety distance" in step.status
     np.testing.assert_array_equal(step.trajectory.s_m, choice.candidates.s[0][choice.index])
+    # The reference's method (frenet.recheck_retimed: false) executes the re-timed motion all the same.
+    unchecked = EmatoFrenet(QuinticFrenetPlanner(truck, straight, flat, "QF-M", replace(config, recheck_retimed=False), HORIZON), HOLISTIC)
+    step = unchecked.retime_choice(replace(choice, traffic=blocking))
+    assert not step.fallback and step.status.startswith("emato")
+    np.testing.assert_allclose(step.trajectory.s_m, retimed.s_m, atol=1e-6)
 
 
 def test_with_no_feasible_candidate_the_policy_continues_the_previous_trajectory_while_it_is_safe(truck, straight):

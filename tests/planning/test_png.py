@@ -50,6 +50,18 @@ def test_energy_quintic_is_the_least_fuel_jerk_feasible_candidate(truck) -> None
     assert np.max(np.abs(best.jerk_mps3)) <= limit
 
 
+def test_without_the_cruise_duration_quintic_e_uses_more_fuel_than_cc(truck) -> None:
+    """``include_cruise_duration=False`` (the reference's grid 6.75 ... 11.15 s, no 7.5 s): the
+    constant-speed candidate is gone, so the "Energy" quintic is another end time and burns more
+    than CC on the flat road (the paper's Energy candidate above CC); with it, Quintic-E is CC."""
+    cc = fuel_ml(truck, cruise_plan(truck, SEGMENT, DT, START, FLAT), np.zeros(76))
+    with_cc = energy_quintic(truck, SEGMENT, DT, START, FLAT)
+    assert fuel_ml(truck, with_cc, np.zeros(with_cc.n)) == pytest.approx(cc)
+    reference = energy_quintic(truck, PngSettings(v_desired_mps=20.0, segment_m=150.0, include_cruise_duration=False), DT, START, FLAT)
+    assert reference.n != 76
+    assert fuel_ml(truck, reference, np.zeros(reference.n)) > cc
+
+
 def test_no_feasible_candidate_is_a_clear_error(truck) -> None:
     with pytest.raises(ValueError, match="no jerk-feasible"):
         energy_quintic(with_jerk_bound(truck, 0.01), SEGMENT, DT, EgoState(0.0, 5.0, 0.0), FLAT)

@@ -269,15 +269,17 @@ class NlpProblem:
     solver settings: the symbolic NLP, its (compiled) functions and the solvers. Immutable
     and shared: get it from :func:`nlp_problem`, solve it through :class:`NlpSolver`.
 
-    ``accel_bounds_mps2`` and ``jerk_max_mps3`` replace the vehicle's bounds of ``A`` and ``|J|``.
+    ``accel_bounds_mps2`` and ``jerk_max_mps3`` replace the vehicle's bounds of ``A`` and ``|J|``;
+    ``elastic_end`` false makes the end targets of EMATO-B and -R hard bounds (the reference).
     """
 
     def __init__(self, vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, settings: SolverSettings,
-                 accel_bounds_mps2: tuple[float, float], jerk_max_mps3: float):
+                 accel_bounds_mps2: tuple[float, float], jerk_max_mps3: float, elastic_end: bool = True):
         Horizon(n, dt_s)  # checks the horizon (the settings check themselves)
         started = time.perf_counter()
         self.vehicle, self.variant, self.n, self.dt_s, self.settings = vehicle, Variant(variant), n, dt_s, settings
-        self.layout = StageLayout(n, self.variant.has_gap, self.variant.end_values if self.variant.elastic_end else ())
+        self.elastic_end = self.variant.elastic_end and elastic_end
+        self.layout = StageLayout(n, self.variant.has_gap, self.variant.end_values if self.elastic_end else ())
         limits = vehicle.limits
         low = {"s": -np.inf, "v": limits.v_mps[0], "a": accel_bounds_mps2[0], "j": -jerk_max_mps3, "u": limits.a_traction_mps2[0], "b": limits.a_brake_mps2[0], "f": -np.inf, "slack": 0.0}
         high = {"s": np.inf, "v": limits.v_mps[1], "a": accel_bounds_mps2[1], "j": jerk_max_mps3, "u": limits.a_traction_mps2[1], "b": limits.a_brake_mps2[1], "f": np.inf, "slack": np.inf}
@@ -300,7 +302,8 @@ class NlpProblem:
     @property
     def description(self) -> str:
         """What the problem is, for messages: ``the EMATO-R problem for truck, N = 50``."""
-        return f"the {self.variant.value} problem for {self.vehicle.name}, N = {self.n}"
+        hard = " (hard end)" if self.variant.elastic_end and not self.elastic_end else ""
+        return f"the {self.variant.value} problem{hard} for {self.vehicle.name}, N = {self.n}"
 
     @cached_property
     def ipopt_tight(self) -> ca.Function:
@@ -425,7 +428,7 @@ class NlpProblem:
             row = layout.fields.index(field)
             lbx[row, 0] = ubx[row, 0] = q[i]
         end_bounds = self.end_bounds(p)
-        for target in () if self.variant.elastic_end else self.variant.end_values:
+        for target in () if self.elastic_end else self.variant.end_values:
             row = layout.fields.index(target)
             lbx[row, n - 1], ubx[row, n - 1] = end_bounds[target]
         x0 = ca.fmin(ca.fmax(x0, lbx), ubx)
@@ -449,12 +452,14 @@ _PROBLEMS: dict[tuple, NlpProblem] = {}
 
 
 def nlp_problem(vehicle: VehicleModel, variant: Variant, n: int, dt_s: float, settings: SolverSettings,
-                accel_bounds_mps2: tuple[float, float] | None = None, jerk_max_mps3: float | None = None) -> NlpProblem:
+                accel_bounds_mps2: tuple[float, float] | None = None, jerk_max_mps3: float | None = None,
+                elastic_end: bool = True) -> NlpProblem:
     """The problem of this key, built on first use and shared by every later caller in the
     process (``accel_bounds_mps2`` and ``jerk_max_mps3`` default to the vehicle's)."""
     limits = vehicle.limits
     bounds = tuple(float(b) for b in (accel_bounds_mps2 or limits.a_mps2))
-    key = (vehicle, Variant(variant), int(n), float(dt_s), settings, bounds, float(limits.jerk_max_mps3 if jerk_max_mps3 is None else jerk_max_mps3))
+    key = (vehicle, Variant(variant), int(n), float(dt_s), settings, bounds, float(limits.jerk_max_mps3 if jerk_max_mps3 is None else jerk_max_mps3),
+           bool(elastic_end))
     if key not in _PROBLEMS:
         _PROBLEMS[key] = NlpProblem(*key)
     return _PROBLEMS[key]

@@ -184,6 +184,26 @@ def test_an_end_target_out_of_reach_is_missed_by_the_least_it_must(truck, varian
 
 
 @pytest.mark.parametrize("variant", [Variant.B, Variant.R])
+def test_a_hard_end_makes_the_same_target_a_fallback(truck, variant: Variant) -> None:
+    """With ``elastic_end=False`` (the reference's method, ``acc.elastic_end: false``) the end
+    target is a bound: the out-of-reach target above has no feasible point, the planner falls
+    back, and a target in reach gives the elastic problem's plan (its slack is zero there)."""
+    hard = EmatoPlanner(truck, variant, 50, DT, elastic_end=False)
+    assert hard.nlp.problem.layout.ends == () and "(hard end)" in hard.nlp.problem.description
+    theta = np.zeros(50)
+    out_of_reach = NlpInstance(start=EgoState(0.0, 15.0, 0.0), slope_rad=theta, weights=WEIGHTS, end_s_m=300.0, end_v_mps=15.0,
+                               end_a_mps2=0.0, leader_s_m=np.linspace(400.0, 500.0, 50), gap_min_m=30.0, gap_max_m=500.0)
+    fallback = hard.plan(out_of_reach, lambda: bounded_rollout(truck, out_of_reach.start, np.zeros(50), theta, DT))
+    assert fallback.fallback
+    acc = EmatoAcc(truck, variant, AccSettings(), WEIGHTS, HORIZON)
+    reachable = acc_instance(acc, EgoState(48.0, 15.0, 0.0), 0)
+    plans = [EmatoPlanner(truck, variant, N, DT, elastic_end=elastic).plan(reachable, lambda: pytest.fail("no fallback expected"))
+             for elastic in (True, False)]
+    np.testing.assert_allclose(plans[1].s_m, plans[0].s_m, atol=1e-4)
+    assert plans[1].objective == pytest.approx(plans[0].objective, rel=1e-6)
+
+
+@pytest.mark.parametrize("variant", [Variant.B, Variant.R])
 def test_objective_of_an_elastic_end_plan_prices_its_end_slack(truck, variant: Variant) -> None:
     """objective_of rebuilds the end slack and offset of EMATO-B and -R: at the solver's plan it
     is the solver's objective, target in reach or not, and moving the end position target 1 m
