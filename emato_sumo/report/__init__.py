@@ -3,8 +3,9 @@ Imports analysis, study's output names, kinds, metrics and world.
 
 :func:`write_report` loads every finished run below the folder, writes each table the runs
 allow as ``<name>.csv`` and ``<name>.md`` (see :mod:`emato_sumo.report.tables`), the figures
-as PNG (:mod:`emato_sumo.report.figures`) and ``report.md``, which shows them all and says
-which runs each table lacks and which tables could not be made.
+as PNG (:mod:`emato_sumo.report.figures`), the reproduction table (every number of the paper
+beside ours, :mod:`emato_sumo.report.reproduction`) and ``report.md``, which shows them all and
+says which runs each table lacks and which tables could not be made.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import pandas as pd
 from emato_sumo.analysis import load_results
 from emato_sumo.core.io import write_csv_atomic, write_text_atomic
 from emato_sumo.errors import InputError
-from emato_sumo.report import figures
+from emato_sumo.report import figures, reproduction
 from emato_sumo.report.tables import ACC_BASELINE, ACC_EMATO, FRENET_PAIRS, PNG_ALGORITHMS, Table, all_tables
 
 REPORT_FOLDER = "report"
@@ -107,6 +108,7 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
         report.figures.append(highway)
     elif (results["kind"] == "frenet").any():
         report.notes.append("no figure highway_xy.png: no highway run recorded its traffic (set output.traffic: true)")
+    report.notes += reproduction.write(results, out)
     write_text_atomic(_index(report, results), out / "report.md")
     return report
 
