@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from emato_sumo.errors import InputError
+from emato_sumo.kinds import KINDS
 from emato_sumo.study import scenario
 from emato_sumo.study.run_ids import HASH_SEPARATOR, run_id, scenario_hash, value_label
 from emato_sumo.study.studies import load_study
@@ -102,6 +103,32 @@ def test_the_paper_study_file_lists_every_study_once() -> None:
     sizes = {f.base.name: len(f.runs) for f in files}
     assert sizes == {"png_900m": 3, "ablation_hwfet": 12, "acc_combined": 24, "paper_frenet": 36, "frenet_3lane": 2}
     assert all(run.scenario.output.traffic == (f.base.name == "frenet_3lane") for f in files for run in f.runs)
+
+
+# This project's improvements (docs/method.md section 7.6): the paper's files set the reference's value.
+IMPROVEMENTS = {"acc": {"opening_decel_mps2": None, "elastic_end": False}, "png": {"include_cruise_duration": False},
+                "frenet": {"recheck_retimed": False, "acc_min_gap_m": None, "lateral_offsets_m": tuple(float(d) for d in range(-5, 5))}}
+
+
+def test_the_paper_files_run_the_papers_method_and_paper_ours_runs_ours() -> None:
+    """paper_all.yaml's studies set the reference's value of every improvement; paper_ours.yaml
+    runs the same studies (named <name>_ours) with the code's defaults, ours."""
+    if not os.environ.get("EMATO_CYCLES"):
+        pytest.skip("the paper's studies need the drive cycles: set EMATO_CYCLES")
+    scenarios = Path(__file__).resolve().parents[2] / "scenarios"
+    paper = {f.base.name: f for f in load_study(scenarios / "paper_all.yaml")}
+    ours = {f.base.name: f for f in load_study(scenarios / "paper_ours.yaml")}
+    assert set(ours) == {f"{name}_ours" for name in ("png_900m", "ablation_hwfet", "acc_combined", "paper_frenet")}
+    defaults = {kind: KINDS[kind].section() for kind in IMPROVEMENTS}
+    for name, study in paper.items():
+        kind = study.base.kind
+        for key, value in IMPROVEMENTS[kind].items():
+            assert getattr(getattr(study.base, kind), key) == value, (name, key)
+            assert value != getattr(defaults[kind], key)
+            if f"{name}_ours" in ours:
+                assert getattr(getattr(ours[f"{name}_ours"].base, kind), key) == getattr(defaults[kind], key), (name, key)
+    for name, study in ours.items():  # the same runs otherwise
+        assert len(study.runs) == len(paper[name.removesuffix("_ours")].runs)
 
 
 @pytest.mark.parametrize("text, key", [
