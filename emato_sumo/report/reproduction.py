@@ -167,8 +167,8 @@ def reproduction(results: pd.DataFrame) -> pd.DataFrame:
     ours, improved = {}, {}
     for label, cells in CELLS.items():
         names = [STUDIES[label]] if STUDIES[label] is not None else studies
-        ours[label] = cells(results[results["scenario"].isin(names)].copy().pipe(_with_attrs, results))
-        improved[label] = cells(results[results["scenario"].isin([n + OURS_SUFFIX for n in names])].copy().pipe(_with_attrs, results))
+        ours[label] = cells(_runs_of(results, names))
+        improved[label] = cells(_runs_of(results, [n + OURS_SUFFIX for n in names]))
     rows = []
     for entry in paper.itertuples():
         key = (entry.row, entry.column)
@@ -183,9 +183,11 @@ def reproduction(results: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
-def _with_attrs(frame: pd.DataFrame, results: pd.DataFrame) -> pd.DataFrame:
-    frame.attrs = results.attrs
-    return frame
+def _runs_of(results: pd.DataFrame, scenarios: list[str]) -> pd.DataFrame:
+    """The runs of ``scenarios``, with the results' attributes (the sweep keys)."""
+    runs = results[results["scenario"].isin(scenarios)].copy()
+    runs.attrs = results.attrs
+    return runs
 
 
 def summary_lines(table: pd.DataFrame) -> list[str]:

@@ -35,7 +35,8 @@ How it is written down, for speed (the problem is the same):
   infeasible; above ``high`` the end stays a hard bound (a target the ego cannot slow down
   to is a safety matter: the fallback brakes). Before, those instances failed: 4.4 % of
   EMATO-B's steps on the seven ACC cycles (truck, flat), all 42 fallbacks of an ablation
-  run with the ``jerk`` weights. The Frenet and PnG BVPs keep their end values as bounds
+  run with the ``jerk`` weights (``elastic_end=False`` in :func:`nlp_problem` keeps them as bounds,
+  the reference's method). The Frenet and PnG BVPs keep their end values as bounds
   (a feasible candidate or the cruise reaches them);
 * ``J_(N-1)`` appears only in the objective (it goes to zero), as in the reference;
 * a Tikhonov term ``1e-6 sum (U^2 + B^2 + J^2)`` keeps the optimum unique when a weight set
