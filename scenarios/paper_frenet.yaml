@@ -5,8 +5,9 @@ weights: holistic
 # improvements are switched on in paper_ours.yaml.
 frenet:
   recheck_retimed: false     # EMATO-F's re-timed waypoints are not checked again (decision 15)
-  acc_min_gap_m: null        # the reference's ACC candidates only (decision 24)
-  lateral_offsets_m: [-5, -4, -3, -2, -1, 0, 1, 2, 3, 4]  # the reference's grid (decision 14)
+# The reference's candidate grids (lateral -5 ... +4, no close-following ACC candidates;
+# decisions 14, 24) were set in its chord-parameter coordinate (decision 5): they are switched
+# with that coordinate, not here (docs/method.md section 7.6).
 stop:
   distance_m: 2200
 sweep:

@@ -11,5 +11,4 @@ studies:
   - file: acc_combined.yaml
     set: [name=acc_combined_ours, acc.opening_decel_mps2=0.5, acc.elastic_end=true]
   - file: paper_frenet.yaml
-    set: [name=paper_frenet_ours, frenet.recheck_retimed=true, frenet.acc_min_gap_m=5,
-          'frenet.lateral_offsets_m=[-5,-4,-3,-2,-1,0,1,2,3,4,5]']
+    set: [name=paper_frenet_ours, frenet.recheck_retimed=true]

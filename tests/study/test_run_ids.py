@@ -107,7 +107,7 @@ def test_the_paper_study_file_lists_every_study_once() -> None:
 
 # This project's improvements (docs/method.md section 7.6): the paper's files set the reference's value.
 IMPROVEMENTS = {"acc": {"opening_decel_mps2": None, "elastic_end": False}, "png": {"include_cruise_duration": False},
-                "frenet": {"recheck_retimed": False, "acc_min_gap_m": None, "lateral_offsets_m": tuple(float(d) for d in range(-5, 5))}}
+                "frenet": {"recheck_retimed": False}}
 
 
 def test_the_paper_files_run_the_papers_method_and_paper_ours_runs_ours() -> None:
