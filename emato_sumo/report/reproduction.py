@@ -106,8 +106,9 @@ def _png_cells(runs: pd.DataFrame) -> Cells:
     planner = pooled(runs, ["algorithm"]).set_index("algorithm")["fuel_ml"]
     sumo = pooled(runs, ["algorithm"], "sumo_fuel_ml").set_index("algorithm")["fuel_ml"]
     cells = {(a, "fuel_ml"): (planner[a], sumo[a]) for a in planner.index}
-    cells.update({("EMATO", "mpg vs CC"): value for (_, column), value in _improvement_cells(runs, "png").items()
-                  if column == "EMATO vs CC"})
+    for (_, column), value in _improvement_cells(runs, "png").items():
+        if column == "EMATO vs CC":
+            cells[("EMATO", "mpg vs CC")] = value
     return cells
 
 
@@ -207,7 +208,8 @@ def summary_lines(table: pd.DataFrame) -> list[str]:
 def write(results: pd.DataFrame, out: Path) -> list[str]:
     """Write ``reproduction.csv`` and ``reproduction.md`` into ``out``; the summary lines (for
     the report's notes)."""
-    from emato_sumo.report import markdown  # the package's table format (the package imports this module first)
+    # The package's table format; imported here because the package imports this module first.
+    from emato_sumo.report import markdown
 
     table = reproduction(results)
     write_csv_atomic(table, out / "reproduction.csv")
