@@ -35,7 +35,7 @@ MOVING_MPS = 1.0  # the time gap counts from this speed on [m/s] (a stopped vehi
 FLEET_ID = "fleet"  # the summary row's vehicle_id of a mixed platoon
 FLEET_CSV_COLUMNS = (
     "run_id", "cycle", "vehicle_id", "role", "algorithm", "automated", "position", "behind_automated", "distance_m", "duration_s", "fuel_ml",
-    "sumo_fuel_ml", "l_per_100km", "sumo_l_per_100km", "rms_jerk", "hard_brakes", "min_gap_m", "min_time_gap_s", "min_ttc_s",
+    "fuel_ke_ml", "end_speed_mps", "sumo_fuel_ml", "l_per_100km", "sumo_l_per_100km", "rms_jerk", "hard_brakes", "min_gap_m", "min_time_gap_s", "min_ttc_s",
     "collisions", "n_fallbacks",
 )
 FLEET_SUMMARY_COLUMNS = (
@@ -67,7 +67,7 @@ def _vehicle_row(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float) -> dict
     ttc = gap[closing > 0] / closing[closing > 0]
     return {
         "distance_m": scored["distance_m"], "duration_s": scored["duration_s"], "fuel_ml": scored["fuel_ml"],
-        "sumo_fuel_ml": scored["sumo_fuel_ml"], "l_per_100km": scored["l_per_100km"],
+        "fuel_ke_ml": scored["fuel_ke_ml"], "end_speed_mps": scored["end_speed_mps"], "sumo_fuel_ml": scored["sumo_fuel_ml"], "l_per_100km": scored["l_per_100km"],
         "sumo_l_per_100km": l_per_100km(scored["distance_m"], scored["sumo_fuel_ml"]), "rms_jerk": scored["rms_jerk"],
         "hard_brakes": _hard_brakes(rows["a_mps2"].to_numpy()), "min_gap_m": scored["min_gap_m"],
         "min_time_gap_s": float(np.nanmin(gap[moving] / v[moving])) if moving.any() else float("nan"),
@@ -143,19 +143,22 @@ def _ratio(value: float, reference: float) -> float:
 def fleet_summary(fleet: pd.DataFrame, timeseries: pd.DataFrame, vehicle: VehicleModel, dt_s: float) -> dict[str, float]:
     """The summary row of a mixed platoon from its ``fleet.csv`` rows (:func:`fleet_frame`) and the
     run's timeseries: the output contract's per-ego columns that sum or pool over vehicles
-    (distance, fuel under both models, mpg, the mean speed of the vehicles, jerk pooled over
-    every step, smallest gap, collisions; ``duration_s`` is each vehicle's) and
+    (distance, fuel under both models, mpg and mpg_ke, the mean speed of the vehicles and their
+    mean end speed in the last cycle, jerk pooled over every step, smallest gap, collisions;
+    ``duration_s`` is each vehicle's) and
     :data:`FLEET_SUMMARY_COLUMNS`."""
     platoon = list(dict.fromkeys(fleet["vehicle_id"]))
     per_vehicle = fleet.groupby("vehicle_id", sort=False)
     automated = per_vehicle["automated"].first()
-    distance, fuel = float(fleet["distance_m"].sum()), float(fleet["fuel_ml"].sum())
+    distance, fuel, fuel_ke = float(fleet["distance_m"].sum()), float(fleet["fuel_ml"].sum()), float(fleet["fuel_ke_ml"].sum())
+    last_cycle = fleet[fleet["cycle"] == fleet["cycle"].iloc[-1]]
     sumo_ml = float(fleet["sumo_fuel_ml"].sum())
     jerk = timeseries.loc[timeseries["vehicle_id"].isin(platoon), "jerk_mps3"].dropna().to_numpy()
     speed_ratio, decel_ratio = _string_stability(timeseries, platoon[-1])
     duration = float(fleet.groupby("cycle", sort=False)["duration_s"].first().sum())
     return {
         "duration_s": duration, "distance_m": distance, "fuel_ml": fuel, "mpg": mpg(distance, fuel), "l_per_100km": l_per_100km(distance, fuel),
+        "fuel_ke_ml": fuel_ke, "mpg_ke": mpg(distance, fuel_ke), "end_speed_mps": float(last_cycle["end_speed_mps"].mean()),
         "avg_speed_mps": distance / (duration * len(platoon)) if duration > 0 else float("nan"), "mean_sq_jerk": float(np.mean(jerk**2)),
         "rms_jerk": float(np.sqrt(np.mean(jerk**2))), "min_gap_m": float(fleet["min_gap_m"].min()),
         "collisions": int(per_vehicle["collisions"].first().sum()), "n_fallbacks": int(fleet["n_fallbacks"].sum()),

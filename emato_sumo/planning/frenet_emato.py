@@ -8,7 +8,8 @@ the candidate's path (homotopic), and with ``r = dtau/dt = V / v_c(tau)`` and
 ``r' = (A - r^2 a_c(tau)) / v_c(tau)`` the Frenet rates are ``s' = s'_c r``,
 ``s'' = s''_c r^2 + s'_c r'`` (likewise ``d``), so the re-timed path speed equals ``V``.
 
-The paper's safety remark, which the reference skipped: the re-timed motion is checked
+The paper's safety remark, which the reference skipped: unless ``reference.unchecked_retiming``
+(off by default; the paper's scenario files switch it on) the re-timed motion is checked
 against the traffic predictions again, with the checks the candidates pass (the safety
 radius and the body footprint at the same times; the path, hence its curvature, is the
 candidate's, and the NLP keeps speed, acceleration and jerk within the vehicle's bounds),

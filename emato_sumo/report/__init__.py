@@ -3,7 +3,8 @@ Imports analysis, study's output names, kinds, metrics and world.
 
 :func:`write_report` loads every finished run below the folder, writes each table the runs
 allow as ``<name>.csv`` and ``<name>.md`` (see :mod:`emato_sumo.report.tables`), the figures
-as PNG (:mod:`emato_sumo.report.figures`) and ``report.md``, which shows them all, lists
+as PNG (:mod:`emato_sumo.report.figures`), the reproduction table (every number of the paper
+beside ours, :mod:`emato_sumo.report.reproduction`) and ``report.md``, which shows them all, lists
 under each table the rows it lacks runs for, and says which tables could not be made. Over
 incomplete results (runs missing or failed, :func:`~emato_sumo.analysis.skipped_runs`) it says so at the top of
 ``report.md`` and beside every table of their scenarios, and the tables pool each compared
@@ -29,7 +30,7 @@ from emato_sumo import analysis
 from emato_sumo.analysis import RUN_LABELS, SKIPPED_ATTR, SWEEP_KEYS_ATTR, IncompleteResultsWarning, SkippedRun, load_results
 from emato_sumo.core.io import write_csv_atomic, write_text_atomic
 from emato_sumo.errors import InputError
-from emato_sumo.report import figures
+from emato_sumo.report import figures, reproduction
 from emato_sumo.report.tables import COMPARISONS, SIGN_CONVENTION, Table, all_tables, column_format, has_savings, requirement
 
 REPORT_FOLDER = "report"
@@ -167,6 +168,7 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
     paths, notes = figures.write_figures(results, report.tables, selection, out)
     report.figures += paths
     report.notes += notes
+    report.notes += reproduction.write(results, out)
     write_text_atomic(_index(report, results), out / "report.md")
     return report
 

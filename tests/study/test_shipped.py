@@ -17,7 +17,7 @@ from emato_sumo.study.shipped import SCENARIO_DIR, description, locate, shipped
 from emato_sumo.world.network import NETWORK_DIR
 
 ROOT = Path(__file__).resolve().parents[2]
-NAMES = ["ablation_hwfet", "acc_combined", "acc_hwfet", "frenet_3lane", "paper_all", "paper_frenet", "penetration_platoon", "png_900m"]
+NAMES = ["ablation_hwfet", "acc_combined", "acc_hwfet", "frenet_3lane", "paper_all", "paper_frenet", "paper_ours", "penetration_platoon", "png_900m"]
 
 
 def test_scenarios_and_networks_live_in_the_package_once() -> None:
