@@ -79,6 +79,12 @@ class RunSetup:
         return DEFAULT_SEED if self.scenario.seed is None else self.scenario.seed
 
 
+def seed_key(kind: Kind) -> str:
+    """The dotted scenario key of SUMO's random seed in scenarios of ``kind``: ``traffic.seed``
+    for a kind with a traffic block (the highway), else ``seed`` (:attr:`RunSetup.seed`)."""
+    return "traffic.seed" if "traffic" in kind.extra_sections else "seed"
+
+
 @dataclass(frozen=True)
 class KindResult:
     """A kind's simulation output: the timeseries rows, the collisions SUMO reported per

@@ -48,6 +48,7 @@ from emato_sumo.cosim.session import SUMO_OUTPUTS
 from emato_sumo.energy import sumo_map
 from emato_sumo.errors import InputError
 from emato_sumo.kinds import KINDS
+from emato_sumo.kinds.base import DEFAULT_SEED, seed_key
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, check_driver, with_vehicle_bounds
 from emato_sumo.planning.settings import SETTINGS_CONFIG
 from emato_sumo.planning.solver.solver_settings import SolverSettings
@@ -63,6 +64,8 @@ DEFAULT_VEHICLE = "truck"
 SUMO_TIME_RESOLUTION_S = 0.001  # SUMO counts time in whole milliseconds
 MAX_HORIZON_S = 60.0
 MAX_HORIZON_STEPS = 600  # samples of a plan beyond the first: 60 s at the default 0.1 s step
+MAX_REPLICATIONS = 1000
+REPLICATION_KEY = "replication"  # the run-id part and summary column of a replication (replications > 1)
 SHORTHANDS = {"weights": "preset", "solver": "method"}  # blocks that a single name stands for ({preset: name})
 
 
@@ -168,6 +171,9 @@ class ScenarioBase(StrictModel):
     stop: Stop = Field(default=Stop(), description="when a run ends (the kind's default when the block is absent or empty)")
     output: Output = Field(default=Output(), description="where the results go and which files are written")
     sweep: dict[str, tuple[Any, ...]] = Field(default_factory=dict, description="dotted scenario keys -> lists of values")
+    replications: int = Field(default=1, ge=1, le=MAX_REPLICATIONS, strict=True, description=(
+        "runs per cell (per combination of sweep values), with SUMO's random seed seed + k (frenet: traffic.seed + k) in "
+        "replication k = 0 ... N-1; when N > 1 run ids end in __replication-k and the summary has a column replication"))
 
     @field_validator("solver", mode="before")
     @classmethod
@@ -266,11 +272,13 @@ class ScenarioBase(StrictModel):
 
         Blocks and keys that do not apply to the scenario's kind (all ``None``) are left out, and
         so are ``sumo_driver`` when no vehicle of the scenario is SUMO's driver and ``seed`` when
-        not given (the run's record holds the seed it ran with), so that runs made before these
-        keys existed keep their scenario hash.
+        not given (the run's record holds the seed it ran with), and ``replications`` when 1
+        (a run's scenario always: it is one replication, its seed written out), so that runs
+        made before these keys existed keep their scenario hash.
         """
         data = self.model_dump(mode="json")
-        return {key: value for key, value in data.items() if value is not None or key not in _KIND_SPECIFIC}
+        return {key: value for key, value in data.items()
+                if (value is not None or key not in _KIND_SPECIFIC) and not (key == "replications" and value == 1)}
 
 
 def foreign_keys(kind: Any) -> dict[str, str]:
@@ -465,7 +473,11 @@ def _child(node: Any, part: str | int, where: str, source: str) -> Any:
 
 
 def _check_sweep_key(key: str, source: Path) -> None:
-    """A sweep key names a scenario key (any depth) other than ``name`` and ``sweep``."""
+    """A sweep key names a scenario key (any depth) other than ``name`` and ``sweep``, and not
+    ``replications`` (which multiplies every cell)."""
+    if key == "replications":
+        raise InputError("replications is not a key to sweep over: it gives every cell of the sweep its number of runs; "
+                         "set replications: N at the top level (or sweep seed)", source=source, key="sweep.replications")
     parts = _split_key(key, str(source))
     node = schema_root(Scenario)
     for depth, part in enumerate(parts):
@@ -564,16 +576,47 @@ def expand(data: dict[str, Any], source: Path) -> tuple[Scenario, tuple[Run, ...
     adapt = KINDS[base.kind].adapt_sweep
     sweep = adapt(base, dict(base.sweep)) if adapt is not None else base.sweep
     check_distinct_values(sweep, source)
+    _check_replicated_seeds(sweep, seed_key(KINDS[base.kind]), base.replications, source)
     runs = []
     for combination in itertools.product(*(sweep[key] for key in keys)):
-        values = dict(zip(keys, combination))
+        cell = dict(zip(keys, combination))
         run_data = {k: v for k, v in data.items() if k != "sweep"}
-        for key, value in values.items():
+        for key, value in cell.items():
             run_data = set_path(run_data, key, value, source=str(source))
-        context = ", ".join(f"{k}={v}" for k, v in values.items())
-        runs.append(Run(run_id(values), values, _validate(_resolve_relative(run_data, base_dir), source, context)))
+        for values, replica_data in _replications(cell, run_data, base.replications, source):
+            context = ", ".join(f"{k}={v}" for k, v in values.items())
+            runs.append(Run(run_id(values), values, _validate(_resolve_relative(replica_data, base_dir), source, context)))
     check_distinct_runs([(run.sweep_values, run.scenario.resolved()) for run in runs], source)
     return base, tuple(runs)
+
+
+def _check_replicated_seeds(sweep: Mapping[str, Sequence[Any]], key: str, count: int, source: Path) -> None:
+    """Seeds swept over ``key`` lie at least ``count`` apart, so that the replications of two
+    cells (seeds ``s ... s + count - 1``) never run with the same seed."""
+    whole = sorted(s for s in sweep.get(key, ()) if isinstance(s, int) and not isinstance(s, bool))
+    for low, high in zip(whole, whole[1:]):
+        if high - low < count:
+            raise InputError(f"replications: {count} runs each cell with the seeds s ... s + {count - 1}, so the swept seeds {low} and "
+                             f"{high} would share a seed: space the swept seeds at least {count} apart", source=source,
+                             key=f"sweep.{key}")
+
+
+def _replications(cell: dict[str, Any], run_data: dict[str, Any], count: int,
+                  source: Path) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """The runs of one sweep cell (its sweep values, its scenario mapping): itself when
+    ``count`` is 1; else ``count`` replications, replication ``k`` with the sweep value
+    ``replication: k`` and SUMO's seed (:func:`~emato_sumo.kinds.base.seed_key`; its default
+    when unset) plus ``k`` written out, and without ``replications`` (each run is one replication)."""
+    if count == 1:
+        return [(cell, run_data)]
+    key = seed_key(KINDS[run_data["kind"]])
+    block = run_data.get(key.split(".")[0]) if "." in key else None
+    given = (block.get("seed") if isinstance(block, dict) else None) if "." in key else run_data.get(key)
+    first = DEFAULT_SEED if given is None else given
+    single = {k: v for k, v in run_data.items() if k != "replications"}
+    whole = isinstance(first, int) and not isinstance(first, bool)  # else the run's validation names the bad seed
+    return [({**cell, REPLICATION_KEY: k}, set_path(single, key, first + k if whole else first, source=str(source)))
+            for k in range(count)]
 
 
 @dataclass(frozen=True)

@@ -106,6 +106,13 @@ CASES: dict[str, Case] = {
     "traffic seed": Case("traffic.seed", "[0, 2147483647]", FRENET + "traffic: {seed: -1}\n"),
     "seed negative": Case("seed", "[0, 2147483647]", ACC + "seed: -1\n"),
     "seed on the highway": Case("seed", "on the highway SUMO's random seed is traffic.seed: set traffic: {seed: 3} instead", FRENET + "seed: 3\n"),
+    "replications 0": Case("replications", "must be a whole number in [1, 1000] (got 0)", ACC + "replications: 0\n"),
+    "replications fractional": Case("replications", "must be a whole number in [1, 1000] (got 2.5)", ACC + "replications: 2.5\n"),
+    "replications text": Case("replications", "must be a whole number in [1, 1000] (got 'three')", ACC + "replications: three\n"),
+    "replications swept": Case("sweep.replications", "replications is not a key to sweep over", ACC + "sweep: {replications: [1, 2]}\n"),
+    "replicated seeds overlap": Case("sweep.seed", "the swept seeds 5 and 6 would share a seed: space the swept seeds at least 3 apart",
+                                     ACC + "replications: 3\nsweep: {seed: [5, 6]}\n"),
+    "replicated seed beyond the range": Case("seed", "(got 2147483648) (in sweep run replication=1)", ACC + "seed: 2147483647\nreplications: 2\n"),
     # -- mixed platoons (acc.penetration) --------------------------------------------------------------------------------
     "penetration share above 1": Case("acc.penetration.share", "[0, 1] (got 1.5)", ACC + "acc: {platoon_size: 10, penetration: {share: 1.5}}\n"),
     "penetration share negative": Case("acc.penetration.share", "[0, 1] (got -0.1)", ACC + "acc: {penetration: {share: -0.1}}\n"),
