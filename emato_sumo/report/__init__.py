@@ -30,6 +30,7 @@ from emato_sumo.analysis import RUN_LABELS, SKIPPED_ATTR, SWEEP_KEYS_ATTR, Incom
 from emato_sumo.core.io import write_csv_atomic, write_text_atomic
 from emato_sumo.errors import InputError
 from emato_sumo.report import figures
+from emato_sumo.report.penetration import penetration_table
 from emato_sumo.report.tables import COMPARISONS, SIGN_CONVENTION, Table, all_tables, column_format, has_savings, requirement
 
 REPORT_FOLDER = "report"
@@ -152,7 +153,7 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
         results = load_results(results_dir, allow_incomplete=True)
     selection = _selection(select, results)
     report = Report(out, skipped=results.attrs[SKIPPED_ATTR])
-    tables = all_tables(results)
+    tables = [*all_tables(results), *penetration_table(results)]
     report.tables = [t for t in tables if not t.frame.empty]
     out.mkdir(parents=True, exist_ok=True)
     made = {t.name for t in report.tables}

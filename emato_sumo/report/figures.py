@@ -37,6 +37,7 @@ import yaml  # noqa: E402
 from emato_sumo.analysis import load_timeseries, select  # noqa: E402
 from emato_sumo.metrics.records import sumo_fuel_used_g  # noqa: E402
 from emato_sumo.report import bars  # noqa: E402
+from emato_sumo.report.penetration import draw_penetration  # noqa: E402
 from emato_sumo.report.style import DPI, style  # noqa: E402
 from emato_sumo.report.tables import PNG_BASELINE, Table, row_keys  # noqa: E402
 from emato_sumo.study.outputs import TIMESERIES_FILE  # noqa: E402
@@ -344,6 +345,7 @@ def write_figures(results: pd.DataFrame, tables: Sequence[Table], selection: dic
         "bars_frenet": lambda: bars.draw_bars_frenet(by_name),
         "elevation": lambda: draw_elevation(results),
         "highway_xy": lambda: draw_highway(results),
+        "penetration_fuel": lambda: draw_penetration(by_name),
     }
     paths, notes = [], []
     for name, draw in drawers.items():

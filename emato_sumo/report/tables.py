@@ -351,6 +351,15 @@ COLUMN_FORMATS = {
     "planner_mpg_improvement_pct": ColumnFormat("mpg improvement, planner's model, %", 2),
     "sumo_mpg_improvement_pct": ColumnFormat("mpg improvement, SUMO's HBEFA4, %", 2),
     "difference_pct_points": ColumnFormat("SUMO's minus the planner's, percentage points", 2),
+    "share": ColumnFormat("automated share p", None),
+    "replications": ColumnFormat("replications", None),
+    "planner_l_per_100km": ColumnFormat("fleet fuel (planner's model), L/100 km", 3),
+    "sumo_l_per_100km": ColumnFormat("fleet fuel (SUMO's HBEFA4), L/100 km", 3),
+    **{f"{model}_{column}": ColumnFormat(f"{header}, {name}{unit}", decimals)
+       for model, name in (("planner", "planner's model"), ("sumo", "SUMO's HBEFA4"))
+       for column, header, unit, decimals in (("change_pct", "fleet fuel change", ", %", 2), ("change_low_pct", "95 % interval from", ", %", 2),
+                                             ("change_high_pct", "95 % interval to", ", %", 2),
+                                             ("interval_contains_0", "interval contains 0", "", None))},
 }
 _PATTERNS = (  # columns named after the algorithms they compare
     (re.compile(r"^mpg (?P<a>.+)$"), lambda m: ColumnFormat(f"{m['a']}, mpg", 2)),

@@ -594,7 +594,7 @@ def _check_replicated_seeds(sweep: Mapping[str, Sequence[Any]], key: str, count:
     """Seeds swept over ``key`` lie at least ``count`` apart, so that the replications of two
     cells (seeds ``s ... s + count - 1``) never run with the same seed."""
     whole = sorted(s for s in sweep.get(key, ()) if isinstance(s, int) and not isinstance(s, bool))
-    for low, high in zip(whole, whole[1:]):
+    for low, high in itertools.pairwise(whole):
         if high - low < count:
             raise InputError(f"replications: {count} runs each cell with the seeds s ... s + {count - 1}, so the swept seeds {low} and "
                              f"{high} would share a seed: space the swept seeds at least {count} apart", source=source,
