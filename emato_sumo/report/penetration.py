@@ -34,7 +34,7 @@ from emato_sumo.study.scenario import REPLICATION_KEY
 TABLE = "penetration"
 CONFIDENCE = 0.95
 FLEET_FUEL = {"planner": "fleet_l_per_100km", "sumo": "fleet_sumo_l_per_100km"}  # fuel model -> the fleet summary's column
-MODEL_NAMES = {"planner": "planner's fuel model", "sumo": "SUMO (HBEFA4)"}
+MODEL_NAMES = {"planner": "the planner's fuel model", "sumo": "SUMO's HBEFA4"}
 
 
 def _cell_keys(runs: pd.DataFrame) -> list[str]:
@@ -84,7 +84,7 @@ def penetration_table(results: pd.DataFrame) -> list[Table]:
         within = frame[frame[f"{model}_interval_contains_0"] == "yes"]
         if len(within):
             where = "; ".join(", ".join(f"{k}={row[k]}" for k in (*keys, "share") if k != "scenario") for _, row in within.iterrows())
-            notes.append(f"under the {MODEL_NAMES[model]} the interval contains 0 (the change is not told apart from the seeds' noise) at: {where}")
+            notes.append(f"under {MODEL_NAMES[model]} the interval contains 0 (the change is not told apart from the seeds' noise) at: {where}")
     if (frame["replications"] < 2).any():
         notes.append("cells with one replication have no interval: set replications: N (N >= 2) to give each cell N seeds")
     return [Table(TABLE, "Mixed platoons: fleet fuel per distance against the automated share p, and its change against p = 0 "
@@ -112,7 +112,7 @@ def draw_penetration(tables: Mapping[str, Table]) -> plt.Figure | None:
             ax.errorbar(rows["share"], mean, yerr=np.nan_to_num(np.vstack([below, above])), marker="o", capsize=3, label=label,
                         color=look["color"], ls=look["ls"], lw=look["lw"])
         ax.axhline(0.0, color="0.5", lw=0.8)
-        ax.set(title=f"fleet fuel per distance, {MODEL_NAMES[model]}", xlabel="automated share p", ylabel="change against p = 0 [%]")
+        ax.set(title=f"fleet fuel per distance under {MODEL_NAMES[model]}", xlabel="automated share p", ylabel="change against p = 0 [%]")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
