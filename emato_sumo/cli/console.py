@@ -276,8 +276,9 @@ def _comparison_notes(summary: pd.DataFrame, sweep_keys: Sequence[str], name: Ca
 
 def print_results(summary: pd.DataFrame, loaded: ScenarioFile, results_dir: Path, wide: bool = False) -> None:
     """Print the table of a scenario file's summary (wide or default), the notes under it and
-    where the results are (``results_dir``)."""
-    sweep_keys = list(loaded.base.sweep)
+    where the results are (``results_dir``). Its labels are the sweep keys, and ``replication``
+    with ``replications: N`` (N > 1)."""
+    sweep_keys = list(dict.fromkeys(key for run in loaded.runs for key in run.sweep_values))
     print(wide_table(summary) if wide else table(summary, sweep_keys))
     for paragraph in notes(summary, sweep_keys, {run.run_id: run.scenario.dt_s for run in loaded.runs}):
         print(paragraph)

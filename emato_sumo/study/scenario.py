@@ -610,8 +610,10 @@ def _replications(cell: dict[str, Any], run_data: dict[str, Any], count: int,
     if count == 1:
         return [(cell, run_data)]
     key = seed_key(KINDS[run_data["kind"]])
-    block = run_data.get(key.split(".")[0]) if "." in key else None
-    given = (block.get("seed") if isinstance(block, dict) else None) if "." in key else run_data.get(key)
+    node: Any = run_data
+    for part in key.split("."):
+        node = node.get(part) if isinstance(node, dict) else None
+    given = node
     first = DEFAULT_SEED if given is None else given
     single = {k: v for k, v in run_data.items() if k != "replications"}
     whole = isinstance(first, int) and not isinstance(first, bool)  # else the run's validation names the bad seed

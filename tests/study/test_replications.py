@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from emato_sumo.analysis import load_results
+from emato_sumo.cli import console
 from emato_sumo.study import scenario
 from emato_sumo.study.run_ids import scenario_hash
 from emato_sumo.study.sweep import run_sweep
@@ -64,7 +65,7 @@ def _positions(run_dir: Path) -> pd.DataFrame:
 
 
 @pytest.mark.sumo
-def test_same_seeds_are_bit_identical_and_different_seeds_differ(tmp_path: Path, wave_cycle: Path) -> None:
+def test_same_seeds_are_bit_identical_and_different_seeds_differ(tmp_path: Path, wave_cycle: Path, capsys) -> None:
     replicated = load(tmp_path, platoon(wave_cycle, "seed: 3\nreplications: 2\n"))
     result = run_sweep(replicated, tmp_path / "a", jobs=1).raise_failures()
     assert list(result.summary["run_id"]) == ["replication-0", "replication-1"]
@@ -90,3 +91,8 @@ def test_same_seeds_are_bit_identical_and_different_seeds_differ(tmp_path: Path,
     assert again.executed == () and len(again.skipped) == 2
     loaded = load_results(folder)
     assert list(loaded["replication"]) == [0, 1] and list(loaded["seed"]) == [3, 4]
+    # The console table labels its rows by replication.
+    console.print_results(result.summary, replicated, folder)
+    lines = capsys.readouterr().out.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.split()[:2] == ["replication", "distance"])
+    assert [line.split()[0] for line in lines[header + 2: header + 4]] == ["0", "1"]
