@@ -80,6 +80,7 @@ class Report:
     notes: list[str] = field(default_factory=list)  # about the report as a whole
     table_notes: dict[str, list[str]] = field(default_factory=dict)  # table name -> its notes
     skipped: list[SkippedRun] = field(default_factory=list)  # runs missing or failed, left out
+    reproduction: list[str] = field(default_factory=list)  # reproduction.md's summary: per paper table, numbers run and within tolerance
 
     def incomplete(self) -> str | None:
         """The statement that the results are incomplete, ``None`` when they are not."""
@@ -93,6 +94,7 @@ class Report:
         lines = [f"report: {self.out}/report.md"] + ([f"  {self.incomplete()}"] if self.skipped else [])
         lines += [f"  table {t.name}: {len(t.frame)} rows ({t.name}.csv, {t.name}.md)" for t in self.tables]
         lines += [f"  figure {p.name}" for p in self.figures]
+        lines += [f"  {line}" for line in self.reproduction]
         lines += [f"  note: {n}" for n in self.notes]
         lines += [f"  note: {name}: {n}" for name, notes in self.table_notes.items() for n in notes]
         return "\n".join(lines)
@@ -169,7 +171,7 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
     paths, notes = figures.write_figures(results, report.tables, selection, out)
     report.figures += paths
     report.notes += notes
-    report.notes += reproduction.write(results, out)
+    report.reproduction = reproduction.write(results, out)
     write_text_atomic(_index(report, results), out / "report.md")
     return report
 
@@ -188,5 +190,6 @@ def _index(report: Report, results: pd.DataFrame) -> str:
         parts.append("## Notes\n\n" + _notes(report.notes))
     for table in report.tables:
         parts.append(f"## {table.title}\n\n`{table.name}.csv`\n\n" + _notes(report.table_notes[table.name]) + markdown(table.frame))
+    parts.append("## Reproduction\n\n[`reproduction.md`](reproduction.md): every number of the paper beside ours.\n\n" + _notes(report.reproduction))
     parts.append("## Figures\n\n" + "".join(f"![{p.stem}]({p.name})\n\n" for p in report.figures))
     return "\n".join(parts)

@@ -207,7 +207,7 @@ def summary_lines(table: pd.DataFrame) -> list[str]:
 
 def write(results: pd.DataFrame, out: Path) -> list[str]:
     """Write ``reproduction.csv`` and ``reproduction.md`` into ``out``; the summary lines (for
-    the report's notes)."""
+    the report's account and ``report.md``)."""
     # The package's table format; imported here because the package imports this module first.
     from emato_sumo.report import markdown
 
