@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from emato_sumo.metrics.records import ego_summary, l_per_100km, mpg
-from emato_sumo.world.vehicles import VehicleModel
+from emato_sumo.world.vehicles import VehicleModel, fuel_mass_g
 
 HARD_BRAKE_MPS2 = -3.0  # an acceleration below this is a hard-braking event [m/s^2]
 MOVING_MPS = 1.0  # the time gap counts from this speed on [m/s] (a stopped vehicle has none)
@@ -162,7 +162,7 @@ def fleet_summary(fleet: pd.DataFrame, timeseries: pd.DataFrame, vehicle: Vehicl
         "avg_speed_mps": distance / (duration * len(platoon)) if duration > 0 else float("nan"), "mean_sq_jerk": float(np.mean(jerk**2)),
         "rms_jerk": float(np.sqrt(np.mean(jerk**2))), "min_gap_m": float(fleet["min_gap_m"].min()),
         "collisions": int(per_vehicle["collisions"].first().sum()), "n_fallbacks": int(fleet["n_fallbacks"].sum()),
-        "sumo_fuel_ml": sumo_ml, "sumo_fuel_g": sumo_ml * vehicle.sumo.fuel_density_gpl / 1000.0, "sumo_mpg": mpg(distance, sumo_ml),
+        "sumo_fuel_ml": sumo_ml, "sumo_fuel_g": fuel_mass_g(sumo_ml, vehicle.sumo.fuel_density_gpl), "sumo_mpg": mpg(distance, sumo_ml),
         "fuel_density_gpl": vehicle.sumo.fuel_density_gpl,
         "fleet_vehicles": len(platoon), "fleet_automated": int(automated.sum()), "fleet_share": float(automated.mean()),
         **_group_figures(fleet, "fleet"), **_group_figures(fleet[fleet["automated"]], "automated"),

@@ -8,9 +8,8 @@
   distance driven: what an mpg gain costs in distance.
 * ``bars_frenet.png``: per vehicle and slope, the mpg at equal start and end speed
   (``mpg_ke``, the metric to compare highway runs on: they end at different speeds), the mpg,
-  RMS jerk and average speed along the road of each algorithm (``frenet_metrics``, and the
-  runs' ``fuel_ke_ml`` pooled as the table pools ``fuel_ml``); QF-X and EMATO-FX side by side
-  in one hue (light, dark).
+  RMS jerk and average speed along the road of each algorithm (``frenet_metrics``); QF-X and
+  EMATO-FX side by side in one hue (light, dark).
 """
 
 from __future__ import annotations

@@ -43,6 +43,12 @@ def fuel_volume_ml(mass_g: Any, density_gpl: float) -> Any:
     return mass_g / density_gpl * ML_PER_L
 
 
+def fuel_mass_g(volume_ml: Any, density_gpl: float) -> Any:
+    """Mass [g] of ``volume_ml`` [mL] of fuel at density ``density_gpl`` [g/L], the inverse of
+    :func:`fuel_volume_ml`."""
+    return volume_ml / ML_PER_L * density_gpl
+
+
 def math_module(*values: Any) -> ModuleType:
     """The module whose ``cos``/``sin``/``fmax`` apply to ``values``: casadi or numpy."""
     for value in values:
