@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -187,8 +188,12 @@ def test_a_worker_killed_inside_a_run_fails_only_that_run(tmp_path: Path, wave_c
     assert set(pd.read_csv(out / "sw" / SUMMARY_FILE)["run_id"]) == complete
 
 
-def test_a_second_sweep_into_the_same_folder_waits_then_skips_what_the_first_finished(tmp_path: Path, wave_cycle: Path) -> None:
-    path = sweep_file(tmp_path, wave_cycle, "  slope: [flat, rolling, steep]\n  algorithm: [Quintic, SUMO-IDM]\n", stop_s=80)
+def test_a_second_sweep_into_the_same_folder_waits_then_skips_what_the_first_finished(tmp_path: Path) -> None:
+    # A 900 s cycle (the 25 km road allows no longer), so that the first sweep still holds the folder when the second starts.
+    cycle = tmp_path / "long.csv"
+    seconds = np.arange(0, 901)
+    pd.DataFrame({"time_s": seconds, "speed_mps": 14.0 + 4.0 * np.sin(seconds / 60.0)}).to_csv(cycle, index=False)
+    path = sweep_file(tmp_path, cycle, "  slope: [flat, rolling, steep]\n  algorithm: [Quintic, SUMO-IDM]\n", stop_s=900)
     scratch, out = tmp_path / "tmp", tmp_path / "out"
     scratch.mkdir()
     env = {**os.environ, "TMPDIR": str(scratch)}
