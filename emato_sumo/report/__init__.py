@@ -31,6 +31,8 @@ from emato_sumo.analysis import RUN_LABELS, SKIPPED_ATTR, SWEEP_KEYS_ATTR, Incom
 from emato_sumo.core.io import write_csv_atomic, write_text_atomic
 from emato_sumo.errors import InputError
 from emato_sumo.report import figures, reproduction
+from emato_sumo.report.against_share import string_stability_table, throughput_table
+from emato_sumo.report.followers import followers_table
 from emato_sumo.report.penetration import penetration_table
 from emato_sumo.report.tables import COMPARISONS, SIGN_CONVENTION, Table, all_tables, column_format, has_savings, requirement
 
@@ -145,6 +147,12 @@ def _table_notes(table: Table, skipped: Sequence[SkippedRun]) -> list[str]:
     return (incomplete if own else []) + list(table.lacking)
 
 
+def section_tables(results: pd.DataFrame) -> list[Table]:
+    """The penetration section's tables (none without mixed-traffic runs; each one its rule
+    leaves out carries why): fleet fuel, the followers' fuel by place, string stability, throughput."""
+    return [*penetration_table(results), *followers_table(results), *string_stability_table(results), *throughput_table(results)]
+
+
 def write_report(results_dir: str | Path, out: str | Path | None = None, select: Sequence[str] = ()) -> Report:
     """Write the tables and figures of the runs below ``results_dir`` into ``out``
     (default ``results_dir/report``); ``select`` (``COLUMN=VALUE``) chooses the runs of the
@@ -156,7 +164,7 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
         results = load_results(results_dir, allow_incomplete=True)
     selection = _selection(select, results)
     report = Report(out, skipped=results.attrs[SKIPPED_ATTR])
-    tables = [*all_tables(results), *penetration_table(results)]
+    tables = [*all_tables(results), *section_tables(results)]
     report.tables = [t for t in tables if not t.frame.empty]
     out.mkdir(parents=True, exist_ok=True)
     made = {t.name for t in report.tables}
@@ -164,6 +172,7 @@ def write_report(results_dir: str | Path, out: str | Path | None = None, select:
     why = {t.name: "; ".join(t.lacking) for t in tables if t.frame.empty}
     report.notes += [f"no table {name}: {why.get(name) or f'needs {needs}'}" for name, needs in EXPECTED_TABLES.items()
                      if name not in made and (name not in TABLE_KINDS or TABLE_KINDS[name] in kinds)]
+    report.notes += [f"no table {t.name}: {why[t.name]}" for t in tables if t.frame.empty and t.name not in EXPECTED_TABLES]
     for table in report.tables:
         report.table_notes[table.name] = _table_notes(table, report.skipped)
         write_csv_atomic(table.frame, out / f"{table.name}.csv")

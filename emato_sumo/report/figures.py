@@ -13,7 +13,10 @@ when the runs do not allow it), so that what is plotted can be read back from it
 * ``bars_acc.png`` and ``bars_frenet.png`` (:mod:`emato_sumo.report.bars`, Fig. 6);
 * ``elevation.png``: the elevation profiles of the roads the runs drove (Fig. 4B);
 * ``highway_xy.png``: one highway run with its traffic: the whole road in x-y and a close-up
-  in Frenet coordinates (s, d) with the lanes labelled (needs ``output.traffic``).
+  in Frenet coordinates (s, d) with the lanes labelled (needs ``output.traffic``);
+* the penetration section's (mixed traffic): ``penetration_fuel.png``
+  (:mod:`emato_sumo.report.penetration`), ``followers_fuel.png`` (:mod:`emato_sumo.report.followers`),
+  ``string_stability.png`` and ``throughput.png`` (:mod:`emato_sumo.report.against_share`).
 
 Line styles (:func:`~emato_sumo.report.style.style`) keep runs that tie visible: CC is drawn wide and solid with
 Quintic-E dashed on top; QF-X and EMATO-FX share a hue (light, dark) and the V, M, E
@@ -37,6 +40,8 @@ import yaml  # noqa: E402
 from emato_sumo.analysis import load_timeseries, select  # noqa: E402
 from emato_sumo.metrics.records import sumo_fuel_used_g  # noqa: E402
 from emato_sumo.report import bars  # noqa: E402
+from emato_sumo.report.against_share import draw_string_stability, draw_throughput  # noqa: E402
+from emato_sumo.report.followers import draw_followers  # noqa: E402
 from emato_sumo.report.penetration import draw_penetration  # noqa: E402
 from emato_sumo.report.style import DPI, style  # noqa: E402
 from emato_sumo.report.tables import PNG_BASELINE, Table, row_keys  # noqa: E402
@@ -346,6 +351,9 @@ def write_figures(results: pd.DataFrame, tables: Sequence[Table], selection: dic
         "elevation": lambda: draw_elevation(results),
         "highway_xy": lambda: draw_highway(results),
         "penetration_fuel": lambda: draw_penetration(by_name),
+        "followers_fuel": lambda: draw_followers(by_name),
+        "string_stability": lambda: draw_string_stability(by_name),
+        "throughput": lambda: draw_throughput(by_name),
     }
     paths, notes = [], []
     for name, draw in drawers.items():

@@ -14,6 +14,11 @@ fuel per distance and the mean change with its 95 % t-interval over the replicat
 replication) and whether that interval contains 0 (the change is then not told apart from
 the seeds' noise). ``penetration_fuel.png`` draws the mean change against ``p`` with the
 intervals, one panel per fuel model.
+
+The section's other tables reuse this module's cells (:func:`fleet_runs`, :func:`cell_keys`),
+its interval (:func:`t_interval`, :func:`interval_columns`) and its lines against ``p``
+(:func:`draw_cells`): the followers' fuel by position (:mod:`emato_sumo.report.followers`),
+string stability and throughput (:mod:`emato_sumo.report.against_share`).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from scipy import stats
 from emato_sumo.kinds.acc import PENETRATION_SHARE
 from emato_sumo.metrics.fleet import FLEET_ID
 from emato_sumo.report.style import style
-from emato_sumo.report.tables import Table, row_keys
+from emato_sumo.report.tables import Table, row_keys, unit_suffix
 from emato_sumo.study.scenario import REPLICATION_KEY
 
 TABLE = "penetration"
@@ -37,11 +42,22 @@ FLEET_FUEL = {"planner": "fleet_l_per_100km", "sumo": "fleet_sumo_l_per_100km"} 
 MODEL_NAMES = {"planner": "the planner's fuel model", "sumo": "SUMO's HBEFA4"}
 
 
-def _cell_keys(runs: pd.DataFrame) -> list[str]:
+def cell_keys(runs: pd.DataFrame) -> list[str]:
     """The labels of a cell: the tables' row keys (scenario, vehicle, slope, swept keys) but the
     replication, the drive cycle and the algorithm."""
     keys = [k for k in row_keys(runs, PENETRATION_SHARE) if k != REPLICATION_KEY]
     return list(dict.fromkeys([*keys, "cycle", "algorithm"]))
+
+
+def fleet_runs(results: pd.DataFrame) -> pd.DataFrame:
+    """The fleet summary rows of the runs with a penetration share (one per run; empty without
+    mixed platoons), with a ``replication`` column (0 where the runs have no replications)."""
+    if PENETRATION_SHARE not in results.columns:
+        return results.iloc[:0]
+    runs = results[(results["vehicle_id"] == FLEET_ID) & results[PENETRATION_SHARE].notna()].copy()
+    runs.attrs = results.attrs
+    runs[REPLICATION_KEY] = runs[REPLICATION_KEY] if REPLICATION_KEY in runs.columns else 0
+    return runs
 
 
 def t_interval(values: np.ndarray) -> tuple[float, float, float]:
@@ -53,16 +69,41 @@ def t_interval(values: np.ndarray) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
+def interval_columns(column: str, values: np.ndarray) -> dict[str, float]:
+    """The mean of ``values`` as ``column`` and its :func:`t_interval` ends as ``column`` with
+    ``_low`` and ``_high`` before its unit (``planner_change_pct``: ``planner_change_low_pct``,
+    ``planner_change_high_pct``); all NaN without values."""
+    unit = unit_suffix(column)
+    stem = column[: len(column) - len(unit)]
+    mean, low, high = t_interval(values) if len(values) else (np.nan, np.nan, np.nan)
+    return {column: mean, f"{stem}_low{unit}": low, f"{stem}_high{unit}": high}
+
+
+def contains_zero(low: float, high: float) -> str | float:
+    """``yes`` when the interval from ``low`` to ``high`` contains 0, else ``no``; NaN without an interval."""
+    return np.nan if np.isnan(low) else ("yes" if low <= 0 <= high else "no")
+
+
+def contains_zero_note(frame: pd.DataFrame, keys: list[str], what: str) -> list[str]:
+    """A note per fuel model naming the rows of ``frame`` (by ``keys``) whose ``<model>_interval_contains_0`` is yes."""
+    notes = []
+    for model in FLEET_FUEL:
+        within = frame[frame[f"{model}_interval_contains_0"] == "yes"]
+        if len(within):
+            where = "; ".join(", ".join(f"{k}={row[k]}" for k in keys if k != "scenario") for _, row in within.iterrows())
+            notes.append(f"under {MODEL_NAMES[model]} the interval contains 0 ({what} is not told apart from the seeds' noise) at: {where}")
+    return notes
+
+
+ONE_REPLICATION = "cells with one replication have no interval: set replications: N (N >= 2) to give each cell N seeds"
+
+
 def penetration_table(results: pd.DataFrame) -> list[Table]:
     """The ``penetration`` table of the fleet rows in ``results`` (none without mixed platoons)."""
-    if PENETRATION_SHARE not in results.columns:
-        return []
-    runs = results[(results["vehicle_id"] == FLEET_ID) & results[PENETRATION_SHARE].notna()].copy()
+    runs = fleet_runs(results)
     if runs.empty:
         return []
-    runs.attrs = results.attrs
-    runs[REPLICATION_KEY] = runs[REPLICATION_KEY] if REPLICATION_KEY in runs.columns else 0
-    keys = _cell_keys(runs)
+    keys = cell_keys(runs)
     rows, notes = [], []
     for cell, group in runs.groupby(keys, observed=True, sort=False):
         labels = dict(zip(keys, cell))
@@ -75,21 +116,49 @@ def penetration_table(results: pd.DataFrame) -> list[Table]:
             for model, column in FLEET_FUEL.items():
                 row[f"{model}_l_per_100km"] = at_p[column].mean()
                 change = (paired[column].to_numpy() / base.loc[paired[REPLICATION_KEY], column].to_numpy() - 1.0) * 100.0
-                mean, low, high = t_interval(change) if len(change) else (np.nan, np.nan, np.nan)
-                row |= {f"{model}_change_pct": mean, f"{model}_change_low_pct": low, f"{model}_change_high_pct": high,
-                        f"{model}_interval_contains_0": ("yes" if low <= 0 <= high else "no") if share != 0 and not np.isnan(low) else np.nan}
+                row |= interval_columns(f"{model}_change_pct", change)
+                row[f"{model}_interval_contains_0"] = contains_zero(row[f"{model}_change_low_pct"], row[f"{model}_change_high_pct"]) if share != 0 else np.nan
             rows.append(row)
     frame = pd.DataFrame(rows)
-    for model in FLEET_FUEL:
-        within = frame[frame[f"{model}_interval_contains_0"] == "yes"]
-        if len(within):
-            where = "; ".join(", ".join(f"{k}={row[k]}" for k in (*keys, "share") if k != "scenario") for _, row in within.iterrows())
-            notes.append(f"under {MODEL_NAMES[model]} the interval contains 0 (the change is not told apart from the seeds' noise) at: {where}")
+    notes += contains_zero_note(frame, [*keys, "share"], "the change")
     if (frame["replications"] < 2).any():
-        notes.append("cells with one replication have no interval: set replications: N (N >= 2) to give each cell N seeds")
+        notes.append(ONE_REPLICATION)
     return [Table(TABLE, "Mixed platoons: fleet fuel per distance against the automated share p, and its change against p = 0 "
                   f"of the same cell and seed (negative: less fuel), mean and {CONFIDENCE:.0%} t-interval over the replications",
                   frame, notes)]
+
+
+def line_keys(frame: pd.DataFrame, before: str = "share") -> list[str]:
+    """The cell keys of a section table (its columns before ``before``) that vary among its rows
+    and so name its lines (``algorithm`` when none varies); ``scenario`` only where it varies."""
+    keys = [k for k in frame.columns[: frame.columns.get_loc(before)] if frame[k].nunique() > 1]
+    return keys or ["algorithm"]
+
+
+MARKERS = "osD^vP*X"
+DASHES = ("-", "--", ":", "-.")
+
+
+def draw_cells(ax: plt.Axes, frame: pd.DataFrame, column: str, keys: list[str], x: str = "share") -> None:
+    """One line per cell (``keys``) of ``frame``: ``column`` (the mean) against ``x`` with error
+    bars to the :func:`interval_columns` ends (none where NaN), in the colour of the cell's
+    algorithm (:func:`~emato_sumo.report.style.style`); where its other keys vary (cycle,
+    vehicle, ...), each of their combinations has its own marker and dashes."""
+    unit = unit_suffix(column)
+    stem = column[: len(column) - len(unit)]
+    others = [k for k in keys if k != "algorithm"]
+    combos = list(dict.fromkeys(map(tuple, frame[others].astype(str).to_numpy()))) if others else [()]
+    for cell, rows in frame.groupby(keys, observed=True, sort=False):
+        rows = rows.sort_values(x)
+        mean = rows[column].to_numpy(dtype=float)
+        below = mean - rows[f"{stem}_low{unit}"].to_numpy(dtype=float)
+        above = rows[f"{stem}_high{unit}"].to_numpy(dtype=float) - mean
+        look = style(str(rows["algorithm"].iloc[0]))
+        combo = combos.index(tuple(rows[others].astype(str).iloc[0])) if others else 0
+        label = ", ".join(map(str, cell if isinstance(cell, tuple) else (cell,)))
+        ax.errorbar(rows[x], mean, yerr=np.nan_to_num(np.vstack([below, above])), marker=MARKERS[combo % len(MARKERS)], capsize=3,
+                    label=label, color=look["color"], ls=DASHES[combo % len(DASHES)] if len(combos) > 1 else look["ls"], lw=look["lw"])
+    ax.grid(alpha=0.3)
 
 
 def draw_penetration(tables: Mapping[str, Table]) -> plt.Figure | None:
@@ -99,21 +168,12 @@ def draw_penetration(tables: Mapping[str, Table]) -> plt.Figure | None:
     if table is None or table.frame.empty:
         return None
     frame = table.frame
-    keys = [k for k in frame.columns[: frame.columns.get_loc("share")] if k != "scenario" and frame[k].nunique() > 1] or ["algorithm"]
+    keys = line_keys(frame)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
     for ax, model in zip(axes, FLEET_FUEL, strict=True):
-        for cell, rows in frame.groupby([*dict.fromkeys(["scenario", *keys])], observed=True, sort=False):
-            rows = rows.sort_values("share")
-            mean = rows[f"{model}_change_pct"].to_numpy(dtype=float)
-            below = mean - rows[f"{model}_change_low_pct"].to_numpy(dtype=float)
-            above = rows[f"{model}_change_high_pct"].to_numpy(dtype=float) - mean
-            look = style(str(rows["algorithm"].iloc[0]))
-            label = ", ".join(str(v) for k, v in zip(["scenario", *keys], cell if isinstance(cell, tuple) else (cell,)) if k in keys)
-            ax.errorbar(rows["share"], mean, yerr=np.nan_to_num(np.vstack([below, above])), marker="o", capsize=3, label=label,
-                        color=look["color"], ls=look["ls"], lw=look["lw"])
+        draw_cells(ax, frame, f"{model}_change_pct", keys)
         ax.axhline(0.0, color="0.5", lw=0.8)
         ax.set(title=f"fleet fuel per distance under {MODEL_NAMES[model]}", xlabel="automated share p", ylabel="change against p = 0 [%]")
-        ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     return fig

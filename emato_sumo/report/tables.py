@@ -353,11 +353,15 @@ COLUMN_FORMATS = {
     "difference_pct_points": ColumnFormat("SUMO's minus the planner's, percentage points", 2),
     "share": ColumnFormat("automated share p", None),
     "replications": ColumnFormat("replications", None),
-    "planner_l_per_100km": ColumnFormat("fleet fuel (planner's model), L/100 km", 3),
-    "sumo_l_per_100km": ColumnFormat("fleet fuel (SUMO's HBEFA4), L/100 km", 3),
+    "behind": ColumnFormat("places behind the nearest automated vehicle", None),
+    "drivers": ColumnFormat("SUMO drivers there (per run)", None),
+    "speed_std_ratio": ColumnFormat("speed standard deviation, last vehicle / leader", 3),
+    "peak_decel_ratio": ColumnFormat("peak deceleration, last vehicle / leader", 3),
     **{f"{model}_{column}": ColumnFormat(f"{header}, {name}{unit}", decimals)
        for model, name in (("planner", "planner's model"), ("sumo", "SUMO's HBEFA4"))
-       for column, header, unit, decimals in (("change_pct", "fleet fuel change", ", %", 2), ("change_low_pct", "95 % interval from", ", %", 2),
+       for column, header, unit, decimals in (("l_per_100km", "fuel", ", L/100 km", 3), ("p0_l_per_100km", "fuel at p = 0", ", L/100 km", 3),
+                                             ("change_pct", "fuel change against p = 0", ", %", 2),
+                                             ("change_low_pct", "95 % interval from", ", %", 2),
                                              ("change_high_pct", "95 % interval to", ", %", 2),
                                              ("interval_contains_0", "interval contains 0", "", None))},
 }
@@ -365,20 +369,33 @@ _PATTERNS = (  # columns named after the algorithms they compare
     (re.compile(r"^mpg (?P<a>.+)$"), lambda m: ColumnFormat(f"{m['a']}, mpg", 2)),
     (re.compile(r"^(?P<a>.+) vs (?P<b>.+) %$"), lambda m: ColumnFormat(f"{m['a']} vs {m['b']}, mpg improvement, %", 2)),
 )
-_UNITS = (("_mps3", "m/s³", 3), ("_mps2", "m/s²", 3), ("_mps", "m/s", 2), ("_pct", "%", 2), ("_ml", "mL", 2), ("_m", "m", 1), ("_s", "s", 1))
+_UNITS = (("_mps3", "m/s³", 3), ("_mps2", "m/s²", 3), ("_mps", "m/s", 2), ("_pct", "%", 2), ("_ml", "mL", 2), ("_vph", "veh/h", 0),
+          ("_m", "m", 1), ("_s", "s", 1))
+_INTERVAL_END = re.compile(r"^(?P<stem>.+)_(?P<end>low|high)$")  # a column's interval end, its unit cut off (report/penetration.interval_columns)
+
+
+def unit_suffix(column: str) -> str:
+    """The unit ``column``'s name ends in (``_pct``, ``_vph``, ``_mps``, ...; one of ``_UNITS``), ``""`` without one."""
+    return next((suffix for suffix, _, _ in _UNITS if column.endswith(suffix)), "")
 
 
 def column_format(column: str) -> ColumnFormat:
     """The header and decimals of ``column``: its own where listed, else from the algorithms
-    it names (``mpg EMATO-R``, ``EMATO-R vs Quintic %``), else from the unit its name ends in
-    (``_m``, ``_s``, ``_ml``, ``_mps``, ``_pct``: one or two decimals), else the name with
-    spaces and three decimals."""
+    it names (``mpg EMATO-R``, ``EMATO-R vs Quintic %``), else that of the column whose interval
+    end it is (``X_low``, ``X_high`` before X's unit: X's header with "95 % interval from/to"),
+    else from the unit its name ends in (``_m``, ``_s``, ``_ml``, ``_mps``, ``_pct``, ``_vph``:
+    up to three decimals), else the name with spaces and three decimals."""
     if column in COLUMN_FORMATS:
         return COLUMN_FORMATS[column]
     for pattern, make in _PATTERNS:
         match = pattern.match(column)
         if match:
             return make(match)
+    unit = unit_suffix(column)
+    end = _INTERVAL_END.match(column[: len(column) - len(unit)])
+    if end:  # speed_std_ratio_low, throughput_high_vph: the interval ends of speed_std_ratio, throughput_vph
+        of = column_format(end["stem"] + unit)
+        return ColumnFormat(f"{of.header}: 95 % interval {'from' if end['end'] == 'low' else 'to'}", of.decimals)
     for suffix, unit, decimals in _UNITS:
         if column.endswith(suffix):
             return ColumnFormat(f"{column[: -len(suffix)].replace('_', ' ')}, {unit}", decimals)
