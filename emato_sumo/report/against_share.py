@@ -31,6 +31,8 @@ STRING_STABILITY = "string_stability"
 THROUGHPUT = "throughput"
 STRING_STABILITY_COLUMNS = ("speed_std_ratio", "peak_decel_ratio")
 THROUGHPUT_COLUMNS = ("throughput_vph", "travel_time_s", "delay_s", "speed_spread_upstream_mps", "speed_spread_downstream_mps")
+NO_THROUGHPUT = (f"no fleet row has a number in {', '.join(THROUGHPUT_COLUMNS)} (the highway stream's measurements; a platoon "
+                 "behind a drive cycle has no inflow, so no throughput), so no table and no figure throughput.png")
 STABLE_BELOW = 1.0  # a ratio below this: the last vehicle's disturbance is smaller than the leader's
 
 
@@ -68,9 +70,7 @@ def throughput_table(results: pd.DataFrame) -> list[Table]:
     numbers = runs[[c for c in THROUGHPUT_COLUMNS if c in runs.columns]].apply(pd.to_numeric, errors="coerce")
     present = [c for c in numbers.columns if numbers[c].notna().any()]
     if not present:
-        return [Table(THROUGHPUT, "", pd.DataFrame(), [f"no fleet row has a number in {', '.join(THROUGHPUT_COLUMNS)} (the highway "
-                      "stream's measurements; a platoon behind a drive cycle has no inflow, so no throughput), so no table and no "
-                      "figure throughput.png"])]
+        return [Table(THROUGHPUT, "", pd.DataFrame(), [NO_THROUGHPUT])]
     return [share_table(runs[numbers[present].notna().any(axis=1)], THROUGHPUT, "Mixed traffic: throughput, travel time, delay and speed spread against the automated share p, "
                         f"mean and {CONFIDENCE:.0%} t-interval over the replications", present)]
 

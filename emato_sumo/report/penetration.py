@@ -156,7 +156,7 @@ def draw_cells(ax: plt.Axes, frame: pd.DataFrame, column: str, keys: list[str], 
         look = style(str(rows["algorithm"].iloc[0]))
         combo = combos.index(tuple(rows[others].astype(str).iloc[0])) if others else 0
         label = ", ".join(map(str, cell if isinstance(cell, tuple) else (cell,)))
-        ax.errorbar(rows[x], mean, yerr=np.nan_to_num(np.vstack([below, above])), marker=MARKERS[combo % len(MARKERS)], capsize=3,
+        ax.errorbar(rows[x].to_numpy(dtype=float), mean, yerr=np.nan_to_num(np.vstack([below, above])), marker=MARKERS[combo % len(MARKERS)], capsize=3,
                     label=label, color=look["color"], ls=DASHES[combo % len(DASHES)] if len(combos) > 1 else look["ls"], lw=look["lw"])
     ax.grid(alpha=0.3)
 
