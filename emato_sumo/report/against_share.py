@@ -71,8 +71,9 @@ def throughput_table(results: pd.DataFrame) -> list[Table]:
     present = [c for c in numbers.columns if numbers[c].notna().any()]
     if not present:
         return [Table(THROUGHPUT, "", pd.DataFrame(), [NO_THROUGHPUT])]
-    return [share_table(runs[numbers[present].notna().any(axis=1)], THROUGHPUT, "Mixed traffic: throughput, travel time, delay and speed spread against the automated share p, "
-                        f"mean and {CONFIDENCE:.0%} t-interval over the replications", present)]
+    measured = runs[numbers[present].notna().any(axis=1)]  # the runs that measure any of them (not a platoon beside them)
+    return [share_table(measured, THROUGHPUT, "Mixed traffic: throughput, travel time, delay and speed spread against the automated "
+                        f"share p, mean and {CONFIDENCE:.0%} t-interval over the replications", present)]
 
 
 def draw_against_share(table: Table, columns: Sequence[str], reference: float | None = None, ylabel: str | None = None) -> plt.Figure:

@@ -141,9 +141,9 @@ def draw_followers(tables: Mapping[str, Table]) -> plt.Figure | None:
                                    line[f"{model}_change_high_pct"].to_numpy(dtype=float) - mean])
                 look = style(str(algorithm))
                 rank = shares.index(share)
-                ax.errorbar(line["behind"].to_numpy(dtype=float) + DODGE * (index - (len(lines) - 1) / 2), mean, yerr=np.nan_to_num(error), capsize=3,
-                            marker=MARKERS[rank % len(MARKERS)], color=_shade(look["color"], rank, len(shares)), ls=look["ls"],
-                            lw=look["lw"], label=f"{algorithm}, p = {share:g}")
+                x = line["behind"].to_numpy(dtype=float) + DODGE * (index - (len(lines) - 1) / 2)
+                ax.errorbar(x, mean, yerr=np.nan_to_num(error), capsize=3, marker=MARKERS[rank % len(MARKERS)],
+                            color=_shade(look["color"], rank, len(shares)), ls=look["ls"], lw=look["lw"], label=f"{algorithm}, p = {share:g}")
             ax.axhline(0.0, color="0.5", lw=0.8)
             where = ", ".join(map(str, cell if isinstance(cell, tuple) else (cell,)))
             ax.set(title=f"{where + ': ' if where else ''}SUMO drivers under {MODEL_NAMES[model]}", ylabel="change against p = 0 [%]")

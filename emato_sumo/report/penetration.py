@@ -17,7 +17,7 @@ intervals, one panel per fuel model.
 
 The section's other tables reuse this module's cells (:func:`fleet_runs`, :func:`cell_keys`),
 its interval (:func:`t_interval`, :func:`interval_columns`) and its lines against ``p``
-(:func:`draw_cells`): the followers' fuel by position (:mod:`emato_sumo.report.followers`),
+(:func:`draw_cells`): the followers' fuel by place (:mod:`emato_sumo.report.followers`),
 string stability and throughput (:mod:`emato_sumo.report.against_share`).
 """
 
@@ -117,7 +117,8 @@ def penetration_table(results: pd.DataFrame) -> list[Table]:
                 row[f"{model}_l_per_100km"] = at_p[column].mean()
                 change = (paired[column].to_numpy() / base.loc[paired[REPLICATION_KEY], column].to_numpy() - 1.0) * 100.0
                 row |= interval_columns(f"{model}_change_pct", change)
-                row[f"{model}_interval_contains_0"] = contains_zero(row[f"{model}_change_low_pct"], row[f"{model}_change_high_pct"]) if share != 0 else np.nan
+                within = contains_zero(row[f"{model}_change_low_pct"], row[f"{model}_change_high_pct"])
+                row[f"{model}_interval_contains_0"] = within if share != 0 else np.nan
             rows.append(row)
     frame = pd.DataFrame(rows)
     notes += contains_zero_note(frame, [*keys, "share"], "the change")
@@ -156,8 +157,9 @@ def draw_cells(ax: plt.Axes, frame: pd.DataFrame, column: str, keys: list[str], 
         look = style(str(rows["algorithm"].iloc[0]))
         combo = combos.index(tuple(rows[others].astype(str).iloc[0])) if others else 0
         label = ", ".join(map(str, cell if isinstance(cell, tuple) else (cell,)))
-        ax.errorbar(rows[x].to_numpy(dtype=float), mean, yerr=np.nan_to_num(np.vstack([below, above])), marker=MARKERS[combo % len(MARKERS)], capsize=3,
-                    label=label, color=look["color"], ls=DASHES[combo % len(DASHES)] if len(combos) > 1 else look["ls"], lw=look["lw"])
+        ax.errorbar(rows[x].to_numpy(dtype=float), mean, yerr=np.nan_to_num(np.vstack([below, above])), capsize=3, label=label,
+                    marker=MARKERS[combo % len(MARKERS)], color=look["color"], lw=look["lw"],
+                    ls=DASHES[combo % len(DASHES)] if len(combos) > 1 else look["ls"])
     ax.grid(alpha=0.3)
 
 

@@ -27,7 +27,8 @@ SHARES = (0.0, 0.25, 0.5, 1.0)  # of four: none, vehicle 1, vehicles 0 and 2, al
 
 
 def sweep_text(wave_cycle: Path, replications: int) -> str:
-    """Four trucks behind the wave cycle, p in {0 (added as the baseline), 0.25, 0.5, 1} of SUMO's ACC, the rest Krauss (sigma 0.5), 50 s (the leader brakes from 40 s on)."""
+    """Four trucks behind the wave cycle, p in {0 (added as the baseline), 0.25, 0.5, 1} of SUMO's ACC, the rest Krauss
+    (sigma 0.5), 50 s (the leader brakes from 40 s on)."""
     return (f"name: mixed\nkind: acc\nvehicle: truck\nslope: flat\ncycle: {wave_cycle}\nwindow: full\nalgorithm: SUMO-ACC\nseed: 11\n"
             f"replications: {replications}\nacc: {{initial_gap_m: target, platoon_size: 4, penetration: {{share: 0}}}}\n"
             "stop: {time_s: 50}\nsweep: {acc.penetration.share: [0.25, 0.5, 1]}\n")
