@@ -35,6 +35,10 @@ drive cycles, the summary, the files read back, the scratch folder). It prints t
 wall time of the whole run (its wall / all its steps) against that of its first 3 000 steps
 (the first cycle's loop from its start to the end of step 3 000: the steady loop the default
 mode samples, without the fixed costs), and their ratio (target: at most 1.3 for Quintic).
+Those 3 000 steps do every step's work a run does, the per-step records included; what they
+leave out are the fixed costs above (the records turned into the frame, the files). The
+loop's wall per step of each cycle (``loop_per_step_ms_by_cycle``, from the start of its loop
+to the end of its last step) shows whether the loop itself slows down over the run.
 
 Prints one JSON object.
 """
@@ -175,11 +179,15 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
     parts["other_s"] = wall - sum(parts.values())
     first_ms = 1e3 * (step_ends[FIRST_STEPS - 1] - loop_starts[0]) / FIRST_STEPS
     per_step_ms, tenth = 1e3 * wall / steps, len(sumo) // 10
+    ends = np.array(step_ends)
+    bounds = [*np.searchsorted(ends, loop_starts), len(ends)]  # each cycle's steps: those ending after its loop started
+    by_cycle = {name: round(1e3 * (ends[bounds[i + 1] - 1] - loop_starts[i]) / (bounds[i + 1] - bounds[i]), 4)
+                for i, name in enumerate(ego["cycle"].unique())}
     return {"scenario": str(COMBINED), "run_id": run.run_id, "cycles": int(ego["cycle"].nunique()), "steps": steps,
             "wall_s": round(wall, 3), "parts_s": {key: round(value, 3) for key, value in parts.items()},
             "parts_share": {key: round(value / wall, 4) for key, value in parts.items()},
             "per_step_ms_whole_run": round(per_step_ms, 4), f"per_step_ms_first_{FIRST_STEPS}_steps": round(first_ms, 4),
-            "ratio_whole_to_first": round(per_step_ms / first_ms, 3),
+            "ratio_whole_to_first": round(per_step_ms / first_ms, 3), "loop_per_step_ms_by_cycle": by_cycle,
             "sumo_step_ms_first_tenth": round(float(np.median(sumo[:tenth])), 4),
             "sumo_step_ms_last_tenth": round(float(np.median(sumo[-tenth:])), 4), "fallbacks": int(ego["fallback"].sum())}
 

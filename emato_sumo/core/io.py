@@ -86,9 +86,13 @@ def write_bytes_atomic(content: bytes, path: str | os.PathLike[str]) -> Path:
 
 
 def write_csv_atomic(frame: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
-    """Write ``frame`` (no index) to ``path`` as CSV atomically; returns the path."""
-    with atomic_path(path) as partial:
-        frame.to_csv(partial, index=False)
+    """Write ``frame`` (no index) to ``path`` as CSV atomically (UTF-8, the bytes of pandas'
+    ``to_csv``, :mod:`emato_sumo.core.csvtext`); returns the path."""
+    # pandas, only where a frame is written
+    from emato_sumo.core.csvtext import write_csv
+
+    with atomic_path(path) as partial, open(partial, "w", encoding="utf-8", newline="") as handle:
+        write_csv(frame, handle)
     return Path(path)
 
 

@@ -50,6 +50,7 @@ import pandas as pd
 import yaml
 
 from emato_sumo.core.callbacks import Progress
+from emato_sumo.core.csvtext import csv_text
 from emato_sumo.core.io import (
     disk_full_as_error,
     folder_lock,
@@ -364,7 +365,7 @@ def _write_sweep_summary(scenario_file: ScenarioFile, items: Sequence[PlannedRun
     if not frames:
         table.unlink(missing_ok=True)
         return
-    content = pd.concat(frames, ignore_index=True).to_csv(index=False).encode()
+    content = csv_text(pd.concat(frames, ignore_index=True)).encode()
     with disk_full_as_error(table.parent, len(content)):
         write_bytes_atomic(content, table)
 
