@@ -38,7 +38,9 @@ mode samples, without the fixed costs), and their ratio (target: at most 1.3 for
 Those 3 000 steps do every step's work a run does, the per-step records included; what they
 leave out are the fixed costs above (the records turned into the frame, the files). The
 loop's wall per step of each cycle (``loop_per_step_ms_by_cycle``, from the start of its loop
-to the end of its last step) shows whether the loop itself slows down over the run.
+to the end of its last step) shows whether the loop itself slows down over the run. The same
+ratio in the process's CPU time (``ratio_whole_to_first_cpu``: its own work, which the load
+of other processes on a busy machine changes much less than its wall time) is printed beside it.
 
 Prints one JSON object.
 """
@@ -83,9 +85,9 @@ def _setup(algorithm: str, steps: int) -> RunSetup:
 
 
 @contextmanager
-def sumo_step_times(ends: list[float] | None = None) -> Iterator[list[float]]:
+def sumo_step_times(ends: list[float] | None = None, cpu_ends: list[float] | None = None) -> Iterator[list[float]]:
     """The wall time [ms] of every SUMO step taken inside the block (and, into ``ends``, the
-    ``perf_counter`` at the end of each)."""
+    ``perf_counter`` at the end of each, into ``cpu_ends`` the process's CPU time then)."""
     times: list[float] = []
     step = SumoSession.step
 
@@ -96,6 +98,8 @@ def sumo_step_times(ends: list[float] | None = None) -> Iterator[list[float]]:
         times.append(1e3 * (ended - started))
         if ends is not None:
             ends.append(ended)
+        if cpu_ends is not None:
+            cpu_ends.append(time.process_time())
 
     SumoSession.step = timed_step
     try:
@@ -129,12 +133,16 @@ def timed_run(algorithm: str, steps: int) -> dict:
 
 
 @contextmanager
-def timed(owner: object, name: str, totals: dict[str, float], key: str, starts: list[float] | None = None) -> Iterator[None]:
+def timed(owner: object, name: str, totals: dict[str, float], key: str, starts: list[float] | None = None,
+          cpu_starts: list[float] | None = None) -> Iterator[None]:
     """Within the block, every call of ``owner.name`` (a function or method) adds its wall time
-    [s] to ``totals[key]`` (and its ``perf_counter`` at the start to ``starts``)."""
+    [s] to ``totals[key]`` (and its ``perf_counter`` at the start to ``starts``, the process's CPU
+    time then to ``cpu_starts``)."""
     original = getattr(owner, name)
 
     def wrapper(*args, **kwargs):
+        if cpu_starts is not None:
+            cpu_starts.append(time.process_time())
         started = time.perf_counter()
         if starts is not None:
             starts.append(started)
@@ -157,6 +165,8 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
     totals: dict[str, float] = {}
     loop_starts: list[float] = []
     step_ends: list[float] = []
+    cpu_loop_starts: list[float] = []
+    cpu_step_ends: list[float] = []
     patches = [(SumoSession, "__init__", "sumo_start_close_s"), (SumoSession, "close", "sumo_start_close_s"),
                (EmatoAcc, "__init__", "planner_setup_s"), (QuinticAcc, "__init__", "planner_setup_s"),
                (emato_sumo.metrics.records, "timeseries_frame", "records_to_frame_s"), (emato_sumo.study.run, "road_context", "road_s")]
@@ -164,11 +174,11 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
     with ExitStack() as stack:
         for owner, name, key in patches:
             stack.enter_context(timed(owner, name, totals, key))
-        stack.enter_context(timed(emato_sumo.cosim.loop, "simulate", totals, "loop_s", loop_starts))
-        sumo = stack.enter_context(sumo_step_times(step_ends))
-        started = time.perf_counter()
+        stack.enter_context(timed(emato_sumo.cosim.loop, "simulate", totals, "loop_s", loop_starts, cpu_loop_starts))
+        sumo = stack.enter_context(sumo_step_times(step_ends, cpu_step_ends))
+        cpu_started, started = time.process_time(), time.perf_counter()
         outcome = emato_sumo.study.sweep.execute_task(run, loaded.base.name)
-        wall = time.perf_counter() - started
+        wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
     if outcome.error or outcome.input_error:
         raise RuntimeError(outcome.error or outcome.input_error)
     ego = pd.read_csv(io.BytesIO(outcome.files[TIMESERIES_FILE])).query("role == 'ego'")
@@ -178,6 +188,7 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
              **{key: totals.get(key, 0.0) for key in ("sumo_start_close_s", "planner_setup_s", "records_to_frame_s", "road_s", "files_s")}}
     parts["other_s"] = wall - sum(parts.values())
     first_ms = 1e3 * (step_ends[FIRST_STEPS - 1] - loop_starts[0]) / FIRST_STEPS
+    cpu_first_ms = 1e3 * (cpu_step_ends[FIRST_STEPS - 1] - cpu_loop_starts[0]) / FIRST_STEPS
     per_step_ms, tenth = 1e3 * wall / steps, len(sumo) // 10
     ends = np.array(step_ends)
     bounds = [*np.searchsorted(ends, loop_starts), len(ends)]  # each cycle's steps: those ending after its loop started
@@ -187,7 +198,8 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
             "wall_s": round(wall, 3), "parts_s": {key: round(value, 3) for key, value in parts.items()},
             "parts_share": {key: round(value / wall, 4) for key, value in parts.items()},
             "per_step_ms_whole_run": round(per_step_ms, 4), f"per_step_ms_first_{FIRST_STEPS}_steps": round(first_ms, 4),
-            "ratio_whole_to_first": round(per_step_ms / first_ms, 3), "loop_per_step_ms_by_cycle": by_cycle,
+            "ratio_whole_to_first": round(per_step_ms / first_ms, 3),
+            "ratio_whole_to_first_cpu": round(1e3 * cpu / steps / cpu_first_ms, 3), "loop_per_step_ms_by_cycle": by_cycle,
             "sumo_step_ms_first_tenth": round(float(np.median(sumo[:tenth])), 4),
             "sumo_step_ms_last_tenth": round(float(np.median(sumo[-tenth:])), 4), "fallbacks": int(ego["fallback"].sum())}
 

@@ -9,6 +9,7 @@ neighbours and are placed on the plan's next point.
 
 from __future__ import annotations
 
+from operator import itemgetter
 from typing import NamedTuple, Protocol
 
 from emato_sumo.cosim.prediction import predict_ahead
@@ -41,13 +42,14 @@ class StepInfo(NamedTuple):
     xi_m: float = float("nan")  # EMATO-F: largest shift of the re-timed waypoints [m] (a diagnostic)
     gap_slack_m: float = float("nan")  # largest gap slack of the plan [m]: how far it goes below its gap floor
 
-    def record(self) -> dict[str, object]:
-        """The timeseries columns this step fills as reported (:data:`RECORDED`, column -> value)."""
-        return {name: getattr(self, name) for name in RECORDED}
+    def record(self) -> tuple:
+        """The values of the timeseries columns this step fills as reported, in the order of :data:`RECORDED`."""
+        return _recorded_values(self)
 
 
 RECORDED = ("closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations", "solver_status", "fallback", "xi_m", "gap_slack_m")
 """The :class:`StepInfo` fields recorded as they are, each the timeseries column of its name."""
+_recorded_values = itemgetter(*(StepInfo._fields.index(name) for name in RECORDED))
 
 
 class Controller(Protocol):

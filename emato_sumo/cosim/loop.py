@@ -14,13 +14,12 @@ from collections.abc import Callable, Mapping, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
+from typing import ClassVar, NamedTuple
 
 from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.io import atomic_path
 from emato_sumo.core.phases import lap
-from emato_sumo.cosim.controllers import Controller, StepInfo
+from emato_sumo.cosim.controllers import RECORDED, Controller, StepInfo
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.cosim.world import World
 from emato_sumo.world.geometry import RoadGeometry
@@ -54,15 +53,44 @@ class Simulation:
     sumo_outputs: Mapping[str, Path] = field(default_factory=dict)
 
 
+class State(NamedTuple):
+    """A vehicle's state as SUMO shows it at ``time_s`` [s]: position ``s_m``, ``d_m`` [m] (along
+    the route, or Frenet coordinates), speed [m/s], position ``x_m``, ``y_m``, ``z_m`` [m] and lane."""
+
+    time_s: float
+    s_m: float
+    d_m: float
+    v_mps: float
+    x_m: float
+    y_m: float
+    z_m: float
+    lane_index: int
+
+
+RECORD_FIELDS = (*State._fields, *RECORDED, "v_next_mps", "sumo_fuel_mgps", "gap_m", "leader_id", "plan_error_m")
+"""The fields of a record (:func:`step_record`), in order: the state at the start of the step, what
+its controller reported, the speed after the step [m/s], SUMO's fuel rate over it [mg/s], the gap
+[m] to the leader (front to front, or as the controller reported it), the leader's id and the
+distance [m] from the position the plan had for the end of the step."""
+
+
+def step_record(state: State, info: StepInfo, v_next_mps: float, sumo_fuel_mgps: float, gap_m: float, leader_id: str,
+                plan_error_m: float) -> tuple:
+    """One vehicle's record of one step: the values of :data:`RECORD_FIELDS` (a tuple: a record a
+    vehicle and step is made a few hundred thousand times a run, and a tuple costs a fraction of a dict)."""
+    return (*state, *info.record(), v_next_mps, sumo_fuel_mgps, gap_m, leader_id, plan_error_m)
+
+
 @dataclass
 class Observations:
-    """Raw per-step observations: one record (field name -> value) per vehicle and step, and the number of steps."""
+    """Raw per-step observations: one record (:func:`step_record`) per vehicle and step, and the number of steps."""
 
     dt_s: float
-    records: dict[str, list[dict]] = field(default_factory=dict)
+    records: dict[str, list[tuple]] = field(default_factory=dict)
     steps: int = 0  # steps simulated
+    FIELDS: ClassVar[tuple[str, ...]] = RECORD_FIELDS  # the names of a record's values
 
-    def add(self, vehicle_id: str, record: dict) -> None:
+    def add(self, vehicle_id: str, record: tuple) -> None:
         """Append one step's record of a vehicle."""
         self.records.setdefault(vehicle_id, []).append(record)
 
@@ -124,10 +152,7 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
             gap = world_gap(before, c.leader_id, vid) if info.gap_m is None else info.gap_m
             leader_id = c.leader_id if info.leader_id is None else info.leader_id
             plan_error = math.hypot(world.position[vid] - info.planned_s_m, world.lateral[vid] - info.planned_d_m)
-            record = before[vid]
-            record.update(info.record(), v_next_mps=world.speed[vid], sumo_fuel_mgps=world.sumo_fuel_mgps[vid], gap_m=gap,
-                          leader_id=leader_id or "", plan_error_m=plan_error)
-            observed.add(vid, record)
+            observed.add(vid, step_record(before[vid], info, world.speed[vid], world.sumo_fuel_mgps[vid], gap, leader_id or "", plan_error))
         if progress is not None:
             progress(k)
         if stop is not None and stop(world, k):
@@ -135,32 +160,26 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
     observed.steps = k + 1
     present = [c for c in controllers if c.vehicle_id in world.speed]
     final = _states(world, present, (k + 1) * dt_s)
+    # The last record: the state after the last step, where no step starts (so the distance and
+    # the fuel between the first and the last record cover every step).
     for c in present:
-        record = final[c.vehicle_id]
-        gap = world_gap(final, c.leader_id, c.vehicle_id) if c.leader_id in final else float("nan")
-        record.update(FINAL_RECORD, gap_m=gap, leader_id=c.leader_id or "")
-        observed.add(c.vehicle_id, record)
+        gap = world_gap(final, c.leader_id, c.vehicle_id) if c.leader_id in final else math.nan
+        observed.add(c.vehicle_id, step_record(final[c.vehicle_id], StepInfo(), math.nan, math.nan, gap, c.leader_id or "", math.nan))
     return observed
 
 
-# The last record of every vehicle: its state after the last step, where no step starts (so
-# the distance and the fuel between the first and the last record cover every step).
-FINAL_RECORD = StepInfo().record() | dict(v_next_mps=np.nan, sumo_fuel_mgps=np.nan, plan_error_m=np.nan)
-
-
-def _states(world: World, controllers: Sequence[Controller], time_s: float) -> dict[str, dict]:
+def _states(world: World, controllers: Sequence[Controller], time_s: float) -> dict[str, State]:
     """Each vehicle's state as SUMO shows it now (the record's state columns)."""
     states = {}
     for c in controllers:
         vid = c.vehicle_id
         x, y, z = world.xyz[vid]
-        states[vid] = dict(time_s=time_s, s_m=world.position[vid], d_m=world.lateral[vid], v_mps=world.speed[vid],
-                           x_m=x, y_m=y, z_m=z, lane_index=world.lane_index[vid])
+        states[vid] = State(time_s, world.position[vid], world.lateral[vid], world.speed[vid], x, y, z, world.lane_index[vid])
     return states
 
 
-def world_gap(before: dict[str, dict], leader_id: str | None, vehicle_id: str) -> float:
+def world_gap(before: dict[str, State], leader_id: str | None, vehicle_id: str) -> float:
     """Leader position minus own position at the start of the step [m] (front to front)."""
     if not leader_id:
         return float("nan")
-    return before[leader_id]["s_m"] - before[vehicle_id]["s_m"]
+    return before[leader_id].s_m - before[vehicle_id].s_m

@@ -88,7 +88,7 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     for c in controllers:
         if c.vehicle_id not in observed.records:  # recorded traffic that left the road before the first step ended
             continue
-        data = pd.DataFrame.from_records(observed.records[c.vehicle_id])
+        data = pd.DataFrame.from_records(observed.records[c.vehicle_id], columns=observed.FIELDS)
         v = data["v_mps"].to_numpy()
         a = (data["v_next_mps"].to_numpy() - v) / dt
         a_before = c.initial_accel_mps2 if c.takes_control else a[0]  # SUMO-driven: its acceleration before is unknown

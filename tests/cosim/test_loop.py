@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from emato_sumo.cosim.controllers import CycleLeader, StepInfo
-from emato_sumo.cosim.loop import Simulation, co_simulate
+from emato_sumo.cosim.loop import RECORD_FIELDS, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion
 from emato_sumo.kinds.base import vehicle_type
 from emato_sumo.world import cycles, network, vehicles
@@ -45,7 +45,7 @@ def test_the_loop_records_every_controlled_vehicle_before_each_step_and_stops_on
                             steps=200, dt_s=DT, seed=42, stop=lambda world, k: world.position["ego"] >= 70.0)
     calls = []
     result = co_simulate(simulation, progress=calls.append)
-    records = result.observations.records
+    records = {vid: [dict(zip(RECORD_FIELDS, r, strict=True)) for r in rows] for vid, rows in result.observations.records.items()}
     steps = len(records["ego"]) - 1  # and the state after the last step
     assert steps == 13 and calls == list(range(steps))  # 60 m + 8 m/s * 1.3 s >= 70 m
     first, final = records["ego"][0], records["ego"][-1]

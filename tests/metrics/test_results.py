@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from emato_sumo.cosim.controllers import RECORDED, StepInfo
-from emato_sumo.cosim.loop import FINAL_RECORD, Observations
+from emato_sumo.cosim.loop import RECORD_FIELDS, Observations, State, step_record
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS, ego_summary, mpg, timeseries_frame
 from emato_sumo.world import vehicles
 
@@ -25,9 +25,14 @@ def test_mpg_is_the_paper_conversion() -> None:
 def test_a_steps_reported_fields_are_the_timeseries_columns_of_their_names() -> None:
     assert set(RECORDED) <= set(TIMESERIES_COLUMNS) and set(RECORDED) <= set(StepInfo._fields)
     info = StepInfo(solve_ms=2.5, solver_iterations=3, solver_status="sqp: ok", plan_ms=1.5)
-    assert info.record() == dict(closest_m=info.closest_m, overlap=False, plan_ms=1.5, solve_ms=2.5, solver_iterations=3,
-                                 solver_status="sqp: ok", fallback=False, xi_m=info.xi_m, gap_slack_m=info.gap_slack_m)
-    assert set(FINAL_RECORD) == set(RECORDED) | {"v_next_mps", "sumo_fuel_mgps", "plan_error_m"}
+    assert dict(zip(RECORDED, info.record(), strict=True)) == dict(
+        closest_m=info.closest_m, overlap=False, plan_ms=1.5, solve_ms=2.5, solver_iterations=3, solver_status="sqp: ok", fallback=False,
+        xi_m=info.xi_m, gap_slack_m=info.gap_slack_m)
+    assert set(RECORD_FIELDS) - {"v_next_mps"} <= set(TIMESERIES_COLUMNS) and len(RECORD_FIELDS) == len(set(RECORD_FIELDS)) == 22
+    state = State(1.5, 10.0, 0.5, 12.0, 9.0, 1.0, 100.0, 2)
+    record = dict(zip(RECORD_FIELDS, step_record(state, info, 12.5, 300.0, 20.0, "leader", 0.25), strict=True))
+    assert record == state._asdict() | dict(zip(RECORDED, info.record(), strict=True)) | dict(
+        v_next_mps=12.5, sumo_fuel_mgps=300.0, gap_m=20.0, leader_id="leader", plan_error_m=0.25)
 
 
 def observations(v: np.ndarray, s0: float = 10.0) -> Observations:
@@ -35,14 +40,12 @@ def observations(v: np.ndarray, s0: float = 10.0) -> Observations:
     final record, as the loop makes it)."""
     observed = Observations(DT)
     s = s0
-    state = lambda k: dict(time_s=k * DT, s_m=s, d_m=0.0, v_mps=v[k], x_m=s, y_m=0.0, z_m=100.0, lane_index=0)  # noqa: E731
     for k in range(len(v) - 1):
-        observed.add("ego", state(k) | dict(v_next_mps=v[k + 1], sumo_fuel_mgps=500.0, gap_m=40.0 - k, leader_id="leader",
-                                            closest_m=np.nan, overlap=k == 3, plan_ms=np.nan, solve_ms=1.0 + k, solver_iterations=1,
-                                            solver_status="sqp: ok", fallback=k in (2, 5), plan_error_m=0.0, xi_m=np.nan,
-                                            gap_slack_m=np.nan))
+        info = StepInfo(solve_ms=1.0 + k, solver_iterations=1, solver_status="sqp: ok", fallback=k in (2, 5), overlap=k == 3)
+        observed.add("ego", step_record(State(k * DT, s, 0.0, v[k], s, 0.0, 100.0, 0), info, v[k + 1], 500.0, 40.0 - k, "leader", 0.0))
         s += 0.5 * (v[k] + v[k + 1]) * DT
-    observed.add("ego", state(len(v) - 1) | FINAL_RECORD | dict(gap_m=40.0 - (len(v) - 1), leader_id="leader"))
+    final = State((len(v) - 1) * DT, s, 0.0, v[-1], s, 0.0, 100.0, 0)
+    observed.add("ego", step_record(final, StepInfo(), np.nan, np.nan, 40.0 - (len(v) - 1), "leader", np.nan))
     return observed
 
 
