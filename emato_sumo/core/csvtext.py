@@ -15,6 +15,7 @@ so the output is always pandas' (``tests/core/test_csvtext.py`` compares them).
 
 from __future__ import annotations
 
+import io
 import math
 import os
 from typing import TextIO
@@ -42,8 +43,6 @@ def write_csv(frame: pd.DataFrame, handle: TextIO) -> None:
 
 def csv_text(frame: pd.DataFrame) -> str:
     """``frame`` (no index) as CSV text, the string ``frame.to_csv(index=False)`` returns."""
-    import io
-
     text = io.StringIO(newline="")
     write_csv(frame, text)
     return text.getvalue()
