@@ -40,7 +40,8 @@ leave out are the fixed costs above (the records turned into the frame, the file
 loop's wall per step of each cycle (``loop_per_step_ms_by_cycle``, from the start of its loop
 to the end of its last step) shows whether the loop itself slows down over the run. The same
 ratio in the process's CPU time (``ratio_whole_to_first_cpu``: its own work, which the load
-of other processes on a busy machine changes much less than its wall time) is printed beside it.
+of other processes on a busy machine changes much less than its wall time) is printed beside
+it, and so is the loop's CPU time per step of each cycle (``loop_cpu_per_step_ms_by_cycle``).
 
 Prints one JSON object.
 """
@@ -192,14 +193,17 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
     per_step_ms, tenth = 1e3 * wall / steps, len(sumo) // 10
     ends = np.array(step_ends)
     bounds = [*np.searchsorted(ends, loop_starts), len(ends)]  # each cycle's steps: those ending after its loop started
-    by_cycle = {name: round(1e3 * (ends[bounds[i + 1] - 1] - loop_starts[i]) / (bounds[i + 1] - bounds[i]), 4)
-                for i, name in enumerate(ego["cycle"].unique())}
+    names = ego["cycle"].unique()
+    by_cycle = {name: round(1e3 * (ends[bounds[i + 1] - 1] - loop_starts[i]) / (bounds[i + 1] - bounds[i]), 4) for i, name in enumerate(names)}
+    cpu_by_cycle = {name: round(1e3 * (cpu_step_ends[bounds[i + 1] - 1] - cpu_loop_starts[i]) / (bounds[i + 1] - bounds[i]), 4)
+                    for i, name in enumerate(names)}
     return {"scenario": str(COMBINED), "run_id": run.run_id, "cycles": int(ego["cycle"].nunique()), "steps": steps,
             "wall_s": round(wall, 3), "parts_s": {key: round(value, 3) for key, value in parts.items()},
             "parts_share": {key: round(value / wall, 4) for key, value in parts.items()},
             "per_step_ms_whole_run": round(per_step_ms, 4), f"per_step_ms_first_{FIRST_STEPS}_steps": round(first_ms, 4),
             "ratio_whole_to_first": round(per_step_ms / first_ms, 3),
             "ratio_whole_to_first_cpu": round(1e3 * cpu / steps / cpu_first_ms, 3), "loop_per_step_ms_by_cycle": by_cycle,
+            "loop_cpu_per_step_ms_by_cycle": cpu_by_cycle,
             "sumo_step_ms_first_tenth": round(float(np.median(sumo[:tenth])), 4),
             "sumo_step_ms_last_tenth": round(float(np.median(sumo[-tenth:])), 4), "fallbacks": int(ego["fallback"].sum())}
 
