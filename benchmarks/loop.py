@@ -41,7 +41,8 @@ loop's wall per step of each cycle (``loop_per_step_ms_by_cycle``, from the star
 to the end of its last step) shows whether the loop itself slows down over the run. The same
 ratio in the process's CPU time (``ratio_whole_to_first_cpu``: its own work, which the load
 of other processes on a busy machine changes much less than its wall time) is printed beside
-it, and so is the loop's CPU time per step of each cycle (``loop_cpu_per_step_ms_by_cycle``).
+it, and so are the CPU time of the loop and of each fixed cost (``parts_cpu_s``) and the
+loop's CPU time per step of each cycle (``loop_cpu_per_step_ms_by_cycle``).
 
 Prints one JSON object.
 """
@@ -77,6 +78,7 @@ SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "acc_hwfet.yaml"
 COMBINED = SCENARIO.with_name("acc_combined.yaml")
 WARM_UP_STEPS = 50
 FIRST_STEPS = 3000  # the default mode's run: what a whole run is compared with
+FIXED_PARTS = ("sumo_start_close_s", "planner_setup_s", "records_to_frame_s", "road_s", "files_s")  # a run's fixed costs
 
 
 def _setup(algorithm: str, steps: int) -> RunSetup:
@@ -135,15 +137,16 @@ def timed_run(algorithm: str, steps: int) -> dict:
 
 @contextmanager
 def timed(owner: object, name: str, totals: dict[str, float], key: str, starts: list[float] | None = None,
-          cpu_starts: list[float] | None = None) -> Iterator[None]:
+          cpu_totals: dict[str, float] | None = None, cpu_starts: list[float] | None = None) -> Iterator[None]:
     """Within the block, every call of ``owner.name`` (a function or method) adds its wall time
-    [s] to ``totals[key]`` (and its ``perf_counter`` at the start to ``starts``, the process's CPU
-    time then to ``cpu_starts``)."""
+    [s] to ``totals[key]`` and the process's CPU time [s] to ``cpu_totals[key]`` (and its
+    ``perf_counter`` at the start to ``starts``, the CPU time then to ``cpu_starts``)."""
     original = getattr(owner, name)
 
     def wrapper(*args, **kwargs):
+        cpu_started = time.process_time()
         if cpu_starts is not None:
-            cpu_starts.append(time.process_time())
+            cpu_starts.append(cpu_started)
         started = time.perf_counter()
         if starts is not None:
             starts.append(started)
@@ -151,6 +154,8 @@ def timed(owner: object, name: str, totals: dict[str, float], key: str, starts: 
             return original(*args, **kwargs)
         finally:
             totals[key] = totals.get(key, 0.0) + time.perf_counter() - started
+            if cpu_totals is not None:
+                cpu_totals[key] = cpu_totals.get(key, 0.0) + time.process_time() - cpu_started
 
     setattr(owner, name, wrapper)
     try:
@@ -164,6 +169,7 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
     loaded = scenario_file.load(COMBINED, [f"sweep.algorithm=[{algorithm}]", f"sweep.vehicle=[{vehicle}]", f"sweep.slope=[{slope}]"])
     (run,) = loaded.runs
     totals: dict[str, float] = {}
+    cpu_totals: dict[str, float] = {}
     loop_starts: list[float] = []
     step_ends: list[float] = []
     cpu_loop_starts: list[float] = []
@@ -174,8 +180,8 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
     patches += [(emato_sumo.study.run, name, "files_s") for name in ("write_text_atomic", "copy_atomic", "write_csv_atomic")]
     with ExitStack() as stack:
         for owner, name, key in patches:
-            stack.enter_context(timed(owner, name, totals, key))
-        stack.enter_context(timed(emato_sumo.cosim.loop, "simulate", totals, "loop_s", loop_starts, cpu_loop_starts))
+            stack.enter_context(timed(owner, name, totals, key, cpu_totals=cpu_totals))
+        stack.enter_context(timed(emato_sumo.cosim.loop, "simulate", totals, "loop_s", loop_starts, cpu_totals, cpu_loop_starts))
         sumo = stack.enter_context(sumo_step_times(step_ends, cpu_step_ends))
         cpu_started, started = time.process_time(), time.perf_counter()
         outcome = emato_sumo.study.sweep.execute_task(run, loaded.base.name)
@@ -186,8 +192,10 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
     steps = len(ego) - ego["cycle"].nunique()  # each cycle's last row is its final state, after its last step
     solve_s, sumo_s = float(np.nansum(ego["solve_ms"].to_numpy())) / 1e3, float(np.sum(sumo)) / 1e3
     parts = {"sumo_step_s": sumo_s, "solve_s": solve_s, "rest_of_step_s": totals["loop_s"] - sumo_s - solve_s,
-             **{key: totals.get(key, 0.0) for key in ("sumo_start_close_s", "planner_setup_s", "records_to_frame_s", "road_s", "files_s")}}
+             **{key: totals.get(key, 0.0) for key in FIXED_PARTS}}
     parts["other_s"] = wall - sum(parts.values())
+    cpu_parts = {"loop_s": cpu_totals["loop_s"], **{key: cpu_totals.get(key, 0.0) for key in FIXED_PARTS}}
+    cpu_parts["other_s"] = cpu - sum(cpu_parts.values())
     first_ms = 1e3 * (step_ends[FIRST_STEPS - 1] - loop_starts[0]) / FIRST_STEPS
     cpu_first_ms = 1e3 * (cpu_step_ends[FIRST_STEPS - 1] - cpu_loop_starts[0]) / FIRST_STEPS
     per_step_ms, tenth = 1e3 * wall / steps, len(sumo) // 10
@@ -200,6 +208,7 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
     return {"scenario": str(COMBINED), "run_id": run.run_id, "cycles": int(ego["cycle"].nunique()), "steps": steps,
             "wall_s": round(wall, 3), "parts_s": {key: round(value, 3) for key, value in parts.items()},
             "parts_share": {key: round(value / wall, 4) for key, value in parts.items()},
+            "cpu_s": round(cpu, 3), "parts_cpu_s": {key: round(value, 3) for key, value in cpu_parts.items()},
             "per_step_ms_whole_run": round(per_step_ms, 4), f"per_step_ms_first_{FIRST_STEPS}_steps": round(first_ms, 4),
             "ratio_whole_to_first": round(per_step_ms / first_ms, 3),
             "ratio_whole_to_first_cpu": round(1e3 * cpu / steps / cpu_first_ms, 3), "loop_per_step_ms_by_cycle": by_cycle,
