@@ -35,6 +35,14 @@ drive cycles, the summary, the files read back, the scratch folder). It prints t
 wall time of the whole run (its wall / all its steps) against that of its first 3 000 steps
 (the first cycle's loop from its start to the end of step 3 000: the steady loop the default
 mode samples, without the fixed costs), and their ratio (target: at most 1.3 for Quintic).
+Those 3 000 steps do every step's work a run does, the per-step records included; what they
+leave out are the fixed costs above (the records turned into the frame, the files). The
+loop's wall per step of each cycle (``loop_per_step_ms_by_cycle``, from the start of its loop
+to the end of its last step) shows whether the loop itself slows down over the run. The same
+ratio in the process's CPU time (``ratio_whole_to_first_cpu``: its own work, which the load
+of other processes on a busy machine changes much less than its wall time) is printed beside
+it, and so are the CPU time of the loop and of each fixed cost (``parts_cpu_s``) and the
+loop's CPU time per step of each cycle (``loop_cpu_per_step_ms_by_cycle``).
 
 Prints one JSON object.
 """
@@ -70,6 +78,7 @@ SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "acc_hwfet.yaml"
 COMBINED = SCENARIO.with_name("acc_combined.yaml")
 WARM_UP_STEPS = 50
 FIRST_STEPS = 3000  # the default mode's run: what a whole run is compared with
+FIXED_PARTS = ("sumo_start_close_s", "planner_setup_s", "records_to_frame_s", "road_s", "files_s")  # a run's fixed costs
 
 
 def _setup(algorithm: str, steps: int) -> RunSetup:
@@ -79,9 +88,9 @@ def _setup(algorithm: str, steps: int) -> RunSetup:
 
 
 @contextmanager
-def sumo_step_times(ends: list[float] | None = None) -> Iterator[list[float]]:
+def sumo_step_times(ends: list[float] | None = None, cpu_ends: list[float] | None = None) -> Iterator[list[float]]:
     """The wall time [ms] of every SUMO step taken inside the block (and, into ``ends``, the
-    ``perf_counter`` at the end of each)."""
+    ``perf_counter`` at the end of each, into ``cpu_ends`` the process's CPU time then)."""
     times: list[float] = []
     step = SumoSession.step
 
@@ -92,6 +101,8 @@ def sumo_step_times(ends: list[float] | None = None) -> Iterator[list[float]]:
         times.append(1e3 * (ended - started))
         if ends is not None:
             ends.append(ended)
+        if cpu_ends is not None:
+            cpu_ends.append(time.process_time())
 
     SumoSession.step = timed_step
     try:
@@ -125,12 +136,17 @@ def timed_run(algorithm: str, steps: int) -> dict:
 
 
 @contextmanager
-def timed(owner: object, name: str, totals: dict[str, float], key: str, starts: list[float] | None = None) -> Iterator[None]:
+def timed(owner: object, name: str, totals: dict[str, float], key: str, starts: list[float] | None = None,
+          cpu_totals: dict[str, float] | None = None, cpu_starts: list[float] | None = None) -> Iterator[None]:
     """Within the block, every call of ``owner.name`` (a function or method) adds its wall time
-    [s] to ``totals[key]`` (and its ``perf_counter`` at the start to ``starts``)."""
+    [s] to ``totals[key]`` and the process's CPU time [s] to ``cpu_totals[key]`` (and its
+    ``perf_counter`` at the start to ``starts``, the CPU time then to ``cpu_starts``)."""
     original = getattr(owner, name)
 
     def wrapper(*args, **kwargs):
+        cpu_started = time.process_time()
+        if cpu_starts is not None:
+            cpu_starts.append(cpu_started)
         started = time.perf_counter()
         if starts is not None:
             starts.append(started)
@@ -138,6 +154,8 @@ def timed(owner: object, name: str, totals: dict[str, float], key: str, starts: 
             return original(*args, **kwargs)
         finally:
             totals[key] = totals.get(key, 0.0) + time.perf_counter() - started
+            if cpu_totals is not None:
+                cpu_totals[key] = cpu_totals.get(key, 0.0) + time.process_time() - cpu_started
 
     setattr(owner, name, wrapper)
     try:
@@ -151,35 +169,50 @@ def whole_run(algorithm: str, vehicle: str, slope: str) -> dict:
     loaded = scenario_file.load(COMBINED, [f"sweep.algorithm=[{algorithm}]", f"sweep.vehicle=[{vehicle}]", f"sweep.slope=[{slope}]"])
     (run,) = loaded.runs
     totals: dict[str, float] = {}
+    cpu_totals: dict[str, float] = {}
     loop_starts: list[float] = []
     step_ends: list[float] = []
+    cpu_loop_starts: list[float] = []
+    cpu_step_ends: list[float] = []
     patches = [(SumoSession, "__init__", "sumo_start_close_s"), (SumoSession, "close", "sumo_start_close_s"),
                (EmatoAcc, "__init__", "planner_setup_s"), (QuinticAcc, "__init__", "planner_setup_s"),
                (emato_sumo.metrics.records, "timeseries_frame", "records_to_frame_s"), (emato_sumo.study.run, "road_context", "road_s")]
     patches += [(emato_sumo.study.run, name, "files_s") for name in ("write_text_atomic", "copy_atomic", "write_csv_atomic")]
     with ExitStack() as stack:
         for owner, name, key in patches:
-            stack.enter_context(timed(owner, name, totals, key))
-        stack.enter_context(timed(emato_sumo.cosim.loop, "simulate", totals, "loop_s", loop_starts))
-        sumo = stack.enter_context(sumo_step_times(step_ends))
-        started = time.perf_counter()
+            stack.enter_context(timed(owner, name, totals, key, cpu_totals=cpu_totals))
+        stack.enter_context(timed(emato_sumo.cosim.loop, "simulate", totals, "loop_s", loop_starts, cpu_totals, cpu_loop_starts))
+        sumo = stack.enter_context(sumo_step_times(step_ends, cpu_step_ends))
+        cpu_started, started = time.process_time(), time.perf_counter()
         outcome = emato_sumo.study.sweep.execute_task(run, loaded.base.name)
-        wall = time.perf_counter() - started
+        wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
     if outcome.error or outcome.input_error:
         raise RuntimeError(outcome.error or outcome.input_error)
     ego = pd.read_csv(io.BytesIO(outcome.files[TIMESERIES_FILE])).query("role == 'ego'")
     steps = len(ego) - ego["cycle"].nunique()  # each cycle's last row is its final state, after its last step
     solve_s, sumo_s = float(np.nansum(ego["solve_ms"].to_numpy())) / 1e3, float(np.sum(sumo)) / 1e3
     parts = {"sumo_step_s": sumo_s, "solve_s": solve_s, "rest_of_step_s": totals["loop_s"] - sumo_s - solve_s,
-             **{key: totals.get(key, 0.0) for key in ("sumo_start_close_s", "planner_setup_s", "records_to_frame_s", "road_s", "files_s")}}
+             **{key: totals.get(key, 0.0) for key in FIXED_PARTS}}
     parts["other_s"] = wall - sum(parts.values())
+    cpu_parts = {"loop_s": cpu_totals["loop_s"], **{key: cpu_totals.get(key, 0.0) for key in FIXED_PARTS}}
+    cpu_parts["other_s"] = cpu - sum(cpu_parts.values())
     first_ms = 1e3 * (step_ends[FIRST_STEPS - 1] - loop_starts[0]) / FIRST_STEPS
+    cpu_first_ms = 1e3 * (cpu_step_ends[FIRST_STEPS - 1] - cpu_loop_starts[0]) / FIRST_STEPS
     per_step_ms, tenth = 1e3 * wall / steps, len(sumo) // 10
+    ends = np.array(step_ends)
+    bounds = [*np.searchsorted(ends, loop_starts), len(ends)]  # each cycle's steps: those ending after its loop started
+    names = ego["cycle"].unique()
+    by_cycle = {name: round(1e3 * (ends[bounds[i + 1] - 1] - loop_starts[i]) / (bounds[i + 1] - bounds[i]), 4) for i, name in enumerate(names)}
+    cpu_by_cycle = {name: round(1e3 * (cpu_step_ends[bounds[i + 1] - 1] - cpu_loop_starts[i]) / (bounds[i + 1] - bounds[i]), 4)
+                    for i, name in enumerate(names)}
     return {"scenario": str(COMBINED), "run_id": run.run_id, "cycles": int(ego["cycle"].nunique()), "steps": steps,
             "wall_s": round(wall, 3), "parts_s": {key: round(value, 3) for key, value in parts.items()},
             "parts_share": {key: round(value / wall, 4) for key, value in parts.items()},
+            "cpu_s": round(cpu, 3), "parts_cpu_s": {key: round(value, 3) for key, value in cpu_parts.items()},
             "per_step_ms_whole_run": round(per_step_ms, 4), f"per_step_ms_first_{FIRST_STEPS}_steps": round(first_ms, 4),
             "ratio_whole_to_first": round(per_step_ms / first_ms, 3),
+            "ratio_whole_to_first_cpu": round(1e3 * cpu / steps / cpu_first_ms, 3), "loop_per_step_ms_by_cycle": by_cycle,
+            "loop_cpu_per_step_ms_by_cycle": cpu_by_cycle,
             "sumo_step_ms_first_tenth": round(float(np.median(sumo[:tenth])), 4),
             "sumo_step_ms_last_tenth": round(float(np.median(sumo[-tenth:])), 4), "fallbacks": int(ego["fallback"].sum())}
 
