@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from emato_sumo.planning.frenet_compiled import compiled_candidates
 from emato_sumo.planning.frenet_paths import (
     NUMPY,
     cumulative_trapezoid,
@@ -68,6 +69,7 @@ from emato_sumo.planning.frenet_paths import (
 )
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.planning.settings import FrenetReference, FrenetSettings
+from emato_sumo.planning.solver.solver_settings import compile_by_default
 from emato_sumo.planning.types import Horizon, SlopeLookup, sample_times
 from emato_sumo.world.geometry import RoadGeometry, body_centre
 from emato_sumo.world.vehicles import VehicleModel
@@ -311,12 +313,18 @@ def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, 
                    slope: SlopeLookup, vehicle: VehicleModel) -> Candidates:
     """The candidates where ``keep`` (over all grids' candidates, in order) is true, or all of
     them, with their path, kinematics and fuel (no checks yet)."""
-    s_coefficients, d_coefficients, is_acc, s_states, d_states = candidate_rows(quintics, keep)
-    s_states, d_states = tuple(s_states), tuple(d_states)
-    x, y, kappa, theta = road_lookups(s_states[0], d_states[0], road, slope)
-    path = road_path(NUMPY, s_states, d_states, x, y, kappa, theta, vehicle, horizon.dt_s)
-    return Candidates(horizon.times_s, Polynomial(s_coefficients), Polynomial(d_coefficients), is_acc, s_states, d_states, x, y,
-                      path["heading"], path["curvature"], theta, path["v"], path["a"], path["l"], path["rate"])
+    rows = candidate_rows(quintics, keep)
+    road_under = road_lookups(rows[3][0], rows[4][0], road, slope)
+    return assembled(horizon, rows, road_under, road_path(NUMPY, tuple(rows[3]), tuple(rows[4]), *road_under, vehicle, horizon.dt_s))
+
+
+def assembled(horizon: Horizon, rows: tuple[np.ndarray, ...], road_under: tuple[np.ndarray, ...], path: dict[str, np.ndarray]) -> Candidates:
+    """The :class:`Candidates` of :func:`candidate_rows` ``rows`` over the road :func:`road_lookups`
+    found under them, with their path (:func:`~emato_sumo.planning.frenet_paths.road_path`'s)."""
+    s_coefficients, d_coefficients, is_acc, s_states, d_states = rows
+    x, y, _, theta = road_under
+    return Candidates(horizon.times_s, Polynomial(s_coefficients), Polynomial(d_coefficients), is_acc, tuple(s_states), tuple(d_states),
+                      x, y, path["heading"], path["curvature"], theta, path["v"], path["a"], path["l"], path["rate"])
 
 
 def cared_traffic(state: FrenetState, traffic: TrafficForecast, settings: FrenetSettings) -> TrafficForecast:
@@ -409,11 +417,17 @@ class QuinticFrenetPlanner:
     """QF-V / QF-M / QF-E: generate, check and rank the candidates of one step."""
 
     def __init__(self, vehicle: VehicleModel, road: RoadGeometry, slope: SlopeLookup, cost: str, settings: FrenetSettings,
-                 horizon: Horizon, reference: FrenetReference | None = None):
+                 horizon: Horizon, reference: FrenetReference | None = None, compiled: bool | None = None):
+        """``compiled``: evaluate the candidates with the compiled functions of
+        :mod:`~emato_sumo.planning.frenet_compiled` (numpy when they cannot be compiled; default:
+        :func:`~emato_sumo.planning.solver.solver_settings.compile_by_default`)."""
         if cost not in COSTS:
             raise ValueError(f"unknown Frenet cost {cost!r}: allowed {', '.join(COSTS)}")
         self.vehicle, self.road, self.slope, self.cost, self.settings, self.horizon = vehicle, road, slope, cost, settings, horizon
         self.reference = FrenetReference() if reference is None else reference  # its circle_only and fuel_accounting act here
+        use_compiled = compile_by_default() if compiled is None else compiled
+        self.compiled = compiled_candidates(vehicle, settings, horizon, self.reference.circle_only,
+                                            self.reference.fuel_accounting) if use_compiled else None
 
     def evaluate(self, state: FrenetState, traffic: TrafficForecast) -> Candidates:
         """Every candidate from ``state``, checked against ``traffic`` (as given: the planner
@@ -422,9 +436,16 @@ class QuinticFrenetPlanner:
         return self._checked(candidate_quintics(state, self.settings, self.horizon, leader), None, traffic)
 
     def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast) -> Candidates:
-        cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
-        check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only)
-        score(cands, self.settings, self.horizon.dt_s, self.reference.fuel_accounting)
+        if self.compiled is None:
+            cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
+            check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only)
+            score(cands, self.settings, self.horizon.dt_s, self.reference.fuel_accounting)
+            return cands
+        rows = candidate_rows(quintics, keep)
+        road_under = road_lookups(rows[3][0], rows[4][0], self.road, self.slope)
+        result = self.compiled.evaluate(rows[3], rows[4], road_under, traffic)
+        cands = assembled(self.horizon, rows, road_under, result["path"])
+        cands.checks, cands.costs, cands.clearance_m = result["checks"], result["costs"], result["clearance_m"]
         return cands
 
     def clearance(self, trajectory: FrenetTrajectory, traffic: TrafficForecast) -> tuple[float, bool]:
