@@ -54,22 +54,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from emato_sumo.planning.frenet_compiled import compiled_candidates
-from emato_sumo.planning.frenet_paths import (
-    NUMPY,
-    cumulative_trapezoid,
-    motion_tests,
-    pair_margin,
-    pair_near,
-    pair_overlap,
-    path_costs,
-    path_speed,
-    path_tests,
-    road_path,
-)
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.planning.settings import FrenetReference, FrenetSettings
-from emato_sumo.planning.solver.solver_settings import compile_by_default
 from emato_sumo.planning.types import Horizon, SlopeLookup, sample_times
 from emato_sumo.world.geometry import RoadGeometry, body_centre
 from emato_sumo.world.vehicles import VehicleModel
@@ -80,6 +66,10 @@ ACC_CANDIDATE_STEP_M = 1.0
 ACC_CLOSE_STEP_M = 5.0
 LEADER_LATERAL_WINDOW_M = 2.0  # a leader is within this lateral distance of the ego
 LEADER_MIN_AHEAD_M = 5.0
+# How much closer than now a vehicle inside the safety radius may come: steering away turns the
+# body, and its centre (behind the front bumper the plan controls) first swings a few mm the other way.
+CLOSER_TOLERANCE_M = 0.05
+FOOTPRINT_REACH_FACTOR = 1.2  # the footprint test looks at pairs closer than this times their reach
 PREFILTER_MARGIN = 1e-9  # relative slack of the motion pre-test (GridQuintics.motion_plausible)
 
 
@@ -134,6 +124,12 @@ class TrafficForecast:
                                self.length_m[keep], self.width_m[keep], self.v_mps[keep], self.x_m[keep], self.y_m[keep])
 
 
+def cumulative_trapezoid(rate: np.ndarray, dt_s: float) -> np.ndarray:
+    """Integral from 0 of ``rate`` sampled every ``dt_s`` along the last axis (trapezoidal rule)."""
+    steps = 0.5 * (rate[..., 1:] + rate[..., :-1]) * dt_s
+    return np.concatenate([np.zeros(rate.shape[:-1] + (1,)), np.cumsum(steps, axis=-1)], axis=-1)
+
+
 @functools.lru_cache(maxsize=8)
 def _coarse_to_fine(n: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The once-a-second times of :func:`lane_keeping_forecast`'s path-speed factor over ``n``
@@ -165,7 +161,7 @@ def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray
     _, _, kappa = road.plane_frame(guess, d[:, None])
     factor = path_speed(slope(guess), kappa, 1.0, d[:, None], 0.0)
     rate = v[:, None] / (factor @ to_fine.T)
-    s = s0[:, None] + cumulative_trapezoid(NUMPY, rate, dt_s)
+    s = s0[:, None] + cumulative_trapezoid(rate, dt_s)
     return TrafficForecast.on_road(ids, s, np.repeat(d[:, None], n, axis=1), np.asarray(length_m, dtype=float).reshape(-1),
                                    np.asarray(width_m, dtype=float).reshape(-1), rate[:, 0], road)
 
@@ -211,6 +207,27 @@ class Candidates:
         for passed in self.checks.values():
             ok &= passed
         return ok
+
+
+def path_speed(slope_rad: np.ndarray, reference_curvature_per_m: np.ndarray, s_dot: np.ndarray, d: np.ndarray,
+               d_dot: np.ndarray) -> np.ndarray:
+    """Path speed [m/s] of Frenet motion ``(s', d, d')`` where the road has slope ``theta`` and
+    its reference line curvature ``kappa``: ``sqrt((c s')^2 + d'^2)``,
+    ``c^2 = cos^2(theta) (1 - kappa d)^2 + sin^2(theta)``."""
+    c2 = (np.cos(slope_rad) * (1.0 - reference_curvature_per_m * d)) ** 2 + np.sin(slope_rad) ** 2
+    return np.sqrt(c2 * s_dot**2 + d_dot**2)
+
+
+def _plane_heading_curvature(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Heading [rad] and curvature [1/m] of plane polylines (rows), by forward differences."""
+    dx, dy = np.diff(x, axis=-1), np.diff(y, axis=-1)
+    heading = np.arctan2(dy, dx)
+    turn = np.diff(heading, axis=-1)
+    turn -= (2.0 * np.pi) * np.round(turn / (2.0 * np.pi))  # wrapped to [-pi, pi]
+    curvature = turn / np.maximum(np.hypot(dx, dy)[..., :-1], 1e-9)
+    heading = np.concatenate([heading, heading[..., -1:]], axis=-1)
+    curvature = np.concatenate([curvature, curvature[..., -1:], curvature[..., -1:]], axis=-1)
+    return heading, curvature
 
 
 @dataclass(frozen=True)
@@ -261,7 +278,7 @@ class GridQuintics:
         """(candidates,) bool: may pass :func:`check`'s jerk, jerk-sum and ``s' >= 0`` tests
         (the same sums, with a relative margin so that rounding never drops one that passes)."""
         jerk2 = self.s[3][:, None, :] ** 2 + self.d[3][None, :, :] ** 2  # (positions, offsets, samples)
-        tests = motion_tests(NUMPY, jerk2, self.s[1].min(axis=-1)[:, None], settings, vehicle, PREFILTER_MARGIN)
+        tests = motion_tests(jerk2, self.s[1].min(axis=-1)[:, None], settings, vehicle, PREFILTER_MARGIN)
         return functools.reduce(np.logical_and, tests.values()).ravel()
 
     def rows(self, keep: np.ndarray | None) -> tuple[np.ndarray, ...]:
@@ -294,37 +311,26 @@ def candidate_quintics(state: FrenetState, settings: FrenetSettings, horizon: Ho
     return tuple(quintics)
 
 
-def candidate_rows(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None) -> tuple[np.ndarray, ...]:
-    """The candidates where ``keep`` (over all grids' candidates, in order) is true, or all of
-    them (:meth:`GridQuintics.rows` of every grid, joined)."""
-    bounds = np.cumsum([0] + [q.size for q in quintics])
-    parts = [q.rows(None if keep is None else keep[lo:hi]) for q, lo, hi in zip(quintics, bounds[:-1], bounds[1:], strict=True)]
-    return tuple(np.concatenate(group, axis=-2 if group[0].ndim == 3 else 0) for group in zip(*parts, strict=True))
-
-
-def road_lookups(s_m: np.ndarray, d_m: np.ndarray, road: RoadGeometry, slope: SlopeLookup) -> tuple[np.ndarray, ...]:
-    """The road under Frenet front positions ``s_m, d_m`` (clipped to the road): plane points
-    ``x, y`` [m], reference-line curvature [1/m] and slope [rad] (the tables' look-ups)."""
-    s_road = np.clip(s_m, 0.0, road.length_m)
-    return (*road.plane_frame(s_road, d_m), slope(s_road))
-
-
 def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, horizon: Horizon, road: RoadGeometry,
                    slope: SlopeLookup, vehicle: VehicleModel) -> Candidates:
     """The candidates where ``keep`` (over all grids' candidates, in order) is true, or all of
     them, with their path, kinematics and fuel (no checks yet)."""
-    rows = candidate_rows(quintics, keep)
-    road_under = road_lookups(rows[3][0], rows[4][0], road, slope)
-    return assembled(horizon, rows, road_under, road_path(NUMPY, tuple(rows[3]), tuple(rows[4]), *road_under, vehicle, horizon.dt_s))
-
-
-def assembled(horizon: Horizon, rows: tuple[np.ndarray, ...], road_under: tuple[np.ndarray, ...], path: dict[str, np.ndarray]) -> Candidates:
-    """The :class:`Candidates` of :func:`candidate_rows` ``rows`` over the road :func:`road_lookups`
-    found under them, with their path (:func:`~emato_sumo.planning.frenet_paths.road_path`'s)."""
-    s_coefficients, d_coefficients, is_acc, s_states, d_states = rows
-    x, y, _, theta = road_under
-    return Candidates(horizon.times_s, Polynomial(s_coefficients), Polynomial(d_coefficients), is_acc, tuple(s_states), tuple(d_states),
-                      x, y, path["heading"], path["curvature"], theta, path["v"], path["a"], path["l"], path["rate"])
+    bounds = np.cumsum([0] + [q.size for q in quintics])
+    parts = [q.rows(None if keep is None else keep[lo:hi]) for q, lo, hi in zip(quintics, bounds[:-1], bounds[1:], strict=True)]
+    s_coefficients, d_coefficients, is_acc, s_states, d_states = (np.concatenate(group, axis=-2 if group[0].ndim == 3 else 0)
+                                                                  for group in zip(*parts, strict=True))
+    s_states, d_states = tuple(s_states), tuple(d_states)
+    dt = horizon.dt_s
+    s_road = np.clip(s_states[0], 0.0, road.length_m)
+    x, y, kappa = road.plane_frame(s_road, d_states[0])
+    heading, curvature = _plane_heading_curvature(x, y)
+    theta = slope(s_road)
+    v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1])
+    a = np.gradient(v, dt, axis=1, edge_order=2)
+    l_m = cumulative_trapezoid(v, dt)
+    rate = vehicle.executed_fuel_rate(v, a, theta)
+    return Candidates(horizon.times_s, Polynomial(s_coefficients), Polynomial(d_coefficients), is_acc, s_states, d_states, x, y,
+                      heading, curvature, theta, v, a, l_m, rate)
 
 
 def cared_traffic(state: FrenetState, traffic: TrafficForecast, settings: FrenetSettings) -> TrafficForecast:
@@ -355,40 +361,67 @@ def clearance_to_traffic(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: n
     all of shape (trajectories, samples); sample 0 is the present (each row's body centre there
     from its own initial heading).
     Returns per trajectory the collision margin [m] (``inf`` without traffic) and whether
-    the footprint test passes. The margin is the smallest over the vehicles of
-    :func:`~emato_sumo.planning.frenet_paths.pair_margin`: the smallest centre distance to the
-    vehicle minus the distance required from it, the safety radius, or, for a vehicle already
-    closer than that now, its present distance (the ego may not get any closer; without this
-    rule one vehicle inside the radius would make every candidate infeasible). The footprint
-    test fails where a :func:`~emato_sumo.planning.frenet_paths.pair_near` pair's bodies
-    overlap (:func:`~emato_sumo.planning.frenet_paths.pair_overlap`). ``circle_only`` (the
+    the footprint test passes. The margin is the smallest centre distance to a vehicle minus
+    the distance required from it: the safety radius, or, for a vehicle already closer than
+    that now, its present distance (the ego may not get any closer; without this rule one
+    vehicle inside the radius would make every candidate infeasible). ``circle_only`` (the
     reference's test): the safety radius from every vehicle, and no footprint test.
     """
     rows = x.shape[0]
     if traffic.size == 0:
         return np.full(rows, np.inf), np.ones(rows, dtype=bool)
     cx, cy = body_centre(x, y, heading, ego_length_m)
-    pair, closest = pair_margin(NUMPY, cx[:, None, :] - traffic.x_m[None, :, :], cy[:, None, :] - traffic.y_m[None, :, :],
-                                settings.safety_radius_m, circle_only)  # (trajectories, vehicles)
-    margin = pair.min(axis=1)
+    dx = cx[:, None, :] - traffic.x_m[None, :, :]
+    dy = cy[:, None, :] - traffic.y_m[None, :, :]
+    present = np.hypot(dx[:, :, 0], dy[:, :, 0])  # (trajectories, vehicles)
+    dx *= dx
+    dy *= dy
+    dx += dy
+    closest = np.sqrt(dx.min(axis=2))  # (trajectories, vehicles)
+    required = settings.safety_radius_m if circle_only else np.minimum(settings.safety_radius_m, present - CLOSER_TOLERANCE_M)
+    margin = (closest - required).min(axis=1)
     if circle_only:
         return margin, np.ones(rows, dtype=bool)
+    # Footprint, only for the pairs whose centres come near enough for the bodies to touch
+    # (plane distance >= the Frenet separation shrunk by at most (1 - kappa |d|) on this road).
     length_sum = 0.5 * (ego_length_m + traffic.length_m) + settings.min_gap_m
     width_sum = 0.5 * (ego_width_m + traffic.width_m)
-    row, vehicle = np.nonzero(pair_near(NUMPY, closest, length_sum[None, :], width_sum[None, :]))
-    touching = pair_overlap(NUMPY, s[row], d[row], traffic.s_m[vehicle], traffic.d_m[vehicle], ego_length_m,
-                            length_sum[vehicle, None], width_sum[vehicle, None])
+    row, vehicle = np.nonzero(closest < FOOTPRINT_REACH_FACTOR * np.hypot(length_sum, width_sum)[None, :])
+    lateral_overlap = np.abs(d[row] - traffic.d_m[vehicle]) < width_sum[vehicle, None]
+    too_close = np.abs(s[row] - 0.5 * ego_length_m - traffic.s_m[vehicle]) < length_sum[vehicle, None]
     footprint = np.ones(rows, dtype=bool)
-    footprint[row[touching]] = False
+    footprint[row[(lateral_overlap & too_close).any(axis=1)]] = False
     return margin, footprint
+
+
+def motion_tests(jerk2: np.ndarray, s_dot_min_mps: np.ndarray, settings: FrenetSettings, vehicle: VehicleModel,
+                 margin: float = 0.0) -> dict[str, np.ndarray]:
+    """The tests of a candidate's motion alone, from its squared jerks (s and d jerk squared
+    and summed, shape (..., samples) [m^2/s^6]) and its smallest ``s'`` [m/s]: ``jerk`` (the
+    largest within twice the vehicle's squared bound), ``jerk_sum`` (their sum below
+    ``jerk_sum_limit``, when set) and ``forward`` (``s' >= 0``), each relaxed by the relative
+    ``margin`` (the pre-test's, :meth:`GridQuintics.motion_plausible`)."""
+    tests = {"jerk": jerk2.max(axis=-1) <= 2.0 * vehicle.limits.jerk_max_mps3**2 * (1.0 + margin)}
+    if settings.jerk_sum_limit is not None:
+        tests["jerk_sum"] = jerk2.sum(axis=-1) < settings.jerk_sum_limit * (1.0 + margin)
+    tests["forward"] = s_dot_min_mps >= -margin
+    return tests
 
 
 def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings, vehicle: VehicleModel,
           circle_only: bool = False) -> None:
     """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc; ``circle_only``: the
     reference's tests, see :func:`clearance_to_traffic`, and no speed or acceleration bounds)."""
-    path = {"curvature": cands.curvature_per_m, "v": cands.v_mps, "a": cands.a_mps2}
-    cands.checks.update(path_tests(NUMPY, cands.s, cands.d, path, settings, vehicle, circle_only))
+    limits = vehicle.limits
+    motion = motion_tests(cands.s[3] ** 2 + cands.d[3] ** 2, cands.s[1].min(axis=1), settings, vehicle)
+    forward = motion.pop("forward")
+    cands.checks.update(motion)  # jerk, jerk_sum
+    cands.checks["curvature"] = np.abs(cands.curvature_per_m).max(axis=1) <= settings.max_curvature_per_m
+    cands.checks["bounds"] = forward if circle_only else (
+        forward
+        & (cands.v_mps.min(axis=1) >= limits.v_mps[0]) & (cands.v_mps.max(axis=1) <= limits.v_mps[1])
+        & (cands.a_mps2.min(axis=1) >= limits.a_mps2[0]) & (cands.a_mps2.max(axis=1) <= limits.a_mps2[1])
+    )
     margin, footprint = clearance_to_traffic(cands.x_m, cands.y_m, cands.heading_rad, cands.s[0], cands.d[0], traffic,
                                              vehicle.sumo.length_m, vehicle.sumo.width_m, settings, circle_only)
     cands.checks["collision"] = margin >= -1e-9
@@ -397,9 +430,15 @@ def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings,
 
 
 def score(cands: Candidates, settings: FrenetSettings, dt_s: float, every_sample: bool = False) -> None:
-    """Fill ``cands.costs`` with the QF-V, QF-M and QF-E costs
-    (:func:`~emato_sumo.planning.frenet_paths.path_costs`)."""
-    cands.costs = path_costs(NUMPY, cands.s, cands.d, cands.fuel_rate_mlps, settings, dt_s, every_sample)
+    """Fill ``cands.costs`` with the QF-V, QF-M and QF-E costs; the fuel is the rate at the
+    start of each step times ``dt_s``, or with ``every_sample`` (the reference's ``cumsum``)
+    the rate of every sample, the last included."""
+    r_v = ((cands.s[1] - settings.v_desired_mps) ** 2).sum(axis=1)
+    r_jerk = (cands.s[3] ** 2 + cands.d[3] ** 2).sum(axis=1)
+    rates = cands.fuel_rate_mlps if every_sample else cands.fuel_rate_mlps[:, :-1]
+    fuel = (rates * dt_s).sum(axis=1)
+    r_fe = fuel / np.maximum(cands.s[0][:, -1] - cands.s[0][:, 0], 1e-9)
+    cands.costs = {"QF-V": r_v, "QF-M": 1e-3 * r_jerk + r_v + 100.0 * r_fe, "QF-E": r_fe}
 
 
 @dataclass(frozen=True)
@@ -417,17 +456,11 @@ class QuinticFrenetPlanner:
     """QF-V / QF-M / QF-E: generate, check and rank the candidates of one step."""
 
     def __init__(self, vehicle: VehicleModel, road: RoadGeometry, slope: SlopeLookup, cost: str, settings: FrenetSettings,
-                 horizon: Horizon, reference: FrenetReference | None = None, compiled: bool | None = None):
-        """``compiled``: evaluate the candidates with the compiled functions of
-        :mod:`~emato_sumo.planning.frenet_compiled` (numpy when they cannot be compiled; default:
-        :func:`~emato_sumo.planning.solver.solver_settings.compile_by_default`)."""
+                 horizon: Horizon, reference: FrenetReference | None = None):
         if cost not in COSTS:
             raise ValueError(f"unknown Frenet cost {cost!r}: allowed {', '.join(COSTS)}")
         self.vehicle, self.road, self.slope, self.cost, self.settings, self.horizon = vehicle, road, slope, cost, settings, horizon
         self.reference = FrenetReference() if reference is None else reference  # its circle_only and fuel_accounting act here
-        use_compiled = compile_by_default() if compiled is None else compiled
-        self.compiled = compiled_candidates(vehicle, settings, horizon, self.reference.circle_only,
-                                            self.reference.fuel_accounting) if use_compiled else None
 
     def evaluate(self, state: FrenetState, traffic: TrafficForecast) -> Candidates:
         """Every candidate from ``state``, checked against ``traffic`` (as given: the planner
@@ -436,16 +469,9 @@ class QuinticFrenetPlanner:
         return self._checked(candidate_quintics(state, self.settings, self.horizon, leader), None, traffic)
 
     def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast) -> Candidates:
-        if self.compiled is None:
-            cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
-            check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only)
-            score(cands, self.settings, self.horizon.dt_s, self.reference.fuel_accounting)
-            return cands
-        rows = candidate_rows(quintics, keep)
-        road_under = road_lookups(rows[3][0], rows[4][0], self.road, self.slope)
-        result = self.compiled.evaluate(rows[3], rows[4], road_under, traffic)
-        cands = assembled(self.horizon, rows, road_under, result["path"])
-        cands.checks, cands.costs, cands.clearance_m = result["checks"], result["costs"], result["clearance_m"]
+        cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
+        check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only)
+        score(cands, self.settings, self.horizon.dt_s, self.reference.fuel_accounting)
         return cands
 
     def clearance(self, trajectory: FrenetTrajectory, traffic: TrafficForecast) -> tuple[float, bool]:

@@ -26,7 +26,6 @@ if TYPE_CHECKING:  # scipy is imported where it is used: 0.2 s that car-followin
 
 from emato_sumo.world.road import SlopeProfile
 from emato_sumo.world.uniform_table import UniformTable
-from emato_sumo.world.vehicles import math_module
 
 # The paper's curved highway (docs/method.md section 3.4): waypoints of the 2-D cubic spline.
 HIGHWAY_WAYPOINTS_X = (0.0, 350.0, 700.0, 1300.0, 1700.0, 2500.0, 2900.0)
@@ -213,13 +212,9 @@ class RoadGeometry:
 
 def body_centre(x_m: np.ndarray | float, y_m: np.ndarray | float, heading_rad: np.ndarray | float,
                 length_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-    """Centre of vehicle bodies from their front-bumper points ``(x, y)`` [m], heading [rad] and
-    length [m] (floats, arrays, CasADi symbols)."""
-    lib = math_module(x_m, y_m, heading_rad)
-    if lib is np:
-        x_m, y_m, length_m = np.asarray(x_m), np.asarray(y_m), np.asarray(length_m, dtype=float)
-    half = 0.5 * length_m
-    return x_m - half * lib.cos(heading_rad), y_m - half * lib.sin(heading_rad)
+    """Centre of vehicle bodies from their front-bumper points ``(x, y)`` [m], heading [rad] and length [m]."""
+    half = 0.5 * np.asarray(length_m, dtype=float)
+    return np.asarray(x_m) - half * np.cos(heading_rad), np.asarray(y_m) - half * np.sin(heading_rad)
 
 
 def body_corners(front: np.ndarray, heading: np.ndarray | float, length: np.ndarray | float, width: np.ndarray | float) -> np.ndarray:
