@@ -57,8 +57,8 @@ import numpy as np
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.planning.settings import FrenetReference, FrenetSettings
 from emato_sumo.planning.types import Horizon, SlopeLookup, sample_times
-from emato_sumo.world.geometry import RoadGeometry, body_centre
-from emato_sumo.world.vehicles import VehicleModel
+from emato_sumo.world.geometry import RoadGeometry, body_centre, offset_point
+from emato_sumo.world.vehicles import Grade, VehicleModel, grade_of
 
 COSTS = ("QF-V", "QF-M", "QF-E")
 ACC_CANDIDATE_SPAN_M = 5.0  # the ACC set starts this far before its nominal target
@@ -210,11 +210,13 @@ class Candidates:
 
 
 def path_speed(slope_rad: np.ndarray, reference_curvature_per_m: np.ndarray, s_dot: np.ndarray, d: np.ndarray,
-               d_dot: np.ndarray) -> np.ndarray:
+               d_dot: np.ndarray, grade: Grade | None = None) -> np.ndarray:
     """Path speed [m/s] of Frenet motion ``(s', d, d')`` where the road has slope ``theta`` and
     its reference line curvature ``kappa``: ``sqrt((c s')^2 + d'^2)``,
-    ``c^2 = cos^2(theta) (1 - kappa d)^2 + sin^2(theta)``."""
-    c2 = (np.cos(slope_rad) * (1.0 - reference_curvature_per_m * d)) ** 2 + np.sin(slope_rad) ** 2
+    ``c^2 = cos^2(theta) (1 - kappa d)^2 + sin^2(theta)`` (``grade``: ``cos(theta), sin(theta)``
+    when the caller has them, :func:`~emato_sumo.world.vehicles.grade_of`)."""
+    cos_theta, sin_theta = grade_of(slope_rad) if grade is None else grade
+    c2 = (cos_theta * (1.0 - reference_curvature_per_m * d)) ** 2 + sin_theta**2
     return np.sqrt(c2 * s_dot**2 + d_dot**2)
 
 
@@ -283,12 +285,13 @@ class GridQuintics:
 
     def rows(self, keep: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """The candidates where ``keep`` is true (all for ``None``), one row each: ``s`` and ``d``
-        coefficients, whether from the ACC set, the ``s`` and the ``d`` states (4, rows, samples)."""
+        coefficients, whether from the ACC set, the ``s`` and the ``d`` states (4, rows, samples)
+        and the index of the end position (rows of one position are adjacent)."""
         n_d = len(self.grid.d_m)
         index = np.arange(self.size) if keep is None else np.flatnonzero(keep)
         i_s, i_d = index // n_d, index % n_d
         return (self.s_poly.coefficients[i_s], self.d_poly.coefficients[i_d], np.full(len(index), self.grid.acc),
-                self.s[:, i_s], self.d[:, i_d])
+                self.s[:, i_s], self.d[:, i_d], i_s)
 
 
 def candidate_quintics(state: FrenetState, settings: FrenetSettings, horizon: Horizon, leader: TrafficForecast | None) -> tuple[GridQuintics, ...]:
@@ -317,18 +320,27 @@ def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, 
     them, with their path, kinematics and fuel (no checks yet)."""
     bounds = np.cumsum([0] + [q.size for q in quintics])
     parts = [q.rows(None if keep is None else keep[lo:hi]) for q, lo, hi in zip(quintics, bounds[:-1], bounds[1:], strict=True)]
-    s_coefficients, d_coefficients, is_acc, s_states, d_states = (np.concatenate(group, axis=-2 if group[0].ndim == 3 else 0)
-                                                                  for group in zip(*parts, strict=True))
+    first_position = np.cumsum([0] + [len(q.grid.s_m) for q in quintics])
+    parts = [(*part[:-1], part[-1] + first) for part, first in zip(parts, first_position, strict=False)]
+    s_coefficients, d_coefficients, is_acc, s_states, d_states, position = (np.concatenate(group, axis=-2 if group[0].ndim == 3 else 0)
+                                                                            for group in zip(*parts, strict=True))
     s_states, d_states = tuple(s_states), tuple(d_states)
     dt = horizon.dt_s
-    s_road = np.clip(s_states[0], 0.0, road.length_m)
-    x, y, kappa = road.plane_frame(s_road, d_states[0])
+    # What depends on s alone (the reference line's frame, the slope, its cosine and sine) once
+    # per end position, shared by the rows of its offsets.
+    new = np.ones(len(position), dtype=bool)
+    new[1:] = position[1:] != position[:-1]
+    of_row = np.cumsum(new) - 1
+    s_road_once = np.clip(s_states[0][new], 0.0, road.length_m)
+    theta_once = slope(s_road_once)
+    theta = theta_once[of_row]
+    grade = tuple(term[of_row] for term in grade_of(theta_once))
+    x, y, kappa = offset_point(tuple(term[of_row] for term in road.reference_frame(s_road_once)), d_states[0])
     heading, curvature = _plane_heading_curvature(x, y)
-    theta = slope(s_road)
-    v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1])
+    v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1], grade)
     a = np.gradient(v, dt, axis=1, edge_order=2)
     l_m = cumulative_trapezoid(v, dt)
-    rate = vehicle.executed_fuel_rate(v, a, theta)
+    rate = vehicle.executed_fuel_rate(v, a, theta, grade)
     return Candidates(horizon.times_s, Polynomial(s_coefficients), Polynomial(d_coefficients), is_acc, s_states, d_states, x, y,
                       heading, curvature, theta, v, a, l_m, rate)
 

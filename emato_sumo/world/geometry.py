@@ -191,13 +191,17 @@ class RoadGeometry:
         x, y = self.line.to_global(h, d_m)
         return x, y, self.profile.elevation_m(s_m)
 
+    def reference_frame(self, s_m: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Point ``(x, y)`` [m], unit tangent ``(tx, ty)`` and curvature [1/m] of the reference
+        line at Frenet ``s_m``, from the interpolated frame (:meth:`ReferenceLine.frame_interpolated`)."""
+        return self.line.frame_interpolated(self.profile.horizontal_m(s_m))
+
     def plane_frame(self, s_m: np.ndarray, d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Plane point ``(x, y)`` [m] at Frenet ``(s, d)`` and the reference line's curvature
         there [1/m], from the interpolated frame (the candidate planner's hot path; within
         0.1 mm of :meth:`frenet_to_global` on the paper's highway; past the line's end, where
         rounding may put ``h``, the table holds its end values)."""
-        px, py, tx, ty, kappa = self.line.frame_interpolated(self.profile.horizontal_m(s_m))
-        return px - d_m * ty, py + d_m * tx, kappa
+        return offset_point(self.reference_frame(s_m), d_m)
 
     def global_to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """Frenet ``(s, d)`` [m] of plane point ``(x, y)`` (its elevation is implied by ``s``)."""
@@ -208,6 +212,13 @@ class RoadGeometry:
         """Index of the lane whose centre is closest to lateral offset ``d_m``."""
         offsets = np.asarray(self.lane_offsets_m)
         return np.abs(np.asarray(d_m, dtype=float)[..., None] - offsets).argmin(axis=-1)
+
+
+def offset_point(frame: tuple[np.ndarray, ...], d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Plane point ``(x, y)`` [m] at lateral offset ``d_m`` [m] from the reference-line points of
+    ``frame`` (:meth:`RoadGeometry.reference_frame`) and the line's curvature there [1/m]."""
+    px, py, tx, ty, kappa = frame
+    return px - d_m * ty, py + d_m * tx, kappa
 
 
 def body_centre(x_m: np.ndarray | float, y_m: np.ndarray | float, heading_rad: np.ndarray | float,

@@ -65,6 +65,17 @@ def fmax(a: Any, b: Any) -> Any:
     return lib.fmax(a, b) if lib is not np else np.maximum(a, b)
 
 
+Grade = tuple[Any, Any]  # (cos(theta), sin(theta)) of a slope theta
+
+
+def grade_of(slope_rad: Any, *operands: Any) -> Grade:
+    """The cosine and sine of the slope ``slope_rad`` [rad], the terms the resistance and the
+    highway's path speed take (floats, arrays, CasADi: CasADi's functions when the slope or one
+    of the ``operands`` the terms are combined with is a CasADi value)."""
+    lib = math_module(slope_rad, *operands)
+    return lib.cos(slope_rad), lib.sin(slope_rad)
+
+
 def transition(s: Any, v: Any, a: Any, j: Any, dt: float) -> tuple[Any, Any, Any]:
     """One step of the discrete longitudinal dynamics (docs/method.md section 2.6).
 
@@ -84,10 +95,11 @@ class Resistance(StrictModel):
     k2_mps2: float = Field(ge=0, le=5, description="rolling term mu g [m/s^2]")
     k3_mps2: float = Field(gt=0, le=20, description="grade term g [m/s^2]")
 
-    def acceleration(self, v_mps: Any, slope_rad: Any) -> Any:
-        """``a_r = k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2] (floats, arrays, CasADi)."""
-        lib = math_module(v_mps, slope_rad)
-        return self.k1_per_m * v_mps * v_mps + self.k2_mps2 * lib.cos(slope_rad) + self.k3_mps2 * lib.sin(slope_rad)
+    def acceleration(self, v_mps: Any, slope_rad: Any, grade: Grade | None = None) -> Any:
+        """``a_r = k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2] (floats, arrays, CasADi);
+        ``grade``: the slope's cosine and sine when the caller has them (:func:`grade_of`)."""
+        cos_theta, sin_theta = grade_of(slope_rad, v_mps) if grade is None else grade
+        return self.k1_per_m * v_mps * v_mps + self.k2_mps2 * cos_theta + self.k3_mps2 * sin_theta
 
 
 class Physical(StrictModel):
@@ -234,9 +246,10 @@ class VehicleModel(StrictModel):
 
     # -- physics -------------------------------------------------------------------------
 
-    def resistance(self, v_mps: Any, slope_rad: Any) -> Any:
-        """Resistance acceleration ``k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2]."""
-        return self.road_load.acceleration(v_mps, slope_rad)
+    def resistance(self, v_mps: Any, slope_rad: Any, grade: Grade | None = None) -> Any:
+        """Resistance acceleration ``k1 v^2 + k2 cos(theta) + k3 sin(theta)`` [m/s^2] (``grade``:
+        see :meth:`Resistance.acceleration`)."""
+        return self.road_load.acceleration(v_mps, slope_rad, grade)
 
     def fuel_rate(self, v_mps: Any, a_traction_mps2: Any) -> Any:
         """The raw fuel polynomial ``f_r(v, a_t)`` [mL/s] (no idle clamp; may be negative)."""
@@ -249,12 +262,13 @@ class VehicleModel(StrictModel):
         """Fuel rate with the idle clamp ``max(idle, f_r(v, a_t))`` [mL/s]."""
         return fmax(self.fuel.idle_mlps, self.fuel_rate(v_mps, a_traction_mps2))
 
-    def traction_brake(self, v_mps: Any, a_mps2: Any, slope_rad: Any) -> tuple[Any, Any, Any]:
+    def traction_brake(self, v_mps: Any, a_mps2: Any, slope_rad: Any, grade: Grade | None = None) -> tuple[Any, Any, Any]:
         """Split an apparent acceleration into ``(a_t, a_b, a_r)`` [m/s^2] (decision 2).
 
-        ``a_t = max(0, a + a_r)`` and ``a_b = max(0, -(a + a_r))``, so ``a = a_t - a_b - a_r``.
+        ``a_t = max(0, a + a_r)`` and ``a_b = max(0, -(a + a_r))``, so ``a = a_t - a_b - a_r``
+        (``grade``: see :meth:`Resistance.acceleration`).
         """
-        a_r = self.resistance(v_mps, slope_rad)
+        a_r = self.resistance(v_mps, slope_rad, grade)
         demand = a_mps2 + a_r
         return fmax(0.0, demand), fmax(0.0, -demand), a_r
 
@@ -284,13 +298,14 @@ class VehicleModel(StrictModel):
             fuel = fuel.model_copy(update={"idle_mlps": 0.0})
         return self if fuel is self.fuel else self.model_copy(update={"fuel": fuel})
 
-    def executed_fuel_rate(self, v_mps: Any, a_mps2: Any, slope_rad: Any) -> Any:
+    def executed_fuel_rate(self, v_mps: Any, a_mps2: Any, slope_rad: Any, grade: Grade | None = None) -> Any:
         """Fuel rate [mL/s] of executed motion (decision 2): the clamped model at
         ``a_t = max(0, a + a_r)``; with ``fuel.braking = fuel_cut`` the polynomial at the
-        signed traction demand ``a + a_r``, floored at zero."""
+        signed traction demand ``a + a_r``, floored at zero (``grade``: see
+        :meth:`Resistance.acceleration`)."""
         if self.fuel.braking == "fuel_cut":
-            return fmax(0.0, self.fuel_rate(v_mps, a_mps2 + self.resistance(v_mps, slope_rad)))
-        a_t, _, _ = self.traction_brake(v_mps, a_mps2, slope_rad)
+            return fmax(0.0, self.fuel_rate(v_mps, a_mps2 + self.resistance(v_mps, slope_rad, grade)))
+        a_t, _, _ = self.traction_brake(v_mps, a_mps2, slope_rad, grade)
         return self.fuel_rate_clamped(v_mps, a_t)
 
 
@@ -328,6 +343,7 @@ def load(name_or_path: str | Path) -> VehicleModel:
 __all__ = [
     "PRESETS",
     "FuelPolynomial",
+    "Grade",
     "Limits",
     "Physical",
     "Resistance",
@@ -335,6 +351,7 @@ __all__ = [
     "VehicleModel",
     "fmax",
     "fuel_volume_ml",
+    "grade_of",
     "is_vehicle_file",
     "load",
     "math_module",

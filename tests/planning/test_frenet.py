@@ -14,7 +14,9 @@ from emato_sumo.planning.frenet import (
     QuinticFrenetPlanner,
     TrafficForecast,
     candidate_trajectory,
+    candidate_quintics,
     clearance_to_traffic,
+    evaluate_paths,
     lane_keeping_forecast,
     path_speed,
     score,
@@ -108,6 +110,27 @@ def test_choose_picks_what_evaluating_every_candidate_picks(truck, highway):
         evaluated.append(chosen.size / choice.generated)
         state = candidate_trajectory(chosen, choice.index).state(1)
     assert 0.05 < np.median(evaluated) < 0.5
+
+
+def test_evaluated_paths_equal_every_row_evaluated_on_its_own(truck, highway):
+    """evaluate_paths looks the road up once per end position (the frame, slope and its cosine
+    and sine are shared by that position's offsets): bit for bit what the road, the path
+    speed and the fuel model give for each row on its own, on the rolling curved highway."""
+    lane = network.lane_slope_profile(network.network_path("three_lane", "rolling"), "road_1")
+    config = FrenetSettings()
+    quintics = candidate_quintics(FrenetState(1200.0, V_D, 0.3, 1.0, 0.2), config, HORIZON, None)
+    keep = np.random.default_rng(3).random(sum(q.size for q in quintics)) < 0.3  # rows of one position, some alone
+    cands = evaluate_paths(quintics, keep, HORIZON, highway, lane.slope_rad_held, truck)
+    assert 20 < cands.size < sum(q.size for q in quintics)
+    for i in range(cands.size):
+        s, s1, d, d1 = cands.s[0][i], cands.s[1][i], cands.d[0][i], cands.d[1][i]
+        on_road = np.clip(s, 0.0, highway.length_m)
+        x, y, kappa = highway.plane_frame(on_road, d)
+        theta = lane.slope_rad_held(on_road)
+        v = path_speed(theta, kappa, s1, d, d1)
+        for got, expected in ((cands.x_m[i], x), (cands.y_m[i], y), (cands.slope_rad[i], theta), (cands.v_mps[i], v),
+                              (cands.fuel_rate_mlps[i], truck.executed_fuel_rate(v, cands.a_mps2[i], theta))):
+            np.testing.assert_array_equal(got, expected)
 
 
 def test_path_speed_matches_the_motion_of_the_global_points(truck, highway):

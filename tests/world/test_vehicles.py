@@ -496,3 +496,21 @@ def test_the_speed_change_fuel_is_the_traction_part_of_the_executed_fuel() -> No
     c0, c1, c2 = truck.fuel.c
     assert truck.speed_change_fuel_ml(10.0, 20.0) == pytest.approx(c0 * 10 + c1 * 150 + c2 * 7000 / 3)
     assert truck.speed_change_fuel_ml(20.0, 10.0) == pytest.approx(-truck.speed_change_fuel_ml(10.0, 20.0))
+
+
+@pytest.mark.parametrize("braking", ["idle_clamp", "fuel_cut"])
+def test_a_given_grade_is_the_slope_s_cosine_and_sine(truck, braking):
+    """The resistance, the traction split and the executed fuel rate take the slope's cosine
+    and sine when the caller has them (vehicles.grade_of): the same numbers, bit for bit."""
+    model = truck.model_copy(update={"fuel": truck.fuel.model_copy(update={"braking": braking})})
+    v, a = np.linspace(0.0, 30.0, 31), np.linspace(-3.0, 2.0, 31)
+    theta = np.linspace(-0.07, 0.07, 31)
+    grade = vehicles.grade_of(theta)
+    np.testing.assert_array_equal(grade[0], np.cos(theta))
+    np.testing.assert_array_equal(grade[1], np.sin(theta))
+    np.testing.assert_array_equal(model.resistance(v, theta, grade), model.resistance(v, theta))
+    for got, expected in zip(model.traction_brake(v, a, theta, grade), model.traction_brake(v, a, theta), strict=True):
+        np.testing.assert_array_equal(got, expected)
+    rate = model.executed_fuel_rate(v, a, theta)
+    assert (rate > 0).any() and (np.diff(rate) != 0).any()
+    np.testing.assert_array_equal(model.executed_fuel_rate(v, a, theta, grade), rate)
