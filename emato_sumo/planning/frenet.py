@@ -71,6 +71,7 @@ LEADER_MIN_AHEAD_M = 5.0
 CLOSER_TOLERANCE_M = 0.05
 FOOTPRINT_REACH_FACTOR = 1.2  # the footprint test looks at pairs closer than this times their reach
 PREFILTER_MARGIN = 1e-9  # relative slack of the motion pre-test (GridQuintics.motion_plausible)
+CLEARANCE_BATCH = 8  # candidates tested against the traffic first when choosing (see check)
 
 
 @dataclass(frozen=True)
@@ -421,9 +422,17 @@ def motion_tests(jerk2: np.ndarray, s_dot_min_mps: np.ndarray, settings: FrenetS
 
 
 def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings, vehicle: VehicleModel,
-          circle_only: bool = False) -> None:
+          circle_only: bool = False, cheapest_by: str | None = None) -> None:
     """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc; ``circle_only``: the
-    reference's tests, see :func:`clearance_to_traffic`, and no speed or acceleration bounds)."""
+    reference's tests, see :func:`clearance_to_traffic`, and no speed or acceleration bounds).
+
+    ``cheapest_by`` (a cost of the scored ``cands``, :meth:`QuinticFrenetPlanner.choose`'s
+    shortcut): the traffic tests go through the candidates that pass the others in the order of
+    that cost, the ``CLEARANCE_BATCH`` cheapest first, and stop after the batch that holds a
+    feasible candidate; those left unchecked read as failing the collision and footprint tests
+    (clearance NaN), so that the cheapest feasible candidate is the same. When none is
+    feasible every candidate is tested.
+    """
     limits = vehicle.limits
     motion = motion_tests(cands.s[3] ** 2 + cands.d[3] ** 2, cands.s[1].min(axis=1), settings, vehicle)
     forward = motion.pop("forward")
@@ -434,8 +443,20 @@ def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings,
         & (cands.v_mps.min(axis=1) >= limits.v_mps[0]) & (cands.v_mps.max(axis=1) <= limits.v_mps[1])
         & (cands.a_mps2.min(axis=1) >= limits.a_mps2[0]) & (cands.a_mps2.max(axis=1) <= limits.a_mps2[1])
     )
-    margin, footprint = clearance_to_traffic(cands.x_m, cands.y_m, cands.heading_rad, cands.s[0], cands.d[0], traffic,
-                                             vehicle.sumo.length_m, vehicle.sumo.width_m, settings, circle_only)
+    if cheapest_by is None:
+        batches = [np.arange(cands.size)]
+    else:
+        passing = functools.reduce(np.logical_and, cands.checks.values())
+        ranked = np.flatnonzero(passing)[np.argsort(cands.costs[cheapest_by][passing], kind="stable")]
+        batches = [ranked[:CLEARANCE_BATCH], ranked[CLEARANCE_BATCH:], np.flatnonzero(~passing)]
+    margin, footprint = np.full(cands.size, np.nan), np.zeros(cands.size, dtype=bool)
+    for rows in batches:
+        if len(rows):
+            margin[rows], footprint[rows] = clearance_to_traffic(cands.x_m[rows], cands.y_m[rows], cands.heading_rad[rows], cands.s[0][rows],
+                                                                 cands.d[0][rows], traffic, vehicle.sumo.length_m, vehicle.sumo.width_m,
+                                                                 settings, circle_only)
+            if cheapest_by is not None and ((margin[rows] >= -1e-9) & footprint[rows]).any():
+                break
     cands.checks["collision"] = margin >= -1e-9
     cands.checks["footprint"] = footprint
     cands.clearance_m = margin
@@ -480,10 +501,13 @@ class QuinticFrenetPlanner:
         leader = leading_vehicle(state, traffic, self.vehicle.sumo.length_m)
         return self._checked(candidate_quintics(state, self.settings, self.horizon, leader), None, traffic)
 
-    def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast) -> Candidates:
+    def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast,
+                 cheapest_only: bool = False) -> Candidates:
+        """The candidates ``keep`` selects (all for ``None``), scored and checked (``cheapest_only``:
+        against the traffic only until the cheapest feasible one is known, see :func:`check`)."""
         cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
-        check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only)
         score(cands, self.settings, self.horizon.dt_s, self.reference.fuel_accounting)
+        check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only, self.cost if cheapest_only else None)
         return cands
 
     def clearance(self, trajectory: FrenetTrajectory, traffic: TrafficForecast) -> tuple[float, bool]:
@@ -500,9 +524,10 @@ class QuinticFrenetPlanner:
 
         Only the candidates whose quintics can pass the jerk, jerk-sum and ``s' >= 0`` tests
         (about a fifth on the paper's highway) are evaluated along
-        the road and checked against the traffic; when none of them is feasible every
-        candidate is, so that the fallback ranks them all. The choice is the one of
-        evaluating every candidate.
+        the road, and of those only the cheapest are checked against the traffic, until one is
+        feasible (:func:`check`'s ``cheapest_by``: the others' traffic tests read as failed); when
+        none of them is feasible every candidate is evaluated and checked, so that the fallback
+        ranks them all. The choice is the one of evaluating every candidate.
         """
         started = time.perf_counter()
         cared = cared_traffic(state, traffic, self.settings)
@@ -510,7 +535,7 @@ class QuinticFrenetPlanner:
         quintics = candidate_quintics(state, self.settings, self.horizon, leader)
         generated = sum(q.size for q in quintics)
         keep = np.concatenate([q.motion_plausible(self.settings, self.vehicle) for q in quintics])
-        cands = self._checked(quintics, keep, cared)
+        cands = self._checked(quintics, keep, cared, cheapest_only=True)
         if not cands.feasible.any() and cands.size < generated:
             cands = self._checked(quintics, None, cared)
         feasible = np.flatnonzero(cands.feasible)

@@ -88,13 +88,14 @@ def test_the_speed_keeping_set_has_the_reference_grid(truck, straight):
 
 def test_choose_picks_what_evaluating_every_candidate_picks(truck, highway):
     """Along a closed loop among the paper's traffic, the cheapest feasible candidate of the
-    full evaluation is the one choose returns (which evaluates about a fifth of them)."""
+    full evaluation is the one choose returns (which evaluates about a fifth of them, and tests
+    about half of those against the traffic: the cheapest, until one is feasible)."""
     lane = network.lane_slope_profile(network.network_path("three_lane", "rolling"), "road_1")
     config = FrenetSettings()
     planner = QuinticFrenetPlanner(truck, highway, lane.slope_rad_held, "QF-M", config, HORIZON)
     starts = [(lane_.lane, lane_.first_s_m + lane_.spacing_m * i, lane_.speed_kmh / 3.6) for lane_ in PAPER_TRAFFIC for i in range(lane_.count)]
     s0, d, v = (np.array(values, dtype=float) for values in zip(*[(s, highway.lane_offsets_m[k], speed) for k, s, speed in starts]))
-    state, evaluated = FrenetState(100.0, V_D, 0.0, 0.0), []
+    state, evaluated, tested = FrenetState(100.0, V_D, 0.0, 0.0), [], []
     for k in range(60):
         traffic = lane_keeping_forecast(tuple(map(str, range(len(s0)))), s0 + v * k * HORIZON.dt_s, d, v, np.full(len(s0), CAR_LENGTH),
                                         np.full(len(s0), CAR_WIDTH), highway, lane.slope_rad_held, HORIZON.n, HORIZON.dt_s)
@@ -108,8 +109,12 @@ def test_choose_picks_what_evaluating_every_candidate_picks(truck, highway):
         assert chosen.costs["QF-M"][choice.index] == every.costs["QF-M"][best]
         assert chosen.clearance_m[choice.index] == every.clearance_m[best]
         evaluated.append(chosen.size / choice.generated)
+        untested = np.isnan(chosen.clearance_m)
+        assert not (chosen.checks["collision"][untested].any() or chosen.checks["footprint"][untested].any())
+        tested.append(1.0 - untested.mean())
         state = candidate_trajectory(chosen, choice.index).state(1)
     assert 0.05 < np.median(evaluated) < 0.5
+    assert 0.1 < np.median(tested) < 0.8
 
 
 def test_evaluated_paths_equal_every_row_evaluated_on_its_own(truck, highway):
@@ -185,9 +190,10 @@ def test_a_vehicle_already_inside_the_radius_only_forbids_getting_closer(truck, 
     planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON)
     # A car alongside in the next lane, 4 m to the left of the truck's centre: inside the 5 m radius now.
     traffic = cars(config, (96.25, 4.0, V_D))
-    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), traffic)
-    cands = choice.candidates
-    assert choice.index is not None and cands.feasible.sum() > 10
+    state = FrenetState(100.0, V_D, 0.0, 0.0)
+    assert planner.choose(state, traffic).index is not None
+    cands = planner.evaluate(state, traffic)  # every candidate checked (choose stops at the cheapest feasible)
+    assert cands.feasible.sum() > 10
     centre_x = cands.x_m - 0.5 * truck.sumo.length_m * np.cos(cands.heading_rad)
     centre_y = cands.y_m - 0.5 * truck.sumo.length_m * np.sin(cands.heading_rad)
     distance = np.hypot(centre_x - traffic.s_m[0][None, :], centre_y - traffic.d_m[0][None, :])
