@@ -15,7 +15,8 @@ Every run is timed in this process around its kind's simulation (SUMO start, loo
 timeseries frame), after one short warm-up run of each kind (it builds the shared NLP
 problems). Per run: steps, egos, wall time, wall time per ego and step [ms], its ratio to
 the single-ego figure of the same kind (issue 16, target 5: at most 1.2 at 50 egos), the
-real-time factor (simulated time / wall time), the solve time median and the fallbacks of
+real-time factor (simulated time / wall time; issue 28, target 5: at least 1.5 with 50 highway
+egos), the solve time median and the fallbacks of
 all egos, SUMO's collisions and the steps any ego's body overlapped another vehicle's.
 With ``--repeat N`` each size runs N times (the sizes interleaved) and the medians are
 reported. The load average is printed before and after. Prints one JSON object.

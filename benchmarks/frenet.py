@@ -8,8 +8,8 @@ time to generate, check and rank the candidates, how many there were and how man
 were evaluated along the road (see ``QuinticFrenetPlanner.choose``).
 Part 2: ``python -m emato_sumo scenarios/frenet_3lane.yaml`` as a user runs it (SUMO, both
 algorithms; ``--distance`` shortens the drive), timed by ``benchmarks/scenario.py``; for each
-EMATO run the ratio of its candidate time median to its solve time median (issue 16,
-target 2: at most 2), both measured in that run.
+EMATO run the ratio of its candidate time median to its solve time median (issue 28,
+target 5: at most 1), both measured in that run.
 Prints one JSON object.
 """
 

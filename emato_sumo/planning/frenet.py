@@ -300,8 +300,8 @@ def candidate_quintics(state: FrenetState, settings: FrenetSettings, horizon: Ho
     grid's ``s(t)`` and ``d(t)`` solved and sampled together."""
     grids = end_grids(state, settings, horizon, leader)
     n_s, n_d = sum(len(g.s_m) for g in grids), sum(len(g.d_m) for g in grids)
-    start = [np.concatenate((np.full(n_s, a), np.full(n_d, b))) for a, b in
-             ((state.s_m, state.d_m), (state.s_dot_mps, state.d_dot_mps), (state.s_ddot_mps2, state.d_ddot_mps2))]
+    start = np.repeat([(state.s_m, state.s_dot_mps, state.s_ddot_mps2), (state.d_m, state.d_dot_mps, state.d_ddot_mps2)],
+                      (n_s, n_d), axis=0).T  # (x, x', x'') of every s row, then of every d row
     end_x = np.concatenate([g.s_m for g in grids] + [g.d_m for g in grids])
     end_v = np.concatenate([g.v_mps for g in grids] + [np.zeros(n_d)])
     poly = quintic(*start, end_x, end_v, 0.0, horizon.duration_s)
