@@ -57,8 +57,8 @@ import numpy as np
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.planning.settings import FrenetReference, FrenetSettings
 from emato_sumo.planning.types import Horizon, SlopeLookup, sample_times
-from emato_sumo.world.geometry import RoadGeometry, body_centre
-from emato_sumo.world.vehicles import VehicleModel
+from emato_sumo.world.geometry import RoadGeometry, body_centre, offset_point
+from emato_sumo.world.vehicles import Grade, VehicleModel, grade_of
 
 COSTS = ("QF-V", "QF-M", "QF-E")
 ACC_CANDIDATE_SPAN_M = 5.0  # the ACC set starts this far before its nominal target
@@ -71,6 +71,7 @@ LEADER_MIN_AHEAD_M = 5.0
 CLOSER_TOLERANCE_M = 0.05
 FOOTPRINT_REACH_FACTOR = 1.2  # the footprint test looks at pairs closer than this times their reach
 PREFILTER_MARGIN = 1e-9  # relative slack of the motion pre-test (GridQuintics.motion_plausible)
+CLEARANCE_BATCH = 8  # candidates tested against the traffic first when choosing (see check)
 
 
 @dataclass(frozen=True)
@@ -210,11 +211,13 @@ class Candidates:
 
 
 def path_speed(slope_rad: np.ndarray, reference_curvature_per_m: np.ndarray, s_dot: np.ndarray, d: np.ndarray,
-               d_dot: np.ndarray) -> np.ndarray:
+               d_dot: np.ndarray, grade: Grade | None = None) -> np.ndarray:
     """Path speed [m/s] of Frenet motion ``(s', d, d')`` where the road has slope ``theta`` and
     its reference line curvature ``kappa``: ``sqrt((c s')^2 + d'^2)``,
-    ``c^2 = cos^2(theta) (1 - kappa d)^2 + sin^2(theta)``."""
-    c2 = (np.cos(slope_rad) * (1.0 - reference_curvature_per_m * d)) ** 2 + np.sin(slope_rad) ** 2
+    ``c^2 = cos^2(theta) (1 - kappa d)^2 + sin^2(theta)`` (``grade``: ``cos(theta), sin(theta)``
+    when the caller has them, :func:`~emato_sumo.world.vehicles.grade_of`)."""
+    cos_theta, sin_theta = grade_of(slope_rad) if grade is None else grade
+    c2 = (cos_theta * (1.0 - reference_curvature_per_m * d)) ** 2 + sin_theta**2
     return np.sqrt(c2 * s_dot**2 + d_dot**2)
 
 
@@ -283,12 +286,13 @@ class GridQuintics:
 
     def rows(self, keep: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """The candidates where ``keep`` is true (all for ``None``), one row each: ``s`` and ``d``
-        coefficients, whether from the ACC set, the ``s`` and the ``d`` states (4, rows, samples)."""
+        coefficients, whether from the ACC set, the ``s`` and the ``d`` states (4, rows, samples)
+        and the index of the end position (rows of one position are adjacent)."""
         n_d = len(self.grid.d_m)
         index = np.arange(self.size) if keep is None else np.flatnonzero(keep)
         i_s, i_d = index // n_d, index % n_d
         return (self.s_poly.coefficients[i_s], self.d_poly.coefficients[i_d], np.full(len(index), self.grid.acc),
-                self.s[:, i_s], self.d[:, i_d])
+                self.s[:, i_s], self.d[:, i_d], i_s)
 
 
 def candidate_quintics(state: FrenetState, settings: FrenetSettings, horizon: Horizon, leader: TrafficForecast | None) -> tuple[GridQuintics, ...]:
@@ -296,8 +300,8 @@ def candidate_quintics(state: FrenetState, settings: FrenetSettings, horizon: Ho
     grid's ``s(t)`` and ``d(t)`` solved and sampled together."""
     grids = end_grids(state, settings, horizon, leader)
     n_s, n_d = sum(len(g.s_m) for g in grids), sum(len(g.d_m) for g in grids)
-    start = [np.concatenate((np.full(n_s, a), np.full(n_d, b))) for a, b in
-             ((state.s_m, state.d_m), (state.s_dot_mps, state.d_dot_mps), (state.s_ddot_mps2, state.d_ddot_mps2))]
+    start = np.repeat([(state.s_m, state.s_dot_mps, state.s_ddot_mps2), (state.d_m, state.d_dot_mps, state.d_ddot_mps2)],
+                      (n_s, n_d), axis=0).T  # (x, x', x'') of every s row, then of every d row
     end_x = np.concatenate([g.s_m for g in grids] + [g.d_m for g in grids])
     end_v = np.concatenate([g.v_mps for g in grids] + [np.zeros(n_d)])
     poly = quintic(*start, end_x, end_v, 0.0, horizon.duration_s)
@@ -317,18 +321,27 @@ def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, 
     them, with their path, kinematics and fuel (no checks yet)."""
     bounds = np.cumsum([0] + [q.size for q in quintics])
     parts = [q.rows(None if keep is None else keep[lo:hi]) for q, lo, hi in zip(quintics, bounds[:-1], bounds[1:], strict=True)]
-    s_coefficients, d_coefficients, is_acc, s_states, d_states = (np.concatenate(group, axis=-2 if group[0].ndim == 3 else 0)
-                                                                  for group in zip(*parts, strict=True))
+    first_position = np.cumsum([0] + [len(q.grid.s_m) for q in quintics])
+    parts = [(*part[:-1], part[-1] + first) for part, first in zip(parts, first_position, strict=False)]
+    s_coefficients, d_coefficients, is_acc, s_states, d_states, position = (np.concatenate(group, axis=-2 if group[0].ndim == 3 else 0)
+                                                                            for group in zip(*parts, strict=True))
     s_states, d_states = tuple(s_states), tuple(d_states)
     dt = horizon.dt_s
-    s_road = np.clip(s_states[0], 0.0, road.length_m)
-    x, y, kappa = road.plane_frame(s_road, d_states[0])
+    # What depends on s alone (the reference line's frame, the slope, its cosine and sine) once
+    # per end position, shared by the rows of its offsets.
+    new = np.ones(len(position), dtype=bool)
+    new[1:] = position[1:] != position[:-1]
+    of_row = np.cumsum(new) - 1
+    s_road_once = np.clip(s_states[0][new], 0.0, road.length_m)
+    theta_once = slope(s_road_once)
+    theta = theta_once[of_row]
+    grade = tuple(term[of_row] for term in grade_of(theta_once))
+    x, y, kappa = offset_point(tuple(term[of_row] for term in road.reference_frame(s_road_once)), d_states[0])
     heading, curvature = _plane_heading_curvature(x, y)
-    theta = slope(s_road)
-    v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1])
+    v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1], grade)
     a = np.gradient(v, dt, axis=1, edge_order=2)
     l_m = cumulative_trapezoid(v, dt)
-    rate = vehicle.executed_fuel_rate(v, a, theta)
+    rate = vehicle.executed_fuel_rate(v, a, theta, grade)
     return Candidates(horizon.times_s, Polynomial(s_coefficients), Polynomial(d_coefficients), is_acc, s_states, d_states, x, y,
                       heading, curvature, theta, v, a, l_m, rate)
 
@@ -409,9 +422,17 @@ def motion_tests(jerk2: np.ndarray, s_dot_min_mps: np.ndarray, settings: FrenetS
 
 
 def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings, vehicle: VehicleModel,
-          circle_only: bool = False) -> None:
+          circle_only: bool = False, cheapest_by: str | None = None) -> None:
     """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc; ``circle_only``: the
-    reference's tests, see :func:`clearance_to_traffic`, and no speed or acceleration bounds)."""
+    reference's tests, see :func:`clearance_to_traffic`, and no speed or acceleration bounds).
+
+    ``cheapest_by`` (a cost of the scored ``cands``, :meth:`QuinticFrenetPlanner.choose`'s
+    shortcut): the traffic tests go through the candidates that pass the others in the order of
+    that cost, the ``CLEARANCE_BATCH`` cheapest first, and stop after the batch that holds a
+    feasible candidate; those left unchecked read as failing the collision and footprint tests
+    (clearance NaN), so that the cheapest feasible candidate is the same. When none is
+    feasible every candidate is tested.
+    """
     limits = vehicle.limits
     motion = motion_tests(cands.s[3] ** 2 + cands.d[3] ** 2, cands.s[1].min(axis=1), settings, vehicle)
     forward = motion.pop("forward")
@@ -422,8 +443,20 @@ def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings,
         & (cands.v_mps.min(axis=1) >= limits.v_mps[0]) & (cands.v_mps.max(axis=1) <= limits.v_mps[1])
         & (cands.a_mps2.min(axis=1) >= limits.a_mps2[0]) & (cands.a_mps2.max(axis=1) <= limits.a_mps2[1])
     )
-    margin, footprint = clearance_to_traffic(cands.x_m, cands.y_m, cands.heading_rad, cands.s[0], cands.d[0], traffic,
-                                             vehicle.sumo.length_m, vehicle.sumo.width_m, settings, circle_only)
+    if cheapest_by is None:
+        batches = [np.arange(cands.size)]
+    else:
+        passing = functools.reduce(np.logical_and, cands.checks.values())
+        ranked = np.flatnonzero(passing)[np.argsort(cands.costs[cheapest_by][passing], kind="stable")]
+        batches = [ranked[:CLEARANCE_BATCH], ranked[CLEARANCE_BATCH:], np.flatnonzero(~passing)]
+    margin, footprint = np.full(cands.size, np.nan), np.zeros(cands.size, dtype=bool)
+    for rows in batches:
+        if len(rows):
+            margin[rows], footprint[rows] = clearance_to_traffic(cands.x_m[rows], cands.y_m[rows], cands.heading_rad[rows], cands.s[0][rows],
+                                                                 cands.d[0][rows], traffic, vehicle.sumo.length_m, vehicle.sumo.width_m,
+                                                                 settings, circle_only)
+            if cheapest_by is not None and ((margin[rows] >= -1e-9) & footprint[rows]).any():
+                break
     cands.checks["collision"] = margin >= -1e-9
     cands.checks["footprint"] = footprint
     cands.clearance_m = margin
@@ -468,10 +501,13 @@ class QuinticFrenetPlanner:
         leader = leading_vehicle(state, traffic, self.vehicle.sumo.length_m)
         return self._checked(candidate_quintics(state, self.settings, self.horizon, leader), None, traffic)
 
-    def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast) -> Candidates:
+    def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast,
+                 cheapest_only: bool = False) -> Candidates:
+        """The candidates ``keep`` selects (all for ``None``), scored and checked (``cheapest_only``:
+        against the traffic only until the cheapest feasible one is known, see :func:`check`)."""
         cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
-        check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only)
         score(cands, self.settings, self.horizon.dt_s, self.reference.fuel_accounting)
+        check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only, self.cost if cheapest_only else None)
         return cands
 
     def clearance(self, trajectory: FrenetTrajectory, traffic: TrafficForecast) -> tuple[float, bool]:
@@ -488,9 +524,10 @@ class QuinticFrenetPlanner:
 
         Only the candidates whose quintics can pass the jerk, jerk-sum and ``s' >= 0`` tests
         (about a fifth on the paper's highway) are evaluated along
-        the road and checked against the traffic; when none of them is feasible every
-        candidate is, so that the fallback ranks them all. The choice is the one of
-        evaluating every candidate.
+        the road, and of those only the cheapest are checked against the traffic, until one is
+        feasible (:func:`check`'s ``cheapest_by``: the others' traffic tests read as failed); when
+        none of them is feasible every candidate is evaluated and checked, so that the fallback
+        ranks them all. The choice is the one of evaluating every candidate.
         """
         started = time.perf_counter()
         cared = cared_traffic(state, traffic, self.settings)
@@ -498,7 +535,7 @@ class QuinticFrenetPlanner:
         quintics = candidate_quintics(state, self.settings, self.horizon, leader)
         generated = sum(q.size for q in quintics)
         keep = np.concatenate([q.motion_plausible(self.settings, self.vehicle) for q in quintics])
-        cands = self._checked(quintics, keep, cared)
+        cands = self._checked(quintics, keep, cared, cheapest_only=True)
         if not cands.feasible.any() and cands.size < generated:
             cands = self._checked(quintics, None, cared)
         feasible = np.flatnonzero(cands.feasible)

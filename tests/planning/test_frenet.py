@@ -14,7 +14,9 @@ from emato_sumo.planning.frenet import (
     QuinticFrenetPlanner,
     TrafficForecast,
     candidate_trajectory,
+    candidate_quintics,
     clearance_to_traffic,
+    evaluate_paths,
     lane_keeping_forecast,
     path_speed,
     score,
@@ -86,13 +88,14 @@ def test_the_speed_keeping_set_has_the_reference_grid(truck, straight):
 
 def test_choose_picks_what_evaluating_every_candidate_picks(truck, highway):
     """Along a closed loop among the paper's traffic, the cheapest feasible candidate of the
-    full evaluation is the one choose returns (which evaluates about a fifth of them)."""
+    full evaluation is the one choose returns (which evaluates about a fifth of them, and tests
+    about half of those against the traffic: the cheapest, until one is feasible)."""
     lane = network.lane_slope_profile(network.network_path("three_lane", "rolling"), "road_1")
     config = FrenetSettings()
     planner = QuinticFrenetPlanner(truck, highway, lane.slope_rad_held, "QF-M", config, HORIZON)
     starts = [(lane_.lane, lane_.first_s_m + lane_.spacing_m * i, lane_.speed_kmh / 3.6) for lane_ in PAPER_TRAFFIC for i in range(lane_.count)]
     s0, d, v = (np.array(values, dtype=float) for values in zip(*[(s, highway.lane_offsets_m[k], speed) for k, s, speed in starts]))
-    state, evaluated = FrenetState(100.0, V_D, 0.0, 0.0), []
+    state, evaluated, tested = FrenetState(100.0, V_D, 0.0, 0.0), [], []
     for k in range(60):
         traffic = lane_keeping_forecast(tuple(map(str, range(len(s0)))), s0 + v * k * HORIZON.dt_s, d, v, np.full(len(s0), CAR_LENGTH),
                                         np.full(len(s0), CAR_WIDTH), highway, lane.slope_rad_held, HORIZON.n, HORIZON.dt_s)
@@ -106,8 +109,33 @@ def test_choose_picks_what_evaluating_every_candidate_picks(truck, highway):
         assert chosen.costs["QF-M"][choice.index] == every.costs["QF-M"][best]
         assert chosen.clearance_m[choice.index] == every.clearance_m[best]
         evaluated.append(chosen.size / choice.generated)
+        untested = np.isnan(chosen.clearance_m)
+        assert not (chosen.checks["collision"][untested].any() or chosen.checks["footprint"][untested].any())
+        tested.append(1.0 - untested.mean())
         state = candidate_trajectory(chosen, choice.index).state(1)
     assert 0.05 < np.median(evaluated) < 0.5
+    assert 0.1 < np.median(tested) < 0.8
+
+
+def test_evaluated_paths_equal_every_row_evaluated_on_its_own(truck, highway):
+    """evaluate_paths looks the road up once per end position (the frame, slope and its cosine
+    and sine are shared by that position's offsets): bit for bit what the road, the path
+    speed and the fuel model give for each row on its own, on the rolling curved highway."""
+    lane = network.lane_slope_profile(network.network_path("three_lane", "rolling"), "road_1")
+    config = FrenetSettings()
+    quintics = candidate_quintics(FrenetState(1200.0, V_D, 0.3, 1.0, 0.2), config, HORIZON, None)
+    keep = np.random.default_rng(3).random(sum(q.size for q in quintics)) < 0.3  # rows of one position, some alone
+    cands = evaluate_paths(quintics, keep, HORIZON, highway, lane.slope_rad_held, truck)
+    assert 20 < cands.size < sum(q.size for q in quintics)
+    for i in range(cands.size):
+        s, s1, d, d1 = cands.s[0][i], cands.s[1][i], cands.d[0][i], cands.d[1][i]
+        on_road = np.clip(s, 0.0, highway.length_m)
+        x, y, kappa = highway.plane_frame(on_road, d)
+        theta = lane.slope_rad_held(on_road)
+        v = path_speed(theta, kappa, s1, d, d1)
+        for got, expected in ((cands.x_m[i], x), (cands.y_m[i], y), (cands.slope_rad[i], theta), (cands.v_mps[i], v),
+                              (cands.fuel_rate_mlps[i], truck.executed_fuel_rate(v, cands.a_mps2[i], theta))):
+            np.testing.assert_array_equal(got, expected)
 
 
 def test_path_speed_matches_the_motion_of_the_global_points(truck, highway):
@@ -162,9 +190,10 @@ def test_a_vehicle_already_inside_the_radius_only_forbids_getting_closer(truck, 
     planner = QuinticFrenetPlanner(truck, straight, flat, "QF-V", config, HORIZON)
     # A car alongside in the next lane, 4 m to the left of the truck's centre: inside the 5 m radius now.
     traffic = cars(config, (96.25, 4.0, V_D))
-    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), traffic)
-    cands = choice.candidates
-    assert choice.index is not None and cands.feasible.sum() > 10
+    state = FrenetState(100.0, V_D, 0.0, 0.0)
+    assert planner.choose(state, traffic).index is not None
+    cands = planner.evaluate(state, traffic)  # every candidate checked (choose stops at the cheapest feasible)
+    assert cands.feasible.sum() > 10
     centre_x = cands.x_m - 0.5 * truck.sumo.length_m * np.cos(cands.heading_rad)
     centre_y = cands.y_m - 0.5 * truck.sumo.length_m * np.sin(cands.heading_rad)
     distance = np.hypot(centre_x - traffic.s_m[0][None, :], centre_y - traffic.d_m[0][None, :])
