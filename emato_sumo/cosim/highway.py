@@ -19,8 +19,9 @@ from emato_sumo.cosim.controllers import StepInfo
 from emato_sumo.cosim.prediction import PlannedPath, forecast_neighbours, neighbour_centres
 from emato_sumo.cosim.session import Neighbour
 from emato_sumo.cosim.world import World
-from emato_sumo.planning.frenet import FrenetState
+from emato_sumo.planning.frenet import FrenetState, lane_speed_factor
 from emato_sumo.planning.frenet_emato import HighwayPolicy
+from emato_sumo.planning.types import SlopeLookup
 from emato_sumo.world.geometry import RoadGeometry, body_centre, boxes_overlap
 from emato_sumo.world.vehicles import VehicleModel
 
@@ -33,16 +34,20 @@ class FrenetEgo:
     leader_id = None  # reported each step: the vehicle ahead in the ego's lane
 
     def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, policy: HighwayPolicy, road: RoadGeometry,
-                 start: FrenetState):
+                 start: FrenetState, constant_rate_traffic: bool = False):
+        """``road``: the planner's (its Frenet ``s`` may be the chord parameter, :class:`ChordRoad`;
+        the records stay in road distance); ``constant_rate_traffic``: the neighbours are
+        predicted at constant ``s'`` (the traffic of :class:`RateKeepingTraffic`)."""
         self.vehicle_id, self.algorithm, self.vehicle, self.policy, self.road = vehicle_id, algorithm, vehicle, policy, road
         self.state = start
         self.initial_accel_mps2 = start.s_ddot_mps2
+        self.constant_rate_traffic = constant_rate_traffic
 
     def act(self, world: World, k: int) -> StepInfo:
         session, planner = world.session, self.policy.planner
         neighbours = world.neighbours(self.vehicle_id)
         centres = neighbour_centres(neighbours)
-        traffic = forecast_neighbours(world, neighbours, centres, self.road, planner.slope, planner.horizon)
+        traffic = forecast_neighbours(world, neighbours, centres, self.road, planner.slope, planner.horizon, self.constant_rate_traffic)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory
         world.publish(self.vehicle_id, PlannedPath(nxt, self.vehicle.sumo.length_m, self.road, planner.horizon))
@@ -51,10 +56,40 @@ class FrenetEgo:
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)
         session.command_speed(self.vehicle_id, float(nxt.v_mps[1]))
         front = _front(world, self.vehicle_id)  # the ego now, before the move takes effect
-        closest, gap, leader = _surroundings(world, self.vehicle_id, self.vehicle, front, neighbours, centres, traffic.s_m[:, 0])
+        closest, gap, leader = _surroundings(world, self.vehicle_id, self.vehicle, front, neighbours, centres,
+                                             self.road.road_m(traffic.s_m[:, 0]))
         return StepInfo(solve_ms=step.solve_ms, solver_iterations=step.iterations, solver_status=step.status, fallback=step.fallback,
-                        planned_s_m=self.state.s_m, planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap, leader_id=leader,
+                        planned_s_m=float(self.road.road_m(self.state.s_m)), planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap, leader_id=leader,
                         overlap=_overlaps(self.vehicle, front, neighbours), plan_ms=step.plan_ms, xi_m=step.xi_m)
+
+
+class RateKeepingTraffic:
+    """A traffic vehicle whose body centre keeps its lane at a constant ``s'`` of the planners'
+    road (the reference's traffic in its chord coordinate, ``reference.chord_coordinate``), as
+    the egos predict it: every step its speed at the end of the step is commanded to ``rate``
+    times the path-speed factor (:func:`~emato_sumo.planning.frenet.lane_speed_factor`:
+    ``ds/dt`` on the reference line of a flat road) where its centre will then be."""
+
+    role = "traffic"
+    takes_control = True
+    leader_id = None
+    initial_accel_mps2 = 0.0
+
+    def __init__(self, vehicle_id: str, rate: float, length_m: float, road: RoadGeometry, slope: SlopeLookup):
+        """``rate``: units of the road's ``s`` per second; ``length_m``: the body's; ``road``,
+        ``slope``: the planners'."""
+        self.vehicle_id, self.rate, self.length_m, self.road, self.slope = vehicle_id, rate, length_m, road, slope
+        self.algorithm = "traffic"
+
+    def speed_mps(self, world: World) -> float:
+        """The path speed [m/s] at the end of the next step that keeps ``rate``."""
+        front = self.road.coordinate(world.position[self.vehicle_id])
+        centre = front - 0.5 * self.length_m / self.road.stretch(front)  # to second order in the stretch's change
+        s = centre + self.rate * world.dt_s
+        return float(self.rate * lane_speed_factor(self.road, self.slope, s, world.lateral[self.vehicle_id]))
+
+    def act(self, world: World, k: int) -> None:
+        world.session.command_speed(self.vehicle_id, self.speed_mps(world))
 
 
 class SumoDrivenEgo:

@@ -81,13 +81,14 @@ def neighbour_centres(neighbours: list[Neighbour]) -> tuple[np.ndarray, np.ndarr
 
 
 def forecast_neighbours(world: World, neighbours: list[Neighbour], centres: tuple[np.ndarray, np.ndarray], road: RoadGeometry,
-                        slope: SlopeLookup, horizon: Horizon) -> TrafficForecast:
+                        slope: SlopeLookup, horizon: Horizon, constant_rate: bool = False) -> TrafficForecast:
     """Forecast of ``neighbours`` (bodies centred at ``centres``): each keeps its lateral offset
-    and path speed, except the egos that published a :class:`PlannedPath`, which follow it."""
+    and path speed (with ``constant_rate`` its ``s'``, see :func:`lane_keeping_forecast`), except
+    the egos that published a :class:`PlannedPath`, which follow it."""
     s, d = road.global_to_frenet(*centres)
     forecast = lane_keeping_forecast(tuple(v.vehicle_id for v in neighbours), s, d, np.array([v.speed_mps for v in neighbours], dtype=float),
                                      np.array([v.length_m for v in neighbours], dtype=float), np.array([v.width_m for v in neighbours], dtype=float),
-                                     road, slope, horizon.n, horizon.dt_s)
+                                     road, slope, horizon.n, horizon.dt_s, constant_rate)
     planned = [(i, path) for i, v in enumerate(neighbours) if isinstance(path := world.published(v.vehicle_id), PlannedPath)]
     if not planned:
         return forecast

@@ -22,7 +22,7 @@ from pydantic import Field
 from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.config import StrictModel
 from emato_sumo.cosim.controllers import ObservedVehicle
-from emato_sumo.cosim.highway import FrenetEgo, SumoDrivenEgo
+from emato_sumo.cosim.highway import FrenetEgo, RateKeepingTraffic, SumoDrivenEgo
 from emato_sumo.cosim.loop import Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError
@@ -37,10 +37,12 @@ from emato_sumo.kinds.base import (
     road_length_m,
 )
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, body_type
-from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
+from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner, lane_speed_factor
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetReference, FrenetSettings
 from emato_sumo.world import network
+from emato_sumo.world import road as slope_profiles
+from emato_sumo.world.geometry import ChordRoad
 from emato_sumo.world.vehicles import KMH_PER_MPS
 
 if TYPE_CHECKING:
@@ -103,8 +105,8 @@ def _policy(cost: str, emato: bool):
     def build(setup: RunSetup) -> HighwayPolicy:
         scenario = setup.scenario
         reference = scenario.reference
-        planner = QuinticFrenetPlanner(reference.fuel_vehicle(setup.vehicle), setup.road.geometry, setup.road.slope, cost,
-                                       reference.candidate_settings(scenario.frenet), setup.horizon, reference)
+        planner = QuinticFrenetPlanner(reference.fuel_vehicle(setup.vehicle), *reference.coordinate(setup.road.geometry, setup.road.slope),
+                                       cost, reference.candidate_settings(scenario.frenet), setup.horizon, reference)
         retiming = EmatoFrenet(planner, scenario.weights, scenario.solver, setup.vehicle, not reference.unchecked_retiming) if emato else None
         return HighwayPolicy(planner, retiming, reference.replay_last_quintic)
     return build
@@ -150,9 +152,16 @@ def ego_starts(scenario: Scenario) -> dict[str, float]:
 
 
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
-    """Traffic and egos on the highway until every ego has driven ``stop.distance_m``."""
+    """Traffic and egos on the highway until every ego has driven ``stop.distance_m``.
+
+    With ``reference.chord_coordinate`` the positions, speeds and the distance of the
+    ``frenet``, ``traffic`` and ``stop`` blocks are in the planners' chord parameter ``t``
+    (inserted at their road distance and path speed), and every traffic vehicle is a
+    :class:`RateKeepingTraffic` (recorded only with ``output.traffic``)."""
     scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
     settings, traffic = scenario.frenet, scenario.traffic
+    chord = scenario.reference.chord_coordinate
+    road, slope = scenario.reference.coordinate(geometry, setup.road.slope)  # the planners' coordinate
     types, insertions = traffic_insertions(traffic)
     algorithm = ALGORITHMS[scenario.algorithm]
     types.append(algorithm.ego_type(setup, settings.v_desired_mps))
@@ -164,16 +173,20 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
         if algorithm.planner is None:
             controllers.append(SumoDrivenEgo(ego_id, scenario.algorithm, model, geometry))
             continue
-        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), geometry,
-                                     FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset)))
-    if scenario.output.traffic:
+        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), road,
+                                     FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset), chord))
+    if chord:  # placed at their road distance and path speed, the traffic keeping its rate in t
+        insertions = [replace(v, position_m=float(road.road_m(v.position_m)), speed_mps=v.speed_mps * float(
+            lane_speed_factor(road, slope, v.position_m, geometry.lane_offsets_m[v.lane]))) for v in insertions]
+        controllers += [RateKeepingTraffic(vehicle_id, lane.speed_mps, traffic.vehicle_length_m, road, slope) for vehicle_id, lane, _, _ in _traffic_starts(traffic)]
+    elif scenario.output.traffic:
         controllers += [ObservedVehicle(v.vehicle_id, "traffic", "traffic") for v in insertions if v.vehicle_id not in starts]
     distance = scenario.stop.distance_m
     by_time = scenario.stop.steps(scenario.dt_s)
     steps = by_time if by_time is not None else MAX_STEPS_FACTOR * expected_steps(scenario)
 
     def stop(world, k: int) -> bool:
-        return distance is not None and all(world.position[v] - s0 >= distance for v, s0 in starts.items())
+        return distance is not None and all(road.coordinate(world.position[v]) - s0 >= distance for v, s0 in starts.items())
 
     def prepare(session: SumoSession) -> None:
         if traffic.model == "constant":
@@ -188,7 +201,10 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
                             scenario.dt_s, setup.seed, setup.gui, stop=stop, prepare=prepare, road=geometry,
                             sumo_outputs=setup.sumo_outputs())
     accounting = replace(setup, vehicle=scenario.reference.fuel_vehicle(model))  # the reference's fuel quirks, when switched on
-    return KindResult.of(accounting, simulation, co_simulate(simulation, progress))
+    result = KindResult.of(accounting, simulation, co_simulate(simulation, progress))
+    if chord and not scenario.output.traffic:
+        result = replace(result, timeseries=result.timeseries[result.timeseries["role"] != "traffic"].reset_index(drop=True))
+    return result
 
 
 def _start_positions(scenario: Scenario) -> dict[int, list[tuple[float, float, str, str]]]:
@@ -236,6 +252,11 @@ def check(scenario: Scenario) -> None:
     settings = scenario.frenet
     last_start = max(ego_starts(scenario).values())
     length = road_length_m(scenario, KIND.road)
+    if scenario.reference.chord_coordinate:  # positions in units of the chord parameter t
+        if scenario.traffic.model != "constant":
+            raise InputError("reference.chord_coordinate drives the traffic at a constant rate along the chord parameter: it needs "
+                             f"traffic: {{model: constant}}, not {scenario.traffic.model!r}", key="reference.chord_coordinate")
+        length = ChordRoad.of(network.road_geometry(KIND.road, slope_profiles.load(scenario.slope))).length_m
     last = {index: (lane, s_m) for _, lane, s_m, index in _traffic_starts(scenario.traffic)}  # each entry's last vehicle
     for index, (lane, s_m) in last.items():
         if s_m > length:

@@ -21,7 +21,7 @@ end speed.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,7 +42,7 @@ TIMESERIES_COLUMNS = (
 )
 SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m", "truncated",
-    "fuel_ml", "mpg", "fuel_ke_ml", "mpg_ke", "l_per_100km", "avg_speed_mps", "end_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
+    "fuel_ml", "mpg", "fuel_ke_ml", "mpg_ke", "distance_chord", "mpg_chord", "l_per_100km", "avg_speed_mps", "end_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
     "mean_sq_jerk_opened", "rms_jerk_opened", "min_gap_m",
     "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "sumo_only_collisions", "n_solves", "n_fallbacks", "own_plan_share", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
     "fuel_density_gpl", "wall_s",
@@ -109,9 +109,13 @@ def timeseries_frame(observed: Observations, controllers: Sequence[Controller], 
     return pd.concat(frames, ignore_index=True)
 
 
-def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m: float | None = None) -> dict[str, float]:
+def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m: float | None = None,
+                chord: Callable[[np.ndarray], np.ndarray] | None = None) -> dict[str, float]:
     """Metrics of one ego's rows (one cycle, or several whose figures are pooled), an ego of
-    ``vehicle``'s model (its fuel density turns SUMO's fuel mass into volume).
+    ``vehicle``'s model (its fuel density turns SUMO's fuel mass into volume). With ``chord``
+    (the highway: road distance -> chord-length spline parameter of the reference line,
+    :meth:`~emato_sumo.world.geometry.ChordRoad.coordinate`) also the distance along that
+    parameter and the mpg on it (the reference's ``traveled_s``; NaN without ``chord``).
 
     Per cycle segment: distance and fuel between its first and last recorded sample; the
     duration likewise; sums over segments. Jerk statistics pool all samples. With
@@ -120,7 +124,7 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
     fuel at equal start and end speed; ``end_speed_mps``: the speed of the last sample.
     """
     fuel_density_gpl = vehicle.sumo.fuel_density_gpl
-    distance = fuel = duration = sumo_g = speed_change = 0.0
+    distance = fuel = duration = sumo_g = speed_change = distance_chord = 0.0
     open_s, opened_jerk = (0.0 if d_min_m is not None else float("nan")), []
     for _, segment in rows.groupby("cycle", sort=False):
         if d_min_m is not None:
@@ -131,6 +135,9 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
             else:
                 open_s = float("nan")
         distance += float(segment["s_m"].iloc[-1] - segment["s_m"].iloc[0])
+        if chord is not None:
+            ends = chord(segment["s_m"].iloc[[0, -1]].to_numpy())
+            distance_chord += float(ends[1] - ends[0])
         fuel += float(segment["fuel_ml"].iloc[-1] - segment["fuel_ml"].iloc[0])
         duration += float(segment["time_s"].iloc[-1] - segment["time_s"].iloc[0])
         sumo_g += float(sumo_fuel_used_g(segment["sumo_fuel_mgps"].to_numpy(), dt_s)[-1])  # every step
@@ -147,6 +154,8 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
         "mpg": mpg(distance, fuel),
         "fuel_ke_ml": fuel - speed_change,
         "mpg_ke": mpg(distance, fuel - speed_change),
+        "distance_chord": distance_chord if chord is not None else float("nan"),
+        "mpg_chord": mpg(distance_chord, fuel) if chord is not None else float("nan"),
         "l_per_100km": l_per_100km(distance, fuel),
         "avg_speed_mps": distance / duration if duration > 0 else float("nan"),
         "end_speed_mps": float(rows["v_mps"].iloc[-1]),

@@ -146,21 +146,24 @@ def _coarse_to_fine(n: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
 
 def lane_keeping_forecast(ids: tuple[str, ...], s_m: np.ndarray, d_m: np.ndarray, speed_mps: np.ndarray,
                           length_m: np.ndarray, width_m: np.ndarray, road: RoadGeometry, slope: SlopeLookup, n: int,
-                          dt_s: float) -> TrafficForecast:
+                          dt_s: float, constant_rate: bool = False) -> TrafficForecast:
     """Vehicles at centres ``(s_m, d_m)`` keeping their lateral offset at constant PATH speed
-    ``speed_mps`` (what SUMO reports), ``n`` samples of ``dt_s``.
+    ``speed_mps`` (what SUMO reports), ``n`` samples of ``dt_s``; with ``constant_rate`` (the
+    reference's traffic, ``reference.chord_coordinate``) at the constant ``s'`` of that speed
+    where they are now.
 
     Off the reference line a constant path speed is not a constant ``s'``: ``s' = v / c(s, d)``
-    with the factor ``c`` of :func:`path_speed` (up to 5 % on the highway's tightest curve at
-    4 m offset). ``s(t)`` integrates ``v / c`` by the trapezoidal rule, ``c`` sampled once a
-    second along the constant-``s'`` first guess.
+    with the factor ``c`` of :func:`lane_speed_factor` (up to 5 % on the highway's tightest
+    curve at 4 m offset). ``s(t)`` integrates ``v / c`` by the trapezoidal rule, ``c`` sampled
+    once a second along the constant-``s'`` first guess.
     """
     s0, d, v = (np.asarray(a, dtype=float).reshape(-1) for a in (s_m, d_m, speed_mps))
-    coarse, to_fine = _coarse_to_fine(n, float(dt_s))
-    guess = np.clip(s0[:, None] + v[:, None] * coarse[None, :], 0.0, road.length_m)
-    _, _, kappa = road.plane_frame(guess, d[:, None])
-    factor = path_speed(slope(guess), kappa, 1.0, d[:, None], 0.0)
-    rate = v[:, None] / (factor @ to_fine.T)
+    if constant_rate:
+        rate = np.repeat((v / lane_speed_factor(road, slope, np.clip(s0, 0.0, road.length_m), d))[:, None], n, axis=1)
+    else:
+        coarse, to_fine = _coarse_to_fine(n, float(dt_s))
+        guess = np.clip(s0[:, None] + v[:, None] * coarse[None, :], 0.0, road.length_m)
+        rate = v[:, None] / (lane_speed_factor(road, slope, guess, d[:, None]) @ to_fine.T)
     s = s0[:, None] + cumulative_trapezoid(rate, dt_s)
     return TrafficForecast.on_road(ids, s, np.repeat(d[:, None], n, axis=1), np.asarray(length_m, dtype=float).reshape(-1),
                                    np.asarray(width_m, dtype=float).reshape(-1), rate[:, 0], road)
@@ -210,12 +213,20 @@ class Candidates:
 
 
 def path_speed(slope_rad: np.ndarray, reference_curvature_per_m: np.ndarray, s_dot: np.ndarray, d: np.ndarray,
-               d_dot: np.ndarray) -> np.ndarray:
+               d_dot: np.ndarray, stretch: np.ndarray | float = 1.0) -> np.ndarray:
     """Path speed [m/s] of Frenet motion ``(s', d, d')`` where the road has slope ``theta`` and
-    its reference line curvature ``kappa``: ``sqrt((c s')^2 + d'^2)``,
-    ``c^2 = cos^2(theta) (1 - kappa d)^2 + sin^2(theta)``."""
+    its reference line curvature ``kappa``: ``sqrt((c sigma s')^2 + d'^2)``,
+    ``c^2 = cos^2(theta) (1 - kappa d)^2 + sin^2(theta)``, with ``sigma`` the road distance
+    per unit of ``s`` (:meth:`RoadGeometry.stretch`: 1, or ``ds/dt`` in the chord coordinate)."""
     c2 = (np.cos(slope_rad) * (1.0 - reference_curvature_per_m * d)) ** 2 + np.sin(slope_rad) ** 2
-    return np.sqrt(c2 * s_dot**2 + d_dot**2)
+    return np.sqrt(c2 * (stretch * s_dot) ** 2 + d_dot**2)
+
+
+def lane_speed_factor(road: RoadGeometry, slope: SlopeLookup, s: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Path speed [m/s] per unit of ``s'`` of a vehicle keeping its lateral offset ``d`` at ``s``
+    (:func:`path_speed` with ``s' = 1``, ``d' = 0``)."""
+    _, _, kappa = road.plane_frame(s, d)
+    return path_speed(slope(s), kappa, 1.0, d, 0.0, road.stretch(s))
 
 
 def _plane_heading_curvature(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -325,7 +336,7 @@ def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, 
     x, y, kappa = road.plane_frame(s_road, d_states[0])
     heading, curvature = _plane_heading_curvature(x, y)
     theta = slope(s_road)
-    v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1])
+    v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1], road.stretch(s_road))
     a = np.gradient(v, dt, axis=1, edge_order=2)
     l_m = cumulative_trapezoid(v, dt)
     rate = vehicle.executed_fuel_rate(v, a, theta)

@@ -83,7 +83,7 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
     d, d1, d2, _ = Polynomial(cands.d_poly.coefficients[index]).states(tau)
     on_road = np.clip(s, 0.0, planner.road.length_m)
     x, y, kappa = planner.road.plane_frame(on_road, d)
-    v_c = path_speed(planner.slope(on_road), kappa, s1, d, d1)
+    v_c = path_speed(planner.slope(on_road), kappa, s1, d, d1, planner.road.stretch(on_road))
     a_c = np.interp(tau, t, cands.a_mps2[index])
     moving = v_c > _STOPPED_MPS
     safe_v = np.where(moving, v_c, 1.0)

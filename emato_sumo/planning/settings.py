@@ -14,7 +14,8 @@ from typing import Annotated
 import numpy as np
 from pydantic import AfterValidator, ConfigDict, Field, with_config
 
-from emato_sumo.planning.types import EgoState, Prediction
+from emato_sumo.planning.types import EgoState, Prediction, SlopeLookup
+from emato_sumo.world.geometry import ChordRoad, RoadGeometry
 from emato_sumo.world.vehicles import KMH_PER_MPS, VehicleModel, transition
 
 SETTINGS_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
@@ -167,7 +168,7 @@ REFERENCE_LATERAL_OFFSETS_M = (-5.0, -4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0,
 class FrenetReference:
     """Switches back to the reference implementation's highway behaviour, each undoing one of
     docs/method.md's decisions; all off by default (docs/reproduce.md, "Table III decomposed",
-    measures them one at a time). The reference's chord-length ``s`` is not among them."""
+    measures them one at a time)."""
 
     fuel_o4_v2: Annotated[bool, Field(description="decision 1 undone: o4 v^2 in place of o4 v^4 in the candidates' fuel and the "
                                       "fuel accounting (the NLP keeps v^4, as the reference's did); sedan +0.0604 mL/s at 19.44 m/s")] = False
@@ -184,12 +185,25 @@ class FrenetReference:
     replay_last_quintic: Annotated[bool, Field(description="decision 25 undone: with no feasible candidate the ego replays the last "
                                                "feasible quintic candidate (not EMATO's re-timed plan), unchecked, one sample further "
                                                "each step, until it runs out (then decision 25's fallback; the reference stopped with an error)")] = False
+    chord_coordinate: Annotated[bool, Field(description="decision 5 undone on the highway: the planners' s is the reference line's "
+                                            "chord-length spline parameter t (speeds, distances, the traffic's and the egos' start and "
+                                            "stop.distance_m in units of t), the traffic driven and predicted at constant dt/dtime "
+                                            "(traffic.model constant); the motion, its fuel and mpg stay physical, mpg_chord is on t")] = False
 
     def candidate_settings(self, settings: FrenetSettings) -> FrenetSettings:
         """``settings`` with the reference's candidate grid when ``candidate_grid`` is on."""
         if not self.candidate_grid:
             return settings
         return replace(settings, lateral_offsets_m=REFERENCE_LATERAL_OFFSETS_M, acc_min_gap_m=None)
+
+    def coordinate(self, road: RoadGeometry, slope: SlopeLookup) -> tuple[RoadGeometry, SlopeLookup]:
+        """The road and slope look-up of the planners: ``road`` itself, or with ``chord_coordinate``
+        the same road in the chord-length parameter (:class:`ChordRoad`) and the slope at its
+        road distance."""
+        if not self.chord_coordinate:
+            return road, slope
+        chord = ChordRoad.of(road)
+        return chord, lambda t: slope(chord.road_m(t))
 
     def fuel_vehicle(self, vehicle: VehicleModel) -> VehicleModel:
         """The vehicle whose fuel model the candidates and the accounting use (the NLP uses ``vehicle``)."""

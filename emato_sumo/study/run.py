@@ -26,6 +26,7 @@ from emato_sumo.metrics.records import SUMMARY_COLUMNS, ego_summary
 from emato_sumo.study import outputs
 from emato_sumo.study.outputs import FLEET_FILE, NETWORK_FILE, SCENARIO_FILE, SUMMARY_FILE, TIMESERIES_FILE
 from emato_sumo.study.scenario import Run, Scenario, Stop
+from emato_sumo.world.geometry import ChordRoad
 
 
 def expected_steps(run: Run) -> int | None:
@@ -81,8 +82,9 @@ def _execute(run: Run, scenario_name: str, out_root: Path, gui: bool, progress: 
                                  "wall_s": wall}], columns=[*SUMMARY_COLUMNS, *FLEET_SUMMARY_COLUMNS])
     else:
         rows = []
+        chord = ChordRoad.of(setup.road.geometry).coordinate if setup.road.geometry is not None else None  # the highway's mpg_chord
         for vid, ego_rows in timeseries[timeseries["role"] == "ego"].groupby("vehicle_id", sort=False):
-            metrics = ego_summary(ego_rows, model, scenario.dt_s, gap_opening)
+            metrics = ego_summary(ego_rows, model, scenario.dt_s, gap_opening, chord)
             rows.append({
                 **names, "vehicle_id": vid, **metrics, "truncated": truncated(scenario, metrics["distance_m"]),
                 "collisions": result.collisions.get(vid, 0), "sumo_only_collisions": result.sumo_only_collisions.get(vid, 0), "wall_s": wall,

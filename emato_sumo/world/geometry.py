@@ -5,7 +5,8 @@ A :class:`ReferenceLine` is a plane curve parametrised by its TRUE horizontal ar
 spline parameter instead). A :class:`RoadGeometry` adds a slope profile and lanes: the
 Frenet coordinate ``s`` [m] is the distance along the road surface of the reference line
 (3-D arc length, equal to SUMO's lane position on the lane that lies on the reference
-line), ``d`` [m] the lateral offset, positive to the left. The point at ``(s, d)`` is
+line), ``d`` [m] the lateral offset, positive to the left (a :class:`ChordRoad` is the same
+road in the reference's coordinate, ``s`` the spline parameter). The point at ``(s, d)`` is
 
     (x, y) = P(h(s)) + d * n(h(s)),   z = z(s),   h(s) = integral_0^s cos(theta) ds,
 
@@ -21,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # scipy is imported where it is used: 0.2 s that car-following runs never need
-    from scipy.interpolate import CubicSpline
+    from scipy.interpolate import CubicHermiteSpline, CubicSpline
     from scipy.spatial import cKDTree
 
 from emato_sumo.world.road import SlopeProfile
@@ -208,6 +209,80 @@ class RoadGeometry:
         """Index of the lane whose centre is closest to lateral offset ``d_m``."""
         offsets = np.asarray(self.lane_offsets_m)
         return np.abs(np.asarray(d_m, dtype=float)[..., None] - offsets).argmin(axis=-1)
+
+    # The Frenet coordinate ``s`` of this road is the road distance itself; :class:`ChordRoad`
+    # overrides these three with the reference's coordinate.
+
+    def stretch(self, s: np.ndarray | float) -> float:
+        """Road distance [m] per unit of the Frenet ``s`` at ``s``: 1 here."""
+        return 1.0
+
+    def road_m(self, s: np.ndarray | float) -> np.ndarray | float:
+        """Road distance [m] at Frenet ``s``: ``s`` itself here."""
+        return s
+
+    def coordinate(self, s_m: np.ndarray | float) -> np.ndarray | float:
+        """Frenet ``s`` at road distance ``s_m`` [m] (the inverse of :meth:`road_m`): ``s_m`` here."""
+        return s_m
+
+
+@dataclass(frozen=True)
+class ChordRoad(RoadGeometry):
+    """A road whose Frenet ``s`` is its reference line's spline parameter ``t`` (the cumulative
+    chord length of the waypoints), the reference implementation's coordinate (docs/method.md
+    decision 5; ``reference.chord_coordinate``); ``d`` stays the lateral offset [m].
+
+    The same road as the :class:`RoadGeometry` it is made from (:meth:`of`): every point, frame
+    and projection is that road's, at the road distance ``s(t)`` of the parameter, so only the
+    coordinate differs. ``s(t) = s_road(h(t))`` with the arc length ``h(t)`` the line tabulates
+    and ``ds/dt = |P'(t)| / cos(theta)`` (:meth:`stretch`; ``dh/dt`` on a flat road), both as
+    a cubic Hermite spline through the table, and its inverse likewise.
+    """
+
+    @classmethod
+    def of(cls, road: RoadGeometry) -> ChordRoad:
+        """``road`` in the chord-length coordinate."""
+        return cls(road.name, road.line, road.profile, road.lane_offsets_m, road.lane_width_m)
+
+    @cached_property
+    def _maps(self) -> tuple[CubicHermiteSpline, CubicHermiteSpline]:
+        from scipy.interpolate import CubicHermiteSpline
+
+        t, h, _ = self.line._arc_table
+        s = self.profile.distance_at_horizontal_m(h)
+        s_per_t = np.hypot(self.line.spline_x(t, 1), self.line.spline_y(t, 1)) / np.cos(self.profile.slope_rad(s))
+        return CubicHermiteSpline(t, s, s_per_t), CubicHermiteSpline(s, t, 1.0 / s_per_t)
+
+    @cached_property
+    def length_m(self) -> float:
+        """The road's end in units of ``t``: the line's last parameter."""
+        return float(self.line.t_end)
+
+    def stretch(self, s: np.ndarray | float) -> np.ndarray:
+        """Road distance [m] per unit of ``t`` at ``t = s`` (0.605 to 1.417 on the paper's highway)."""
+        return self._maps[0](np.clip(s, 0.0, self.length_m), 1)
+
+    def road_m(self, s: np.ndarray | float) -> np.ndarray:
+        """Road distance [m] at parameter ``t = s`` (clipped to the road)."""
+        return self._maps[0](np.clip(s, 0.0, self.length_m))
+
+    def coordinate(self, s_m: np.ndarray | float) -> np.ndarray:
+        """Parameter ``t`` at road distance ``s_m`` [m] (clipped to the road)."""
+        inverse = self._maps[1]
+        return inverse(np.clip(s_m, 0.0, inverse.x[-1]))
+
+    def frenet_to_global(self, s_m: np.ndarray | float, d_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x, y, z)`` [m] of the road point at ``(t, d)``."""
+        return super().frenet_to_global(self.road_m(s_m), d_m)
+
+    def plane_frame(self, s_m: np.ndarray, d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Plane point and the reference line's curvature [1/m] at ``(t, d)`` (see :meth:`RoadGeometry.plane_frame`)."""
+        return super().plane_frame(self.road_m(s_m), d_m)
+
+    def global_to_frenet(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """``(t, d)`` of plane point ``(x, y)``."""
+        s, d = super().global_to_frenet(x_m, y_m)
+        return self.coordinate(s), d
 
 
 def body_centre(x_m: np.ndarray | float, y_m: np.ndarray | float, heading_rad: np.ndarray | float,

@@ -8,19 +8,21 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from emato_sumo.errors import InputError
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
 from emato_sumo.study import scenario
 from emato_sumo.study.sweep import run_sweep
 from emato_sumo.world import network, road
+from emato_sumo.world.geometry import ChordRoad
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
 ALGORITHMS = ("QF-V", "QF-M", "QF-E", "EMATO-FV", "EMATO-FM", "EMATO-FE")
 
 
-def run_highway(tmp_path: Path, text: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+def run_highway(tmp_path: Path, text: str, slope: str = "rolling", distance_m: float = 250.0) -> tuple[pd.DataFrame, pd.DataFrame]:
     path = tmp_path / "hw.yaml"
-    path.write_text("kind: frenet\nvehicle: truck\nslope: rolling\nstop: {distance_m: 250}\n" + text)
+    path.write_text(f"kind: frenet\nvehicle: truck\nslope: {slope}\nstop: {{distance_m: {distance_m:g}}}\n" + text)
     out = tmp_path / "results"
     run_sweep(scenario.load(path), out, jobs=1).raise_failures()
     run_dir = next(p for p in (out / "hw").iterdir() if p.is_dir())
@@ -119,3 +121,37 @@ def test_the_reference_o4_v2_switch_changes_the_accounted_fuel_by_o4_v2_minus_v4
     change = (ego[1]["fuel_rate_mlps"] - ego[0]["fuel_rate_mlps"]).to_numpy()[:-1]
     np.testing.assert_allclose(change, truck.fuel.o[4] * (v**2 - v**4), rtol=1e-9, atol=1e-12)
     assert change[0] == pytest.approx(-0.0099, abs=5e-5)  # the start at 70 km/h (METHOD 1.4: truck -0.0099 mL/s)
+
+
+def test_chord_coordinate_drives_the_traffic_at_dh_dt_times_its_rate_and_scores_on_t(tmp_path: Path) -> None:
+    # The reference's coordinate on the flat road: positions and the distance in units of the spline parameter t.
+    ts, summary = run_highway(tmp_path, "algorithm: QF-V\noutput: {traffic: true}\nreference: {chord_coordinate: true}\n", "flat", 150.0)
+    chord = ChordRoad.of(network.road_geometry("three_lane", road.named("flat")))
+    line = chord.line
+    ego = ts[ts["role"] == "ego"]
+    # The ego starts at t = 100 (140.48 m of road) at 19.44 units of t per second: 1.381 x 19.44 = 26.86 m/s.
+    assert ego["s_m"].iloc[0] == pytest.approx(float(chord.road_m(100.0)), abs=1e-3) and ego["s_m"].iloc[0] == pytest.approx(140.48, abs=0.01)
+    assert ego["v_mps"].iloc[0] == pytest.approx(26.86, abs=0.01)
+    assert ego["plan_error_m"].max() < 0.01
+    # Every traffic vehicle's commanded speed is dh/dt x its lane's rate where its centre then is: on the
+    # reference line (lane 1, 56 km/h) its centre's t advances at the rate to 1e-3 of it.
+    for vehicle_id in ("lane1.2", "lane1.3"):
+        car = ts[ts["vehicle_id"] == vehicle_id]
+        front = chord.coordinate(car["s_m"].to_numpy())
+        centre = front - 2.25 / chord.stretch(front)
+        centre_plane = np.hypot(line.spline_x(centre + 56.0 / 3.6 * 0.1, 1), line.spline_y(centre + 56.0 / 3.6 * 0.1, 1))
+        np.testing.assert_allclose(car["v_mps"].to_numpy()[1:], (56.0 / 3.6 * centre_plane)[:-1], rtol=2e-3)
+        np.testing.assert_allclose(np.diff(centre)[1:] / 0.1, 56.0 / 3.6, rtol=1e-3)
+    # The run ends once 150 units of t are travelled; mpg_chord is on them, mpg on the road's metres, from the same fuel.
+    row = summary.iloc[0]
+    assert 150.0 <= row["distance_chord"] < 153.0 and row["distance_m"] > 190.0
+    assert row["distance_chord"] == pytest.approx(float(np.diff(chord.coordinate(ego["s_m"].iloc[[0, -1]].to_numpy()))[0]))
+    assert row["mpg_chord"] / row["mpg"] == pytest.approx(row["distance_chord"] / row["distance_m"])
+
+
+def test_chord_coordinate_records_no_traffic_unless_asked_and_needs_constant_traffic(tmp_path: Path) -> None:
+    ts, summary = run_highway(tmp_path, "algorithm: QF-V\nreference: {chord_coordinate: true}\n", "flat", 30.0)
+    assert set(ts["role"]) == {"ego"} and np.isfinite(summary["mpg_chord"].iloc[0])
+    with pytest.raises(InputError, match="needs traffic: {model: constant}, not 'sumo'") as error:
+        scenario.load_mapping({"kind": "frenet", "reference": {"chord_coordinate": True}, "traffic": {"model": "sumo"}})
+    assert "reference.chord_coordinate" in str(error.value)

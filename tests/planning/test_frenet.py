@@ -16,6 +16,7 @@ from emato_sumo.planning.frenet import (
     candidate_trajectory,
     clearance_to_traffic,
     lane_keeping_forecast,
+    lane_speed_factor,
     path_speed,
     score,
 )
@@ -449,3 +450,60 @@ def test_replay_last_quintic_replays_the_candidate_not_the_retimed_plan_one_samp
         state = step.trajectory.state(1)
     policy.infeasible_steps = HORIZON.n - 2  # the quintic is used up (the reference stopped): the project's fallback
     assert "previous trajectory" in policy.plan(state, cars(config)).status
+
+
+# -- the reference's chord coordinate (reference.chord_coordinate): the planners' s is the spline parameter t --
+
+
+@pytest.fixture(scope="module")
+def flat_highway():
+    return network.road_geometry("three_lane", road.named("flat"))
+
+
+def test_chord_coordinate_off_keeps_the_road_and_slope_on_switches_to_the_chord_road(flat_highway):
+    road_, slope = FrenetReference().coordinate(flat_highway, flat)
+    assert road_ is flat_highway and slope is flat
+    chord, chord_slope = FrenetReference(chord_coordinate=True).coordinate(flat_highway, lambda s: 1e-3 * np.asarray(s))
+    assert isinstance(chord, geometry.ChordRoad) and chord.line is flat_highway.line
+    np.testing.assert_allclose(chord_slope(np.array([100.0, 500.0])), 1e-3 * chord.road_m(np.array([100.0, 500.0])))
+
+
+def test_in_the_chord_coordinate_the_path_speed_factor_is_dh_dt_times_the_roads(flat_highway):
+    chord = geometry.ChordRoad.of(flat_highway)
+    line = flat_highway.line
+    t = np.array([100.0, 500.0, 583.0, 1500.0, 2300.0])
+    dh_dt = np.hypot(line.spline_x(t, 1), line.spline_y(t, 1))
+    for d in (-4.0, 0.0, 4.0):
+        np.testing.assert_allclose(lane_speed_factor(chord, flat, t, np.full(t.shape, d)),
+                                   dh_dt * lane_speed_factor(flat_highway, flat, chord.road_m(t), np.full(t.shape, d)), rtol=1e-9)
+    np.testing.assert_allclose(lane_speed_factor(chord, flat, t, np.zeros(t.shape)), dh_dt, rtol=1e-9)  # on the reference line
+
+
+def test_chord_candidates_keep_the_desired_speed_in_units_of_t_and_move_at_dh_dt_times_it(truck, flat_highway):
+    chord = geometry.ChordRoad.of(flat_highway)
+    planner = QuinticFrenetPlanner(truck, chord, flat, "QF-V", FrenetSettings(), HORIZON, FrenetReference(chord_coordinate=True))
+    choice = planner.choose(FrenetState(100.0, V_D, 0.0, 0.0), cars(FrenetSettings()).head(HORIZON.n))
+    cands, i = choice.candidates, choice.index
+    # The speed-keeping set ends at v_d along t, and QF-V keeps s' near v_d along t: 1.381 x 19.44 = 26.9 m/s of road at t = 100,
+    # and as the road's metres per unit of t fall, so does the path speed.
+    assert not cands.is_acc.any() and np.all(cands.s[1][:, -1] == pytest.approx(V_D))
+    assert np.abs(cands.s[1][i] - V_D).max() < 1.0
+    assert cands.v_mps[i, 0] == pytest.approx(26.86, abs=0.01) and cands.v_mps[i, -1] < 25.0
+    # Every candidate's path speed is the road's path speed at s(t) with s' scaled by dh/dt.
+    s_road = chord.road_m(cands.s[0])
+    _, _, kappa = flat_highway.plane_frame(s_road, cands.d[0])
+    np.testing.assert_allclose(cands.v_mps, path_speed(0.0, kappa, chord.stretch(cands.s[0]) * cands.s[1], cands.d[0], cands.d[1]), rtol=1e-9)
+
+
+def test_constant_rate_forecast_keeps_each_vehicles_rate_along_t(flat_highway):
+    chord = geometry.ChordRoad.of(flat_highway)
+    t0, d = np.array([120.0, 480.0, 1500.0]), np.array([-4.0, 0.0, 4.0])
+    rate = 56.0 / 3.6
+    v = rate * lane_speed_factor(chord, flat, t0, d)  # the path speeds SUMO reports for vehicles keeping the rate
+    ids, ones = ("a", "b", "c"), np.ones(3)
+    forecast = lane_keeping_forecast(ids, t0, d, v, 4.5 * ones, 2.0 * ones, chord, flat, HORIZON.n, HORIZON.dt_s, constant_rate=True)
+    np.testing.assert_allclose(forecast.s_m, t0[:, None] + rate * HORIZON.times_s[None, :], rtol=1e-12)
+    np.testing.assert_allclose(forecast.v_mps, rate, rtol=1e-12)
+    # Without constant_rate the same speeds are kept as path speeds: the vehicle at t = 480 (0.68 m per unit) gains on t.
+    kept = lane_keeping_forecast(ids, t0, d, v, 4.5 * ones, 2.0 * ones, chord, flat, HORIZON.n, HORIZON.dt_s)
+    assert abs(kept.s_m[1, -1] - forecast.s_m[1, -1]) > 0.5

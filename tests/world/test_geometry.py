@@ -172,3 +172,26 @@ def test_body_corners_lie_behind_the_front_bumper():
     np.testing.assert_allclose(corners, [[9.0, 5.0], [11.0, 5.0], [11.0, 1.0], [9.0, 1.0]], atol=1e-12)
     many = geometry.body_corners(np.zeros((3, 2)), np.zeros(3), np.full(3, 4.0), np.full(3, 2.0))
     assert many.shape == (3, 4, 2)
+
+
+def test_the_chord_road_is_the_same_road_in_the_spline_parameter(rolling_highway):
+    chord = geometry.ChordRoad.of(rolling_highway)
+    line = rolling_highway.line
+    t = np.array([0.0, 100.0, 500.0, 583.0, 1500.0, 2300.0, 3700.0])
+    s = chord.road_m(t)
+    # s(t) is the road distance of the line's point at parameter t: the same plane point either way.
+    x, y, z = chord.frenet_to_global(t, 4.0)
+    np.testing.assert_allclose(np.stack(rolling_highway.frenet_to_global(s, 4.0)), np.stack([x, y, z]), atol=1e-6)
+    np.testing.assert_allclose(line.to_global(rolling_highway.profile.horizontal_m(s), 0.0), (line.spline_x(t), line.spline_y(t)), atol=1e-6)
+    back_t, back_d = chord.global_to_frenet(x, y)
+    np.testing.assert_allclose(back_t, t, atol=1e-6)
+    np.testing.assert_allclose(back_d, 4.0, atol=1e-6)
+    np.testing.assert_allclose(chord.coordinate(s), t, atol=1e-6)
+    # ds/dt = |P'(t)| / cos(theta): the road metres per unit of t (METHOD 6.1: 1.381 at t = 100, 0.677 at 500 on the plane).
+    plane = np.hypot(line.spline_x(t, 1), line.spline_y(t, 1))
+    np.testing.assert_allclose(chord.stretch(t), plane / np.cos(rolling_highway.profile.slope_rad(s)), rtol=1e-7)
+    np.testing.assert_allclose(plane[1:3], (1.381, 0.677), atol=6e-4)
+    np.testing.assert_allclose(chord.stretch(t[1:-1]), (chord.road_m(t[1:-1] + 1e-3) - chord.road_m(t[1:-1] - 1e-3)) / 2e-3, rtol=1e-6)
+    assert chord.length_m == line.t_end and float(chord.road_m(line.t_end)) == pytest.approx(rolling_highway.length_m, abs=1e-6)
+    # The road's own coordinate: stretch 1, the identity both ways.
+    assert rolling_highway.stretch(t) == 1.0 and rolling_highway.road_m(t) is t and rolling_highway.coordinate(s) is s
