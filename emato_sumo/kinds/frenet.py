@@ -178,7 +178,8 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
     if chord:  # placed at their road distance and path speed, the traffic keeping its rate in t
         insertions = [replace(v, position_m=float(road.road_m(v.position_m)), speed_mps=v.speed_mps * float(
             lane_speed_factor(road, slope, v.position_m, geometry.lane_offsets_m[v.lane]))) for v in insertions]
-        controllers += [RateKeepingTraffic(vehicle_id, lane.speed_mps, traffic.vehicle_length_m, road, slope) for vehicle_id, lane, _, _ in _traffic_starts(traffic)]
+        controllers += [RateKeepingTraffic(vehicle_id, lane.speed_mps, traffic.vehicle_length_m, road, slope)
+                        for vehicle_id, lane, _, _ in _traffic_starts(traffic)]
     elif scenario.output.traffic:
         controllers += [ObservedVehicle(v.vehicle_id, "traffic", "traffic") for v in insertions if v.vehicle_id not in starts]
     distance = scenario.stop.distance_m

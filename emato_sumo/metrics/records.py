@@ -42,7 +42,8 @@ TIMESERIES_COLUMNS = (
 )
 SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m", "truncated",
-    "fuel_ml", "mpg", "fuel_ke_ml", "mpg_ke", "distance_chord", "mpg_chord", "l_per_100km", "avg_speed_mps", "end_speed_mps", "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
+    "fuel_ml", "mpg", "fuel_ke_ml", "mpg_ke", "distance_chord", "mpg_chord", "l_per_100km", "avg_speed_mps", "end_speed_mps",
+    "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
     "mean_sq_jerk_opened", "rms_jerk_opened", "min_gap_m",
     "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "sumo_only_collisions", "n_solves", "n_fallbacks", "own_plan_share", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
     "fuel_density_gpl", "wall_s",

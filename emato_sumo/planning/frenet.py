@@ -1,7 +1,9 @@
 """The Frenet quintic planner of the highway study: candidates, feasibility, costs (QF-V/M/E).
 
-docs/method.md section 6.4 and decision 14, in the true arc length ``s`` of the road (3-D distance
-along the reference line) and the lateral offset ``d`` [m, positive left]. Every candidate is
+docs/method.md section 6.4 and decision 14, in the road's Frenet ``s`` (the true arc length, 3-D
+distance along the reference line; on a :class:`~emato_sumo.world.geometry.ChordRoad` the
+reference's spline parameter, whose road metres per unit :func:`path_speed` scales by) and the
+lateral offset ``d`` [m, positive left]. Every candidate is
 a pair of quintics over the horizon ``T`` (5 s, 51 samples of 0.1 s): ``s(t)`` from the ego's
 ``(s, s', s'')`` to ``(s_end, v_end, 0)`` and ``d(t)`` from ``(d, d', d'')`` to ``(d_end, 0, 0)``.
 

@@ -130,7 +130,8 @@ def test_chord_coordinate_drives_the_traffic_at_dh_dt_times_its_rate_and_scores_
     line = chord.line
     ego = ts[ts["role"] == "ego"]
     # The ego starts at t = 100 (140.48 m of road) at 19.44 units of t per second: 1.381 x 19.44 = 26.86 m/s.
-    assert ego["s_m"].iloc[0] == pytest.approx(float(chord.road_m(100.0)), abs=1e-3) and ego["s_m"].iloc[0] == pytest.approx(140.48, abs=0.01)
+    assert ego["s_m"].iloc[0] == pytest.approx(float(chord.road_m(100.0)), abs=1e-3)
+    assert ego["s_m"].iloc[0] == pytest.approx(140.48, abs=0.01)
     assert ego["v_mps"].iloc[0] == pytest.approx(26.86, abs=0.01)
     assert ego["plan_error_m"].max() < 0.01
     # Every traffic vehicle's commanded speed is dh/dt x its lane's rate where its centre then is: on the
