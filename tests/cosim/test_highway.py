@@ -123,7 +123,7 @@ def test_the_reference_o4_v2_switch_changes_the_accounted_fuel_by_o4_v2_minus_v4
     assert change[0] == pytest.approx(-0.0099, abs=5e-5)  # the start at 70 km/h (METHOD 1.4: truck -0.0099 mL/s)
 
 
-def test_chord_coordinate_drives_the_traffic_at_dh_dt_times_its_rate_and_scores_on_t(tmp_path: Path) -> None:
+def test_chord_coordinate_drives_the_traffic_at_dh_dt_times_its_rate_and_scores_on_t(tmp_path: Path, truck) -> None:
     # The reference's coordinate on the flat road: positions and the distance in units of the spline parameter t.
     ts, summary = run_highway(tmp_path, "algorithm: QF-V\noutput: {traffic: true}\nreference: {chord_coordinate: true}\n", "flat", 150.0)
     chord = ChordRoad.of(network.road_geometry("three_lane", road.named("flat")))
@@ -134,6 +134,10 @@ def test_chord_coordinate_drives_the_traffic_at_dh_dt_times_its_rate_and_scores_
     assert ego["s_m"].iloc[0] == pytest.approx(140.48, abs=0.01)
     assert ego["v_mps"].iloc[0] == pytest.approx(26.86, abs=0.01)
     assert ego["plan_error_m"].max() < 0.01
+    # The fuel is the shared model's on the motion SUMO executed (physical speed and acceleration), as without the switch.
+    steps = ego.iloc[:-1]
+    np.testing.assert_allclose(steps["fuel_rate_mlps"], truck.executed_fuel_rate(steps["v_mps"], steps["a_mps2"], 0.0), rtol=1e-12)
+    np.testing.assert_allclose(np.diff(ego["fuel_ml"]), steps["fuel_rate_mlps"] * 0.1, rtol=1e-12)
     # Every traffic vehicle's commanded speed is dh/dt x its lane's rate where its centre then is: on the
     # reference line (lane 1, 56 km/h) its centre's t advances at the rate to 1e-3 of it.
     for vehicle_id in ("lane1.2", "lane1.3"):
