@@ -162,9 +162,16 @@ def spline_through(x_m: tuple[float, ...], y_m: tuple[float, ...], name: str) ->
     return ReferenceLine(name, CubicSpline(t, x, bc_type="natural"), CubicSpline(t, y, bc_type="natural"), float(t[-1]))
 
 
-def paper_highway_line() -> ReferenceLine:
-    """The curved reference line of the paper's Frenet study (docs/method.md section 3.4)."""
-    return spline_through(HIGHWAY_WAYPOINTS_X, HIGHWAY_WAYPOINTS_Y, name="paper_highway")
+def paper_highway_line(repeats: int = 1) -> ReferenceLine:
+    """The curved reference line of the paper's Frenet study (docs/method.md section 3.4);
+    with ``repeats`` > 1 its waypoints laid end to end that many times (each copy shifted by
+    the last waypoint's ``x``; the curve returns to ``y = 0`` there), one natural spline
+    through all of them: the longer highway of the traffic stream."""
+    x, y = list(HIGHWAY_WAYPOINTS_X), list(HIGHWAY_WAYPOINTS_Y)
+    for copy in range(1, repeats):
+        x += [copy * HIGHWAY_WAYPOINTS_X[-1] + value for value in HIGHWAY_WAYPOINTS_X[1:]]
+        y += list(HIGHWAY_WAYPOINTS_Y[1:])
+    return spline_through(tuple(x), tuple(y), name="paper_highway" if repeats == 1 else f"paper_highway_x{repeats}")
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,11 @@
 """SUMO networks with elevation, built with netconvert from plain XML, and read back.
 
-Two roads (docs/method.md, decision 5): ``single_lane``, a straight one-lane road of
-``SINGLE_LANE_LENGTH_M`` for car following, and ``three_lane``, the paper's curved highway
-(three 4 m lanes, the middle lane on the reference line). A road's 3-D shape samples it every
-``SHAPE_SPACING_M`` or closer. The highway is ONE edge; the single-lane road is a chain of
+Three roads (docs/method.md, decision 5): ``single_lane``, a straight one-lane road of
+``SINGLE_LANE_LENGTH_M`` for car following, ``three_lane``, the paper's curved highway
+(three 4 m lanes, the middle lane on the reference line), and ``three_lane_long``, the same
+highway's curve laid end to end ``LONG_HIGHWAY_REPEATS`` times (about 7.6 km), for the traffic
+stream (``traffic.inflow``). A road's 3-D shape samples it every
+``SHAPE_SPACING_M`` or closer. Each highway is ONE edge; the single-lane road is a chain of
 edges of about ``EDGE_LENGTH_M[road]`` (1 km) joined without internal lanes, because SUMO
 looks a vehicle's position up by walking its lane's shape points from the lane's start, so
 on one 25 km edge its step grows with the distance driven (2.6x from the first to the last
@@ -44,17 +46,19 @@ from emato_sumo.world.geometry import RoadGeometry, paper_highway_line, straight
 
 log = logging.getLogger(__name__)
 
-ROAD_NAMES = ("single_lane", "three_lane")
+ROAD_NAMES = ("single_lane", "three_lane", "three_lane_long")
+LONG_HIGHWAY_REPEATS = 2  # copies of the paper's curve in three_lane_long
 SINGLE_LANE_LENGTH_M = 25_000.0
 LANE_WIDTH_M = 4.0
 SHAPE_SPACING_M = 5.0
 SPEED_LIMIT_MPS = 40.0  # above every drive cycle's peak (EUDC 33.3 m/s); egos are speed-mode 0
 EDGE_ID = "road"  # the road's first edge
-EDGE_LENGTH_M = {"single_lane": 1_000.0, "three_lane": math.inf}
+EDGE_LENGTH_M = {"single_lane": 1_000.0, "three_lane": math.inf, "three_lane_long": math.inf}
 """The longest edge of each road [m] (a road longer than that is a chain of edges)."""
 NETWORK_DIR = Path(__file__).resolve().parent / "data" / "networks"  # the project's networks/ links here
 
-_LANE_OFFSETS_M = {"single_lane": (0.0,), "three_lane": (-LANE_WIDTH_M, 0.0, LANE_WIDTH_M)}
+_LANE_OFFSETS_M = {"single_lane": (0.0,), "three_lane": (-LANE_WIDTH_M, 0.0, LANE_WIDTH_M),
+                   "three_lane_long": (-LANE_WIDTH_M, 0.0, LANE_WIDTH_M)}
 
 
 def road_geometry(road_name: str, profile: road.SlopeProfile) -> RoadGeometry:
@@ -63,6 +67,8 @@ def road_geometry(road_name: str, profile: road.SlopeProfile) -> RoadGeometry:
         line = straight_line(float(profile.horizontal_m(road_length_m(road_name, profile))))
     elif road_name == "three_lane":
         line = paper_highway_line()
+    elif road_name == "three_lane_long":
+        line = paper_highway_line(LONG_HIGHWAY_REPEATS)
     else:
         raise ValueError(f"unknown road {road_name!r}: allowed {', '.join(ROAD_NAMES)}")
     return RoadGeometry(road_name, line, profile, _LANE_OFFSETS_M[road_name], LANE_WIDTH_M)

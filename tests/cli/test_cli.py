@@ -73,7 +73,7 @@ def test_a_highway_run_past_the_road_end_is_refused(tmp_path: Path, capsys: pyte
 @pytest.mark.slow
 def test_networks_build_check_matches_the_committed_networks(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["networks", "build", "--check"]) == 0
-    assert "8 of 8 networks" in capsys.readouterr().out
+    assert "12 of 12 networks" in capsys.readouterr().out
 
 
 @pytest.mark.sumo
@@ -83,7 +83,7 @@ def test_networks_build_check_reports_a_stale_file(tmp_path: Path, capsys: pytes
     (tmp_path / "three_lane_flat.net.xml").write_text("stale")
     assert main(["networks", "build", "--check", "--out", str(tmp_path)]) == 1
     out = capsys.readouterr().out
-    assert "three_lane_flat.net.xml" in out and "7 of 8 networks" in out
+    assert "three_lane_flat.net.xml" in out and "11 of 12 networks" in out
     assert os.path.getsize(tmp_path / "single_lane_flat.net.xml") > 100_000
 
 

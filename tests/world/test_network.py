@@ -38,7 +38,7 @@ def test_all_standard_networks_committed():
         path = network.network_path(kind, name)
         assert path.is_file(), path
         assert path.name == f"{kind}_{name}.net.xml"
-    assert len(NETWORKS) == 8
+    assert len(NETWORKS) == 12
 
 
 @pytest.mark.sumo
