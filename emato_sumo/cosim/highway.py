@@ -8,7 +8,8 @@ moves the ego to the plan's next state: ``moveToXY`` puts the front bumper exact
 planned point (lane index from the lateral offset) and the commanded speed is the planned
 path speed, so SUMO's position and speed are the plan's. Other egos are neighbours like any
 other vehicle, predicted from the path they published (see :mod:`emato_sumo.cosim.prediction`).
-A :class:`SumoDrivenEgo` is left to SUMO's own models and recorded the same way.
+A :class:`SumoDrivenEgo` is left to SUMO's own models and recorded the same way; so is a
+:class:`StreamDriver`, a SUMO driver of the traffic stream, with less (no neighbours).
 """
 
 from __future__ import annotations
@@ -81,6 +82,28 @@ class SumoDrivenEgo:
         s_centre, _ = self.road.global_to_frenet(*centres)
         closest, gap, leader = _surroundings(world, self.vehicle_id, self.vehicle, front, neighbours, centres, np.asarray(s_centre))
         return StepInfo(closest_m=closest, gap_m=gap, leader_id=leader, overlap=_overlaps(self.vehicle, front, neighbours))
+
+
+class StreamDriver:
+    """A vehicle of the traffic stream that SUMO drives with its own models (role ``human``),
+    recorded like the egos: the vehicle ahead is SUMO's leader in its lane (within
+    ``look_ahead_m``), the gap to it the bumper gap along the road's reference line, as a
+    :class:`FrenetEgo` measures it (its ``s`` less its length less the own ``s``)."""
+
+    role = "human"
+    takes_control = False
+    leader_id = None  # reported each step
+    initial_accel_mps2 = 0.0
+
+    def __init__(self, vehicle_id: str, algorithm: str, look_ahead_m: float):
+        self.vehicle_id, self.algorithm, self.look_ahead_m = vehicle_id, algorithm, look_ahead_m
+
+    def act(self, world: World, k: int) -> StepInfo:
+        leader = world.session.leader(self.vehicle_id, self.look_ahead_m)
+        if leader not in world.position:
+            return StepInfo(gap_m=float("nan"), leader_id="")
+        gap = world.position[leader] - world.session.length_m(leader) - world.position[self.vehicle_id]
+        return StepInfo(gap_m=gap, leader_id=leader)
 
 
 def _front(world: World, vehicle_id: str) -> tuple[float, float, float]:

@@ -21,10 +21,23 @@ from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.io import atomic_path
 from emato_sumo.core.phases import lap
 from emato_sumo.cosim.controllers import Controller, StepInfo
-from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
+from emato_sumo.cosim.session import Departure, Insertion, SumoSession, VehicleType
 from emato_sumo.cosim.world import World
 from emato_sumo.world.geometry import RoadGeometry
 from emato_sumo.world.network import EdgeChain
+
+
+@dataclass(frozen=True)
+class Entries:
+    """Vehicles that enter during the run (a traffic stream). ``departures`` go into SUMO's
+    route file; each vehicle SUMO inserts is observed from then on and driven and recorded by
+    ``controller(world, vehicle_id)`` (called in SUMO's order of insertion, once the world
+    observes it). A vehicle leaves the run once its front bumper has passed ``leave_at_m``
+    along the road [m]: its state then is its last record and SUMO removes it."""
+
+    departures: tuple[Departure, ...]
+    controller: Callable[[World, str], Controller]
+    leave_at_m: float
 
 
 @dataclass(frozen=True)
@@ -36,7 +49,8 @@ class Simulation:
     k)`` ends the run earlier; ``prepare(session)`` runs once after the insertion (watch
     neighbours, command traffic); ``road``: the multi-lane road geometry, when positions are
     Frenet coordinates (see :class:`~emato_sumo.cosim.world.World`); ``sumo_outputs``: SUMO's
-    own output files to write (a name of :data:`~emato_sumo.cosim.session.SUMO_OUTPUTS` -> path).
+    own output files to write (a name of :data:`~emato_sumo.cosim.session.SUMO_OUTPUTS` -> path);
+    ``entries``: the vehicles that enter during the run (:class:`Entries`).
     """
 
     network: Path
@@ -52,6 +66,7 @@ class Simulation:
     prepare: Callable[[SumoSession], None] | None = None
     road: RoadGeometry | None = None
     sumo_outputs: Mapping[str, Path] = field(default_factory=dict)
+    entries: Entries | None = None
 
 
 @dataclass
@@ -76,6 +91,7 @@ class SimulationResult:
     collisions: dict[str, int]
     sumo_version: str
     sumo_only_collisions: dict[str, int] = field(default_factory=dict)  # reports whose bodies do not overlap
+    controllers: tuple[Controller, ...] = ()  # every vehicle's controller, the entering vehicles' included
 
 
 def co_simulate(simulation: Simulation, progress: Progress | None = None) -> SimulationResult:
@@ -90,27 +106,35 @@ def co_simulate(simulation: Simulation, progress: Progress | None = None) -> Sim
 def _run_session(simulation: Simulation, outputs: Mapping[str, Path], progress: Progress | None) -> SimulationResult:
     lap("build", "planners and controllers")
     with SumoSession(simulation.network, simulation.edges, simulation.vehicle_types, simulation.insertions, simulation.dt_s,
-                     simulation.gui, seed=simulation.seed, outputs=outputs) as session:
+                     simulation.gui, seed=simulation.seed, outputs=outputs,
+                     departures=simulation.entries.departures if simulation.entries is not None else ()) as session:
         for controller in simulation.controllers:
             if controller.takes_control:
                 session.take_control(controller.vehicle_id)
         if simulation.prepare is not None:
             simulation.prepare(session)
         lap("insert", f"{len(simulation.insertions)} vehicles")
-        observed = simulate(session, simulation.controllers, simulation.steps, simulation.dt_s, simulation.stop, progress,
-                            simulation.road)
+        controllers = list(simulation.controllers)  # the entering vehicles' are added as they enter
+        observed = simulate(session, controllers, simulation.steps, simulation.dt_s, simulation.stop, progress,
+                            simulation.road, simulation.entries)
         lap("steps", f"{observed.steps} steps")
-        return SimulationResult(observed, dict(session.collisions), session.sumo_version(), dict(session.sumo_only_collisions))
+        return SimulationResult(observed, dict(session.collisions), session.sumo_version(), dict(session.sumo_only_collisions),
+                                tuple(controllers))
 
 
-def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int, dt_s: float,
+def simulate(session: SumoSession, controllers: list[Controller], steps: int, dt_s: float,
              stop: Callable[[World, int], bool] | None = None, progress: Progress | None = None,
-             road: RoadGeometry | None = None) -> Observations:
-    """Run up to ``steps`` steps (or until ``stop(world, k)``) and return the observations."""
+             road: RoadGeometry | None = None, entries: Entries | None = None) -> Observations:
+    """Run up to ``steps`` steps (or until ``stop(world, k)``) and return the observations;
+    the controllers of entering vehicles are appended to ``controllers``."""
     world = World(session, dt_s, {c.vehicle_id: c.initial_accel_mps2 for c in controllers}, road)
     observed = Observations(dt_s)
+    if entries is not None:
+        _enter(world, session, controllers, entries)  # those SUMO inserted in its first step
     k = -1
     for k in range(steps):
+        if entries is not None:
+            _leave(world, session, controllers, entries.leave_at_m, observed, k * dt_s)
         present = [c for c in controllers if c.vehicle_id in world.speed]  # recorded traffic may leave the road
         before = _states(world, present, k * dt_s)
         infos = {c.vehicle_id: c.act(world, k) for c in present}
@@ -128,19 +152,47 @@ def simulate(session: SumoSession, controllers: Sequence[Controller], steps: int
             record.update(info.record(), v_next_mps=world.speed[vid], sumo_fuel_mgps=world.sumo_fuel_mgps[vid], gap_m=gap,
                           leader_id=leader_id or "", plan_error_m=plan_error)
             observed.add(vid, record)
+        if entries is not None:
+            _enter(world, session, controllers, entries)
         if progress is not None:
             progress(k)
         if stop is not None and stop(world, k):
             break
     observed.steps = k + 1
-    present = [c for c in controllers if c.vehicle_id in world.speed]
-    final = _states(world, present, (k + 1) * dt_s)
-    for c in present:
+    _add_final(world, [c for c in controllers if c.vehicle_id in world.speed], observed, (k + 1) * dt_s)
+    return observed
+
+
+def _add_final(world: World, controllers: Sequence[Controller], observed: Observations, time_s: float) -> None:
+    """The last record of each of ``controllers``' vehicles: its state now (:data:`FINAL_RECORD`)."""
+    final = _states(world, controllers, time_s)
+    for c in controllers:
         record = final[c.vehicle_id]
         gap = world_gap(final, c.leader_id, c.vehicle_id) if c.leader_id in final else float("nan")
         record.update(FINAL_RECORD, gap_m=gap, leader_id=c.leader_id or "")
         observed.add(c.vehicle_id, record)
-    return observed
+
+
+def _enter(world: World, session: SumoSession, controllers: list[Controller], entries: Entries) -> None:
+    """Observe the vehicles SUMO inserted in the last step and append their controllers."""
+    for vehicle_id in session.departed():
+        if vehicle_id in world.speed:  # inserted at the start: it has its controller
+            continue
+        world.add(vehicle_id)
+        controller = entries.controller(world, vehicle_id)
+        if controller.takes_control:
+            session.take_control(vehicle_id)
+        controllers.append(controller)
+
+
+def _leave(world: World, session: SumoSession, controllers: Sequence[Controller], leave_at_m: float, observed: Observations,
+           time_s: float) -> None:
+    """The vehicles whose front bumper has passed ``leave_at_m`` [m]: their last record, then off the road."""
+    leaving = [c for c in controllers if world.position.get(c.vehicle_id, -math.inf) >= leave_at_m]
+    _add_final(world, leaving, observed, time_s)
+    for c in leaving:
+        session.remove(c.vehicle_id)
+        world.forget(c.vehicle_id)
 
 
 # The last record of every vehicle: its state after the last step, where no step starts (so

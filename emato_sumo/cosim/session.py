@@ -109,6 +109,25 @@ class Insertion:
 
 
 @dataclass(frozen=True)
+class Departure:
+    """A vehicle that enters during the run at the road's start: its depart time [s] and
+    SUMO's ``departLane`` and ``departSpeed`` (a lane index or number, or one of SUMO's rules
+    such as ``free`` or ``max``). SUMO inserts it at ``depart_s`` or, while the lane's start
+    is too crowded to insert it safely, later."""
+
+    vehicle_id: str
+    type_id: str
+    depart_s: float
+    depart_lane: str
+    depart_speed: str
+
+    def xml(self, route_id: str) -> str:
+        """The ``<vehicle>`` element on route ``route_id`` (at the first edge's start, SUMO's default position)."""
+        return (f'<vehicle id={quoteattr(self.vehicle_id)} type={quoteattr(self.type_id)} route={quoteattr(route_id)} '
+                f'depart="{self.depart_s:.3f}" departLane={quoteattr(self.depart_lane)} departSpeed={quoteattr(self.depart_speed)}/>')
+
+
+@dataclass(frozen=True)
 class Neighbour:
     """A vehicle near an ego: front-bumper position ``(x, y)`` [m], heading [rad, counter-clockwise
     from +x], speed [m/s], lane index, length and width [m]."""
@@ -177,11 +196,13 @@ class SumoSession:
         *,
         seed: int,
         outputs: Mapping[str, Path] | None = None,
+        departures: tuple[Departure, ...] = (),
     ):
         """Every vehicle drives along ``edges`` (the route; positions along it are its edges'
         starts plus the lane positions). ``seed`` is SUMO's random seed (the scenario's, see
         :data:`~emato_sumo.kinds.base.DEFAULT_SEED`); ``outputs`` maps names of
-        :data:`SUMO_OUTPUTS` to the files SUMO writes them to."""
+        :data:`SUMO_OUTPUTS` to the files SUMO writes them to; ``departures``: the vehicles
+        that enter later (in the order of their depart times)."""
         import sumolib
 
         self.dt_s, self.edges = dt_s, edges
@@ -190,7 +211,8 @@ class SumoSession:
         routes = Path(self._workdir.name) / "run.rou.xml"
         route_id = "route"
         body = ([t.xml() for t in types] + [f'<route id="{route_id}" edges="{" ".join(edges.edge_ids)}"/>']
-                + [v.xml(route_id, edges) for v in insertions])
+                + [v.xml(route_id, edges) for v in insertions]
+                + [v.xml(route_id) for v in sorted(departures, key=lambda v: v.depart_s)])
         routes.write_text("<routes>\n    " + "\n    ".join(body) + "\n</routes>\n")
         command = [
             sumolib.checkBinary("sumo-gui" if gui else "sumo"),
@@ -221,6 +243,7 @@ class SumoSession:
         self.collisions: dict[str, int] = {}  # reports whose two bodies overlap in the plane (true geometry)
         self.sumo_only_collisions: dict[str, int] = {}  # reports where they do not (see :meth:`step`)
         self._overlapping: set[tuple[str, str]] = set()  # the pairs SUMO reported in the last step
+        self._watched: set[str] = set()  # the vehicles whose neighbours are watched (a context subscription)
 
     def _misplaced(self, insertions: list[Insertion]) -> str:
         """What went wrong with the insertion ("" when every vehicle is where it was asked to be:
@@ -300,6 +323,19 @@ class SumoSession:
         angle_deg = 90.0 - math.degrees(heading_rad)  # the inverse of _heading_rad
         self._sumo.vehicle.moveToXY(vehicle_id, self._edge_of(vehicle_id), lane, x_m, y_m, angle_deg, keepRoute=2)
 
+    def change_type(self, vehicle_id: str, type_id: str) -> None:
+        """From now on the vehicle is of vType ``type_id`` (one of the run's)."""
+        self._sumo.vehicle.setType(vehicle_id, type_id)
+
+    def remove(self, vehicle_id: str) -> None:
+        """Take the vehicle off the road now (it is no longer reported; its subscriptions end)."""
+        vehicle = self._sumo.vehicle
+        vehicle.unsubscribe(vehicle_id)
+        if vehicle_id in self._watched:
+            vehicle.unsubscribeContext(vehicle_id, self._sumo.constants.CMD_GET_VEHICLE_VARIABLE, 0.0)
+            self._watched.discard(vehicle_id)
+        vehicle.remove(vehicle_id, self._sumo.constants.REMOVE_ARRIVED)
+
     def _edge_of(self, vehicle_id: str) -> str:
         return self._sumo.vehicle.getRoadID(vehicle_id)
 
@@ -311,6 +347,7 @@ class SumoSession:
                      constants.VAR_LENGTH, constants.VAR_WIDTH]
         self._sumo.vehicle.subscribeContext(vehicle_id, constants.CMD_GET_VEHICLE_VARIABLE, max(ahead_m, behind_m) + 50.0, variables)
         self._sumo.vehicle.addSubscriptionFilterLanes([-2, -1, 0, 1, 2], noOpposite=True, downstreamDist=ahead_m, upstreamDist=behind_m)
+        self._watched.add(vehicle_id)
 
     def neighbours(self, vehicle_id: str) -> list[Neighbour]:
         """The vehicles :meth:`watch_neighbours` covers, as of the last step (the vehicle itself excluded)."""
@@ -325,6 +362,20 @@ class SumoSession:
         return found
 
     # -- observation --------------------------------------------------------------------------
+
+    def length_m(self, vehicle_id: str) -> float:
+        """The vehicle's length [m]."""
+        return self._sumo.vehicle.getLength(vehicle_id)
+
+    def departed(self) -> list[str]:
+        """The vehicles SUMO inserted in the last step, in SUMO's order of insertion."""
+        return list(self._sumo.simulation.getDepartedIDList())
+
+    def leader(self, vehicle_id: str, within_m: float) -> str:
+        """The vehicle ahead in ``vehicle_id``'s lane (and the lanes it continues on) within
+        ``within_m`` [m] as SUMO sees it now, or "" when there is none."""
+        found = self._sumo.vehicle.getLeader(vehicle_id, within_m)
+        return found[0] if found and found[0] else ""
 
     def track(self, vehicle_id: str) -> None:
         """From now on, :meth:`reading` reports the vehicle (one SUMO call instead of six)."""

@@ -40,24 +40,38 @@ class World:
             session.track(vid)
         self._observe()
 
-    def _observe(self) -> None:
-        for vid in list(self._ids):
+    def add(self, vehicle_id: str, initial_accel_mps2: float = 0.0) -> None:
+        """Observe ``vehicle_id`` from now on (a vehicle SUMO inserted during the run)."""
+        self.session.track(vehicle_id)
+        self._ids.append(vehicle_id)
+        self.accel[vehicle_id] = initial_accel_mps2
+        self._observe([vehicle_id])
+
+    def forget(self, vehicle_id: str) -> None:
+        """Observe ``vehicle_id`` no longer (it left the road or the run)."""
+        self._ids.remove(vehicle_id)
+        for values in (self.speed, self.position, self.lateral, self.xyz, self.heading, self.lane_index, self.sumo_fuel_mgps):
+            values.pop(vehicle_id, None)
+
+    def _observe(self, ids: list[str] | None = None) -> None:
+        """Read the vehicles ``ids`` (default: every observed one) as of the last step."""
+        ids = list(self._ids) if ids is None else ids
+        for vid in list(ids):
             reading = self.session.reading(vid)
             if reading is None:  # it left the road (recorded traffic): no longer observed
-                self._ids.remove(vid)
-                for values in (self.speed, self.position, self.lateral, self.xyz, self.heading, self.lane_index, self.sumo_fuel_mgps):
-                    values.pop(vid, None)
+                self.forget(vid)
+                ids.remove(vid)
                 continue
             self.speed[vid], self.xyz[vid], self.heading[vid] = reading.speed_mps, reading.xyz_m, reading.heading_rad
             self.lane_index[vid] = reading.lane_index
             self.sumo_fuel_mgps[vid] = reading.fuel_mgps
             if self.road is None:
                 self.position[vid], self.lateral[vid] = reading.position_m, 0.0
-        if self.road is None or not self._ids:
+        if self.road is None or not ids:
             return
-        xy = np.array([self.xyz[vid][:2] for vid in self._ids])
+        xy = np.array([self.xyz[vid][:2] for vid in ids])
         s, d = self.road.global_to_frenet(xy[:, 0], xy[:, 1])
-        for vid, s_i, d_i in zip(self._ids, s.tolist(), d.tolist(), strict=True):
+        for vid, s_i, d_i in zip(ids, s.tolist(), d.tolist(), strict=True):
             self.position[vid], self.lateral[vid] = s_i, d_i
 
     def refresh(self) -> None:

@@ -100,7 +100,7 @@ class KindResult:
         """The rows (labelled ``cycle``) and collisions of one co-simulation of the run."""
         from emato_sumo.metrics.records import timeseries_frame  # pandas, only where a run needs it
 
-        frame = timeseries_frame(result.observations, simulation.controllers, setup.vehicle, setup.road.slope, cycle)
+        frame = timeseries_frame(result.observations, result.controllers or simulation.controllers, setup.vehicle, setup.road.slope, cycle)
         return cls(frame, result.collisions, result.sumo_version, result.sumo_only_collisions)
 
     @classmethod
@@ -152,7 +152,8 @@ class Kind:
     (PnG plans whole segments), computed from the block's ``derived_horizon_keys``;
     ``adapt_defaults(data)``, when given, returns the scenario mapping with the defaults that
     depend on other keys filled in (``acc``: the window and start gap of a user's cycle).
-    ``road`` names the road it runs on (:data:`~emato_sumo.world.network.ROAD_NAMES`);
+    ``road`` names the road it runs on (:data:`~emato_sumo.world.network.ROAD_NAMES`), or
+    ``road_of(scenario)``, when given, that of a scenario (the highway's stream: the longer road);
     ``needs_geometry``: its planners work in that road's geometry (the highway's Frenet
     frame), which the run then builds; ``gap_opening_m(scenario)``, when given, is the gap [m]
     the egos open a shorter start gap to (the summary's ``gap_open_s`` and the jerk after it).
@@ -184,12 +185,13 @@ class Kind:
     gap_opening_m: Callable[[Scenario], float] | None = None
     refused_keys: Mapping[str, str] = field(default_factory=dict)
     adapt_sweep: Callable[[Scenario, dict[str, tuple]], dict[str, tuple]] | None = None
+    road_of: Callable[[Scenario], str] | None = None
 
 
 def road_context(scenario: Scenario, kind: Kind) -> RoadContext:
     """The network of a run of ``kind`` (standard, custom, or built for a CSV profile), its
     slope look-up and, when the kind needs it, the road's geometry."""
-    road_name = kind.road
+    road_name = kind.road if kind.road_of is None else kind.road_of(scenario)
     if scenario.network is not None:
         net = Path(scenario.network)
     elif scenario.slope in road.PROFILE_NAMES:

@@ -7,6 +7,13 @@ with the quintic Frenet candidates (QF-V/M/E), optionally re-timed by EMATO (EMA
 or is driven by SUMO's own car-following and lane-change models (``SUMO``, the
 ``sumo_driver`` block) at most at the desired speed. The ``reference:`` block switches
 documented deviations from the reference implementation back (:class:`FrenetReference`).
+
+With ``traffic.inflow`` the run is a traffic stream instead (:mod:`emato_sumo.kinds.stream`):
+vehicles of the scenario's vehicle enter on the longer ``three_lane_long`` road for
+``stop.time_s``; the share ``frenet.penetration.share`` of them (the placement rule of
+:mod:`emato_sumo.kinds.penetration` over the order of entry; every one without the block) are
+egos of the algorithm, each planning among its neighbours as the egos above do, the others
+SUMO's driver of the ``sumo_driver`` block (role ``human``), changing lanes by its model.
 """
 
 from __future__ import annotations
@@ -22,8 +29,8 @@ from pydantic import Field
 from emato_sumo.core.callbacks import Progress
 from emato_sumo.core.config import StrictModel
 from emato_sumo.cosim.controllers import ObservedVehicle
-from emato_sumo.cosim.highway import FrenetEgo, SumoDrivenEgo
-from emato_sumo.cosim.loop import Simulation, co_simulate
+from emato_sumo.cosim.highway import FrenetEgo, StreamDriver, SumoDrivenEgo
+from emato_sumo.cosim.loop import Entries, Simulation, co_simulate
 from emato_sumo.cosim.session import Insertion, SumoSession, VehicleType
 from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import (
@@ -35,8 +42,12 @@ from emato_sumo.kinds.base import (
     RunSetup,
     check_desired_speed,
     road_length_m,
+    vehicle_type,
 )
-from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, body_type
+from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, body_type, driver_type
+from emato_sumo.kinds.penetration import SHARE_KEY, Penetration, with_baseline
+from emato_sumo.kinds.stream import Inflow, departures, insertion_capacity_vph
+from emato_sumo.metrics.fleet import StreamSection
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetReference, FrenetSettings
@@ -54,6 +65,7 @@ TRAFFIC_DRIVER = SumoDriver(car_follow_model="Krauss", tau_s=1.0, accel_mps2=3.0
 """The driver of ``traffic.model: sumo`` (Krauss with SUMO's default imperfection, LC2013); with
 ``constant`` the same without imperfection, its speed then commanded."""
 MIN_START_GAP_M = 2.5  # bumper gap between vehicles at the start (SUMO's default minGap)
+DOWNSTREAM_BEFORE_LEAVE_M = 50.0  # a stream's default downstream point: this far before the vehicles leave [m]
 
 
 @dataclass(frozen=True)
@@ -64,6 +76,9 @@ class FrenetScenario(FrenetSettings):
     start_lane: Annotated[int, Field(ge=0, le=2, description="the egos' lane: 0 (right), 1 (middle), 2 (left)")] = 1
     egos: Annotated[int, Field(ge=1, le=200, description="egos on the road, each traffic to the others")] = 1
     ego_spacing_m: Annotated[float, Field(gt=0, le=10_000, description="further egos start this much further ahead each [m]")] = 60.0
+    penetration: Annotated[Penetration | None, Field(
+        description="with traffic.inflow: a share of the stream's vehicles (by order of entry) are egos of the scenario's "
+                    "algorithm, the others SUMO's driver of the sumo_driver block (null: every vehicle by the algorithm)")] = None
 
 
 class TrafficLane(StrictModel):
@@ -97,6 +112,8 @@ class Traffic(StrictModel):
     vehicle_length_m: float = Field(default=4.5, gt=0, le=30, description="length of every traffic vehicle [m]")
     vehicle_width_m: float = Field(default=2.0, gt=0, le=4, description="width of every traffic vehicle [m]")
     lanes: tuple[TrafficLane, ...] = Field(default=PAPER_TRAFFIC, description="the lanes of traffic (default: the paper's 72 vehicles)")
+    inflow: Inflow | None = Field(default=None, description="a traffic stream instead of the lanes' vehicles: vehicles enter at the "
+                                  "start of the longer three_lane_long road (leave lanes and model out; see frenet.penetration)")
 
 
 def _policy(cost: str, emato: bool):
@@ -149,8 +166,69 @@ def ego_starts(scenario: Scenario) -> dict[str, float]:
     return {ego_id: settings.start_s_m + i * settings.ego_spacing_m for i, ego_id in enumerate(ids)}
 
 
+HUMAN_ROLE = "human"  # the role (and vType) of the stream's SUMO drivers
+STREAM_ROAD = "three_lane_long"
+PENETRATION_SHARE = f"frenet.penetration.{SHARE_KEY}"  # the dotted key of p
+
+
+def road_name(scenario: Scenario) -> str:
+    """The road the run drives on: the longer highway for a stream, else the paper's."""
+    return STREAM_ROAD if scenario.traffic.inflow is not None else KIND.road
+
+
+def stream_automated(scenario: Scenario, n: int) -> tuple[bool, ...]:
+    """Whether each of the stream's first ``n`` vehicles (order of entry) is an ego (all of them
+    without a penetration block)."""
+    penetration = scenario.frenet.penetration
+    return penetration.automated(n) if penetration is not None else (True,) * n
+
+
+def _simulate_stream(setup: RunSetup, progress: Progress | None) -> KindResult:
+    """The stream for ``stop.time_s``: every vehicle enters as SUMO's driver (one vType, so that
+    the departure rules treat all alike); an ego is handed to its planner as SUMO inserts it."""
+    scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
+    settings, inflow = scenario.frenet, scenario.traffic.inflow
+    algorithm = ALGORITHMS[scenario.algorithm]
+    entering = departures(inflow, len(geometry.lane_offsets_m), HUMAN_ROLE, scenario.traffic.seed)
+    automated = dict(zip((v.vehicle_id for v in entering), stream_automated(scenario, len(entering)), strict=True))
+    types = [driver_type(model, scenario.sumo_driver, HUMAN_ROLE, settings.v_desired_mps), vehicle_type(model, "ego")]
+
+    def controller(world, vehicle_id: str):
+        if not automated[vehicle_id]:
+            return StreamDriver(vehicle_id, SUMO_ALGORITHM, settings.look_ahead_m)
+        world.session.watch_neighbours(vehicle_id, settings.look_ahead_m, settings.look_behind_m)
+        if algorithm.planner is None:
+            return SumoDrivenEgo(vehicle_id, scenario.algorithm, model, geometry)
+        world.session.change_type(vehicle_id, "ego")
+        start = FrenetState(world.position[vehicle_id], world.speed[vehicle_id], 0.0, world.lateral[vehicle_id])
+        return FrenetEgo(vehicle_id, scenario.algorithm, model, algorithm.planner(setup), geometry, start)
+
+    entries = Entries(tuple(entering), controller, _section(scenario)[2])
+    simulation = Simulation(setup.road.network, setup.road.edges, tuple(types), (), (), scenario.stop.steps(scenario.dt_s),
+                            scenario.dt_s, setup.seed, setup.gui, road=geometry, sumo_outputs=setup.sumo_outputs(), entries=entries)
+    return KindResult.of(setup, simulation, co_simulate(simulation, progress))
+
+
+def _section(scenario: Scenario) -> tuple[float, float, float]:
+    """The stream's measuring points and where its vehicles leave: ``(upstream_m, downstream_m, leave_at_m)``."""
+    inflow = scenario.traffic.inflow
+    leave = inflow.leave_at_m if inflow.leave_at_m is not None else road_length_m(scenario, STREAM_ROAD) - REACH_MARGIN_M
+    return inflow.upstream_m, inflow.downstream_m if inflow.downstream_m is not None else leave - DOWNSTREAM_BEFORE_LEAVE_M, leave
+
+
+def stream_section(scenario: Scenario) -> StreamSection | None:
+    """Where the stream of ``scenario`` is measured (``None``: no stream): its two points, the
+    free speed (the desired one) and the inflow's duration."""
+    if scenario.traffic is None or scenario.traffic.inflow is None:
+        return None
+    upstream, downstream, _ = _section(scenario)
+    return StreamSection(upstream, downstream, scenario.frenet.v_desired_mps, scenario.traffic.inflow.duration_s)
+
+
 def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
-    """Traffic and egos on the highway until every ego has driven ``stop.distance_m``."""
+    """Traffic and egos on the highway until every ego has driven ``stop.distance_m`` (a stream: see :func:`_simulate_stream`)."""
+    if setup.scenario.traffic.inflow is not None:
+        return _simulate_stream(setup, progress)
     scenario, model, geometry = setup.scenario, setup.vehicle, setup.road.geometry
     settings, traffic = scenario.frenet, scenario.traffic
     types, insertions = traffic_insertions(traffic)
@@ -221,21 +299,67 @@ def _check_start_gaps(scenario: Scenario) -> None:
                              f"length plus {MIN_START_GAP_M:g} m", key=key)
 
 
+def _check_stream(scenario: Scenario) -> None:
+    """A stream runs for a time, its keys are the stream's (not the fixed traffic's or the start's
+    of the egos), its measuring points lie in order on the road, and the road can insert its inflow."""
+    traffic, settings, inflow = scenario.traffic, scenario.frenet, scenario.traffic.inflow
+    stream_only = "with traffic.inflow the vehicles are the stream's"
+    for key, given in (("traffic.lanes", "lanes" in traffic.model_fields_set), ("traffic.model", "model" in traffic.model_fields_set),
+                       ("frenet.egos", settings.egos != 1)):
+        if given:
+            raise InputError(f"{stream_only} (SUMO's driver of the sumo_driver block, a share frenet.penetration.share of them egos): "
+                             f"leave {key} out", key=key)
+    if scenario.stop.distance_m is not None or scenario.stop.time_s is None:
+        raise InputError(f"a traffic stream runs for a time: set stop.time_s (e.g. {inflow.duration_s:g}) and leave stop.distance_m out",
+                         key="stop.distance_m" if scenario.stop.distance_m is not None else "stop.time_s")
+    if settings.penetration is not None and scenario.algorithm == SUMO_ALGORITHM:
+        raise InputError(f"the stream's non-automated vehicles are algorithm {SUMO_ALGORITHM} already (the sumo_driver block); name the "
+                         f"automated vehicles' algorithm: one of {', '.join(a for a in ALGORITHMS if a != SUMO_ALGORITHM)}", key="algorithm")
+    length = road_length_m(scenario, STREAM_ROAD)
+    upstream, downstream, leave = _section(scenario)
+    if leave > length - REACH_MARGIN_M + 1e-9:
+        raise InputError(f"{leave:g} m is beyond {length - REACH_MARGIN_M:.0f} m, the {length:.0f} m road less the {REACH_MARGIN_M:.0f} m "
+                         "the planner looks ahead", key="traffic.inflow.leave_at_m")
+    if not upstream < downstream < leave:
+        key = "traffic.inflow.upstream_m" if upstream >= downstream else "traffic.inflow.downstream_m"
+        raise InputError(f"the measuring points must lie in order before the vehicles leave: upstream {upstream:g} m < downstream "
+                         f"{downstream:g} m < leave_at_m {leave:g} m", key=key)
+    driver, length_m = scenario.sumo_driver, scenario.vehicle_model.sumo.length_m
+    if not isinstance(inflow.depart_speed, str) and inflow.depart_speed > settings.v_desired_mps + 1e-9:
+        raise InputError(f"{inflow.depart_speed:g} m/s is above the drivers' desired speed frenet.v_desired_mps = "
+                         f"{settings.v_desired_mps:g} m/s, SUMO's maximum for them", key="traffic.inflow.depart_speed")
+    speed = settings.v_desired_mps if isinstance(inflow.depart_speed, str) else inflow.depart_speed
+    capacity = insertion_capacity_vph(speed, length_m, driver.min_gap_m, driver.tau_s)
+    if inflow.vehicles_per_hour_per_lane > capacity:
+        how = "the desired speed" if isinstance(inflow.depart_speed, str) else "the depart speed"
+        raise InputError(f"{inflow.vehicles_per_hour_per_lane:g} veh/h per lane is more than the road's start can insert: at most "
+                         f"3600 v / (length + min_gap + v tau) = 3600 x {speed:g} / ({length_m:g} + {driver.min_gap_m:g} + {speed:g} x "
+                         f"{driver.tau_s:g}) = {capacity:.0f} veh/h per lane ({how} v, vehicle {scenario.vehicle_model.name}, "
+                         "sumo_driver's min_gap_m and tau_s)", key="traffic.inflow.vehicles_per_hour_per_lane")
+
+
 def check(scenario: Scenario) -> None:
     """The run ends (a distance or a time); the desired speed is one the vehicle can drive;
     vehicles start on the highway without overlapping; the egos' drive (and the planner's look
-    ahead) stays on it."""
+    ahead) stays on it. A stream: :func:`_check_stream`."""
     stop = scenario.stop
     if scenario.seed is not None:
         raise InputError(f"on the highway SUMO's random seed is traffic.seed: set traffic: {{seed: {scenario.seed}}} instead",
                          key="seed")
+    if scenario.frenet.penetration is not None and scenario.traffic.inflow is None:
+        raise InputError("a share of automated vehicles is a share of the traffic stream: set traffic.inflow too (the fixed "
+                         "traffic of traffic.lanes has no automated vehicles)", key="frenet.penetration")
+    if scenario.traffic.inflow is not None:
+        check_desired_speed(scenario, "frenet")
+        _check_stream(scenario)
+        return
     if stop.time_s is None and stop.distance_m is None:
         raise InputError("a frenet run ends after stop.distance_m along the road or after stop.time_s: set one (e.g. "
                          "stop: {distance_m: 2200})", key="stop")
     check_desired_speed(scenario, "frenet")
     settings = scenario.frenet
     last_start = max(ego_starts(scenario).values())
-    length = road_length_m(scenario, KIND.road)
+    length = road_length_m(scenario, road_name(scenario))
     last = {index: (lane, s_m) for _, lane, s_m, index in _traffic_starts(scenario.traffic)}  # each entry's last vehicle
     for index, (lane, s_m) in last.items():
         if s_m > length:
@@ -255,7 +379,7 @@ def check(scenario: Scenario) -> None:
 def expected_steps(scenario: Scenario) -> int:
     """Steps to drive the distance at the desired speed, or up to the time limit if that comes first."""
     stop, dt = scenario.stop, scenario.dt_s
-    if stop.distance_m is None:
+    if stop.distance_m is None or scenario.traffic.inflow is not None:
         return stop.steps(dt)
     return stop.steps_within(int(np.ceil(stop.distance_m / scenario.frenet.v_desired_mps / dt)), dt)
 
@@ -273,4 +397,7 @@ KIND = Kind(
     check=check,
     custom_network=False,
     needs_geometry=True,
+    road_of=road_name,
+    adapt_sweep=lambda base, sweep: with_baseline(sweep, PENETRATION_SHARE,
+                                                  base.frenet.penetration is None or base.frenet.penetration.baseline),
 )

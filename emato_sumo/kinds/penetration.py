@@ -1,11 +1,13 @@
-"""Mixed platoons: which vehicles of a platoon are automated (the ``acc.penetration`` block).
+"""Mixed traffic: which vehicles are automated (the ``acc.penetration`` and ``frenet.penetration`` blocks).
 
-A platoon of ``n`` vehicles follows the drive-cycle leader (``acc.platoon_size``); a share
-``p`` of them is driven by the scenario's algorithm (an EMATO variant, Quintic, SUMO-ACC...),
-the others by SUMO's driver of the ``sumo_driver`` block, each reacting to whatever is in
-front of it. Which ones is decided once, before the run (docs/method.md section 6.7):
+A platoon of ``n`` vehicles follows the drive-cycle leader (``acc.platoon_size``), or a stream
+of ``n`` vehicles enters the highway (``traffic.inflow``); a share ``p`` of them is driven by
+the scenario's algorithm (an EMATO variant, Quintic, QF-M, SUMO-ACC...), the others by SUMO's
+driver of the ``sumo_driver`` block, each reacting to whatever is around it. Which ones is
+decided once, before the run (docs/method.md section 6.7), by their index ``i``: the position
+behind the leader, or the order of entry into the stream:
 
-- ``interleaved`` (the default): vehicle ``i`` (0 = first behind the leader) is automated
+- ``interleaved`` (the default): vehicle ``i`` (0 = first behind the leader, or first to enter) is automated
   when ``(p i + c) mod 1 < p`` with the offset ``c = (p + 1/2) mod 1``. Evaluated as
   ``floor(p (i + 1) + 1/2) - floor(p i + 1/2) = 1`` in exact rational arithmetic (the same rule), whose
   sum over ``i < n`` telescopes to ``floor(p n + 1/2)``: exactly ``p n`` rounded (half up)
@@ -32,19 +34,22 @@ SHARE_KEY = "share"  # the block's key of p (what a penetration sweep sweeps ove
 
 
 class Penetration(StrictModel):
-    """The ``acc.penetration`` block: a share of the platoon automated, the rest SUMO's drivers."""
+    """The ``acc.penetration`` / ``frenet.penetration`` block: a share of the platoon or of the
+    stream automated, the rest SUMO's drivers."""
 
-    share: float = Field(default=0.0, ge=0, le=1, description="p, the share of the platoon's acc.platoon_size vehicles driven by the scenario's "
-                         "algorithm (the others: SUMO's driver of the sumo_driver block); 0 (the default): all SUMO's drivers; sweepable")
+    share: float = Field(default=0.0, ge=0, le=1, description="p, the share of the vehicles (the platoon's acc.platoon_size, or the "
+                         "stream's traffic.inflow) driven by the scenario's algorithm (the others: SUMO's driver of the sumo_driver "
+                         "block); 0 (the default): all SUMO's drivers; sweepable")
     placement: Literal[PLACEMENTS] = Field(  # type: ignore[valid-type]
-        default="interleaved", description="interleaved: vehicle i (0 = first behind the leader) is automated when (p i + c) mod 1 < p, "
+        default="interleaved", description="interleaved: vehicle i (0 = first behind the leader, or first to enter the stream) is "
+        "automated when (p i + c) mod 1 < p, "
         "c = (p + 1/2) mod 1, giving exactly round(p n) (half up) automated vehicles | random: as many, at positions drawn with seed")
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="the draw of placement: random (not SUMO's seed)")
-    baseline: bool = Field(default=True, description="a sweep over acc.penetration.share also runs share 0 (every vehicle SUMO's "
+    baseline: bool = Field(default=True, description="a sweep over this block's share also runs share 0 (every vehicle SUMO's "
                            "driver), the baseline, when its list lacks it")
 
     def automated(self, n: int) -> tuple[bool, ...]:
-        """Whether each of the platoon's ``n`` vehicles (0 = first behind the leader) is automated."""
+        """Whether each of ``n`` vehicles (0 = first behind the leader, or first to enter) is automated."""
         return automated_positions(self.share, n, self.placement, self.seed)
 
 

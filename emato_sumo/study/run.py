@@ -2,7 +2,7 @@
 
 ``results/<scenario>/<run_id>/`` receives ``scenario.yaml`` (the fully resolved scenario
 plus SUMO version, emission class, network and seed), ``network.net.xml`` (the network the
-run used), ``timeseries.csv``, ``summary.csv`` (a mixed platoon's: one row, the fleet's), its
+run used), ``timeseries.csv``, ``summary.csv`` (a mixed platoon's or a highway stream's: one row, the fleet's), its
 ``fleet.csv`` (:mod:`emato_sumo.metrics.fleet`) and SUMO's own outputs (``output.sumo``);
 a sweep (:mod:`emato_sumo.study.sweep`) also writes ``results/<scenario>/summary.csv`` with every run's rows.
 """
@@ -21,6 +21,7 @@ from emato_sumo.core.io import copy_atomic, write_csv_atomic, write_text_atomic
 from emato_sumo.core.phases import lap, timed_run
 from emato_sumo.kinds import KINDS
 from emato_sumo.kinds.base import RunSetup, road_context
+from emato_sumo.kinds.frenet import stream_section
 from emato_sumo.metrics.fleet import FLEET_ID, FLEET_SUMMARY_COLUMNS, fleet_frame, fleet_summary
 from emato_sumo.metrics.records import SUMMARY_COLUMNS, ego_summary
 from emato_sumo.study import outputs
@@ -74,9 +75,10 @@ def _execute(run: Run, scenario_name: str, out_root: Path, gui: bool, progress: 
              "slope": Path(scenario.slope).stem, "algorithm": scenario.algorithm,
              "cycle": "+".join(Path(c).stem for c in scenario.cycle_names) or "none"}
     fleet = None
-    if scenario.acc is not None and scenario.acc.penetration is not None:  # a mixed platoon: one summary row, the fleet's
-        fleet = fleet_frame(timeseries, result.collisions, model, scenario.dt_s)
-        metrics = fleet_summary(fleet, timeseries, model, scenario.dt_s)
+    stream = stream_section(scenario)
+    if stream is not None or (scenario.acc is not None and scenario.acc.penetration is not None):  # one summary row, the fleet's
+        fleet = fleet_frame(timeseries, result.collisions, model, scenario.dt_s, result.sumo_only_collisions, stream)
+        metrics = fleet_summary(fleet, timeseries, model, scenario.dt_s, stream)
         summary = pd.DataFrame([{**names, "vehicle_id": FLEET_ID, **metrics, "truncated": truncated(scenario, metrics["distance_m"]),
                                  "wall_s": wall}], columns=[*SUMMARY_COLUMNS, *FLEET_SUMMARY_COLUMNS])
     else:

@@ -343,10 +343,11 @@ def _derived_horizon(kind: Any, data: dict[str, Any]) -> Any:
 
 
 def _mixed(data: dict[str, Any]) -> bool:
-    """Whether the scenario mapping has a mixed platoon (``acc.penetration``), whose SUMO-driven
-    vehicles need the ``sumo_driver`` block."""
-    block = data.get("acc")
-    return isinstance(block, dict) and block.get("penetration") is not None
+    """Whether the scenario mapping has a mixed platoon (``acc.penetration``) or a highway stream
+    (``traffic.inflow``), whose SUMO-driven vehicles need the ``sumo_driver`` block."""
+    platoon, traffic = data.get("acc"), data.get("traffic")
+    return ((isinstance(platoon, dict) and platoon.get("penetration") is not None)
+            or (isinstance(traffic, dict) and traffic.get("inflow") is not None))
 
 
 def _kind_blocks() -> dict[str, Any]:
