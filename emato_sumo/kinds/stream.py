@@ -23,7 +23,7 @@ distance ``v tau`` ahead, at most ``3600 v / (length + min_gap + v tau)`` vehicl
 
 from __future__ import annotations
 
-from typing import Literal, Optional, Union
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field
@@ -45,17 +45,17 @@ class Inflow(StrictModel):
     depart_lane: Literal[LANE_RULES] = Field(  # type: ignore[valid-type]
         default="each", description="each: every lane its own stream (SUMO's departLane = the lane) | free | best | random: one "
         "stream of three lanes' vehicles, SUMO's departLane rule choosing the lane")
-    depart_speed: Union[Literal[SPEED_RULES], float] = Field(  # type: ignore[valid-type]
+    depart_speed: Literal[SPEED_RULES] | Annotated[float, Field(ge=0, le=40)] = Field(  # type: ignore[valid-type]
         default="max", description="SUMO's departSpeed: a speed [m/s], at most frenet.v_desired_mps | max (the fastest safe "
         "behind the vehicle ahead, at most v_desired) | desired | avg | last | random")
     headways: Literal["even", "random"] = Field(default="even", description="even: a vehicle every 3600 / q s on each lane "
                                                 "(lanes staggered) | random: exponential headways of that mean, drawn with traffic.seed")
-    leave_at_m: Optional[float] = Field(default=None, gt=0, le=100_000, description="vehicles leave the run when their front "
+    leave_at_m: float | None = Field(default=None, gt=0, le=100_000, description="vehicles leave the run when their front "
                                         "bumper passes this point along the road [m] (default: the road's end less the planner's "
                                         "150 m look-ahead margin)")
     upstream_m: float = Field(default=500.0, gt=0, le=100_000, description="the upstream measuring point along the road [m] "
                               "(speed spread)")
-    downstream_m: Optional[float] = Field(default=None, gt=0, le=100_000, description="the downstream measuring point [m]: "
+    downstream_m: float | None = Field(default=None, gt=0, le=100_000, description="the downstream measuring point [m]: "
                                           "throughput, travel time, speed spread (default: 50 m before leave_at_m)")
 
     def lanes_per_stream(self, lanes: int) -> int:

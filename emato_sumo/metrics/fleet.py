@@ -96,12 +96,13 @@ def _vehicle_row(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, ahead_l
     closing = v - rows["v_ahead_mps"].to_numpy()
     closing = np.where(np.isnan(closing), 0.0, closing)
     ttc = gap[closing > 0] / closing[closing > 0]
+    time_gap = gap[moving] / v[moving]  # NaN where no vehicle is ahead
     return {
         "distance_m": scored["distance_m"], "duration_s": scored["duration_s"], "fuel_ml": scored["fuel_ml"],
         "fuel_ke_ml": scored["fuel_ke_ml"], "end_speed_mps": scored["end_speed_mps"], "sumo_fuel_ml": scored["sumo_fuel_ml"], "l_per_100km": scored["l_per_100km"],
         "sumo_l_per_100km": l_per_100km(scored["distance_m"], scored["sumo_fuel_ml"]), "rms_jerk": scored["rms_jerk"],
         "hard_brakes": _hard_brakes(rows["a_mps2"].to_numpy()), "min_gap_m": scored["min_gap_m"],
-        "min_time_gap_s": float(np.nanmin(gap[moving] / v[moving])) if moving.any() else float("nan"),
+        "min_time_gap_s": float(np.nanmin(time_gap)) if np.isfinite(time_gap).any() else float("nan"),
         "min_ttc_s": float(np.nanmin(ttc)) if len(ttc) else float("inf"), "n_fallbacks": scored["n_fallbacks"],
         "lane_changes": scored["lane_changes"],
     }

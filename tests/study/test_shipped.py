@@ -17,7 +17,7 @@ from emato_sumo.study.shipped import SCENARIO_DIR, description, locate, shipped
 from emato_sumo.world.network import NETWORK_DIR
 
 ROOT = Path(__file__).resolve().parents[2]
-NAMES = ["ablation_hwfet", "acc_combined", "acc_hwfet", "frenet_3lane", "paper_all", "paper_frenet", "paper_ours", "penetration_platoon", "png_900m"]
+NAMES = ["ablation_hwfet", "acc_combined", "acc_hwfet", "frenet_3lane", "paper_all", "paper_frenet", "paper_ours", "penetration_highway", "penetration_platoon", "png_900m"]
 
 
 def test_scenarios_and_networks_live_in_the_package_once() -> None:
@@ -25,7 +25,7 @@ def test_scenarios_and_networks_live_in_the_package_once() -> None:
     file), and the package data ship them."""
     assert (ROOT / "scenarios").is_symlink() and (ROOT / "scenarios").resolve() == SCENARIO_DIR
     assert (ROOT / "networks").is_symlink() and (ROOT / "networks").resolve() == NETWORK_DIR
-    assert NETWORK_DIR.is_relative_to(ROOT / "emato_sumo") and len(list(NETWORK_DIR.glob("*.net.xml"))) == 8
+    assert NETWORK_DIR.is_relative_to(ROOT / "emato_sumo") and len(list(NETWORK_DIR.glob("*.net.xml"))) == 12
     assert list(shipped()) == NAMES
     package_data = re.search(r"(?m)^emato_sumo = \[(.*)\]$", (ROOT / "pyproject.toml").read_text()).group(1)  # [tool.setuptools.package-data]
     assert '"study/scenarios/*.yaml"' in package_data and '"world/data/networks/*.net.xml"' in package_data

@@ -74,7 +74,7 @@ def test_network_slope_matches_profile(kind, name):
     profile = road.named(name)
     geometry = network.road_geometry(kind, profile)
     lane_id = network.reference_lane_id(kind)
-    assert lane_id == {"single_lane": "road_0", "three_lane": "road_1"}[kind]
+    assert lane_id == {"single_lane": "road_0", "three_lane": "road_1", "three_lane_long": "road_1"}[kind]
 
     read = network.lane_slope_profile(path, lane_id)
     s = np.linspace(0.0, read.length_m, int(read.length_m / 0.5) + 1)  # every 0.5 m
@@ -184,11 +184,12 @@ def test_road_length_is_the_geometrys_without_building_it(kind):
     assert network.road_length_m("single_lane", road.named("flat")) == network.SINGLE_LANE_LENGTH_M
 
 
-@pytest.mark.parametrize("name", ["flat", "rolling", "steep"])
-def test_three_lanes_4m_apart(name):
-    path = network.network_path("three_lane", name)
+@pytest.mark.parametrize(("road_name", "name"), [("three_lane", "flat"), ("three_lane", "rolling"), ("three_lane", "steep"),
+                                               ("three_lane_long", "rolling")])
+def test_three_lanes_4m_apart(road_name, name):
+    path = network.network_path(road_name, name)
     profile = road.named(name)
-    geometry = network.road_geometry("three_lane", profile)
+    geometry = network.road_geometry(road_name, profile)
     reference = lane_shape(path, "road_1")
     for index, offset in enumerate((-4.0, 0.0, 4.0)):
         shape = lane_shape(path, f"road_{index}")
@@ -200,6 +201,19 @@ def test_three_lanes_4m_apart(name):
         assert s[-1] == pytest.approx(geometry.length_m, abs=0.01)
         np.testing.assert_allclose(shape[:, 2], reference[:, 2], atol=1e-4)  # flat across the road
         np.testing.assert_allclose(shape[:, 2], profile.elevation_m(np.clip(s, 0.0, None)), atol=1e-3)
+
+
+def test_the_long_highway_is_the_paper_curve_twice():
+    """three_lane_long: the paper's waypoints laid end to end twice, one natural spline: about
+    twice as long, the end of the first copy on the road, curvature of the same order."""
+    flat = road.named("flat")
+    paper, long = network.road_geometry("three_lane", flat), network.road_geometry("three_lane_long", flat)
+    assert long.length_m == pytest.approx(7574.01, abs=0.01) and 1.99 < long.length_m / paper.length_m < 2.01
+    _, d = long.line.to_frenet(np.array([2900.0, 5800.0]), np.array([0.0, 0.0]))
+    np.testing.assert_allclose(d, 0.0, atol=1e-6)  # through the waypoints (2900, 0) and (5800, 0)
+    h = np.linspace(0.0, long.line.length_m, 20_000)
+    radius = 1.0 / np.abs(long.line.curvature_per_m(h)).max()
+    assert 75.0 < radius < 81.2  # the paper curve's smallest radius is 81.1 m
 
 
 # ---------------------------------------------------------------------------------------
