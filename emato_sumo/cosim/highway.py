@@ -85,18 +85,17 @@ class SumoDrivenEgo:
 
 
 class StreamDriver:
-    """A vehicle of the traffic stream that SUMO drives with its own models (role ``human``),
-    recorded like the egos: the vehicle ahead is SUMO's leader in its lane (within
+    """A vehicle of the traffic stream that SUMO drives with its own models (timeseries role
+    ``role``), recorded like the egos: the vehicle ahead is SUMO's leader in its lane (within
     ``look_ahead_m``), the gap to it the bumper gap along the road's reference line, as a
     :class:`FrenetEgo` measures it (its ``s`` less its length less the own ``s``)."""
 
-    role = "human"
     takes_control = False
     leader_id = None  # reported each step
     initial_accel_mps2 = 0.0
 
-    def __init__(self, vehicle_id: str, algorithm: str, look_ahead_m: float):
-        self.vehicle_id, self.algorithm, self.look_ahead_m = vehicle_id, algorithm, look_ahead_m
+    def __init__(self, vehicle_id: str, role: str, algorithm: str, look_ahead_m: float):
+        self.vehicle_id, self.role, self.algorithm, self.look_ahead_m = vehicle_id, role, algorithm, look_ahead_m
 
     def act(self, world: World, k: int) -> StepInfo:
         leader = world.session.leader(self.vehicle_id, self.look_ahead_m)

@@ -24,7 +24,7 @@ from emato_sumo.cosim.session import Insertion
 from emato_sumo.errors import InputError
 from emato_sumo.kinds.base import SUMO, Algorithm, Kind, KindResult, RunSetup, road_length_m, vehicle_type
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM, acc_spacing_driver, driver_type
-from emato_sumo.kinds.penetration import SHARE_KEY, Penetration, with_baseline
+from emato_sumo.kinds.penetration import HUMAN_ROLE, SHARE_KEY, Penetration, with_baseline
 from emato_sumo.planning.acc import EmatoAcc, QuinticAcc
 from emato_sumo.planning.settings import AccSettings
 from emato_sumo.planning.solver.nlp import Variant
@@ -131,7 +131,6 @@ def _steps(scenario: Scenario, leader: cycles.LeaderProfile) -> int:
     return scenario.stop.steps_within(leader.n_steps, scenario.dt_s)
 
 
-HUMAN_ROLE = "human"  # the timeseries role of a mixed platoon's SUMO-driven vehicles
 PENETRATION_SHARE = f"acc.penetration.{SHARE_KEY}"  # the dotted key of p
 
 

@@ -45,7 +45,7 @@ from emato_sumo.kinds.base import (
     vehicle_type,
 )
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, body_type, driver_type
-from emato_sumo.kinds.penetration import SHARE_KEY, Penetration, with_baseline
+from emato_sumo.kinds.penetration import HUMAN_ROLE, SHARE_KEY, Penetration, with_baseline
 from emato_sumo.kinds.stream import Inflow, departures, insertion_capacity_vph
 from emato_sumo.metrics.fleet import StreamSection
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
@@ -166,7 +166,6 @@ def ego_starts(scenario: Scenario) -> dict[str, float]:
     return {ego_id: settings.start_s_m + i * settings.ego_spacing_m for i, ego_id in enumerate(ids)}
 
 
-HUMAN_ROLE = "human"  # the role (and vType) of the stream's SUMO drivers
 STREAM_ROAD = "three_lane_long"
 PENETRATION_SHARE = f"frenet.penetration.{SHARE_KEY}"  # the dotted key of p
 
@@ -195,7 +194,7 @@ def _simulate_stream(setup: RunSetup, progress: Progress | None) -> KindResult:
 
     def controller(world, vehicle_id: str):
         if not automated[vehicle_id]:
-            return StreamDriver(vehicle_id, SUMO_ALGORITHM, settings.look_ahead_m)
+            return StreamDriver(vehicle_id, HUMAN_ROLE, SUMO_ALGORITHM, settings.look_ahead_m)
         world.session.watch_neighbours(vehicle_id, settings.look_ahead_m, settings.look_behind_m)
         if algorithm.planner is None:
             return SumoDrivenEgo(vehicle_id, scenario.algorithm, model, geometry)
@@ -359,7 +358,7 @@ def check(scenario: Scenario) -> None:
     check_desired_speed(scenario, "frenet")
     settings = scenario.frenet
     last_start = max(ego_starts(scenario).values())
-    length = road_length_m(scenario, road_name(scenario))
+    length = road_length_m(scenario, KIND.road)
     last = {index: (lane, s_m) for _, lane, s_m, index in _traffic_starts(scenario.traffic)}  # each entry's last vehicle
     for index, (lane, s_m) in last.items():
         if s_m > length:

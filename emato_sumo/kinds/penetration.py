@@ -31,6 +31,7 @@ PLACEMENTS = ("interleaved", "random")
 HALF = Fraction(1, 2)
 MAX_DENOMINATOR = 1_000_000  # a share is read as the nearest fraction with at most this denominator (exact for 6 decimals)
 SHARE_KEY = "share"  # the block's key of p (what a penetration sweep sweeps over)
+HUMAN_ROLE = "human"  # the timeseries role (and vType) of the SUMO-driven vehicles of mixed traffic
 
 
 class Penetration(StrictModel):

@@ -10,7 +10,8 @@ are egos of the scenario's algorithm, the rest SUMO's driver of the ``sumo_drive
 Departure times (docs/method.md section 6.8): ``even`` headways give lane ``l`` of ``L`` its
 ``j``-th vehicle at ``(j + l / L) h``, ``h = 3600 / q`` s for ``q`` vehicles per hour and lane
 (the lanes staggered by ``h / L``); ``random`` headways are exponential of mean ``h``, drawn per
-lane with ``traffic.seed`` (a Poisson stream). With a lane rule (``free``, ``best``, ``random``)
+lane with ``traffic.seed`` (a Poisson stream), each lane's first vehicle at its staggered start
+``l h / L`` (so that a vehicle enters at 0 s, however short the run). With a lane rule (``free``, ``best``, ``random``)
 instead of ``each`` the three lanes' vehicles form one stream of ``L q`` per hour that SUMO
 spreads over the lanes. Vehicle ``veh<i>`` is the ``i``-th by depart time (ties: lane order), the
 index the placement rule counts; SUMO inserts it then, or later while the start is too crowded.
@@ -71,13 +72,13 @@ def insertion_capacity_vph(speed_mps: float, length_m: float, min_gap_m: float, 
 
 def _lane_times(inflow: Inflow, rate_vph: float, stagger: float, rng: np.random.Generator) -> np.ndarray:
     """Depart times [s] within ``[0, duration_s)`` of one stream of ``rate_vph`` vehicles per hour,
-    the first at ``stagger`` headways (even) or an exponential headway (random)."""
+    the first at ``stagger`` headways, then one every headway (even) or exponential headways (random)."""
     headway = SECONDS_PER_HOUR / rate_vph
     if inflow.headways == "even":
         times = (np.arange(int(np.ceil(inflow.duration_s / headway)) + 1) + stagger) * headway
     else:
         draws = rng.exponential(headway, size=int(np.ceil(2 * inflow.duration_s / headway)) + 20)
-        times = np.cumsum(draws)
+        times = stagger * headway + np.concatenate(([0.0], np.cumsum(draws)))
         while times[-1] < inflow.duration_s:  # unlikely: more draws
             times = np.concatenate((times, times[-1] + np.cumsum(rng.exponential(headway, size=len(draws)))))
     return times[times < inflow.duration_s]
