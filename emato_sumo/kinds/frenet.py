@@ -47,7 +47,6 @@ from emato_sumo.kinds.base import (
 from emato_sumo.kinds.drivers import SUMO_ALGORITHM, SumoDriver, body_type, driver_type
 from emato_sumo.kinds.penetration import HUMAN_ROLE, SHARE_KEY, Penetration, with_baseline
 from emato_sumo.kinds.stream import Inflow, departures, insertion_capacity_vph
-from emato_sumo.metrics.fleet import StreamSection
 from emato_sumo.planning.frenet import FrenetState, QuinticFrenetPlanner
 from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
 from emato_sumo.planning.settings import FrenetReference, FrenetSettings
@@ -55,6 +54,7 @@ from emato_sumo.world import network
 from emato_sumo.world.vehicles import KMH_PER_MPS
 
 if TYPE_CHECKING:
+    from emato_sumo.metrics.fleet import StreamSection
     from emato_sumo.study.scenario import Scenario
 
 MAX_STEPS_FACTOR = 4  # a run with a distance to drive stops after this many times its nominal duration
@@ -220,6 +220,8 @@ def stream_section(scenario: Scenario) -> StreamSection | None:
     free speed (the desired one) and the inflow's duration."""
     if scenario.traffic is None or scenario.traffic.inflow is None:
         return None
+    from emato_sumo.metrics.fleet import StreamSection  # pandas, only where a run needs it
+
     upstream, downstream, _ = _section(scenario)
     return StreamSection(upstream, downstream, scenario.frenet.v_desired_mps, scenario.traffic.inflow.duration_s)
 
@@ -299,12 +301,12 @@ def _check_start_gaps(scenario: Scenario) -> None:
 
 
 def _check_stream(scenario: Scenario) -> None:
-    """A stream runs for a time, its keys are the stream's (not the fixed traffic's or the start's
-    of the egos), its measuring points lie in order on the road, and the road can insert its inflow."""
+    """A stream runs for a time, its keys are the stream's (the fixed traffic's and the egos' start
+    keep their defaults), its measuring points lie in order on the road, and the road can insert its inflow."""
     traffic, settings, inflow = scenario.traffic, scenario.frenet, scenario.traffic.inflow
     stream_only = "with traffic.inflow the vehicles are the stream's"
-    for key, given in (("traffic.lanes", "lanes" in traffic.model_fields_set), ("traffic.model", "model" in traffic.model_fields_set),
-                       ("frenet.egos", settings.egos != 1)):
+    for key, given in (("traffic.lanes", traffic.lanes not in (PAPER_TRAFFIC, ())), ("traffic.model", traffic.model != "constant"),
+                       ("frenet.egos", settings.egos != 1)):  # the defaults (a resolved scenario writes them) apply to no vehicle
         if given:
             raise InputError(f"{stream_only} (SUMO's driver of the sumo_driver block, a share frenet.penetration.share of them egos): "
                              f"leave {key} out", key=key)

@@ -45,7 +45,7 @@ def test_the_table_of_every_shipped_scenario_fits_100_columns(tmp_path: Path, na
     lines = text.splitlines()
     assert max(map(len, lines)) <= console.TABLE_WIDTH, text
     header = next(i for i, line in enumerate(lines) if line.split()[-2:] == ["collisions", "fallbacks"])
-    has_gap = name != "png_900m"  # cruising alone: no leader, no gap
+    has_gap = name not in ("png_900m", "penetration_highway")  # cruising alone, the stream's first vehicle alone in 0.3 s: no gap
     expected = HEADER if has_gap else [h for h in HEADER if h != "gap"]
     assert lines[header].split()[-len(expected):] == expected
     units = (UNITS if has_gap else UNITS[:-2])
