@@ -49,17 +49,19 @@ from emato_sumo.world.vehicles import VehicleModel, fuel_mass_g
 
 HARD_BRAKE_MPS2 = -3.0  # an acceleration below this is a hard-braking event [m/s^2]
 MOVING_MPS = 1.0  # the time gap counts from this speed on [m/s] (a stopped vehicle has none)
-FLEET_ID = "fleet"  # the summary row's vehicle_id of a mixed platoon
+FLEET_ID = "fleet"  # the summary row's vehicle_id of a mixed platoon or a stream
 FLEET_CSV_COLUMNS = (
     "run_id", "cycle", "vehicle_id", "role", "algorithm", "automated", "position", "behind_automated", "distance_m", "duration_s", "fuel_ml",
     "fuel_ke_ml", "end_speed_mps", "sumo_fuel_ml", "l_per_100km", "sumo_l_per_100km", "rms_jerk", "hard_brakes", "min_gap_m", "min_time_gap_s", "min_ttc_s",
     "collisions", "n_fallbacks", "lane_changes", "sumo_only_collisions", "travel_time_s", "delay_s",
 )
+STREAM_COLUMNS = ("throughput_vph", "travel_time_s", "delay_s", "speed_spread_upstream_mps", "speed_spread_downstream_mps")
+"""The fleet row's figures of a highway stream (:func:`stream_figures`; NaN for a platoon)."""
 FLEET_SUMMARY_COLUMNS = (
     "fleet_vehicles", "fleet_automated", "fleet_share", "fleet_l_per_100km", "fleet_sumo_l_per_100km", "automated_l_per_100km",
     "automated_sumo_l_per_100km", "human_l_per_100km", "human_sumo_l_per_100km", "speed_std_ratio", "peak_decel_ratio",
     "min_time_gap_s", "min_ttc_s", "hard_brakes", "automated_collisions", "automated_sumo_only_collisions", "automated_overlap_steps",
-    "throughput_vph", "travel_time_s", "delay_s", "speed_spread_upstream_mps", "speed_spread_downstream_mps",
+    *STREAM_COLUMNS,
 )
 
 
@@ -245,8 +247,7 @@ def fleet_summary(fleet: pd.DataFrame, timeseries: pd.DataFrame, vehicle: Vehicl
         speed_ratio, decel_ratio = _string_stability(timeseries, platoon[-1])
         duration = float(fleet.groupby("cycle", sort=False)["duration_s"].first().sum())
         vehicle_time = duration * len(platoon)
-        flow = dict.fromkeys(("throughput_vph", "travel_time_s", "delay_s", "speed_spread_upstream_mps", "speed_spread_downstream_mps"),
-                             float("nan"))
+        flow = dict.fromkeys(STREAM_COLUMNS, float("nan"))
     else:
         speed_ratio = decel_ratio = float("nan")
         duration, vehicle_time = float(timeseries["time_s"].max() - timeseries["time_s"].min()), float(fleet["duration_s"].sum())
