@@ -27,14 +27,29 @@ import pandas as pd
 import yaml
 
 from emato_sumo import analysis
-from emato_sumo.analysis import RUN_LABELS, SKIPPED_ATTR, SWEEP_KEYS_ATTR, IncompleteResultsWarning, SkippedRun, load_results
+from emato_sumo.analysis import (
+    RUN_LABELS,
+    SKIPPED_ATTR,
+    SWEEP_KEYS_ATTR,
+    IncompleteResultsWarning,
+    SkippedRun,
+    load_results,
+)
 from emato_sumo.core.io import write_csv_atomic, write_text_atomic
 from emato_sumo.errors import InputError
 from emato_sumo.report import figures, reproduction
 from emato_sumo.report.against_share import string_stability_table, throughput_table
 from emato_sumo.report.followers import followers_table
 from emato_sumo.report.penetration import penetration_table
-from emato_sumo.report.tables import COMPARISONS, SIGN_CONVENTION, Table, all_tables, column_format, has_savings, requirement
+from emato_sumo.report.tables import (
+    COMPARISONS,
+    SIGN_CONVENTION,
+    Table,
+    all_tables,
+    column_format,
+    has_savings,
+    requirement,
+)
 
 REPORT_FOLDER = "report"
 SELECT_SOURCE = "--select"

@@ -23,8 +23,16 @@ from collections.abc import Mapping, Sequence
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from emato_sumo.kinds.acc import PENETRATION_SHARE
-from emato_sumo.report.penetration import CONFIDENCE, ONE_REPLICATION, cell_keys, draw_cells, fleet_runs, interval_columns, line_keys
+from emato_sumo.report.penetration import (
+    CONFIDENCE,
+    ONE_REPLICATION,
+    SHARE,
+    cell_keys,
+    draw_cells,
+    fleet_runs,
+    interval_columns,
+    line_keys,
+)
 from emato_sumo.report.tables import Table, column_format
 
 STRING_STABILITY = "string_stability"
@@ -42,7 +50,7 @@ def share_table(runs: pd.DataFrame, name: str, title: str, columns: Sequence[str
     keys = cell_keys(runs)
     rows = []
     for cell, group in runs.groupby(keys, observed=True, sort=False):
-        for share, at_p in group.groupby(PENETRATION_SHARE, sort=True):
+        for share, at_p in group.groupby(SHARE, sort=True):
             row = {**dict(zip(keys, cell)), "share": share, "replications": len(at_p)}
             for column in columns:
                 row |= interval_columns(column, at_p[column].dropna().to_numpy(dtype=float))

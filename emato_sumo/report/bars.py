@@ -22,7 +22,13 @@ import numpy as np
 import pandas as pd
 
 from emato_sumo.report.style import style
-from emato_sumo.report.tables import ACC_BASELINE, FRENET_PAIRS, FUEL_MODELS, ROW_KEYS, Table
+from emato_sumo.report.tables import (
+    ACC_BASELINE,
+    FRENET_PAIRS,
+    FUEL_MODELS,
+    ROW_KEYS,
+    Table,
+)
 
 FUEL_MODEL_NAMES = {"planner": "planner's fuel model", "sumo": "SUMO (HBEFA4)"}
 HATCH = "////"

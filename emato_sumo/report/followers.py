@@ -33,9 +33,19 @@ import numpy as np
 import pandas as pd
 
 from emato_sumo.analysis import RUN_DIR_COLUMN
-from emato_sumo.kinds.acc import PENETRATION_SHARE
-from emato_sumo.report.penetration import (CONFIDENCE, FLEET_FUEL, MARKERS, MODEL_NAMES, ONE_REPLICATION, cell_keys, contains_zero,
-                                           contains_zero_note, fleet_runs, interval_columns)
+from emato_sumo.report.penetration import (
+    CONFIDENCE,
+    FLEET_FUEL,
+    MARKERS,
+    MODEL_NAMES,
+    ONE_REPLICATION,
+    SHARE,
+    cell_keys,
+    contains_zero,
+    contains_zero_note,
+    fleet_runs,
+    interval_columns,
+)
 from emato_sumo.report.style import style
 from emato_sumo.report.tables import Table
 from emato_sumo.study.outputs import FLEET_FILE
@@ -50,7 +60,7 @@ def _fleet_rows(runs: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
     """Every run's ``fleet.csv`` summed over its cycles, one row per run and platoon position,
     with the run's cell labels, share and replication; and the runs that have no ``fleet.csv``."""
     frames, missing = [], []
-    labels = [*cell_keys(runs), PENETRATION_SHARE, REPLICATION_KEY]
+    labels = [*cell_keys(runs), SHARE, REPLICATION_KEY]
     for _, run in runs.iterrows():
         file = Path(run[RUN_DIR_COLUMN]) / FLEET_FILE
         if not file.is_file():
@@ -79,11 +89,11 @@ def followers_table(results: pd.DataFrame) -> list[Table]:
     rows = []
     for cell, group in (vehicles.groupby(keys, observed=True, sort=False) if len(vehicles) else ()):
         labels = dict(zip(keys, cell))
-        base = group[group[PENETRATION_SHARE] == 0].set_index([REPLICATION_KEY, "position"])
-        followers = group[(group[PENETRATION_SHARE] > 0) & ~group["automated"].astype(bool) & (group["behind"] >= 1)]
+        base = group[group[SHARE] == 0].set_index([REPLICATION_KEY, "position"])
+        followers = group[(group[SHARE] > 0) & ~group["automated"].astype(bool) & (group["behind"] >= 1)]
         if base.empty and len(followers):
             notes.append(f"{', '.join(f'{k}={v}' for k, v in labels.items())}: no run at p = 0, so no change")
-        for (share, behind), at_k in followers.groupby([PENETRATION_SHARE, "behind"], sort=True):
+        for (share, behind), at_k in followers.groupby([SHARE, "behind"], sort=True):
             per_run = {model: [] for model in FUEL} | {f"{model}_p0": [] for model in FUEL}
             drivers = []
             for replication, own in at_k.groupby(REPLICATION_KEY, sort=True):

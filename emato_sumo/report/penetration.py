@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from emato_sumo.kinds.acc import PENETRATION_SHARE
+from emato_sumo.kinds import acc, frenet
 from emato_sumo.metrics.fleet import FLEET_ID
 from emato_sumo.report.style import style
 from emato_sumo.report.tables import Table, row_keys, unit_suffix
@@ -42,19 +42,28 @@ FLEET_FUEL = {"planner": "fleet_l_per_100km", "sumo": "fleet_sumo_l_per_100km"} 
 MODEL_NAMES = {"planner": "the planner's fuel model", "sumo": "SUMO's HBEFA4"}
 
 
+SHARE = "penetration_share"  # fleet_runs' column of p, from the key of the runs' kind
+SHARE_KEYS = (acc.PENETRATION_SHARE, frenet.PENETRATION_SHARE)  # the kinds' dotted keys of p (a platoon's, a stream's)
+
+
 def cell_keys(runs: pd.DataFrame) -> list[str]:
     """The labels of a cell: the tables' row keys (scenario, vehicle, slope, swept keys) but the
     replication, the drive cycle and the algorithm."""
-    keys = [k for k in row_keys(runs, PENETRATION_SHARE) if k != REPLICATION_KEY]
+    keys = [k for k in row_keys(runs, SHARE) if k != REPLICATION_KEY]
     return list(dict.fromkeys([*keys, "cycle", "algorithm"]))
 
 
 def fleet_runs(results: pd.DataFrame) -> pd.DataFrame:
     """The fleet summary rows of the runs with a penetration share (one per run; empty without
-    mixed platoons), with a ``replication`` column (0 where the runs have no replications)."""
-    if PENETRATION_SHARE not in results.columns:
+    mixed traffic), their share ``p`` as column :data:`SHARE` (in place of the kind's key of
+    :data:`SHARE_KEYS`: a platoon's and a stream's runs are the same table's cells), with a
+    ``replication`` column (0 where the runs have no replications)."""
+    present = [key for key in SHARE_KEYS if key in results.columns]
+    if not present:
         return results.iloc[:0]
-    runs = results[(results["vehicle_id"] == FLEET_ID) & results[PENETRATION_SHARE].notna()].copy()
+    share = results[present].bfill(axis=1).iloc[:, 0]  # a run has the key of its own kind only
+    fleet = (results["vehicle_id"] == FLEET_ID) & share.notna()
+    runs = results[fleet].drop(columns=present).assign(**{SHARE: share[fleet]})
     runs.attrs = results.attrs
     runs[REPLICATION_KEY] = runs[REPLICATION_KEY] if REPLICATION_KEY in runs.columns else 0
     return runs
@@ -107,10 +116,10 @@ def penetration_table(results: pd.DataFrame) -> list[Table]:
     rows, notes = [], []
     for cell, group in runs.groupby(keys, observed=True, sort=False):
         labels = dict(zip(keys, cell))
-        base = group[group[PENETRATION_SHARE] == 0].set_index(REPLICATION_KEY)
+        base = group[group[SHARE] == 0].set_index(REPLICATION_KEY)
         if base.empty:
             notes.append(f"{', '.join(f'{k}={v}' for k, v in labels.items())}: no run at p = 0, so no change")
-        for share, at_p in group.groupby(PENETRATION_SHARE, sort=True):
+        for share, at_p in group.groupby(SHARE, sort=True):
             row = {**labels, "share": share, "replications": len(at_p)}
             paired = at_p[at_p[REPLICATION_KEY].isin(base.index)]
             for model, column in FLEET_FUEL.items():

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from emato_sumo.kinds.acc import PENETRATION_SHARE
+from emato_sumo.kinds.frenet import PENETRATION_SHARE  # the stream's key of p: throughput is a stream's
 from emato_sumo.metrics.fleet import FLEET_ID
 from emato_sumo.report.against_share import THROUGHPUT, THROUGHPUT_COLUMNS, draw_throughput, throughput_table
 from emato_sumo.report.tables import column_format
