@@ -80,6 +80,7 @@ import numpy as np
 from emato_sumo.planning.solver.buffered import BoundFunction
 from emato_sumo.planning.solver.compiled import compiled_functions
 from emato_sumo.planning.solver.newton_sqp import NewtonSqp, SqpFunctions, relative_violation
+from emato_sumo.planning.solver.reach import reach_excess
 from emato_sumo.planning.solver.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState, Horizon, Plan, sample_times
 from emato_sumo.planning.weights import ObjectiveWeights
@@ -100,6 +101,11 @@ N_BOUNDS = 9  # s0, v0, a0, then low/high of s, v, a at the last sample
 MULTIPLIER_THRESHOLD = 1e-6
 END_SLACK_REPORTED = 1e-6  # end slack [m, m/s, m/s^2] above which a plan's status says the end was out of reach
 REGULARIZATION = 1e-6  # keeps the optimum unique when a weight set leaves U, B or J without cost
+# An end value beyond the reachable end state by more than this [m, m/s, m/s^2], plus 1e-5 of
+# its size, is out of reach (NlpProblem._reach): far above what an accepted solution's
+# violations (1e-6 relative a row) add up to over a horizon (below 2e-3 m at N = 50).
+REACH_MARGIN = 1e-2
+END_OUT_OF_REACH = "End_Out_Of_Reach"  # the status of a solve the reachability bound settled (no solver run)
 
 
 class Variant(str, enum.Enum):
@@ -287,7 +293,7 @@ class NlpProblem:
         self.stage_low = tuple(low[f] for f in self.layout.fields)
         self.stage_high = tuple(high[f] for f in self.layout.fields)
         self.nlp, self.lbg, self.ubg = self._build()
-        functions = list(self._helpers())
+        functions = [*self._helpers(), self._reach()]
         sqp = None
         if "sqp" in (settings.method, settings.cold_method):
             sqp = SqpFunctions.symbolic(f"emato_{self.variant.name.lower()}", self.nlp, self.lbg, self.ubg, settings.qp_max_iter,
@@ -295,8 +301,8 @@ class NlpProblem:
             functions.append(sqp.point)
         if settings.compiled:
             functions = compiled_functions(functions, self.description)
-        self.prepare, self.violation = functions[:2]
-        self.sqp = None if sqp is None else replace(sqp, point=functions[2])
+        self.prepare, self.violation, self.reach = functions[:3]
+        self.sqp = None if sqp is None else replace(sqp, point=functions[3])
         self.ipopt = _make_ipopt("emato_ipopt", self.nlp, settings.ipopt_tolerance, settings.ipopt_max_iter)
         log.debug("built %s in %.2f s", self.description, time.perf_counter() - started)
 
@@ -385,6 +391,23 @@ class NlpProblem:
             low, high = self.stage_low[index], self.stage_high[index]
             bounds[target] = (ca.fmin(ca.fmax(q[3 + 2 * i], low), high), ca.fmax(ca.fmin(q[4 + 2 * i], high), low))
         return bounds
+
+    def _reach(self) -> ca.Function:
+        """``reach(p) -> excess``: how far [m, m/s, m/s^2] a hard side of the end values lies
+        beyond the reachable end state (:func:`reach_excess`), less :data:`REACH_MARGIN` and
+        1e-5 of the value; > 0: the instance is infeasible. Hard sides: the upper side of an
+        elastic end (a target the ego cannot slow down to), both sides of a fixed one; the
+        windows are those of :meth:`end_bounds` (``-inf`` without end values)."""
+        p = ca.SX.sym("p", self.n_parameters)
+        q = p[self.n_parameters - N_BOUNDS :]
+        fields = self.layout.fields
+        a = fields.index("a")
+        windows = self.end_bounds(p)
+        free = (ca.SX(-np.inf), ca.SX(np.inf))
+        ends = {t: ((-np.inf if self.elastic_end else windows[t][0]), windows[t][1]) if t in self.variant.end_values else free for t in ("s", "v", "a")}
+        excess = reach_excess(self.vehicle, (q[0], q[1], q[2]), p[: self.n], self.n, self.dt_s, (self.stage_low[a], self.stage_high[a]),
+                              self.stage_high[fields.index("j")], ends, REACH_MARGIN, start_accel_free=self.variant is Variant.V)
+        return ca.Function("emato_reach", [p], [excess])
 
     def _helpers(self) -> tuple[ca.Function, ca.Function]:
         """CasADi functions that keep the per-solve bookkeeping out of Python.
@@ -485,6 +508,10 @@ class _SolverCall:
             array[:] = value
         self._use_duals = use_duals
 
+    def prepare(self) -> None:
+        """Prepare the start point (:attr:`start`) and bounds for the next evaluation."""
+        self._prepare()
+
 
 class _IpoptCall(_SolverCall):
     """IPOPT behind the warm-start preparation and the check, on one solver state's buffers."""
@@ -501,9 +528,8 @@ class _IpoptCall(_SolverCall):
         self.start = x0  # the prepared start point of the last evaluation
 
     def evaluate(self) -> tuple[np.ndarray, ...]:
-        """Prepare, solve, check: ``(x, lam_x, lam_g, lbx, ubx, f, violation)``, buffers
-        overwritten by the next call."""
-        self._prepare()
+        """Solve from the prepared start, check: ``(x, lam_x, lam_g, lbx, ubx, f, violation)``,
+        buffers overwritten by the next call."""
         if not self._use_duals:
             self._solver.inputs[6][:] = self._solver.inputs[7][:] = 0.0
         self._solver()
@@ -529,11 +555,14 @@ class _SqpCall(_SolverCall):
         self._stats: dict = {}
         self.start = np.zeros(newton.x.size)  # the prepared start point of the last evaluation
 
-    def evaluate(self) -> tuple[np.ndarray, ...]:
-        """Prepare, iterate, check; the outputs are buffers, overwritten by the next call."""
+    def prepare(self) -> None:
+        """Prepare the start point (kept in :attr:`start`) and bounds in the SQP's buffers."""
         self._prepare()
+        self.start[:] = self.newton.x
+
+    def evaluate(self) -> tuple[np.ndarray, ...]:
+        """Iterate from the prepared start, check; the outputs are buffers, overwritten by the next call."""
         newton = self.newton
-        self.start[:] = newton.x
         if not self._use_duals:
             newton.lam_x[:] = newton.lam_g[:] = 0.0
         result = newton.solve()
@@ -559,6 +588,7 @@ class NlpSolver:
         self.problem = problem
         self._p = np.zeros(problem.n_parameters)
         self._calls: dict[str, _IpoptCall | _SqpCall] = {}
+        self._reach_call = BoundFunction(problem.reach, {0: self._p})
         self._warm: dict | None = None
         self._restart = False
         self.last_outcome: SolveOutcome | None = None
@@ -645,13 +675,20 @@ class NlpSolver:
         x[layout.variable("f")] = np.cumsum(problem.vehicle.fuel_rate(v0, np.maximum(a_r, 0.0)))
         return x
 
-    def _call(self, name: str, inst: NlpInstance, warm: dict | None, use_duals: bool) -> SolveOutcome:
+    def _prepared(self, name: str, inst: NlpInstance, warm: dict | None, use_duals: bool) -> _IpoptCall | _SqpCall:
+        """Solver ``name``'s call with its start point prepared for ``inst`` (parameters written
+        by the caller) from ``warm`` (a cold guess when ``None``)."""
         call = self._call_function(name)
-        self._parameters(inst)
         if warm is None:
             call.set_start(self.initial_guess(inst), 0.0, 0.0, shift=False, use_duals=False)
         else:
             call.set_start(warm["x"], warm["lam_x"], warm["lam_g"], shift=not self._restart, use_duals=use_duals)
+        call.prepare()
+        return call
+
+    def _call(self, name: str, inst: NlpInstance, warm: dict | None, use_duals: bool) -> SolveOutcome:
+        """Solver ``name`` on ``inst`` (parameters written by the caller) from ``warm``."""
+        call = self._prepared(name, inst, warm, use_duals)
         try:
             x, lam_x, lam_g, lbx, ubx, f, violation = call.evaluate()
         except RuntimeError as exc:  # an evaluation error inside the solver (an interrupt is a KeyboardInterrupt)
@@ -663,31 +700,46 @@ class NlpSolver:
         warm_next = {"x": x.copy(), "lam_x": lam_x.copy(), "lam_g": lam_g.copy(), "lbx": lbx.copy(), "ubx": ubx.copy()}
         return SolveOutcome(success, str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0)), warm_next["x"], float(f[0]), violation, warm_next)
 
+    def out_of_reach(self, inst: NlpInstance) -> bool:
+        """Whether ``inst`` is infeasible because an end value lies out of reach
+        (:meth:`NlpProblem._reach`; writes its parameters)."""
+        self._parameters(inst)
+        return self._reach_call()[0][0] > 0
+
     def solve(self, inst: NlpInstance) -> tuple[SolveOutcome, str]:
         """Solve one instance; returns the outcome and the solver that produced it.
 
+        First the end values are checked against the reachable end state (:meth:`out_of_reach`):
+        an instance whose end lies out of reach is infeasible and goes to no solver (the SQP
+        would fail after 20-200 ms, IPOPT after 100-150 ms more; status :data:`END_OUT_OF_REACH`).
         With a warm start the configured solver runs from it (shifted, primal and dual);
         without one the cold solver runs (IPOPT by default). A failed fast solve is redone
         by IPOPT from the shifted primal guess. A successful result becomes the next warm
-        start; when every solver fails, the start point they were given (the last solution
-        shifted, without its multipliers) does, so the next solve is a warm one too (a cold
-        IPOPT solve costs 100-300 ms).
+        start; when every solver fails (or none ran), the start point the first is given (the
+        last solution shifted, without its multipliers) does, so the next solve is a warm one
+        too (a cold IPOPT solve costs 100-300 ms).
         """
         settings = self.problem.settings
         warm = self._warm
         first = (settings.cold_method, False) if warm is None else (settings.method, True)
         attempts = [first] + ([("ipopt", False)] if first[0] != "ipopt" else [])
-        outcome: SolveOutcome | None = None
         try:
-            for name, use_duals in attempts:
-                outcome = self._call(name, inst, warm, use_duals)
+            if self.out_of_reach(inst):
+                outcome = SolveOutcome(False, END_OUT_OF_REACH, 0, np.full(self.problem.layout.n_variables, np.nan), np.nan, np.inf)
                 self.last_outcome = outcome
-                if outcome.success:
-                    self._warm = outcome.warm
-                    return outcome, name
-                log.info("%s: %s failed (%s, violation %.2g)", self.problem.variant.value, name, outcome.status, outcome.violation)
+                log.info("%s: end values out of reach, no solver run", self.problem.variant.value)
+                if warm is not None:
+                    self._prepared(first[0], inst, warm, first[1])
+            else:
+                for name, use_duals in attempts:
+                    outcome = self._call(name, inst, warm, use_duals)
+                    self.last_outcome = outcome
+                    if outcome.success:
+                        self._warm = outcome.warm
+                        return outcome, name
+                    log.info("%s: %s failed (%s, violation %.2g)", self.problem.variant.value, name, outcome.status, outcome.violation)
             if warm is not None:
-                start = self._call_function(attempts[0][0]).start
+                start = self._call_function(first[0]).start
                 self._warm = {"x": start.copy(), "lam_x": np.zeros(start.size), "lam_g": np.zeros(self.problem.layout.n_rows)}
             return outcome, attempts[-1][0]
         finally:
@@ -719,6 +771,7 @@ class NlpSolver:
 
     def solve_reference(self, inst: NlpInstance, warm: dict | None) -> SolveOutcome:
         """IPOPT at a tight tolerance from the shifted ``warm`` result (checks the fast solver)."""
+        self._parameters(inst)
         return self._call("ipopt_tight", inst, warm, False)
 
     def to_plan(self, outcome: SolveOutcome, solve_ms: float, solver: str) -> Plan:
