@@ -78,6 +78,7 @@ class EmatoPlanner:
             if plan is None:
                 plan = reference().with_status(status=f"{reason}: reference", fallback=True, solve_ms=elapsed_ms)
             log.info("%s: %s", self.nlp.variant.value, plan.status)
+            self.nlp.warm_from(inst, plan)
         else:
             self._consecutive_fallbacks = 0
         self.previous = plan

@@ -702,9 +702,9 @@ class NlpSolver:
 
     def out_of_reach(self, inst: NlpInstance) -> bool:
         """Whether ``inst`` is infeasible because an end value lies out of reach
-        (:meth:`NlpProblem._reach`; writes its parameters)."""
+        (:meth:`NlpProblem._reach`; writes its parameters). EMATO-V has no end values: no check."""
         self._parameters(inst)
-        return self._reach_call()[0][0] > 0
+        return bool(self.problem.variant.end_values) and self._reach_call()[0][0] > 0
 
     def solve(self, inst: NlpInstance) -> tuple[SolveOutcome, str]:
         """Solve one instance; returns the outcome and the solver that produced it.
@@ -746,10 +746,16 @@ class NlpSolver:
             self._restart = False
 
     def objective_of(self, inst: NlpInstance, plan: Plan) -> float:
-        """The objective of ``inst`` at ``plan`` (``n`` samples), in the NLP's own terms: its
+        """The objective of ``inst`` at ``plan`` (``n`` samples), in the NLP's own terms
+        (:meth:`point_of`). Compares any plan (a quintic, a cruise) with a solution."""
+        x = self.point_of(inst, plan)
+        return float(self.problem.objective_function(x, self._p))
+
+    def point_of(self, inst: NlpInstance, plan: Plan) -> np.ndarray:
+        """``plan`` (``n`` samples) as a point of ``inst``'s NLP (writes its parameters): its
         S, V, A, J, U, B, the fuel-rate sum of its V and U and, with a gap, the least slack
         that makes it feasible, and for an elastic end (EMATO-B, EMATO-R) the end slack and
-        offset of its end values. Compares any plan (a quintic, a cruise) with a solution."""
+        offset of its end values."""
         problem = self.problem
         if plan.n != problem.n:
             raise ValueError(f"the plan has {plan.n} samples, the problem {problem.n}")
@@ -766,8 +772,14 @@ class NlpSolver:
             low, high = (float(bound) for bound in windows[target])
             end = columns[target][-1]
             ends += [max(0.0, low - end), min(max(end - low, 0.0), high - low)]
-        x = np.concatenate((np.column_stack([columns[f] for f in layout.fields]).ravel(), ends))
-        return float(problem.objective_function(x, self._p))
+        return np.concatenate((np.column_stack([columns[f] for f in layout.fields]).ravel(), ends))
+
+    def warm_from(self, inst: NlpInstance, plan: Plan) -> None:
+        """The next solve starts from ``plan`` (:meth:`point_of` ``inst``, shifted by a step as
+        a solution would be), without multipliers: after a fallback, the motion the ego
+        executes instead of the last solution shifted once more."""
+        x = self.point_of(inst, plan)
+        self._warm = {"x": x, "lam_x": np.zeros(x.size), "lam_g": np.zeros(self.problem.layout.n_rows)}
 
     def solve_reference(self, inst: NlpInstance, warm: dict | None) -> SolveOutcome:
         """IPOPT at a tight tolerance from the shifted ``warm`` result (checks the fast solver)."""

@@ -18,6 +18,7 @@ from emato_sumo.world.vehicles import transition
 N, DT = 50, 0.1
 WEIGHTS = PRESETS["acc_2024"]
 FLAT = np.zeros(N)
+FLAT_LOOKUP = road.named("flat").slope_rad
 
 
 def instance(start: EgoState, end: tuple[float, float, float], leader_s_m: float) -> NlpInstance:
@@ -96,3 +97,30 @@ def test_no_instance_a_solver_solves_is_out_of_reach(truck, variant, elastic):
         s_l, v_next_l, _ = transition(s_l, v_l, a_l, 0.0, DT)
         v_l = max(v_next_l, 0.0)
     assert solved > 0
+
+
+def test_after_fallbacks_the_sqp_starts_from_the_executed_motion_and_reaches_the_optimum(sedan):
+    """Hard end targets at a start too close behind the leader (as HWFET's): the first steps'
+    targets are out of reach and fall back; the first solvable step is then solved by the SQP
+    from the fallback plan (before: a cold IPOPT solve, the failures having left no warm
+    start), to IPOPT's optimum."""
+    planner = EmatoAcc(sedan, Variant.B, AccSettings(elastic_end=False), WEIGHTS, Horizon(N, DT))
+    solver = planner.emato.nlp
+    ego, a_applied = EgoState(0.0, 11.5, 0.8), 0.8
+    s_l, v_l, a_l = 14.25 + 4.5, 11.5, 0.8  # front to front: a 14.25 m gap below d_min = 30 m
+    fallbacks = 0
+    for _ in range(200):
+        leader = constant_acceleration_prediction(s_l, v_l, a_l, N + 1, DT)
+        inst = planner.instance(ego, leader, FLAT_LOOKUP)
+        warm = solver.warm_start
+        plan = planner.plan(ego, leader, FLAT_LOOKUP)
+        if not plan.fallback and fallbacks:
+            break
+        fallbacks += plan.fallback
+        ego, a_applied = execute_first_step(ego, plan, a_applied, sedan.limits.jerk_max_mps3, DT)
+        s_l, v_l, _ = transition(s_l, v_l, a_l, 0.0, DT)
+    assert fallbacks > 10
+    assert plan.status.startswith("sqp: Solve_Succeeded")
+    reference = solver.solve_reference(inst, warm)
+    assert reference.success
+    assert abs(plan.objective - reference.objective) <= 1e-8 * max(1.0, abs(reference.objective))
