@@ -22,6 +22,20 @@ over its steps, over that of all steps). ``at_cycle_sample``: the share of slow 
 the first step after a drive-cycle sample (the cycles are sampled at 1 Hz: the leader's
 acceleration jumps there, and so does the predicted ACC target). Ratios are within one run;
 the load average is printed beside them (absolute times drift on a busy machine).
+
+The recorded wall times cannot tell the solver's work from a busy machine (a solve the
+scheduler preempts takes a time slice longer: about 20 ms at a load of 8 on two cores), nor
+say what a slow SQP solve did. ``--run`` therefore runs a scenario here, in this process, and
+times every NLP solve by the thread's CPU time as well (the solver's own methods wrapped for
+the measurement: nothing else changes), splitting the slow steps (CPU time above 10 x the
+median) by what the solver did: ``first`` (no warm start: a cold solve), ``rescue`` (SQP failed,
+IPOPT solved), ``failed`` (every solver failed), ``reach`` (the end out of reach, no solver run),
+``spike`` (SQP, 4 or more iterations), ``qrqp`` (SQP, 1-3 iterations, a QP solved by ``qrqp``),
+``qp`` (SQP, 1-3 iterations, its QPs by the active-set updates and the homotopy); and
+``machine``: the solves slow by wall time but not by CPU time.
+
+    python benchmarks/tails.py --run scenarios/acc_combined.yaml --set vehicle=truck --set slope=flat \
+        --set algorithm=EMATO-B --set cycle=NYCC --out /tmp/tails_run
 """
 
 from __future__ import annotations
@@ -30,6 +44,7 @@ import argparse
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -88,13 +103,121 @@ def folder_figures(root: Path) -> dict[str, dict]:
     return results
 
 
+RUN_CAUSES = ("first", "rescue", "failed", "reach", "spike", "qrqp", "qp")
+
+
+class SolveLog:
+    """Every NLP solve of this process: per solver state, wall and CPU time [ms] and what ran."""
+
+    def __init__(self) -> None:
+        self.solves: dict[int, list[dict]] = {}
+        self.names: dict[int, str] = {}
+
+    def install(self) -> None:
+        """Wrap :meth:`NlpSolver.solve` and ``_call`` to record (for this measurement only)."""
+        from emato_sumo.planning.solver import nlp
+
+        solve, call, log = nlp.NlpSolver.solve, nlp.NlpSolver._call, self
+
+        def timed_solve(solver, inst):
+            entry = {"attempts": [], "cold": solver.warm_start is None}
+            log.solves.setdefault(id(solver), []).append(entry)
+            log.names.setdefault(id(solver), f"{solver.problem.description} #{len(log.names) + 1}")
+            wall, cpu = time.perf_counter(), time.thread_time()
+            outcome, name = solve(solver, inst)
+            entry.update(cpu_ms=1e3 * (time.thread_time() - cpu), wall_ms=1e3 * (time.perf_counter() - wall), status=outcome.status)
+            return outcome, name
+
+        def recorded_call(solver, name, inst, warm, use_duals):
+            outcome = call(solver, name, inst, warm, use_duals)
+            qrqp = solver._calls[name].solver_stats().get("qp_solves", 0) if name == "sqp" else 0
+            log.solves[id(solver)][-1]["attempts"].append((name, outcome.success, outcome.iterations, qrqp))
+            return outcome
+
+        nlp.NlpSolver.solve, nlp.NlpSolver._call = timed_solve, recorded_call
+
+    @staticmethod
+    def cause(entry: dict) -> str:
+        """What the solver did in one solve (:data:`RUN_CAUSES`)."""
+        attempts = entry["attempts"]
+        if not attempts:
+            return "reach"
+        if entry["cold"]:
+            return "first"
+        if not any(attempt[1] for attempt in attempts):
+            return "failed"
+        if len(attempts) > 1:
+            return "rescue"
+        if attempts[0][2] >= SPIKE_ITERATIONS:
+            return "spike"
+        return "qrqp" if attempts[0][3] else "qp"
+
+    def figures(self) -> dict[str, dict]:
+        """Per solver state: the ratios by CPU and by wall time and the slow solves by cause."""
+        results = {}
+        for key, entries in self.solves.items():
+            cpu = np.array([e["cpu_ms"] for e in entries])
+            wall = np.array([e["wall_ms"] for e in entries])
+            causes = np.array([self.cause(e) for e in entries])
+            cpu_median, wall_median = float(np.median(cpu)), float(np.median(wall))
+            slow = cpu > SLOW * cpu_median
+            results[self.names[key]] = {
+                "solves": len(entries), "cpu_median_ms": round(cpu_median, 4),
+                "cpu_sum_over_median": round(float(cpu.sum() / (cpu_median * cpu.size)), 3),
+                "cpu_p99_over_median": round(float(np.percentile(cpu, 99) / cpu_median), 2),
+                "wall_sum_over_median": round(float(wall.sum() / (wall_median * wall.size)), 3),
+                "wall_p99_over_median": round(float(np.percentile(wall, 99) / wall_median), 2),
+                "slow": int(slow.sum()),
+                "slow_by_cause": {c: int((slow & (causes == c)).sum()) for c in RUN_CAUSES},
+                "cpu_excess_share": {c: round(float(np.maximum(cpu - cpu_median, 0)[causes == c].sum()
+                                                    / max(np.maximum(cpu - cpu_median, 0).sum(), 1e-12)), 3) for c in RUN_CAUSES},
+                "machine": int(((wall > SLOW * wall_median) & ~slow).sum()),
+            }
+        return results
+
+
+def run_here(scenario: str, settings: list[str], out: Path) -> dict[str, dict]:
+    """Run ``scenario`` with ``--set`` style ``settings`` in this process; the solve figures."""
+    import emato_sumo
+
+    log = SolveLog()
+    log.install()
+    overrides = dict(item.split("=", 1) for item in settings)
+    emato_sumo.run_scenario(scenario, overrides=overrides, out=out, force=True)
+    return log.figures()
+
+
+def print_run(figures: dict[str, dict], load: list[float]) -> None:
+    print(f"{len(figures)} solver states (load average now {load}); slow = CPU time above {SLOW:g} x its median")
+    print(f"{'solver state':52} {'solves':>6} {'cpu med':>7} {'sum/med':>7} {'p99/med':>7} {'wall s/m':>8} {'wall p99':>8} {'slow':>5}  "
+          + " ".join(f"{c:>9}" for c in RUN_CAUSES) + f" {'machine':>7}")
+    for name, f in figures.items():
+        print(f"{name[-52:]:52} {f['solves']:6d} {f['cpu_median_ms']:7.3f} {f['cpu_sum_over_median']:7.2f} {f['cpu_p99_over_median']:7.1f} "
+              f"{f['wall_sum_over_median']:8.2f} {f['wall_p99_over_median']:8.1f} {f['slow']:5d}  "
+              + " ".join(f"{f['slow_by_cause'][c]:4d}/{f['cpu_excess_share'][c]:.2f}".rjust(9) for c in RUN_CAUSES) + f" {f['machine']:7d}")
+    print("cause columns: slow solves / share of the CPU time above the median")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("results", type=Path, help="a results folder (runs with timeseries.csv below it)")
+    parser.add_argument("results", type=Path, nargs="?", help="a results folder (runs with timeseries.csv below it)")
+    parser.add_argument("--run", metavar="SCENARIO", help="run this scenario here and time every solve by CPU time too")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="with --run: a scenario override (repeatable)")
+    parser.add_argument("--out", type=Path, default=Path("tails_results"), help="with --run: the results folder")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
-    figures = folder_figures(args.results)
     load = [round(x, 2) for x in os.getloadavg()]
+    if args.run:
+        figures = run_here(args.run, args.set, args.out)
+        load = [round(x, 2) for x in os.getloadavg()]
+        if args.json:
+            print(json.dumps({"load_average": load, "solvers": figures}, indent=2))
+        else:
+            print_run(figures, load)
+        return 0
+    if args.results is None:
+        parser.error("name a results folder or --run a scenario")
+    figures = folder_figures(args.results)
     if args.json:
         print(json.dumps({"load_average": load, "runs": figures}, indent=2))
         return 0

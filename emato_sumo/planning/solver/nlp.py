@@ -567,11 +567,12 @@ class _SqpCall(_SolverCall):
             newton.lam_x[:] = newton.lam_g[:] = 0.0
         result = newton.solve()
         self._objective[0], self._violation[0] = result.objective, result.violation
-        self._stats = {"success": result.converged, "return_status": result.status, "iter_count": result.iterations}
+        self._stats = {"success": result.converged, "return_status": result.status, "iter_count": result.iterations,
+                       "updates": result.updates, "qp_solves": result.qp_solves}
         return newton.x, newton.lam_x, newton.lam_g, newton.lbx, newton.ubx, self._objective, self._violation
 
     def solver_stats(self) -> dict:
-        """Verdict, status and iterations of the last evaluation."""
+        """Verdict, status, iterations, active-set changes (``updates``) and qrqp solves of the last evaluation."""
         return self._stats
 
 
