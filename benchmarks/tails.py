@@ -179,10 +179,11 @@ class SolveLog:
 def run_here(scenario: str, settings: list[str], out: Path) -> dict[str, dict]:
     """Run ``scenario`` with ``--set`` style ``settings`` in this process; the solve figures."""
     import emato_sumo
+    from emato_sumo.study.scenario import parse_override
 
     log = SolveLog()
     log.install()
-    overrides = dict(item.split("=", 1) for item in settings)
+    overrides = dict(parse_override(item) for item in settings)  # as the command line's --set
     emato_sumo.run_scenario(scenario, overrides=overrides, out=out, force=True)
     return log.figures()
 
