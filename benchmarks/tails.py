@@ -12,7 +12,7 @@ recorded ``solver_status``, ``solver_iterations`` and ``fallback`` columns:
 
 * ``first``: the first solve of a cycle (a cold IPOPT solve; compiling is not in it);
 * ``rescue``: IPOPT made the plan after the SQP failed (status ``ipopt: ...`` after the first);
-* ``fallback``: no solver made a plan (``End_Out_Of_Reach``: settled before the solvers, cheap);
+* ``fallback``: no solver made a plan (``out_of_reach`` of them settled by the reach bound: cheap);
 * ``spike``: the SQP made it in 4 or more iterations;
 * ``qp``: the SQP made it in 1-3 iterations, yet slowly: its QPs needed the homotopy or
   ``qrqp`` (not recorded per step), or the machine was busy;
@@ -29,7 +29,8 @@ say what a slow SQP solve did. ``--run`` therefore runs a scenario here, in this
 times every NLP solve by the thread's CPU time as well (the solver's own methods wrapped for
 the measurement: nothing else changes), splitting the slow steps (CPU time above 10 x the
 median) by what the solver did: ``first`` (no warm start: a cold solve), ``rescue`` (SQP failed,
-IPOPT solved), ``failed`` (every solver failed), ``reach`` (the end out of reach, no solver run),
+IPOPT solved), ``failed`` (every solver that ran failed: the SQP, then IPOPT or the reach bound),
+``reach`` (the end out of reach before any solver ran),
 ``spike`` (SQP, 4 or more iterations), ``qrqp`` (SQP, 1-3 iterations, a QP solved by ``qrqp``),
 ``qp`` (SQP, 1-3 iterations, its QPs by the active-set updates and the homotopy); and
 ``machine``: the solves slow by wall time but not by CPU time.
