@@ -204,12 +204,13 @@ def load_results(path: str | Path, allow_incomplete: bool = False) -> pd.DataFra
         summary = _read_summary(folder)
         values, keys = _scenario_columns(folder)
         sweep_keys.update(dict.fromkeys(keys))
+        added = {}
         for key, value in values.items():
             column = key if key not in summary.columns else f"scenario.{key}"
             if column not in summary.columns:
-                summary[column] = [value] * len(summary)
-        summary[RUN_DIR_COLUMN] = str(folder)
-        frames.append(summary)
+                added[column] = [value] * len(summary)
+        added[RUN_DIR_COLUMN] = [str(folder)] * len(summary)
+        frames.append(pd.concat([summary, pd.DataFrame(added, index=summary.index)], axis=1))  # at once: a frame of one block
     if not frames:
         raise InputError(f"holds no finished run (a folder with {SCENARIO_FILE} and {SUMMARY_FILE})", source=path)
     results = _typed(pd.concat(frames, ignore_index=True))

@@ -59,9 +59,17 @@ def share_table(runs: pd.DataFrame, name: str, title: str, columns: Sequence[str
     return Table(name, title, frame, [ONE_REPLICATION] if (frame["replications"] < 2).any() else [])
 
 
+def _measured(runs: pd.DataFrame, columns: Sequence[str]) -> tuple[pd.DataFrame, list[str]]:
+    """The rows of ``runs`` with a number in any of ``columns``, and those of ``columns`` that
+    hold a number in any row (a platoon measures no throughput, a stream no string stability)."""
+    numbers = runs[[c for c in columns if c in runs.columns]].apply(pd.to_numeric, errors="coerce")
+    present = [c for c in numbers.columns if numbers[c].notna().any()]
+    return runs[numbers[present].notna().any(axis=1)], present
+
+
 def string_stability_table(results: pd.DataFrame) -> list[Table]:
     """The ``string_stability`` table of the mixed-platoon runs in ``results`` (none without them)."""
-    runs = fleet_runs(results)
+    runs, _ = _measured(fleet_runs(results), STRING_STABILITY_COLUMNS)
     if runs.empty:
         return []
     return [share_table(runs, STRING_STABILITY, "Mixed platoons: string stability against the automated share p, the last vehicle's "
@@ -75,11 +83,9 @@ def throughput_table(results: pd.DataFrame) -> list[Table]:
     runs = fleet_runs(results)
     if runs.empty:
         return []
-    numbers = runs[[c for c in THROUGHPUT_COLUMNS if c in runs.columns]].apply(pd.to_numeric, errors="coerce")
-    present = [c for c in numbers.columns if numbers[c].notna().any()]
+    measured, present = _measured(runs, THROUGHPUT_COLUMNS)  # the runs that measure any of them (not a platoon beside them)
     if not present:
         return [Table(THROUGHPUT, "", pd.DataFrame(), [NO_THROUGHPUT])]
-    measured = runs[numbers[present].notna().any(axis=1)]  # the runs that measure any of them (not a platoon beside them)
     return [share_table(measured, THROUGHPUT, "Mixed traffic: throughput, travel time, delay and speed spread against the automated "
                         f"share p, mean and {CONFIDENCE:.0%} t-interval over the replications", present)]
 

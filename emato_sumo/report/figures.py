@@ -98,6 +98,8 @@ def _series(results: pd.DataFrame, kind: str, selection: dict[str, str]) -> tupl
         return None
     rows = load_timeseries(runs, columns=SERIES_COLUMNS)
     rows = rows[rows["role"].isin(["ego", "leader"])]
+    if rows.empty:  # runs without egos (a mixed stream's vehicles are automated or SUMO's drivers)
+        return None
     cycle = _first_or_preferred(rows["cycle"], selection.get("cycle") if selection.get("cycle") in set(rows["cycle"]) else PAPER_CASE["cycle"])
     return runs, rows[rows["cycle"] == cycle]
 

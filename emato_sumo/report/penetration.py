@@ -63,7 +63,8 @@ def fleet_runs(results: pd.DataFrame) -> pd.DataFrame:
         return results.iloc[:0]
     share = results[present].bfill(axis=1).iloc[:, 0]  # a run has the key of its own kind only
     fleet = (results["vehicle_id"] == FLEET_ID) & share.notna()
-    runs = results[fleet].drop(columns=present).assign(**{SHARE: share[fleet]})
+    runs = results[fleet].drop(columns=present).copy()  # one block: the columns added below do not fragment it
+    runs[SHARE] = share[fleet]
     runs.attrs = results.attrs
     runs[REPLICATION_KEY] = runs[REPLICATION_KEY] if REPLICATION_KEY in runs.columns else 0
     return runs

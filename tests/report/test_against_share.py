@@ -1,5 +1,5 @@
-"""The throughput table's rule on given numbers (the table function alone: the highway stream
-that measures them is another module's), its figure read back, and the interval columns' headers."""
+"""The throughput table's rule on given numbers, its figure read back, the interval columns'
+headers, and the report of a short real stream sweep."""
 
 from __future__ import annotations
 
@@ -11,7 +11,10 @@ import pytest
 from emato_sumo.kinds.frenet import PENETRATION_SHARE  # the stream's key of p: throughput is a stream's
 from emato_sumo.metrics.fleet import FLEET_ID
 from emato_sumo.report.against_share import THROUGHPUT, THROUGHPUT_COLUMNS, draw_throughput, throughput_table
+from emato_sumo.report import write_report
 from emato_sumo.report.tables import column_format
+from emato_sumo.study import scenario
+from emato_sumo.study.sweep import run_sweep
 
 T_975_2 = 4.302652729749464  # Student's t, 97.5 % quantile, 2 degrees of freedom
 
@@ -75,3 +78,25 @@ def test_one_replication_has_no_interval_and_says_so() -> None:
 ])
 def test_an_interval_end_is_headed_by_the_column_it_bounds(column: str, header: str, decimals: int) -> None:
     assert (column_format(column).header, column_format(column).decimals) == (header, decimals)
+
+
+@pytest.mark.sumo
+def test_the_report_of_a_real_stream_sweep_has_its_throughput_and_no_string_stability(tmp_path) -> None:
+    """A short mixed stream (p = 0 added as the baseline, and 0.5) through ``report``: the
+    throughput table holds each run's summary figures, the platoon's string stability is left
+    out (a stream has none), and no ego figure is attempted on runs without egos."""
+    scenario_file = tmp_path / "stream.yaml"
+    scenario_file.write_text(
+        "name: stream\nkind: frenet\nvehicle: truck\nslope: flat\nalgorithm: QF-M\nstop: {time_s: 25}\n"
+        "traffic: {inflow: {vehicles_per_hour_per_lane: 1200, duration_s: 8, leave_at_m: 400, upstream_m: 100, downstream_m: 350}}\n"
+        "sweep: {frenet.penetration.share: [0.5]}\n")
+    run_sweep(scenario.load(scenario_file), tmp_path / "results", jobs=1).raise_failures()
+    report = write_report(tmp_path / "results", tmp_path / "report")
+    names = {t.name for t in report.tables}
+    assert {"penetration", THROUGHPUT} <= names and "string_stability" not in names
+    assert "throughput.png" in {p.name for p in report.figures}
+    summary = pd.read_csv(tmp_path / "results" / "stream" / "summary.csv").sort_values(PENETRATION_SHARE)
+    table = pd.read_csv(tmp_path / "report" / f"{THROUGHPUT}.csv").sort_values("share")
+    assert list(table["share"]) == [0.0, 0.5] == list(summary[PENETRATION_SHARE])
+    for column in THROUGHPUT_COLUMNS:
+        assert table[column].to_numpy() == pytest.approx(summary[column].to_numpy(), rel=1e-12)
