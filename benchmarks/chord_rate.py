@@ -17,6 +17,10 @@ its heading (and ``d`` along its normal). Where a unit of ``t`` is not a metre t
 at every table sample, and the differences turn that into an acceleration that swings by
 several m/s^2 from one step to the next, which the fuel model charges whenever it is positive.
 
+``reference.plane_point_kinematics`` does the same in closed loop (the planners see those
+kinematics, and every step records the reference's charge, ``reference_fuel_ml``); this
+benchmark re-accounts runs made without it.
+
 With results folders of highway runs (``--set reference.chord_coordinate=true``) it re-accounts
 each run's recorded motion so: ``reference_mpg_chord`` is the mpg on ``t`` of the ego's
 positions (projected onto ``t``, ``d``) through the table, with the reference's fuel quirks.
@@ -38,17 +42,6 @@ from emato_sumo.world import geometry, network, road, vehicles
 DT_S = 0.1
 RATE = 70.0 / 3.6  # units of t per second: the reference's v_d
 START, TRAVELLED = 100.0, 2200.0  # the reference's run: from s = 100 for 2200 units of s
-TABLE_STEP = 0.1  # the reference's table of the line, in units of t
-
-
-def reference_points(line: geometry.ReferenceLine, t: np.ndarray, d: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-    """The reference's plane points at ``(t, d)``: its table sample below ``t``, the rest of ``t``
-    in metres along that sample's heading, ``d`` along its left normal."""
-    base = np.floor(t / TABLE_STEP) * TABLE_STEP
-    heading = np.arctan2(line.spline_y(base, 1), line.spline_x(base, 1))
-    along = t - base
-    return (line.spline_x(base) + along * np.cos(heading) - d * np.sin(heading),
-            line.spline_y(base) + along * np.sin(heading) + d * np.cos(heading))
 
 
 def accounted_fuel_ml(vehicle: vehicles.VehicleModel, x: np.ndarray, y: np.ndarray, slope_rad: np.ndarray | float) -> float:
@@ -74,7 +67,7 @@ def empty_road() -> None:
         vehicle = FrenetReference(fuel_o4_v2=True, fuel_accounting=True).fuel_vehicle(vehicles.load(name))
         fuel = float(np.sum(vehicle.executed_fuel_rate(v[:-1], np.diff(v) / DT_S, 0.0) * DT_S))
         steady = float(vehicle.executed_fuel_rate(RATE, 0.0, 0.0)) * road_m / RATE
-        table = accounted_fuel_ml(vehicle, *reference_points(line, t, 0.0), 0.0)
+        table = accounted_fuel_ml(vehicle, *geometry.reference_points(line, t, 0.0), 0.0)
         print(f"{name}: at constant dt/dtime {fuel:.1f} mL, {mpg(chord, fuel):.2f} mpg on t ({mpg(road_m, fuel):.2f} on the road); "
               f"steady {RATE:.2f} m/s {steady:.1f} mL, {mpg(road_m, steady):.2f} mpg: {100 * (fuel / steady - 1):+.1f} % fuel; "
               f"as the reference accounted it {table:.1f} mL, {mpg(chord, table):.2f} mpg on t ({100 * (table / fuel - 1):+.1f} %)")
@@ -91,7 +84,7 @@ def reaccount(results: Path) -> None:
         chord = geometry.ChordRoad.of(geo)
         t, d = chord.global_to_frenet(ego["x_m"].to_numpy(), ego["y_m"].to_numpy())
         vehicle = FrenetReference(fuel_o4_v2=True, fuel_accounting=True).fuel_vehicle(vehicles.load(row["vehicle"]))
-        fuel = accounted_fuel_ml(vehicle, *reference_points(chord.line, t, d), geo.profile.slope_rad(ego["s_m"].to_numpy()))
+        fuel = accounted_fuel_ml(vehicle, *geometry.reference_points(chord.line, t, d), geo.profile.slope_rad(ego["s_m"].to_numpy()))
         print(f"{row['vehicle']},{row['slope']},{row['algorithm']},mpg_chord={row['mpg_chord']:.3f},"
               f"reference_mpg_chord={mpg(float(t[-1] - t[0]), fuel):.3f}")
 

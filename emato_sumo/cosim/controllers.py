@@ -41,13 +41,15 @@ class StepInfo(NamedTuple):
     plan_ms: float = float("nan")  # time spent generating and checking candidates [ms]
     xi_m: float = float("nan")  # EMATO-F: largest shift of the re-timed waypoints [m] (a diagnostic)
     gap_slack_m: float = float("nan")  # largest gap slack of the plan [m]: how far it goes below its gap floor
+    reference_fuel_rate_mlps: float = float("nan")  # highway, reference.plane_point_kinematics: the reference's charge [mL/s]
 
     def record(self) -> tuple:
         """The values of the timeseries columns this step fills as reported, in the order of :data:`RECORDED`."""
         return _recorded_values(self)
 
 
-RECORDED = ("closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations", "solver_status", "fallback", "xi_m", "gap_slack_m")
+RECORDED = ("closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations", "solver_status", "fallback", "xi_m", "gap_slack_m",
+            "reference_fuel_rate_mlps")
 """The :class:`StepInfo` fields recorded as they are, each the timeseries column of its name."""
 _recorded_values = itemgetter(*(StepInfo._fields.index(name) for name in RECORDED))
 

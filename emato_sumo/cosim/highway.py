@@ -61,7 +61,8 @@ class FrenetEgo:
         return StepInfo(solve_ms=step.solve_ms, solver_iterations=step.iterations, solver_status=step.status, fallback=step.fallback,
                         planned_s_m=float(self.road.road_m(self.state.s_m)), planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap,
                         leader_id=leader,
-                        overlap=_overlaps(self.vehicle, front, neighbours), plan_ms=step.plan_ms, xi_m=step.xi_m)
+                        overlap=_overlaps(self.vehicle, front, neighbours), plan_ms=step.plan_ms, xi_m=step.xi_m,
+                        reference_fuel_rate_mlps=step.reference_fuel_rate_mlps)
 
 
 class RateKeepingTraffic:

@@ -258,6 +258,9 @@ def check(scenario: Scenario) -> None:
             raise InputError("reference.chord_coordinate drives the traffic at a constant rate along the chord parameter: it needs "
                              f"traffic: {{model: constant}}, not {scenario.traffic.model!r}", key="reference.chord_coordinate")
         length = ChordRoad.of(network.road_geometry(KIND.road, slope_profiles.load(scenario.slope))).length_m
+    elif scenario.reference.plane_point_kinematics:
+        raise InputError("reference.plane_point_kinematics differentiates the reference's table of its chord parameter t: it needs "
+                         "reference.chord_coordinate: true", key="reference.plane_point_kinematics")
     last = {index: (lane, s_m) for _, lane, s_m, index in _traffic_starts(scenario.traffic)}  # each entry's last vehicle
     for index, (lane, s_m) in last.items():
         if s_m > length:

@@ -16,7 +16,10 @@ start-up. ``fuel_ke_ml`` and ``mpg_ke`` compare runs that end at different speed
 highway run that stops behind a slow car or just after overtaking it): the fuel less the
 traction fuel of the speed change between the first and the last sample
 (:meth:`~emato_sumo.world.vehicles.VehicleModel.speed_change_fuel_ml`), i.e. at equal start and
-end speed.
+end speed. ``reference_fuel_ml`` and ``reference_mpg_chord`` (highway runs with
+``reference.plane_point_kinematics``, else NaN) are the fuel the reference's accounting
+charged, the sum of the steps' ``reference_fuel_rate_mlps`` times ``dt``, and the mpg of
+``distance_chord`` on it.
 """
 
 from __future__ import annotations
@@ -38,11 +41,11 @@ TIMESERIES_COLUMNS = (
     "run_id", "cycle", "time_s", "vehicle_id", "role", "algorithm", "lane_index", "s_m", "d_m", "x_m", "y_m", "z_m",
     "v_mps", "a_mps2", "jerk_mps3", "a_traction_mps2", "a_brake_mps2", "a_resist_mps2", "slope_rad",
     "fuel_rate_mlps", "fuel_ml", "sumo_fuel_mgps", "gap_m", "leader_id", "closest_m", "overlap", "plan_ms", "solve_ms", "solver_iterations",
-    "solver_status", "fallback", "plan_error_m", "xi_m", "gap_slack_m",
+    "solver_status", "fallback", "plan_error_m", "xi_m", "gap_slack_m", "reference_fuel_rate_mlps",
 )
 SUMMARY_COLUMNS = (
     "run_id", "scenario", "kind", "vehicle", "slope", "algorithm", "cycle", "vehicle_id", "duration_s", "distance_m", "truncated",
-    "fuel_ml", "mpg", "fuel_ke_ml", "mpg_ke", "distance_chord", "mpg_chord", "l_per_100km", "avg_speed_mps", "end_speed_mps",
+    "fuel_ml", "mpg", "fuel_ke_ml", "mpg_ke", "distance_chord", "mpg_chord", "reference_fuel_ml", "reference_mpg_chord", "l_per_100km", "avg_speed_mps", "end_speed_mps",
     "mean_sq_jerk", "rms_jerk", "mean_abs_jerk", "gap_open_s",
     "mean_sq_jerk_opened", "rms_jerk_opened", "min_gap_m",
     "closest_approach_m", "lane_changes", "overlap_steps", "collisions", "sumo_only_collisions", "n_solves", "n_fallbacks", "own_plan_share", "solve_ms_median", "solve_ms_p95", "plan_ms_median", "sumo_fuel_g", "sumo_fuel_ml", "sumo_mpg",
@@ -126,6 +129,8 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
     """
     fuel_density_gpl = vehicle.sumo.fuel_density_gpl
     distance = fuel = duration = sumo_g = speed_change = distance_chord = 0.0
+    charged = rows["reference_fuel_rate_mlps"]
+    reference_fuel = float(charged.sum() * dt_s) if charged.notna().any() else float("nan")
     open_s, opened_jerk = (0.0 if d_min_m is not None else float("nan")), []
     for _, segment in rows.groupby("cycle", sort=False):
         if d_min_m is not None:
@@ -157,6 +162,8 @@ def ego_summary(rows: pd.DataFrame, vehicle: VehicleModel, dt_s: float, d_min_m:
         "mpg_ke": mpg(distance, fuel - speed_change),
         "distance_chord": distance_chord if chord is not None else float("nan"),
         "mpg_chord": mpg(distance_chord, fuel) if chord is not None else float("nan"),
+        "reference_fuel_ml": reference_fuel,
+        "reference_mpg_chord": mpg(distance_chord, reference_fuel) if chord is not None else float("nan"),
         "l_per_100km": l_per_100km(distance, fuel),
         "avg_speed_mps": distance / duration if duration > 0 else float("nan"),
         "end_speed_mps": float(rows["v_mps"].iloc[-1]),

@@ -45,7 +45,10 @@ over the horizon per metre of ``s`` [mL/m]. QF-V: ``r_v``; QF-M: ``0.001 r_jerk 
 
 The ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) give back
 the reference's tests (``circle_only``: the safety circle alone, no footprint, bounds or
-"no closer" rule) and its fuel sum (``fuel_accounting``: every sample's rate times ``dt``).
+"no closer" rule), its fuel sum (``fuel_accounting``: every sample's rate times ``dt``) and
+its kinematics (``plane_point_kinematics``: path speed, acceleration, length and curvature,
+hence the fuel rate and the costs, by forward differences of the reference's plane points,
+:func:`plane_point_kinematics`; the motion executed stays the candidate's own).
 """
 
 from __future__ import annotations
@@ -59,7 +62,7 @@ import numpy as np
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.planning.settings import FrenetReference, FrenetSettings
 from emato_sumo.planning.types import Horizon, SlopeLookup, sample_times
-from emato_sumo.world.geometry import RoadGeometry, body_centre, offset_point
+from emato_sumo.world.geometry import RoadGeometry, body_centre, offset_point, reference_points
 from emato_sumo.world.vehicles import Grade, VehicleModel, grade_of
 
 COSTS = ("QF-V", "QF-M", "QF-E")
@@ -200,11 +203,22 @@ class Candidates:
     costs: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,): QF-V, QF-M, QF-E
     checks: dict[str, np.ndarray] = field(default_factory=dict)  # (candidates,) bool, True = passes
     clearance_m: np.ndarray | None = None  # (candidates,) collision margin to traffic [m], see clearance_to_traffic
+    plane: PlanePointKinematics | None = None  # the reference's kinematics (reference.plane_point_kinematics), else None
 
     @property
     def size(self) -> int:
         """Number of candidates."""
         return len(self.is_acc)
+
+    @property
+    def planned(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Path speed, acceleration and length as the planner reads them for EMATO-F's boundary
+        and path length: the reference's plane-point ones when :attr:`plane` is set, else the
+        motion's (``v_mps``, ``a_mps2``, ``l_m``; the bounds check always reads these: they are
+        this project's test that the motion executed is drivable)."""
+        if self.plane is None:
+            return self.v_mps, self.a_mps2, self.l_m
+        return self.plane.v_mps, self.plane.a_mps2, self.plane.l_m
 
     @property
     def feasible(self) -> np.ndarray:
@@ -213,6 +227,39 @@ class Candidates:
         for passed in self.checks.values():
             ok &= passed
         return ok
+
+
+@dataclass(frozen=True)
+class PlanePointKinematics:
+    """Path speed [m/s], acceleration [m/s^2] and length [m] of candidates (rows) by the
+    reference's forward differences of its plane points (:func:`plane_point_kinematics`)."""
+
+    v_mps: np.ndarray
+    a_mps2: np.ndarray
+    l_m: np.ndarray
+
+
+def _forward_difference(values: np.ndarray) -> np.ndarray:
+    """Forward differences along the last axis, the last one repeated (same shape)."""
+    step = np.diff(values, axis=-1)
+    return np.concatenate([step, step[..., -1:]], axis=-1)
+
+
+def plane_point_kinematics(x: np.ndarray, y: np.ndarray, dt_s: float) -> tuple[PlanePointKinematics, np.ndarray]:
+    """The reference's path quantities of plane polylines ``x, y`` [m] (rows, samples every
+    ``dt_s``; METHOD.md section 4.5, ``FrenetTraj.setup``): ``dx, dy`` forward differences (the
+    last repeated), ``dl = |(dx, dy)|``, ``v = dl / dt``, ``a`` the forward differences of
+    ``v`` over ``dt`` (the last repeated), ``l = [0, cumsum(dl)[:-1]]``, and the curvature
+    ``diff(yaw) / dl`` (``yaw = atan2(dy, dx)``, wrapped; the last repeated) [1/m]."""
+    dx, dy = _forward_difference(x), _forward_difference(y)
+    dl = np.hypot(dx, dy)
+    v = dl / dt_s
+    l_m = np.concatenate([np.zeros(dl.shape[:-1] + (1,)), np.cumsum(dl, axis=-1)[..., :-1]], axis=-1)
+    turn = np.diff(np.arctan2(dy, dx), axis=-1)
+    turn -= (2.0 * np.pi) * np.round(turn / (2.0 * np.pi))
+    curvature = turn / np.maximum(dl[..., :-1], 1e-9)
+    curvature = np.concatenate([curvature, curvature[..., -1:]], axis=-1)
+    return PlanePointKinematics(v, _forward_difference(v) / dt_s, l_m), curvature
 
 
 def path_speed(slope_rad: np.ndarray, reference_curvature_per_m: np.ndarray, s_dot: np.ndarray, d: np.ndarray,
@@ -330,9 +377,12 @@ def candidate_quintics(state: FrenetState, settings: FrenetSettings, horizon: Ho
 
 
 def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, horizon: Horizon, road: RoadGeometry,
-                   slope: SlopeLookup, vehicle: VehicleModel) -> Candidates:
+                   slope: SlopeLookup, vehicle: VehicleModel, plane_points: bool = False) -> Candidates:
     """The candidates where ``keep`` (over all grids' candidates, in order) is true, or all of
-    them, with their path, kinematics and fuel (no checks yet)."""
+    them, with their path, kinematics and fuel (no checks yet). ``plane_points``
+    (``reference.plane_point_kinematics``, ``road`` a :class:`~emato_sumo.world.geometry.ChordRoad`):
+    the curvature, the fuel rate and :attr:`Candidates.plane` from the reference's plane points
+    (:func:`~emato_sumo.world.geometry.reference_points`) at the candidates' ``(t, d)``."""
     bounds = np.cumsum([0] + [q.size for q in quintics])
     parts = [q.rows(None if keep is None else keep[lo:hi]) for q, lo, hi in zip(quintics, bounds[:-1], bounds[1:], strict=True)]
     first_position = np.cumsum([0] + [len(q.grid.s_m) for q in quintics])
@@ -356,9 +406,12 @@ def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, 
     v = path_speed(theta, kappa, s_states[1], d_states[0], d_states[1], grade, stretch)
     a = np.gradient(v, dt, axis=1, edge_order=2)
     l_m = cumulative_trapezoid(v, dt)
-    rate = vehicle.executed_fuel_rate(v, a, theta, grade)
+    plane = None
+    if plane_points:
+        plane, curvature = plane_point_kinematics(*reference_points(road.line, np.clip(s_states[0], 0.0, road.length_m), d_states[0]), dt)
+    rate = vehicle.executed_fuel_rate(v, a, theta, grade) if plane is None else vehicle.executed_fuel_rate(plane.v_mps, plane.a_mps2, theta, grade)
     return Candidates(horizon.times_s, Polynomial(s_coefficients), Polynomial(d_coefficients), is_acc, s_states, d_states, x, y,
-                      heading, curvature, theta, v, a, l_m, rate)
+                      heading, curvature, theta, v, a, l_m, rate, plane=plane)
 
 
 def cared_traffic(state: FrenetState, traffic: TrafficForecast, settings: FrenetSettings) -> TrafficForecast:
@@ -508,7 +561,7 @@ class QuinticFrenetPlanner:
         if cost not in COSTS:
             raise ValueError(f"unknown Frenet cost {cost!r}: allowed {', '.join(COSTS)}")
         self.vehicle, self.road, self.slope, self.cost, self.settings, self.horizon = vehicle, road, slope, cost, settings, horizon
-        self.reference = FrenetReference() if reference is None else reference  # its circle_only and fuel_accounting act here
+        self.reference = FrenetReference() if reference is None else reference  # circle_only, fuel_accounting, plane_point_kinematics act here
 
     def evaluate(self, state: FrenetState, traffic: TrafficForecast) -> Candidates:
         """Every candidate from ``state``, checked against ``traffic`` (as given: the planner
@@ -520,7 +573,7 @@ class QuinticFrenetPlanner:
                  cheapest_only: bool = False) -> Candidates:
         """The candidates ``keep`` selects (all for ``None``), scored and checked (``cheapest_only``:
         against the traffic only until the cheapest feasible one is known, see :func:`check`)."""
-        cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle)
+        cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle, self.reference.plane_point_kinematics)
         score(cands, self.settings, self.horizon.dt_s, self.reference.fuel_accounting)
         check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only, self.cost if cheapest_only else None)
         return cands
@@ -561,8 +614,10 @@ class QuinticFrenetPlanner:
 @dataclass(frozen=True)
 class FrenetTrajectory:
     """A motion to execute, sampled on ``t_s``: Frenet front-bumper states (named as in
-    :class:`FrenetState`), the plane path (``x_m``, ``y_m``, ``heading_rad``) and the path speed
-    and acceleration."""
+    :class:`FrenetState`), the plane path (``x_m``, ``y_m``, ``heading_rad``), the path speed
+    and acceleration, and the fuel rate [mL/s] the planner charged it with (a candidate's
+    :attr:`Candidates.fuel_rate_mlps`, a re-timed motion's rate on the NLP's speed and
+    acceleration)."""
 
     t_s: np.ndarray
     s_m: np.ndarray
@@ -576,6 +631,7 @@ class FrenetTrajectory:
     heading_rad: np.ndarray
     v_mps: np.ndarray
     a_mps2: np.ndarray
+    fuel_rate_mlps: np.ndarray
 
     @property
     def n(self) -> int:
@@ -598,4 +654,4 @@ def candidate_trajectory(cands: Candidates, i: int) -> FrenetTrajectory:
     """Candidate ``i`` as a trajectory."""
     s, d = (tuple(arr[i] for arr in group) for group in (cands.s, cands.d))
     return FrenetTrajectory(cands.t_s, s[0], s[1], s[2], d[0], d[1], d[2], cands.x_m[i], cands.y_m[i],
-                            cands.heading_rad[i], cands.v_mps[i], cands.a_mps2[i])
+                            cands.heading_rad[i], cands.v_mps[i], cands.a_mps2[i], cands.fuel_rate_mlps[i])

@@ -25,16 +25,18 @@ re-timing, and, when no candidate is feasible, the previous trajectory continued
 reference replayed it too) while it keeps clear of the traffic as predicted now at least as
 well as the least infeasible candidate, else that candidate.
 
-Two ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) act here:
-``unchecked_retiming`` executes the re-timed motion without the check, and
+Three ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) act here:
+``unchecked_retiming`` executes the re-timed motion without the check,
 ``replay_last_quintic`` replays the last feasible quintic candidate unchecked when none is
-feasible, as the reference did.
+feasible, as the reference did, and with ``plane_point_kinematics`` the NLP starts and ends
+at the candidate's plane-point speed and acceleration, on its plane-point path length, and
+every step reports the fuel the reference charged it (:attr:`HighwayStep.reference_fuel_rate_mlps`).
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -70,14 +72,19 @@ class HighwayStep:
     iterations: int = 0
     plan_ms: float = float("nan")  # time spent generating and checking the candidates [ms]
     xi_m: float = float("nan")
+    # The reference's charge for the step [mL/s] (reference.plane_point_kinematics, else NaN): the
+    # executed trajectory's first-sample rate, QF's f_r[0] or EMATO-F's fu[0] (the NLP's V[0], A[0]).
+    reference_fuel_rate_mlps: float = float("nan")
 
 
 def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np.ndarray, accel_mps2: np.ndarray,
            planner: QuinticFrenetPlanner) -> FrenetTrajectory:
     """Candidate ``index`` re-timed to the path length, speed and acceleration profile
-    ``L(t), V(t), A(t)`` (on the candidate's time grid)."""
+    ``L(t), V(t), A(t)`` (on the candidate's time grid; ``L`` along the candidate's length as the
+    planner reads it, :attr:`~emato_sumo.planning.frenet.Candidates.planned`), charged the
+    planner's fuel rate on ``V, A`` over the candidate's slope (the reference's ``fu``)."""
     cands = choice.candidates
-    t, l_c = cands.t_s, cands.l_m[index]
+    t, l_c = cands.t_s, cands.planned[2][index]
     tau = np.interp(length_m, l_c, t)
     s, s1, s2, _ = Polynomial(cands.s_poly.coefficients[index]).states(tau)
     d, d1, d2, _ = Polynomial(cands.d_poly.coefficients[index]).states(tau)
@@ -90,8 +97,9 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
     r = np.where(moving, speed_mps / safe_v, 1.0)
     r_dot = np.where(moving, (accel_mps2 - r**2 * a_c) / safe_v, 0.0)
     heading = np.interp(tau, t, np.unwrap(cands.heading_rad[index]))
-    return FrenetTrajectory(t, s, s1 * r, s2 * r**2 + s1 * r_dot, d, d1 * r, d2 * r**2 + d1 * r_dot, x, y, heading,
-                            np.asarray(speed_mps, dtype=float), np.asarray(accel_mps2, dtype=float))
+    speed, accel = np.asarray(speed_mps, dtype=float), np.asarray(accel_mps2, dtype=float)
+    return FrenetTrajectory(t, s, s1 * r, s2 * r**2 + s1 * r_dot, d, d1 * r, d2 * r**2 + d1 * r_dot, x, y, heading, speed, accel,
+                            planner.vehicle.executed_fuel_rate(speed, accel, cands.slope_rad[index]))
 
 
 class EmatoFrenet:
@@ -115,10 +123,10 @@ class EmatoFrenet:
         # Path length counted from the ego's s, so last step's solution, shifted, starts where
         # this problem starts (to within the path's stretch against s) and warm-starts it well.
         origin = float(cands.s[0][i, 0])
+        v, a, length = (values[i] for values in cands.planned)  # with reference.plane_point_kinematics the plane points'
         inst = NlpInstance(
-            start=EgoState(origin, float(cands.v_mps[i, 0]), float(cands.a_mps2[i, 0])),
-            slope_rad=cands.slope_rad[i], weights=self.weights,
-            end_s_m=origin + float(cands.l_m[i, -1]), end_v_mps=float(cands.v_mps[i, -1]), end_a_mps2=float(cands.a_mps2[i, -1]),
+            start=EgoState(origin, float(v[0]), float(a[0])), slope_rad=cands.slope_rad[i], weights=self.weights,
+            end_s_m=origin + float(length[-1]), end_v_mps=float(v[-1]), end_a_mps2=float(a[-1]),
         )
         plan, outcome, solve_ms = self.nlp.timed_solve(inst)
         common = dict(solve_ms=solve_ms, iterations=outcome.iterations, plan_ms=choice.plan_ms)
@@ -151,7 +159,14 @@ class HighwayPolicy:
         self.infeasible_steps = 0
 
     def plan(self, state: FrenetState, traffic: TrafficForecast) -> HighwayStep:
-        """The trajectory to execute from ``state``; its sample 1 is the next state."""
+        """The trajectory to execute from ``state``; its sample 1 is the next state. With
+        ``reference.plane_point_kinematics`` the step also reports the reference's charge."""
+        step = self._plan(state, traffic)
+        if self.planner.reference.plane_point_kinematics:
+            return replace(step, reference_fuel_rate_mlps=float(step.trajectory.fuel_rate_mlps[0]))
+        return step
+
+    def _plan(self, state: FrenetState, traffic: TrafficForecast) -> HighwayStep:
         choice = self.planner.choose(state, traffic)
         if choice.index is None:
             self.infeasible_steps += 1

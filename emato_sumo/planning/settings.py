@@ -189,6 +189,13 @@ class FrenetReference:
                                             "chord-length spline parameter t (speeds, distances, the traffic's and the egos' start and "
                                             "stop.distance_m in units of t), the traffic driven and predicted at constant dt/dtime "
                                             "(traffic.model constant); the motion, its fuel and mpg stay physical, mpg_chord is on t")] = False
+    plane_point_kinematics: Annotated[bool, Field(description="decision 26 undone (needs chord_coordinate): the candidates' path "
+                                                  "speed, acceleration, length and curvature, hence their fuel rate and costs, by "
+                                                  "forward differences of the reference's plane points (its table every 0.1 of t, "
+                                                  "extended in metres); EMATO-F's NLP starts and ends at those; each step records the "
+                                                  "reference's charge, the executed plan's first-sample rate (reference_fuel_rate_mlps, "
+                                                  "summed in reference_fuel_ml, reference_mpg_chord); the motion executed and its "
+                                                  "fuel stay physical")] = False
 
     def candidate_settings(self, settings: FrenetSettings) -> FrenetSettings:
         """``settings`` with the reference's candidate grid when ``candidate_grid`` is on."""

@@ -290,6 +290,24 @@ class ChordRoad(RoadGeometry):
         return self.coordinate(s), d
 
 
+REFERENCE_TABLE_STEP = 0.1  # the reference's table of its line: every 0.1 of the spline parameter t
+
+
+def reference_points(line: ReferenceLine, t: np.ndarray | float, d: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """The reference implementation's plane points at ``(t, d)`` (docs/method.md section 3.4,
+    decision 26): the point of its table sample below ``t`` (every :data:`REFERENCE_TABLE_STEP`
+    of the spline parameter), the rest of ``t`` in METRES along that sample's heading and
+    ``d`` [m] along its left normal. Where a unit of ``t`` is ``sigma`` metres of the line the
+    points jump by ``|1 - sigma|`` times the table step at every table sample (up to 0.042 m
+    on the paper's highway, ``sigma`` 0.605 to 1.417), so their differences are not the motion's."""
+    t = np.asarray(t, dtype=float)
+    base = np.floor(t / REFERENCE_TABLE_STEP) * REFERENCE_TABLE_STEP
+    heading = np.arctan2(line.spline_y(base, 1), line.spline_x(base, 1))
+    along = t - base
+    return (line.spline_x(base) + along * np.cos(heading) - d * np.sin(heading),
+            line.spline_y(base) + along * np.sin(heading) + d * np.cos(heading))
+
+
 def offset_point(frame: tuple[np.ndarray, ...], d_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Plane point ``(x, y)`` [m] at lateral offset ``d_m`` [m] from the reference-line points of
     ``frame`` (:meth:`RoadGeometry.reference_frame`) and the line's curvature there [1/m]."""

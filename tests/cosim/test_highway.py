@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from emato_sumo.errors import InputError
-from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS
+from emato_sumo.metrics.records import SUMMARY_COLUMNS, TIMESERIES_COLUMNS, mpg
 from emato_sumo.study import scenario
 from emato_sumo.study.sweep import run_sweep
 from emato_sumo.world import network, road
@@ -160,3 +160,33 @@ def test_chord_coordinate_records_no_traffic_unless_asked_and_needs_constant_tra
     with pytest.raises(InputError, match="needs traffic: {model: constant}, not 'sumo'") as error:
         scenario.load_mapping({"kind": "frenet", "reference": {"chord_coordinate": True}, "traffic": {"model": "sumo"}})
     assert "reference.chord_coordinate" in str(error.value)
+
+
+def test_plane_point_kinematics_charge_each_step_its_first_rate_and_leave_qf_vs_motion(tmp_path: Path, truck) -> None:
+    # QF-V ranks by speed alone and the plane points change only its curvature test here: the same motion, with the
+    # reference's charge beside the physical fuel.
+    (tmp_path / "chord").mkdir()
+    (tmp_path / "plane").mkdir()
+    chord, _ = run_highway(tmp_path / "chord", "algorithm: QF-V\nreference: {chord_coordinate: true}\n", "flat", 60.0)
+    ts, summary = run_highway(tmp_path / "plane", "algorithm: QF-V\nreference: {chord_coordinate: true, plane_point_kinematics: true}\n",
+                              "flat", 60.0)
+    for column in ("s_m", "d_m", "v_mps", "a_mps2", "fuel_rate_mlps", "fuel_ml"):
+        np.testing.assert_array_equal(ts[column], chord[column])
+    assert chord["reference_fuel_rate_mlps"].isna().all()
+    steps = ts.iloc[:-1]
+    charged = steps["reference_fuel_rate_mlps"].to_numpy()
+    assert np.isfinite(charged).all() and np.isnan(ts["reference_fuel_rate_mlps"].iloc[-1])
+    # Where a unit of t is 1.38 m the points jump at every table sample: in 8 of the 33 steps the jumps add up to a
+    # positive acceleration of metres per second squared, charged 35 to 60 times the coasting truck's rate.
+    assert (charged > 5 * steps["fuel_rate_mlps"].to_numpy()).sum() == 8
+    row = summary.iloc[0]
+    assert row["reference_fuel_ml"] == pytest.approx(charged.sum() * 0.1, rel=1e-12)
+    assert row["reference_mpg_chord"] == pytest.approx(mpg(row["distance_chord"], row["reference_fuel_ml"]), rel=1e-12)
+    assert row["reference_fuel_ml"] > 2 * row["fuel_ml"] and np.isnan(pd.read_csv(next((tmp_path / "chord" / "results" / "hw").glob(
+        "*/summary.csv")))["reference_mpg_chord"].iloc[0])
+
+
+def test_plane_point_kinematics_need_the_chord_coordinate() -> None:
+    with pytest.raises(InputError, match="needs reference.chord_coordinate: true") as error:
+        scenario.load_mapping({"kind": "frenet", "reference": {"plane_point_kinematics": True}})
+    assert "reference.plane_point_kinematics" in str(error.value)

@@ -49,7 +49,7 @@ def test_a_planned_path_gives_the_body_centres_over_the_next_horizon() -> None:
     heading = np.unwrap(np.arctan2(np.gradient(y), np.gradient(x)))
     zeros = np.zeros(horizon.n)
     path = FrenetTrajectory(horizon.times_s, s, np.full(horizon.n, 15.0), zeros, d, zeros, zeros, x, y, heading,
-                            np.full(horizon.n, 15.0), zeros)
+                            np.full(horizon.n, 15.0), zeros, zeros)
     s_c, d_c, x_c, y_c, v = PlannedPath(path, 7.5, highway, horizon).centres
     assert len(s_c) == horizon.n and v == 15.0
     # The centre trails the front bumper by half the body (more s on the inside of a curve), at the same offset.

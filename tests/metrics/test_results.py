@@ -27,8 +27,8 @@ def test_a_steps_reported_fields_are_the_timeseries_columns_of_their_names() -> 
     info = StepInfo(solve_ms=2.5, solver_iterations=3, solver_status="sqp: ok", plan_ms=1.5)
     assert dict(zip(RECORDED, info.record(), strict=True)) == dict(
         closest_m=info.closest_m, overlap=False, plan_ms=1.5, solve_ms=2.5, solver_iterations=3, solver_status="sqp: ok", fallback=False,
-        xi_m=info.xi_m, gap_slack_m=info.gap_slack_m)
-    assert set(RECORD_FIELDS) - {"v_next_mps"} <= set(TIMESERIES_COLUMNS) and len(RECORD_FIELDS) == len(set(RECORD_FIELDS)) == 22
+        xi_m=info.xi_m, gap_slack_m=info.gap_slack_m, reference_fuel_rate_mlps=info.reference_fuel_rate_mlps)
+    assert set(RECORD_FIELDS) - {"v_next_mps"} <= set(TIMESERIES_COLUMNS) and len(RECORD_FIELDS) == len(set(RECORD_FIELDS)) == 23
     state = State(1.5, 10.0, 0.5, 12.0, 9.0, 1.0, 100.0, 2)
     record = dict(zip(RECORD_FIELDS, step_record(state, info, 12.5, 300.0, 20.0, "leader", 0.25), strict=True))
     assert record == state._asdict() | dict(zip(RECORDED, info.record(), strict=True)) | dict(

@@ -536,3 +536,64 @@ def test_constant_rate_forecast_keeps_each_vehicles_rate_along_t(flat_highway):
     # Without constant_rate the same speeds are kept as path speeds: the vehicle at t = 480 (0.68 m per unit) gains on t.
     kept = lane_keeping_forecast(ids, t0, d, v, 4.5 * ones, 2.0 * ones, chord, flat, HORIZON.n, HORIZON.dt_s)
     assert abs(kept.s_m[1, -1] - forecast.s_m[1, -1]) > 0.5
+
+
+# -- the reference's plane-point kinematics (reference.plane_point_kinematics, decision 26 undone) --
+
+PLANE_POINTS = FrenetReference(chord_coordinate=True, plane_point_kinematics=True)
+
+
+def test_plane_point_kinematics_are_forward_differences_of_the_references_points_and_leave_the_motion(truck, flat_highway):
+    chord = geometry.ChordRoad.of(flat_highway)
+    state, traffic = FrenetState(100.0, V_D, 0.0, 0.0), cars(FrenetSettings()).head(HORIZON.n)
+    ours = QuinticFrenetPlanner(truck, chord, flat, "QF-E", FrenetSettings(), HORIZON, FrenetReference(chord_coordinate=True)).evaluate(state, traffic)
+    theirs = QuinticFrenetPlanner(truck, chord, flat, "QF-E", FrenetSettings(), HORIZON, PLANE_POINTS).evaluate(state, traffic)
+    assert ours.plane is None
+    for name in ("x_m", "y_m", "heading_rad", "v_mps", "a_mps2", "l_m"):  # the motion executed is the candidates' own
+        np.testing.assert_array_equal(getattr(theirs, name), getattr(ours, name))
+    # v = |dP| / dt of the reference's points (the last repeated), a its forward differences, l = [0, cumsum(dl)[:-1]].
+    x, y = geometry.reference_points(chord.line, theirs.s[0], theirs.d[0])
+    dl = np.hypot(np.diff(x), np.diff(y))
+    plane = theirs.plane
+    np.testing.assert_allclose(plane.v_mps[:, :-1], dl / HORIZON.dt_s, rtol=1e-12)
+    np.testing.assert_array_equal(plane.v_mps[:, -1], plane.v_mps[:, -2])
+    np.testing.assert_allclose(plane.a_mps2[:, :-1], np.diff(plane.v_mps) / HORIZON.dt_s, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(plane.l_m[:, 1:], np.cumsum(dl, axis=1), rtol=1e-12)
+    # Where a unit of t is 1.381 m the points jump by up to 0.038 m at every table sample: against the same differences
+    # of the motion's own points the speed swings by up to 2 x 0.038 / 0.1 m/s, the acceleration by m/s^2; the jumps
+    # telescope, so the length stays within 2 x 0.038 m of the motion's polyline.
+    motion_dl = np.hypot(np.diff(theirs.x_m), np.diff(theirs.y_m))
+    swing = np.abs(plane.v_mps[:, :-1] - motion_dl / HORIZON.dt_s).max()
+    assert 0.3 < swing < 2 * 0.0381 / HORIZON.dt_s + 0.01 and np.abs(plane.a_mps2 - theirs.a_mps2).max() > 4.0
+    assert np.abs(plane.l_m[:, -1] - motion_dl.sum(axis=1)).max() < 2 * 0.0381 + 1e-3
+    # The fuel rate (so the costs) is the model's on the plane-point speed and acceleration.
+    np.testing.assert_allclose(theirs.fuel_rate_mlps, truck.executed_fuel_rate(plane.v_mps, plane.a_mps2, 0.0), rtol=1e-12)
+    cheapest = int(np.argmin(ours.costs["QF-E"]))  # the least fuel per unit of t: the jumps' positive accelerations cost fuel
+    assert theirs.costs["QF-E"][cheapest] > 1.2 * ours.costs["QF-E"][cheapest]
+    np.testing.assert_array_equal(theirs.costs["QF-V"], ours.costs["QF-V"])
+
+
+def test_plane_point_kinematics_charge_the_first_rate_and_start_and_end_emato_at_the_plane_points(truck, flat_highway):
+    chord = geometry.ChordRoad.of(flat_highway)
+    state, traffic = FrenetState(100.0, V_D, 0.0, 0.0), cars(FrenetSettings()).head(HORIZON.n)
+    planner = QuinticFrenetPlanner(truck, chord, flat, "QF-V", FrenetSettings(), HORIZON, PLANE_POINTS)
+    choice = planner.choose(state, traffic)
+    cands, i = choice.candidates, choice.index
+    qf = HighwayPolicy(planner).plan(state, traffic)
+    # QF: the step is charged f_r[0] of the chosen candidate, whose motion (the path speed) is executed.
+    assert qf.reference_fuel_rate_mlps == cands.fuel_rate_mlps[i, 0] != pytest.approx(cands.fuel_rate_mlps[i, 1], rel=0.01)
+    np.testing.assert_array_equal(qf.trajectory.v_mps, cands.v_mps[i])
+    # EMATO-F: the NLP starts and ends at the candidate's plane-point speed and acceleration, on its plane-point length,
+    # and the step is charged the rate of its first speed and acceleration (fu[0]).
+    step = HighwayPolicy(planner, EmatoFrenet(planner, HOLISTIC, check_retimed=False)).plan(state, traffic)
+    v, a, length = (values[i] for values in cands.planned)
+    assert not step.fallback and step.status.startswith("emato")
+    retimed = step.trajectory
+    assert (retimed.v_mps[0], retimed.a_mps2[0]) == pytest.approx((v[0], a[0]), abs=1e-6)
+    assert (retimed.v_mps[-1], retimed.a_mps2[-1]) == pytest.approx((v[-1], a[-1]), abs=1e-4)
+    assert abs(v[0] - cands.v_mps[i, 0]) > 1e-3 and a[-1] == 0.0  # the plane points' own, not the motion's
+    np.testing.assert_allclose(retimed.s_m[-1], cands.s[0][i, -1], atol=1e-3)  # the whole plane-point length, to the candidate's end
+    assert step.reference_fuel_rate_mlps == pytest.approx(float(truck.executed_fuel_rate(v[0], a[0], 0.0)), rel=1e-6)
+    # Off: nothing charged.
+    off = QuinticFrenetPlanner(truck, chord, flat, "QF-V", FrenetSettings(), HORIZON, FrenetReference(chord_coordinate=True))
+    assert np.isnan(HighwayPolicy(off).plan(state, traffic).reference_fuel_rate_mlps)

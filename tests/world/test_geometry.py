@@ -195,3 +195,22 @@ def test_the_chord_road_is_the_same_road_in_the_spline_parameter(rolling_highway
     assert chord.length_m == line.t_end and float(chord.road_m(line.t_end)) == pytest.approx(rolling_highway.length_m, abs=1e-6)
     # The road's own coordinate: stretch 1, the identity both ways.
     assert rolling_highway.stretch(t) == 1.0 and rolling_highway.road_m(t) is t and rolling_highway.coordinate(s) is s
+
+
+def test_the_references_plane_points_jump_by_the_rest_of_t_less_its_metres_at_a_table_sample(line):
+    # At t = 100 a unit of t is 1.381 m of the line (METHOD 6.1): the reference's points run 0.1 m along the heading of the
+    # sample at 100.0 up to the next sample, where they jump by 0.1 x 0.381 = 0.038 m onto the line, forward.
+    base, step = 100.0, geometry.REFERENCE_TABLE_STEP
+    stretch = float(np.hypot(line.spline_x(base, 1), line.spline_y(base, 1)))
+    assert stretch == pytest.approx(1.381, abs=6e-4)
+    below = np.stack(geometry.reference_points(line, base + step - 1e-9, 0.0))
+    at = np.stack(geometry.reference_points(line, base + step + 1e-9, 0.0))
+    heading = np.arctan2(line.spline_y(base, 1), line.spline_x(base, 1))
+    np.testing.assert_allclose(below, (line.spline_x(base) + step * np.cos(heading), line.spline_y(base) + step * np.sin(heading)), atol=1e-8)
+    np.testing.assert_allclose(at, (line.spline_x(base + step), line.spline_y(base + step)), atol=1e-7)
+    jump = at - below
+    assert float(np.hypot(*jump)) == pytest.approx(step * (stretch - 1.0), abs=2e-4)
+    assert float(jump @ (np.cos(heading), np.sin(heading))) > 0.99 * float(np.hypot(*jump))  # along the heading
+    # d goes along the sample's left normal; on the table samples the points are the line's own.
+    left = np.stack(geometry.reference_points(line, base, 4.0)) - np.stack(geometry.reference_points(line, base, 0.0))
+    np.testing.assert_allclose(left, 4.0 * np.array([-np.sin(heading), np.cos(heading)]), atol=1e-9)
