@@ -62,7 +62,12 @@ import numpy as np
 from emato_sumo.planning.polynomials import Polynomial, quintic
 from emato_sumo.planning.settings import FrenetReference, FrenetSettings
 from emato_sumo.planning.types import Horizon, SlopeLookup, sample_times
-from emato_sumo.world.geometry import RoadGeometry, body_centre, offset_point, reference_points
+from emato_sumo.world.geometry import (
+    RoadGeometry,
+    body_centre,
+    offset_point,
+    reference_points,
+)
 from emato_sumo.world.vehicles import Grade, VehicleModel, grade_of
 
 COSTS = ("QF-V", "QF-M", "QF-E")

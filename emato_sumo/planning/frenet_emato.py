@@ -82,10 +82,22 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
     """Candidate ``index`` re-timed to the path length, speed and acceleration profile
     ``L(t), V(t), A(t)`` (on the candidate's time grid; ``L`` along the candidate's length as the
     planner reads it, :attr:`~emato_sumo.planning.frenet.Candidates.planned`), charged the
-    planner's fuel rate on ``V, A`` over the candidate's slope (the reference's ``fu``)."""
+    planner's fuel rate on ``V, A`` over the candidate's slope (the reference's ``fu``). With
+    ``reference.interpolated_retiming`` (decision 28 undone) the reference's way: ``s`` and ``d``
+    the candidate's samples interpolated linearly in its length at ``L``, their rates central
+    differences (``np.gradient``) of those."""
     cands = choice.candidates
     t, l_c = cands.t_s, cands.planned[2][index]
+    speed, accel = np.asarray(speed_mps, dtype=float), np.asarray(accel_mps2, dtype=float)
+    rate = planner.vehicle.executed_fuel_rate(speed, accel, cands.slope_rad[index])
     tau = np.interp(length_m, l_c, t)
+    heading = np.interp(tau, t, np.unwrap(cands.heading_rad[index]))
+    if planner.reference.interpolated_retiming:
+        dt = float(t[1] - t[0])
+        s, d = (np.interp(length_m, l_c, samples[index]) for samples in (cands.s[0], cands.d[0]))
+        x, y, _ = planner.road.plane_frame(np.clip(s, 0.0, planner.road.length_m), d)
+        s1, d1 = np.gradient(s, dt), np.gradient(d, dt)
+        return FrenetTrajectory(t, s, s1, np.gradient(s1, dt), d, d1, np.gradient(d1, dt), x, y, heading, speed, accel, rate)
     s, s1, s2, _ = Polynomial(cands.s_poly.coefficients[index]).states(tau)
     d, d1, d2, _ = Polynomial(cands.d_poly.coefficients[index]).states(tau)
     on_road = np.clip(s, 0.0, planner.road.length_m)
@@ -96,10 +108,7 @@ def retime(choice: FrenetChoice, index: int, length_m: np.ndarray, speed_mps: np
     safe_v = np.where(moving, v_c, 1.0)
     r = np.where(moving, speed_mps / safe_v, 1.0)
     r_dot = np.where(moving, (accel_mps2 - r**2 * a_c) / safe_v, 0.0)
-    heading = np.interp(tau, t, np.unwrap(cands.heading_rad[index]))
-    speed, accel = np.asarray(speed_mps, dtype=float), np.asarray(accel_mps2, dtype=float)
-    return FrenetTrajectory(t, s, s1 * r, s2 * r**2 + s1 * r_dot, d, d1 * r, d2 * r**2 + d1 * r_dot, x, y, heading, speed, accel,
-                            planner.vehicle.executed_fuel_rate(speed, accel, cands.slope_rad[index]))
+    return FrenetTrajectory(t, s, s1 * r, s2 * r**2 + s1 * r_dot, d, d1 * r, d2 * r**2 + d1 * r_dot, x, y, heading, speed, accel, rate)
 
 
 class EmatoFrenet:

@@ -196,6 +196,10 @@ class FrenetReference:
                                                   "reference's charge, the executed plan's first-sample rate (reference_fuel_rate_mlps, "
                                                   "summed in reference_fuel_ml, reference_mpg_chord); the motion executed and its "
                                                   "fuel stay physical")] = False
+    interpolated_retiming: Annotated[bool, Field(description="decision 28 undone: EMATO-F's re-timed s and d are the candidate's "
+                                                 "samples interpolated linearly in its path length, their rates and accelerations "
+                                                 "central differences of those (the next state's); the commanded path speed stays "
+                                                 "the NLP's")] = False
 
     def candidate_settings(self, settings: FrenetSettings) -> FrenetSettings:
         """``settings`` with the reference's candidate grid when ``candidate_grid`` is on."""

@@ -13,8 +13,8 @@ from emato_sumo.planning.frenet import (
     FrenetState,
     QuinticFrenetPlanner,
     TrafficForecast,
-    candidate_trajectory,
     candidate_quintics,
+    candidate_trajectory,
     clearance_to_traffic,
     evaluate_paths,
     lane_keeping_forecast,
@@ -22,7 +22,7 @@ from emato_sumo.planning.frenet import (
     path_speed,
     score,
 )
-from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy
+from emato_sumo.planning.frenet_emato import EmatoFrenet, HighwayPolicy, retime
 from emato_sumo.planning.longitudinal import plan_from_motion, planned_fuel_ml
 from emato_sumo.planning.settings import (
     REFERENCE_LATERAL_OFFSETS_M,
@@ -586,7 +586,7 @@ def test_plane_point_kinematics_charge_the_first_rate_and_start_and_end_emato_at
     # EMATO-F: the NLP starts and ends at the candidate's plane-point speed and acceleration, on its plane-point length,
     # and the step is charged the rate of its first speed and acceleration (fu[0]).
     step = HighwayPolicy(planner, EmatoFrenet(planner, HOLISTIC, check_retimed=False)).plan(state, traffic)
-    v, a, length = (values[i] for values in cands.planned)
+    v, a, _ = (values[i] for values in cands.planned)
     assert not step.fallback and step.status.startswith("emato")
     retimed = step.trajectory
     assert (retimed.v_mps[0], retimed.a_mps2[0]) == pytest.approx((v[0], a[0]), abs=1e-6)
@@ -597,3 +597,24 @@ def test_plane_point_kinematics_charge_the_first_rate_and_start_and_end_emato_at
     # Off: nothing charged.
     off = QuinticFrenetPlanner(truck, chord, flat, "QF-V", FrenetSettings(), HORIZON, FrenetReference(chord_coordinate=True))
     assert np.isnan(HighwayPolicy(off).plan(state, traffic).reference_fuel_rate_mlps)
+
+
+def test_interpolated_retiming_differences_the_interpolated_positions_and_keeps_the_nlps_speed(truck):
+    config, state = FrenetSettings(), FrenetState(100.0, V_D, 0.0, 0.0)
+    exact = QuinticFrenetPlanner(truck, STRAIGHT, flat, "QF-M", config, HORIZON)
+    theirs = QuinticFrenetPlanner(truck, STRAIGHT, flat, "QF-M", config, HORIZON, FrenetReference(interpolated_retiming=True))
+    choice = exact.choose(state, cars(config))
+    cands, i, t = choice.candidates, choice.index, HORIZON.times_s
+    # A re-timing that reaches each point 10 % later: L(t) = l_c(0.9 t).
+    length = np.interp(0.9 * t, t, cands.l_m[i])
+    speed, accel = 0.9 * np.interp(0.9 * t, t, cands.v_mps[i]), 0.81 * np.interp(0.9 * t, t, cands.a_mps2[i])
+    a, b = retime(choice, i, length, speed, accel, exact), retime(choice, i, length, speed, accel, theirs)
+    np.testing.assert_array_equal(b.v_mps, a.v_mps)  # the commanded path speed is V either way
+    np.testing.assert_allclose(a.s_m, cands.s_poly.states(0.9 * t)[0][i], atol=1e-6)  # exact: the candidate at tau = 0.9 t
+    np.testing.assert_allclose(b.s_m, np.interp(length, cands.l_m[i], cands.s[0][i]), rtol=1e-15)  # linear in l
+    np.testing.assert_allclose(b.s_dot_mps, np.gradient(b.s_m, HORIZON.dt_s), rtol=1e-12)
+    np.testing.assert_allclose(b.s_ddot_mps2, np.gradient(b.s_dot_mps, HORIZON.dt_s), rtol=1e-12)
+    # Linear interpolation between samples 0.1 s apart moves the positions by millimetres, the central differences the
+    # rates by centimetres per second and the accelerations by more (most at the one-sided ends).
+    assert np.abs(b.s_m - a.s_m).max() < 0.01 and np.abs(b.s_dot_mps - a.s_dot_mps)[1:-1].max() < 0.05
+    assert np.abs(b.s_ddot_mps2 - a.s_ddot_mps2).max() > 1e-3
