@@ -25,12 +25,13 @@ re-timing, and, when no candidate is feasible, the previous trajectory continued
 reference replayed it too) while it keeps clear of the traffic as predicted now at least as
 well as the least infeasible candidate, else that candidate.
 
-Three ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) act here:
+Four ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) act here:
 ``unchecked_retiming`` executes the re-timed motion without the check,
 ``replay_last_quintic`` replays the last feasible quintic candidate unchecked when none is
-feasible, as the reference did, and with ``plane_point_kinematics`` the NLP starts and ends
-at the candidate's plane-point speed and acceleration, on its plane-point path length, and
-every step reports the fuel the reference charged it (:attr:`HighwayStep.reference_fuel_rate_mlps`).
+feasible, as the reference did, ``interpolated_retiming`` re-times as the reference did (see
+:func:`retime`), and with ``plane_point_kinematics`` the NLP starts and ends at the
+candidate's plane-point speed and acceleration, on its plane-point path length, and every
+step reports the fuel the reference charged it (:attr:`HighwayStep.reference_fuel_rate_mlps`).
 """
 
 from __future__ import annotations

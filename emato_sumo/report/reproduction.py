@@ -40,8 +40,10 @@ REASONS = {
     ("tab:acc_results", None): "decisions 29, 7, 20: the Quintic's executed jerk is bounded; the leader prediction has N + 1 "
                                "samples and the targets sit at the NLP's last sample (not switchable; not measured one by one)",
     ("tab:frenet_results", None): "decisions 26, 5: the reference charged its quintics the fuel of forward differences of its "
-                                  "table points in its chord parameter (about +70 % fuel; not switchable); decisions 1, 16, 23, 25 "
-                                  "(switchable: reference:, measured in docs/reproduce.md 'Table III decomposed')",
+                                  "table points in its chord parameter (55-68 % above the physical fuel); decision 10: failed "
+                                  "EMATO-F solves fall back where the reference executed IPOPT's failed iterate; decisions 1, 16, "
+                                  "23, 25, 28 (all but 10 and 16 switchable: reference:, measured in docs/reproduce.md 'Table III "
+                                  "decomposed')",
     ("tab:ablation", "mean_sq_jerk"): "decisions 3, 8: the realised jerk, including the emergency opening of the 14.25 m start "
                                       "gap (mean_sq_jerk_opened leaves those seconds out)",
     ("tab:ablation", "avg_speed_mps"): "decision 10: a failed solve falls back (jerk weights: 42 per run) where the reference "
