@@ -64,3 +64,18 @@ def wave_cycle(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("cycle") / "wave.csv"
     pd.DataFrame({"time_s": t, "speed_mps": np.interp(t, [0, 10, 25, 40, 55, 65, 80], [12, 12, 18, 18, 8, 14, 14])}).to_csv(path, index=False)
     return path
+
+
+@pytest.fixture(scope="session")
+def assert_fleet_is_its_vehicles():
+    """A check that a fleet summary row is its ``fleet.csv`` rows summed: fuel under both models
+    and distance, and the fleet's, the automated vehicles' and the SUMO drivers' fuel per
+    distance [L/100 km] under both models."""
+    def check(row, fleet) -> None:
+        for column in ("fuel_ml", "sumo_fuel_ml", "distance_m"):
+            assert row[column] == pytest.approx(fleet[column].sum(), rel=1e-12)
+        groups = {"fleet": fleet, "automated": fleet[fleet["automated"]], "human": fleet[~fleet["automated"]]}
+        for name, group in groups.items():
+            for model, fuel in (("", "fuel_ml"), ("sumo_", "sumo_fuel_ml")):
+                assert row[f"{name}_{model}l_per_100km"] == pytest.approx(100 * group[fuel].sum() / group["distance_m"].sum())
+    return check

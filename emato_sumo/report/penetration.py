@@ -134,7 +134,7 @@ def penetration_table(results: pd.DataFrame) -> list[Table]:
     notes += contains_zero_note(frame, [*keys, "share"], "the change")
     if (frame["replications"] < 2).any():
         notes.append(ONE_REPLICATION)
-    return [Table(TABLE, "Mixed platoons: fleet fuel per distance against the automated share p, and its change against p = 0 "
+    return [Table(TABLE, "Mixed traffic: fleet fuel per distance against the automated share p, and its change against p = 0 "
                   f"of the same cell and seed (negative: less fuel), mean and {CONFIDENCE:.0%} t-interval over the replications",
                   frame, notes)]
 

@@ -57,7 +57,7 @@ def test_half_the_platoon_is_automated_in_the_placement_rules_order(mixed) -> No
     assert (row["fleet_vehicles"], row["fleet_automated"], row["fleet_share"]) == (N, 2, 0.5)
 
 
-def test_every_vehicles_distance_time_and_fuel_add_up(mixed, truck) -> None:
+def test_every_vehicles_distance_time_and_fuel_add_up(mixed, truck, assert_fleet_is_its_vehicles) -> None:
     timeseries, summary, fleet = mixed
     row = summary.iloc[0]
     for _, vehicle in fleet.iterrows():
@@ -73,14 +73,7 @@ def test_every_vehicles_distance_time_and_fuel_add_up(mixed, truck) -> None:
         a = own["a_mps2"].to_numpy()[:-1]
         assert vehicle["hard_brakes"] == np.count_nonzero((a < HARD_BRAKE_MPS2) & ~np.r_[False, a[:-1] < HARD_BRAKE_MPS2])
         assert vehicle["rms_jerk"] == pytest.approx(np.sqrt(np.mean(own["jerk_mps3"].iloc[:-1] ** 2)))
-    # The fleet's fuel is the sum of its vehicles' under both models, and so is its distance.
-    assert row["fuel_ml"] == pytest.approx(fleet["fuel_ml"].sum(), rel=1e-12)
-    assert row["sumo_fuel_ml"] == pytest.approx(fleet["sumo_fuel_ml"].sum(), rel=1e-12)
-    assert row["distance_m"] == pytest.approx(fleet["distance_m"].sum(), rel=1e-12)
-    assert row["fleet_l_per_100km"] == pytest.approx(100 * fleet["fuel_ml"].sum() / fleet["distance_m"].sum())
-    auto, human = fleet[fleet["automated"]], fleet[~fleet["automated"]]
-    assert row["automated_l_per_100km"] == pytest.approx(100 * auto["fuel_ml"].sum() / auto["distance_m"].sum())
-    assert row["human_sumo_l_per_100km"] == pytest.approx(100 * human["sumo_fuel_ml"].sum() / human["distance_m"].sum())
+    assert_fleet_is_its_vehicles(row, fleet)  # fuel under both models and distance summed, fuel per distance by group
     assert row["mpg"] == pytest.approx(row["distance_m"] / row["fuel_ml"] * 3785.41178 / 1609.344)
     assert row["avg_speed_mps"] == pytest.approx(fleet["distance_m"].mean() / 60.0)
 

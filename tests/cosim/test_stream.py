@@ -60,7 +60,7 @@ def test_the_stream_enters_in_order_and_half_of_it_is_automated(mixed) -> None:
     assert np.isnan(row["speed_std_ratio"]) and np.isnan(row["peak_decel_ratio"])  # a platoon's figures
 
 
-def test_every_vehicles_distance_time_and_fuel_add_up(mixed, truck) -> None:
+def test_every_vehicles_distance_time_and_fuel_add_up(mixed, truck, assert_fleet_is_its_vehicles) -> None:
     timeseries, summary, fleet = mixed
     row = summary.iloc[0]
     for _, vehicle in fleet.iterrows():
@@ -74,13 +74,7 @@ def test_every_vehicles_distance_time_and_fuel_add_up(mixed, truck) -> None:
         left = own["s_m"].iloc[-1] >= LEAVE
         assert left or own["time_s"].iloc[-1] == pytest.approx(32.0)  # it left at the leave point, or the run ended
     assert (fleet["distance_m"] > 0).all()
-    assert row["fuel_ml"] == pytest.approx(fleet["fuel_ml"].sum(), rel=1e-12)
-    assert row["sumo_fuel_ml"] == pytest.approx(fleet["sumo_fuel_ml"].sum(), rel=1e-12)
-    assert row["distance_m"] == pytest.approx(fleet["distance_m"].sum(), rel=1e-12)
-    assert row["fleet_l_per_100km"] == pytest.approx(100 * fleet["fuel_ml"].sum() / fleet["distance_m"].sum())
-    auto, human = fleet[fleet["automated"]], fleet[~fleet["automated"]]
-    assert row["automated_sumo_l_per_100km"] == pytest.approx(100 * auto["sumo_fuel_ml"].sum() / auto["distance_m"].sum())
-    assert row["human_l_per_100km"] == pytest.approx(100 * human["fuel_ml"].sum() / human["distance_m"].sum())
+    assert_fleet_is_its_vehicles(row, fleet)  # fuel under both models and distance summed, fuel per distance by group
     assert row["avg_speed_mps"] == pytest.approx(fleet["distance_m"].sum() / fleet["duration_s"].sum())
     assert row["lane_changes"] == fleet["lane_changes"].sum()
 
