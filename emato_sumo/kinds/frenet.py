@@ -124,7 +124,8 @@ def _policy(cost: str, emato: bool):
         reference = scenario.reference
         planner = QuinticFrenetPlanner(reference.fuel_vehicle(setup.vehicle), *reference.coordinate(setup.road.geometry, setup.road.slope),
                                        cost, reference.candidate_settings(scenario.frenet), setup.horizon, reference)
-        retiming = EmatoFrenet(planner, scenario.weights, scenario.solver, setup.vehicle, not reference.unchecked_retiming) if emato else None
+        retiming = EmatoFrenet(planner, scenario.weights, scenario.solver, setup.vehicle, not reference.unchecked_retiming,
+                               reference.unchecked_solves) if emato else None
         return HighwayPolicy(planner, retiming, reference.replay_last_quintic)
     return build
 

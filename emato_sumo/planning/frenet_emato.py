@@ -25,13 +25,16 @@ re-timing, and, when no candidate is feasible, the previous trajectory continued
 reference replayed it too) while it keeps clear of the traffic as predicted now at least as
 well as the least infeasible candidate, else that candidate.
 
-Four ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) act here:
+Five ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) act here:
 ``unchecked_retiming`` executes the re-timed motion without the check,
 ``replay_last_quintic`` replays the last feasible quintic candidate unchecked when none is
 feasible, as the reference did, ``interpolated_retiming`` re-times as the reference did (see
 :func:`retime`), and with ``plane_point_kinematics`` the NLP starts and ends at the
 candidate's plane-point speed and acceleration, on its plane-point path length, and every
-step reports the fuel the reference charged it (:attr:`HighwayStep.reference_fuel_rate_mlps`).
+step reports the fuel the reference charged it (:attr:`HighwayStep.reference_fuel_rate_mlps`);
+``unchecked_solves`` sends every failed solve to IPOPT (no reach check) and re-times and
+executes IPOPT's last iterate as the reference did (status ``ipopt failed iterate: ...``),
+the quintic only when that iterate is not finite.
 """
 
 from __future__ import annotations
@@ -116,15 +119,19 @@ class EmatoFrenet:
     """The Frenet BVP of one ego: re-times chosen candidates (decision 15)."""
 
     def __init__(self, planner: QuinticFrenetPlanner, weights: ObjectiveWeights, solver: SolverSettings = SolverSettings(),
-                 vehicle: VehicleModel | None = None, check_retimed: bool = True):
+                 vehicle: VehicleModel | None = None, check_retimed: bool = True, execute_failed: bool = False):
         """``vehicle``: the NLP's model when it is not the planner's (whose fuel model may carry
         the reference's quirks, :meth:`FrenetReference.fuel_vehicle`); ``check_retimed``: check
-        the re-timed motion against the traffic (off: the reference's ``unchecked_retiming``)."""
+        the re-timed motion against the traffic (off: the reference's ``unchecked_retiming``);
+        ``execute_failed``: re-time a failed solve's last iterate instead of falling back to the
+        quintic (the reference's ``unchecked_solves``)."""
         self.planner = planner
         self.weights = weights
         self.check_retimed = check_retimed
+        self.execute_failed = execute_failed
         horizon = planner.horizon
-        self.nlp = NlpSolver(nlp_problem(planner.vehicle if vehicle is None else vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver))
+        self.nlp = NlpSolver(nlp_problem(planner.vehicle if vehicle is None else vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver),
+                             check_reach=not execute_failed)  # with execute_failed every failed solve goes to IPOPT, as the reference's
 
     def retime_choice(self, choice: FrenetChoice) -> HighwayStep:
         """Re-time the chosen candidate; the candidate itself (a fallback) when that is unsafe or fails."""
@@ -140,6 +147,8 @@ class EmatoFrenet:
         )
         plan, outcome, solve_ms = self.nlp.timed_solve(inst)
         common = dict(solve_ms=solve_ms, iterations=outcome.iterations, plan_ms=choice.plan_ms)
+        if plan is None and self.execute_failed:
+            plan = self.nlp.failed_iterate(outcome, solve_ms)
         if plan is None:
             return HighwayStep(quintic, f"quintic: EMATO failed ({outcome.status})", True, **common)
         retimed = retime(choice, i, plan.s_m - origin, plan.v_mps, plan.a_mps2, self.planner)

@@ -200,6 +200,11 @@ class FrenetReference:
                                                  "samples interpolated linearly in its path length, their rates and accelerations "
                                                  "central differences of those (the next state's); the commanded path speed stays "
                                                  "the NLP's")] = False
+    unchecked_solves: Annotated[bool, Field(description="decision 10 undone on EMATO-F: when its NLP fails, the last solver's "
+                                            "iterate (IPOPT's: every failed solve goes to IPOPT, no reach check) is re-timed and executed in "
+                                            "place of the quintic and charged its first-sample rate (reference_fuel_rate_mlps), as the "
+                                            "reference executed IPOPT's failed iterate; an iterate with non-finite values keeps the "
+                                            "quintic fallback")] = False
 
     def candidate_settings(self, settings: FrenetSettings) -> FrenetSettings:
         """``settings`` with the reference's candidate grid when ``candidate_grid`` is on."""

@@ -30,6 +30,7 @@ from emato_sumo.planning.settings import (
     FrenetSettings,
 )
 from emato_sumo.planning.solver.nlp import NlpInstance
+from emato_sumo.planning.solver.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState, Horizon
 from emato_sumo.planning.weights import PRESETS
 from emato_sumo.world import geometry, network, road, vehicles
@@ -618,3 +619,30 @@ def test_interpolated_retiming_differences_the_interpolated_positions_and_keeps_
     # rates by centimetres per second and the accelerations by more (most at the one-sided ends).
     assert np.abs(b.s_m - a.s_m).max() < 0.01 and np.abs(b.s_dot_mps - a.s_dot_mps)[1:-1].max() < 0.05
     assert np.abs(b.s_ddot_mps2 - a.s_ddot_mps2).max() > 1e-3
+
+
+def test_unchecked_solves_execute_ipopts_failed_iterate_and_charge_its_first_rate(truck, flat_highway):
+    chord = geometry.ChordRoad.of(flat_highway)
+    state, traffic = FrenetState(100.0, V_D, 0.0, 0.0), cars(FrenetSettings()).head(HORIZON.n)
+    planner = QuinticFrenetPlanner(truck, chord, flat, "QF-V", FrenetSettings(), HORIZON, PLANE_POINTS)
+    one_iteration = SolverSettings(ipopt_max_iter=1)  # the first (cold) solve is IPOPT's: it stops after one iteration
+    executing = EmatoFrenet(planner, HOLISTIC, one_iteration, check_retimed=False, execute_failed=True)
+    step = HighwayPolicy(planner, executing).plan(state, traffic)
+    outcome = executing.nlp.last_outcome
+    assert not outcome.success and outcome.status == "Maximum_Iterations_Exceeded" and outcome.iterations == 1
+    iterate = executing.nlp.to_plan(outcome, 0.0, "ipopt")
+    assert not step.fallback and step.status.startswith("emato: ipopt failed iterate: Maximum_Iterations_Exceeded")
+    np.testing.assert_array_equal(step.trajectory.v_mps, iterate.v_mps)  # the iterate is re-timed and executed
+    np.testing.assert_array_equal(step.trajectory.a_mps2, iterate.a_mps2)
+    assert step.reference_fuel_rate_mlps == pytest.approx(float(truck.executed_fuel_rate(iterate.v_mps[0], iterate.a_mps2[0], 0.0)), rel=1e-12)
+    # Off: the same failure drives the quintic, charged the candidate's first rate.
+    checking = EmatoFrenet(planner, HOLISTIC, one_iteration, check_retimed=False)
+    fallback = HighwayPolicy(planner, checking).plan(state, traffic)
+    choice = planner.choose(state, traffic)
+    assert fallback.fallback and fallback.status == "quintic: EMATO failed (Maximum_Iterations_Exceeded)"
+    np.testing.assert_array_equal(fallback.trajectory.v_mps, candidate_trajectory(choice.candidates, choice.index).v_mps)
+    assert fallback.reference_fuel_rate_mlps == choice.candidates.fuel_rate_mlps[choice.index, 0]
+    # A non-finite iterate (a solver error) keeps the fallback; a success is no failed iterate.
+    nan = replace(outcome, x=np.full(outcome.x.size, np.nan))
+    assert executing.nlp.failed_iterate(nan, 0.0) is None and executing.nlp.failed_iterate(replace(outcome, success=True), 0.0) is None
+    assert executing.nlp.check_reach is False and checking.nlp.check_reach is True

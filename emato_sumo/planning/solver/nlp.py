@@ -583,10 +583,15 @@ class NlpSolver:
     Call :meth:`solve` (or :meth:`timed_solve`) every step with a new :class:`NlpInstance`.
     Warm starts (the previous solution shifted by one step, primal and dual) stay in the
     compiled functions: only the parameter vector is written from Python.
+
+    ``check_reach`` false skips the reach check (:meth:`out_of_reach`): every failed
+    solve then goes to IPOPT, which returns an iterate (the reference ran IPOPT on every
+    instance; ``reference.unchecked_solves`` executes that iterate).
     """
 
-    def __init__(self, problem: NlpProblem):
+    def __init__(self, problem: NlpProblem, check_reach: bool = True):
         self.problem = problem
+        self.check_reach = check_reach
         self._p = np.zeros(problem.n_parameters)
         self._calls: dict[str, _IpoptCall | _SqpCall] = {}
         self._reach_call = BoundFunction(problem.reach, {0: self._p})
@@ -729,7 +734,7 @@ class NlpSolver:
         attempts = [first] + ([("ipopt", False)] if first[0] != "ipopt" else [])
         try:
             for i, (name, use_duals) in enumerate(attempts):
-                if (name == "ipopt" or self._failed) and self.out_of_reach(inst):
+                if self.check_reach and (name == "ipopt" or self._failed) and self.out_of_reach(inst):
                     outcome = SolveOutcome(False, END_OUT_OF_REACH, 0, np.full(self.problem.layout.n_variables, np.nan), np.nan, np.inf)
                     log.info("%s: end values out of reach, %s not run", self.problem.variant.value, name)
                     if i == 0 and warm is not None:
@@ -819,6 +824,15 @@ class NlpSolver:
             return ""
         units = {"s": "m", "v": "m/s", "a": "m/s^2"}
         return " (end out of reach: " + ", ".join(f"{t} missed by {value:.3g} {units[t]}" for t, value in missed.items()) + ")"
+
+    def failed_iterate(self, outcome: SolveOutcome, solve_ms: float) -> Plan | None:
+        """A failed outcome's last iterate as a plan (the reference executed IPOPT's failed
+        iterate, decision 10), ``None`` when it has non-finite values (a solver error, or with
+        ``check_reach`` an instance whose end is out of reach, which IPOPT did not run on). A
+        finite failed iterate is always IPOPT's: :meth:`solve` ends every failed attempt list with IPOPT."""
+        if outcome.success or not np.isfinite(outcome.x).all():
+            return None
+        return self.to_plan(outcome, solve_ms, "ipopt failed iterate")
 
     def timed_solve(self, inst: NlpInstance) -> tuple[Plan | None, SolveOutcome, float]:
         """Solve and time it [ms]; the plan is ``None`` when every solver failed."""
