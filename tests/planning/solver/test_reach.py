@@ -52,6 +52,12 @@ def test_an_end_out_of_reach_goes_to_no_solver(case, vehicle_name, elastic, requ
     # IPOPT confirms it: the instance is infeasible.
     reference = NlpSolver(problem).solve_reference(inst, None)
     assert not reference.success and reference.status == "Infeasible_Problem_Detected"
+    # Without the reach check (reference.unchecked_solves) IPOPT runs, as the reference's did, and returns a finite iterate.
+    unchecked = NlpSolver(problem, check_reach=False)
+    outcome, name = unchecked.solve(inst)
+    assert (outcome.success, outcome.status, name) == (False, "Infeasible_Problem_Detected", "ipopt") and outcome.iterations > 0
+    iterate = unchecked.failed_iterate(outcome, 0.0)
+    assert iterate is not None and np.isfinite(iterate.v_mps).all() and iterate.status.startswith("ipopt failed iterate")
 
 
 def test_after_an_end_out_of_reach_the_warm_start_is_the_shifted_last_solution(truck):
