@@ -260,9 +260,7 @@ def plane_point_kinematics(x: np.ndarray, y: np.ndarray, dt_s: float) -> tuple[P
     dl = np.hypot(dx, dy)
     v = dl / dt_s
     l_m = np.concatenate([np.zeros(dl.shape[:-1] + (1,)), np.cumsum(dl, axis=-1)[..., :-1]], axis=-1)
-    turn = np.diff(np.arctan2(dy, dx), axis=-1)
-    turn -= (2.0 * np.pi) * np.round(turn / (2.0 * np.pi))
-    curvature = turn / np.maximum(dl[..., :-1], 1e-9)
+    curvature = _turning(np.arctan2(dy, dx), dl)
     curvature = np.concatenate([curvature, curvature[..., -1:]], axis=-1)
     return PlanePointKinematics(v, _forward_difference(v) / dt_s, l_m), curvature
 
@@ -287,13 +285,19 @@ def lane_speed_factor(road: RoadGeometry, slope: SlopeLookup, s: np.ndarray, d: 
     return path_speed(slope(s), kappa, 1.0, d, 0.0, stretch=road.stretch(s))
 
 
+def _turning(heading_rad: np.ndarray, step_m: np.ndarray) -> np.ndarray:
+    """Curvature [1/m] between consecutive headings (rows): the change of heading, wrapped to
+    [-pi, pi], over the length of the step before it (one fewer along the last axis)."""
+    turn = np.diff(heading_rad, axis=-1)
+    turn -= (2.0 * np.pi) * np.round(turn / (2.0 * np.pi))
+    return turn / np.maximum(step_m[..., :-1], 1e-9)
+
+
 def _plane_heading_curvature(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Heading [rad] and curvature [1/m] of plane polylines (rows), by forward differences."""
     dx, dy = np.diff(x, axis=-1), np.diff(y, axis=-1)
     heading = np.arctan2(dy, dx)
-    turn = np.diff(heading, axis=-1)
-    turn -= (2.0 * np.pi) * np.round(turn / (2.0 * np.pi))  # wrapped to [-pi, pi]
-    curvature = turn / np.maximum(np.hypot(dx, dy)[..., :-1], 1e-9)
+    curvature = _turning(heading, np.hypot(dx, dy))
     heading = np.concatenate([heading, heading[..., -1:]], axis=-1)
     curvature = np.concatenate([curvature, curvature[..., -1:], curvature[..., -1:]], axis=-1)
     return heading, curvature
