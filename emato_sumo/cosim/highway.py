@@ -35,23 +35,26 @@ class FrenetEgo:
     leader_id = None  # reported each step: the vehicle ahead in the ego's lane
 
     def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, policy: HighwayPolicy, road: RoadGeometry,
-                 start: FrenetState, constant_rate_traffic: bool = False):
+                 start: FrenetState, constant_rate_traffic: bool = False, point_vehicles: bool = False):
         """``road``: the planner's (its Frenet ``s`` may be the chord parameter, :class:`ChordRoad`;
         the records stay in road distance); ``constant_rate_traffic``: the neighbours are
-        predicted at constant ``s'`` (the traffic of :class:`RateKeepingTraffic`)."""
+        predicted at constant ``s'`` (the traffic of :class:`RateKeepingTraffic`);
+        ``point_vehicles``: the planner sees every vehicle as its front bumper (the reference's
+        points, ``reference.point_vehicles``), the records keep the bodies' centres."""
         self.vehicle_id, self.algorithm, self.vehicle, self.policy, self.road = vehicle_id, algorithm, vehicle, policy, road
         self.state = start
         self.initial_accel_mps2 = start.s_ddot_mps2
-        self.constant_rate_traffic = constant_rate_traffic
+        self.constant_rate_traffic, self.point_vehicles = constant_rate_traffic, point_vehicles
 
     def act(self, world: World, k: int) -> StepInfo:
         session, planner = world.session, self.policy.planner
         neighbours = world.neighbours(self.vehicle_id)
         centres = neighbour_centres(neighbours)
-        traffic = forecast_neighbours(world, neighbours, centres, self.road, planner.slope, planner.horizon, self.constant_rate_traffic)
+        seen = neighbour_centres(neighbours, self.point_vehicles)
+        traffic = forecast_neighbours(world, neighbours, seen, self.road, planner.slope, planner.horizon, self.constant_rate_traffic)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory
-        world.publish(self.vehicle_id, PlannedPath(nxt, self.vehicle.sumo.length_m, self.road, planner.horizon))
+        world.publish(self.vehicle_id, PlannedPath(nxt, planner.ego_length_m, self.road, planner.horizon))
         self.state = nxt.state(1)
         lane = int(self.road.lane_index(self.state.d_m))
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)
@@ -79,8 +82,8 @@ class RateKeepingTraffic:
     initial_accel_mps2 = 0.0
 
     def __init__(self, vehicle_id: str, rate: float, length_m: float, road: RoadGeometry, slope: SlopeLookup):
-        """``rate``: units of the road's ``s`` per second; ``length_m``: the body's; ``road``,
-        ``slope``: the planners'."""
+        """``rate``: units of the road's ``s`` per second; ``length_m``: the body's (its centre
+        keeps the rate), or 0 (its front bumper does); ``road``, ``slope``: the planners'."""
         self.vehicle_id, self.rate, self.length_m, self.road, self.slope = vehicle_id, rate, length_m, road, slope
         self.algorithm = "traffic"
 

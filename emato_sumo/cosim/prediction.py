@@ -74,10 +74,12 @@ class PlannedPath:
         return (*(v[: self.horizon.n] for v in values), float(path.s_dot_mps[1]))
 
 
-def neighbour_centres(neighbours: list[Neighbour]) -> tuple[np.ndarray, np.ndarray]:
-    """Plane centres ``(x, y)`` [m] of the neighbours' bodies."""
+def neighbour_centres(neighbours: list[Neighbour], point_vehicles: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Plane centres ``(x, y)`` [m] of the neighbours' bodies; with ``point_vehicles`` their
+    front bumpers (the reference's point vehicles)."""
+    length = np.zeros(len(neighbours)) if point_vehicles else np.array([v.length_m for v in neighbours], dtype=float)
     return body_centre(np.array([v.x_m for v in neighbours], dtype=float), np.array([v.y_m for v in neighbours], dtype=float),
-                       np.array([v.heading_rad for v in neighbours], dtype=float), np.array([v.length_m for v in neighbours], dtype=float))
+                       np.array([v.heading_rad for v in neighbours], dtype=float), length)
 
 
 def forecast_neighbours(world: World, neighbours: list[Neighbour], centres: tuple[np.ndarray, np.ndarray], road: RoadGeometry,

@@ -125,7 +125,7 @@ def _policy(cost: str, emato: bool):
         planner = QuinticFrenetPlanner(reference.fuel_vehicle(setup.vehicle), *reference.coordinate(setup.road.geometry, setup.road.slope),
                                        cost, reference.candidate_settings(scenario.frenet), setup.horizon, reference)
         retiming = EmatoFrenet(planner, scenario.weights, scenario.solver, setup.vehicle, not reference.unchecked_retiming,
-                               reference.unchecked_solves) if emato else None
+                               reference.unchecked_solves, reference.ipopt_solves) if emato else None
         return HighwayPolicy(planner, retiming, reference.replay_last_quintic)
     return build
 
@@ -203,7 +203,8 @@ def _simulate_stream(setup: RunSetup, progress: Progress | None) -> KindResult:
             return SumoDrivenEgo(vehicle_id, scenario.algorithm, model, geometry)
         world.session.change_type(vehicle_id, "ego")
         start = FrenetState(world.position[vehicle_id], world.speed[vehicle_id], 0.0, world.lateral[vehicle_id])
-        return FrenetEgo(vehicle_id, scenario.algorithm, model, algorithm.planner(setup), geometry, start)
+        return FrenetEgo(vehicle_id, scenario.algorithm, model, algorithm.planner(setup), geometry, start,
+                         point_vehicles=scenario.reference.point_vehicles)
 
     entries = Entries(tuple(entering), controller, _section(scenario)[2])
     simulation = Simulation(setup.road.network, setup.road.edges, tuple(types), (), (), scenario.stop.steps(scenario.dt_s),
@@ -254,11 +255,13 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
             controllers.append(SumoDrivenEgo(ego_id, scenario.algorithm, model, geometry))
             continue
         controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), road,
-                                     FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset), chord))
+                                     FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset), chord,
+                                     scenario.reference.point_vehicles))
     if chord:  # placed at their road distance and path speed, the traffic keeping its rate in t
         insertions = [replace(v, position_m=float(road.road_m(v.position_m)), speed_mps=v.speed_mps * float(
             lane_speed_factor(road, slope, v.position_m, geometry.lane_offsets_m[v.lane]))) for v in insertions]
-        controllers += [RateKeepingTraffic(vehicle_id, lane.speed_mps, traffic.vehicle_length_m, road, slope)
+        kept = 0.0 if scenario.reference.point_vehicles else traffic.vehicle_length_m  # the point that keeps the rate: its centre or front
+        controllers += [RateKeepingTraffic(vehicle_id, lane.speed_mps, kept, road, slope)
                         for vehicle_id, lane, _, _ in _traffic_starts(traffic)]
     elif scenario.output.traffic:
         controllers += [ObservedVehicle(v.vehicle_id, "traffic", "traffic") for v in insertions if v.vehicle_id not in starts]
@@ -365,6 +368,9 @@ def check(scenario: Scenario) -> None:
     if scenario.seed is not None:
         raise InputError(f"on the highway SUMO's random seed is traffic.seed: set traffic: {{seed: {scenario.seed}}} instead",
                          key="seed")
+    if scenario.reference.point_vehicles and not scenario.reference.circle_only:
+        raise InputError("reference.point_vehicles tests points, not bodies: it needs reference.circle_only: true (the footprint "
+                         "test compares the bodies)", key="reference.point_vehicles")
     if scenario.frenet.penetration is not None and scenario.traffic.inflow is None:
         raise InputError("a share of automated vehicles is a share of the traffic stream: set traffic.inflow too (the fixed "
                          "traffic of traffic.lanes has no automated vehicles)", key="frenet.penetration")
@@ -387,7 +393,7 @@ def check(scenario: Scenario) -> None:
             raise InputError("reference.chord_coordinate drives the traffic at a constant rate along the chord parameter: it needs "
                              f"traffic: {{model: constant}}, not {scenario.traffic.model!r}", key="reference.chord_coordinate")
         length = ChordRoad.of(network.road_geometry(KIND.road, slope_profiles.load(scenario.slope))).length_m
-    elif scenario.reference.plane_point_kinematics:
+    if scenario.reference.plane_point_kinematics and not scenario.reference.chord_coordinate:
         raise InputError("reference.plane_point_kinematics differentiates the reference's table of its chord parameter t: it needs "
                          "reference.chord_coordinate: true", key="reference.plane_point_kinematics")
     last = {index: (lane, s_m) for _, lane, s_m, index in _traffic_starts(scenario.traffic)}  # each entry's last vehicle

@@ -498,10 +498,11 @@ def motion_tests(jerk2: np.ndarray, s_dot_min_mps: np.ndarray, settings: FrenetS
     return tests
 
 
-def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings, vehicle: VehicleModel,
+def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings, vehicle: VehicleModel, ego_length_m: float,
           circle_only: bool = False, cheapest_by: str | None = None) -> None:
-    """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc; ``circle_only``: the
-    reference's tests, see :func:`clearance_to_traffic`, and no speed or acceleration bounds).
+    """Fill ``cands.checks`` and ``cands.clearance_m`` (see the module doc; ``ego_length_m``
+    places the ego's tested centre behind its front bumper, :func:`clearance_to_traffic`;
+    ``circle_only``: the reference's tests, and no speed or acceleration bounds).
 
     ``cheapest_by`` (a cost of the scored ``cands``, :meth:`QuinticFrenetPlanner.choose`'s
     shortcut): the traffic tests go through the candidates that pass the others in the order of
@@ -530,7 +531,7 @@ def check(cands: Candidates, traffic: TrafficForecast, settings: FrenetSettings,
     for rows in batches:
         if len(rows):
             margin[rows], footprint[rows] = clearance_to_traffic(cands.x_m[rows], cands.y_m[rows], cands.heading_rad[rows], cands.s[0][rows],
-                                                                 cands.d[0][rows], traffic, vehicle.sumo.length_m, vehicle.sumo.width_m,
+                                                                 cands.d[0][rows], traffic, ego_length_m, vehicle.sumo.width_m,
                                                                  settings, circle_only)
             if cheapest_by is not None and ((margin[rows] >= -1e-9) & footprint[rows]).any():
                 break
@@ -571,11 +572,12 @@ class QuinticFrenetPlanner:
             raise ValueError(f"unknown Frenet cost {cost!r}: allowed {', '.join(COSTS)}")
         self.vehicle, self.road, self.slope, self.cost, self.settings, self.horizon = vehicle, road, slope, cost, settings, horizon
         self.reference = FrenetReference() if reference is None else reference  # circle_only, fuel_accounting, plane_point_kinematics act here
+        self.ego_length_m = self.reference.ego_length_m(vehicle)  # of the body the traffic tests place (0: a point)
 
     def evaluate(self, state: FrenetState, traffic: TrafficForecast) -> Candidates:
         """Every candidate from ``state``, checked against ``traffic`` (as given: the planner
         itself checks against :func:`cared_traffic`) and scored."""
-        leader = leading_vehicle(state, traffic, self.vehicle.sumo.length_m)
+        leader = leading_vehicle(state, traffic, self.ego_length_m)
         return self._checked(candidate_quintics(state, self.settings, self.horizon, leader), None, traffic)
 
     def _checked(self, quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, traffic: TrafficForecast,
@@ -584,14 +586,14 @@ class QuinticFrenetPlanner:
         against the traffic only until the cheapest feasible one is known, see :func:`check`)."""
         cands = evaluate_paths(quintics, keep, self.horizon, self.road, self.slope, self.vehicle, self.reference.plane_point_kinematics)
         score(cands, self.settings, self.horizon.dt_s, self.reference.fuel_accounting)
-        check(cands, traffic, self.settings, self.vehicle, self.reference.circle_only, self.cost if cheapest_only else None)
+        check(cands, traffic, self.settings, self.vehicle, self.ego_length_m, self.reference.circle_only, self.cost if cheapest_only else None)
         return cands
 
     def clearance(self, trajectory: FrenetTrajectory, traffic: TrafficForecast) -> tuple[float, bool]:
         """The collision margin [m] of one trajectory against ``traffic`` (at the same times)
         and whether it passes the footprint test: :func:`clearance_to_traffic` of the ego's body."""
         margin, footprint = clearance_to_traffic(trajectory.x_m[None], trajectory.y_m[None], trajectory.heading_rad[None],
-                                                 trajectory.s_m[None], trajectory.d_m[None], traffic, self.vehicle.sumo.length_m,
+                                                 trajectory.s_m[None], trajectory.d_m[None], traffic, self.ego_length_m,
                                                  self.vehicle.sumo.width_m, self.settings, self.reference.circle_only)
         return float(margin[0]), bool(footprint[0])
 
@@ -608,7 +610,7 @@ class QuinticFrenetPlanner:
         """
         started = time.perf_counter()
         cared = cared_traffic(state, traffic, self.settings)
-        leader = leading_vehicle(state, cared, self.vehicle.sumo.length_m)
+        leader = leading_vehicle(state, cared, self.ego_length_m)
         quintics = candidate_quintics(state, self.settings, self.horizon, leader)
         generated = sum(q.size for q in quintics)
         keep = np.concatenate([q.motion_plausible(self.settings, self.vehicle) for q in quintics])

@@ -53,10 +53,11 @@ from emato_sumo.planning.frenet import (
     candidate_trajectory,
     path_speed,
 )
+from emato_sumo.planning.longitudinal import plan_from_motion
 from emato_sumo.planning.polynomials import Polynomial
 from emato_sumo.planning.solver.nlp import NlpInstance, NlpSolver, Variant, nlp_problem
 from emato_sumo.planning.solver.solver_settings import SolverSettings
-from emato_sumo.planning.types import EgoState
+from emato_sumo.planning.types import EgoState, Plan
 from emato_sumo.planning.weights import ObjectiveWeights
 from emato_sumo.world.vehicles import VehicleModel
 
@@ -119,16 +120,20 @@ class EmatoFrenet:
     """The Frenet BVP of one ego: re-times chosen candidates (decision 15)."""
 
     def __init__(self, planner: QuinticFrenetPlanner, weights: ObjectiveWeights, solver: SolverSettings = SolverSettings(),
-                 vehicle: VehicleModel | None = None, check_retimed: bool = True, execute_failed: bool = False):
+                 vehicle: VehicleModel | None = None, check_retimed: bool = True, execute_failed: bool = False,
+                 solve_from_candidate: bool = False):
         """``vehicle``: the NLP's model when it is not the planner's (whose fuel model may carry
         the reference's quirks, :meth:`FrenetReference.fuel_vehicle`); ``check_retimed``: check
         the re-timed motion against the traffic (off: the reference's ``unchecked_retiming``);
         ``execute_failed``: re-time a failed solve's last iterate instead of falling back to the
-        quintic (the reference's ``unchecked_solves``)."""
+        quintic (the reference's ``unchecked_solves``); ``solve_from_candidate``: every solve is
+        the reference's IPOPT from the candidate's own motion (``reference.ipopt_solves``,
+        :meth:`NlpSolver.solve_from`)."""
         self.planner = planner
         self.weights = weights
         self.check_retimed = check_retimed
         self.execute_failed = execute_failed
+        self.solve_from_candidate = solve_from_candidate
         horizon = planner.horizon
         self.nlp = NlpSolver(nlp_problem(planner.vehicle if vehicle is None else vehicle, Variant.FRENET, horizon.n, horizon.dt_s, solver),
                              check_reach=not execute_failed)  # with execute_failed every failed solve goes to IPOPT, as the reference's
@@ -145,7 +150,8 @@ class EmatoFrenet:
             start=EgoState(origin, float(v[0]), float(a[0])), slope_rad=cands.slope_rad[i], weights=self.weights,
             end_s_m=origin + float(length[-1]), end_v_mps=float(v[-1]), end_a_mps2=float(a[-1]),
         )
-        plan, outcome, solve_ms = self.nlp.timed_solve(inst)
+        guess = self._candidate_motion(choice, origin) if self.solve_from_candidate else None
+        plan, outcome, solve_ms = self.nlp.timed_solve(inst, guess)
         common = dict(solve_ms=solve_ms, iterations=outcome.iterations, plan_ms=choice.plan_ms)
         if plan is None and self.execute_failed:
             plan = self.nlp.failed_iterate(outcome, solve_ms)
@@ -165,6 +171,20 @@ class EmatoFrenet:
             log.info("EMATO-F: executing the quintic: %s", "; ".join(reasons))
             return HighwayStep(quintic, "quintic: " + "; ".join(reasons), True, xi_m=xi, **common)
         return HighwayStep(retimed, f"emato: {plan.status}", False, xi_m=xi, **common)
+
+
+    def _candidate_motion(self, choice: FrenetChoice, origin_m: float) -> Plan:
+        """The chosen candidate's motion along its path as a plan of the NLP (the reference's
+        guess: its path length from ``origin_m``, speed and acceleration as planned, the jerk
+        by forward differences with the last repeated, traction and brake from the force
+        balance on its slope)."""
+        cands, i = choice.candidates, choice.index
+        v, a, length = (values[i] for values in cands.planned)
+        dt = self.planner.horizon.dt_s
+        jerk = np.append(np.diff(a) / dt, 0.0)
+        jerk[-1] = jerk[-2]
+        return plan_from_motion(self.nlp.problem.vehicle, dt, origin_m + length, v, a, jerk, cands.slope_rad[i],
+                                status="candidate", fallback=False)
 
 
 class HighwayPolicy:

@@ -200,11 +200,25 @@ class FrenetReference:
                                                  "samples interpolated linearly in its path length, their rates and accelerations "
                                                  "central differences of those (the next state's); the commanded path speed stays "
                                                  "the NLP's")] = False
+    point_vehicles: Annotated[bool, Field(description="the reference's point vehicles (needs circle_only): every vehicle is its "
+                                          "front bumper, the ego's and the traffic's (the points the reference's s placed), in the "
+                                          "traffic forecast, the cared-vehicle window, the leader test, the ACC candidates' targets "
+                                          "and the safety circle, in place of the bodies' centres (truck: 1.5 m further forward "
+                                          "than a car's centre-to-centre test); the fixed traffic's front bumpers keep its rate")] = False
+    ipopt_solves: Annotated[bool, Field(description="decision 17 undone on EMATO-F: every re-timing is solved by IPOPT with the "
+                                        "reference's options (tol 1e-8, IPOPT's defaults otherwise: at most 3000 iterations, "
+                                        "bounds relaxed by 1e-8) from the reference's guess, the chosen candidate's own motion "
+                                        "(no warm start, no reach check); with unchecked_solves its failed iterate is executed")] = False
     unchecked_solves: Annotated[bool, Field(description="decision 10 undone on EMATO-F: when its NLP fails, the last solver's "
                                             "iterate (IPOPT's: every failed solve goes to IPOPT, no reach check) is re-timed and executed in "
                                             "place of the quintic and charged its first-sample rate (reference_fuel_rate_mlps), as the "
                                             "reference executed IPOPT's failed iterate; an iterate with non-finite values keeps the "
                                             "quintic fallback")] = False
+
+    def ego_length_m(self, vehicle: VehicleModel) -> float:
+        """The ego's length [m] in the planners' traffic tests: its body's, or 0 with
+        ``point_vehicles`` (its front bumper is the point tested)."""
+        return 0.0 if self.point_vehicles else vehicle.sumo.length_m
 
     def candidate_settings(self, settings: FrenetSettings) -> FrenetSettings:
         """``settings`` with the reference's candidate grid when ``candidate_grid`` is on."""

@@ -190,3 +190,16 @@ def test_plane_point_kinematics_need_the_chord_coordinate() -> None:
     with pytest.raises(InputError, match="needs reference.chord_coordinate: true") as error:
         scenario.load_mapping({"kind": "frenet", "reference": {"plane_point_kinematics": True}})
     assert "reference.plane_point_kinematics" in str(error.value)
+
+
+def test_point_vehicles_drive_the_traffics_front_bumpers_at_their_rate_along_t(tmp_path: Path) -> None:
+    # The reference's vehicles are points at their s: with point_vehicles the front bumper (where the traffic is
+    # placed) keeps the lane's rate in t, not the body centre.
+    ts, _ = run_highway(tmp_path, "algorithm: QF-V\noutput: {traffic: true}\n"
+                        "reference: {chord_coordinate: true, circle_only: true, point_vehicles: true}\n", "flat", 80.0)
+    chord = ChordRoad.of(network.road_geometry("three_lane", road.named("flat")))
+    for vehicle_id in ("lane1.2", "lane1.3"):
+        front = chord.coordinate(ts[ts["vehicle_id"] == vehicle_id]["s_m"].to_numpy())
+        np.testing.assert_allclose(np.diff(front)[1:] / 0.1, 56.0 / 3.6, rtol=1e-3)
+        centre = front - 2.25 / chord.stretch(front)
+        assert np.abs(np.diff(centre)[1:] / 0.1 / (56.0 / 3.6) - 1.0).max() > 2e-3  # the centre's rate drifts as the stretch changes

@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from emato_sumo.errors import InputError
 from emato_sumo.kinds.frenet import PAPER_TRAFFIC
 from emato_sumo.planning.frenet import (
     FrenetChoice,
@@ -18,6 +19,7 @@ from emato_sumo.planning.frenet import (
     clearance_to_traffic,
     evaluate_paths,
     lane_keeping_forecast,
+    leading_vehicle,
     lane_speed_factor,
     path_speed,
     score,
@@ -33,6 +35,7 @@ from emato_sumo.planning.solver.nlp import NlpInstance
 from emato_sumo.planning.solver.solver_settings import SolverSettings
 from emato_sumo.planning.types import EgoState, Horizon
 from emato_sumo.planning.weights import PRESETS
+from emato_sumo.study import scenario
 from emato_sumo.world import geometry, network, road, vehicles
 
 V_D = 70.0 / 3.6
@@ -646,3 +649,53 @@ def test_unchecked_solves_execute_ipopts_failed_iterate_and_charge_its_first_rat
     nan = replace(outcome, x=np.full(outcome.x.size, np.nan))
     assert executing.nlp.failed_iterate(nan, 0.0) is None and executing.nlp.failed_iterate(replace(outcome, success=True), 0.0) is None
     assert executing.nlp.check_reach is False and checking.nlp.check_reach is True
+
+
+def test_point_vehicles_test_from_the_front_bumpers_and_find_the_leader_between_them(truck, straight):
+    config = FrenetSettings()
+    bodies = QuinticFrenetPlanner(truck, STRAIGHT, flat, "QF-V", config, HORIZON, FrenetReference(circle_only=True))
+    points = QuinticFrenetPlanner(truck, STRAIGHT, flat, "QF-V", config, HORIZON, FrenetReference(circle_only=True, point_vehicles=True))
+    assert bodies.ego_length_m == truck.sumo.length_m == 7.5 and points.ego_length_m == 0.0
+    state = FrenetState(100.0, V_D, 0.0, 0.0)
+    # A car 4 m ahead, same lane and speed: as a point (the forecast holds its front bumper) it is 4 m from the
+    # truck's front bumper, inside the 5 m circle; as bodies the truck's centre lies 3.75 m further back.
+    ahead = cars(config, (104.0, 0.0, V_D))
+    mine, theirs = bodies.evaluate(state, ahead), points.evaluate(state, ahead)
+    # The leader test (more than 5 m ahead): 4 m between the points, 7.75 m between the bodies' reference points;
+    # so only the bodies' planner adds ACC candidates behind it.
+    assert leading_vehicle(state, ahead, points.ego_length_m) is None
+    assert leading_vehicle(state, ahead, bodies.ego_length_m).ids == ("car0",)
+    assert not theirs.is_acc.any() and mine.is_acc.sum() == mine.size - theirs.size > 0
+    np.testing.assert_array_equal(theirs.s[0], mine.s[0][~mine.is_acc])
+    plane = np.hypot(theirs.x_m[:, None, :] - ahead.x_m[None], theirs.y_m[:, None, :] - ahead.y_m[None]).min(axis=2)
+    np.testing.assert_allclose(theirs.clearance_m, plane.min(axis=1) - config.safety_radius_m, rtol=0, atol=1e-12)
+    assert (theirs.clearance_m[theirs.d[0][:, -1] == 0.0] < 0.0).all() and (mine.clearance_m[mine.d[0][:, -1] == 0.0] > 0.0).any()
+
+
+def test_point_vehicles_need_the_circle_only_test() -> None:
+    with pytest.raises(InputError, match="needs reference.circle_only: true") as error:
+        scenario.load_mapping({"kind": "frenet", "reference": {"point_vehicles": True}})
+    assert "reference.point_vehicles" in str(error.value)
+    run = scenario.load_mapping({"kind": "frenet", "reference": {"point_vehicles": True, "circle_only": True}}).runs[0]
+    assert run.scenario.reference.point_vehicles
+
+
+def test_ipopt_solves_start_the_references_ipopt_from_the_candidate_and_keep_no_warm_start(truck, flat_highway):
+    chord = geometry.ChordRoad.of(flat_highway)
+    state, traffic = FrenetState(100.0, V_D, 0.0, 0.0), cars(FrenetSettings()).head(HORIZON.n)
+    planner = QuinticFrenetPlanner(truck, chord, flat, "QF-V", FrenetSettings(), HORIZON, PLANE_POINTS)
+    capped = SolverSettings(ipopt_max_iter=1)  # our IPOPT's cap, which the reference's options do not read
+    reference = EmatoFrenet(planner, HOLISTIC, capped, check_retimed=False, solve_from_candidate=True)
+    ours = EmatoFrenet(planner, HOLISTIC, SolverSettings(), check_retimed=False)
+    choice = planner.choose(state, traffic)
+    theirs, mine = HighwayPolicy(planner, reference).plan(state, traffic), HighwayPolicy(planner, ours).plan(state, traffic)
+    outcome = reference.nlp.last_outcome
+    assert theirs.status.startswith("emato: ipopt_defaults: Solve_Succeeded") and outcome.iterations > 1
+    assert reference.nlp.warm_start is None  # every solve starts from its candidate
+    np.testing.assert_allclose(theirs.trajectory.v_mps, mine.trajectory.v_mps, rtol=0, atol=1e-5)  # the same optimum
+    # The guess is the candidate's planned motion (plane-point speed and acceleration) along its path length.
+    guess = reference._candidate_motion(choice, float(choice.candidates.s[0][choice.index, 0]))
+    v, a, length = (values[choice.index] for values in choice.candidates.planned)
+    np.testing.assert_array_equal(guess.v_mps, v)
+    np.testing.assert_array_equal(guess.s_m, choice.candidates.s[0][choice.index, 0] + length)
+    np.testing.assert_allclose(guess.jerk_mps3[:-1], np.diff(a) / HORIZON.dt_s, rtol=1e-12)

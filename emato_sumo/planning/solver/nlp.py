@@ -96,6 +96,10 @@ GAP_ROWS = ("gap_min", "gap_max")  # after STAGE_ROWS in the variants with a gap
 DISTANCE_SMOOTHING_M = 1.0
 TIGHT_IPOPT_TOLERANCE = 1e-11  # of the reference solves that check the fast solver
 TIGHT_IPOPT_MAX_ITER = 3000
+# The reference's IPOPT (METHOD.md 3.1): its tol, and IPOPT's default iteration cap and bound relaxation.
+REFERENCE_IPOPT_TOLERANCE = 1e-8
+REFERENCE_IPOPT_MAX_ITER = 3000
+REFERENCE_IPOPT_BOUND_RELAX = 1e-8
 N_SCALARS = 8  # w_v, w_a, w_b, w_j, w_f, rho, gap_min, gap_max
 N_BOUNDS = 9  # s0, v0, a0, then low/high of s, v, a at the last sample
 MULTIPLIER_THRESHOLD = 1e-6
@@ -316,6 +320,14 @@ class NlpProblem:
     def ipopt_tight(self) -> ca.Function:
         """IPOPT at tolerance 1e-11 (checks the other solvers; built on first use)."""
         return _make_ipopt("emato_ipopt_tight", self.nlp, TIGHT_IPOPT_TOLERANCE, TIGHT_IPOPT_MAX_ITER)
+
+    @cached_property
+    def ipopt_defaults(self) -> ca.Function:
+        """IPOPT with the reference's options: its tolerance 1e-8 and IPOPT's defaults
+        otherwise (at most 3000 iterations, bounds relaxed by 1e-8; built on first use,
+        :meth:`NlpSolver.solve_from`)."""
+        return _make_ipopt("emato_ipopt_defaults", self.nlp, REFERENCE_IPOPT_TOLERANCE, REFERENCE_IPOPT_MAX_ITER,
+                           REFERENCE_IPOPT_BOUND_RELAX)
 
     @cached_property
     def objective_function(self) -> ca.Function:
@@ -626,14 +638,15 @@ class NlpSolver:
         self._restart = self._warm is not None
 
     def _call_function(self, name: str) -> _IpoptCall | _SqpCall:
-        """Preparation, solve and check of solver ``name`` (``sqp``, ``ipopt`` or
-        ``ipopt_tight``) on this state's buffers, set up on first use."""
+        """Preparation, solve and check of solver ``name`` (``sqp``, ``ipopt``, ``ipopt_tight``
+        or ``ipopt_defaults``) on this state's buffers, set up on first use."""
         if name not in self._calls:
             problem = self.problem
             if name == "sqp":
                 self._calls[name] = _SqpCall(problem, self._p)
             else:
-                self._calls[name] = _IpoptCall(problem, problem.ipopt if name == "ipopt" else problem.ipopt_tight, self._p)
+                solver = {"ipopt": problem.ipopt, "ipopt_tight": problem.ipopt_tight, "ipopt_defaults": problem.ipopt_defaults}[name]
+                self._calls[name] = _IpoptCall(problem, solver, self._p)
         return self._calls[name]
 
     def _parameters(self, inst: NlpInstance) -> None:
@@ -695,7 +708,10 @@ class NlpSolver:
 
     def _call(self, name: str, inst: NlpInstance, warm: dict | None, use_duals: bool) -> SolveOutcome:
         """Solver ``name`` on ``inst`` (parameters written by the caller) from ``warm``."""
-        call = self._prepared(name, inst, warm, use_duals)
+        return self._outcome(self._prepared(name, inst, warm, use_duals), name)
+
+    def _outcome(self, call: _IpoptCall | _SqpCall, name: str) -> SolveOutcome:
+        """Evaluate the prepared ``call`` of solver ``name`` and check its result (decision 10)."""
         try:
             x, lam_x, lam_g, lbx, ubx, f, violation = call.evaluate()
         except RuntimeError as exc:  # an evaluation error inside the solver (an interrupt is a KeyboardInterrupt)
@@ -791,6 +807,17 @@ class NlpSolver:
         x = self.point_of(inst, plan)
         self._warm = {"x": x, "lam_x": np.zeros(x.size), "lam_g": np.zeros(self.problem.layout.n_rows)}
 
+    def solve_from(self, inst: NlpInstance, guess: Plan) -> SolveOutcome:
+        """The reference's solve (``reference.ipopt_solves``): IPOPT with its options
+        (:attr:`NlpProblem.ipopt_defaults`) from ``guess`` (:meth:`point_of`, not shifted,
+        no multipliers), no warm start kept, no reach check; the outcome is recorded as
+        :attr:`last_outcome`."""
+        call = self._call_function("ipopt_defaults")
+        call.set_start(self.point_of(inst, guess), 0.0, 0.0, shift=False, use_duals=False)
+        call.prepare()
+        self.last_outcome = self._outcome(call, "ipopt_defaults")
+        return self.last_outcome
+
     def solve_reference(self, inst: NlpInstance, warm: dict | None) -> SolveOutcome:
         """IPOPT at a tight tolerance from the shifted ``warm`` result (checks the fast solver)."""
         self._parameters(inst)
@@ -834,19 +861,20 @@ class NlpSolver:
             return None
         return self.to_plan(outcome, solve_ms, "ipopt failed iterate")
 
-    def timed_solve(self, inst: NlpInstance) -> tuple[Plan | None, SolveOutcome, float]:
-        """Solve and time it [ms]; the plan is ``None`` when every solver failed."""
+    def timed_solve(self, inst: NlpInstance, guess: Plan | None = None) -> tuple[Plan | None, SolveOutcome, float]:
+        """Solve (from ``guess``: :meth:`solve_from`) and time it [ms]; the plan is ``None``
+        when every solver failed."""
         start = time.perf_counter()
-        outcome, solver = self.solve(inst)
+        outcome, solver = self.solve(inst) if guess is None else (self.solve_from(inst, guess), "ipopt_defaults")
         elapsed_ms = 1e3 * (time.perf_counter() - start)
         return (self.to_plan(outcome, elapsed_ms, solver) if outcome.success else None), outcome, elapsed_ms
 
 
-def _make_ipopt(name: str, nlp: dict, tolerance: float, max_iter: int) -> ca.Function:
+def _make_ipopt(name: str, nlp: dict, tolerance: float, max_iter: int, bound_relax_factor: float = 0.0) -> ca.Function:
     """IPOPT on ``nlp`` at ``tolerance`` with an iteration cap."""
-    # No bound relaxation: with the L1 gap penalty, IPOPT's default relaxation (1e-8 of a
-    # bound) would let every slack go slightly negative and bias the objective.
+    # No bound relaxation by default: with the L1 gap penalty, IPOPT's default relaxation (1e-8
+    # of a bound) would let every slack go slightly negative and bias the objective.
     options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": tolerance,
-               "ipopt.bound_relax_factor": 0.0, "ipopt.max_iter": max_iter,
+               "ipopt.bound_relax_factor": bound_relax_factor, "ipopt.max_iter": max_iter,
                "calc_lam_p": False}  # the multipliers of the parameters are never used
     return ca.nlpsol(name, "ipopt", nlp, options)
