@@ -42,8 +42,8 @@ REASONS = {
     ("tab:frenet_results", None): "decisions 26, 5: the reference charged its quintics the fuel of forward differences of its "
                                   "table points in its chord parameter (55-68 % above the physical fuel); decision 10: failed "
                                   "EMATO-F solves fall back where the reference executed IPOPT's failed iterate; decisions 1, 16, "
-                                  "23, 25, 28 (all but 10 and 16 switchable: reference:, measured in docs/reproduce.md 'Table III "
-                                  "decomposed')",
+                                  "17, 23, 25, 28 and the bodies' centres in the traffic tests (all but 16 switchable: reference:, "
+                                  "measured in docs/reproduce.md 'Table III decomposed')",
     ("tab:ablation", "mean_sq_jerk"): "decisions 3, 8: the realised jerk, including the emergency opening of the 14.25 m start "
                                       "gap (mean_sq_jerk_opened leaves those seconds out)",
     ("tab:ablation", "avg_speed_mps"): "decision 10: a failed solve falls back (jerk weights: 42 per run) where the reference "
