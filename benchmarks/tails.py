@@ -120,10 +120,14 @@ class SolveLog:
 
         solve, call, log = nlp.NlpSolver.solve, nlp.NlpSolver._call, self
 
+        def key(solver) -> int:
+            """The solver state's number (not its id: a later state may reuse a freed one's)."""
+            return solver.__dict__.setdefault("_solve_log_key", len(log.names) + 1)
+
         def timed_solve(solver, inst):
             entry = {"attempts": [], "cold": solver.warm_start is None}
-            log.solves.setdefault(id(solver), []).append(entry)
-            log.names.setdefault(id(solver), f"{solver.problem.description} #{len(log.names) + 1}")
+            log.solves.setdefault(key(solver), []).append(entry)
+            log.names.setdefault(key(solver), f"{solver.problem.description} #{key(solver)}")
             wall, cpu = time.perf_counter(), time.thread_time()
             outcome, name = solve(solver, inst)
             entry.update(cpu_ms=1e3 * (time.thread_time() - cpu), wall_ms=1e3 * (time.perf_counter() - wall), status=outcome.status)
@@ -131,8 +135,9 @@ class SolveLog:
 
         def recorded_call(solver, name, inst, warm, use_duals):
             outcome = call(solver, name, inst, warm, use_duals)
-            qrqp = solver._calls[name].solver_stats().get("qp_solves", 0) if name == "sqp" else 0
-            log.solves[id(solver)][-1]["attempts"].append((name, outcome.success, outcome.iterations, qrqp))
+            stats = solver._calls[name].solver_stats() if name == "sqp" else {}
+            log.solves[key(solver)][-1]["attempts"].append((name, outcome.success, outcome.iterations, stats.get("qp_solves", 0), outcome.status,
+                                                            stats.get("updates", 0)))
             return outcome
 
         nlp.NlpSolver.solve, nlp.NlpSolver._call = timed_solve, recorded_call
@@ -173,12 +178,36 @@ class SolveLog:
                 "cpu_excess_share": {c: round(float(np.maximum(cpu - cpu_median, 0)[causes == c].sum()
                                                     / max(np.maximum(cpu - cpu_median, 0).sum(), 1e-12)), 3) for c in RUN_CAUSES},
                 "machine": int(((wall > SLOW * wall_median) & ~slow).sum()),
+                "counts": self.counts(entries),
             }
         return results
 
+    @staticmethod
+    def counts(entries: list[dict]) -> dict:
+        """The load-independent counts of one solver state's solves: SQP iterations (total,
+        p99, max, over every SQP attempt, failed ones included), SQP solves that ended at the
+        iteration cap or at a failed QP, IPOPT rescues (the SQP failed, IPOPT solved), solves
+        no solver solved (``failed``: a fallback), those the reach bound settled first
+        (``reach``), the QPs ``qrqp`` solved and the active-set changes of the QPs' other
+        steps (``set_changes``: updates and homotopy steps, about 44 us each)."""
+        sqp = [a for e in entries for a in e["attempts"] if a[0] == "sqp"]
+        iterations = np.array([a[2] for a in sqp] or [0])
+        return {
+            "sqp_solves": len(sqp), "sqp_iterations": int(iterations.sum()),
+            "sqp_iterations_p99": float(np.percentile(iterations, 99)), "sqp_iterations_max": int(iterations.max()),
+            "sqp_at_cap": sum(a[4] == "Maximum_Iterations_Exceeded" for a in sqp),
+            "sqp_qp_failed": sum(a[4] == "QP_Failed" for a in sqp),
+            "rescues": sum(SolveLog.cause(e) == "rescue" for e in entries),
+            "failed": sum(SolveLog.cause(e) in ("failed", "reach") for e in entries),
+            "reach": sum(SolveLog.cause(e) == "reach" for e in entries),
+            "qrqp": sum(a[3] for a in sqp),
+            "set_changes": sum(a[5] for a in sqp),
+        }
 
-def run_here(scenario: str, settings: list[str], out: Path) -> dict[str, dict]:
-    """Run ``scenario`` with ``--set`` style ``settings`` in this process; the solve figures."""
+
+def run_here(scenario: str, settings: list[str], out: Path, dump: Path | None = None) -> dict[str, dict]:
+    """Run ``scenario`` with ``--set`` style ``settings`` in this process; the solve figures
+    (and with ``dump`` every solve's record, as JSON, to compare two runs solve by solve)."""
     import emato_sumo
     from emato_sumo.study.scenario import parse_override
 
@@ -186,6 +215,8 @@ def run_here(scenario: str, settings: list[str], out: Path) -> dict[str, dict]:
     log.install()
     overrides = dict(parse_override(item) for item in settings)  # as the command line's --set
     emato_sumo.run_scenario(scenario, overrides=overrides, out=out, force=True)
+    if dump is not None:
+        dump.write_text(json.dumps({log.names[key]: entries for key, entries in log.solves.items()}))
     return log.figures()
 
 
@@ -198,6 +229,9 @@ def print_run(figures: dict[str, dict], load: list[float]) -> None:
               f"{f['wall_sum_over_median']:8.2f} {f['wall_p99_over_median']:8.1f} {f['slow']:5d}  "
               + " ".join(f"{f['slow_by_cause'][c]:4d}/{f['cpu_excess_share'][c]:.2f}".rjust(9) for c in RUN_CAUSES) + f" {f['machine']:7d}")
     print("cause columns: slow solves / share of the CPU time above the median")
+    print(f"{'solver state':52} " + " ".join(f"{k:>18}" for k in next(iter(figures.values()))["counts"]) if figures else "")
+    for name, f in figures.items():
+        print(f"{name[-52:]:52} " + " ".join(f"{v:>18g}" for v in f["counts"].values()))
 
 
 def main() -> int:
@@ -206,11 +240,12 @@ def main() -> int:
     parser.add_argument("--run", metavar="SCENARIO", help="run this scenario here and time every solve by CPU time too")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="with --run: a scenario override (repeatable)")
     parser.add_argument("--out", type=Path, default=Path("tails_results"), help="with --run: the results folder")
+    parser.add_argument("--dump", type=Path, help="with --run: write every solve's record to this JSON file")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
     load = [round(x, 2) for x in os.getloadavg()]
     if args.run:
-        figures = run_here(args.run, args.set, args.out)
+        figures = run_here(args.run, args.set, args.out, args.dump)
         load = [round(x, 2) for x in os.getloadavg()]
         if args.json:
             print(json.dumps({"load_average": load, "solvers": figures}, indent=2))

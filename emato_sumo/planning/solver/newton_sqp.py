@@ -18,9 +18,19 @@ homotopy of such steps from the current iterate (one change per step, at the fir
 multiplier sign the way to the set's solution meets, at most ``HOMOTOPY_STEPS`` steps); only
 when those do not find the solution does CasADi's active-set solver ``qrqp`` solve it. The
 steps are the sparse ``L D L'`` steps in C (:mod:`emato_sumo.planning.solver.kkt_step`), or without a
-compiler CasADi's QR steps (:class:`UpdatedStep`). Each iteration is one compiled call
+compiler CasADi's QR steps (:class:`UpdatedStep`). Where the ``L D L'`` meets a zero pivot on
+the marked set (its step is not finite: a held row eliminated before the variables it couples,
+the ``1 / REGULARIZATION`` terms cancelling; EMATO-B at the truck's top speed), the QR step
+and its updates try that set before ``qrqp``. Each iteration is one compiled call
 (``point``: the convergence measures and the QP's matrices at the current point) and the QP's
 steps.
+
+Why the homotopy may take up to 200 steps (docs/method.md 5.7, "Slow solves", with the
+counts): the QPs of the step after a 1 Hz drive-cycle sample (the warm start far off) need up
+to about 160; ``qrqp``'s "successful" results on them violate the QP's constraints (the
+Hessian is indefinite there), and with the cap at 25 those solves ran to the iteration cap and
+IPOPT rescued them (EMATO-B, truck, seven cycles: 74 rescues on the flat road, 6 now). A
+line search on an l1 merit was measured and dropped: it made those counts worse.
 
 Measured on the closed loops of ``benchmarks/solver.py`` (truck, 200 steps per case; steps on
 sets per solve, iterations included): with the ``acc_2024`` weights EMATO-R takes 1.57 on
@@ -46,7 +56,7 @@ from emato_sumo.planning.solver.buffered import BoundFunction
 from emato_sumo.planning.solver.kkt_step import KktPattern, KktStep, kkt_library
 
 ACTIVE_SET_UPDATES = 4  # primal-dual updates of one QP's marked active set, then the homotopy (or, without it, qrqp)
-HOMOTOPY_STEPS = 25  # steps of one QP's homotopy (the LDL' step in C) before qrqp solves it
+HOMOTOPY_STEPS = 200  # steps of one QP's homotopy (the LDL' step in C) before qrqp solves it (see the module doc)
 
 
 def relative_violation(x: ca.SX, g: ca.SX, lbx: ca.SX, ubx: ca.SX, lbg: ca.DM, ubg: ca.DM) -> ca.SX:
@@ -141,10 +151,11 @@ class NewtonSqp:
         matrices = (h, grad, a, lba, uba, lbd, ubd)
         self._marks = (np.zeros(self.x.size), np.zeros(self.g.size))
         library = kkt_library()
+        qr_step = UpdatedStep(BoundFunction(functions.step, dict(enumerate((*matrices, *self._marks)))), self._marks)
         if library is None:
-            self._step = UpdatedStep(BoundFunction(functions.step, dict(enumerate((*matrices, *self._marks)))), self._marks)
+            self._step, self._qr_step = qr_step, None
         else:
-            self._step = KktStep(library, functions.kkt, (*matrices, *self._marks))
+            self._step, self._qr_step = KktStep(library, functions.kkt, (*matrices, *self._marks)), qr_step
         # QP inputs h, g, a, lba, uba, lbx, ubx, x0 (the step starts at 0), lam_x0, lam_a0.
         self._qp = BoundFunction(functions.qp, dict(enumerate((*matrices, np.zeros(self.x.size), self.lam_x, self.lam_g))))
 
@@ -181,6 +192,11 @@ class NewtonSqp:
         solution), and the number of active-set changes made."""
         self._marks[0][:], self._marks[1][:] = self.lam_x, self.lam_g
         (accepted, d, lam_a, lam_x, _, _), steps = self._step.solve(ACTIVE_SET_UPDATES, HOMOTOPY_STEPS)
+        if not accepted[0] and self._qr_step is not None and not np.isfinite(d).all():
+            # The L D L' met a zero pivot on the marked set (module doc): CasADi's QR step and its updates.
+            self._marks[0][:], self._marks[1][:] = self.lam_x, self.lam_g
+            (accepted, d, lam_a, lam_x, _, _), more = self._qr_step.solve(ACTIVE_SET_UPDATES, HOMOTOPY_STEPS)
+            steps += more
         return (d if accepted[0] else None), lam_a, lam_x, steps - 1
 
 
