@@ -33,7 +33,10 @@ IPOPT solved), ``failed`` (every solver that ran failed: the SQP, then IPOPT or 
 ``reach`` (the end out of reach before any solver ran),
 ``spike`` (SQP, 4 or more iterations), ``qrqp`` (SQP, 1-3 iterations, a QP solved by ``qrqp``),
 ``qp`` (SQP, 1-3 iterations, its QPs by the active-set updates and the homotopy); and
-``machine``: the solves slow by wall time but not by CPU time.
+``machine``: the solves slow by wall time but not by CPU time. Below that table, per solver state,
+the counts that do not depend on the machine's load (:meth:`SolveLog.counts`: SQP iterations,
+solves at the iteration cap, IPOPT rescues, fallbacks, ``qrqp`` QPs, active-set changes), to
+compare two versions of the solver on the same runs; ``--dump FILE`` writes every solve's record.
 
     python benchmarks/tails.py --run scenarios/acc_combined.yaml --set vehicle=truck --set slope=flat \
         --set algorithm=EMATO-B --set cycle=NYCC --out /tmp/tails_run
@@ -189,7 +192,7 @@ class SolveLog:
         iteration cap or at a failed QP, IPOPT rescues (the SQP failed, IPOPT solved), solves
         no solver solved (``failed``: a fallback), those the reach bound settled first
         (``reach``), the QPs ``qrqp`` solved and the active-set changes of the QPs' other
-        steps (``set_changes``: updates and homotopy steps, about 44 us each)."""
+        steps (``set_changes``: updates and homotopy steps, 45-50 us each for EMATO-B)."""
         sqp = [a for e in entries for a in e["attempts"] if a[0] == "sqp"]
         iterations = np.array([a[2] for a in sqp] or [0])
         return {
@@ -229,9 +232,11 @@ def print_run(figures: dict[str, dict], load: list[float]) -> None:
               f"{f['wall_sum_over_median']:8.2f} {f['wall_p99_over_median']:8.1f} {f['slow']:5d}  "
               + " ".join(f"{f['slow_by_cause'][c]:4d}/{f['cpu_excess_share'][c]:.2f}".rjust(9) for c in RUN_CAUSES) + f" {f['machine']:7d}")
     print("cause columns: slow solves / share of the CPU time above the median")
-    print(f"{'solver state':52} " + " ".join(f"{k:>18}" for k in next(iter(figures.values()))["counts"]) if figures else "")
+    if not figures:
+        return
+    print(f"{'solver state (counts)':52} " + " ".join(f"{k:>14}" for k in next(iter(figures.values()))["counts"]))
     for name, f in figures.items():
-        print(f"{name[-52:]:52} " + " ".join(f"{v:>18g}" for v in f["counts"].values()))
+        print(f"{name[-52:]:52} " + " ".join(f"{v:>14g}" for v in f["counts"].values()))
 
 
 def main() -> int:
