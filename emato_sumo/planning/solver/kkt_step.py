@@ -13,8 +13,8 @@ below the acceptance test's. A factorisation that loses accuracy (a pivot near z
 matrix is indefinite) fails the residual test and the step is not accepted, as a wrong active
 set is not; an exactly zero pivot (a held row eliminated before the variables it couples,
 the ``1 / REGULARIZATION`` terms cancelling) leaves the step NaN, and the SQP takes CasADi's
-QR step on that set instead (:mod:`~emato_sumo.planning.solver.newton_sqp`). Measured by ``benchmarks/qp_solvers.py`` (the closed-loop QPs of EMATO-R with
-the ``acc_2024`` weights, truck, N = 50: 402 variables, 348 rows, 249 QPs; medians of one
+QR step on that set instead (:mod:`~emato_sumo.planning.solver.newton_sqp`). Measured by
+``benchmarks/qp_solvers.py`` (the closed-loop QPs of EMATO-R with the ``acc_2024`` weights, truck, N = 50: 402 variables, 348 rows, 249 QPs; medians of one
 run): 44 us per step against 128 us for CasADi's QR step compiled (2.9-3.0 times as fast on
 all three families of QPs), the steps within 5e-12 (relative) of qrqp's; ``L`` holds 1 877
 non-zeros against 1 893 in the upper triangle of the KKT matrix, so the factorisation is cheap

@@ -26,7 +26,8 @@ DATA = Path(__file__).with_name("data")
 # every later one: the SQP stopped at its 10-iteration cap and IPOPT rescued the solve.
 CAP = "nycc_truck_b_cap.npz"
 # EUDC at the truck's top speed: the marked set is the QP's, but the L D L' meets a zero pivot
-# on it (the row of the speed transition at the last stage eliminated first); before, qrqp.
+# on it (two held rows of stage 48 eliminated first, pivots -1e-10, then the gap slack's 1e10
+# and the position's, which cancels to 0); before, qrqp solved the QP.
 ZERO_PIVOT = "eudc_truck_b_zero_pivot.npz"
 
 
