@@ -184,13 +184,24 @@ def shifted(vehicle: VehicleModel, plan: Plan, slope_rad: np.ndarray, **bookkeep
 def execute_first_step(state: EgoState, plan: Plan, a_applied_prev: float, jerk_max_mps3: float, dt_s: float) -> tuple[EgoState, float]:
     """Apply a plan's first step to the vehicle (decision 3).
 
-    ``a_applied = clip(A0, a_prev +- jerk_max_mps3 dt)`` (on the first step ``a_prev`` is the start
-    acceleration), and no stronger than stopping within the step (``a_applied >= -v / dt``,
-    so ``v' >= 0`` and the position matches SUMO's ballistic update), then ``s' = s + v dt +
-    a_applied dt^2 / 2``, ``v' = v + a_applied dt`` and ``a' = a_applied + J0 dt`` (the plan's
-    own jerk integration). Returns the next state and the applied acceleration [m/s^2].
+    ``a_commanded = clip(A0, a_prev +- jerk_max_mps3 dt)`` (on the first step ``a_prev`` is the
+    start acceleration), applied no stronger than stopping within the step (``a_applied =
+    max(a_commanded, -v / dt)``, so ``v' >= 0`` and the position matches SUMO's ballistic
+    update), then ``s' = s + v dt + a_applied dt^2 / 2``, ``v' = v + a_applied dt`` and the
+    acceleration state ``a' = a_commanded + J0 dt`` (the plan's own jerk integration), but no
+    stronger than stopping within the next step (``a' >= -v' / dt``: at a standstill ``a' >=
+    0``). Returns the next state and the applied acceleration [m/s^2].
+
+    Decision 34: at a stop, plans stand with ``A0`` a hair either side of zero (their speed
+    ``1e-8`` m/s below zero, within the solver's tolerance). Were the stop's ``-A0`` passed on
+    to ``a'`` (``a_applied + J0 dt``), the error would double at every such step and ratchet a
+    standing ego forward, 2.3e-7 m past a stopped leader's end target in 80 steps on NYCC, where
+    no plan reaches the target any more; a negative ``a'`` at a standstill makes every next plan
+    infeasible (``V_1 = A_0 dt < 0``) by as little.
     """
-    a_applied = min(max(float(plan.a_mps2[0]), a_applied_prev - jerk_max_mps3 * dt_s), a_applied_prev + jerk_max_mps3 * dt_s)
-    a_applied = max(a_applied, -state.v_mps / dt_s)
+    a_commanded = min(max(float(plan.a_mps2[0]), a_applied_prev - jerk_max_mps3 * dt_s), a_applied_prev + jerk_max_mps3 * dt_s)
+    a_applied = max(a_commanded, -state.v_mps / dt_s)
     s_next, v_next, a_next = transition(state.s_m, state.v_mps, a_applied, float(plan.jerk_mps3[0]), dt_s)
-    return EgoState(s_next, max(0.0, v_next), a_next), a_applied
+    v_next = max(0.0, v_next)
+    a_next -= a_applied - a_commanded  # exactly a_applied + J0 dt when the stop does not bind
+    return EgoState(s_next, v_next, max(a_next, -v_next / dt_s)), a_applied

@@ -14,6 +14,7 @@ from emato_sumo.planning.longitudinal import (
     bounded_rollout,
     execute_first_step,
     limit_violation,
+    plan_from_motion,
     shifted,
 )
 from emato_sumo.planning.settings import AccSettings
@@ -250,6 +251,35 @@ def test_execute_first_step_clips_the_acceleration_jump_and_integrates(truck) ->
     assert state.v_mps == pytest.approx(10.0 + 0.5 * DT)
     _, applied = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, 1.2, 5.0, DT)
     assert applied == 1.5  # within jerk_max dt of the previous acceleration: as planned
+
+
+def test_a_stop_neither_winds_up_the_acceleration_state_nor_leaves_it_braking(sedan) -> None:
+    """Decision 34: a standing ego whose plan starts a hair below zero (A0 = -1e-7 m/s^2, its
+    speed -1e-8 m/s: within the solver's tolerance) stays where it is, and its next start
+    acceleration is the plan's own A1, not the stop's 0 plus the plan's jerk (before: 2e-7,
+    twice A1: the error doubled at every stop and ratcheted a standing ego forward); and the
+    state never asks for more than stopping within the next step (at a standstill: >= 0)."""
+    jerk = sedan.limits.jerk_max_mps3
+
+    def plan_of(a: list[float], v0: float = 0.0):
+        a = np.array(a)
+        v = v0 + np.concatenate(([0.0], np.cumsum(a[:-1]) * DT))
+        s = 100.0 + np.concatenate(([0.0], np.cumsum(0.5 * (v[:-1] + v[1:]) * DT)))
+        return plan_from_motion(sedan, DT, s, v, a, np.append(np.diff(a) / DT, 0.0), np.zeros(a.size))
+
+    state, applied = execute_first_step(EgoState(100.0, 0.0, -1e-7), plan_of([-1e-7, 1e-7, 0.0]), -1e-7, jerk, DT)
+    assert (applied, state.s_m, state.v_mps) == (0.0, 100.0, 0.0)
+    assert state.a_mps2 == pytest.approx(1e-7, rel=1e-9)
+    # Creeping off at 1e-7 m/s^2 (1e-8 m/s after the step), the plan's A1 = -3e-7 would stop it within the next step: -1e-7.
+    state, _ = execute_first_step(EgoState(100.0, 0.0, 1e-7), plan_of([1e-7, -3e-7, 0.0]), 1e-7, jerk, DT)
+    assert state.v_mps == pytest.approx(1e-8, rel=1e-9) and state.a_mps2 == pytest.approx(-1e-7, rel=1e-9)
+    # A stop within the step from 0.2 m/s (commanded -2.5 m/s^2, applied -2): the standing ego's state is 0, not -2.5 + J0 dt.
+    state, applied = execute_first_step(EgoState(0.0, 0.2, -2.5), plan_of([-2.5, -2.0, -1.5], v0=0.2), -2.5, jerk, DT)
+    assert applied == pytest.approx(-2.0) and (state.s_m, state.v_mps, state.a_mps2) == (pytest.approx(0.01), 0.0, 0.0)
+    # Without a stop, the state is the applied acceleration plus the plan's jerk, bit for bit as before.
+    plan = bounded_rollout(sedan, EgoState(0.0, 10.0, 1.5), np.full(5, 1.5), np.zeros(5), DT)
+    state, applied = execute_first_step(EgoState(0.0, 10.0, 1.5), plan, 0.0, jerk, DT)
+    assert state.a_mps2 == transition(0.0, 10.0, applied, float(plan.jerk_mps3[0]), DT)[2]
 
 
 def test_safe_speed_stops_the_ego_the_standstill_gap_behind_the_leader(truck) -> None:
