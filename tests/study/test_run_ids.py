@@ -107,10 +107,10 @@ def test_the_paper_study_file_lists_every_study_once() -> None:
 
 
 # This project's improvements (docs/method.md section 7.6): the paper's files set the reference's
-# value (kind -> section -> key -> value), but acc_combined keeps elastic end targets (section 7.6).
+# value (kind -> section -> key -> value), but for those in KEPT (section 7.6).
 IMPROVEMENTS = {"acc": {"acc": {"opening_decel_mps2": None, "elastic_end": False}}, "png": {"png": {"include_cruise_duration": False}},
                 "frenet": {"reference": {"unchecked_retiming": True}}}
-KEPT = {("acc_combined", "elastic_end")}  # an improvement a paper file keeps, and why: docs/method.md 7.6
+KEPT: set[tuple[str, str]] = set()  # (file, key): an improvement a paper file keeps, and why: docs/method.md 7.6
 
 
 def test_the_paper_files_run_the_papers_method_and_paper_ours_runs_ours() -> None:

@@ -4,12 +4,11 @@ kind: acc
 cycle: [HWFET, EUDC, INDIA_HWY, INDIA_URBAN, MANHATTAN, NYCC, NYCTRUCK]
 window: paper
 weights: acc_2024
-# The paper's method, as the reference ran it (docs/method.md, "The paper's settings"), but for
-# the end targets; our improvements are switched on in paper_ours.yaml.
+# The paper's method, as the reference ran it (docs/method.md, "The paper's settings"); our
+# improvements are switched on in paper_ours.yaml.
 acc:
   opening_decel_mps2: null   # no gentle opening: the penalty alone opens the start gap (decision 9)
-  elastic_end: true          # ours, not the reference's hard bounds: with them every unreachable end is a failed SQP,
-                             # a failed IPOPT solve and a fallback (sedan EMATO-B: 1 759-3 029 s a run; docs/method.md 7.6)
+  elastic_end: false         # EMATO-B/-R end targets are hard bounds (decision 9); an unreachable one falls back
 sweep:
   vehicle: [sedan, truck]
   slope: [flat, rolling, steep]

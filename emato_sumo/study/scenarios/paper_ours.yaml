@@ -9,6 +9,6 @@ studies:
   - file: ablation_hwfet.yaml
     set: [name=ablation_hwfet_ours, acc.opening_decel_mps2=0.5, acc.elastic_end=true]
   - file: acc_combined.yaml
-    set: [name=acc_combined_ours, acc.opening_decel_mps2=0.5]
+    set: [name=acc_combined_ours, acc.opening_decel_mps2=0.5, acc.elastic_end=true]
   - file: paper_frenet.yaml
     set: [name=paper_frenet_ours, reference.unchecked_retiming=false]
