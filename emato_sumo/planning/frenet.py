@@ -45,7 +45,7 @@ over the horizon per metre of ``s`` [mL/m]. QF-V: ``r_v``; QF-M: ``0.001 r_jerk 
 
 The ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) give back
 the reference's tests (``circle_only``: the safety circle alone, no footprint, bounds or
-"no closer" rule), its fuel sum (``fuel_accounting``: every sample's rate times ``dt``) and
+"no closer" rule; ``point_vehicles``: between front bumpers, the ego's length 0 in them), its fuel sum (``fuel_accounting``: every sample's rate times ``dt``) and
 its kinematics (``plane_point_kinematics``: path speed, acceleration, length and curvature,
 hence the fuel rate and the costs, by forward differences of the reference's plane points,
 :func:`plane_point_kinematics`; the motion executed stays the candidate's own).

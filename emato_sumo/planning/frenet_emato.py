@@ -25,7 +25,7 @@ re-timing, and, when no candidate is feasible, the previous trajectory continued
 reference replayed it too) while it keeps clear of the traffic as predicted now at least as
 well as the least infeasible candidate, else that candidate.
 
-Five ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) act here:
+Six ``reference:`` switches (:class:`~emato_sumo.planning.settings.FrenetReference`) act here:
 ``unchecked_retiming`` executes the re-timed motion without the check,
 ``replay_last_quintic`` replays the last feasible quintic candidate unchecked when none is
 feasible, as the reference did, ``interpolated_retiming`` re-times as the reference did (see
@@ -34,7 +34,9 @@ candidate's plane-point speed and acceleration, on its plane-point path length, 
 step reports the fuel the reference charged it (:attr:`HighwayStep.reference_fuel_rate_mlps`);
 ``unchecked_solves`` sends every failed solve to IPOPT (no reach check) and re-times and
 executes IPOPT's last iterate as the reference did (status ``ipopt failed iterate: ...``),
-the quintic only when that iterate is not finite.
+the quintic only when that iterate is not finite; ``ipopt_solves`` solves every re-timing as
+the reference did, by IPOPT with its options from the candidate's own motion (status
+``emato: ipopt_defaults: ...``).
 """
 
 from __future__ import annotations
