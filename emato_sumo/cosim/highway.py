@@ -50,7 +50,7 @@ class FrenetEgo:
         session, planner = world.session, self.policy.planner
         neighbours = world.neighbours(self.vehicle_id)
         centres = neighbour_centres(neighbours)
-        seen = neighbour_centres(neighbours, self.point_vehicles)
+        seen = neighbour_centres(neighbours, point_vehicles=True) if self.point_vehicles else centres
         traffic = forecast_neighbours(world, neighbours, seen, self.road, planner.slope, planner.horizon, self.constant_rate_traffic)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory

@@ -244,7 +244,7 @@ class PlanePointKinematics:
     l_m: np.ndarray
 
 
-def _forward_difference(values: np.ndarray) -> np.ndarray:
+def forward_difference(values: np.ndarray) -> np.ndarray:
     """Forward differences along the last axis, the last one repeated (same shape)."""
     step = np.diff(values, axis=-1)
     return np.concatenate([step, step[..., -1:]], axis=-1)
@@ -256,13 +256,13 @@ def plane_point_kinematics(x: np.ndarray, y: np.ndarray, dt_s: float) -> tuple[P
     last repeated), ``dl = |(dx, dy)|``, ``v = dl / dt``, ``a`` the forward differences of
     ``v`` over ``dt`` (the last repeated), ``l = [0, cumsum(dl)[:-1]]``, and the curvature
     ``diff(yaw) / dl`` (``yaw = atan2(dy, dx)``, wrapped; the last repeated) [1/m]."""
-    dx, dy = _forward_difference(x), _forward_difference(y)
+    dx, dy = forward_difference(x), forward_difference(y)
     dl = np.hypot(dx, dy)
     v = dl / dt_s
     l_m = np.concatenate([np.zeros(dl.shape[:-1] + (1,)), np.cumsum(dl, axis=-1)[..., :-1]], axis=-1)
     curvature = _turning(np.arctan2(dy, dx), dl)
     curvature = np.concatenate([curvature, curvature[..., -1:]], axis=-1)
-    return PlanePointKinematics(v, _forward_difference(v) / dt_s, l_m), curvature
+    return PlanePointKinematics(v, forward_difference(v) / dt_s, l_m), curvature
 
 
 def path_speed(slope_rad: np.ndarray, reference_curvature_per_m: np.ndarray, s_dot: np.ndarray, d: np.ndarray,
@@ -418,7 +418,8 @@ def evaluate_paths(quintics: tuple[GridQuintics, ...], keep: np.ndarray | None, 
     plane = None
     if plane_points:
         plane, curvature = plane_point_kinematics(*reference_points(road.line, np.clip(s_states[0], 0.0, road.length_m), d_states[0]), dt)
-    rate = vehicle.executed_fuel_rate(v, a, theta, grade) if plane is None else vehicle.executed_fuel_rate(plane.v_mps, plane.a_mps2, theta, grade)
+    charged = (v, a) if plane is None else (plane.v_mps, plane.a_mps2)
+    rate = vehicle.executed_fuel_rate(*charged, theta, grade)
     return Candidates(horizon.times_s, Polynomial(s_coefficients), Polynomial(d_coefficients), is_acc, s_states, d_states, x, y,
                       heading, curvature, theta, v, a, l_m, rate, plane=plane)
 

@@ -53,6 +53,7 @@ from emato_sumo.planning.frenet import (
     QuinticFrenetPlanner,
     TrafficForecast,
     candidate_trajectory,
+    forward_difference,
     path_speed,
 )
 from emato_sumo.planning.longitudinal import plan_from_motion
@@ -174,7 +175,6 @@ class EmatoFrenet:
             return HighwayStep(quintic, "quintic: " + "; ".join(reasons), True, xi_m=xi, **common)
         return HighwayStep(retimed, f"emato: {plan.status}", False, xi_m=xi, **common)
 
-
     def _candidate_motion(self, choice: FrenetChoice, origin_m: float) -> Plan:
         """The chosen candidate's motion along its path as a plan of the NLP (the reference's
         guess: its path length from ``origin_m``, speed and acceleration as planned, the jerk
@@ -183,9 +183,7 @@ class EmatoFrenet:
         cands, i = choice.candidates, choice.index
         v, a, length = (values[i] for values in cands.planned)
         dt = self.planner.horizon.dt_s
-        jerk = np.append(np.diff(a) / dt, 0.0)
-        jerk[-1] = jerk[-2]
-        return plan_from_motion(self.nlp.problem.vehicle, dt, origin_m + length, v, a, jerk, cands.slope_rad[i],
+        return plan_from_motion(self.nlp.problem.vehicle, dt, origin_m + length, v, a, forward_difference(a) / dt, cands.slope_rad[i],
                                 status="candidate", fallback=False)
 
 
