@@ -60,8 +60,9 @@ class FrenetEgo:
         session.move_to(self.vehicle_id, float(nxt.x_m[1]), float(nxt.y_m[1]), float(nxt.heading_rad[1]), lane)
         session.command_speed(self.vehicle_id, float(nxt.v_mps[1]))
         front = _front(world, self.vehicle_id)  # the ego now, before the move takes effect
+        s_centres = traffic.s_m[:, 0] if not self.point_vehicles else self.road.global_to_frenet(*centres)[0]
         closest, gap, leader = _surroundings(world, self.vehicle_id, self.vehicle, front, neighbours, centres,
-                                             self.road.road_m(traffic.s_m[:, 0]))
+                                             np.asarray(self.road.road_m(s_centres)))
         return StepInfo(solve_ms=step.solve_ms, solver_iterations=step.iterations, solver_status=step.status, fallback=step.fallback,
                         planned_s_m=float(self.road.road_m(self.state.s_m)), planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap,
                         leader_id=leader,

@@ -203,3 +203,15 @@ def test_point_vehicles_drive_the_traffics_front_bumpers_at_their_rate_along_t(t
         np.testing.assert_allclose(np.diff(front)[1:] / 0.1, 56.0 / 3.6, rtol=1e-3)
         centre = front - 2.25 / chord.stretch(front)
         assert np.abs(np.diff(centre)[1:] / 0.1 / (56.0 / 3.6) - 1.0).max() > 2e-3  # the centre's rate drifts as the stretch changes
+
+
+def test_point_vehicles_leave_the_recorded_gap_between_the_bodies(tmp_path: Path) -> None:
+    # The planner sees front bumpers; the records (gap_m to the vehicle ahead in the ego's lane) stay the bodies':
+    # the leader's front less its 4.5 m length less the ego's front, as without the switch.
+    ts, _ = run_highway(tmp_path, "algorithm: QF-V\noutput: {traffic: true}\n"
+                        "reference: {chord_coordinate: true, circle_only: true, point_vehicles: true}\n", "flat", 80.0)
+    ego = ts[(ts["role"] == "ego") & (ts["leader_id"].fillna("") != "")]
+    fronts = ts.set_index(["time_s", "vehicle_id"])["s_m"]
+    leader_front = fronts.loc[list(zip(ego["time_s"], ego["leader_id"], strict=True))].to_numpy()
+    assert len(ego) > 20
+    np.testing.assert_allclose(ego["gap_m"].to_numpy(), leader_front - 4.5 - ego["s_m"].to_numpy(), rtol=0, atol=0.05)
