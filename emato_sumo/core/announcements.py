@@ -1,8 +1,8 @@
 """Messages a user must see without ``-v``: the INFO lines of long preparations.
 
-The first EMATO run on a machine compiles its NLP to C (it takes a while); the compiler's
-module logs what it compiles, where it caches it and how long it took, at INFO on the logger
-``emato_sumo.planning.solver.compiled``. :func:`announcements` prints those lines on stderr while a
+The first EMATO run on a machine compiles its NLP to C (it takes a while); the cache of
+compiled libraries logs what it compiles, where it caches it and how long it took, at INFO on
+the logger ``emato_sumo.core.native``. :func:`announcements` prints those lines on stderr while a
 run executes, whatever the logging level, above a progress bar when one is shown.
 """
 
@@ -13,7 +13,7 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-ANNOUNCED_LOGGERS = ("emato_sumo.planning.solver.compiled",)  # their INFO messages reach the console without -v
+ANNOUNCED_LOGGERS = ("emato_sumo.core.native",)  # their INFO messages reach the console without -v
 
 
 class _ConsoleHandler(logging.Handler):

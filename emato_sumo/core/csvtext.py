@@ -4,8 +4,10 @@ pandas formats a float column through numpy's ``astype(str)`` (about 1 us a valu
 every row to the ``csv`` module; a run's ``timeseries.csv`` (34 columns, two rows a step) spent
 about a quarter of a whole car-following run's wall time there (issue 28). This writer
 formats each column of a chunk of rows at once and joins the rows in C: a float64 column
-through ``float.__repr__`` (the same shortest round-trip digits as numpy's ``str``: ``0.1``,
-``1e-05``, ``-0.0``, ``inf``), NaN as the empty field, integers and booleans by ``str``,
+as ``float.__repr__`` writes it (the same shortest round-trip digits as numpy's ``str``: ``0.1``,
+``1e-05``, ``-0.0``, ``inf``; natively, with the rows joined there too, by
+:mod:`emato_sumo.core.csv_rows` where its library loads, else by ``float.__repr__`` itself
+and ``str.join``), NaN as the empty field, integers and booleans by ``str``,
 strings as they are (quoted like the ``csv`` module's minimal quoting when they hold a comma or
 a double quote), other objects by ``str`` and missing values (``None``, NaN, ``pd.NA``) as
 empty. Frames it does not cover (fewer than two columns, column names that are not strings,
@@ -23,6 +25,8 @@ from typing import TextIO
 import numpy as np
 import pandas as pd
 
+from emato_sumo.core import csv_rows
+
 CHUNK_ROWS = 1 << 15  # rows formatted at once: bounds the memory of a large frame's strings
 _NEEDS_QUOTES = (",", '"')
 _LINE_BREAKS = ("\n", "\r")
@@ -35,10 +39,14 @@ def write_csv(frame: pd.DataFrame, handle: TextIO) -> None:
         frame.to_csv(handle, index=False)
         return
     handle.write(",".join(map(_quoted, frame.columns)) + os.linesep)
+    native = csv_rows.library() is not None
     for start in range(0, len(frame), CHUNK_ROWS):
         part = frame.iloc[start:start + CHUNK_ROWS]
-        columns = [_column_text(part.iloc[:, i]) for i in range(part.shape[1])]
-        handle.write(os.linesep.join(map(",".join, zip(*columns))) + os.linesep)
+        if native:
+            handle.write(csv_rows.rows_text([_native_column(part.iloc[:, i]) for i in range(part.shape[1])], os.linesep))
+        else:
+            columns = [_column_text(part.iloc[:, i]) for i in range(part.shape[1])]
+            handle.write(os.linesep.join(map(",".join, zip(*columns))) + os.linesep)
 
 
 def csv_text(frame: pd.DataFrame) -> str:
@@ -76,6 +84,13 @@ def _column_text(column: pd.Series) -> list[str]:
         return list(map(str, values.tolist()))
     fields = _object_text(column)
     return list(map(_quoted, fields)) if _holds(fields, _NEEDS_QUOTES) else fields
+
+
+def _native_column(column: pd.Series) -> np.ndarray | list[str]:
+    """A column as :func:`~emato_sumo.core.csv_rows.rows_text` takes it: float64 values as they
+    are (formatted natively), the fields of any other column."""
+    values = column.to_numpy()
+    return values if values.dtype == np.float64 else _column_text(column)
 
 
 def _float_text(values: np.ndarray) -> list[str]:

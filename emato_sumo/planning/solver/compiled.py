@@ -3,96 +3,39 @@
 CasADi can emit C code for the functions a solver evaluates (objective, constraints and
 their derivatives, the warm-start and check helpers). Compiled once with the system C
 compiler and loaded from a shared library, they evaluate several times faster than CasADi's
-virtual machine. The library is cached in the folder :func:`library_dir` (under
-``$EMATO_CACHE``, default ``~/.cache/emato_sumo``), keyed by a hash of the functions'
-serialisation, so each distinct problem is compiled once per machine and a cached one costs
-no code generation. Whether to compile at all is the solver settings' ``compiled``. The
-package's own C sources (the SQP's ``L D L'`` step, :mod:`emato_sumo.planning.solver.kkt_step`) are
-compiled into the same cache by :func:`compiled_source`, keyed by a hash of their text.
-
-Libraries are written readable by their owner only, and the SHA-256 of each is recorded
-beside it (``<library>.sha256``); a library whose file no longer matches its record (changed,
-truncated, or written by something else) is not loaded but compiled again, and so is one that
-matches its record but does not load (a junk or foreign file recorded as it is). Processes that
-need the same missing library at once (the workers of a sweep on a fresh machine) take turns
-on a lock file beside it: one compiles, the others wait and load its result. When the library
-cannot be compiled or loaded (no compiler, a compiler error, a cache folder that cannot be
-written, a rebuilt library that still does not load) a warning says so and the caller goes
-on without it: the NLP functions run uncompiled, the SQP takes CasADi's ``L D L'`` step.
+virtual machine. The library is cached by :mod:`emato_sumo.core.native` (its folder, hash
+records, lock and fallback), keyed by a hash of the functions' serialisation, so each distinct
+problem is compiled once per machine and a cached one costs no code generation. Whether to
+compile at all is the solver settings' ``compiled``. The package's own C sources (the SQP's
+``L D L'`` step, :mod:`emato_sumo.planning.solver.kkt_step`) are compiled by the same
+:data:`C_COMPILER` into the same cache (:func:`~emato_sumo.core.native.compiled_source`).
+When the library cannot be compiled or loaded a warning says so and the NLP functions run
+uncompiled.
 """
 
 from __future__ import annotations
 
-import _ctypes
-import ctypes
-import fcntl
 import hashlib
-import logging
 import os
-import shutil
-import subprocess
-import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
 from pathlib import Path
-from typing import TypeVar
 
 import casadi as ca
 
-from emato_sumo.core.io import CACHE_ENV, atomic_path, cache_dir, file_sha256, scratch_dir, write_text_atomic
-
-log = logging.getLogger(__name__)
+from emato_sumo.core.native import Compiler, cached_library
 
 COMPILER = "gcc"
 COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
-OWNER_ONLY = 0o600  # file mode of libraries and their records
-OWNER_ONLY_DIR = 0o700
-HASH_SUFFIX = ".sha256"
-LOCK_SUFFIX = ".lock"
-RATE_FILE = "compile_s_per_kb.txt"  # beside the libraries: the seconds per kB of C the last compile on this machine took
 UNCOMPILED = "runs uncompiled (several times slower)"  # what happens to NLP functions without their library
-Loaded = TypeVar("Loaded")
-
-
-def library_dir() -> Path:
-    """Folder of the compiled libraries (created owner-only)."""
-    folder = cache_dir("nlp")
-    folder.mkdir(mode=OWNER_ONLY_DIR, parents=True, exist_ok=True)
-    return folder
+C_COMPILER = Compiler("C", COMPILER, COMPILER_FLAGS)
 
 
 def compiled_functions(functions: list[ca.Function], description: str) -> list[ca.Function]:
     """``functions`` compiled into one cached library and loaded from it, or unchanged when no
     C compiler is on the PATH or compiling fails; ``description`` names them in the log
     (e.g. ``"the EMATO-R problem for truck, N = 50"``)."""
-    if shutil.which(COMPILER) is None:
-        log.warning("no C compiler (%s) on the PATH: %s %s", COMPILER, description, UNCOMPILED)
-        return functions
     loaded = cached_library(f"nlp_{library_key(functions)}", lambda folder: _generated_source(functions, folder), description,
-                            lambda library: [ca.external(f.name(), str(library)) for f in functions], UNCOMPILED)
+                            lambda library: [ca.external(f.name(), str(library)) for f in functions], UNCOMPILED, C_COMPILER)
     return functions if loaded is None else loaded
-
-
-def compiled_source(source: Path, description: str, symbols: Sequence[str] = ()) -> Path | None:
-    """The cached library of the C file ``source`` (compiled on first use; keyed by a hash of
-    its text and the compiler flags; it loads with :mod:`ctypes` and defines ``symbols``),
-    ``None`` when no C compiler is on the PATH, compiling fails or the library does not load."""
-    if shutil.which(COMPILER) is None:
-        log.warning("no C compiler (%s) on the PATH: %s is not available", COMPILER, description)
-        return None
-    key = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
-    return cached_library(f"{source.stem}_{key}", lambda folder: Path(shutil.copy(source, folder)), description,
-                          lambda library: _loads(library, symbols), "is not available")
-
-
-def _loads(library: Path, symbols: Sequence[str]) -> Path:
-    """``library``, once :mod:`ctypes` has loaded it and found ``symbols`` in it; :class:`OSError` when not."""
-    loaded = ctypes.CDLL(str(library))
-    missing = [name for name in symbols if not hasattr(loaded, name)]
-    if missing:
-        _ctypes.dlclose(loaded._handle)  # unmapped: a library rebuilt under the same path then loads anew
-        raise OSError(f"{library.name} defines no {', '.join(missing)}")
-    return library
 
 
 def library_key(functions: list[ca.Function]) -> str:
@@ -105,79 +48,6 @@ def library_key(functions: list[ca.Function]) -> str:
     return digest.hexdigest()[:20]
 
 
-def hash_record(library: Path) -> Path:
-    """The file recording the SHA-256 of ``library``."""
-    return library.with_name(library.name + HASH_SUFFIX)
-
-
-def is_intact(library: Path) -> bool:
-    """True when ``library`` exists and matches its recorded SHA-256."""
-    record = hash_record(library)
-    if not (library.is_file() and record.is_file()):
-        return False
-    return record.read_text().strip() == file_sha256(library)
-
-
-def _load(load: Callable[[Path], Loaded], library: Path) -> tuple[Loaded | None, str]:
-    """``load(library)`` and ``""``, or ``None`` and the loader's message when it does not load."""
-    try:
-        return load(library), ""
-    except (OSError, RuntimeError) as exc:  # ctypes' dlopen error; CasADi's (a RuntimeError)
-        return None, " ".join(str(exc).split())[:300]
-
-
-def cached_library(stem: str, write_source: Callable[[Path], Path], description: str, load: Callable[[Path], Loaded],
-                   fallback: str) -> Loaded | None:
-    """``load`` of the cached shared library ``<stem>.so``, compiled from the C file
-    ``write_source(folder)`` writes into a scratch folder when it is missing, not intact or
-    does not load. ``None``, with a warning that ``description`` then ``fallback`` (e.g. "runs
-    uncompiled"), when it cannot be compiled, written to the cache or loaded."""
-    try:
-        target = library_dir() / f"{stem}.so"
-        unloadable = None  # the SHA-256 of a cached library that matches its record but does not load
-        if is_intact(target):
-            loaded, error = _load(load, target)
-            if not error:
-                return loaded
-            unloadable = file_sha256(target)
-            log.warning("%s matches its recorded SHA-256 but does not load (%s): compiling %s again", target, error, description)
-        with _compile_lock(target, description):
-            if is_intact(target) and file_sha256(target) != unloadable:  # compiled by another process while this one waited
-                loaded, error = _load(load, target)
-                if not error:
-                    return loaded
-            elif target.exists() and unloadable is None:
-                log.warning("%s does not match its recorded SHA-256: compiling it again", target)
-            if _compile(write_source, description, target) is None:
-                log.warning("%s %s", description, fallback)
-                return None
-    except OSError as exc:  # a cache folder, lock or scratch folder that cannot be written
-        log.warning("cannot write %s (%s): %s %s; make it writable or set %s to another folder",
-                    exc.filename or "the cache of compiled libraries", exc.strerror or exc, description, fallback, CACHE_ENV)
-        return None
-    loaded, error = _load(load, target)
-    if error:
-        log.warning("%s was compiled but does not load (%s): %s %s", target, error, description, fallback)
-        return None
-    return loaded
-
-
-@contextmanager
-def _compile_lock(target: Path, description: str) -> Iterator[None]:
-    """Hold the exclusive lock of ``target`` (a file beside it; released when the process
-    ends, however it ends), waiting for another process that holds it."""
-    with open(target.with_name(target.name + LOCK_SUFFIX), "w") as lock:
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            log.info("another process is compiling %s: waiting for it", description)
-            fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
-
-
 def _generated_source(functions: list[ca.Function], folder: Path) -> Path:
     """The C code of ``functions``, generated into ``folder``."""
     generator = ca.CodeGenerator("nlp.c", {"with_header": False})
@@ -185,36 +55,3 @@ def _generated_source(functions: list[ca.Function], folder: Path) -> Path:
         generator.add(function)
     generator.generate(f"{folder}{os.sep}")  # the prefix: the folder the C file goes to
     return folder / "nlp.c"
-
-
-def _compile(write_source: Callable[[Path], Path], description: str, target: Path) -> Path | None:
-    """Compile the C file ``write_source`` writes into ``target``; ``None`` when the compiler fails."""
-    started = time.perf_counter()
-    with scratch_dir("compile") as work:
-        source = write_source(Path(work))
-        size_kb = source.stat().st_size / 1024
-        log.info("compiling %s (%.0f kB of C%s) into %s", description, size_kb, _expected(target.parent, size_kb), target.parent)
-        try:
-            with atomic_path(target) as partial:
-                subprocess.run([COMPILER, *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True, check=True)
-                os.chmod(partial, OWNER_ONLY)
-        except subprocess.CalledProcessError as exc:
-            log.warning("compiling %s failed: %s", description, exc.stderr.strip()[:500])
-            return None
-    with atomic_path(hash_record(target)) as partial:
-        partial.write_text(file_sha256(target) + "\n")
-        os.chmod(partial, OWNER_ONLY)
-    elapsed = time.perf_counter() - started
-    write_text_atomic(f"{elapsed / size_kb:.6g}\n", target.parent / RATE_FILE)
-    log.info("compiled %s in %.1f s", description, elapsed)
-    return target
-
-
-def _expected(folder: Path, size_kb: float) -> str:
-    """``, about N s`` from the rate of the last compile into ``folder`` (this machine's; the
-    time drifts with the machine and its load), or "" before the first."""
-    try:
-        rate = float((folder / RATE_FILE).read_text())
-    except (OSError, ValueError):
-        return ""
-    return f", about {rate * size_kb:.0f} s at the pace of the last compile here"

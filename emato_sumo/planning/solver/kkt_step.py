@@ -33,8 +33,8 @@ active set moves by a few bounds at once (the ``jerk`` and ``general`` weights);
 linear QPs (the fuel-only weights) they overshoot, and the homotopy solves those in a few
 changes.
 
-The C file is compiled once per machine into the cache of
-:mod:`~emato_sumo.planning.solver.compiled`; without a C compiler :func:`kkt_library` is ``None``
+The C file is compiled once per machine by :data:`~emato_sumo.planning.solver.compiled.C_COMPILER`
+into the cache of :mod:`~emato_sumo.core.native`; without a C compiler :func:`kkt_library` is ``None``
 and the SQP uses the CasADi step.
 """
 
@@ -49,8 +49,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from emato_sumo.planning.solver.active_set_step import DUAL_TOLERANCE, PRIMAL_TOLERANCE, RESIDUAL_TOLERANCE
-from emato_sumo.planning.solver.compiled import compiled_source
+from emato_sumo.core.native import compiled_source
+from emato_sumo.planning.solver.active_set_step import (
+    DUAL_TOLERANCE,
+    PRIMAL_TOLERANCE,
+    RESIDUAL_TOLERANCE,
+)
+from emato_sumo.planning.solver.compiled import C_COMPILER
 
 SOURCE = Path(__file__).with_name("kkt_step.c")
 KKT_SYMBOLS = ("kkt_new", "kkt_step", "kkt_solve", "kkt_free")  # the functions of the compiled step
@@ -117,8 +122,8 @@ class KktPattern:
 @cache
 def kkt_library() -> ctypes.CDLL | None:
     """The compiled step (loaded once per process), ``None`` without a working C compiler or a
-    library that loads (see :func:`~emato_sumo.planning.solver.compiled.cached_library`)."""
-    path = compiled_source(SOURCE, "the LDL' step of the SQP", KKT_SYMBOLS)
+    library that loads (see :func:`~emato_sumo.core.native.cached_library`)."""
+    path = compiled_source(SOURCE, "the LDL' step of the SQP", C_COMPILER, KKT_SYMBOLS)
     if path is None:
         return None
     library = ctypes.CDLL(str(path))

@@ -1,4 +1,5 @@
-"""Compiled NLP libraries and C sources: cached owner-only, loaded only when their recorded hash matches."""
+"""Compiled NLP libraries and C sources (through :mod:`emato_sumo.core.native`): cached owner-only, loaded only when their
+recorded hash matches."""
 
 from __future__ import annotations
 
@@ -13,14 +14,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from emato_sumo.core import native
 from emato_sumo.core.io import file_sha256
+from emato_sumo.core.native import compiled_source, hash_record, is_intact, library_dir
 from emato_sumo.planning.solver.compiled import (
-    RATE_FILE,
+    C_COMPILER,
     compiled_functions,
-    compiled_source,
-    hash_record,
-    is_intact,
-    library_dir,
     library_key,
 )
 
@@ -40,7 +39,7 @@ def cache(tmp_path, monkeypatch):
 
 def test_a_compiled_library_is_owner_only_records_its_hash_and_evaluates_the_same(cache, caplog) -> None:
     plain = function(2.0)
-    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+    with caplog.at_level(logging.INFO, logger=native.log.name):
         (compiled,) = compiled_functions([plain], "the test function")
     library = library_dir() / f"nlp_{library_key([plain])}.so"
     assert library.parent == cache / "nlp"
@@ -58,9 +57,9 @@ def test_a_compiled_library_is_owner_only_records_its_hash_and_evaluates_the_sam
 def test_the_compile_notice_estimates_from_the_last_compile_on_this_machine(cache, caplog) -> None:
     """No fixed figure: the first compile states none, the next one the time the last one's
     rate gives for its size."""
-    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+    with caplog.at_level(logging.INFO, logger=native.log.name):
         compiled_functions([function(2.0)], "the first")
-        rate = float((library_dir() / RATE_FILE).read_text())
+        rate = float((library_dir() / C_COMPILER.rate_file).read_text())
         compiled_functions([function(3.0)], "the second")
     first, second = (next(r.getMessage() for r in caplog.records if r.getMessage().startswith(f"compiling the {n}"))
                      for n in ("first", "second"))
@@ -71,7 +70,7 @@ def test_the_compile_notice_estimates_from_the_last_compile_on_this_machine(cach
 
 def test_a_cached_library_is_loaded_without_compiling(cache, caplog) -> None:
     compiled_functions([function(2.0)], "the test function")
-    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+    with caplog.at_level(logging.INFO, logger=native.log.name):
         compiled_functions([function(2.0)], "the test function")
     assert not any("compil" in r.getMessage() for r in caplog.records)
 
@@ -91,7 +90,7 @@ def test_a_library_that_does_not_match_its_hash_is_compiled_again(cache, caplog,
     else:
         hash_record(library).unlink()
     assert not is_intact(library)
-    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+    with caplog.at_level(logging.INFO, logger=native.log.name):
         (compiled,) = compiled_functions([plain], "the test function")
     assert any(r.getMessage().startswith("compiling the test function") for r in caplog.records), "rebuilt"
     assert is_intact(library) and hash_record(library).read_text().strip() == file_sha256(library)
@@ -134,10 +133,8 @@ def test_two_that_need_the_same_library_at_once_compile_it_once(cache, monkeypat
     (threads here: each call opens the lock file anew, so they exclude each other as processes do)."""
     import threading
 
-    from emato_sumo.planning.solver import compiled
-
     entered, waiting = threading.Event(), threading.Event()
-    real_compile = compiled._compile
+    real_compile = native._compile
 
     def compile_once_the_other_waits(*args):
         entered.set()
@@ -149,21 +146,21 @@ def test_two_that_need_the_same_library_at_once_compile_it_once(cache, monkeypat
             if "waiting for it" in record.getMessage():
                 waiting.set()
 
-    monkeypatch.setattr(compiled, "_compile", compile_once_the_other_waits)
+    monkeypatch.setattr(native, "_compile", compile_once_the_other_waits)
     note = NoteWaiting()
-    compiled.log.addHandler(note)
+    native.log.addHandler(note)
     results: dict[str, list] = {}
     first = threading.Thread(target=lambda: results.update(first=compiled_functions([function(7.0)], "the test function")))
     second = threading.Thread(target=lambda: results.update(second=compiled_functions([function(7.0)], "the test function")))
     try:
-        with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+        with caplog.at_level(logging.INFO, logger=native.log.name):
             first.start()
             assert entered.wait(30)
             second.start()
             first.join(60)
             second.join(60)
     finally:
-        compiled.log.removeHandler(note)
+        native.log.removeHandler(note)
     messages = [r.getMessage() for r in caplog.records]
     assert sum(m.startswith("compiling the test function") for m in messages) == 1, messages
     assert sum(m.startswith("another process is compiling the test function") for m in messages) == 1, messages
@@ -176,24 +173,24 @@ def test_a_c_source_is_compiled_once_into_the_cache_and_a_changed_one_again(cach
 
     source = tmp_path / "twice.c"
     source.write_text("double twice(double x) { return 2.0 * x; }\n")
-    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
-        first = compiled_source(source, "the test source")
-        again = compiled_source(source, "the test source")
+    with caplog.at_level(logging.INFO, logger=native.log.name):
+        first = compiled_source(source, "the test source", C_COMPILER)
+        again = compiled_source(source, "the test source", C_COMPILER)
     assert first == again and first.parent == cache / "nlp" and first.name.startswith("twice_") and is_intact(first)
     assert sum(r.getMessage().startswith("compiling the test source") for r in caplog.records) == 1, "compiled once"
     twice = ctypes.CDLL(str(first)).twice
     twice.restype, twice.argtypes = ctypes.c_double, [ctypes.c_double]
     assert twice(1.25) == 2.5
     source.write_text("double twice(double x) { return x + x; }\n")
-    assert compiled_source(source, "the test source") != first, "a changed source is another library"
+    assert compiled_source(source, "the test source", C_COMPILER) != first, "a changed source is another library"
 
 
 def test_without_a_compiler_a_c_source_has_no_library(cache, tmp_path, monkeypatch, caplog) -> None:
     source = tmp_path / "twice.c"
     source.write_text("double twice(double x) { return 2.0 * x; }\n")
     monkeypatch.setattr(shutil, "which", lambda name: None)
-    with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
-        assert compiled_source(source, "the test source") is None
+    with caplog.at_level(logging.WARNING, logger=native.log.name):
+        assert compiled_source(source, "the test source", C_COMPILER) is None
     assert any("no C compiler" in r.getMessage() and "the test source" in r.getMessage() for r in caplog.records)
 
 
@@ -213,9 +210,7 @@ def source_library(source):
     """Where :func:`compiled_source` caches the library of ``source``."""
     import hashlib
 
-    from emato_sumo.planning.solver.compiled import COMPILER_FLAGS
-
-    key = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
+    key = hashlib.sha256(source.read_bytes() + " ".join(C_COMPILER.flags).encode()).hexdigest()[:20]
     return library_dir() / f"{source.stem}_{key}.so"
 
 
@@ -232,7 +227,7 @@ def test_a_library_that_matches_its_record_but_does_not_load_is_compiled_again(c
     plain = function(4.0 if content == "junk" else 4.5)
     library = library_dir() / f"nlp_{library_key([plain])}.so"
     record_as_is(library, b"\x7fELF not a library\n" * 50 if content == "junk" else foreign_library(tmp_path))
-    with caplog.at_level(logging.INFO, logger="emato_sumo.planning.solver.compiled"):
+    with caplog.at_level(logging.INFO, logger=native.log.name):
         (compiled,) = compiled_functions([plain], "the test function")
     messages = [r.getMessage() for r in caplog.records]
     assert any(m.startswith(f"{library} matches its recorded SHA-256 but does not load (") and m.endswith("compiling the test function again")
@@ -251,8 +246,8 @@ def test_a_c_source_library_that_matches_its_record_but_does_not_load_is_compile
     source.write_text(TWICE)
     library = source_library(source)
     record_as_is(library, b"junk" * 100 if content == "junk" else foreign_library(tmp_path))
-    with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
-        assert compiled_source(source, "the test source", ("twice",)) == library
+    with caplog.at_level(logging.WARNING, logger=native.log.name):
+        assert compiled_source(source, "the test source", C_COMPILER, ("twice",)) == library
     assert any(r.getMessage().startswith(f"{library} matches its recorded SHA-256 but does not load (") for r in caplog.records)
     twice = ctypes.CDLL(str(library)).twice
     twice.restype, twice.argtypes = ctypes.c_double, [ctypes.c_double]
@@ -263,8 +258,8 @@ def test_a_c_source_whose_library_never_loads_is_not_available(cache, tmp_path, 
     """It compiles (an undefined symbol is allowed in a shared library) but does not load, rebuilt or not."""
     source = tmp_path / "unresolved.c"
     source.write_text("extern double nowhere_to_be_found(double);\ndouble twice(double x) { return nowhere_to_be_found(x); }\n")
-    with caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
-        assert compiled_source(source, "the test source", ("twice",)) is None
+    with caplog.at_level(logging.WARNING, logger=native.log.name):
+        assert compiled_source(source, "the test source", C_COMPILER, ("twice",)) is None
     (warning,) = [r.getMessage() for r in caplog.records]
     assert "was compiled but does not load (" in warning and "nowhere_to_be_found" in warning
     assert warning.endswith("the test source is not available")
@@ -295,15 +290,15 @@ def read_only(folder):
 def test_a_read_only_library_folder_loads_what_it_holds_and_falls_back_for_the_rest(cache, tmp_path, caplog) -> None:
     source = tmp_path / "twice.c"
     source.write_text(TWICE)
-    cached = compiled_source(source, "the test source", ("twice",))
-    with read_only(library_dir()) as folder, caplog.at_level(logging.WARNING, logger="emato_sumo.planning.solver.compiled"):
-        assert compiled_source(source, "the test source", ("twice",)) == cached  # an intact library needs no writing
+    cached = compiled_source(source, "the test source", C_COMPILER, ("twice",))
+    with read_only(library_dir()) as folder, caplog.at_level(logging.WARNING, logger=native.log.name):
+        assert compiled_source(source, "the test source", C_COMPILER, ("twice",)) == cached  # an intact library needs no writing
         assert not caplog.records
         plain = function(8.0)
         assert compiled_functions([plain], "the test function") == [plain]
         other = tmp_path / "thrice.c"
         other.write_text("double thrice(double x) { return 3.0 * x; }\n")
-        assert compiled_source(other, "the other source") is None
+        assert compiled_source(other, "the other source", C_COMPILER) is None
     first, second = (r.getMessage() for r in caplog.records)
     assert first.startswith(f"cannot write {folder}/nlp_") and "the test function runs uncompiled (several times slower)" in first
     assert first.endswith("make it writable or set EMATO_CACHE to another folder")
