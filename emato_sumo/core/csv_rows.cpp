@@ -14,8 +14,7 @@
 
 namespace {
 
-constexpr int FLOAT_COLUMN = 0;  // the column's data: n doubles
-constexpr int TEXT_COLUMN = 1;   // the column's data: n fields, each ended by '\n'
+constexpr int FLOAT_COLUMN = 0;  // a column of doubles; any other kind (TEXT_COLUMN = 1): of fields, each ended by '\n'
 
 // Python's repr of x (not NaN) written at out; returns the end (at most 24 characters).
 char* float_repr(double x, char* out) {
@@ -80,17 +79,14 @@ char* float_repr(double x, char* out) {
 
 extern "C" {
 
-// rows rows of columns columns (kinds[c]: FLOAT_COLUMN or TEXT_COLUMN, data[c] its data) written
+// rows rows of columns columns (kinds[c]: FLOAT_COLUMN or TEXT_COLUMN, data[c]: its values) written
 // at out, fields joined by ',' and each row ended by the line_end_size bytes of line_end; out
 // has room for 25 bytes a float, the text columns' bytes and the line ends. Returns the bytes
-// written, 0 for an unknown kind.
+// written.
 std::size_t csv_rows(std::size_t rows, std::size_t columns, const int* kinds, const void* const* data, const char* line_end,
                      std::size_t line_end_size, char* out) {
     std::vector<const char*> text(columns);  // the next field of each text column
-    for (std::size_t c = 0; c < columns; ++c) {
-        if (kinds[c] != FLOAT_COLUMN && kinds[c] != TEXT_COLUMN) return 0;
-        text[c] = static_cast<const char*>(data[c]);
-    }
+    for (std::size_t c = 0; c < columns; ++c) text[c] = static_cast<const char*>(data[c]);
     char* p = out;
     for (std::size_t r = 0; r < rows; ++r) {
         for (std::size_t c = 0; c < columns; ++c) {

@@ -65,7 +65,7 @@ def rows_text(columns: Sequence[np.ndarray | list[str]], line_end: str) -> str:
             kinds.append(FLOAT_COLUMN)
             size += FLOAT_BYTES * rows
         else:
-            values = np.frombuffer(("\n".join(column) + "\n").encode(), dtype=np.uint8)
+            values = np.frombuffer(("\n".join(column) + "\n").encode("utf-8", "surrogatepass"), dtype=np.uint8)
             kinds.append(TEXT_COLUMN)
             size += values.size
         data.append(values)  # held until the call returns
@@ -74,4 +74,4 @@ def rows_text(columns: Sequence[np.ndarray | list[str]], line_end: str) -> str:
     kind_array = np.array(kinds, dtype=np.intc)
     written = library().csv_rows(rows, len(columns), kind_array.ctypes.data, (ctypes.c_void_p * len(data))(*(d.ctypes.data for d in data)),
                                  end, len(end), out.ctypes.data)
-    return out[:written].tobytes().decode()
+    return out[:written].tobytes().decode("utf-8", "surrogatepass")
