@@ -6,7 +6,7 @@ on the PATH, described by a :class:`Compiler`. A library is cached in the folder
 :func:`library_dir` (under ``$EMATO_CACHE``, default ``~/.cache/emato_sumo``) under a name
 its caller keys by a hash of what determines it, so each is compiled once per machine;
 :func:`compiled_source` does that for a source file the package ships, keyed by a hash of
-its text and the compiler flags.
+its text and the compiler flags (and the CPU, for code built with ``-march=native``).
 
 Libraries are written readable by their owner only, and the SHA-256 of each is recorded
 beside it (``<library>.sha256``); a library whose file no longer matches its record (changed,
@@ -34,6 +34,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from typing import TypeVar
 
@@ -53,6 +54,7 @@ OWNER_ONLY = 0o600  # file mode of libraries and their records
 OWNER_ONLY_DIR = 0o700
 HASH_SUFFIX = ".sha256"
 LOCK_SUFFIX = ".lock"
+NATIVE_FLAG = "-march=native"  # code for the CPU at hand: its libraries are keyed by the CPU too
 Loaded = TypeVar("Loaded")
 
 
@@ -65,10 +67,32 @@ class Compiler:
     flags: tuple[str, ...]
 
     @property
+    def build_key(self) -> str:
+        """What a library's cache key holds besides its source: the flags and, when they build
+        for the CPU at hand (``-march=native``), the target options it selects here
+        (:func:`native_target`)."""
+        key = " ".join(self.flags)
+        return f"{key} {native_target(self.program)}" if NATIVE_FLAG in self.flags else key
+
+    @property
     def rate_file(self) -> str:
         """The file beside the libraries holding the seconds per kB of source the last compile
         in this language on this machine took."""
         return f"compile_s_per_kb_{self.language.lower().replace('+', 'p')}.txt"
+
+
+@cache
+def native_target(program: str) -> str:
+    """A hash of the target options ``program -march=native`` selects on this machine (the
+    compiler's own listing), so that a cache shared by machines with other CPUs (a cluster's
+    home folder) keeps one library per CPU instead of loading one built with instructions this
+    CPU lacks; empty when the compiler does not answer."""
+    try:
+        listing = subprocess.run([program, NATIVE_FLAG, "-Q", "--help=target"], capture_output=True, text=True, check=True,
+                                 timeout=60).stdout
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return hashlib.sha256(listing.encode()).hexdigest()[:12]
 
 
 def library_dir() -> Path:
@@ -81,10 +105,10 @@ def library_dir() -> Path:
 def compiled_source(source: Path, description: str, compiler: Compiler, symbols: Sequence[str] = (),
                     fallback: str = "is not available") -> Path | None:
     """The cached library of the source file ``source`` (compiled by ``compiler`` on first use;
-    keyed by a hash of its text and the compiler's flags; it loads with :mod:`ctypes` and
+    keyed by a hash of its text and the compiler's :attr:`~Compiler.build_key`; it loads with :mod:`ctypes` and
     defines ``symbols``), ``None`` when the compiler is not on the PATH, compiling fails or the
     library does not load (the warning says ``description`` then ``fallback``)."""
-    key = hashlib.sha256(source.read_bytes() + " ".join(compiler.flags).encode()).hexdigest()[:20]
+    key = hashlib.sha256(source.read_bytes() + compiler.build_key.encode()).hexdigest()[:20]
     return cached_library(f"{source.stem}_{key}", lambda folder: Path(shutil.copy(source, folder)), description,
                           lambda library: _loads(library, symbols), fallback, compiler)
 

@@ -51,3 +51,26 @@ def test_a_missing_compiler_is_named_with_its_language(cache, tmp_path, caplog) 
         assert compiled_source(source, "the test C++", Compiler("C++", "no-such-compiler", ()), fallback="runs slower") is None
     assert [r.getMessage() for r in caplog.records] == ["no C++ compiler (no-such-compiler) on the PATH: the test C++ runs slower"]
     assert not (cache / "nlp").exists(), "nothing written to the cache"
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_code_built_for_this_cpu_is_keyed_by_the_cpu(cache, tmp_path, monkeypatch) -> None:
+    """With ``-march=native`` a library belongs to the CPU: a cache shared with a machine whose
+    compiler selects other target options holds a library of its own for it; without the flag
+    the key is the flags alone."""
+    native_gcc = Compiler("C", "gcc", ("-O2", native.NATIVE_FLAG, "-fPIC", "-shared"))
+    source = tmp_path / "twice.c"
+    source.write_text("double twice(double x) { return 2.0 * x; }\n")
+    here = native.native_target("gcc")
+    assert len(here) == 12 and int(here, 16) >= 0, "gcc lists the target options -march=native selects"
+    assert native_gcc.build_key.endswith(" " + here) and GCC.build_key == "-O2 -fPIC -shared"
+    library = compiled_source(source, "the test C", native_gcc, ("twice",))
+    monkeypatch.setattr(native, "native_target", lambda program: "0123456789ab")  # another CPU
+    elsewhere = compiled_source(source, "the test C", native_gcc, ("twice",))
+    assert library is not None and elsewhere is not None and elsewhere != library
+    assert compiled_source(source, "the test C", GCC) == compiled_source(source, "the test C", GCC), "no CPU in the flags' key"
+
+
+def test_a_compiler_that_lists_no_target_leaves_the_cpu_out_of_the_key() -> None:
+    assert native.native_target.__wrapped__("false") == ""  # exits 1: no listing (uncached: the process's answers stay)
+    assert native.native_target.__wrapped__("no-such-compiler") == ""

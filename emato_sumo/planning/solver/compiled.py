@@ -4,7 +4,8 @@ CasADi can emit C code for the functions a solver evaluates (objective, constrai
 their derivatives, the warm-start and check helpers). Compiled once with the system C
 compiler and loaded from a shared library, they evaluate several times faster than CasADi's
 virtual machine. The library is cached by :mod:`emato_sumo.core.native` (its folder, hash
-records, lock and fallback), keyed by a hash of the functions' serialisation, so each distinct
+records, lock and fallback), keyed by a hash of the functions' serialisation and the CPU they
+are built for (:attr:`~emato_sumo.core.native.Compiler.build_key`), so each distinct
 problem is compiled once per machine and a cached one costs no code generation. Whether to
 compile at all is the solver settings' ``compiled``. The package's own C sources (the SQP's
 ``L D L'`` step, :mod:`emato_sumo.planning.solver.kkt_step`) are compiled by the same
@@ -24,7 +25,9 @@ import casadi as ca
 from emato_sumo.core.native import Compiler, cached_library
 
 COMPILER = "gcc"
-COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
+# -march=native: the CPU's own instructions (the SQP's median solve about 12 % faster than -O2's,
+# issue 28); -ffp-contract=off: no fused multiply-adds, so every result stays bit-identical to -O2's.
+COMPILER_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
 UNCOMPILED = "runs uncompiled (several times slower)"  # what happens to NLP functions without their library
 C_COMPILER = Compiler("C", COMPILER, COMPILER_FLAGS)
 
@@ -40,11 +43,12 @@ def compiled_functions(functions: list[ca.Function], description: str) -> list[c
 
 def library_key(functions: list[ca.Function]) -> str:
     """Cache key of the library of ``functions``: a hash of their serialisation (which
-    determines the generated C), the compiler flags and CasADi's version (its code generator)."""
+    determines the generated C), the compiler's build key (flags and CPU) and CasADi's version
+    (its code generator)."""
     digest = hashlib.sha256()
     for function in functions:
         digest.update(function.serialize().encode())
-    digest.update((" ".join(COMPILER_FLAGS) + ca.__version__).encode())
+    digest.update((C_COMPILER.build_key + ca.__version__).encode())
     return digest.hexdigest()[:20]
 
 

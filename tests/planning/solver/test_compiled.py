@@ -210,7 +210,7 @@ def source_library(source):
     """Where :func:`compiled_source` caches the library of ``source``."""
     import hashlib
 
-    key = hashlib.sha256(source.read_bytes() + " ".join(C_COMPILER.flags).encode()).hexdigest()[:20]
+    key = hashlib.sha256(source.read_bytes() + C_COMPILER.build_key.encode()).hexdigest()[:20]
     return library_dir() / f"{source.stem}_{key}.so"
 
 
