@@ -19,6 +19,7 @@
    caller's buffers (read and written in place) and the workspace. */
 
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -26,6 +27,9 @@
    4e-11 (relative) of qrqp's on the closed-loop QPs of benchmarks/qp_solvers.py, where a tenth
    left the Frenet steps 1e-8 off; one or two refinement steps. */
 #define REFINED 1e-3
+/* A homotopy that solves on the same active set for this many times cycles and is given up
+   (see kkt_solve). */
+#define CYCLE_VISITS 3
 
 typedef struct {
     /* sizes: variables, constraint rows, n = nx + na, nonzeros of H and of the upper KKT */
@@ -47,6 +51,10 @@ typedef struct {
     double *kx, *reg, *lx, *dg, *y, *rhs, *rhs_full, *rhs_moved, *z, *corr, *side, *bound, *ad;
     /* kkt_solve: the homotopy's point (step, A step, multipliers), the updates' and the homotopy's marks */
     double *at_d, *at_ad, *at_lam_x, *at_lam_a, *marks_x, *marks_a, *homotopy_x, *homotopy_a;
+    /* kkt_solve: the homotopy's sets so far (n codes each, see set_code) and their hashes, room for set_room */
+    signed char *sets;
+    uint64_t *set_hash;
+    int set_room;
 } Kkt;
 
 static void *alloc(size_t count, size_t size, int *ok) {
@@ -62,6 +70,7 @@ void kkt_free(Kkt *c) {
                          c->at_d, c->at_ad, c->at_lam_x, c->at_lam_a, c->marks_x, c->marks_a, c->homotopy_x, c->homotopy_a};
     for (size_t i = 0; i < sizeof ints / sizeof *ints; i++) free(ints[i]);
     for (size_t i = 0; i < sizeof doubles / sizeof *doubles; i++) free(doubles[i]);
+    free(c->sets); free(c->set_hash);
     free(c);
 }
 
@@ -374,6 +383,40 @@ static void homotopy_move(Kkt *c, double *mx, double *ma) {
     }
 }
 
+/* The active set of the last step_on_set as n codes (unpermuted; 4 kept + the side held: a
+   variable free or held at a side, a row released or held) into code; its FNV-1a hash. */
+static uint64_t set_code(const Kkt *c, signed char *code) {
+    uint64_t hash = 14695981039346656037ULL;
+    for (int r = 0; r < c->n; r++) {
+        code[r] = (signed char)(4 * c->kept[r] + (int)c->side[r]);
+        hash = (hash ^ (uint8_t)code[r]) * 1099511628211ULL;
+    }
+    return hash;
+}
+
+/* Whether the set of the last step_on_set, the homotopy's visit-th (0-based), is one it has
+   solved on CYCLE_VISITS - 1 times before; records it. 0 when there is no room for the record
+   (the homotopy then runs to its cap, as without the test). */
+static int set_seen_enough(Kkt *c, int visit) {
+    if (visit >= c->set_room) return 0;
+    signed char *code = c->sets + (size_t)visit * c->n;
+    uint64_t hash = c->set_hash[visit] = set_code(c, code);
+    int seen = 0;
+    for (int v = 0; v < visit; v++)
+        if (c->set_hash[v] == hash && memcmp(c->sets + (size_t)v * c->n, code, c->n) == 0) seen++;
+    return seen >= CYCLE_VISITS - 1;
+}
+
+/* Room for the codes of max_sets sets (kept when it cannot be had). */
+static void set_room(Kkt *c, int max_sets) {
+    if (max_sets <= c->set_room) return;
+    signed char *sets = realloc(c->sets, (size_t)max_sets * c->n);
+    if (sets) c->sets = sets;
+    uint64_t *hashes = realloc(c->set_hash, (size_t)max_sets * sizeof *hashes);
+    if (hashes) c->set_hash = hashes;
+    if (sets && hashes) c->set_room = max_sets;
+}
+
 static int step_is_finite(const Kkt *c) {
     for (int i = 0; i < c->nx; i++)
         if (!isfinite(c->d[i])) return 0;
@@ -389,9 +432,12 @@ static int step_is_finite(const Kkt *c) {
    per step; where nothing blocks and the end point is not the QP's solution (a bound or row
    violated already at the start, a multiplier of the wrong sign from the start), the
    primal-dual update follows. At most max_steps homotopy steps; the first is the step on the
-   iterate's set the updates start from too. The outputs are those of
-   kkt_step for the last set; accepted = 1 when it is the QP's solution. Returns the steps on
-   sets taken. */
+   iterate's set the updates start from too. The homotopy gives up early when it solves on
+   the same active set (the same free variables, held bounds and sides, held rows) for the
+   CYCLE_VISITS-th time: it cycles (on these QPs, degenerate sets where a bound joins at a
+   zero share and leaves again), and such homotopies ran to the cap unsolved (see
+   kkt_step.py). The outputs are those of kkt_step for the last set; accepted = 1 when it is
+   the QP's solution. Returns the steps on sets taken. */
 int kkt_solve(Kkt *c, int max_updates, int max_steps) {
     int nx = c->nx, na = c->na, taken = 1;
     double *mx = c->marks_x, *ma = c->marks_a, *hx = c->homotopy_x, *ha = c->homotopy_a;
@@ -412,10 +458,11 @@ int kkt_solve(Kkt *c, int max_updates, int max_steps) {
         if (!step_is_finite(c)) break;
         take_next_marks(c, mx, ma);
     }
+    set_room(c, max_steps);
     for (int steps = 2; steps <= max_steps; steps++) {
         taken++;
         if (step_on_set(c, hx, ha)) { c->accepted[0] = 1.0; return taken; }
-        if (!step_is_finite(c)) return taken;
+        if (!step_is_finite(c) || set_seen_enough(c, steps - 2)) return taken;
         homotopy_move(c, hx, ha);
     }
     return taken;
