@@ -340,7 +340,7 @@ def sqp_contenders(family: Family) -> list[Contender]:
     def current(i: int) -> tuple[np.ndarray, bool]:
         load(i)
         start = time.perf_counter()
-        (accepted, d, *_), _ = step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS)
+        (accepted, d, *_), _ = step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS, newton_sqp.HOMOTOPY_VISITS)
         ok = bool(accepted[0])
         if not ok:
             d = qrqp()[0]

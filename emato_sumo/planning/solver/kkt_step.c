@@ -27,9 +27,6 @@
    4e-11 (relative) of qrqp's on the closed-loop QPs of benchmarks/qp_solvers.py, where a tenth
    left the Frenet steps 1e-8 off; one or two refinement steps. */
 #define REFINED 1e-3
-/* A homotopy that solves on the same active set for this many times cycles and is given up
-   (see kkt_solve). */
-#define CYCLE_VISITS 3
 
 typedef struct {
     /* sizes: variables, constraint rows, n = nx + na, nonzeros of H and of the upper KKT */
@@ -395,16 +392,16 @@ static uint64_t set_code(const Kkt *c, signed char *code) {
 }
 
 /* Whether the set of the last step_on_set, the homotopy's visit-th (0-based), is one it has
-   solved on CYCLE_VISITS - 1 times before; records it. 0 when there is no room for the record
-   (the homotopy then runs to its cap, as without the test). */
-static int set_seen_enough(Kkt *c, int visit) {
-    if (visit >= c->set_room) return 0;
+   solved on max_visits - 1 times before; records it. 0 when max_visits < 1 or there is no
+   room for the record (the homotopy then runs to its cap). */
+static int set_seen_enough(Kkt *c, int visit, int max_visits) {
+    if (max_visits < 1 || visit >= c->set_room) return 0;
     signed char *code = c->sets + (size_t)visit * c->n;
     uint64_t hash = c->set_hash[visit] = set_code(c, code);
     int seen = 0;
     for (int v = 0; v < visit; v++)
         if (c->set_hash[v] == hash && memcmp(c->sets + (size_t)v * c->n, code, c->n) == 0) seen++;
-    return seen >= CYCLE_VISITS - 1;
+    return seen >= max_visits - 1;
 }
 
 /* Room for the codes of max_sets sets (kept when it cannot be had). */
@@ -434,11 +431,9 @@ static int step_is_finite(const Kkt *c) {
    primal-dual update follows. At most max_steps homotopy steps; the first is the step on the
    iterate's set the updates start from too. The homotopy gives up early when it solves on
    the same active set (the same free variables, held bounds and sides, held rows) for the
-   CYCLE_VISITS-th time: it cycles (on these QPs, degenerate sets where a bound joins at a
-   zero share and leaves again), and such homotopies ran to the cap unsolved (see
-   kkt_step.py). The outputs are those of kkt_step for the last set; accepted = 1 when it is
+   max_visits-th time (none when max_visits < 1): it cycles (see kkt_step.py). The outputs are those of kkt_step for the last set; accepted = 1 when it is
    the QP's solution. Returns the steps on sets taken. */
-int kkt_solve(Kkt *c, int max_updates, int max_steps) {
+int kkt_solve(Kkt *c, int max_updates, int max_steps, int max_visits) {
     int nx = c->nx, na = c->na, taken = 1;
     double *mx = c->marks_x, *ma = c->marks_a, *hx = c->homotopy_x, *ha = c->homotopy_a;
     c->accepted[0] = 0.0;
@@ -462,7 +457,7 @@ int kkt_solve(Kkt *c, int max_updates, int max_steps) {
     for (int steps = 2; steps <= max_steps; steps++) {
         taken++;
         if (step_on_set(c, hx, ha)) { c->accepted[0] = 1.0; return taken; }
-        if (!step_is_finite(c) || set_seen_enough(c, steps - 2)) return taken;
+        if (!step_is_finite(c) || set_seen_enough(c, steps - 2, max_visits)) return taken;
         homotopy_move(c, hx, ha);
     }
     return taken;

@@ -128,7 +128,7 @@ def kkt_library() -> ctypes.CDLL | None:
     library.kkt_step.restype = None
     library.kkt_step.argtypes = [ctypes.c_void_p]
     library.kkt_solve.restype = ctypes.c_int
-    library.kkt_solve.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int]
+    library.kkt_solve.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int]
     library.kkt_free.restype = None
     library.kkt_free.argtypes = [ctypes.c_void_p]
     return library
@@ -165,10 +165,11 @@ class KktStep:
         self._step(self._context)
         return self.outputs
 
-    def solve(self, max_updates: int, max_steps: int) -> tuple[list[np.ndarray], int]:
+    def solve(self, max_updates: int, max_steps: int, max_visits: int) -> tuple[list[np.ndarray], int]:
         """The QP's solution from the marks, read as the current multipliers: the step on the
         marked set, at most ``max_updates`` primal-dual updates of it, then at most
-        ``max_steps`` steps of the homotopy (see the module docstring). Returns the outputs
+        ``max_steps`` steps of the homotopy, which gives up when it solves on one set for the
+        ``max_visits``-th time (0: never; see the module docstring). Returns the outputs
         (``accepted`` = 1 when the solution was found) and the steps on sets taken."""
-        steps = self._solve(self._context, max_updates, max_steps)
+        steps = self._solve(self._context, max_updates, max_steps, max_visits)
         return self.outputs, steps

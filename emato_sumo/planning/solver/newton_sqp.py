@@ -57,6 +57,7 @@ from emato_sumo.planning.solver.kkt_step import KktPattern, KktStep, kkt_library
 
 ACTIVE_SET_UPDATES = 4  # primal-dual updates of one QP's marked active set, then the homotopy (or, without it, qrqp)
 HOMOTOPY_STEPS = 200  # steps of one QP's homotopy (the LDL' step in C) before qrqp solves it (see the module doc)
+HOMOTOPY_VISITS = 3  # the homotopy gives up (qrqp follows) when it solves on one active set this many times: it cycles
 
 
 def relative_violation(x: ca.SX, g: ca.SX, lbx: ca.SX, ubx: ca.SX, lbg: ca.DM, ubg: ca.DM) -> ca.SX:
@@ -191,11 +192,11 @@ class NewtonSqp:
         multipliers mark (``d`` is ``None`` when the active-set steps did not find the QP's
         solution), and the number of active-set changes made."""
         self._marks[0][:], self._marks[1][:] = self.lam_x, self.lam_g
-        (accepted, d, lam_a, lam_x, _, _), steps = self._step.solve(ACTIVE_SET_UPDATES, HOMOTOPY_STEPS)
+        (accepted, d, lam_a, lam_x, _, _), steps = self._step.solve(ACTIVE_SET_UPDATES, HOMOTOPY_STEPS, HOMOTOPY_VISITS)
         if not accepted[0] and self._qr_step is not None and not np.isfinite(d).all():
             # The L D L' met a zero pivot on the marked set (module doc): CasADi's QR step and its updates.
             self._marks[0][:], self._marks[1][:] = self.lam_x, self.lam_g
-            (accepted, d, lam_a, lam_x, _, _), more = self._qr_step.solve(ACTIVE_SET_UPDATES, HOMOTOPY_STEPS)
+            (accepted, d, lam_a, lam_x, _, _), more = self._qr_step.solve(ACTIVE_SET_UPDATES, HOMOTOPY_STEPS, HOMOTOPY_VISITS)
             steps += more
         return (d if accepted[0] else None), lam_a, lam_x, steps - 1
 
@@ -209,9 +210,10 @@ class UpdatedStep:
     def __init__(self, step: BoundFunction, marks: tuple[np.ndarray, np.ndarray]):
         self._step, self._marks = step, marks
 
-    def solve(self, max_updates: int, max_steps: int) -> tuple[list[np.ndarray], int]:
+    def solve(self, max_updates: int, max_steps: int, max_visits: int) -> tuple[list[np.ndarray], int]:
         """The outputs of the last step (``accepted`` = 1: the QP's solution) and the steps
-        taken: at most ``max_updates`` updates (``max_steps``, the homotopy's, is not used)."""
+        taken: at most ``max_updates`` updates (``max_steps`` and ``max_visits``, the
+        homotopy's, are not used)."""
         outputs, steps = self._step(), 1
         while not outputs[0][0] and steps <= max_updates and np.isfinite(outputs[1]).all():
             self._marks[0][:], self._marks[1][:] = outputs[4], outputs[5]  # the next marks

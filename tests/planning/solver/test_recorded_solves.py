@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from emato_sumo.planning.solver import newton_sqp
 from emato_sumo.planning.solver.kkt_step import KktStep, kkt_library
 from emato_sumo.planning.solver.newton_sqp import NewtonSqp
 from emato_sumo.planning.solver.nlp import Variant, nlp_problem
@@ -88,3 +89,65 @@ def test_a_zero_pivot_of_the_ldl_step_is_solved_by_the_qr_step_not_qrqp(problem)
     assert result.converged and result.iterations == 1 and result.qp_solves == 0 and result.updates == 1
     x, objective = ipopt_solution(problem, data)
     assert np.abs(sqp.x - x).max() < 1e-6 and result.objective == pytest.approx(objective, rel=1e-9)
+
+
+# NYCC, the 4th SQP solve (hard end targets, acc_combined.yaml as it is now): a stop the ego
+# cannot make; the first QP's homotopy falls into a cycle of two active sets at its 57th step
+# and, before the homotopy gave up on cycles, ran to its 200-step cap (204 steps on sets).
+CYCLE = "nycc_truck_b_cycle.npz"
+
+
+@pytest.fixture(scope="module")
+def hard_end_problem(truck):
+    return nlp_problem(truck, Variant.B, 50, 0.1, SolverSettings(), elastic_end=False)
+
+
+def first_qp_step(problem, name: str) -> tuple[KktStep, tuple[np.ndarray, np.ndarray], dict]:
+    """The L D L' step on the first QP of the recorded solve ``name``, and its marks' buffers."""
+    sqp, data = recorded(problem, name)
+    marks = (data["lam_x"].copy(), data["lam_g"].copy())
+    return KktStep(kkt_library(), problem.sqp.kkt, (*qp_at(problem, sqp), *marks)), marks, data
+
+
+def solve_from_marks(step: KktStep, marks: tuple[np.ndarray, np.ndarray], data: dict, max_visits: int) -> tuple[list[np.ndarray], int]:
+    """``step.solve`` from the recorded multipliers (the SQP's limits), outputs copied."""
+    marks[0][:], marks[1][:] = data["lam_x"], data["lam_g"]
+    outputs, steps = step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS, max_visits)
+    return [o.copy() for o in outputs], steps
+
+
+@pytest.mark.skipif(kkt_library() is None, reason="the homotopy needs a C compiler")
+def test_a_cycling_homotopy_gives_up_at_the_third_visit_of_a_set(hard_end_problem):
+    step, marks, data = first_qp_step(hard_end_problem, CYCLE)
+    outputs, steps = solve_from_marks(step, marks, data, 0)
+    assert outputs[0][0] == 0 and steps == 204  # without the test: the cap (1 + 4 updates + 199 homotopy steps)
+    # Two sets in turn from the 57th step: each more visit allowed costs two steps.
+    visits_steps = {visits: solve_from_marks(step, marks, data, visits)[1] for visits in (2, 3, 4)}
+    assert visits_steps == {2: 59, 3: 61, 4: 63}
+    outputs, _ = solve_from_marks(step, marks, data, newton_sqp.HOMOTOPY_VISITS)
+    assert outputs[0][0] == 0 and np.isfinite(outputs[1]).all()  # not solved, finite: qrqp follows, as at the cap
+
+
+@pytest.mark.skipif(kkt_library() is None, reason="the homotopy needs a C compiler")
+def test_giving_up_a_cycling_homotopy_leaves_the_sqp_iterates_unchanged(hard_end_problem, monkeypatch):
+    runs = []
+    for visits in (newton_sqp.HOMOTOPY_VISITS, 0):  # 0: the homotopy runs to its cap, as before
+        monkeypatch.setattr(newton_sqp, "HOMOTOPY_VISITS", visits)
+        sqp, _ = recorded(hard_end_problem, CYCLE)
+        runs.append((sqp.solve(), sqp.x.copy(), sqp.lam_x.copy(), sqp.lam_g.copy()))
+    (given_up, *point), (capped, *capped_point) = runs
+    # Both QPs of the solve cycle and go to qrqp, which fails on them: a failed solve either way.
+    assert capped.status == given_up.status == "QP_Failed" and capped.qp_solves == given_up.qp_solves == 2
+    assert (capped.updates, given_up.updates) == (406, 135)
+    assert (given_up.iterations, given_up.objective, given_up.violation) == (capped.iterations, capped.objective, capped.violation)
+    for ours, theirs in zip(point, capped_point, strict=True):
+        np.testing.assert_array_equal(ours, theirs)
+
+
+@pytest.mark.skipif(kkt_library() is None, reason="the homotopy needs a C compiler")
+def test_the_cycle_test_leaves_a_long_solved_homotopy_alone(problem):
+    step, marks, data = first_qp_step(problem, CAP)
+    (with_test, steps), (without, steps_without) = (solve_from_marks(step, marks, data, visits) for visits in (newton_sqp.HOMOTOPY_VISITS, 0))
+    assert with_test[0][0] == 1 and steps == steps_without == 93  # steps on sets, updates included
+    for ours, theirs in zip(with_test, without, strict=True):
+        np.testing.assert_array_equal(ours, theirs)
