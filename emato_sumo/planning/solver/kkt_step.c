@@ -45,6 +45,10 @@ typedef struct {
     double *accepted, *d, *lam_a_step, *lam_x_step, *next_x, *next_a;
     /* symbolic factorisation and workspace */
     int *parent, *lnz, *lp, *flag, *pattern, *li, *kept, *live, *row_free;
+    /* the pattern of row k of L (the columns i < k where it may be non-zero), in the order the
+       up-looking factorisation visits them: reach[reach_p[k] .. reach_p[k + 1]) (found once by
+       kkt_new: it depends on the pattern only) */
+    int *reach_p, *reach;
     double *kx, *reg, *lx, *dg, *y, *rhs, *rhs_full, *rhs_moved, *z, *corr, *side, *bound, *ad;
     /* kkt_solve: the homotopy's point (step, A step, multipliers), the updates' and the homotopy's marks */
     double *at_d, *at_ad, *at_lam_x, *at_lam_a, *marks_x, *marks_a, *homotopy_x, *homotopy_a;
@@ -62,7 +66,7 @@ static void *alloc(size_t count, size_t size, int *ok) {
 
 void kkt_free(Kkt *c) {
     if (!c) return;
-    int *ints[] = {c->parent, c->lnz, c->lp, c->flag, c->pattern, c->li, c->kept, c->live, c->row_free};
+    int *ints[] = {c->parent, c->lnz, c->lp, c->flag, c->pattern, c->li, c->kept, c->live, c->row_free, c->reach_p, c->reach};
     double *doubles[] = {c->kx, c->reg, c->lx, c->dg, c->y, c->rhs, c->rhs_full, c->rhs_moved, c->z, c->corr, c->side, c->bound, c->ad,
                          c->at_d, c->at_ad, c->at_lam_x, c->at_lam_a, c->marks_x, c->marks_a, c->homotopy_x, c->homotopy_a};
     for (size_t i = 0; i < sizeof ints / sizeof *ints; i++) free(ints[i]);
@@ -115,7 +119,21 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
     for (int k = 0; k < n; k++) c->lp[k + 1] = c->lp[k] + c->lnz[k];
     c->li = alloc(c->lp[n], sizeof(int), &ok);
     c->lx = alloc(c->lp[n], sizeof(double), &ok);
+    c->reach_p = alloc(n + 1, sizeof(int), &ok);
+    c->reach = alloc(c->lp[n], sizeof(int), &ok);
     if (!ok) { kkt_free(c); return NULL; }
+    /* Each row's reach in the elimination tree, in topological order (Davis' ereach). */
+    for (int k = 0; k < n; k++) {
+        int top = n, *stack = c->pattern;
+        c->flag[k] = k;
+        for (int p = k_col[k]; p < k_col[k + 1]; p++) {
+            int i = k_row[p], len = 0;
+            for (; c->flag[i] != k; i = c->parent[i]) { stack[len++] = i; c->flag[i] = k; }
+            while (len > 0) stack[--top] = stack[--len];
+        }
+        c->reach_p[k + 1] = c->reach_p[k] + (n - top);
+        memcpy(c->reach + c->reach_p[k], stack + top, (n - top) * sizeof(int));
+    }
     return c;
 }
 
@@ -124,26 +142,20 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
    entries in L, nor does a column it would only multiply by zero, so the columns hold lnz[j]
    <= lp[j + 1] - lp[j] entries. */
 static int factorise(Kkt *c) {
-    const int n = c->n, *restrict k_col = c->k_col, *restrict k_row = c->k_row, *restrict parent = c->parent;
-    const int *restrict lp = c->lp, *restrict live = c->live;
+    const int n = c->n, *restrict k_col = c->k_col, *restrict k_row = c->k_row;
+    const int *restrict lp = c->lp, *restrict live = c->live, *restrict reach_p = c->reach_p, *restrict reach = c->reach;
     const double *restrict kx = c->kx;
-    int *restrict flag = c->flag, *restrict pattern = c->pattern, *restrict lnz = c->lnz, *restrict li = c->li;
+    int *restrict lnz = c->lnz, *restrict li = c->li;
     double *restrict y = c->y, *restrict lx = c->lx, *restrict dg = c->dg;
     for (int k = 0; k < n; k++) {
-        int top = n;
-        flag[k] = k; lnz[k] = 0;
+        lnz[k] = 0;
         if (!live[k]) { dg[k] = 1.0; continue; }
         y[k] = 0.0;
-        for (int p = k_col[k]; p < k_col[k + 1]; p++) {
-            int i = k_row[p], len = 0;
-            y[i] += kx[p];
-            for (; flag[i] != k; i = parent[i]) { pattern[len++] = i; flag[i] = k; }
-            while (len > 0) pattern[--top] = pattern[--len];
-        }
+        for (int p = k_col[k]; p < k_col[k + 1]; p++) y[k_row[p]] += kx[p];
         double dk = y[k] + c->reg[k];
         y[k] = 0.0;
-        for (; top < n; top++) {
-            int i = pattern[top], p = lp[i], end = lp[i] + lnz[i];
+        for (int r = reach_p[k]; r < reach_p[k + 1]; r++) {
+            int i = reach[r], p = lp[i], end = lp[i] + lnz[i];
             double yi = y[i];
             y[i] = 0.0;
             if (yi == 0.0) continue;
@@ -162,11 +174,11 @@ static int factorise(Kkt *c) {
 static void ldl_solve(const Kkt *c, double *restrict x) {
     const int n = c->n, *restrict lp = c->lp, *restrict lnz = c->lnz, *restrict li = c->li;
     const double *restrict lx = c->lx, *restrict dg = c->dg;
-    for (int j = 0; j < n; j++) {
+    for (int j = 0; j < n; j++) { /* x[j] is final here: the division by the pivot follows at once */
         double xj = x[j];
         for (int p = lp[j]; p < lp[j] + lnz[j]; p++) x[li[p]] -= lx[p] * xj;
+        x[j] = xj / dg[j];
     }
-    for (int j = 0; j < n; j++) x[j] /= dg[j];
     for (int j = n - 1; j >= 0; j--) {
         double xj = x[j];
         for (int p = lp[j]; p < lp[j] + lnz[j]; p++) xj -= lx[p] * x[li[p]];

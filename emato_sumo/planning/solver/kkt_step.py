@@ -31,7 +31,14 @@ violated, or multipliers of the wrong sign, already at the start of the segment)
 primal-dual update follows. The updates find the solution in one or two changes where the
 active set moves by a few bounds at once (the ``jerk`` and ``general`` weights); on nearly
 linear QPs (the fuel-only weights) they overshoot, and the homotopy solves those in a few
-changes.
+changes. The homotopy gives up (``qrqp`` follows, as at its cap) when it solves on the same
+active set for the ``max_visits``-th time: it cycles, typically between two degenerate sets
+(a bound that joins at a zero share of the segment and leaves again). Measured on the QPs of
+EMATO-B's closed loops (truck, flat, the seven cycles, 400 s each: 49 733 QPs): 348 homotopies
+ran to the 200-step cap, none solved, and took 58 % of all steps on sets; every one of them
+had met a set for the third time by then, no solved one had (a set met twice: 2 of the 238
+long solved ones). With ``max_visits = 3`` the steps on sets fell from 170 k to 98 k, every
+solved QP's outputs unchanged to the bit (``benchmarks/homotopy.py``).
 
 The C file is compiled once per machine into the cache of
 :mod:`~emato_sumo.planning.solver.compiled`; without a C compiler :func:`kkt_library` is ``None``

@@ -15,7 +15,8 @@ the current multipliers mark, with one solve of its KKT system; when that set is
 (the step leaves a bound or a multiplier has the wrong sign), on the set a primal-dual update
 gives, at most ``ACTIVE_SET_UPDATES`` times; then, where a C compiler is at hand, by a
 homotopy of such steps from the current iterate (one change per step, at the first bound or
-multiplier sign the way to the set's solution meets, at most ``HOMOTOPY_STEPS`` steps); only
+multiplier sign the way to the set's solution meets, at most ``HOMOTOPY_STEPS`` steps, given
+up when it solves on one active set for the ``HOMOTOPY_VISITS``-th time: it cycles); only
 when those do not find the solution does CasADi's active-set solver ``qrqp`` solve it. The
 steps are the sparse ``L D L'`` steps in C (:mod:`emato_sumo.planning.solver.kkt_step`), or without a
 compiler CasADi's QR steps (:class:`UpdatedStep`). Where the ``L D L'`` meets a zero pivot on

@@ -9,7 +9,7 @@ import pytest
 
 from emato_sumo.planning.solver.active_set_step import active_set_step
 from emato_sumo.planning.solver.kkt_step import KktPattern, KktStep, kkt_library
-from emato_sumo.planning.solver.newton_sqp import qp_options
+from emato_sumo.planning.solver.newton_sqp import HOMOTOPY_VISITS, qp_options
 
 INF = np.inf
 
@@ -159,7 +159,7 @@ def test_a_row_whose_variables_are_all_held_does_not_make_the_system_singular(st
 def ldl_homotopy(qp: dict, lam_x: np.ndarray, lam_a: np.ndarray) -> tuple[dict, int]:
     """The QP by the homotopy of the LDL' step alone (no updates first) from these multipliers:
     outputs and steps taken."""
-    outputs, steps = ldl_kkt(qp, lam_x, lam_a).solve(0, 25)
+    outputs, steps = ldl_kkt(qp, lam_x, lam_a).solve(0, 25, HOMOTOPY_VISITS)
     return {k: v.copy() for k, v in zip(OUTPUTS, outputs, strict=True)}, steps
 
 

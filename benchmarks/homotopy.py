@@ -1,0 +1,146 @@
+"""The QP homotopy of the SQP (``kkt_solve``) on the QPs of EMATO-B closed loops: steps, verdicts
+and CPU time, without and with the test that gives a cycling homotopy up.
+
+Records every QP the SQP solves in ``acc_combined.yaml`` runs (EMATO-B, truck, flat; one run
+per ``--cycle``, the first ``--seconds`` of it; the QPs as ``benchmarks/qp_solvers.py`` records
+them), then solves each from its warm start with the ``L D L'`` steps of
+:mod:`~emato_sumo.planning.solver.kkt_step`, the SQP's limits, ``max_visits`` = 0 (the homotopy
+runs to its cap) and ``HOMOTOPY_VISITS``; with ``--against FILE`` also with that version of
+``kkt_step.c`` (``max_visits`` = 0; e.g. ``git show main:emato_sumo/planning/solver/kkt_step.c``)
+to check that it takes the same steps to the same outputs, bit for bit, on every QP. Per cycle: the QPs, those solved by both, whether
+every solved QP's outputs are equal to the bit, the homotopies that ran to the cap
+(``capped``: none solved) and those given up, steps on sets in all and the thread CPU time of
+the solves (one pass; the machine's load is printed; time ratios are indicative).
+
+    python benchmarks/homotopy.py --cycle NYCC --seconds 120
+    python benchmarks/homotopy.py --against /tmp/kkt_step_main.c --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from qp_solvers import RecordedQp, recording  # noqa: E402 - the sibling benchmark's recorder
+
+import emato_sumo  # noqa: E402
+from emato_sumo.planning.solver import newton_sqp  # noqa: E402
+from emato_sumo.planning.solver.compiled import COMPILER, COMPILER_FLAGS  # noqa: E402
+from emato_sumo.planning.solver.kkt_step import KktPattern, KktStep, kkt_library  # noqa: E402
+from emato_sumo.study.scenario import parse_override  # noqa: E402
+
+SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "acc_combined.yaml"
+CYCLES = ("HWFET", "EUDC", "INDIA_HWY", "INDIA_URBAN", "MANHATTAN", "NYCTRUCK", "NYCC")
+
+
+def record(cycle: str, seconds: float, out: Path) -> tuple[KktPattern, list[RecordedQp]]:
+    """The pattern and the QPs of the SQP in the first ``seconds`` of ``cycle``."""
+    qps, problems = [], []
+    overrides = dict(parse_override(item) for item in
+                     ("vehicle=truck", "slope=flat", "algorithm=EMATO-B", f"cycle={cycle}", f"stop.time_s={seconds:g}"))
+    with recording(qps, problems):
+        emato_sumo.run_scenario(str(SCENARIO), overrides=overrides, out=out, force=True)
+    return problems[0].sqp.kkt, qps
+
+
+def other_library(source: Path, folder: Path) -> ctypes.CDLL:
+    """``source`` (a version of kkt_step.c) compiled as the package compiles its own, loaded with
+    :func:`kkt_library`'s signatures (a ``kkt_solve`` without ``max_visits`` ignores it)."""
+    path = folder / "kkt_step_other.so"
+    subprocess.run([COMPILER, *COMPILER_FLAGS, "-o", str(path), str(source), "-lm"], check=True)
+    library, ours = ctypes.CDLL(str(path)), kkt_library()
+    for name in ("kkt_new", "kkt_step", "kkt_solve", "kkt_free"):
+        getattr(library, name).restype, getattr(library, name).argtypes = getattr(ours, name).restype, getattr(ours, name).argtypes
+    return library
+
+
+def solve_all(library: ctypes.CDLL, pattern: KktPattern, qps: list[RecordedQp], max_visits: int) -> list[tuple[int, int, list[np.ndarray]]]:
+    """Per QP: thread CPU time [ns], steps on sets and the outputs of ``kkt_solve``."""
+    buffers = [np.zeros_like(b) for b in (*qps[0].data, qps[0].lam_x, qps[0].lam_a)]
+    step = KktStep(library, pattern, tuple(buffers))
+    rows = []
+    for qp in qps:
+        for buffer, values in zip(buffers, (*qp.data, qp.lam_x, qp.lam_a), strict=True):
+            buffer[:] = values
+        started = time.thread_time_ns()
+        outputs, steps = step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS, max_visits)
+        rows.append((time.thread_time_ns() - started, steps, [o.copy() for o in outputs]))
+    return rows
+
+
+def compare(reference: list, other: list) -> dict:
+    """Verdicts and outputs of ``other`` against ``reference`` (rows of :func:`solve_all`)."""
+    solved = [r[2][0][0] == 1 for r in reference]
+    same_verdict = all((o[2][0][0] == 1) == s for o, s in zip(other, solved, strict=True))
+    equal = all(all(np.array_equal(a, b, equal_nan=True) for a, b in zip(r[2], o[2], strict=True))
+                for r, o, s in zip(reference, other, solved, strict=True) if s)
+    every = all(all(np.array_equal(a, b, equal_nan=True) for a, b in zip(r[2], o[2], strict=True)) for r, o in zip(reference, other, strict=True))
+    return {"same_verdicts": same_verdict, "solved_outputs_bitwise_equal": equal, "all_outputs_bitwise_equal": every,
+            "more_steps": sum(o[1] > r[1] for r, o in zip(reference, other, strict=True))}
+
+
+def figures(rows: list) -> dict:
+    """Steps and CPU time of one pass."""
+    cap = 1 + newton_sqp.ACTIVE_SET_UPDATES + newton_sqp.HOMOTOPY_STEPS - 1
+    steps = np.array([r[1] for r in rows])
+    solved = np.array([r[2][0][0] == 1 for r in rows])
+    cpu_us = np.array([r[0] for r in rows]) / 1e3
+    return {"solved": int(solved.sum()), "capped": int((steps == cap).sum()), "steps": int(steps.sum()),
+            "steps_unsolved": int(steps[~solved].sum()), "cpu_ms": round(float(cpu_us.sum()) / 1e3, 1),
+            "cpu_us_per_step": round(float(cpu_us.sum() / steps.sum()), 1)}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--cycle", action="append", default=None, choices=CYCLES, help="drive cycle (repeatable; default all seven)")
+    parser.add_argument("--seconds", type=float, default=400.0, help="simulated seconds of each cycle")
+    parser.add_argument("--against", type=Path, help="another kkt_step.c to compare with (max_visits = 0)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args()
+    library = kkt_library()
+    if library is None:
+        parser.error("the homotopy needs a C compiler")
+    results = {}
+    with tempfile.TemporaryDirectory() as folder:
+        other = other_library(args.against, Path(folder)) if args.against else None
+        for cycle in args.cycle or CYCLES:
+            pattern, qps = record(cycle, args.seconds, Path(folder) / cycle)
+            capped = solve_all(library, pattern, qps, 0)
+            given_up = solve_all(library, pattern, qps, newton_sqp.HOMOTOPY_VISITS)
+            result = {"qps": len(qps), "max_visits_0": figures(capped), f"max_visits_{newton_sqp.HOMOTOPY_VISITS}": figures(given_up),
+                      "given_up": sum(g[1] < c[1] for c, g in zip(capped, given_up, strict=True)), **compare(capped, given_up)}
+            if other is not None:
+                against = solve_all(other, pattern, qps, 0)
+                result["against"] = {**figures(against), **compare(against, capped),
+                                     "steps_equal": all(a[1] == c[1] for a, c in zip(against, capped, strict=True))}
+            results[cycle] = result
+    report = {"seconds": args.seconds, "load_average": [round(x, 2) for x in os.getloadavg()], "cycles": results}
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"EMATO-B, truck, flat, the first {args.seconds:g} s of each cycle; load average {report['load_average']}")
+    keys = ("solved", "capped", "steps", "steps_unsolved", "cpu_ms", "cpu_us_per_step")
+    print(f"{'cycle':12} {'QPs':>6} {'visits':>6} " + " ".join(f"{k:>14}" for k in keys) + "  given up, verdicts same, solved bitwise equal")
+    for cycle, result in results.items():
+        for label in ("max_visits_0", f"max_visits_{newton_sqp.HOMOTOPY_VISITS}"):
+            extra = f"  {result['given_up']}, {result['same_verdicts']}, {result['solved_outputs_bitwise_equal']}" if label != "max_visits_0" else ""
+            print(f"{cycle:12} {result['qps']:6d} {label[11:]:>6} " + " ".join(f"{result[label][k]:>14g}" for k in keys) + extra)
+        if "against" in result:
+            a = result["against"]
+            print(f"{cycle:12} {'':6} {'other':>6} " + " ".join(f"{a[k]:>14g}" for k in keys)
+                  + f"  steps equal {a['steps_equal']}, verdicts same {a['same_verdicts']}, all outputs bitwise equal {a['all_outputs_bitwise_equal']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
