@@ -10,7 +10,8 @@ runs to its cap) and ``HOMOTOPY_VISITS``; with ``--against FILE`` also with that
 to check that it takes the same steps to the same outputs, bit for bit, on every QP. Per cycle: the QPs, those solved by both, whether
 every solved QP's outputs are equal to the bit, the homotopies that ran to the cap
 (``capped``: none solved) and those given up, steps on sets in all and the thread CPU time of
-the solves (one pass; the machine's load is printed; time ratios are indicative).
+the solves (the least of ``--repeat`` passes per QP; the machine's load is printed; time ratios
+are indicative).
 
     python benchmarks/homotopy.py --cycle NYCC --seconds 120
     python benchmarks/homotopy.py --against /tmp/kkt_step_main.c --json
@@ -64,17 +65,21 @@ def other_library(source: Path, folder: Path) -> ctypes.CDLL:
     return library
 
 
-def solve_all(library: ctypes.CDLL, pattern: KktPattern, qps: list[RecordedQp], max_visits: int) -> list[tuple[int, int, list[np.ndarray]]]:
-    """Per QP: thread CPU time [ns], steps on sets and the outputs of ``kkt_solve``."""
+def solve_all(library: ctypes.CDLL, pattern: KktPattern, qps: list[RecordedQp], max_visits: int, repeat: int) -> list[tuple[int, int, list[np.ndarray]]]:
+    """Per QP: thread CPU time [ns] (the least of ``repeat`` solves), steps on sets and the
+    outputs of ``kkt_solve``."""
     buffers = [np.zeros_like(b) for b in (*qps[0].data, qps[0].lam_x, qps[0].lam_a)]
     step = KktStep(library, pattern, tuple(buffers))
     rows = []
     for qp in qps:
-        for buffer, values in zip(buffers, (*qp.data, qp.lam_x, qp.lam_a), strict=True):
-            buffer[:] = values
-        started = time.thread_time_ns()
-        outputs, steps = step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS, max_visits)
-        rows.append((time.thread_time_ns() - started, steps, [o.copy() for o in outputs]))
+        cpu_ns = []
+        for _ in range(repeat):
+            for buffer, values in zip(buffers, (*qp.data, qp.lam_x, qp.lam_a), strict=True):
+                buffer[:] = values
+            started = time.thread_time_ns()
+            outputs, steps = step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS, max_visits)
+            cpu_ns.append(time.thread_time_ns() - started)
+        rows.append((min(cpu_ns), steps, [o.copy() for o in outputs]))
     return rows
 
 
@@ -105,6 +110,7 @@ def main() -> int:
     parser.add_argument("--cycle", action="append", default=None, choices=CYCLES, help="drive cycle (repeatable; default all seven)")
     parser.add_argument("--seconds", type=float, default=400.0, help="simulated seconds of each cycle")
     parser.add_argument("--against", type=Path, help="another kkt_step.c to compare with (max_visits = 0)")
+    parser.add_argument("--repeat", type=int, default=1, help="solves of each QP, the least CPU time kept")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
     library = kkt_library()
@@ -115,12 +121,12 @@ def main() -> int:
         other = other_library(args.against, Path(folder)) if args.against else None
         for cycle in args.cycle or CYCLES:
             pattern, qps = record(cycle, args.seconds, Path(folder) / cycle)
-            capped = solve_all(library, pattern, qps, 0)
-            given_up = solve_all(library, pattern, qps, newton_sqp.HOMOTOPY_VISITS)
+            capped = solve_all(library, pattern, qps, 0, args.repeat)
+            given_up = solve_all(library, pattern, qps, newton_sqp.HOMOTOPY_VISITS, args.repeat)
             result = {"qps": len(qps), "max_visits_0": figures(capped), f"max_visits_{newton_sqp.HOMOTOPY_VISITS}": figures(given_up),
                       "given_up": sum(g[1] < c[1] for c, g in zip(capped, given_up, strict=True)), **compare(capped, given_up)}
             if other is not None:
-                against = solve_all(other, pattern, qps, 0)
+                against = solve_all(other, pattern, qps, 0, args.repeat)
                 result["against"] = {**figures(against), **compare(against, capped),
                                      "steps_equal": all(a[1] == c[1] for a, c in zip(against, capped, strict=True))}
             results[cycle] = result

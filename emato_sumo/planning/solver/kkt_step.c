@@ -49,7 +49,11 @@ typedef struct {
        up-looking factorisation visits them: reach[reach_p[k] .. reach_p[k + 1]) (found once by
        kkt_new: it depends on the pattern only) */
     int *reach_p, *reach;
-    double *kx, *reg, *lx, *dg, *y, *rhs, *rhs_full, *rhs_moved, *z, *corr, *side, *bound, *ad;
+    /* the active set's matrix: its non-zeros above the diagonal, column by column (nz_col,
+       nz_row, nz_x), and its diagonal (kd) */
+    int *nz_col, *nz_row;
+    double *nz_x, *kd;
+    double *reg, *lx, *dg, *y, *rhs, *rhs_full, *rhs_moved, *z, *corr, *side, *bound, *ad;
     /* kkt_solve: the homotopy's point (step, A step, multipliers), the updates' and the homotopy's marks */
     double *at_d, *at_ad, *at_lam_x, *at_lam_a, *marks_x, *marks_a, *homotopy_x, *homotopy_a;
     /* kkt_solve: the homotopy's sets so far (n codes each, see set_code) and their hashes, room for set_room */
@@ -66,8 +70,8 @@ static void *alloc(size_t count, size_t size, int *ok) {
 
 void kkt_free(Kkt *c) {
     if (!c) return;
-    int *ints[] = {c->parent, c->lnz, c->lp, c->flag, c->pattern, c->li, c->kept, c->live, c->row_free, c->reach_p, c->reach};
-    double *doubles[] = {c->kx, c->reg, c->lx, c->dg, c->y, c->rhs, c->rhs_full, c->rhs_moved, c->z, c->corr, c->side, c->bound, c->ad,
+    int *ints[] = {c->parent, c->lnz, c->lp, c->flag, c->pattern, c->li, c->kept, c->live, c->row_free, c->reach_p, c->reach, c->nz_col, c->nz_row};
+    double *doubles[] = {c->nz_x, c->kd, c->reg, c->lx, c->dg, c->y, c->rhs, c->rhs_full, c->rhs_moved, c->z, c->corr, c->side, c->bound, c->ad,
                          c->at_d, c->at_ad, c->at_lam_x, c->at_lam_a, c->marks_x, c->marks_a, c->homotopy_x, c->homotopy_a};
     for (size_t i = 0; i < sizeof ints / sizeof *ints; i++) free(ints[i]);
     for (size_t i = 0; i < sizeof doubles / sizeof *doubles; i++) free(doubles[i]);
@@ -94,7 +98,7 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
     c->accepted = accepted; c->d = d; c->lam_a_step = lam_a_step; c->lam_x_step = lam_x_step; c->next_x = next_x; c->next_a = next_a;
     c->parent = alloc(n, sizeof(int), &ok); c->lnz = alloc(n, sizeof(int), &ok); c->lp = alloc(n + 1, sizeof(int), &ok);
     c->flag = alloc(n, sizeof(int), &ok); c->pattern = alloc(n, sizeof(int), &ok); c->kept = alloc(n, sizeof(int), &ok); c->live = alloc(n, sizeof(int), &ok);
-    c->kx = alloc(nnz_k, sizeof(double), &ok); c->reg = alloc(n, sizeof(double), &ok); c->dg = alloc(n, sizeof(double), &ok); c->y = alloc(n, sizeof(double), &ok);
+    c->reg = alloc(n, sizeof(double), &ok); c->dg = alloc(n, sizeof(double), &ok); c->y = alloc(n, sizeof(double), &ok);
     c->rhs = alloc(n, sizeof(double), &ok); c->rhs_full = alloc(n, sizeof(double), &ok); c->z = alloc(n, sizeof(double), &ok);
     c->rhs_moved = alloc(n, sizeof(double), &ok); c->corr = alloc(n, sizeof(double), &ok);
     c->side = alloc(n, sizeof(double), &ok); c->bound = alloc(n, sizeof(double), &ok);
@@ -120,6 +124,8 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
     c->li = alloc(c->lp[n], sizeof(int), &ok);
     c->lx = alloc(c->lp[n], sizeof(double), &ok);
     c->reach_p = alloc(n + 1, sizeof(int), &ok);
+    c->nz_col = alloc(n + 1, sizeof(int), &ok); c->nz_row = alloc(nnz_k, sizeof(int), &ok);
+    c->nz_x = alloc(nnz_k, sizeof(double), &ok); c->kd = alloc(n, sizeof(double), &ok);
     c->reach = alloc(c->lp[n], sizeof(int), &ok);
     if (!ok) { kkt_free(c); return NULL; }
     /* Each row's reach in the elimination tree, in topological order (Davis' ereach). */
@@ -137,23 +143,21 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
     return c;
 }
 
-/* Numeric L D L' of kx (Davis' up-looking algorithm on the fixed pattern); 0 when a pivot is
+/* Numeric L D L' of the active set's matrix (Davis' up-looking algorithm on the fixed pattern); 0 when a pivot is
    zero or not finite. Exact zeros are not stored: an identity row (live[k] = 0) has no
    entries in L, nor does a column it would only multiply by zero, so the columns hold lnz[j]
    <= lp[j + 1] - lp[j] entries. */
 static int factorise(Kkt *c) {
-    const int n = c->n, *restrict k_col = c->k_col, *restrict k_row = c->k_row;
+    const int n = c->n, *restrict nz_col = c->nz_col, *restrict nz_row = c->nz_row;
     const int *restrict lp = c->lp, *restrict live = c->live, *restrict reach_p = c->reach_p, *restrict reach = c->reach;
-    const double *restrict kx = c->kx;
+    const double *restrict nz_x = c->nz_x;
     int *restrict lnz = c->lnz, *restrict li = c->li;
     double *restrict y = c->y, *restrict lx = c->lx, *restrict dg = c->dg;
     for (int k = 0; k < n; k++) {
         lnz[k] = 0;
         if (!live[k]) { dg[k] = 1.0; continue; }
-        y[k] = 0.0;
-        for (int p = k_col[k]; p < k_col[k + 1]; p++) y[k_row[p]] += kx[p];
-        double dk = y[k] + c->reg[k];
-        y[k] = 0.0;
+        for (int q = nz_col[k]; q < nz_col[k + 1]; q++) y[nz_row[q]] += nz_x[q];
+        double dk = c->kd[k] + c->reg[k];
         for (int r = reach_p[k]; r < reach_p[k + 1]; r++) {
             int i = reach[r], p = lp[i], end = lp[i] + lnz[i];
             double yi = y[i];
@@ -188,17 +192,16 @@ static void ldl_solve(const Kkt *c, double *restrict x) {
 
 /* res := rhs - K z with K the unregularised symmetric matrix (permuted order); its inf-norm. */
 static double residual(const Kkt *c, const double *rhs, const double *restrict z, double *restrict res) {
-    const int n = c->n, *restrict k_col = c->k_col, *restrict k_row = c->k_row;
-    const double *restrict kx = c->kx;
+    const int n = c->n, *restrict nz_col = c->nz_col, *restrict nz_row = c->nz_row;
+    const double *restrict nz_x = c->nz_x, *restrict kd = c->kd;
     double worst = 0.0;
     memcpy(res, rhs, n * sizeof(double));
     for (int k = 0; k < n; k++) {
-        int last = k_col[k + 1] - 1; /* the diagonal */
-        double zk = z[k], sum = kx[last] * zk;
-        for (int p = k_col[k]; p < last; p++) {
-            int i = k_row[p];
-            res[i] -= kx[p] * zk;
-            sum += kx[p] * z[i];
+        double zk = z[k], sum = kd[k] * zk;
+        for (int q = nz_col[k]; q < nz_col[k + 1]; q++) {
+            int i = nz_row[q];
+            res[i] -= nz_x[q] * zk;
+            sum += nz_x[q] * z[i];
         }
         res[k] -= sum;
     }
@@ -260,16 +263,23 @@ static int step_on_set(Kkt *c, const double *mark_x, const double *mark_a) {
             if (kept[nx + c->a_row[p]]) moved[nx + c->a_row[p]] -= c->a[p] * bound[i];
     }
     for (int k = 0; k < n; k++) c->rhs[k] = moved[c->perm[k]];
-    /* The reduced matrix, and its regularisation (added to the pivots only). */
-    for (int p = 0; p < c->nnz_k; p++) {
-        int r = c->k_orow[p], col = c->k_ocol[p], src = c->k_src[p];
-        double v = 0.0;
-        if (kept[r] && kept[col]) {
-            if (src >= 0) v = src < c->nnz_h ? c->h[src] : c->a[src - c->nnz_h];
-        } else if (r == col) {
-            v = 1.0;
+    /* The reduced matrix (its non-zeros above the diagonal, and the diagonal: a zero entry adds
+       nothing to the factorisation or the residual), and its regularisation (added to the
+       pivots only). */
+    c->nz_col[0] = 0;
+    for (int k = 0, q = 0; k < n; k++) {
+        for (int p = c->k_col[k]; p < c->k_col[k + 1]; p++) {
+            int r = c->k_orow[p], col = c->k_ocol[p], src = c->k_src[p];
+            double v = 0.0;
+            if (kept[r] && kept[col]) {
+                if (src >= 0) v = src < c->nnz_h ? c->h[src] : c->a[src - c->nnz_h];
+            } else if (r == col) {
+                v = 1.0;
+            }
+            if (p == c->k_col[k + 1] - 1) c->kd[k] = v; /* the diagonal comes last */
+            else if (v != 0.0) { c->nz_row[q] = c->k_row[p]; c->nz_x[q++] = v; }
         }
-        c->kx[p] = v;
+        c->nz_col[k + 1] = q;
     }
     for (int k = 0; k < n; k++) {
         int o = c->perm[k];
