@@ -15,6 +15,13 @@
    kkt_step takes the step on the caller's marked set; kkt_solve solves the whole QP from it by
    a primal-dual homotopy of such steps (see there).
 
+   Per step, the matrix is assembled as its non-zeros (the held variables' and released rows'
+   zeros left out) and factorised along each row's reach in the elimination tree, found once
+   in kkt_new: the operations of the plain up-looking factorisation in the same order, so the
+   same bits, in 0.84 of the time per step on EMATO-B's QPs (benchmarks/homotopy.py). Most of
+   a step is the refinement: 3.6 refinement steps on average (each a solve and a residual),
+   the factorisation about an eighth.
+
    One context per solver user holds the pattern (read-only arrays owned by the caller), the
    caller's buffers (read and written in place) and the workspace. */
 

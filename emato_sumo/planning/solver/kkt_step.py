@@ -33,12 +33,13 @@ active set moves by a few bounds at once (the ``jerk`` and ``general`` weights);
 linear QPs (the fuel-only weights) they overshoot, and the homotopy solves those in a few
 changes. The homotopy gives up (``qrqp`` follows, as at its cap) when it solves on the same
 active set for the ``max_visits``-th time: it cycles, typically between two degenerate sets
-(a bound that joins at a zero share of the segment and leaves again). Measured on the QPs of
-EMATO-B's closed loops (truck, flat, the seven cycles, 400 s each: 49 733 QPs): 348 homotopies
-ran to the 200-step cap, none solved, and took 58 % of all steps on sets; every one of them
-had met a set for the third time by then, no solved one had (a set met twice: 2 of the 238
-long solved ones). With ``max_visits = 3`` the steps on sets fell from 170 k to 98 k, every
-solved QP's outputs unchanged to the bit (``benchmarks/homotopy.py``).
+(a bound that joins at a zero share of the segment and leaves again). Measured by
+``benchmarks/homotopy.py`` on the QPs of EMATO-B's closed loops (truck, flat, the first 400 s
+of each of the seven cycles: 45 733 QPs): 431 homotopies ran to the 200-step cap, none of
+them solved, and took 57 % of all steps on sets; with ``max_visits = 3`` 466 homotopies were
+given up (7 still reach the cap), the steps on sets fell from 169 975 to 98 155 and the CPU
+time of the QPs' steps to 0.48 of main's, every QP's verdict and every solved QP's outputs
+unchanged to the bit.
 
 The C file is compiled once per machine into the cache of
 :mod:`~emato_sumo.planning.solver.compiled`; without a C compiler :func:`kkt_library` is ``None``
