@@ -7,7 +7,9 @@ them), then solves each from its warm start with the ``L D L'`` steps of
 :mod:`~emato_sumo.planning.solver.kkt_step`, the SQP's limits, ``max_visits`` = 0 (the homotopy
 runs to its cap) and ``HOMOTOPY_VISITS``; with ``--against FILE`` also with that version of
 ``kkt_step.c`` (``max_visits`` = 0; e.g. ``git show main:emato_sumo/planning/solver/kkt_step.c``)
-to check that it takes the same steps to the same outputs, bit for bit, on every QP. Per cycle: the QPs, those solved by both, whether
+to check that it takes the same steps to the same outputs, bit for bit, on every QP. Both
+sources are compiled here by ``gcc`` with ``FLAGS`` (whatever the package's own build uses), so
+that their times compare. Per cycle: the QPs, those solved by both, whether
 every solved QP's outputs are equal to the bit, the homotopies that ran to the cap
 (``capped``: none solved) and those given up, steps on sets in all and the thread CPU time of
 the solves (the least of ``--repeat`` passes per QP; the machine's load is printed; time ratios
@@ -36,11 +38,11 @@ from qp_solvers import RecordedQp, recording  # noqa: E402 - the sibling benchma
 
 import emato_sumo  # noqa: E402
 from emato_sumo.planning.solver import newton_sqp  # noqa: E402
-from emato_sumo.planning.solver.compiled import COMPILER, COMPILER_FLAGS  # noqa: E402
-from emato_sumo.planning.solver.kkt_step import KktPattern, KktStep, kkt_library  # noqa: E402
+from emato_sumo.planning.solver.kkt_step import KKT_SYMBOLS, SOURCE, KktPattern, KktStep, kkt_library  # noqa: E402
 from emato_sumo.study.scenario import parse_override  # noqa: E402
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "acc_combined.yaml"
+FLAGS = ("-O2", "-fPIC", "-shared")  # of gcc, for both versions of kkt_step.c
 CYCLES = ("HWFET", "EUDC", "INDIA_HWY", "INDIA_URBAN", "MANHATTAN", "NYCTRUCK", "NYCC")
 
 
@@ -54,13 +56,12 @@ def record(cycle: str, seconds: float, out: Path) -> tuple[KktPattern, list[Reco
     return problems[0].sqp.kkt, qps
 
 
-def other_library(source: Path, folder: Path) -> ctypes.CDLL:
-    """``source`` (a version of kkt_step.c) compiled as the package compiles its own, loaded with
+def built(source: Path, path: Path) -> ctypes.CDLL:
+    """``source`` (a version of kkt_step.c) compiled to ``path`` with ``FLAGS``, loaded with
     :func:`kkt_library`'s signatures (a ``kkt_solve`` without ``max_visits`` ignores it)."""
-    path = folder / "kkt_step_other.so"
-    subprocess.run([COMPILER, *COMPILER_FLAGS, "-o", str(path), str(source), "-lm"], check=True)
+    subprocess.run(["gcc", *FLAGS, "-o", str(path), str(source), "-lm"], check=True)
     library, ours = ctypes.CDLL(str(path)), kkt_library()
-    for name in ("kkt_new", "kkt_step", "kkt_solve", "kkt_free"):
+    for name in KKT_SYMBOLS:
         getattr(library, name).restype, getattr(library, name).argtypes = getattr(ours, name).restype, getattr(ours, name).argtypes
     return library
 
@@ -113,12 +114,12 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=1, help="solves of each QP, the least CPU time kept")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
-    library = kkt_library()
-    if library is None:
+    if kkt_library() is None:
         parser.error("the homotopy needs a C compiler")
     results = {}
     with tempfile.TemporaryDirectory() as folder:
-        other = other_library(args.against, Path(folder)) if args.against else None
+        library = built(SOURCE, Path(folder) / "kkt_step.so")
+        other = built(args.against, Path(folder) / "kkt_step_other.so") if args.against else None
         for cycle in args.cycle or CYCLES:
             pattern, qps = record(cycle, args.seconds, Path(folder) / cycle)
             capped = solve_all(library, pattern, qps, 0, args.repeat)

@@ -150,10 +150,10 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
     return c;
 }
 
-/* Numeric L D L' of the active set's matrix (Davis' up-looking algorithm on the fixed pattern); 0 when a pivot is
-   zero or not finite. Exact zeros are not stored: an identity row (live[k] = 0) has no
-   entries in L, nor does a column it would only multiply by zero, so the columns hold lnz[j]
-   <= lp[j + 1] - lp[j] entries. */
+/* Numeric L D L' of the active set's matrix (Davis' up-looking algorithm on the fixed
+   pattern, along each row's reach); 0 when a pivot is zero or not finite. Exact zeros are
+   not stored: an identity row (live[k] = 0) has no entries in L, nor does a column it would
+   only multiply by zero, so the columns hold lnz[j] <= lp[j + 1] - lp[j] entries. */
 static int factorise(Kkt *c) {
     const int n = c->n, *restrict nz_col = c->nz_col, *restrict nz_row = c->nz_row;
     const int *restrict lp = c->lp, *restrict live = c->live, *restrict reach_p = c->reach_p, *restrict reach = c->reach;
@@ -460,8 +460,9 @@ static int step_is_finite(const Kkt *c) {
    primal-dual update follows. At most max_steps homotopy steps; the first is the step on the
    iterate's set the updates start from too. The homotopy gives up early when it solves on
    the same active set (the same free variables, held bounds and sides, held rows) for the
-   max_visits-th time (none when max_visits < 1): it cycles (see kkt_step.py). The outputs are those of kkt_step for the last set; accepted = 1 when it is
-   the QP's solution. Returns the steps on sets taken. */
+   max_visits-th time (none when max_visits < 1): it cycles (see kkt_step.py). The outputs
+   are those of kkt_step for the last set; accepted = 1 when it is the QP's solution. Returns
+   the steps on sets taken. */
 int kkt_solve(Kkt *c, int max_updates, int max_steps, int max_visits) {
     int nx = c->nx, na = c->na, taken = 1;
     double *mx = c->marks_x, *ma = c->marks_a, *hx = c->homotopy_x, *ha = c->homotopy_a;
