@@ -12,8 +12,8 @@ sources are compiled here by ``gcc`` with ``FLAGS`` (whatever the package's own 
 that their times compare. Per cycle: the QPs, those solved by both, whether
 every solved QP's outputs are equal to the bit, the homotopies that ran to the cap
 (``capped``: none solved) and those given up, steps on sets in all and the thread CPU time of
-the solves (the least of ``--repeat`` passes per QP; the machine's load is printed; time ratios
-are indicative).
+the solves (the least of ``--repeat`` solves per QP, the versions taking turns on each QP; the
+machine's load is printed; time ratios are indicative).
 
     python benchmarks/homotopy.py --cycle NYCC --seconds 120
     python benchmarks/homotopy.py --against /tmp/kkt_step_main.c --json
@@ -66,21 +66,28 @@ def built(source: Path, path: Path) -> ctypes.CDLL:
     return library
 
 
-def solve_all(library: ctypes.CDLL, pattern: KktPattern, qps: list[RecordedQp], max_visits: int, repeat: int) -> list[tuple[int, int, list[np.ndarray]]]:
-    """Per QP: thread CPU time [ns] (the least of ``repeat`` solves), steps on sets and the
-    outputs of ``kkt_solve``."""
+def solve_all(solvers: list[tuple[ctypes.CDLL, int]], pattern: KktPattern, qps: list[RecordedQp],
+              repeat: int) -> list[list[tuple[int, int, list[np.ndarray]]]]:
+    """Per solver ``(library, max_visits)``, per QP: thread CPU time [ns] (the least of
+    ``repeat`` solves), steps on sets and the outputs of ``kkt_solve``. The solvers take turns
+    on each QP, so that a change in the machine's load falls on all of them alike."""
     buffers = [np.zeros_like(b) for b in (*qps[0].data, qps[0].lam_x, qps[0].lam_a)]
-    step = KktStep(library, pattern, tuple(buffers))
-    rows = []
+    steps_of = [KktStep(library, pattern, tuple(buffers)) for library, _ in solvers]
+    rows: list[list] = [[] for _ in solvers]
     for qp in qps:
-        cpu_ns = []
+        cpu_ns: list[list[int]] = [[] for _ in solvers]
         for _ in range(repeat):
+            for s, (step, (_, max_visits)) in enumerate(zip(steps_of, solvers, strict=True)):
+                for buffer, values in zip(buffers, (*qp.data, qp.lam_x, qp.lam_a), strict=True):
+                    buffer[:] = values
+                started = time.thread_time_ns()
+                step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS, max_visits)
+                cpu_ns[s].append(time.thread_time_ns() - started)
+        for s, (step, (_, max_visits)) in enumerate(zip(steps_of, solvers, strict=True)):  # the outputs, solved once more
             for buffer, values in zip(buffers, (*qp.data, qp.lam_x, qp.lam_a), strict=True):
                 buffer[:] = values
-            started = time.thread_time_ns()
             outputs, steps = step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS, max_visits)
-            cpu_ns.append(time.thread_time_ns() - started)
-        rows.append((min(cpu_ns), steps, [o.copy() for o in outputs]))
+            rows[s].append((min(cpu_ns[s]), steps, [o.copy() for o in outputs]))
     return rows
 
 
@@ -122,14 +129,13 @@ def main() -> int:
         other = built(args.against, Path(folder) / "kkt_step_other.so") if args.against else None
         for cycle in args.cycle or CYCLES:
             pattern, qps = record(cycle, args.seconds, Path(folder) / cycle)
-            capped = solve_all(library, pattern, qps, 0, args.repeat)
-            given_up = solve_all(library, pattern, qps, newton_sqp.HOMOTOPY_VISITS, args.repeat)
+            solvers = [(library, 0), (library, newton_sqp.HOMOTOPY_VISITS)] + ([(other, 0)] if other is not None else [])
+            capped, given_up, *against = solve_all(solvers, pattern, qps, args.repeat)
             result = {"qps": len(qps), "max_visits_0": figures(capped), f"max_visits_{newton_sqp.HOMOTOPY_VISITS}": figures(given_up),
                       "given_up": sum(g[1] < c[1] for c, g in zip(capped, given_up, strict=True)), **compare(capped, given_up)}
-            if other is not None:
-                against = solve_all(other, pattern, qps, 0, args.repeat)
-                result["against"] = {**figures(against), **compare(against, capped),
-                                     "steps_equal": all(a[1] == c[1] for a, c in zip(against, capped, strict=True))}
+            if against:
+                result["against"] = {**figures(against[0]), **compare(against[0], capped),
+                                     "steps_equal": all(a[1] == c[1] for a, c in zip(against[0], capped, strict=True))}
             results[cycle] = result
     report = {"seconds": args.seconds, "load_average": [round(x, 2) for x in os.getloadavg()], "cycles": results}
     if args.json:
