@@ -18,7 +18,7 @@
    Per step, the matrix is assembled as its non-zeros (the held variables' and released rows'
    zeros left out) and factorised along each row's reach in the elimination tree, found once
    in kkt_new: the operations of the plain up-looking factorisation in the same order, so the
-   same bits, in 0.84 of the time per step on EMATO-B's QPs (benchmarks/homotopy.py). Most of
+   same bits, in 0.84-0.87 of the time per step on EMATO-B's QPs (benchmarks/homotopy.py). Most of
    a step is the refinement: 3.6 refinement steps on average (each a solve and a residual),
    the factorisation about an eighth.
 

@@ -38,7 +38,7 @@ active set for the ``max_visits``-th time: it cycles, typically between two dege
 of each of the seven cycles: 45 733 QPs): 431 homotopies ran to the 200-step cap, none of
 them solved, and took 57 % of all steps on sets; with ``max_visits = 3`` 466 homotopies were
 given up (7 still reach the cap), the steps on sets fell from 169 975 to 98 155 and the CPU
-time of the QPs' steps to 0.48 of main's, every QP's verdict and every solved QP's outputs
+time of the QPs' steps to 0.48 of before, every QP's verdict and every solved QP's outputs
 unchanged to the bit.
 
 The C file is compiled once per machine into the cache of
