@@ -15,10 +15,18 @@
    kkt_step takes the step on the caller's marked set; kkt_solve solves the whole QP from it by
    a primal-dual homotopy of such steps (see there).
 
+   Per step, the matrix is assembled as its non-zeros (the held variables' and released rows'
+   zeros left out) and factorised along each row's reach in the elimination tree, found once
+   in kkt_new: the operations of the plain up-looking factorisation in the same order, so the
+   same bits, in 0.84-0.87 of the time per step on EMATO-B's QPs (benchmarks/homotopy.py). Most of
+   a step is the refinement: 3.6 refinement steps on average (each a solve and a residual),
+   the factorisation about an eighth.
+
    One context per solver user holds the pattern (read-only arrays owned by the caller), the
    caller's buffers (read and written in place) and the workspace. */
 
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -44,9 +52,21 @@ typedef struct {
     double *accepted, *d, *lam_a_step, *lam_x_step, *next_x, *next_a;
     /* symbolic factorisation and workspace */
     int *parent, *lnz, *lp, *flag, *pattern, *li, *kept, *live, *row_free;
-    double *kx, *reg, *lx, *dg, *y, *rhs, *rhs_full, *rhs_moved, *z, *corr, *side, *bound, *ad;
+    /* the pattern of row k of L (the columns i < k where it may be non-zero), in the order the
+       up-looking factorisation visits them: reach[reach_p[k] .. reach_p[k + 1]) (found once by
+       kkt_new: it depends on the pattern only) */
+    int *reach_p, *reach;
+    /* the active set's matrix: its non-zeros above the diagonal, column by column (nz_col,
+       nz_row, nz_x), and its diagonal (kd) */
+    int *nz_col, *nz_row;
+    double *nz_x, *kd;
+    double *reg, *lx, *dg, *y, *rhs, *rhs_full, *rhs_moved, *z, *corr, *side, *bound, *ad;
     /* kkt_solve: the homotopy's point (step, A step, multipliers), the updates' and the homotopy's marks */
     double *at_d, *at_ad, *at_lam_x, *at_lam_a, *marks_x, *marks_a, *homotopy_x, *homotopy_a;
+    /* kkt_solve: the homotopy's sets so far (n codes each, see set_code) and their hashes, room for set_room */
+    signed char *sets;
+    uint64_t *set_hash;
+    int set_room;
 } Kkt;
 
 static void *alloc(size_t count, size_t size, int *ok) {
@@ -57,11 +77,12 @@ static void *alloc(size_t count, size_t size, int *ok) {
 
 void kkt_free(Kkt *c) {
     if (!c) return;
-    int *ints[] = {c->parent, c->lnz, c->lp, c->flag, c->pattern, c->li, c->kept, c->live, c->row_free};
-    double *doubles[] = {c->kx, c->reg, c->lx, c->dg, c->y, c->rhs, c->rhs_full, c->rhs_moved, c->z, c->corr, c->side, c->bound, c->ad,
+    int *ints[] = {c->parent, c->lnz, c->lp, c->flag, c->pattern, c->li, c->kept, c->live, c->row_free, c->reach_p, c->reach, c->nz_col, c->nz_row};
+    double *doubles[] = {c->nz_x, c->kd, c->reg, c->lx, c->dg, c->y, c->rhs, c->rhs_full, c->rhs_moved, c->z, c->corr, c->side, c->bound, c->ad,
                          c->at_d, c->at_ad, c->at_lam_x, c->at_lam_a, c->marks_x, c->marks_a, c->homotopy_x, c->homotopy_a};
     for (size_t i = 0; i < sizeof ints / sizeof *ints; i++) free(ints[i]);
     for (size_t i = 0; i < sizeof doubles / sizeof *doubles; i++) free(doubles[i]);
+    free(c->sets); free(c->set_hash);
     free(c);
 }
 
@@ -84,7 +105,7 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
     c->accepted = accepted; c->d = d; c->lam_a_step = lam_a_step; c->lam_x_step = lam_x_step; c->next_x = next_x; c->next_a = next_a;
     c->parent = alloc(n, sizeof(int), &ok); c->lnz = alloc(n, sizeof(int), &ok); c->lp = alloc(n + 1, sizeof(int), &ok);
     c->flag = alloc(n, sizeof(int), &ok); c->pattern = alloc(n, sizeof(int), &ok); c->kept = alloc(n, sizeof(int), &ok); c->live = alloc(n, sizeof(int), &ok);
-    c->kx = alloc(nnz_k, sizeof(double), &ok); c->reg = alloc(n, sizeof(double), &ok); c->dg = alloc(n, sizeof(double), &ok); c->y = alloc(n, sizeof(double), &ok);
+    c->reg = alloc(n, sizeof(double), &ok); c->dg = alloc(n, sizeof(double), &ok); c->y = alloc(n, sizeof(double), &ok);
     c->rhs = alloc(n, sizeof(double), &ok); c->rhs_full = alloc(n, sizeof(double), &ok); c->z = alloc(n, sizeof(double), &ok);
     c->rhs_moved = alloc(n, sizeof(double), &ok); c->corr = alloc(n, sizeof(double), &ok);
     c->side = alloc(n, sizeof(double), &ok); c->bound = alloc(n, sizeof(double), &ok);
@@ -109,35 +130,43 @@ Kkt *kkt_new(int nx, int na, int nnz_h, int nnz_k,
     for (int k = 0; k < n; k++) c->lp[k + 1] = c->lp[k] + c->lnz[k];
     c->li = alloc(c->lp[n], sizeof(int), &ok);
     c->lx = alloc(c->lp[n], sizeof(double), &ok);
+    c->reach_p = alloc(n + 1, sizeof(int), &ok);
+    c->nz_col = alloc(n + 1, sizeof(int), &ok); c->nz_row = alloc(nnz_k, sizeof(int), &ok);
+    c->nz_x = alloc(nnz_k, sizeof(double), &ok); c->kd = alloc(n, sizeof(double), &ok);
+    c->reach = alloc(c->lp[n], sizeof(int), &ok);
     if (!ok) { kkt_free(c); return NULL; }
+    /* Each row's reach in the elimination tree, in topological order (Davis' ereach). */
+    for (int k = 0; k < n; k++) {
+        int top = n, *stack = c->pattern;
+        c->flag[k] = k;
+        for (int p = k_col[k]; p < k_col[k + 1]; p++) {
+            int i = k_row[p], len = 0;
+            for (; c->flag[i] != k; i = c->parent[i]) { stack[len++] = i; c->flag[i] = k; }
+            while (len > 0) stack[--top] = stack[--len];
+        }
+        c->reach_p[k + 1] = c->reach_p[k] + (n - top);
+        memcpy(c->reach + c->reach_p[k], stack + top, (n - top) * sizeof(int));
+    }
     return c;
 }
 
-/* Numeric L D L' of kx (Davis' up-looking algorithm on the fixed pattern); 0 when a pivot is
-   zero or not finite. Exact zeros are not stored: an identity row (live[k] = 0) has no
-   entries in L, nor does a column it would only multiply by zero, so the columns hold lnz[j]
-   <= lp[j + 1] - lp[j] entries. */
+/* Numeric L D L' of the active set's matrix (Davis' up-looking algorithm on the fixed
+   pattern, along each row's reach); 0 when a pivot is zero or not finite. Exact zeros are
+   not stored: an identity row (live[k] = 0) has no entries in L, nor does a column it would
+   only multiply by zero, so the columns hold lnz[j] <= lp[j + 1] - lp[j] entries. */
 static int factorise(Kkt *c) {
-    const int n = c->n, *restrict k_col = c->k_col, *restrict k_row = c->k_row, *restrict parent = c->parent;
-    const int *restrict lp = c->lp, *restrict live = c->live;
-    const double *restrict kx = c->kx;
-    int *restrict flag = c->flag, *restrict pattern = c->pattern, *restrict lnz = c->lnz, *restrict li = c->li;
+    const int n = c->n, *restrict nz_col = c->nz_col, *restrict nz_row = c->nz_row;
+    const int *restrict lp = c->lp, *restrict live = c->live, *restrict reach_p = c->reach_p, *restrict reach = c->reach;
+    const double *restrict nz_x = c->nz_x;
+    int *restrict lnz = c->lnz, *restrict li = c->li;
     double *restrict y = c->y, *restrict lx = c->lx, *restrict dg = c->dg;
     for (int k = 0; k < n; k++) {
-        int top = n;
-        flag[k] = k; lnz[k] = 0;
+        lnz[k] = 0;
         if (!live[k]) { dg[k] = 1.0; continue; }
-        y[k] = 0.0;
-        for (int p = k_col[k]; p < k_col[k + 1]; p++) {
-            int i = k_row[p], len = 0;
-            y[i] += kx[p];
-            for (; flag[i] != k; i = parent[i]) { pattern[len++] = i; flag[i] = k; }
-            while (len > 0) pattern[--top] = pattern[--len];
-        }
-        double dk = y[k] + c->reg[k];
-        y[k] = 0.0;
-        for (; top < n; top++) {
-            int i = pattern[top], p = lp[i], end = lp[i] + lnz[i];
+        for (int q = nz_col[k]; q < nz_col[k + 1]; q++) y[nz_row[q]] += nz_x[q];
+        double dk = c->kd[k] + c->reg[k];
+        for (int r = reach_p[k]; r < reach_p[k + 1]; r++) {
+            int i = reach[r], p = lp[i], end = lp[i] + lnz[i];
             double yi = y[i];
             y[i] = 0.0;
             if (yi == 0.0) continue;
@@ -156,11 +185,11 @@ static int factorise(Kkt *c) {
 static void ldl_solve(const Kkt *c, double *restrict x) {
     const int n = c->n, *restrict lp = c->lp, *restrict lnz = c->lnz, *restrict li = c->li;
     const double *restrict lx = c->lx, *restrict dg = c->dg;
-    for (int j = 0; j < n; j++) {
+    for (int j = 0; j < n; j++) { /* x[j] is final here: the division by the pivot follows at once */
         double xj = x[j];
         for (int p = lp[j]; p < lp[j] + lnz[j]; p++) x[li[p]] -= lx[p] * xj;
+        x[j] = xj / dg[j];
     }
-    for (int j = 0; j < n; j++) x[j] /= dg[j];
     for (int j = n - 1; j >= 0; j--) {
         double xj = x[j];
         for (int p = lp[j]; p < lp[j] + lnz[j]; p++) xj -= lx[p] * x[li[p]];
@@ -170,17 +199,16 @@ static void ldl_solve(const Kkt *c, double *restrict x) {
 
 /* res := rhs - K z with K the unregularised symmetric matrix (permuted order); its inf-norm. */
 static double residual(const Kkt *c, const double *rhs, const double *restrict z, double *restrict res) {
-    const int n = c->n, *restrict k_col = c->k_col, *restrict k_row = c->k_row;
-    const double *restrict kx = c->kx;
+    const int n = c->n, *restrict nz_col = c->nz_col, *restrict nz_row = c->nz_row;
+    const double *restrict nz_x = c->nz_x, *restrict kd = c->kd;
     double worst = 0.0;
     memcpy(res, rhs, n * sizeof(double));
     for (int k = 0; k < n; k++) {
-        int last = k_col[k + 1] - 1; /* the diagonal */
-        double zk = z[k], sum = kx[last] * zk;
-        for (int p = k_col[k]; p < last; p++) {
-            int i = k_row[p];
-            res[i] -= kx[p] * zk;
-            sum += kx[p] * z[i];
+        double zk = z[k], sum = kd[k] * zk;
+        for (int q = nz_col[k]; q < nz_col[k + 1]; q++) {
+            int i = nz_row[q];
+            res[i] -= nz_x[q] * zk;
+            sum += nz_x[q] * z[i];
         }
         res[k] -= sum;
     }
@@ -242,16 +270,23 @@ static int step_on_set(Kkt *c, const double *mark_x, const double *mark_a) {
             if (kept[nx + c->a_row[p]]) moved[nx + c->a_row[p]] -= c->a[p] * bound[i];
     }
     for (int k = 0; k < n; k++) c->rhs[k] = moved[c->perm[k]];
-    /* The reduced matrix, and its regularisation (added to the pivots only). */
-    for (int p = 0; p < c->nnz_k; p++) {
-        int r = c->k_orow[p], col = c->k_ocol[p], src = c->k_src[p];
-        double v = 0.0;
-        if (kept[r] && kept[col]) {
-            if (src >= 0) v = src < c->nnz_h ? c->h[src] : c->a[src - c->nnz_h];
-        } else if (r == col) {
-            v = 1.0;
+    /* The reduced matrix (its non-zeros above the diagonal, and the diagonal: a zero entry adds
+       nothing to the factorisation or the residual), and its regularisation (added to the
+       pivots only). */
+    c->nz_col[0] = 0;
+    for (int k = 0, q = 0; k < n; k++) {
+        for (int p = c->k_col[k]; p < c->k_col[k + 1]; p++) {
+            int r = c->k_orow[p], col = c->k_ocol[p], src = c->k_src[p];
+            double v = 0.0;
+            if (kept[r] && kept[col]) {
+                if (src >= 0) v = src < c->nnz_h ? c->h[src] : c->a[src - c->nnz_h];
+            } else if (r == col) {
+                v = 1.0;
+            }
+            if (p == c->k_col[k + 1] - 1) c->kd[k] = v; /* the diagonal comes last */
+            else if (v != 0.0) { c->nz_row[q] = c->k_row[p]; c->nz_x[q++] = v; }
         }
-        c->kx[p] = v;
+        c->nz_col[k + 1] = q;
     }
     for (int k = 0; k < n; k++) {
         int o = c->perm[k];
@@ -374,6 +409,40 @@ static void homotopy_move(Kkt *c, double *mx, double *ma) {
     }
 }
 
+/* The active set of the last step_on_set as n codes (unpermuted; 4 kept + the side held: a
+   variable free or held at a side, a row released or held) into code; its FNV-1a hash. */
+static uint64_t set_code(const Kkt *c, signed char *code) {
+    uint64_t hash = 14695981039346656037ULL;
+    for (int r = 0; r < c->n; r++) {
+        code[r] = (signed char)(4 * c->kept[r] + (int)c->side[r]);
+        hash = (hash ^ (uint8_t)code[r]) * 1099511628211ULL;
+    }
+    return hash;
+}
+
+/* Whether the set of the last step_on_set, the homotopy's visit-th (0-based), is one it has
+   solved on max_visits - 1 times before; records it. 0 when max_visits < 1 or there is no
+   room for the record (the homotopy then runs to its cap). */
+static int set_seen_enough(Kkt *c, int visit, int max_visits) {
+    if (max_visits < 1 || visit >= c->set_room) return 0;
+    signed char *code = c->sets + (size_t)visit * c->n;
+    uint64_t hash = c->set_hash[visit] = set_code(c, code);
+    int seen = 0;
+    for (int v = 0; v < visit; v++)
+        if (c->set_hash[v] == hash && memcmp(c->sets + (size_t)v * c->n, code, c->n) == 0) seen++;
+    return seen >= max_visits - 1;
+}
+
+/* Room for the codes of max_sets sets (kept when it cannot be had). */
+static void set_room(Kkt *c, int max_sets) {
+    if (max_sets <= c->set_room) return;
+    signed char *sets = realloc(c->sets, (size_t)max_sets * c->n);
+    if (sets) c->sets = sets;
+    uint64_t *hashes = realloc(c->set_hash, (size_t)max_sets * sizeof *hashes);
+    if (hashes) c->set_hash = hashes;
+    if (sets && hashes) c->set_room = max_sets;
+}
+
 static int step_is_finite(const Kkt *c) {
     for (int i = 0; i < c->nx; i++)
         if (!isfinite(c->d[i])) return 0;
@@ -389,10 +458,12 @@ static int step_is_finite(const Kkt *c) {
    per step; where nothing blocks and the end point is not the QP's solution (a bound or row
    violated already at the start, a multiplier of the wrong sign from the start), the
    primal-dual update follows. At most max_steps homotopy steps; the first is the step on the
-   iterate's set the updates start from too. The outputs are those of
-   kkt_step for the last set; accepted = 1 when it is the QP's solution. Returns the steps on
-   sets taken. */
-int kkt_solve(Kkt *c, int max_updates, int max_steps) {
+   iterate's set the updates start from too. The homotopy gives up early when it solves on
+   the same active set (the same free variables, held bounds and sides, held rows) for the
+   max_visits-th time (none when max_visits < 1): it cycles (see kkt_step.py). The outputs
+   are those of kkt_step for the last set; accepted = 1 when it is the QP's solution. Returns
+   the steps on sets taken. */
+int kkt_solve(Kkt *c, int max_updates, int max_steps, int max_visits) {
     int nx = c->nx, na = c->na, taken = 1;
     double *mx = c->marks_x, *ma = c->marks_a, *hx = c->homotopy_x, *ha = c->homotopy_a;
     c->accepted[0] = 0.0;
@@ -412,10 +483,11 @@ int kkt_solve(Kkt *c, int max_updates, int max_steps) {
         if (!step_is_finite(c)) break;
         take_next_marks(c, mx, ma);
     }
+    set_room(c, max_steps);
     for (int steps = 2; steps <= max_steps; steps++) {
         taken++;
         if (step_on_set(c, hx, ha)) { c->accepted[0] = 1.0; return taken; }
-        if (!step_is_finite(c)) return taken;
+        if (!step_is_finite(c) || set_seen_enough(c, steps - 2, max_visits)) return taken;
         homotopy_move(c, hx, ha);
     }
     return taken;

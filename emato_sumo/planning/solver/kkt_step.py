@@ -31,7 +31,15 @@ violated, or multipliers of the wrong sign, already at the start of the segment)
 primal-dual update follows. The updates find the solution in one or two changes where the
 active set moves by a few bounds at once (the ``jerk`` and ``general`` weights); on nearly
 linear QPs (the fuel-only weights) they overshoot, and the homotopy solves those in a few
-changes.
+changes. The homotopy gives up (``qrqp`` follows, as at its cap) when it solves on the same
+active set for the ``max_visits``-th time: it cycles, typically between two degenerate sets
+(a bound that joins at a zero share of the segment and leaves again). Measured by
+``benchmarks/homotopy.py`` on the QPs of EMATO-B's closed loops (truck, flat, the first 400 s
+of each of the seven cycles: 45 733 QPs): 431 homotopies ran to the 200-step cap, none of
+them solved, and took 57 % of all steps on sets; with ``max_visits = 3`` 466 homotopies were
+given up (7 still reach the cap), the steps on sets fell from 169 975 to 98 155 and the CPU
+time of the QPs' steps to 0.48 of before, every QP's verdict and every solved QP's outputs
+unchanged to the bit.
 
 The C file is compiled once per machine by :data:`~emato_sumo.planning.solver.compiled.C_COMPILER`
 into the cache of :mod:`~emato_sumo.core.native`; without a C compiler :func:`kkt_library` is ``None``
@@ -133,7 +141,7 @@ def kkt_library() -> ctypes.CDLL | None:
     library.kkt_step.restype = None
     library.kkt_step.argtypes = [ctypes.c_void_p]
     library.kkt_solve.restype = ctypes.c_int
-    library.kkt_solve.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int]
+    library.kkt_solve.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int]
     library.kkt_free.restype = None
     library.kkt_free.argtypes = [ctypes.c_void_p]
     return library
@@ -170,10 +178,11 @@ class KktStep:
         self._step(self._context)
         return self.outputs
 
-    def solve(self, max_updates: int, max_steps: int) -> tuple[list[np.ndarray], int]:
+    def solve(self, max_updates: int, max_steps: int, max_visits: int) -> tuple[list[np.ndarray], int]:
         """The QP's solution from the marks, read as the current multipliers: the step on the
         marked set, at most ``max_updates`` primal-dual updates of it, then at most
-        ``max_steps`` steps of the homotopy (see the module docstring). Returns the outputs
+        ``max_steps`` steps of the homotopy, which gives up when it solves on one set for the
+        ``max_visits``-th time (0: never; see the module docstring). Returns the outputs
         (``accepted`` = 1 when the solution was found) and the steps on sets taken."""
-        steps = self._solve(self._context, max_updates, max_steps)
+        steps = self._solve(self._context, max_updates, max_steps, max_visits)
         return self.outputs, steps
