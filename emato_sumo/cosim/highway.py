@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from emato_sumo.cosim.controllers import StepInfo
-from emato_sumo.cosim.prediction import PlannedPath, forecast_neighbours, neighbour_centres
+from emato_sumo.cosim.prediction import PlannedPath, forecast_around, neighbour_centres
 from emato_sumo.cosim.session import Neighbour
 from emato_sumo.cosim.world import World
 from emato_sumo.planning.frenet import FrenetState, lane_speed_factor
@@ -25,6 +25,8 @@ from emato_sumo.planning.frenet_emato import HighwayPolicy
 from emato_sumo.planning.types import SlopeLookup
 from emato_sumo.world.geometry import RoadGeometry, body_centre, boxes_overlap
 from emato_sumo.world.vehicles import VehicleModel
+
+OVERLAP_REACH_SLACK_M = 1e-6  # added to the distance within which two bodies can overlap (rounding)
 
 
 class FrenetEgo:
@@ -49,9 +51,8 @@ class FrenetEgo:
     def act(self, world: World, k: int) -> StepInfo:
         session, planner = world.session, self.policy.planner
         neighbours = world.neighbours(self.vehicle_id)
-        centres = neighbour_centres(neighbours)
-        seen = neighbour_centres(neighbours, point_vehicles=True) if self.point_vehicles else centres
-        traffic = forecast_neighbours(world, neighbours, seen, self.road, planner.slope, planner.horizon, self.constant_rate_traffic)
+        traffic, centres = forecast_around(world, neighbours, self.road, planner.slope, planner.horizon, self.constant_rate_traffic,
+                                           self.point_vehicles)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory
         world.publish(self.vehicle_id, PlannedPath(nxt, planner.ego_length_m, self.road, planner.horizon))
@@ -66,7 +67,7 @@ class FrenetEgo:
         return StepInfo(solve_ms=step.solve_ms, solver_iterations=step.iterations, solver_status=step.status, fallback=step.fallback,
                         planned_s_m=float(self.road.road_m(self.state.s_m)), planned_d_m=self.state.d_m, closest_m=closest, gap_m=gap,
                         leader_id=leader,
-                        overlap=_overlaps(self.vehicle, front, neighbours), plan_ms=step.plan_ms, xi_m=step.xi_m,
+                        overlap=_overlaps(self.vehicle, front, neighbours, centres), plan_ms=step.plan_ms, xi_m=step.xi_m,
                         reference_fuel_rate_mlps=step.reference_fuel_rate_mlps)
 
 
@@ -122,7 +123,7 @@ class SumoDrivenEgo:
         centres = neighbour_centres(neighbours)
         s_centre, _ = self.road.global_to_frenet(*centres)
         closest, gap, leader = _surroundings(world, self.vehicle_id, self.vehicle, front, neighbours, centres, np.asarray(s_centre))
-        return StepInfo(closest_m=closest, gap_m=gap, leader_id=leader, overlap=_overlaps(self.vehicle, front, neighbours))
+        return StepInfo(closest_m=closest, gap_m=gap, leader_id=leader, overlap=_overlaps(self.vehicle, front, neighbours, centres))
 
 
 class StreamDriver:
@@ -152,14 +153,23 @@ def _front(world: World, vehicle_id: str) -> tuple[float, float, float]:
     return x, y, world.heading[vehicle_id]
 
 
-def _overlaps(vehicle: VehicleModel, front: tuple[float, float, float], neighbours: list[Neighbour]) -> bool:
+def _overlaps(vehicle: VehicleModel, front: tuple[float, float, float], neighbours: list[Neighbour],
+              centres: tuple[np.ndarray, np.ndarray]) -> bool:
     """Whether the body of a ``vehicle`` with front bumper ``(x, y, heading)`` overlaps any
-    neighbour's now (true geometry, not SUMO's lanes)."""
+    neighbour's now (true geometry, not SUMO's lanes); ``centres``: the neighbours' body centres
+    ``(x, y)`` [m]. Only the neighbours whose centre is within the two bodies' half diagonals of
+    the ego's (and a micrometre) can overlap it: the others are not tested."""
     if not neighbours:
         return False
-    hits = boxes_overlap(front[:2], front[2], vehicle.sumo.length_m, vehicle.sumo.width_m,
-                         np.array([(v.x_m, v.y_m) for v in neighbours]), np.array([v.heading_rad for v in neighbours]),
-                         np.array([v.length_m for v in neighbours]), np.array([v.width_m for v in neighbours]))
+    length, width = vehicle.sumo.length_m, vehicle.sumo.width_m
+    lengths, widths = np.array([v.length_m for v in neighbours]), np.array([v.width_m for v in neighbours])
+    cx, cy = body_centre(*front, length)
+    reach = 0.5 * (np.hypot(length, width) + np.hypot(lengths, widths)) + OVERLAP_REACH_SLACK_M
+    near = np.flatnonzero(np.hypot(centres[0] - cx, centres[1] - cy) <= reach)
+    if not len(near):
+        return False
+    hits = boxes_overlap(front[:2], front[2], length, width, np.array([(neighbours[i].x_m, neighbours[i].y_m) for i in near]),
+                         np.array([neighbours[i].heading_rad for i in near]), lengths[near], widths[near])
     return bool(hits.any())
 
 

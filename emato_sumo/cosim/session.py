@@ -243,7 +243,7 @@ class SumoSession:
         self.collisions: dict[str, int] = {}  # reports whose two bodies overlap in the plane (true geometry)
         self.sumo_only_collisions: dict[str, int] = {}  # reports where they do not (see :meth:`step`)
         self._overlapping: set[tuple[str, str]] = set()  # the pairs SUMO reported in the last step
-        self._watched: set[str] = set()  # the vehicles whose neighbours are watched (a context subscription)
+        self._watched: dict[str, None] = {}  # the vehicles whose neighbours are watched (a context subscription), in order
 
     def _misplaced(self, insertions: list[Insertion]) -> str:
         """What went wrong with the insertion ("" when every vehicle is where it was asked to be:
@@ -333,7 +333,7 @@ class SumoSession:
         vehicle.unsubscribe(vehicle_id)
         if vehicle_id in self._watched:
             vehicle.unsubscribeContext(vehicle_id, self._sumo.constants.CMD_GET_VEHICLE_VARIABLE, 0.0)
-            self._watched.discard(vehicle_id)
+            del self._watched[vehicle_id]
         vehicle.remove(vehicle_id, self._sumo.constants.REMOVE_ARRIVED)
 
     def _edge_of(self, vehicle_id: str) -> str:
@@ -347,7 +347,11 @@ class SumoSession:
                      constants.VAR_LENGTH, constants.VAR_WIDTH]
         self._sumo.vehicle.subscribeContext(vehicle_id, constants.CMD_GET_VEHICLE_VARIABLE, max(ahead_m, behind_m) + 50.0, variables)
         self._sumo.vehicle.addSubscriptionFilterLanes([-2, -1, 0, 1, 2], noOpposite=True, downstreamDist=ahead_m, upstreamDist=behind_m)
-        self._watched.add(vehicle_id)
+        self._watched[vehicle_id] = None
+
+    def watched(self) -> list[str]:
+        """The vehicles whose neighbours are watched (:meth:`watch_neighbours`), in the order they were first watched."""
+        return list(self._watched)
 
     def neighbours(self, vehicle_id: str) -> list[Neighbour]:
         """The vehicles :meth:`watch_neighbours` covers, as of the last step (the vehicle itself excluded)."""

@@ -3,15 +3,21 @@
 This module and :mod:`emato_sumo.cosim.session` are the only places that read SUMO's state;
 controllers and predictions read the :class:`World` (a highway ego's neighbours too, through
 :meth:`World.neighbours`) and send their commands to ``world.session``. The world also
-carries the plans the egos publish for each other (see :mod:`emato_sumo.cosim.prediction`).
+carries the plans the egos publish for each other (see :mod:`emato_sumo.cosim.prediction`)
+and what is computed once a step for all of them (:meth:`World.once_a_step`).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable, Hashable
+from typing import TypeVar
 
 import numpy as np
 
 from emato_sumo.cosim.session import Neighbour, SumoSession
 from emato_sumo.world.geometry import RoadGeometry
+
+T = TypeVar("T")
 
 
 class World:
@@ -35,6 +41,7 @@ class World:
         self.sumo_fuel_mgps: dict[str, float] = {}  # SUMO's fuel consumption over the last step
         self._published: dict[str, object] = {}  # the plans of the previous step
         self._publishing: dict[str, object] = {}  # the plans of this step
+        self._this_step: dict[Hashable, object] = {}  # what once_a_step computed since the last step
         self._ids = list(initial_accel_mps2)
         for vid in self._ids:
             session.track(vid)
@@ -46,12 +53,14 @@ class World:
         self._ids.append(vehicle_id)
         self.accel[vehicle_id] = initial_accel_mps2
         self._observe([vehicle_id])
+        self._this_step.clear()
 
     def forget(self, vehicle_id: str) -> None:
         """Observe ``vehicle_id`` no longer (it left the road or the run)."""
         self._ids.remove(vehicle_id)
         for values in (self.speed, self.position, self.lateral, self.xyz, self.heading, self.lane_index, self.sumo_fuel_mgps):
             values.pop(vehicle_id, None)
+        self._this_step.clear()
 
     def _observe(self, ids: list[str] | None = None) -> None:
         """Read the vehicles ``ids`` (default: every observed one) as of the last step."""
@@ -82,11 +91,32 @@ class World:
         for vid, speed in self.speed.items():
             self.accel[vid] = (speed - previous[vid]) / self.dt_s
         self._published, self._publishing = self._publishing, {}
+        self._this_step.clear()
+
+    def once_a_step(self, key: Hashable, compute: Callable[[], T]) -> T:
+        """``compute()``, called once between two steps for each ``key`` (what every controller
+        would otherwise compute alike; forgotten at :meth:`refresh` and whenever a vehicle is
+        added or forgotten)."""
+        if key not in self._this_step:
+            self._this_step[key] = compute()
+        return self._this_step[key]
 
     def neighbours(self, vehicle_id: str) -> list[Neighbour]:
         """The vehicles around ``vehicle_id`` as of the last step (those its
-        :meth:`~emato_sumo.cosim.session.SumoSession.watch_neighbours` covers)."""
-        return self.session.neighbours(vehicle_id)
+        :meth:`~emato_sumo.cosim.session.SumoSession.watch_neighbours` covers; read from SUMO
+        once a step)."""
+        return self.once_a_step(("neighbours", vehicle_id), lambda: self.session.neighbours(vehicle_id))
+
+    def watched_neighbours(self) -> list[Neighbour]:
+        """Every vehicle around any observed vehicle whose neighbours are watched, once each (the
+        union of their :meth:`neighbours`, in the order first seen)."""
+        seen: dict[str, Neighbour] = {}
+        for vehicle_id in self.session.watched():
+            if vehicle_id not in self.speed:  # no longer observed (it left the road): it does not act
+                continue
+            for neighbour in self.neighbours(vehicle_id):
+                seen.setdefault(neighbour.vehicle_id, neighbour)
+        return list(seen.values())
 
     def publish(self, vehicle_id: str, plan: object) -> None:
         """``vehicle_id``'s plan made this step, for the others to predict it from the next step on."""

@@ -130,7 +130,7 @@ class TrafficForecast:
                                self.x_m[:, :samples], self.y_m[:, :samples])
 
     def subset(self, keep: np.ndarray) -> TrafficForecast:
-        """The vehicles where ``keep`` is true."""
+        """The vehicles where ``keep`` is true (or those ``keep`` indexes, in its order)."""
         return TrafficForecast(tuple(np.asarray(self.ids, dtype=object)[keep]), self.s_m[keep], self.d_m[keep],
                                self.length_m[keep], self.width_m[keep], self.v_mps[keep], self.x_m[keep], self.y_m[keep])
 
