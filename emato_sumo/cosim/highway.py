@@ -37,13 +37,15 @@ class FrenetEgo:
     leader_id = None  # reported each step: the vehicle ahead in the ego's lane
 
     def __init__(self, vehicle_id: str, algorithm: str, vehicle: VehicleModel, policy: HighwayPolicy, road: RoadGeometry,
-                 start: FrenetState, constant_rate_traffic: bool = False, point_vehicles: bool = False):
-        """``road``: the planner's (its Frenet ``s`` may be the chord parameter, :class:`ChordRoad`;
-        the records stay in road distance); ``constant_rate_traffic``: the neighbours are
+                 slope: SlopeLookup, start: FrenetState, constant_rate_traffic: bool = False, point_vehicles: bool = False):
+        """``road``, ``slope``: the planners' coordinate and slope look-up (its Frenet ``s`` may be
+        the chord parameter, :class:`ChordRoad`; the records stay in road distance), in which the
+        ego forecasts its neighbours: the egos given the same two objects share the forecasts
+        (:func:`~emato_sumo.cosim.prediction.forecast_around`); ``constant_rate_traffic``: the neighbours are
         predicted at constant ``s'`` (the traffic of :class:`RateKeepingTraffic`);
         ``point_vehicles``: the planner sees every vehicle as its front bumper (the reference's
         points, ``reference.point_vehicles``), the records keep the bodies' centres."""
-        self.vehicle_id, self.algorithm, self.vehicle, self.policy, self.road = vehicle_id, algorithm, vehicle, policy, road
+        self.vehicle_id, self.algorithm, self.vehicle, self.policy, self.road, self.slope = vehicle_id, algorithm, vehicle, policy, road, slope
         self.state = start
         self.initial_accel_mps2 = start.s_ddot_mps2
         self.constant_rate_traffic, self.point_vehicles = constant_rate_traffic, point_vehicles
@@ -51,7 +53,7 @@ class FrenetEgo:
     def act(self, world: World, k: int) -> StepInfo:
         session, planner = world.session, self.policy.planner
         neighbours = world.neighbours(self.vehicle_id)
-        traffic, centres = forecast_around(world, neighbours, self.road, planner.slope, planner.horizon, self.constant_rate_traffic,
+        traffic, centres = forecast_around(world, neighbours, self.road, self.slope, planner.horizon, self.constant_rate_traffic,
                                            self.point_vehicles)
         step = self.policy.plan(self.state, traffic)
         nxt = step.trajectory

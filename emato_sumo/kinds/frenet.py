@@ -203,7 +203,7 @@ def _simulate_stream(setup: RunSetup, progress: Progress | None) -> KindResult:
             return SumoDrivenEgo(vehicle_id, scenario.algorithm, model, geometry)
         world.session.change_type(vehicle_id, "ego")
         start = FrenetState(world.position[vehicle_id], world.speed[vehicle_id], 0.0, world.lateral[vehicle_id])
-        return FrenetEgo(vehicle_id, scenario.algorithm, model, algorithm.planner(setup), geometry, start,
+        return FrenetEgo(vehicle_id, scenario.algorithm, model, algorithm.planner(setup), geometry, setup.road.slope, start,
                          point_vehicles=scenario.reference.point_vehicles)
 
     entries = Entries(tuple(entering), controller, _section(scenario)[2])
@@ -254,7 +254,7 @@ def simulate(setup: RunSetup, progress: Progress | None) -> KindResult:
         if algorithm.planner is None:
             controllers.append(SumoDrivenEgo(ego_id, scenario.algorithm, model, geometry))
             continue
-        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), road,
+        controllers.append(FrenetEgo(ego_id, scenario.algorithm, model, algorithm.planner(setup), road, slope,
                                      FrenetState(s0, settings.v_desired_mps, 0.0, lane_offset), chord,
                                      scenario.reference.point_vehicles))
     if chord:  # placed at their road distance and path speed, the traffic keeping its rate in t

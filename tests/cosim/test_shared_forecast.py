@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from emato_sumo.cosim.highway import _overlaps
-from emato_sumo.cosim.prediction import PlannedPath, forecast_around, forecast_neighbours, neighbour_centres, project_centres
+from emato_sumo.cosim.prediction import (
+    PlannedPath,
+    forecast_around,
+    forecast_neighbours,
+    neighbour_centres,
+    project_centres,
+)
 from emato_sumo.cosim.session import Insertion, Neighbour, SumoSession
 from emato_sumo.cosim.world import World
 from emato_sumo.kinds.base import DEFAULT_SEED, vehicle_type
