@@ -155,3 +155,25 @@ def test_the_overlap_test_that_skips_bodies_out_of_reach_answers_as_the_full_tes
         assert bool(boxes_overlap(front[:2], front[2], length, width, car_front[None], np.array([heading]), np.array([car_length]),
                                   np.array([car_width]))[0]) is expected
         assert _overlaps(truck, front, [other], neighbour_centres([other])) is expected
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("chord", [False, True])
+def test_the_egos_of_a_highway_run_share_one_forecast_a_step(tmp_path, monkeypatch, chord: bool) -> None:
+    # In the chord coordinate every planner builds its own road and slope look-up: the egos forecast
+    # in the kind's (one pair for the run), else each would make one over every neighbour.
+    from emato_sumo.cosim import prediction
+    from emato_sumo.kinds import KINDS
+    from emato_sumo.kinds.base import RunSetup, road_context
+    from emato_sumo.study import scenario as scenario_file
+
+    made = []
+    step_forecast = prediction._step_forecast
+    monkeypatch.setattr(prediction, "_step_forecast", lambda *args: made.append(1) or step_forecast(*args))
+    path = tmp_path / "egos.yaml"
+    path.write_text(f"kind: frenet\nvehicle: truck\nslope: rolling\nalgorithm: QF-M\nstop: {{time_s: 1, distance_m: null}}\n"
+                    f"frenet: {{egos: 3}}\nreference: {{chord_coordinate: {str(chord).lower()}}}\n")
+    run = scenario_file.load(path).runs[0].scenario
+    result = KINDS[run.kind].simulate(RunSetup(run, run.vehicle_model, road_context(run, KINDS[run.kind])), None)
+    assert result.timeseries["vehicle_id"].nunique() == 3
+    assert len(made) == 10  # 10 steps, one forecast each
