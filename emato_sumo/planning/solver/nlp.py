@@ -609,7 +609,6 @@ class NlpSolver:
         self._reach_call = BoundFunction(problem.reach, {0: self._p})
         self._warm: dict | None = None
         self._restart = False
-        self._failed = False  # the last solve found no solution
         self.last_outcome: SolveOutcome | None = None
 
     @property
@@ -629,7 +628,7 @@ class NlpSolver:
 
     def reset(self) -> None:
         """Forget the warm start (the next solve is a cold one)."""
-        self._warm, self._failed = None, False
+        self._warm = None
 
     def restart(self) -> None:
         """The next instance restarts the same problem from a new start (the next segment of
@@ -727,6 +726,10 @@ class NlpSolver:
         """Whether ``inst`` is infeasible because an end value lies out of reach
         (:meth:`NlpProblem._reach`; writes its parameters). EMATO-V has no end values: no check."""
         self._parameters(inst)
+        return self._end_out_of_reach()
+
+    def _end_out_of_reach(self) -> bool:
+        """:meth:`out_of_reach` for the instance whose parameters are written."""
         return bool(self.problem.variant.end_values) and self._reach_call()[0][0] > 0
 
     def solve(self, inst: NlpInstance) -> tuple[SolveOutcome, str]:
@@ -734,12 +737,10 @@ class NlpSolver:
 
         With a warm start the configured solver runs from it (shifted, primal and dual);
         without one the cold solver runs (IPOPT by default). A failed fast solve is redone
-        by IPOPT from the shifted primal guess. Before IPOPT, and before the fast solver too
-        when the last solve found no solution (infeasible instances come in runs: a stop
-        behind a stopped leader), the end values are checked against the reachable end state
-        (:meth:`out_of_reach`): an instance whose end lies out of reach is infeasible and goes
-        to no further solver (IPOPT would take 100-150 ms to say so, the SQP 20-200 ms; status
-        :data:`END_OUT_OF_REACH`). A successful result becomes the next warm start; when every
+        by IPOPT from the shifted primal guess. Before any solver runs, the end values are
+        checked against the reachable end state (:meth:`out_of_reach`, about 5 us): an
+        instance whose end lies out of reach is infeasible and goes to no solver (IPOPT would
+        take 100-150 ms to say so, the SQP 20-200 ms; status :data:`END_OUT_OF_REACH`). A successful result becomes the next warm start; when every
         solver fails (or none ran), the start point the first is given (the last solution
         shifted, without its multipliers) does, so the next solve is a warm one too (a cold
         IPOPT solve costs 100-300 ms).
@@ -749,21 +750,21 @@ class NlpSolver:
         first = (settings.cold_method, False) if warm is None else (settings.method, True)
         attempts = [first] + ([("ipopt", False)] if first[0] != "ipopt" else [])
         try:
-            for i, (name, use_duals) in enumerate(attempts):
-                if self.check_reach and (name == "ipopt" or self._failed) and self.out_of_reach(inst):
-                    outcome = SolveOutcome(False, END_OUT_OF_REACH, 0, np.full(self.problem.layout.n_variables, np.nan), np.nan, np.inf)
-                    log.info("%s: end values out of reach, %s not run", self.problem.variant.value, name)
-                    if i == 0 and warm is not None:
-                        self._prepared(name, inst, warm, use_duals)  # the start the first solver would have had
-                    break
-                self._parameters(inst)
-                outcome = self._call(name, inst, warm, use_duals)
-                self.last_outcome = outcome
-                if outcome.success:
-                    self._warm, self._failed = outcome.warm, False
-                    return outcome, name
-                log.info("%s: %s failed (%s, violation %.2g)", self.problem.variant.value, name, outcome.status, outcome.violation)
-            self.last_outcome, self._failed = outcome, True
+            self._parameters(inst)
+            if self.check_reach and self._end_out_of_reach():
+                outcome = SolveOutcome(False, END_OUT_OF_REACH, 0, np.full(self.problem.layout.n_variables, np.nan), np.nan, np.inf)
+                log.info("%s: end values out of reach, no solver run", self.problem.variant.value)
+                if warm is not None:
+                    self._prepared(first[0], inst, warm, first[1])  # the start the first solver would have had
+            else:
+                for name, use_duals in attempts:
+                    outcome = self._call(name, inst, warm, use_duals)
+                    self.last_outcome = outcome
+                    if outcome.success:
+                        self._warm = outcome.warm
+                        return outcome, name
+                    log.info("%s: %s failed (%s, violation %.2g)", self.problem.variant.value, name, outcome.status, outcome.violation)
+            self.last_outcome = outcome
             if warm is not None:
                 start = self._call_function(first[0]).start
                 self._warm = {"x": start.copy(), "lam_x": np.zeros(start.size), "lam_g": np.zeros(self.problem.layout.n_rows)}

@@ -4,9 +4,9 @@ An EMATO problem whose end value must lie beyond what the vehicle can reach (a s
 leader's ACC target closer than the ego's shortest stop: all of EMATO-B's fallbacks on
 NYCC, truck, flat) is infeasible, and the solvers take long to find out: the SQP runs to
 its iteration cap or fails its QPs twice (20-200 ms), IPOPT to its restoration phase's
-verdict (``Infeasible_Problem_Detected``, 100-150 ms). These bounds, evaluated before IPOPT
-and after a failed solve before the SQP too (:meth:`~emato_sumo.planning.solver.nlp.NlpSolver.solve`),
-recognise such an instance in microseconds.
+verdict (``Infeasible_Problem_Detected``, 100-150 ms). These bounds, evaluated before any
+solver runs (:meth:`~emato_sumo.planning.solver.nlp.NlpSolver.solve`), recognise such an
+instance in microseconds.
 
 The bounds relax the NLP's constraints (docs/method.md section 5), so they hold for every
 feasible plan. Stage ``k``'s apparent acceleration lies in the vehicle's bounds and in

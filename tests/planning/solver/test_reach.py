@@ -68,8 +68,12 @@ def test_after_an_end_out_of_reach_the_warm_start_is_the_shifted_last_solution(t
     feasible = instance(start, (start.s_m + 60.0, 0.0, 0.0), start.s_m + 90.0)
     assert solver.solve(feasible)[0].success
     last = solver.warm_start["x"].copy()
+    calls = []
+    real_call = solver._call
+    solver._call = lambda name, *args: calls.append(name) or real_call(name, *args)
     outcome, _ = solver.solve(instance(*BRAKING))
     assert outcome.status == END_OUT_OF_REACH
+    assert calls == [], "the first out-of-reach step after a solved one goes to no solver (before: a failed SQP solve first)"
     layout = problem.layout
     warm = solver.warm_start
     np.testing.assert_array_equal(warm["lam_x"], 0.0)
