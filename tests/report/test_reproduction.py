@@ -99,7 +99,6 @@ def _cell(table: pd.DataFrame, label: str, row: str, column: str) -> pd.Series:
 
 @pytest.mark.sumo
 @pytest.mark.slow
-@pytest.mark.cycles
 def test_reproduction_of_a_reduced_paper_run(report: tuple[Path, pd.DataFrame]) -> None:
     results, table = report
     assert table.groupby("label", sort=False).size().to_dict() == ROWS_PER_LABEL
@@ -159,7 +158,6 @@ def test_tolerances_and_deviations_follow_the_stated_rules() -> None:
 
 @pytest.mark.sumo
 @pytest.mark.slow
-@pytest.mark.cycles
 def test_reproduction_markdown_lists_every_row(report: tuple[Path, pd.DataFrame], tmp_path: Path) -> None:
     results, table = report
     out = tmp_path / "again"
