@@ -40,10 +40,10 @@ import emato_sumo  # noqa: E402
 from emato_sumo.planning.solver import newton_sqp  # noqa: E402
 from emato_sumo.planning.solver.kkt_step import KKT_SYMBOLS, SOURCE, KktPattern, KktStep, kkt_library  # noqa: E402
 from emato_sumo.study.scenario import parse_override  # noqa: E402
+from emato_sumo.world.cycles import CYCLE_NAMES  # noqa: E402
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "acc_combined.yaml"
 FLAGS = ("-O2", "-fPIC", "-shared")  # of gcc, for both versions of kkt_step.c
-CYCLES = ("HWFET", "EUDC", "INDIA_HWY", "INDIA_URBAN", "MANHATTAN", "NYCTRUCK", "NYCC")
 
 
 def record(cycle: str, seconds: float, out: Path) -> tuple[KktPattern, list[RecordedQp]]:
@@ -74,18 +74,21 @@ def solve_all(solvers: list[tuple[ctypes.CDLL, int]], pattern: KktPattern, qps: 
     buffers = [np.zeros_like(b) for b in (*qps[0].data, qps[0].lam_x, qps[0].lam_a)]
     steps_of = [KktStep(library, pattern, tuple(buffers)) for library, _ in solvers]
     rows: list[list] = [[] for _ in solvers]
+
+    def load(qp: RecordedQp) -> None:  # the QP and its warm start into the steps' buffers
+        for buffer, values in zip(buffers, (*qp.data, qp.lam_x, qp.lam_a), strict=True):
+            buffer[:] = values
+
     for qp in qps:
         cpu_ns: list[list[int]] = [[] for _ in solvers]
         for _ in range(repeat):
             for s, (step, (_, max_visits)) in enumerate(zip(steps_of, solvers, strict=True)):
-                for buffer, values in zip(buffers, (*qp.data, qp.lam_x, qp.lam_a), strict=True):
-                    buffer[:] = values
+                load(qp)
                 started = time.thread_time_ns()
                 step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS, max_visits)
                 cpu_ns[s].append(time.thread_time_ns() - started)
         for s, (step, (_, max_visits)) in enumerate(zip(steps_of, solvers, strict=True)):  # the outputs, solved once more
-            for buffer, values in zip(buffers, (*qp.data, qp.lam_x, qp.lam_a), strict=True):
-                buffer[:] = values
+            load(qp)
             outputs, steps = step.solve(newton_sqp.ACTIVE_SET_UPDATES, newton_sqp.HOMOTOPY_STEPS, max_visits)
             rows[s].append((min(cpu_ns[s]), steps, [o.copy() for o in outputs]))
     return rows
@@ -95,9 +98,9 @@ def compare(reference: list, other: list) -> dict:
     """Verdicts and outputs of ``other`` against ``reference`` (rows of :func:`solve_all`)."""
     solved = [r[2][0][0] == 1 for r in reference]
     same_verdict = all((o[2][0][0] == 1) == s for o, s in zip(other, solved, strict=True))
-    equal = all(all(np.array_equal(a, b, equal_nan=True) for a, b in zip(r[2], o[2], strict=True))
-                for r, o, s in zip(reference, other, solved, strict=True) if s)
-    every = all(all(np.array_equal(a, b, equal_nan=True) for a, b in zip(r[2], o[2], strict=True)) for r, o in zip(reference, other, strict=True))
+    same = [all(np.array_equal(a, b, equal_nan=True) for a, b in zip(r[2], o[2], strict=True)) for r, o in zip(reference, other, strict=True)]
+    equal = all(e for e, s in zip(same, solved, strict=True) if s)
+    every = all(same)
     return {"same_verdicts": same_verdict, "solved_outputs_bitwise_equal": equal, "all_outputs_bitwise_equal": every,
             "more_steps": sum(o[1] > r[1] for r, o in zip(reference, other, strict=True))}
 
@@ -115,7 +118,7 @@ def figures(rows: list) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--cycle", action="append", default=None, choices=CYCLES, help="drive cycle (repeatable; default all seven)")
+    parser.add_argument("--cycle", action="append", default=None, choices=CYCLE_NAMES, help="drive cycle (repeatable; default all seven)")
     parser.add_argument("--seconds", type=float, default=400.0, help="simulated seconds of each cycle")
     parser.add_argument("--against", type=Path, help="another kkt_step.c to compare with (max_visits = 0)")
     parser.add_argument("--repeat", type=int, default=1, help="solves of each QP, the least CPU time kept")
@@ -127,7 +130,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as folder:
         library = built(SOURCE, Path(folder) / "kkt_step.so")
         other = built(args.against, Path(folder) / "kkt_step_other.so") if args.against else None
-        for cycle in args.cycle or CYCLES:
+        for cycle in args.cycle or CYCLE_NAMES:
             pattern, qps = record(cycle, args.seconds, Path(folder) / cycle)
             solvers = [(library, 0), (library, newton_sqp.HOMOTOPY_VISITS)] + ([(other, 0)] if other is not None else [])
             capped, given_up, *against = solve_all(solvers, pattern, qps, args.repeat)

@@ -24,12 +24,10 @@ import casadi as ca
 
 from emato_sumo.core.native import Compiler, cached_library
 
-COMPILER = "gcc"
+UNCOMPILED = "runs uncompiled (several times slower)"  # what happens to NLP functions without their library
 # -march=native: the CPU's own instructions (the SQP's median solve about 12 % faster than -O2's,
 # issue 28); -ffp-contract=off: no fused multiply-adds, so every result stays bit-identical to -O2's.
-COMPILER_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
-UNCOMPILED = "runs uncompiled (several times slower)"  # what happens to NLP functions without their library
-C_COMPILER = Compiler("C", COMPILER, COMPILER_FLAGS)
+C_COMPILER = Compiler("C", "gcc", ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared"))
 
 
 def compiled_functions(functions: list[ca.Function], description: str) -> list[ca.Function]:
